@@ -1,0 +1,5 @@
+"""``python -m pumactl``."""
+
+from pumactl.cli import main
+
+main()

@@ -1,0 +1,385 @@
+"""The scenario schema, and loading a YAML scenario with ``--set`` overrides.
+
+A scenario holds ``name``, ``seed``, ``plant``, ``trajectory``, ``disturbance``,
+``controller``, ``sim``, ``metrics`` and ``output``. Every key has a default, so
+an empty file is a valid scenario (boundary-layer SMC, data1 gains, step to
+the default pose). Gains use the paper's symbols and take a scalar or three
+per-joint values. Units are SI: s, Hz, rad, rad/s, N m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from pumactl.errors import ConfigError
+from pumactl.plant.params import PARAMETER_NAMES
+from pumactl.schema import (
+    Joint3,
+    JointFlags,
+    at_least,
+    build,
+    nonnegative,
+    option,
+    positive,
+    section,
+    to_plain,
+)
+
+# The default final pose of the step: 1 rad on each of joints 1 to 3, from home
+# (0, 0, 0). The paper does not give its final position.
+DEFAULT_FINAL: Joint3 = (1.0, 1.0, 1.0)
+
+
+def _parameter_names(value: Any) -> str | None:
+    if isinstance(value, dict):
+        unknown = sorted(set(value) - set(PARAMETER_NAMES))
+        if unknown:
+            return f"unknown PUMA 560 constant(s) {', '.join(unknown)}"
+    return None
+
+
+def _corner(value: Any) -> str | None:
+    if isinstance(value, str):
+        if value not in ("upper", "lower"):
+            return f"must be 'upper', 'lower' or a mapping of constant to -1/0/+1, got {value!r}"
+        return None
+    problem = _parameter_names(value)
+    if problem:
+        return problem
+    bad = {k: v for k, v in value.items() if v not in (-1.0, 0.0, 1.0)}
+    if bad:
+        return f"corner signs must be -1, 0 or +1, got {bad}"
+    return None
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """How a set of PUMA 560 constants departs from the published nominal values."""
+
+    mode: Literal["nominal", "uniform", "corner", "scale", "plant"] = option(
+        "nominal", doc="nominal; uniform in the +/- box; a fixed corner; a scale factor; "
+        "plant (controller model only: the plant's true constants)")
+    fraction: float = option(1.0, check=nonnegative,
+                             doc="size of the box as a fraction of the published tolerances")
+    corner: str | dict[str, float] = option(
+        "upper", check=_corner, doc="upper, lower, or a mapping of constant to -1/0/+1")
+    scale: float = option(1.0, check=positive, doc="factor on every constant (mode scale)")
+    seed: int | None = option(None, doc="seed for mode uniform; default: from the scenario seed")
+    overrides: dict[str, float] = option({}, check=_parameter_names,
+                                         doc="exact values for named constants, applied last")
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    uncertainty: Uncertainty = section(Uncertainty)
+    viscous: Joint3 = option((0.0, 0.0, 0.0), check=nonnegative, doc="viscous friction, N m s/rad")
+    coulomb: Joint3 = option((0.0, 0.0, 0.0), check=nonnegative, doc="Coulomb friction, N m")
+    coulomb_velocity: float = option(1e-3, check=positive,
+                                     doc="tanh smoothing velocity of Coulomb friction, rad/s")
+    torque_limit: Joint3 | None = option(None, check=positive,
+                                         doc="actuator limit |tau| per joint, N m; null: none")
+
+    def __post_init__(self) -> None:
+        if self.uncertainty.mode == "plant":
+            raise ValueError("uncertainty.mode: 'plant' is only meaningful for controller.model")
+
+
+# --- trajectories -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StepSpec:
+    type: Literal["step"] = "step"
+    start: Joint3 = option((0.0, 0.0, 0.0), doc="initial position, rad")
+    final: Joint3 = option(DEFAULT_FINAL, doc="final position, rad")
+    t0: float = option(0.0, check=nonnegative, doc="time of the step, s")
+
+
+@dataclass(frozen=True)
+class SmoothStepSpec:
+    type: Literal["smooth_step"] = "smooth_step"
+    start: Joint3 = option((0.0, 0.0, 0.0), doc="initial position, rad")
+    final: Joint3 = option(DEFAULT_FINAL, doc="final position, rad")
+    t0: float = option(0.0, check=nonnegative, doc="start of the move, s")
+    time_constant: float = option(0.2, check=positive,
+                                  doc="critically damped 2nd-order filter time constant, s")
+
+
+@dataclass(frozen=True)
+class QuinticSpec:
+    type: Literal["quintic"] = "quintic"
+    start: Joint3 = option((0.0, 0.0, 0.0), doc="initial position, rad")
+    final: Joint3 = option(DEFAULT_FINAL, doc="final position, rad")
+    t0: float = option(0.0, check=nonnegative, doc="start of the move, s")
+    duration: float = option(2.0, check=positive, doc="duration of the move, s")
+
+
+@dataclass(frozen=True)
+class SineSpec:
+    type: Literal["sine"] = "sine"
+    offset: Joint3 = option((0.0, 0.0, 0.0), doc="centre, rad")
+    amplitude: Joint3 = option((0.5, 0.5, 0.5), doc="amplitude, rad")
+    frequency: Joint3 = option((0.5, 0.5, 0.5), check=positive, doc="frequency, Hz")
+    phase: Joint3 = option((0.0, 0.0, 0.0), doc="phase, rad")
+
+
+TrajectorySpec = StepSpec | SmoothStepSpec | QuinticSpec | SineSpec
+
+
+# --- disturbances ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class NoDisturbance:
+    type: Literal["none"] = "none"
+
+
+@dataclass(frozen=True)
+class BandLimitedNoiseSpec:
+    """Simulink's band-limited white noise: Gaussian samples held for ``sample_time``."""
+
+    type: Literal["band_limited_noise"] = "band_limited_noise"
+    sample_time: float = option(0.1, check=positive, doc="Ts, s; also the correlation time")
+    relative_amplitude: float = option(0.4, check=nonnegative,
+                                       doc="r in '40 % relative to the input amplitude'")
+    reading: Literal["sigma", "peak", "power"] = option(
+        "sigma", doc="sigma: sd = r A; peak: 3 sd = r A; power: P = r A^2")
+    amplitude: Joint3 | None = option(
+        None, check=nonnegative, doc="A per joint (N m for torque, rad for position); null: "
+        "37.2 N m (|g1|, joint 2 gravity scale) for torque, the reference excursion for position")
+    power: Joint3 | None = option(None, check=nonnegative,
+                                  doc="noise power P (PSD height); overrides the relative form")
+    inject: Literal["torque", "position"] = option("torque", doc="joint torque or measured q")
+    joints: JointFlags = option((True, True, True), doc="per-joint enable")
+    seed: int | None = option(None, doc="noise seed; default: from the scenario seed")
+
+
+DisturbanceSpec = NoDisturbance | BandLimitedNoiseSpec
+
+
+# --- controllers ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class BoundaryLayerSpec:
+    """Boundary-layer SMC, eqs. 72 and 77: sat(s / phi) in place of sgn(s)."""
+
+    type: Literal["boundary_layer"] = "boundary_layer"
+    lambda_: Joint3 = option((3.0, 6.0, 6.0), check=positive, doc="sliding slope, 1/s")
+    K: Joint3 = option((30.0, 30.0, 30.0), check=positive, doc="switching gain, N m")
+    phi: Joint3 = option((0.1, 0.1, 0.1), check=positive, doc="boundary-layer width, rad/s")
+    A: Joint3 = option((30.0, 30.0, 30.0), check=nonnegative, doc="linear surface gain, N m s/rad")
+    rate: float = option(1000.0, check=positive, doc="controller sample rate, Hz")
+    velocity: Literal["measured", "difference"] = option(
+        "measured", doc="qd from the encoder velocity, or a backward difference of q")
+    model: Uncertainty = section(Uncertainty)
+
+
+@dataclass(frozen=True)
+class SmcSpec:
+    """Classical SMC with sgn(s), eq. 65."""
+
+    type: Literal["smc"] = "smc"
+    lambda_: Joint3 = option((3.0, 6.0, 6.0), check=positive, doc="sliding slope, 1/s")
+    K: Joint3 = option((30.0, 30.0, 30.0), check=positive, doc="switching gain, N m")
+    A: Joint3 = option((30.0, 30.0, 30.0), check=nonnegative, doc="linear surface gain, N m s/rad")
+    rate: float = option(1000.0, check=positive, doc="controller sample rate, Hz")
+    velocity: Literal["measured", "difference"] = option("measured")
+    model: Uncertainty = section(Uncertainty)
+
+
+@dataclass(frozen=True)
+class PdGravitySpec:
+    """PD plus gravity compensation: tau = G^(q) - Kp e - Kd edot."""
+
+    type: Literal["pd_gravity"] = "pd_gravity"
+    Kp: Joint3 = option((30.0, 30.0, 30.0), check=positive,
+                        doc="N m/rad (the paper quotes Kp = Kv = 30)")
+    Kd: Joint3 = option((30.0, 30.0, 30.0), check=positive, doc="N m s/rad")
+    rate: float = option(1000.0, check=positive, doc="controller sample rate, Hz")
+    velocity: Literal["measured", "difference"] = option("measured")
+    model: Uncertainty = section(Uncertainty)
+
+
+@dataclass(frozen=True)
+class ComputedTorqueSpec:
+    """Computed torque: tau = M^(qdd_d - Kd edot - Kp e) + C^ qd + G^."""
+
+    type: Literal["computed_torque"] = "computed_torque"
+    Kp: Joint3 = option((100.0, 100.0, 100.0), check=positive, doc="1/s^2 (omega_n = 10 rad/s)")
+    Kd: Joint3 = option((20.0, 20.0, 20.0), check=positive, doc="1/s (critically damped)")
+    rate: float = option(1000.0, check=positive, doc="controller sample rate, Hz")
+    velocity: Literal["measured", "difference"] = option("measured")
+    model: Uncertainty = section(Uncertainty)
+
+
+ControllerSpec = BoundaryLayerSpec | SmcSpec | PdGravitySpec | ComputedTorqueSpec
+
+
+# --- simulation, metrics, output --------------------------------------------------------------
+@dataclass(frozen=True)
+class SimSpec:
+    duration: float = option(10.0, check=positive, doc="horizon, s")
+    integrator: Literal["rk4", "solve_ivp"] = option(
+        "rk4", doc="fixed-step RK4 between samples, or scipy solve_ivp (the accuracy reference)")
+    substeps: int = option(1, check=at_least(1), doc="RK4 steps per controller period")
+    rtol: float = option(1e-10, check=positive, doc="solve_ivp relative tolerance")
+    atol: float = option(1e-12, check=positive, doc="solve_ivp absolute tolerance")
+    q0: Joint3 | None = option(None, doc="initial position, rad; null: the trajectory's start")
+    qd0: Joint3 = option((0.0, 0.0, 0.0), doc="initial velocity, rad/s")
+    max_abs_q: float = option(20.0, check=positive, doc="divergence bound on |q|, rad")
+    max_abs_qd: float = option(100.0, check=positive, doc="divergence bound on |qd|, rad/s")
+    max_memory_mb: float = option(2048.0, check=positive,
+                                  doc="refuse horizons whose time series would exceed this, MiB")
+
+
+@dataclass(frozen=True)
+class MetricsSpec:
+    transient: float = option(1.0, check=nonnegative,
+                              doc="chattering metrics ignore t < transient, s")
+    cutoff: float = option(50.0, check=positive,
+                           doc="high-frequency torque RMS counts content above this, Hz")
+    settling_band: float = option(0.02, check=positive, doc="settling band, fraction of step")
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    dir: str = option("results", doc="output root for run folders")
+    plots: bool = option(True, doc="write figures/*.png")
+    timeseries: bool = option(True, doc="write timeseries.csv")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str = option("scenario", doc="used in the run folder name")
+    seed: int = option(0, doc="root seed of every random stream")
+    plant: PlantSpec = section(PlantSpec)
+    trajectory: TrajectorySpec = option(StepSpec())
+    disturbance: DisturbanceSpec = option(NoDisturbance())
+    controller: ControllerSpec = option(BoundaryLayerSpec())
+    sim: SimSpec = section(SimSpec)
+    metrics: MetricsSpec = section(MetricsSpec)
+    output: OutputSpec = section(OutputSpec)
+
+    def __post_init__(self) -> None:
+        period = 1.0 / self.controller.rate
+        if period > self.sim.duration:
+            raise ValueError(
+                f"controller.rate: a period of {period:g} s is longer than sim.duration "
+                f"{self.sim.duration:g} s")
+        d = self.disturbance
+        if isinstance(d, BandLimitedNoiseSpec):
+            ratio = d.sample_time / period
+            if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+                # The noise must switch on controller samples only, so that no
+                # integrator step crosses a discontinuity of the torque.
+                raise ValueError(
+                    f"disturbance.sample_time: {d.sample_time:g} s is not a whole multiple of "
+                    f"the controller period {period:g} s")
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``"controller.K=300"`` -> ``("controller.K", 300)``; the value is read as YAML."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError("--set", text, "expected KEY=VALUE, e.g. controller.K=300")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError as err:
+        raise ConfigError("--set", key, f"value is not valid YAML: {_yaml_problem(err)}") from None
+    return key, value
+
+
+def apply_override(data: dict, key: str, value: Any, source: str) -> None:
+    """Set dotted ``key`` in nested ``data`` in place, creating mappings on the way."""
+    parts = key.split(".")
+    node = data
+    for i, part in enumerate(parts[:-1]):
+        child = node.get(part)
+        if child is None:
+            child = node[part] = {}
+        if not isinstance(child, dict):
+            raise ConfigError(source, ".".join(parts[: i + 1]),
+                              f"is {child!r}, not a mapping, so {key} cannot be set")
+        node = child
+    node[parts[-1]] = value
+
+
+def read_yaml(path: Path) -> dict:
+    """Read a YAML mapping from ``path``, or raise ConfigError naming the file."""
+    source = str(path)
+    if not path.exists():
+        raise ConfigError(source, "", "no such file")
+    if not path.is_file():
+        raise ConfigError(source, "", "not a file")
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise ConfigError(source, "", "not a UTF-8 text file") from None
+    except yaml.YAMLError as err:
+        raise ConfigError(source, "", f"malformed YAML: {_yaml_problem(err)}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(source, "",
+                          f"expected a mapping of keys at the top, got {type(data).__name__}")
+    return data
+
+
+def _yaml_problem(err: yaml.YAMLError) -> str:
+    mark = getattr(err, "problem_mark", None)
+    problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+    if mark is not None:
+        return f"{problem} (line {mark.line + 1}, column {mark.column + 1})"
+    return problem
+
+
+def from_dict(data: dict, source: str = "<scenario>") -> Scenario:
+    """Validate plain data into a :class:`Scenario`."""
+    return build(Scenario, data, source)
+
+
+def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Load a scenario file, apply ``KEY=VALUE`` overrides, and validate it.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the file (and the override), the key path and the problem.
+    """
+    path = Path(path)
+    data = read_yaml(path)
+    source = str(path)
+    for text in overrides:
+        key, value = parse_override(text)
+        apply_override(data, key, value, f"{source} (--set {key})")
+        source = f"{path} (with --set)"
+    scenario = from_dict(data, source)
+    check_memory(scenario, source)
+    return scenario
+
+
+# Channels written per sample: t, then per joint q_d, q, qd, e, s, tau, disturbance.
+TIMESERIES_CHANNELS = 1 + 7 * 3
+
+
+def check_memory(scenario: Scenario, source: str) -> None:
+    """Reject horizons whose recorded time series would not fit the memory budget."""
+    samples = scenario.sim.duration * scenario.controller.rate + 1
+    mib = samples * TIMESERIES_CHANNELS * 8 / 2**20
+    if not math.isfinite(mib) or mib > scenario.sim.max_memory_mb:
+        raise ConfigError(
+            source, "sim.duration",
+            f"{scenario.sim.duration:g} s at {scenario.controller.rate:g} Hz needs "
+            f"{mib:,.0f} MiB of time series, over sim.max_memory_mb = "
+            f"{scenario.sim.max_memory_mb:g}")
+
+
+def resolved_dict(scenario: Scenario) -> dict:
+    """The scenario with every default filled in, as plain data (for config.resolved.yaml)."""
+    return to_plain(scenario)
+
+
+def with_seed(scenario: Scenario, seed: int) -> Scenario:
+    """A copy of ``scenario`` with a new root seed."""
+    return replace(scenario, seed=seed)

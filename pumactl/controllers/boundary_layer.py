@@ -1,0 +1,25 @@
+"""Boundary-layer SMC (paper eqs. 72 and 77): sat(s / phi) in place of sgn(s).
+
+Inside the layer |s| <= phi the switching term is the linear ``K s / phi``;
+outside it equals ``K sgn(s)``. This trades a bounded steady tracking error
+for a torque without chattering.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pumactl.controllers.base import per_joint
+from pumactl.controllers.smc import SlidingModeController
+
+
+class BoundaryLayerSMC(SlidingModeController):
+    """SMC with the saturation function; ``phi`` (rad/s, positive) is the layer width."""
+
+    def __init__(self, *, phi, **smc) -> None:
+        super().__init__(**smc)
+        self.phi = per_joint(phi, "phi")
+        self._inv_phi = 1.0 / self.phi
+
+    def switching(self, s: np.ndarray) -> np.ndarray:
+        return np.clip(s * self._inv_phi, -1.0, 1.0)

@@ -1,0 +1,275 @@
+"""A small typed-schema loader: plain YAML data -> frozen dataclasses.
+
+The scenario schema (:mod:`pumactl.config`) is written as frozen dataclasses
+whose type hints say what each key accepts. This module walks such a class and
+a nested ``dict`` together and either builds the instance or raises
+:class:`~pumactl.errors.ConfigError` naming the key path and the problem.
+
+Supported field types: ``float``, ``int``, ``bool``, ``str``, ``Literal[...]``,
+:data:`Joint3` (a scalar or 3 per-joint floats), :data:`JointFlags` (a bool or
+3 per-joint bools), ``dict[str, float]``, ``X | None``, ``str | dict[str, float]``,
+nested dataclasses, and unions of dataclasses told apart by a ``type`` field.
+Unknown keys are rejected. Floats must be finite. A field's ``check`` (from
+:func:`option`) adds a constraint such as positivity.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Callable, Mapping
+from typing import Any, Literal, Union, get_args, get_origin
+
+from pumactl.errors import ConfigError
+
+Joint3 = tuple[float, float, float]
+JointFlags = tuple[bool, bool, bool]
+
+Check = Callable[[Any], str | None]
+
+
+def option(default: Any, *, check: Check | None = None, doc: str = "") -> Any:
+    """A dataclass field with a default, an optional constraint and a one-line doc."""
+    if isinstance(default, dict | list):
+        def factory() -> Any:
+            return type(default)(default)
+        return dataclasses.field(default_factory=factory, metadata={"check": check, "doc": doc})
+    return dataclasses.field(default=default, metadata={"check": check, "doc": doc})
+
+
+def section(cls: type) -> Any:
+    """A nested-dataclass field defaulting to ``cls()``."""
+    return dataclasses.field(default_factory=cls, metadata={"check": None, "doc": ""})
+
+
+# --- constraints ------------------------------------------------------------------
+def _each(value: Any) -> tuple:
+    return value if isinstance(value, tuple) else (value,)
+
+
+def positive(value: Any) -> str | None:
+    if value is not None and any(v <= 0 for v in _each(value)):
+        return f"must be positive, got {_show(value)}"
+    return None
+
+
+def nonnegative(value: Any) -> str | None:
+    if value is not None and any(v < 0 for v in _each(value)):
+        return f"must be zero or positive, got {_show(value)}"
+    return None
+
+
+def at_least(bound: float) -> Check:
+    def check(value: Any) -> str | None:
+        if value is not None and any(v < bound for v in _each(value)):
+            return f"must be at least {bound}, got {_show(value)}"
+        return None
+    return check
+
+
+# --- loader -----------------------------------------------------------------------
+class _Invalid(Exception):
+    """Raised inside the walk with a key path; converted to ConfigError at the top."""
+
+    def __init__(self, key: str, problem: str) -> None:
+        super().__init__(problem)
+        self.key, self.problem = key, problem
+
+
+def build(cls: type, data: Any, source: str) -> Any:
+    """Build dataclass ``cls`` from YAML data, or raise ConfigError naming ``source``."""
+    try:
+        return _build_dataclass(cls, {} if data is None else data, "")
+    except _Invalid as err:
+        raise ConfigError(source, err.key, err.problem) from None
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def _build_dataclass(cls: type, data: Any, path: str) -> Any:
+    if not isinstance(data, Mapping):
+        raise _Invalid(path, f"expected a mapping of keys, got {_describe(data)}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    aliases = {_yaml_key(f): name for name, f in fields.items()}
+    kwargs = {}
+    for key, value in data.items():
+        if not isinstance(key, str) or key not in aliases:
+            known = ", ".join(sorted(aliases))
+            raise _Invalid(_join(path, str(key)), f"unknown key (known keys here: {known})")
+        name = aliases[key]
+        field = fields[name]
+        kp = _join(path, key)
+        converted = _convert(hints[name], value, kp)
+        check = field.metadata.get("check")
+        if check is not None:
+            problem = check(converted)
+            if problem:
+                raise _Invalid(kp, problem)
+        kwargs[name] = converted
+    try:
+        instance = cls(**kwargs)
+    except ValueError as err:  # cross-field checks in __post_init__: "sub.key: problem"
+        key, sep, problem = str(err).partition(": ")
+        if sep and " " not in key:
+            raise _Invalid(_join(path, key), problem) from None
+        raise _Invalid(path, str(err)) from None
+    return instance
+
+
+def _yaml_key(field: dataclasses.Field) -> str:
+    """YAML spelling of a field: ``lambda_`` is written ``lambda``."""
+    return field.name.rstrip("_")
+
+
+def _convert(tp: Any, value: Any, path: str) -> Any:
+    origin = get_origin(tp)
+    if tp == Joint3:
+        return _joint3(value, path)
+    if tp == JointFlags:
+        return _joint_flags(value, path)
+    if origin in (Union, types.UnionType):
+        return _convert_union(get_args(tp), value, path)
+    if origin is Literal:
+        choices = get_args(tp)
+        if value not in choices:
+            raise _Invalid(path, f"must be one of {', '.join(map(repr, choices))}, got {value!r}")
+        return value
+    if origin is dict:
+        if not isinstance(value, Mapping):
+            raise _Invalid(path, f"expected a mapping, got {_describe(value)}")
+        return {str(k): _convert(get_args(tp)[1], v, _join(path, str(k)))
+                for k, v in value.items()}
+    if dataclasses.is_dataclass(tp):
+        return _build_dataclass(tp, {} if value is None else value, path)
+    if tp is float:
+        return _float(value, path)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise _Invalid(path, f"expected an integer, got {_describe(value)}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise _Invalid(path, f"expected true or false, got {_describe(value)}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise _Invalid(path, f"expected a string, got {_describe(value)}")
+        return value
+    raise TypeError(f"schema type {tp!r} at {path} is not supported")  # a bug, not input
+
+
+def _convert_union(options: tuple, value: Any, path: str) -> Any:
+    if value is None and type(None) in options:
+        return None
+    options = tuple(o for o in options if o is not type(None))
+    if all(dataclasses.is_dataclass(o) for o in options):
+        return _tagged(options, value, path)
+    if str in options and isinstance(value, str):
+        return value
+    rest = [o for o in options if o is not str]
+    if len(rest) == 1:
+        return _convert(rest[0], value, path)
+    raise TypeError(f"schema union {options!r} at {path} is not supported")
+
+
+def _tagged(options: tuple, value: Any, path: str) -> Any:
+    """A union of dataclasses, chosen by the mapping's ``type`` key."""
+    tags = {get_args(typing.get_type_hints(o)["type"])[0]: o for o in options}
+    if not isinstance(value, Mapping):
+        raise _Invalid(path, f"expected a mapping with a 'type' key, got {_describe(value)}")
+    tag = value.get("type", next(iter(tags)))
+    if tag not in tags:
+        choices = ", ".join(map(repr, tags))
+        raise _Invalid(_join(path, "type"), f"must be one of {choices}, got {tag!r}")
+    return _build_dataclass(tags[tag], {**value, "type": tag}, path)
+
+
+def _float(value: Any, path: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _Invalid(path, f"expected a number, got {_describe(value)}")
+    if not math.isfinite(value):
+        raise _Invalid(path, f"must be a finite number, got {value}")
+    return float(value)
+
+
+def _joint3(value: Any, path: str) -> Joint3:
+    if isinstance(value, list | tuple):
+        if len(value) != 3:
+            raise _Invalid(path,
+                           f"expected a scalar or 3 per-joint values, got {len(value)} values")
+        return tuple(_float(v, f"{path}[{i}]") for i, v in enumerate(value))
+    x = _float(value, path)
+    return (x, x, x)
+
+
+def _joint_flags(value: Any, path: str) -> JointFlags:
+    if isinstance(value, bool):
+        return (value, value, value)
+    if isinstance(value, list | tuple) and len(value) == 3 and all(
+        isinstance(v, bool) for v in value
+    ):
+        return tuple(value)
+    raise _Invalid(path, f"expected true/false or 3 per-joint true/false values, got {value!r}")
+
+
+def _describe(value: Any) -> str:
+    if value is None:
+        return "nothing (null)"
+    if isinstance(value, Mapping):
+        return "a mapping"
+    if isinstance(value, list):
+        return "a list"
+    return f"{type(value).__name__} {value!r}"
+
+
+def _show(value: Any) -> str:
+    return str(list(value)) if isinstance(value, tuple) else repr(value)
+
+
+def to_plain(instance: Any) -> Any:
+    """Dataclass instance -> plain dicts and lists, with YAML key spellings."""
+    if dataclasses.is_dataclass(instance):
+        return {_yaml_key(f): to_plain(getattr(instance, f.name))
+                for f in dataclasses.fields(instance)}
+    if isinstance(instance, tuple | list):
+        return [to_plain(v) for v in instance]
+    if isinstance(instance, dict):
+        return {k: to_plain(v) for k, v in instance.items()}
+    return instance
+
+
+def describe_schema(cls: type, prefix: str = "") -> list[tuple[str, str, str, str]]:
+    """Rows of (key path, type, default, doc) for the documentation of ``cls``."""
+    rows = []
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        key = _join(prefix, _yaml_key(f))
+        tp = hints[f.name]
+        if dataclasses.is_dataclass(tp):
+            rows.extend(describe_schema(tp, key))
+            continue
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:
+            default = "(required)"
+        rows.append((key, _type_name(tp), repr(to_plain(default)), f.metadata.get("doc", "")))
+    return rows
+
+
+def _type_name(tp: Any) -> str:
+    if tp == Joint3:
+        return "float or [3 floats]"
+    if tp == JointFlags:
+        return "bool or [3 bools]"
+    if get_origin(tp) is Literal:
+        return " | ".join(map(str, get_args(tp)))
+    if get_origin(tp) in (Union, types.UnionType):
+        return " or ".join(_type_name(a) for a in get_args(tp))
+    return getattr(tp, "__name__", str(tp)).replace("NoneType", "null")
