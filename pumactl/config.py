@@ -10,6 +10,7 @@ per-joint values. Units are SI: s, Hz, rad, rad/s, N m.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -183,7 +184,8 @@ class SmcSpec:
     K: Joint3 = option((30.0, 30.0, 30.0), check=positive, doc="switching gain, N m")
     A: Joint3 = option((30.0, 30.0, 30.0), check=nonnegative, doc="linear surface gain, N m s/rad")
     rate: float = option(1000.0, check=positive, doc="controller sample rate, Hz")
-    velocity: Literal["measured", "difference"] = option("measured")
+    velocity: Literal["measured", "difference"] = option(
+        "measured", doc="qd from the encoder velocity, or a backward difference of q")
     model: Uncertainty = section(Uncertainty)
 
 
@@ -196,7 +198,8 @@ class PdGravitySpec:
                         doc="N m/rad (the paper quotes Kp = Kv = 30)")
     Kd: Joint3 = option((30.0, 30.0, 30.0), check=positive, doc="N m s/rad")
     rate: float = option(1000.0, check=positive, doc="controller sample rate, Hz")
-    velocity: Literal["measured", "difference"] = option("measured")
+    velocity: Literal["measured", "difference"] = option(
+        "measured", doc="qd from the encoder velocity, or a backward difference of q")
     model: Uncertainty = section(Uncertainty)
 
 
@@ -208,7 +211,8 @@ class ComputedTorqueSpec:
     Kp: Joint3 = option((100.0, 100.0, 100.0), check=positive, doc="1/s^2 (omega_n = 10 rad/s)")
     Kd: Joint3 = option((20.0, 20.0, 20.0), check=positive, doc="1/s (critically damped)")
     rate: float = option(1000.0, check=positive, doc="controller sample rate, Hz")
-    velocity: Literal["measured", "difference"] = option("measured")
+    velocity: Literal["measured", "difference"] = option(
+        "measured", doc="qd from the encoder velocity, or a backward difference of q")
     model: Uncertainty = section(Uncertainty)
 
 
@@ -277,6 +281,22 @@ class Scenario:
                     f"the controller period {period:g} s")
 
 
+class _Loader(yaml.SafeLoader):
+    """Safe YAML with YAML 1.2 floats: PyYAML alone reads ``1e-10`` as a string."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$""", re.X),
+    list("-+0123456789"),
+)
+
+
+def yaml_load(text: str):
+    """Parse YAML text the way scenario files are parsed."""
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+
+
 def parse_override(text: str) -> tuple[str, Any]:
     """``"controller.K=300"`` -> ``("controller.K", 300)``; the value is read as YAML."""
     key, sep, raw = text.partition("=")
@@ -284,7 +304,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not sep or not key:
         raise ConfigError("--set", text, "expected KEY=VALUE, e.g. controller.K=300")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else None
+        value = yaml_load(raw) if raw.strip() else None
     except yaml.YAMLError as err:
         raise ConfigError("--set", key, f"value is not valid YAML: {_yaml_problem(err)}") from None
     return key, value
@@ -313,7 +333,7 @@ def read_yaml(path: Path) -> dict:
     if not path.is_file():
         raise ConfigError(source, "", "not a file")
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        data = yaml_load(path.read_text(encoding="utf-8"))
     except UnicodeDecodeError:
         raise ConfigError(source, "", "not a UTF-8 text file") from None
     except yaml.YAMLError as err:

@@ -33,8 +33,9 @@ DEFINITIONS: dict[str, tuple[str, str]] = {
     "control_effort": ("N^2 m^2 s", "integral of tau^2 dt (controller torque)"),
     "tv_rate": ("N m/s", "total variation of tau per second, sum |tau_k+1 - tau_k| / "
                          "duration, for t >= transient"),
-    "hf_torque_rms": ("N m", "RMS of the part of tau above the cutoff frequency (FFT of tau, "
-                             "mean removed), for t >= transient"),
+    "hf_torque_rms": ("N m", "RMS of the part of tau above the cutoff frequency, from the "
+                             "FFT of tau (mean removed, Hann window, power-normalised), "
+                             "for t >= transient"),
     "s_sign_change_rate": ("1/s", "sign changes of s per second (zeros skipped), "
                                   "for t >= transient"),
 }
@@ -167,7 +168,10 @@ def _hf_rms(tau: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
     m = tau.shape[0]
     if m < 2:
         return np.full(tau.shape[1:], np.nan)
-    x = tau - tau.mean(axis=0)
+    # The Hann window keeps a strong low-frequency torque (the gravity hold, a
+    # slow transient) from leaking into the bins above the cutoff.
+    window = np.hanning(m).reshape((-1,) + (1,) * (tau.ndim - 1))
+    x = (tau - tau.mean(axis=0)) * window
     X = np.fft.rfft(x, axis=0)
     f = np.fft.rfftfreq(m, dt)
     # One-sided power: every bin but DC (and Nyquist for even m) counts twice.
@@ -176,7 +180,8 @@ def _hf_rms(tau: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
     if m % 2 == 0:
         weight[-1] = 1.0
     keep = (f > cutoff) * weight
-    power = np.tensordot(keep, np.abs(X) ** 2, axes=(0, 0)) / m**2
+    # Parseval with the window's power: E[x^2] = sum |X_k|^2 / (m sum w^2)
+    power = np.tensordot(keep, np.abs(X) ** 2, axes=(0, 0)) / (m * np.sum(window**2))
     return np.sqrt(power)
 
 

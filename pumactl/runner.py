@@ -78,7 +78,7 @@ def build(scenario: Scenario) -> RunSetup:
     trajectory = trajectories.make(scenario.trajectory)
     reference = trajectory.sample(t)
     disturbance = disturbances.make(scenario.disturbance, t, [scenario.seed],
-                                    trajectory.excursion(t))
+                                    trajectory.excursion())
     sim = scenario.sim
     settings = SimSettings(duration=sim.duration, integrator=sim.integrator,
                            substeps=sim.substeps, rtol=sim.rtol, atol=sim.atol,

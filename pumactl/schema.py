@@ -186,7 +186,17 @@ def _tagged(options: tuple, value: Any, path: str) -> Any:
     if tag not in tags:
         choices = ", ".join(map(repr, tags))
         raise _Invalid(_join(path, "type"), f"must be one of {choices}, got {tag!r}")
+    own = _keys(tags[tag])
+    for key in value:
+        owners = [t for t, o in tags.items() if t != tag and key in _keys(o)]
+        if key not in own and owners:
+            raise _Invalid(_join(path, str(key)),
+                           f"is not a key of type {tag!r} (it belongs to {', '.join(owners)})")
     return _build_dataclass(tags[tag], {**value, "type": tag}, path)
+
+
+def _keys(cls: type) -> set[str]:
+    return {_yaml_key(f) for f in dataclasses.fields(cls)}
 
 
 def _float(value: Any, path: str) -> float:
@@ -244,7 +254,11 @@ def to_plain(instance: Any) -> Any:
 
 
 def describe_schema(cls: type, prefix: str = "") -> list[tuple[str, str, str, str]]:
-    """Rows of (key path, type, default, doc) for the documentation of ``cls``."""
+    """Rows of (key path, type, default, doc) for the documentation of ``cls``.
+
+    A union of dataclasses (a ``type``-tagged section) lists every variant's keys,
+    each doc starting with the variant, e.g. ``[boundary_layer]``.
+    """
     rows = []
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
@@ -252,6 +266,19 @@ def describe_schema(cls: type, prefix: str = "") -> list[tuple[str, str, str, st
         tp = hints[f.name]
         if dataclasses.is_dataclass(tp):
             rows.extend(describe_schema(tp, key))
+            continue
+        variants = [a for a in get_args(tp) if dataclasses.is_dataclass(a)]
+        if variants and get_origin(tp) in (Union, types.UnionType):
+            tags = [get_args(typing.get_type_hints(v)["type"])[0] for v in variants]
+            rows.append((f"{key}.type", " | ".join(tags), repr(tags[0]), "selects the variant"))
+            # The same key with the same meaning in several variants is one row.
+            merged: dict[tuple[str, str, str, str], list[str]] = {}
+            for tag, variant in zip(tags, variants, strict=True):
+                for sub in describe_schema(variant, key):
+                    if not sub[0].endswith(".type"):
+                        merged.setdefault(sub, []).append(tag)
+            for (k, t, d, doc), owners in merged.items():
+                rows.append((k, t, d, f"[{', '.join(owners)}] {doc}".rstrip()))
             continue
         if f.default is not dataclasses.MISSING:
             default = f.default

@@ -131,9 +131,9 @@ def simulate(
     diverged_joint = np.zeros(n, dtype=int)
     valid = np.full(n, T)
     if settings.integrator == "rk4":
-        advance = _rk4_advance(plant, 1.0 / rate, settings.substeps)
+        advance = rk4_advance(plant, 1.0 / rate, settings.substeps)
     else:
-        advance = _ivp_advance(plant, 1.0 / rate, settings)
+        advance = ivp_advance(plant, 1.0 / rate, settings)
     ref_q, ref_qd, ref_qdd = reference
 
     for k in range(T):
@@ -182,7 +182,7 @@ def _mark_diverged(newly, q, v, bounds, t_next, k_next, diverged_time, diverged_
     valid[newly] = k_next
 
 
-def _rk4_advance(plant: Puma560, period: float, substeps: int):
+def rk4_advance(plant: Puma560, period: float, substeps: int):
     """Advance (q, v) over one sample period with ``substeps`` classical RK4 steps."""
     h = period / substeps
     h2, h6 = h / 2, h / 6
@@ -204,7 +204,7 @@ def _rk4_advance(plant: Puma560, period: float, substeps: int):
     return advance
 
 
-def _ivp_advance(plant: Puma560, period: float, settings: SimSettings):
+def ivp_advance(plant: Puma560, period: float, settings: SimSettings):
     """Advance with ``solve_ivp`` (DOP853), restarted at every sample."""
 
     def advance(t0, q, v, tau):

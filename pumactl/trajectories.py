@@ -71,10 +71,12 @@ class Trajectory:
         delta = np.asarray(s.final, dtype=float) - start
         return Reference(start + delta * x, delta * xd, delta * xdd)
 
-    def excursion(self, t: np.ndarray) -> np.ndarray:
-        """Peak-to-peak range of q_d over the grid ``t``, per joint (rad), shape (3,)."""
-        q = self.sample(t).q
-        return q.max(axis=0) - q.min(axis=0)
+    def excursion(self) -> np.ndarray:
+        """Peak-to-peak range of q_d per joint (rad), shape (3,): |final - start| or 2 |amplitude|."""
+        s = self.spec
+        if isinstance(s, SineSpec):
+            return 2 * np.abs(np.asarray(s.amplitude, dtype=float))
+        return np.abs(np.asarray(s.final, dtype=float) - np.asarray(s.start, dtype=float))
 
 
 def _profile(spec: TrajectorySpec, t: np.ndarray) -> tuple[np.ndarray, ...]:
