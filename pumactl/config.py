@@ -243,6 +243,8 @@ class MetricsSpec:
     cutoff: float = option(50.0, check=positive,
                            doc="high-frequency torque RMS counts content above this, Hz")
     settling_band: float = option(0.02, check=positive, doc="settling band, fraction of step")
+    s_deadband: float = option(1e-6, check=nonnegative,
+                               doc="|s| at or below this counts as zero for sign changes, rad/s")
 
 
 @dataclass(frozen=True)
@@ -297,16 +299,18 @@ def yaml_load(text: str):
     return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
 
 
-def parse_override(text: str) -> tuple[str, Any]:
+def parse_override(text: str, source: str = "--set") -> tuple[str, Any]:
     """``"controller.K=300"`` -> ``("controller.K", 300)``; the value is read as YAML."""
     key, sep, raw = text.partition("=")
     key = key.strip()
     if not sep or not key:
-        raise ConfigError("--set", text, "expected KEY=VALUE, e.g. controller.K=300")
+        raise ConfigError(f"{source} (--set {text})", "",
+                          "expected KEY=VALUE, e.g. controller.K=300")
     try:
         value = yaml_load(raw) if raw.strip() else None
     except yaml.YAMLError as err:
-        raise ConfigError("--set", key, f"value is not valid YAML: {_yaml_problem(err)}") from None
+        raise ConfigError(f"{source} (--set {text})", key,
+                          f"value is not valid YAML: {_yaml_problem(err)}") from None
     return key, value
 
 
@@ -369,14 +373,25 @@ def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scena
     """
     path = Path(path)
     data = read_yaml(path)
-    source = str(path)
+    applied: dict[str, str] = {}
     for text in overrides:
-        key, value = parse_override(text)
-        apply_override(data, key, value, f"{source} (--set {key})")
-        source = f"{path} (with --set)"
-    scenario = from_dict(data, source)
-    check_memory(scenario, source)
+        key, value = parse_override(text, str(path))
+        apply_override(data, key, value, f"{path} (--set {text})")
+        applied[key] = text
+    try:
+        scenario = from_dict(data, str(path))
+        check_memory(scenario, str(path))
+    except ConfigError as err:
+        raise _blame_override(err, path, applied) from None
     return scenario
+
+
+def _blame_override(err: ConfigError, path: Path, applied: dict[str, str]) -> ConfigError:
+    """Name the ``--set`` that produced a bad value, if one did."""
+    for key, text in applied.items():
+        if err.key == key or err.key.startswith(key + ".") or err.key.startswith(key + "["):
+            return ConfigError(f"{path} (--set {text})", err.key, err.problem)
+    return err
 
 
 # Channels written per sample: t, then per joint q_d, q, qd, e, s, tau, disturbance.

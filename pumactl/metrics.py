@@ -36,8 +36,8 @@ DEFINITIONS: dict[str, tuple[str, str]] = {
     "hf_torque_rms": ("N m", "RMS of the part of tau above the cutoff frequency, from the "
                              "FFT of tau (mean removed, Hann window, power-normalised), "
                              "for t >= transient"),
-    "s_sign_change_rate": ("1/s", "sign changes of s per second (zeros skipped), "
-                                  "for t >= transient"),
+    "s_sign_change_rate": ("1/s", "sign changes of s per second, for t >= transient; values "
+                                  "with |s| <= s_deadband count as zero and are skipped"),
 }
 OVERALL = {"rms_error": ("rad", "sqrt(mean(e^2)) over the whole horizon and all 3 joints")}
 # Step metrics are NaN for joints that do not move (final = start) and for a sine.
@@ -109,7 +109,7 @@ def compute(result: SimResult, spec: MetricsSpec,
             "control_effort": np.sum(tau[:-1] ** 2, axis=0) * dt,
             "tv_rate": _tv_rate(t[after], tau[after]),
             "hf_torque_rms": _hf_rms(tau[after], dt, spec.cutoff),
-            "s_sign_change_rate": _sign_change_rate(t[after], result.s[after]),
+            "s_sign_change_rate": _sign_change_rate(t[after], result.s[after], spec.s_deadband),
         }
         overall = np.sqrt(np.mean(e**2, axis=(0, 2)))
     return Metrics(result.status, overall, joints)
@@ -185,9 +185,10 @@ def _hf_rms(tau: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
     return np.sqrt(power)
 
 
-def _sign_change_rate(t: np.ndarray, s: np.ndarray) -> np.ndarray:
+def _sign_change_rate(t: np.ndarray, s: np.ndarray, deadband: float) -> np.ndarray:
     span = t[-1] - t[0] if len(t) > 1 else np.nan
-    sign = np.sign(s)
+    # Rounding noise on a converged s (|s| ~ 1e-13) is not chattering.
+    sign = np.where(np.abs(s) > deadband, np.sign(s), 0.0)
     # Carry the last nonzero sign forward over exact zeros, so that touching 0
     # is not a change and leaving it on the same side is not one either.
     steps = np.arange(len(sign)).reshape((-1,) + (1,) * (sign.ndim - 1))

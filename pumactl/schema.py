@@ -16,6 +16,7 @@ Unknown keys are rejected. Floats must be finite. A field's ``check`` (from
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import types
 import typing
@@ -270,7 +271,8 @@ def describe_schema(cls: type, prefix: str = "") -> list[tuple[str, str, str, st
         variants = [a for a in get_args(tp) if dataclasses.is_dataclass(a)]
         if variants and get_origin(tp) in (Union, types.UnionType):
             tags = [get_args(typing.get_type_hints(v)["type"])[0] for v in variants]
-            rows.append((f"{key}.type", " | ".join(tags), repr(tags[0]), "selects the variant"))
+            rows.append((f"{key}.type", " | ".join(tags), json.dumps(tags[0]),
+                         "selects the variant"))
             # The same key with the same meaning in several variants is one row.
             merged: dict[tuple[str, str, str, str], list[str]] = {}
             for tag, variant in zip(tags, variants, strict=True):
@@ -286,7 +288,7 @@ def describe_schema(cls: type, prefix: str = "") -> list[tuple[str, str, str, st
             default = f.default_factory()
         else:
             default = "(required)"
-        rows.append((key, _type_name(tp), repr(to_plain(default)), f.metadata.get("doc", "")))
+        rows.append((key, _type_name(tp), json.dumps(to_plain(default)), f.metadata.get("doc", "")))
     return rows
 
 

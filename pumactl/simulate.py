@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from pumactl.controllers.base import Controller
 from pumactl.disturbances import Disturbance
@@ -206,6 +205,7 @@ def rk4_advance(plant: Puma560, period: float, substeps: int):
 
 def ivp_advance(plant: Puma560, period: float, settings: SimSettings):
     """Advance with ``solve_ivp`` (DOP853), restarted at every sample."""
+    from scipy.integrate import solve_ivp  # only the reference path pays for the import
 
     def advance(t0, q, v, tau):
         n = q.shape[0]

@@ -72,7 +72,10 @@ class Trajectory:
         return Reference(start + delta * x, delta * xd, delta * xdd)
 
     def excursion(self) -> np.ndarray:
-        """Peak-to-peak range of q_d per joint (rad), shape (3,): |final - start| or 2 |amplitude|."""
+        """Peak-to-peak range of q_d per joint (rad), shape (3,).
+
+        |final - start| for a point-to-point move, 2 |amplitude| for a sine.
+        """
         s = self.spec
         if isinstance(s, SineSpec):
             return 2 * np.abs(np.asarray(s.amplitude, dtype=float))

@@ -107,8 +107,8 @@ def test_overrides_are_parsed_as_yaml(tmp_path):
 def test_bad_overrides(tmp_path):
     err = error_of(tmp_path, "", ["controller.K"])
     assert "KEY=VALUE" in err.problem
-    err = error_of(tmp_path, "", ["controller.K=-1"])
-    assert err.key == "controller.K" and "--set" in err.source
+    err = error_of(tmp_path, "", ["sim.duration=2", "controller.K=-1"])
+    assert err.key == "controller.K" and err.source.endswith("(--set controller.K=-1)")
     err = error_of(tmp_path, "sim: {duration: 2}", ["sim.duration.x=1"])
     assert err.key == "sim.duration" and "not a mapping" in err.problem
     err = error_of(tmp_path, "", ["controller.K=[1, 2"])

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from pumactl import config, runner
 from pumactl.simulate import simulate

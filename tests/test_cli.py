@@ -1,0 +1,147 @@
+"""The command line, end to end, as a user types it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from pumactl.io import timeseries_header
+
+from .conftest import CONFIGS, ROOT
+
+SHIPPED = sorted(p.name for p in CONFIGS.glob("*.yaml"))
+
+
+def pumactl(*args, cwd=ROOT):
+    return subprocess.run([sys.executable, "-m", "pumactl", *map(str, args)], cwd=cwd,
+                          capture_output=True, text=True, timeout=120, check=False)
+
+
+def only_run_dir(root):
+    runs = [p for p in root.iterdir()]
+    assert len(runs) == 1, runs
+    return runs[0]
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_config_runs(tmp_path, name):
+    res = pumactl("run", CONFIGS / name, "--out", tmp_path, "--set", "sim.duration=0.3",
+                  "--no-plots")
+    assert res.returncode == 0, res.stderr
+    assert "status: ok" in res.stdout
+    folder = only_run_dir(tmp_path)
+    assert json.loads((folder / "metrics.json").read_text())["status"] == "ok"
+
+
+def test_run_folder_contents(tmp_path):
+    res = pumactl("run", CONFIGS / "step_noise.yaml", "--out", tmp_path, "--set",
+                  "sim.duration=1.5")
+    assert res.returncode == 0, res.stderr
+    folder = only_run_dir(tmp_path)
+    assert f"run folder: {folder}" in res.stdout
+    assert "ss_error" in res.stdout and "joint 3" in res.stdout
+    names = {p.name for p in folder.iterdir()}
+    assert names == {"config.resolved.yaml", "run.json", "timeseries.csv", "metrics.json",
+                     "figures"}
+    figures = {p.name for p in (folder / "figures").iterdir()}
+    assert {"tracking.png", "error.png", "torque.png", "sliding_surface.png"} <= figures
+    metrics = json.loads((folder / "metrics.json").read_text())
+    assert metrics["status"] == "ok" and isinstance(metrics["rms_error"], float)
+    assert all(len(v) == 3 for v in metrics["joints"].values())
+    record = json.loads((folder / "run.json").read_text())
+    assert record["seed"] == 0 and record["status"] == "ok"
+    assert {"pumactl", "numpy", "scipy", "python"} <= set(record["versions"])
+    assert "git_sha" in record and record["command"][1:3] == ["run", str(CONFIGS /
+                                                                             "step_noise.yaml")]
+    assert record["plant_params"]["I1"] == 1.43
+    resolved = yaml.safe_load((folder / "config.resolved.yaml").read_text())
+    assert resolved["sim"]["duration"] == 1.5 and resolved["controller"]["lambda"] == [3, 6, 6]
+    lines = (folder / "timeseries.csv").read_text().splitlines()
+    assert lines[0].split(",") == timeseries_header()
+    assert len(lines) == 1 + 1501
+    assert not list(tmp_path.glob(".tmp-*"))
+
+
+def test_same_config_and_seed_give_byte_identical_timeseries(tmp_path):
+    for sub in ("a", "b"):
+        res = pumactl("run", CONFIGS / "step_noise.yaml", "--out", tmp_path / sub, "--set",
+                      "sim.duration=2", "--no-plots")
+        assert res.returncode == 0, res.stderr
+    a = (only_run_dir(tmp_path / "a") / "timeseries.csv").read_bytes()
+    b = (only_run_dir(tmp_path / "b") / "timeseries.csv").read_bytes()
+    assert a == b
+
+
+def test_json_output_and_overrides(tmp_path):
+    res = pumactl("run", CONFIGS / "step.yaml", "--out", tmp_path, "--json", "--no-plots",
+                  "--set", "controller.K=300", "--set", "controller.lambda=[3,6,6]",
+                  "--set", "sim.duration=0.5")
+    assert res.returncode == 0, res.stderr
+    data = json.loads(res.stdout)
+    assert data["status"] == "ok" and "run_dir" in data
+    resolved = yaml.safe_load((only_run_dir(tmp_path) / "config.resolved.yaml").read_text())
+    assert resolved["controller"]["K"] == [300.0] * 3
+
+
+@pytest.mark.parametrize(("content", "args", "fragment"), [
+    (None, [], "no such file"),
+    ("controller: {K: [1, 2", [], "malformed YAML"),
+    ("controller: {Kgain: 3}", [], "controller.Kgain: unknown key"),
+    ("controller: {K: [1, 2]}", [], "controller.K: expected a scalar or 3 per-joint values"),
+    ("controller: {phi: -0.1}", [], "controller.phi: must be positive"),
+    ("controller: {K: .nan}", [], "controller.K: must be a finite number"),
+    ("controller: {rate: 0}", [], "controller.rate: must be positive"),
+    ("sim: {duration: 1.0e+9}", [], "sim.duration:"),
+    ("", ["--set", "controller.K=-5"], "controller.K: must be positive"),
+    ("", ["--set", "nonsense"], "expected KEY=VALUE"),
+])
+def test_bad_input_one_line_exit_2_nothing_written(tmp_path, content, args, fragment):
+    path = tmp_path / "bad.yaml"
+    if content is not None:
+        path.write_text(content)
+    out = tmp_path / "out"
+    res = pumactl("run", path, "--out", out, *args)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    assert lines[0].startswith("error: ") and str(path) in lines[0] and fragment in lines[0]
+    assert "Traceback" not in res.stderr + res.stdout
+    assert not out.exists()
+
+
+def test_validate(tmp_path):
+    res = pumactl("validate", CONFIGS / "step_noise.yaml")
+    assert res.returncode == 0 and "ok" in res.stdout
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("sim: {substeps: 0}")
+    res = pumactl("validate", bad)
+    assert res.returncode == 2 and "sim.substeps" in res.stderr
+
+
+def test_diverged_run_is_written_with_status_and_exit_3(tmp_path):
+    cfg = tmp_path / "wild.yaml"
+    cfg.write_text("controller: {type: smc, K: 1.0e+4, rate: 20}\nsim: {duration: 5}\n")
+    res = pumactl("run", cfg, "--out", tmp_path / "out", "--no-plots")
+    assert res.returncode == 3
+    assert "status: diverged at t =" in res.stdout and "joint" in res.stdout
+    assert "Traceback" not in res.stderr
+    folder = only_run_dir(tmp_path / "out")
+    assert json.loads((folder / "metrics.json").read_text())["status"] == "diverged"
+    record = json.loads((folder / "run.json").read_text())
+    assert record["divergence"]["time"] > 0 and record["divergence"]["joint"] in (1, 2, 3)
+
+
+def test_version_and_help():
+    res = pumactl("--version")
+    assert res.returncode == 0 and res.stdout.startswith("pumactl ")
+    res = pumactl("--help")
+    assert res.returncode == 0 and "run" in res.stdout and "validate" in res.stdout
+
+
+def test_console_script_is_installed():
+    res = subprocess.run(["pumactl", "--version"], capture_output=True, text=True, check=False)
+    assert res.returncode == 0
