@@ -161,59 +161,57 @@ DisturbanceSpec = NoDisturbance | BandLimitedNoiseSpec
 
 # --- controllers ----------------------------------------------------------------------------
 @dataclass(frozen=True)
-class BoundaryLayerSpec:
+class _SampledControllerSpec:
+    """Keys every controller has: its sample rate, velocity source and model."""
+
+    rate: float = option(1000.0, check=positive, doc="controller sample rate, Hz")
+    velocity: Literal["measured", "difference"] = option(
+        "measured", doc="qd from the encoder velocity, or a backward difference of q")
+    model: Uncertainty = section(Uncertainty)
+
+
+@dataclass(frozen=True)
+class _SlidingSpec(_SampledControllerSpec):
+    """Gains of the sliding-mode laws, in the paper's symbols."""
+
+    lambda_: Joint3 = option((3.0, 6.0, 6.0), check=positive, doc="sliding slope, 1/s")
+    K: Joint3 = option((30.0, 30.0, 30.0), check=positive, doc="switching gain, N m")
+    A: Joint3 = option((30.0, 30.0, 30.0), check=nonnegative,
+                       doc="linear surface gain, N m s/rad")
+
+
+@dataclass(frozen=True)
+class BoundaryLayerSpec(_SlidingSpec):
     """Boundary-layer SMC, eqs. 72 and 77: sat(s / phi) in place of sgn(s)."""
 
     type: Literal["boundary_layer"] = "boundary_layer"
-    lambda_: Joint3 = option((3.0, 6.0, 6.0), check=positive, doc="sliding slope, 1/s")
-    K: Joint3 = option((30.0, 30.0, 30.0), check=positive, doc="switching gain, N m")
     phi: Joint3 = option((0.1, 0.1, 0.1), check=positive, doc="boundary-layer width, rad/s")
-    A: Joint3 = option((30.0, 30.0, 30.0), check=nonnegative, doc="linear surface gain, N m s/rad")
-    rate: float = option(1000.0, check=positive, doc="controller sample rate, Hz")
-    velocity: Literal["measured", "difference"] = option(
-        "measured", doc="qd from the encoder velocity, or a backward difference of q")
-    model: Uncertainty = section(Uncertainty)
 
 
 @dataclass(frozen=True)
-class SmcSpec:
+class SmcSpec(_SlidingSpec):
     """Classical SMC with sgn(s), eq. 65."""
 
     type: Literal["smc"] = "smc"
-    lambda_: Joint3 = option((3.0, 6.0, 6.0), check=positive, doc="sliding slope, 1/s")
-    K: Joint3 = option((30.0, 30.0, 30.0), check=positive, doc="switching gain, N m")
-    A: Joint3 = option((30.0, 30.0, 30.0), check=nonnegative, doc="linear surface gain, N m s/rad")
-    rate: float = option(1000.0, check=positive, doc="controller sample rate, Hz")
-    velocity: Literal["measured", "difference"] = option(
-        "measured", doc="qd from the encoder velocity, or a backward difference of q")
-    model: Uncertainty = section(Uncertainty)
 
 
 @dataclass(frozen=True)
-class PdGravitySpec:
+class PdGravitySpec(_SampledControllerSpec):
     """PD plus gravity compensation: tau = G^(q) - Kp e - Kd edot."""
 
     type: Literal["pd_gravity"] = "pd_gravity"
     Kp: Joint3 = option((30.0, 30.0, 30.0), check=positive,
                         doc="N m/rad (the paper quotes Kp = Kv = 30)")
     Kd: Joint3 = option((30.0, 30.0, 30.0), check=positive, doc="N m s/rad")
-    rate: float = option(1000.0, check=positive, doc="controller sample rate, Hz")
-    velocity: Literal["measured", "difference"] = option(
-        "measured", doc="qd from the encoder velocity, or a backward difference of q")
-    model: Uncertainty = section(Uncertainty)
 
 
 @dataclass(frozen=True)
-class ComputedTorqueSpec:
+class ComputedTorqueSpec(_SampledControllerSpec):
     """Computed torque: tau = M^(qdd_d - Kd edot - Kp e) + C^ qd + G^."""
 
     type: Literal["computed_torque"] = "computed_torque"
     Kp: Joint3 = option((100.0, 100.0, 100.0), check=positive, doc="1/s^2 (omega_n = 10 rad/s)")
     Kd: Joint3 = option((20.0, 20.0, 20.0), check=positive, doc="1/s (critically damped)")
-    rate: float = option(1000.0, check=positive, doc="controller sample rate, Hz")
-    velocity: Literal["measured", "difference"] = option(
-        "measured", doc="qd from the encoder velocity, or a backward difference of q")
-    model: Uncertainty = section(Uncertainty)
 
 
 ControllerSpec = BoundaryLayerSpec | SmcSpec | PdGravitySpec | ComputedTorqueSpec

@@ -245,8 +245,9 @@ def _show(value: Any) -> str:
 def to_plain(instance: Any) -> Any:
     """Dataclass instance -> plain dicts and lists, with YAML key spellings."""
     if dataclasses.is_dataclass(instance):
-        return {_yaml_key(f): to_plain(getattr(instance, f.name))
-                for f in dataclasses.fields(instance)}
+        # "type" first: it says how to read the rest of the section.
+        fields = sorted(dataclasses.fields(instance), key=lambda f: f.name != "type")
+        return {_yaml_key(f): to_plain(getattr(instance, f.name)) for f in fields}
     if isinstance(instance, tuple | list):
         return [to_plain(v) for v in instance]
     if isinstance(instance, dict):
@@ -262,7 +263,7 @@ def describe_schema(cls: type, prefix: str = "") -> list[tuple[str, str, str, st
     """
     rows = []
     hints = typing.get_type_hints(cls)
-    for f in dataclasses.fields(cls):
+    for f in sorted(dataclasses.fields(cls), key=lambda f: f.name != "type"):
         key = _join(prefix, _yaml_key(f))
         tp = hints[f.name]
         if dataclasses.is_dataclass(tp):
