@@ -48,7 +48,8 @@ def _main(
     """PUMA 560 sliding-mode control: simulate scenarios, measure, export to FPGA."""
 
 
-ConfigArg = Annotated[Path, typer.Argument(help="Scenario YAML file.", show_default=False)]
+ConfigArg = Annotated[Path, typer.Argument(help="Scenario YAML file.", show_default=False,
+                                           metavar="CONFIG")]
 SetOpt = Annotated[list[str] | None, typer.Option(
     "--set", help="Override a key, e.g. --set controller.K=300 (value read as YAML).",
     metavar="KEY=VALUE")]
@@ -70,8 +71,9 @@ def run(
 
     try:
         scenario = config_mod.load(config, set_ or [])
-        outcome = runner.run_scenario(scenario)
         root = out if out is not None else Path(scenario.output.dir)
+        io.prepare_root(root)
+        outcome = runner.run_scenario(scenario)
         folder = io.write_run(outcome, root, command=io.command_line(),
                               wall_time=lambda: time.perf_counter() - started,
                               plots=scenario.output.plots and not no_plots,

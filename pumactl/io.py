@@ -98,6 +98,16 @@ def _safe_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._") or "run"
 
 
+def prepare_root(root: Path) -> None:
+    """Create the output root (before a long simulation, so a bad path fails at once)."""
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise PumactlError(f"{root}: cannot create the output folder: {err.strerror}") from None
+    if not os.access(root, os.W_OK):
+        raise PumactlError(f"{root}: the output folder is not writable")
+
+
 def write_run(
     outcome: RunOutcome,
     root: Path,
@@ -114,10 +124,7 @@ def write_run(
     PumactlError
         If the output root cannot be created or written.
     """
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise PumactlError(f"{root}: cannot create the output folder: {err.strerror}") from None
+    prepare_root(root)
     stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
     base = f"{stamp}-{_safe_name(outcome.scenario.name)}"
     tmp = root / f".tmp-{base}-{uuid.uuid4().hex[:8]}"
