@@ -44,8 +44,8 @@ class Disturbance:
         The held values; level ``index[k]`` applies over controller period k.
     index : ndarray of int, shape (T,)
         Level index for every controller sample.
-    sigma : ndarray, shape (3,)
-        Standard deviation per joint (N m or rad); zero where disabled.
+    sigma : ndarray, shape (N, 3)
+        Standard deviation per run and joint (N m or rad); zero where disabled.
     """
 
     inject: str
@@ -75,36 +75,41 @@ def noise_sigma(spec: BandLimitedNoiseSpec, default_amplitude: np.ndarray) -> np
 
 
 def make(
-    spec: DisturbanceSpec,
+    specs: Sequence[DisturbanceSpec],
     t: np.ndarray,
     seeds: Sequence[int],
     reference_excursion: np.ndarray,
 ) -> Disturbance:
-    """Precompute the disturbance for a batch of runs.
+    """Precompute the disturbance for a batch of N runs.
 
     Parameters
     ----------
-    spec : DisturbanceSpec
+    specs : sequence of DisturbanceSpec, length N
+        One per run, all of one type, injection point and sample time.
     t : ndarray, shape (T,)
         Controller sample times (s), starting at 0.
     seeds : sequence of int, length N
         Root seed of each run; run i draws from its own stream, so a run in a
         batch sees the same noise as when it runs alone.
-    reference_excursion : ndarray, shape (3,)
-        Peak-to-peak range of q_d, the default A for position injection (rad).
+    reference_excursion : ndarray, shape (N, 3)
+        Peak-to-peak range of each run's q_d, the default A for position
+        injection (rad).
     """
     n = len(seeds)
-    if isinstance(spec, NoDisturbance):
+    first = specs[0]
+    if isinstance(first, NoDisturbance):
         return Disturbance("none", np.zeros((1, n, 3)), np.zeros(len(t), dtype=np.intp),
-                           np.zeros(3))
-    default_amplitude = (np.full(3, TORQUE_AMPLITUDE_DEFAULT) if spec.inject == "torque"
-                         else np.asarray(reference_excursion, dtype=float))
-    sigma = noise_sigma(spec, default_amplitude)
+                           np.zeros((n, 3)))
+    sigma = np.empty((n, 3))
+    for i, spec in enumerate(specs):
+        default_amplitude = (np.full(3, TORQUE_AMPLITUDE_DEFAULT) if spec.inject == "torque"
+                             else np.asarray(reference_excursion[i], dtype=float))
+        sigma[i] = noise_sigma(spec, default_amplitude)
     # Round before flooring so that t = k * Ts lands on level k despite float error.
-    index = np.floor(np.round(t / spec.sample_time, 9)).astype(np.intp)
+    index = np.floor(np.round(t / first.sample_time, 9)).astype(np.intp)
     n_levels = int(index[-1]) + 1
     levels = np.empty((n_levels, n, 3))
-    for i, seed in enumerate(seeds):
+    for i, (spec, seed) in enumerate(zip(specs, seeds, strict=True)):
         noise_seed = seed if spec.seed is None else spec.seed
         levels[:, i, :] = rng(noise_seed, STREAM_NOISE).standard_normal((n_levels, 3))
-    return Disturbance(spec.inject, levels * sigma, index, sigma)
+    return Disturbance(first.inject, levels * sigma, index, sigma)

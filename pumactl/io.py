@@ -89,7 +89,7 @@ def run_record(outcome: RunOutcome, command: list[str], wall_time: float, run: i
         "git_sha": git_sha(),
         "plant_params": setup.plant.params.as_dict(),
         "model_params": setup.model.params.as_dict(),
-        "disturbance": {"inject": dist.inject, "sigma": dist.sigma.tolist(),
+        "disturbance": {"inject": dist.inject, "sigma": dist.sigma[run].tolist(),
                         "unit": {"torque": "N m", "position": "rad"}.get(dist.inject)},
     }
 

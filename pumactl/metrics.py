@@ -74,7 +74,7 @@ def _plain(x: float) -> float | None:
 
 
 def compute(result: SimResult, spec: MetricsSpec,
-            step: tuple[np.ndarray, np.ndarray, float] | None) -> Metrics:
+            step: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> Metrics:
     """All metrics of a result.
 
     Parameters
@@ -83,7 +83,8 @@ def compute(result: SimResult, spec: MetricsSpec,
     spec : MetricsSpec
         Transient, cutoff frequency and settling band.
     step : (start, final, t0) or None
-        The point-to-point move, for overshoot, rise and settling time;
+        The point-to-point move of each run, for overshoot, rise and settling
+        time: start and final (N, 3) or (3,) rad, t0 (N,) or scalar s.
         ``None`` (a sine) leaves them NaN.
     """
     t = result.t
@@ -120,7 +121,8 @@ def _step_metrics(t, q, step, band) -> dict[str, np.ndarray]:
     out = {name: np.full((n, 3), np.nan) for name in STEP_METRICS}
     if step is None:
         return out
-    start, final, t0 = step
+    start, final, t0 = (np.asarray(x, dtype=float) for x in step)
+    t0 = t0.reshape(-1, 1) if t0.ndim else t0  # (N, 1): broadcasts over joints
     delta = final - start
     moving = np.abs(delta) > 0
     if not moving.any():

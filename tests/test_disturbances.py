@@ -14,7 +14,9 @@ def noise(spec: dict, duration: float = 100.0, seeds=(0,), rate: float = 1000.0)
                                  "sim": {"duration": duration, "max_memory_mb": 1e5},
                                  "controller": {"rate": rate}})
     t = sample_times(duration, rate)
-    return t, disturbances.make(scenario.disturbance, t, list(seeds), np.array([1.0, 2.0, 0.0]))
+    n = len(seeds)
+    return t, disturbances.make([scenario.disturbance] * n, t, list(seeds),
+                                np.tile([1.0, 2.0, 0.0], (n, 1)))
 
 
 def test_samples_are_held_for_the_sample_time():
@@ -33,20 +35,20 @@ def test_samples_are_held_for_the_sample_time():
 ])
 def test_readings_of_relative_amplitude(reading, expected):
     _, d = noise({"reading": reading, "sample_time": 0.1}, duration=1000.0, rate=10.0)
-    np.testing.assert_allclose(d.sigma, expected)
+    np.testing.assert_allclose(d.sigma[0], expected)
     sd = d.levels[:, 0, :].std(axis=0)  # 10,000 levels
     np.testing.assert_allclose(sd, expected, rtol=0.03)
 
 
 def test_power_sets_variance_p_over_ts():
     _, d = noise({"power": [0.5, 2.0, 0.0], "sample_time": 0.01}, duration=100.0, rate=100.0)
-    np.testing.assert_allclose(d.sigma, np.sqrt(np.array([0.5, 2.0, 0.0]) / 0.01))
+    np.testing.assert_allclose(d.sigma[0], np.sqrt(np.array([0.5, 2.0, 0.0]) / 0.01))
 
 
 def test_joint_enable_and_position_default_amplitude():
     _, d = noise({"joints": [True, False, True], "inject": "position"}, duration=1.0)
     # A for position injection is the reference excursion (here 1, 2, 0 rad)
-    np.testing.assert_allclose(d.sigma, [0.4, 0.0, 0.0])
+    np.testing.assert_allclose(d.sigma[0], [0.4, 0.0, 0.0])
     assert d.inject == "position"
     assert np.all(d.levels[:, :, 1] == 0)
 
@@ -63,5 +65,5 @@ def test_seeded_and_independent_per_run():
 def test_no_disturbance_is_zero():
     s = config.from_dict({})
     t = sample_times(1.0, 1000.0)
-    d = disturbances.make(s.disturbance, t, [0], np.ones(3))
+    d = disturbances.make([s.disturbance], t, [0], np.ones((1, 3)))
     assert d.inject == "none" and not d.at_samples().any()

@@ -71,7 +71,7 @@ def test_batch_members_equal_single_runs():
     setup = runner.build(config.from_dict({"sim": {"duration": 0.5}}))
     q0 = np.array([[0.0, 0.0, 0.0], [0.2, -0.1, 0.3], [0.5, 0.5, -0.5]])
     from pumactl.disturbances import Disturbance
-    dist = Disturbance("none", np.zeros((1, 3, 3)), setup.disturbance.index, np.zeros(3))
+    dist = Disturbance("none", np.zeros((1, 3, 3)), setup.disturbance.index, np.zeros((3, 3)))
     batch = simulate(setup.plant, setup.controller, setup.reference, dist, setup.settings,
                      q0, np.zeros((3, 3)))
     for i in range(3):
@@ -108,7 +108,7 @@ def test_disturbance_injection_points():
                    disturbance={"inject": "position", "amplitude": None,
                                 "relative_amplitude": 0.01})
     assert position.result.inject == "position"
-    np.testing.assert_allclose(position.setup.disturbance.sigma, 0.01)
+    np.testing.assert_allclose(position.setup.disturbance.sigma[0], 0.01)
     assert position.metrics.status[0] == "ok"
     # the measured position is noisy, the true one is not: q stays smooth
     clean = run("step.yaml", sim={"duration": 1.0})

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+import numpy as np
+
 from pumactl.config import (
     BoundaryLayerSpec,
     ComputedTorqueSpec,
@@ -20,15 +24,28 @@ __all__ = ["BoundaryLayerSMC", "ComputedTorque", "ControlOutput", "Controller", 
            "SampledController", "SlidingModeController", "make"]
 
 
-def make(spec: ControllerSpec, model: Puma560) -> Controller:
-    """The controller described by ``spec``, using ``model`` as its M^, C^, G^."""
-    base = dict(model=model, rate=spec.rate, velocity=spec.velocity)
-    if isinstance(spec, BoundaryLayerSpec):
-        return BoundaryLayerSMC(lambda_=spec.lambda_, K=spec.K, A=spec.A, phi=spec.phi, **base)
-    if isinstance(spec, SmcSpec):
-        return SlidingModeController(lambda_=spec.lambda_, K=spec.K, A=spec.A, **base)
-    if isinstance(spec, PdGravitySpec):
-        return PDGravity(Kp=spec.Kp, Kd=spec.Kd, **base)
-    if isinstance(spec, ComputedTorqueSpec):
-        return ComputedTorque(Kp=spec.Kp, Kd=spec.Kd, **base)
-    raise TypeError(f"no controller for spec {spec!r}")
+def make(specs: ControllerSpec | Sequence[ControllerSpec], model: Puma560) -> Controller:
+    """The controller for one spec, or for a batch of specs of one type and rate.
+
+    Gains of a batch are stacked to shape (N, 3); ``model`` is the controllers'
+    M^, C^, G^ (with batched constants if they differ per member).
+    """
+    specs = [specs] if not isinstance(specs, Sequence) else list(specs)
+    first = specs[0]
+    if any((s.type, s.rate, s.velocity) != (first.type, first.rate, first.velocity)
+           for s in specs):
+        raise ValueError("a batch of controllers must share type, rate and velocity source")
+
+    def gains(*names: str) -> dict[str, np.ndarray]:
+        return {name: np.array([getattr(s, name) for s in specs]) for name in names}
+
+    base = dict(model=model, rate=first.rate, velocity=first.velocity)
+    if isinstance(first, BoundaryLayerSpec):
+        return BoundaryLayerSMC(**gains("lambda_", "K", "A", "phi"), **base)
+    if isinstance(first, SmcSpec):
+        return SlidingModeController(**gains("lambda_", "K", "A"), **base)
+    if isinstance(first, PdGravitySpec):
+        return PDGravity(**gains("Kp", "Kd"), **base)
+    if isinstance(first, ComputedTorqueSpec):
+        return ComputedTorque(**gains("Kp", "Kd"), **base)
+    raise TypeError(f"no controller for spec {first!r}")

@@ -240,9 +240,9 @@ class Puma560:
     params : Puma560Params, optional
         Constants for one plant, shape (P,), or for a batch of N plants, (N, P).
         Default: the published nominal values.
-    viscous : array_like, shape (3,), optional
+    viscous : array_like, shape (3,) or (N, 3), optional
         Viscous friction coefficients (N m s/rad). Off (zero) by default.
-    coulomb : array_like, shape (3,), optional
+    coulomb : array_like, shape (3,) or (N, 3), optional
         Coulomb friction levels (N m). Off (zero) by default.
     coulomb_velocity : float
         Velocity scale (rad/s) of the ``tanh`` that smooths the Coulomb sign,
@@ -260,8 +260,8 @@ class Puma560:
         self.params = Puma560Params.nominal() if params is None else params
         self._W = coefficient_matrix(self.params)
         self._batched_params = self.params.batch_size is not None
-        self.viscous = np.zeros(3) if viscous is None else np.broadcast_to(viscous, (3,)) * 1.0
-        self.coulomb = np.zeros(3) if coulomb is None else np.broadcast_to(coulomb, (3,)) * 1.0
+        self.viscous = _joint_array(viscous, "viscous")
+        self.coulomb = _joint_array(coulomb, "coulomb")
         if coulomb_velocity <= 0:
             raise ValueError(f"coulomb_velocity must be positive, got {coulomb_velocity}")
         self.coulomb_velocity = float(coulomb_velocity)
@@ -351,6 +351,16 @@ class Puma560:
         M = self.inertia(q)
         kinetic = 0.5 * np.einsum("...i,...ij,...j->...", qd, M, qd)
         return kinetic + self.potential(q)
+
+
+def _joint_array(value, name: str) -> np.ndarray:
+    """Per-joint coefficients, shape (3,) or (N, 3); zeros when ``None``."""
+    arr = np.zeros(3) if value is None else np.array(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(3, float(arr))
+    if arr.shape[-1] != 3 or arr.ndim > 2:
+        raise ValueError(f"{name} must have shape (3,) or (N, 3), got {arr.shape}")
+    return arr
 
 
 def _flat(x: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]]:
