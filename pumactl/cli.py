@@ -18,7 +18,8 @@ import pumactl
 from pumactl.errors import PumactlError
 
 EXIT_BAD_INPUT = 2
-EXIT_DIVERGED = 3
+EXIT_DIVERGED = 3   # run: the simulation diverged; sweep: a run diverged or broke a bound
+EXIT_INTERRUPTED = 130
 
 app = typer.Typer(
     name="pumactl",
@@ -105,6 +106,98 @@ def validate(config: ConfigArg, set_: SetOpt = None) -> None:
     typer.echo(f"{config}: ok ({scenario.controller.type}, {scenario.trajectory.type}, "
                f"{scenario.disturbance.type}, {scenario.sim.duration:g} s at "
                f"{scenario.controller.rate:g} Hz)")
+
+
+@app.command()
+def sweep(
+    spec: Annotated[Path, typer.Argument(help="Sweep YAML file.", show_default=False,
+                                         metavar="SWEEP")],
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Sweep folder (default: results/sweeps/<time>-<name>).")] = None,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", min=1, help="Worker processes (default: the core count).")] = None,
+    executor: Annotated[str, typer.Option(
+        "--executor", help="process (local pool), dask, or serial (in this process).")]
+        = "process",
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="Dask scheduler address, tcp://host:port (implies dask).")] = None,
+    resume: Annotated[bool, typer.Option(
+        "--resume", help="Continue the sweep in --out, skipping finished runs.")] = False,
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the figures.")] = False,
+    no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")]
+        = False,
+) -> None:
+    """Run many scenarios from a sweep spec: summary.csv, aggregate.json and figures."""
+    from pumactl import sweep as sweep_mod
+
+    if executor not in ("process", "dask", "serial"):
+        raise _fail(f"--executor: must be process, dask or serial, got {executor!r}")
+    if resume and out is None:
+        raise _fail("--resume needs --out, the folder of the sweep to continue")
+    try:
+        plan = sweep_mod.load(spec)
+        folder = out if out is not None else sweep_mod.default_folder(Path("results"), plan)
+        with _progress(enabled=not no_progress) as (on_start, on_done):
+            outcome = sweep_mod.run_sweep(plan, folder, resume=resume, executor=executor,
+                                          workers=workers, scheduler=scheduler,
+                                          plots=not no_plots, on_start=on_start,
+                                          on_done=on_done)
+    except PumactlError as err:
+        raise _fail(str(err)) from None
+    except KeyboardInterrupt:
+        typer.echo(f"interrupted: finished runs are kept in {folder}; continue with "
+                   f"pumactl sweep {spec} --out {folder} --resume", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    typer.echo(f"{outcome.total} runs ({outcome.skipped} reused from an earlier run of this "
+               f"sweep); summary: {outcome.folder / 'summary.csv'}")
+    if outcome.violations:
+        typer.echo(f"{len(outcome.violations)} problem(s):")
+        for line in outcome.violations[:20]:
+            typer.echo(f"  {line}")
+        if len(outcome.violations) > 20:
+            typer.echo(f"  ... and {len(outcome.violations) - 20} more (see summary.csv)")
+        raise typer.Exit(EXIT_DIVERGED)
+
+
+class _progress:
+    """A rich progress bar (runs done, rate, ETA), or nothing."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
+        self.bar = None
+        self.task = None
+
+    def __enter__(self):
+        if self.enabled:
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+            self.bar = Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(),
+                                TextColumn("{task.fields[rate]}"), TimeElapsedColumn(),
+                                TextColumn("ETA"), TimeRemainingColumn(), transient=False)
+            self.bar.__enter__()
+        return self.on_start, self.on_done
+
+    def on_start(self, total: int, pending: int) -> None:
+        self.started = time.perf_counter()
+        self.done = 0
+        if self.bar is not None:
+            self.task = self.bar.add_task("runs", total=pending, rate="")
+
+    def on_done(self, n: int) -> None:
+        self.done += n
+        if self.bar is not None:
+            rate = self.done / max(time.perf_counter() - self.started, 1e-9)
+            self.bar.update(self.task, advance=n, rate=f"{rate:.1f} runs/s")
+
+    def __exit__(self, *exc) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(*exc)
 
 
 def main() -> None:

@@ -129,6 +129,12 @@ def _yaml_key(field: dataclasses.Field) -> str:
 
 def _convert(tp: Any, value: Any, path: str) -> Any:
     origin = get_origin(tp)
+    if tp is Any:  # checked later by whatever consumes it (e.g. a scenario key)
+        return value
+    if origin is list:
+        if not isinstance(value, list):
+            raise _Invalid(path, f"expected a list, got {_describe(value)}")
+        return [_convert(get_args(tp)[0], v, f"{path}[{i}]") for i, v in enumerate(value)]
     if tp == Joint3:
         return _joint3(value, path)
     if tp == JointFlags:
