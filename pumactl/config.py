@@ -224,6 +224,9 @@ class SimSpec:
     integrator: Literal["rk4", "solve_ivp"] = option(
         "rk4", doc="fixed-step RK4 between samples, or scipy solve_ivp (the accuracy reference)")
     substeps: int = option(1, check=at_least(1), doc="RK4 steps per controller period")
+    engine: Literal["auto", "numba", "numpy"] = option(
+        "auto", doc="the compiled kernel (numba) or the numpy loop; auto: numba when the law "
+        "and integrator have a kernel")
     rtol: float = option(1e-10, check=positive, doc="solve_ivp relative tolerance")
     atol: float = option(1e-12, check=positive, doc="solve_ivp absolute tolerance")
     q0: Joint3 | None = option(None, doc="initial position, rad; null: the trajectory's start")

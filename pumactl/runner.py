@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -56,7 +56,7 @@ def batch_key(s: Scenario) -> tuple:
     """What members of one batch must share: the structure of the simulation loop."""
     d = s.disturbance
     noise = (d.type, getattr(d, "inject", None), getattr(d, "sample_time", None))
-    return (s.sim.duration, s.sim.integrator, s.sim.substeps, s.sim.rtol, s.sim.atol,
+    return (s.sim.duration, s.sim.integrator, s.sim.substeps, s.sim.engine, s.sim.rtol, s.sim.atol,
             s.sim.max_abs_q, s.sim.max_abs_qd, s.controller.type, s.controller.rate,
             s.controller.velocity, s.trajectory.type, noise, s.plant.coulomb_velocity,
             s.plant.torque_limit is None, s.metrics)
@@ -117,7 +117,8 @@ def build_batch(scenarios: Sequence[Scenario]) -> RunSetup:
     sim = first.sim
     settings = SimSettings(duration=sim.duration, integrator=sim.integrator,
                            substeps=sim.substeps, rtol=sim.rtol, atol=sim.atol,
-                           max_abs_q=sim.max_abs_q, max_abs_qd=sim.max_abs_qd)
+                           max_abs_q=sim.max_abs_q, max_abs_qd=sim.max_abs_qd,
+                           engine=sim.engine)
     q0 = _stack(tr.initial if s.sim.q0 is None else s.sim.q0
                 for s, tr in zip(scenarios, trajs, strict=True))
     qd0 = _stack(s.sim.qd0 for s in scenarios)
@@ -164,12 +165,17 @@ class RunOutcome:
         return self.setup.scenarios[0]
 
 
-def run_batch(scenarios: Sequence[Scenario]) -> RunOutcome:
-    """Simulate scenarios that share a batch key in one vectorised loop, and measure them."""
+def run_batch(scenarios: Sequence[Scenario], *, threads: int = 0) -> RunOutcome:
+    """Simulate scenarios that share a batch key in one vectorised loop, and measure them.
+
+    ``threads`` bounds the compiled kernel's threads (0: one per core); a worker
+    of a process pool passes 1, so that the pool does not oversubscribe the cores.
+    """
     setup = build_batch(scenarios)
+    settings = replace(setup.settings, threads=threads)
     start = time.perf_counter()
     result = simulate(setup.plant, setup.controller, setup.reference, setup.disturbance,
-                      setup.settings, setup.q0, setup.qd0, setup.torque_limit)
+                      settings, setup.q0, setup.qd0, setup.torque_limit)
     wall = time.perf_counter() - start
     metrics = compute(result, setup.scenarios[0].metrics, setup.step)
     return RunOutcome(setup, result, metrics, wall)

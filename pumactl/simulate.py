@@ -34,6 +34,8 @@ class SimSettings:
     atol: float = 1e-12
     max_abs_q: float = 20.0
     max_abs_qd: float = 100.0
+    engine: str = "auto"  # "numba" (compiled kernel), "numpy", or "auto": numba when it can
+    threads: int = 0      # kernel threads over the batch; 0: one per core
 
 
 @dataclass(frozen=True)
@@ -108,9 +110,22 @@ def simulate(
     settings : SimSettings
     q0, qd0 : ndarray, shape (N, 3)
         Initial state (rad, rad/s).
-    torque_limit : ndarray, shape (3,), optional
+    torque_limit : ndarray, shape (3,) or (N, 3), optional
         Actuator limit on |tau| (N m).
+
+    The loop runs in the compiled kernel (:mod:`pumactl.kernel`) when
+    ``settings.engine`` allows and the law and integrator are supported, else
+    in numpy below; the two agree to 1e-12 rad (tests/test_kernel.py).
     """
+    if settings.engine != "numpy":
+        from pumactl import kernel
+
+        if kernel.supports(controller, settings):
+            return kernel.simulate_compiled(plant, controller, reference, disturbance,
+                                            settings, q0, qd0, torque_limit)
+        if settings.engine == "numba":
+            raise ValueError("sim.engine numba: this controller or integrator has no kernel "
+                             "(or numba is not installed)")
     rate = controller.rate
     t = sample_times(settings.duration, rate)
     T = len(t)

@@ -130,7 +130,8 @@ def test_existing_folder_needs_resume(tmp_path):
 
 
 def test_interrupt_then_resume_matches_an_uninterrupted_sweep(tmp_path):
-    spec = write_spec(tmp_path, "set: {sim.duration: 1.0}\nbatch_size: 1\n"
+    # the numpy engine keeps each run slow enough (~0.15 s) to interrupt mid-sweep
+    spec = write_spec(tmp_path, "set: {sim.duration: 1.0, sim.engine: numpy}\nbatch_size: 1\n"
                                 "monte_carlo: {samples: 12, seed: 3, noise: true}\n")
     out = tmp_path / "interrupted"
     cmd = [sys.executable, "-m", "pumactl", "sweep", str(spec), "--out", str(out),

@@ -27,9 +27,10 @@ from pumactl.sweep.store import RunStore
 Result = tuple[dict, "np.ndarray | None"]
 
 
-def run_chunk(scenarios: Sequence[Scenario], keep: Sequence[bool]) -> list[Result]:
+def run_chunk(scenarios: Sequence[Scenario], keep: Sequence[bool],
+              threads: int = 0) -> list[Result]:
     """Simulate one batch; return each run's record and (if kept) its time series."""
-    outcome = runner.run_batch(scenarios)
+    outcome = runner.run_batch(scenarios, threads=threads)
     r = outcome.result
     out = []
     for i in range(len(scenarios)):
@@ -73,7 +74,7 @@ def execute(
 ) -> None:
     """Run ``pending`` and save each run's record into ``store`` as its chunk finishes.
 
-    The tasks sent to workers are ``(scenarios, keep)`` pairs, plain picklable data.
+    The tasks sent to workers are ``(scenarios, keep, threads)``, plain picklable data.
 
     Parameters
     ----------
@@ -89,7 +90,9 @@ def execute(
     if scheduler:
         executor = "dask"
     parts = chunks(pending, plan.spec.batch_size, workers if executor != "serial" else 1)
-    tasks = [([r.scenario for r in part], [plan.keeps_timeseries(r) for r in part])
+    # In-process, the kernel's threads use every core; in a pool, the workers do.
+    threads = 0 if executor == "serial" else 1
+    tasks = [([r.scenario for r in part], [plan.keeps_timeseries(r) for r in part], threads)
              for part in parts]
 
     def save(i: int, results: list[Result]) -> None:
