@@ -278,6 +278,10 @@ def describe_schema(cls: type, prefix: str = "") -> list[tuple[str, str, str, st
             rows.extend(describe_schema(tp, key))
             continue
         variants = [a for a in get_args(tp) if dataclasses.is_dataclass(a)]
+        if len(variants) == 1:  # an optional section: null, or these keys
+            rows.extend((k, t, d, f"(optional section) {doc}")
+                        for k, t, d, doc in describe_schema(variants[0], key))
+            continue
         if variants and get_origin(tp) in (Union, types.UnionType):
             tags = [get_args(typing.get_type_hints(v)["type"])[0] for v in variants]
             rows.append((f"{key}.type", " | ".join(tags), json.dumps(tags[0]),
@@ -302,6 +306,12 @@ def describe_schema(cls: type, prefix: str = "") -> list[tuple[str, str, str, st
 
 
 def _type_name(tp: Any) -> str:
+    if tp is Any:
+        return "any"
+    if get_origin(tp) is list:
+        return f"list of {_type_name(get_args(tp)[0])}"
+    if get_origin(tp) is dict:
+        return f"mapping of key to {_type_name(get_args(tp)[1])}"
     if tp == Joint3:
         return "float or [3 floats]"
     if tp == JointFlags:

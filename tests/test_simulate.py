@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from pumactl import config, runner
 from pumactl.simulate import simulate
@@ -17,13 +18,15 @@ def run(path=None, **sections):
     return runner.run_scenario(config.from_dict(data))
 
 
-def test_rk4_agrees_with_solve_ivp_on_the_step_scenario():
-    # The full 10 s step scenario; solve_ivp (DOP853, rtol 1e-10, atol 1e-12)
-    # restarted at every 1 ms sample is the reference.
-    fixed = run("step.yaml")
-    reference = run("step.yaml", sim={"integrator": "solve_ivp"})
+@pytest.mark.parametrize("name", ["step.yaml", "step_noise.yaml"])
+def test_rk4_agrees_with_solve_ivp(name):
+    # The full 10 s scenarios; solve_ivp (DOP853, rtol 1e-10, atol 1e-12)
+    # restarted at every 1 ms sample is the reference. RK4 runs in the
+    # default engine (the compiled kernel where numba is present).
+    fixed = run(name)
+    reference = run(name, sim={"integrator": "solve_ivp"})
     err = np.abs(fixed.result.q - reference.result.q).max()
-    assert err < 1e-6  # measured: about 2e-12 rad
+    assert err < 1e-6  # measured: about 2e-12 rad on both
 
 
 def test_boundary_layer_smc_tracks_the_step():

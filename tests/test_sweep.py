@@ -112,12 +112,20 @@ def test_process_pool_and_serial_give_the_same_summary(tmp_path):
     assert (a.folder / "aggregate.json").read_bytes() == (b.folder / "aggregate.json").read_bytes()
 
 
-def test_dask_local_cluster_gives_the_same_summary(tmp_path):
-    pytest.importorskip("distributed")
+def test_dask_gives_the_same_summary_as_the_process_pool(tmp_path):
+    distributed = pytest.importorskip("distributed")
     plan = sweep.load(write_spec(tmp_path, SMALL))
     a = sweep.run_sweep(plan, tmp_path / "pool", executor="process", workers=2, plots=False)
+    # --executor dask without an address: pumactl starts a LocalCluster on loopback
     b = sweep.run_sweep(plan, tmp_path / "dask", executor="dask", workers=2, plots=False)
     assert (a.folder / "summary.csv").read_bytes() == (b.folder / "summary.csv").read_bytes()
+    # --scheduler tcp://...: a cluster that is already running, on loopback
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        c = sweep.run_sweep(plan, tmp_path / "remote", scheduler=cluster.scheduler_address,
+                            plots=False)
+    assert (a.folder / "summary.csv").read_bytes() == (c.folder / "summary.csv").read_bytes()
 
 
 def test_existing_folder_needs_resume(tmp_path):

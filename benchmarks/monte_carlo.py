@@ -1,0 +1,84 @@
+"""Peak memory and wall time of a large Monte Carlo sweep, as `pumactl sweep` runs it.
+
+Writes a sweep spec of N samples (default 10,000) of the step_noise scenario,
+10 s at 1 kHz, plant constants uniform within the published tolerances and a
+noise seed per sample; runs `pumactl sweep` on it with the default process
+pool; samples the resident memory of the whole process tree (parent and
+workers) every 0.1 s from /proc. Prints JSON.
+
+    python benchmarks/monte_carlo.py --samples 10000
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def tree_rss_mib(pid: int) -> float:
+    """Resident memory of ``pid`` and all its descendants (MiB), from /proc."""
+    children: dict[int, list[int]] = {}
+    rss: dict[int, int] = {}
+    for status in Path("/proc").glob("[0-9]*/status"):
+        try:
+            fields = dict(line.split(":", 1) for line in status.read_text().splitlines()
+                          if ":" in line)
+        except OSError:
+            continue
+        p = int(status.parent.name)
+        children.setdefault(int(fields["PPid"]), []).append(p)
+        rss[p] = int(fields.get("VmRSS", "0 kB").split()[0])
+    total, stack = 0, [pid]
+    while stack:
+        p = stack.pop()
+        total += rss.get(p, 0)
+        stack.extend(children.get(p, []))
+    return total / 1024
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--samples", type=int, default=10_000)
+    parser.add_argument("--duration", type=float, default=10.0)
+    parser.add_argument("--workers", type=int, default=None)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        spec = Path(tmp) / "mc.yaml"
+        spec.write_text(
+            f"name: mc{args.samples}\nbase: {ROOT / 'configs' / 'step_noise.yaml'}\n"
+            f"set: {{sim.duration: {args.duration}}}\n"
+            f"monte_carlo: {{samples: {args.samples}, seed: 1, plant: true, noise: true}}\n")
+        cmd = [sys.executable, "-m", "pumactl", "sweep", str(spec), "--out",
+               str(Path(tmp) / "out"), "--no-progress", "--no-plots"]
+        if args.workers:
+            cmd += ["--workers", str(args.workers)]
+        start = time.perf_counter()
+        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+        peak = 0.0
+        while proc.poll() is None:
+            peak = max(peak, tree_rss_mib(proc.pid))
+            time.sleep(0.1)
+        wall = time.perf_counter() - start
+        out, err = proc.communicate()
+        rows = len((Path(tmp) / "out" / "summary.csv").read_text().splitlines()) - 1
+    steps = args.samples * round(args.duration * 1000)
+    print(json.dumps({
+        "command": "pumactl sweep (process pool)", "samples": args.samples,
+        "duration_s": args.duration, "exit_code": proc.returncode, "summary_rows": rows,
+        "wall_s": round(wall, 1), "runs_per_s": round(args.samples / wall, 1),
+        "run_steps_per_s": round(steps / wall),
+        "peak_tree_rss_mib": round(peak), "stderr_tail": err.strip().splitlines()[-3:],
+    }, indent=2))
+
+
+if __name__ == "__main__":
+    main()
