@@ -49,7 +49,7 @@ def sparse(W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 if numba is not None:
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def _terms(q, kk, jj, w, phi, out):
         """out[0:9] = M (row-major), out[9:36] = Gamma_i{jk}, out[36:39] = G."""
         # sin and cos of q2 + q3 and 2 q2 + q3 by the addition theorems: 4 trig
@@ -74,7 +74,7 @@ if numba is not None:
         for n in range(kk.shape[0]):
             out[jj[n]] += phi[kk[n]] * w[n]
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def _christoffel_apply(out, v, qd, res):
         """res_i = sum_jk Gamma_ijk v_j qd_k."""
         for i in range(3):
@@ -84,7 +84,7 @@ if numba is not None:
                     acc += out[9 + 9 * i + 3 * j + k] * v[j] * qd[k]
             res[i] = acc
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def _solve3(m, b, x):
         """Cramer's rule on a row-major 3x3 m (first 9 entries of ``m``)."""
         a00 = m[4] * m[8] - m[5] * m[7]
@@ -101,7 +101,7 @@ if numba is not None:
         x[1] = (a10 * b[0] + a11 * b[1] + a12 * b[2]) / det
         x[2] = (a20 * b[0] + a21 * b[1] + a22 * b[2]) / det
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def _accel(q, v, tau, kk, jj, w, visc, coul, cvel, friction, phi, out, h, rhs, a):
         _terms(q, kk, jj, w, phi, out)
         _christoffel_apply(out, v, v, h)
@@ -111,7 +111,7 @@ if numba is not None:
                 rhs[i] -= visc[i] * v[i] + coul[i] * math.tanh(v[i] / cvel)
         _solve3(out, rhs, a)
 
-    @njit(cache=True, nogil=True)
+    @njit(cache=True, nogil=True, error_model="numpy")
     def _loop(t, rate, substeps, pk, pj, pw, visc, coul, cvel, friction, mk, mj, mw,
               law, lam, K, A, inv_phi, Kp, Kd, velocity_difference,
               rq, rqd, rqdd, levels, level_index, inject, limit, has_limit,

@@ -77,3 +77,12 @@ def test_unsupported_laws_fall_back_and_numba_is_refused_for_them():
     with pytest.raises(ValueError, match="no kernel"):
         runner.run_scenario(config.from_dict({"sim": {"duration": 0.1, "engine": "numba",
                                                       "integrator": "solve_ivp"}}))
+
+
+def test_without_numba_auto_uses_the_numpy_loop(monkeypatch):
+    s = config.from_dict({"sim": {"duration": 0.2}})
+    with_kernel = runner.run_scenario(s)
+    monkeypatch.setattr(kernel, "numba", None)
+    assert not kernel.available()
+    without = runner.run_scenario(s)
+    np.testing.assert_allclose(without.result.q, with_kernel.result.q, rtol=0, atol=1e-12)
