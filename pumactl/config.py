@@ -170,11 +170,44 @@ class _SampledControllerSpec:
     model: Uncertainty = section(Uncertainty)
 
 
+def _ordered_range(value: Any) -> str | None:
+    if value is not None and not value[0] < value[1]:
+        return f"must be [low, high] with low < high, got {list(value)}"
+    return None
+
+
 @dataclass(frozen=True)
-class _SlidingSpec(_SampledControllerSpec):
-    """Gains of the sliding-mode laws, in the paper's symbols."""
+class TuningSpec:
+    """Model-free online tuning of lambda (eqs. 104 to 106); see docs/model.md."""
+
+    enabled: bool = option(False, doc="tune lambda online")
+    rate: float = option(10.0, check=positive, doc="update rate, Hz (below the controller rate)")
+    r_min: float = option(1.0, check=positive, doc="r_v,min of eq. 105")
+    alpha_min: float = option(0.95, check=positive, doc="lower clamp of alpha per update")
+    alpha_max: float = option(1.05, check=positive, doc="upper clamp of alpha per update")
+    lambda_min: Joint3 = option((1.0, 2.0, 2.0), check=positive, doc="lower clamp of lambda, 1/s")
+    lambda_max: Joint3 = option((30.0, 60.0, 60.0), check=positive,
+                                doc="upper clamp of lambda, 1/s")
+
+    def __post_init__(self) -> None:
+        if not self.alpha_min <= 1.0 <= self.alpha_max:
+            raise ValueError("alpha_min: the clamp [alpha_min, alpha_max] must contain 1")
+        if any(lo > hi for lo, hi in zip(self.lambda_min, self.lambda_max, strict=True)):
+            raise ValueError("lambda_min: must not exceed lambda_max")
+
+
+@dataclass(frozen=True)
+class _SurfaceSpec(_SampledControllerSpec):
+    """The sliding surface s = edot + lambda e, and its optional online tuning."""
 
     lambda_: Joint3 = option((3.0, 6.0, 6.0), check=positive, doc="sliding slope, 1/s")
+    tuning: TuningSpec = section(TuningSpec)
+
+
+@dataclass(frozen=True)
+class _SlidingSpec(_SurfaceSpec):
+    """Gains of the model-based sliding-mode laws, in the paper's symbols."""
+
     K: Joint3 = option((30.0, 30.0, 30.0), check=positive, doc="switching gain, N m")
     A: Joint3 = option((30.0, 30.0, 30.0), check=nonnegative,
                        doc="linear surface gain, N m s/rad")
@@ -214,7 +247,55 @@ class ComputedTorqueSpec(_SampledControllerSpec):
     Kd: Joint3 = option((20.0, 20.0, 20.0), check=positive, doc="1/s (critically damped)")
 
 
-ControllerSpec = BoundaryLayerSpec | SmcSpec | PdGravitySpec | ComputedTorqueSpec
+@dataclass(frozen=True)
+class FuzzySetsSpec:
+    """The fuzzy partitions of the estimators' inputs (n sets over each universe)."""
+
+    sets: int = option(5, check=at_least(2), doc="fuzzy sets per input")
+    membership: Literal["triangular", "gaussian"] = option(
+        "triangular", doc="triangular (a partition of unity) or gaussian")
+    q_range: tuple[float, float] = option((-3.2, 3.2), check=_ordered_range,
+                                          doc="universe of q, rad")
+    qd_range: tuple[float, float] = option((-4.0, 4.0), check=_ordered_range,
+                                           doc="universe of qd (F1), rad/s")
+    qddr_range: tuple[float, float] = option((-60.0, 60.0), check=_ordered_range,
+                                             doc="universe of qdd_r (F2), rad/s^2")
+    qdd_range: tuple[float, float] = option((-60.0, 60.0), check=_ordered_range,
+                                            doc="universe of qdd (F3), rad/s^2")
+
+
+def _estimator_names(value: Any) -> str | None:
+    bad = [v for v in value if v not in ("F1", "F2", "F3")]
+    if bad or not value or len(set(value)) != len(value):
+        return f"must be a non-empty list of distinct F1, F2, F3, got {value}"
+    return None
+
+
+@dataclass(frozen=True)
+class FuzzySmcSpec(_SurfaceSpec):
+    """MIMO adaptive fuzzy-estimator SMC, eqs. 91 to 95."""
+
+    type: Literal["fuzzy_smc"] = "fuzzy_smc"
+    KD: Joint3 = option((30.0, 30.0, 30.0), check=nonnegative,
+                        doc="linear gain K_D on s, N m s/rad")
+    W: Joint3 = option((30.0, 30.0, 30.0), check=nonnegative,
+                       doc="switching gain W, N m")
+    phi: Joint3 = option((0.1, 0.1, 0.1), check=positive, doc="boundary-layer width, rad/s")
+    Gamma: Joint3 = option((50.0, 50.0, 50.0), check=nonnegative,
+                           doc="adaptation gain per joint, N m s^-1 per rad/s")
+    sigma: float = option(0.0, check=nonnegative, doc="sigma-modification rate, 1/s")
+    theta_max: float = option(200.0, check=positive, doc="bound on every |theta|, N m")
+    estimators: list[str] = option(["F1", "F2", "F3"], check=_estimator_names,
+                                   doc="F1 (q, qd), F2 (q, qdd_r), F3 (q, qdd)")
+    fuzzy: FuzzySetsSpec = section(FuzzySetsSpec)
+    accel_cutoff: float = option(20.0, check=positive,
+                                 doc="low-pass cutoff of the qdd estimate, Hz")
+    model_free: bool = option(False, doc="drop M^ qdd_r + C^ qd_r + G^ (only F, K_D, W)")
+    adapt: bool = option(True, doc="adapt theta (false: theta stays 0)")
+
+
+ControllerSpec = (BoundaryLayerSpec | SmcSpec | PdGravitySpec | ComputedTorqueSpec
+                  | FuzzySmcSpec)
 
 
 # --- simulation, metrics, output --------------------------------------------------------------

@@ -30,24 +30,27 @@ from pumactl.runner import RunOutcome
 TIMESERIES_SIGNALS = ("q_d", "q", "qd", "e", "s", "tau", "disturbance")
 
 
-def timeseries_header() -> list[str]:
-    return ["t"] + [f"{name}{j}" for name in TIMESERIES_SIGNALS for j in (1, 2, 3)]
+def timeseries_header(extras: tuple[str, ...] = ()) -> list[str]:
+    """Column names: t, the fixed signals per joint, then the controller's own signals."""
+    names = TIMESERIES_SIGNALS + tuple(extras)
+    return ["t"] + [f"{name}{j}" for name in names for j in (1, 2, 3)]
 
 
 def timeseries_table(outcome: RunOutcome, run: int = 0) -> np.ndarray:
-    """The time series of run ``run`` as a (T, 22) array, columns per :func:`timeseries_header`."""
+    """The time series of run ``run`` as a (T, 22 + 3 x extras) array, columns per
+    :func:`timeseries_header` with the result's extras."""
     r = outcome.result
     q_d = r.q_d if r.q_d.ndim == 2 else r.q_d[:, run]
     q = r.q[:, run]
     return np.column_stack([r.t, q_d, q, r.qd[:, run], q - q_d, r.s[:, run], r.tau[:, run],
-                            r.disturbance[:, run]])
+                            r.disturbance[:, run], *(x[:, run] for x in r.extras.values())])
 
 
-def write_timeseries(path: Path, table: np.ndarray) -> None:
+def write_timeseries(path: Path, table: np.ndarray, extras: tuple[str, ...] = ()) -> None:
     # A fixed format with 12 significant digits: the same config and seed give
     # a byte-identical file.
-    np.savetxt(path, table, fmt="%.12g", delimiter=",", header=",".join(timeseries_header()),
-               comments="")
+    np.savetxt(path, table, fmt="%.12g", delimiter=",",
+               header=",".join(timeseries_header(extras)), comments="")
 
 
 def git_sha() -> str | None:
@@ -135,7 +138,8 @@ def write_run(
         (tmp / "metrics.json").write_text(
             json.dumps(outcome.metrics.for_run(0), indent=2) + "\n", encoding="utf-8")
         if timeseries:
-            write_timeseries(tmp / "timeseries.csv", timeseries_table(outcome))
+            write_timeseries(tmp / "timeseries.csv", timeseries_table(outcome),
+                             tuple(outcome.result.extras))
         if plots:
             from pumactl.plots import write_figures  # matplotlib is slow to import
             write_figures(outcome.result, tmp / "figures", title=outcome.scenario.name)

@@ -111,6 +111,47 @@ if numba is not None:
                 rhs[i] -= visc[i] * v[i] + coul[i] * math.tanh(v[i] / cvel)
         _solve3(out, rhs, a)
 
+    @njit(cache=True, error_model="numpy")
+    def fuzzy_estimate(theta, q, x, s, q_low, q_inv, x_low, x_inv, n_sets, gain_dt, decay,
+                       theta_max, adapt, F):
+        """The triangular fuzzy estimator bank of FuzzyEstimatorSMC, compiled.
+
+        theta (N, E, 3, M) is updated in place; F (N, 3) receives the output. The
+        arithmetic is that of ``FuzzyEstimatorSMC._estimate_sparse``.
+        """
+        n_runs, n_est = x.shape[0], x.shape[1]
+        top = n_sets - 1
+        for i in range(n_runs):
+            for j in range(3):
+                u = min(max((q[i, j] - q_low) * q_inv, 0.0), top)
+                iq = min(int(u), top - 1)
+                tq = u - iq
+                acc = 0.0
+                for e in range(n_est):
+                    v = min(max((x[i, e, j] - x_low[e]) * x_inv[e], 0.0), top)
+                    ix = min(int(v), top - 1)
+                    tx = v - ix
+                    r = iq * n_sets + ix
+                    w00 = (1.0 - tq) * (1.0 - tx)
+                    w01 = (1.0 - tq) * tx
+                    w10 = tq * (1.0 - tx)
+                    w11 = tq * tx
+                    th = theta[i, e, j]
+                    acc += (th[r] * w00 + th[r + 1] * w01 + th[r + n_sets] * w10
+                            + th[r + n_sets + 1] * w11)
+                    if adapt:
+                        if decay[i, j] != 1.0:
+                            for m in range(th.shape[0]):
+                                th[m] *= decay[i, j]
+                        g = gain_dt[i, j] * s[i, j]
+                        th[r] = min(max(th[r] - g * w00, -theta_max), theta_max)
+                        th[r + 1] = min(max(th[r + 1] - g * w01, -theta_max), theta_max)
+                        th[r + n_sets] = min(max(th[r + n_sets] - g * w10, -theta_max),
+                                             theta_max)
+                        th[r + n_sets + 1] = min(max(th[r + n_sets + 1] - g * w11,
+                                                     -theta_max), theta_max)
+                F[i, j] = acc
+
     @njit(cache=True, nogil=True, error_model="numpy")
     def _loop(t, rate, substeps, pk, pj, pw, visc, coul, cvel, friction, mk, mj, mw,
               law, lam, K, A, inv_phi, Kp, Kd, velocity_difference,
@@ -254,6 +295,8 @@ def _kernel_law(controller) -> tuple[str, dict] | None:
 
     c = controller
     kind = type(c)
+    if getattr(c, "tuner", None) is not None:  # lambda changes online: the numpy loop
+        return None
     if kind is SMC:
         return "smc", {"lambda": c.lambda_, "K": c.K, "A": c.A}
     if kind is BoundaryLayerSMC:

@@ -139,6 +139,11 @@ def _convert(tp: Any, value: Any, path: str) -> Any:
         return _joint3(value, path)
     if tp == JointFlags:
         return _joint_flags(value, path)
+    if origin is tuple and all(a is float for a in get_args(tp)):
+        n = len(get_args(tp))
+        if not isinstance(value, list | tuple) or len(value) != n:
+            raise _Invalid(path, f"expected a list of {n} numbers, got {_describe(value)}")
+        return tuple(_float(v, f"{path}[{i}]") for i, v in enumerate(value))
     if origin in (Union, types.UnionType):
         return _convert_union(get_args(tp), value, path)
     if origin is Literal:
@@ -316,6 +321,8 @@ def _type_name(tp: Any) -> str:
         return "float or [3 floats]"
     if tp == JointFlags:
         return "bool or [3 bools]"
+    if get_origin(tp) is tuple:
+        return f"[{len(get_args(tp))} floats]"
     if get_origin(tp) is Literal:
         return " | ".join(map(str, get_args(tp)))
     if get_origin(tp) in (Union, types.UnionType):

@@ -13,7 +13,7 @@ with the time and joint; it is frozen there, and the other runs go on.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -59,6 +59,8 @@ class SimResult:
     diverged_time : (N,) s, NaN when the run did not diverge
     diverged_joint : (N,) joint number 1..3, 0 when the run did not diverge
     valid : (N,) number of valid samples in each run
+    extras : name -> (T, N, 3), the controller's own signals (e.g. ``lambda`` when
+        it is tuned, the estimator output ``F`` and ``theta_norm``)
     """
 
     t: np.ndarray
@@ -74,6 +76,7 @@ class SimResult:
     diverged_time: np.ndarray
     diverged_joint: np.ndarray
     valid: np.ndarray
+    extras: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def batch_size(self) -> int:
@@ -135,6 +138,7 @@ def simulate(
     controller.reset(n)
 
     rec_q, rec_v, rec_tau, rec_s = (np.full((T, n, 3), np.nan) for _ in range(4))
+    extras: dict[str, np.ndarray] = {}  # the controller's own signals (lambda, F, ...)
     dist = disturbance.at_samples()
     torque_dist = dist if disturbance.inject == "torque" else None
     position_dist = dist if disturbance.inject == "position" else None
@@ -156,10 +160,14 @@ def simulate(
         if torque_limit is not None:
             tau = np.clip(tau, -torque_limit, torque_limit)
         rec_q[k], rec_v[k], rec_tau[k], rec_s[k] = q, v, tau, s
+        for name, value in controller.signals().items():
+            if name not in extras:
+                extras[name] = np.full((T, n, 3), np.nan)
+            extras[name][k] = value
         if not alive.all():
             # A dead run's frozen state still goes through the batch arithmetic
             # (it needs a value); its records stay NaN.
-            for rec in (rec_q, rec_v, rec_tau, rec_s):
+            for rec in (rec_q, rec_v, rec_tau, rec_s, *extras.values()):
                 rec[k, ~alive] = np.nan
         if k == T - 1:
             break
@@ -183,7 +191,7 @@ def simulate(
     status = np.where(alive, "ok", "diverged")
     return SimResult(t, rec_q, rec_v, ref_q, ref_qd, rec_tau, rec_s,
                      np.where(np.isnan(rec_q), np.nan, dist), disturbance.inject,
-                     status, diverged_time, diverged_joint, valid)
+                     status, diverged_time, diverged_joint, valid, extras)
 
 
 def _mark_diverged(newly, q, v, bounds, t_next, k_next, diverged_time, diverged_joint,

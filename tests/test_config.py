@@ -57,7 +57,7 @@ def test_scalar_gain_broadcasts_and_list_is_per_joint(tmp_path):
     ("controller: {Kgain: 3}", "controller.Kgain", "unknown key"),
     ("controller: {type: pid}", "controller.type", "must be one of"),
     ("controller: {type: smc, phi: 0.1}", "controller.phi",
-     "not a key of type 'smc' (it belongs to boundary_layer)"),
+     "not a key of type 'smc' (it belongs to boundary_layer"),
     ("bogus: 1", "bogus", "unknown key"),
     ("sim: {duration: 0}", "sim.duration", "must be positive"),
     ("sim: {substeps: 0}", "sim.substeps", "at least 1"),
@@ -119,7 +119,7 @@ def test_resolved_config_round_trips(tmp_path):
     s = load_text(tmp_path, (CONFIGS / "step_noise.yaml").read_text())
     text = yaml.safe_dump(config.resolved_dict(s), sort_keys=False)
     assert config.from_dict(yaml.safe_load(text)) == s
-    assert "lambda:" in text and "lambda_" not in text
+    assert "\n  lambda:" in text and "lambda_:" not in text
 
 
 def test_every_key_is_documented():

@@ -10,18 +10,22 @@ from pumactl.config import (
     BoundaryLayerSpec,
     ComputedTorqueSpec,
     ControllerSpec,
+    FuzzySmcSpec,
     PdGravitySpec,
     SmcSpec,
 )
 from pumactl.controllers.base import Controller, ControlOutput, SampledController
 from pumactl.controllers.boundary_layer import BoundaryLayerSMC
 from pumactl.controllers.computed_torque import ComputedTorque
+from pumactl.controllers.fuzzy_smc import FuzzyEstimatorSMC
 from pumactl.controllers.pd_gravity import PDGravity
 from pumactl.controllers.smc import SlidingModeController
+from pumactl.controllers.tuning import LambdaTuner
+from pumactl.fuzzy import Partition
 from pumactl.plant.puma560 import Puma560
 
-__all__ = ["BoundaryLayerSMC", "ComputedTorque", "ControlOutput", "Controller", "PDGravity",
-           "SampledController", "SlidingModeController", "make"]
+__all__ = ["BoundaryLayerSMC", "ComputedTorque", "ControlOutput", "Controller",
+           "FuzzyEstimatorSMC", "PDGravity", "SampledController", "SlidingModeController", "make"]
 
 
 def make(specs: ControllerSpec | Sequence[ControllerSpec], model: Puma560) -> Controller:
@@ -40,12 +44,47 @@ def make(specs: ControllerSpec | Sequence[ControllerSpec], model: Puma560) -> Co
         return {name: np.array([getattr(s, name) for s in specs]) for name in names}
 
     base = dict(model=model, rate=first.rate, velocity=first.velocity)
+    if isinstance(first, BoundaryLayerSpec | SmcSpec | FuzzySmcSpec):
+        base["tuner"] = _tuner(specs)
     if isinstance(first, BoundaryLayerSpec):
         return BoundaryLayerSMC(**gains("lambda_", "K", "A", "phi"), **base)
     if isinstance(first, SmcSpec):
         return SlidingModeController(**gains("lambda_", "K", "A"), **base)
+    if isinstance(first, FuzzySmcSpec):
+        shared = {(s.sigma, s.theta_max, tuple(s.estimators), s.fuzzy, s.accel_cutoff,
+                   s.model_free, s.adapt) for s in specs}
+        if len(shared) > 1:
+            raise ValueError("a batch of fuzzy_smc controllers must share sigma, theta_max, "
+                             "estimators, fuzzy sets, accel_cutoff, model_free and adapt")
+        fz = first.fuzzy
+        part = {"q": Partition(*fz.q_range, fz.sets, fz.membership),
+                "F1": Partition(*fz.qd_range, fz.sets, fz.membership),
+                "F2": Partition(*fz.qddr_range, fz.sets, fz.membership),
+                "F3": Partition(*fz.qdd_range, fz.sets, fz.membership)}
+        return FuzzyEstimatorSMC(**gains("lambda_", "KD", "W", "phi", "Gamma"),
+                                 sigma=first.sigma, theta_max=first.theta_max, partitions=part,
+                                 estimators=first.estimators, accel_cutoff=first.accel_cutoff,
+                                 model_free=first.model_free, adapt=first.adapt, **base)
     if isinstance(first, PdGravitySpec):
         return PDGravity(**gains("Kp", "Kd"), **base)
     if isinstance(first, ComputedTorqueSpec):
         return ComputedTorque(**gains("Kp", "Kd"), **base)
     raise TypeError(f"no controller for spec {first!r}")
+
+
+def _tuner(specs) -> LambdaTuner | None:
+    """The lambda tuner of a batch (enabled for all members or none), or None."""
+    first = specs[0].tuning
+    if any(s.tuning.enabled != first.enabled for s in specs):
+        raise ValueError("a batch must enable lambda tuning for all members or none")
+    if not first.enabled:
+        return None
+    shared = {(s.tuning.rate, s.tuning.r_min, s.tuning.alpha_min, s.tuning.alpha_max)
+              for s in specs}
+    if len(shared) > 1:
+        raise ValueError("a batch must share the tuning rate, r_min and alpha clamps")
+    return LambdaTuner(lambda0=np.array([s.lambda_ for s in specs]),
+                       every=round(specs[0].rate / first.rate), r_min=first.r_min,
+                       alpha_min=first.alpha_min, alpha_max=first.alpha_max,
+                       lambda_min=np.array([s.tuning.lambda_min for s in specs]),
+                       lambda_max=np.array([s.tuning.lambda_max for s in specs]))

@@ -72,6 +72,15 @@ class SampledController:
         """The control law proper, on (N, 3) arrays; ``e = q - q_d``."""
         raise NotImplementedError
 
+    def signals(self) -> dict[str, np.ndarray]:
+        """Internal signals of the last step to record, name -> (N, 3) (e.g. lambda, F)."""
+        return {}
+
+
+def sliding_reference(lam, e, edot, qd_d, qdd_d):
+    """s = edot + lambda e, qd_r = qd_d - lambda e, qdd_r = qdd_d - lambda edot (eqs. 62-64)."""
+    return edot + lam * e, qd_d - lam * e, qdd_d - lam * edot
+
 
 def per_joint(value, name: str) -> np.ndarray:
     """A gain as an array broadcastable to (N, 3): a scalar, (3,) or (N, 3)."""

@@ -14,7 +14,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from pumactl.controllers.base import ControlOutput, SampledController, mat_vec, per_joint
+from pumactl.controllers.base import (
+    ControlOutput,
+    SampledController,
+    mat_vec,
+    per_joint,
+    sliding_reference,
+)
+from pumactl.controllers.tuning import LambdaTuner
 
 
 class SlidingModeController(SampledController):
@@ -28,25 +35,41 @@ class SlidingModeController(SampledController):
         Switching gain (N m), positive.
     A : array_like
         Linear gain on s (N m s/rad), zero or positive.
+    tuner : LambdaTuner, optional
+        Online tuning of lambda (eqs. 104-106); lambda is then recorded.
     **base
         ``model``, ``rate``, ``velocity`` of :class:`SampledController`.
     """
 
-    def __init__(self, *, lambda_, K, A, **base) -> None:
+    def __init__(self, *, lambda_, K, A, tuner: LambdaTuner | None = None, **base) -> None:
         super().__init__(**base)
         self.lambda_ = per_joint(lambda_, "lambda")
         self.K = per_joint(K, "K")
         self.A = per_joint(A, "A")
+        self.tuner = tuner
+        self._lam = self.lambda_
+
+    def reset(self, n: int) -> None:
+        super().reset(n)
+        if self.tuner is not None:
+            self.tuner.reset(n)
+
+    def slope(self, e, edot) -> np.ndarray:
+        """lambda at this sample: fixed, or from the tuner."""
+        self._lam = self.lambda_ if self.tuner is None else self.tuner.update(e, edot)
+        return self._lam
+
+    def signals(self) -> dict[str, np.ndarray]:
+        if self.tuner is None:
+            return {}
+        return {"lambda": self._lam}
 
     def switching(self, s: np.ndarray) -> np.ndarray:
         """sgn(s), with sgn(0) = 0 as in the paper."""
         return np.sign(s)
 
     def law(self, q, qd, e, edot, qd_d, qdd_d) -> ControlOutput:
-        lam = self.lambda_
-        s = edot + lam * e
-        qd_r = qd_d - lam * e
-        qdd_r = qdd_d - lam * edot
+        s, qd_r, qdd_r = sliding_reference(self.slope(e, edot), e, edot, qd_d, qdd_d)
         M, Gam, G = self.model.terms(q)
         tau = (mat_vec(M, qdd_r) + self.model.coriolis_from(Gam, qd, qd_r) + G
                - self.A * s - self.K * self.switching(s))

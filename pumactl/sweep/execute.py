@@ -24,7 +24,7 @@ from pumactl.io import timeseries_table
 from pumactl.sweep.spec import Run, SweepPlan
 from pumactl.sweep.store import RunStore
 
-Result = tuple[dict, "np.ndarray | None"]
+Result = tuple[dict, "tuple[np.ndarray, tuple[str, ...]] | None"]  # record, (table, extras)
 
 
 def run_chunk(scenarios: Sequence[Scenario], keep: Sequence[bool],
@@ -42,7 +42,8 @@ def run_chunk(scenarios: Sequence[Scenario], keep: Sequence[bool],
             "metrics": outcome.metrics.for_run(i),
             "plant_params": _row(outcome.setup.plant.params.values, i),
         }
-        out.append((record, timeseries_table(outcome, i) if keep[i] else None))
+        table = timeseries_table(outcome, i) if keep[i] else None
+        out.append((record, None if table is None else (table, tuple(r.extras))))
     return out
 
 

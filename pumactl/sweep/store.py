@@ -35,12 +35,13 @@ class RunStore:
             return set()
         return {p.stem for p in self.runs.glob("*.json")}
 
-    def save(self, record: dict, table: np.ndarray | None) -> None:
-        """Write one run's record (and time series) atomically; the record goes last."""
+    def save(self, record: dict, series: tuple[np.ndarray, tuple[str, ...]] | None) -> None:
+        """Write one run's record (and time series, with the names of its extra
+        signals) atomically; the record goes last."""
         rid = record["run_id"]
-        if table is not None:
+        if series is not None:
             tmp = self.timeseries / f".{rid}.csv.tmp"
-            write_timeseries(tmp, table)
+            write_timeseries(tmp, *series)
             os.replace(tmp, self.timeseries / f"{rid}.csv")
         tmp = self.runs / f".{rid}.json.tmp"
         tmp.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")

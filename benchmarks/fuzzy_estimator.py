@@ -1,0 +1,48 @@
+"""Cost of the fuzzy estimator per control step: firing strengths of the three
+estimators F1, F2, F3 for 3 joints, their output F, and one adaptation step.
+
+Default sets (5 per input: 25 rules per estimator and joint, 75 per joint).
+Prints JSON with microseconds per step for a single run and per run per step
+for a batch of 1,000.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from pumactl import config, controllers
+from pumactl.plant import Puma560
+
+
+def per_step_us(n: int, steps: int) -> float:
+    spec = config.from_dict({"controller": {"type": "fuzzy_smc"}}).controller
+    ctrl = controllers.make(spec, Puma560())
+    ctrl.reset(n)
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-1, 1, (n, 3))
+    x = rng.uniform(-2, 2, (n, 3, 3))
+    s = rng.uniform(-0.1, 0.1, (n, 3))
+    for _ in range(10):
+        ctrl.estimate(q, x, s)
+    best = np.inf
+    for _ in range(5):  # best of 5 repeats, against machine noise
+        start = time.perf_counter()
+        for _ in range(steps):
+            ctrl.estimate(q, x, s)
+        best = min(best, (time.perf_counter() - start) / steps)
+    return best * 1e6, ctrl.rules_per_joint()
+
+
+def main() -> None:
+    single, rules = per_step_us(1, 2000)
+    batch, _ = per_step_us(1000, 50)
+    print(json.dumps({"rules_per_joint": rules, "rules_per_joint_total": sum(rules.values()),
+                      "single_run_us_per_step": round(single, 2),
+                      "batch_1000_us_per_run_per_step": round(batch / 1000, 3)}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
