@@ -293,6 +293,12 @@ class FuzzySmcSpec(_SurfaceSpec):
     model_free: bool = option(False, doc="drop M^ qdd_r + C^ qd_r + G^ (only F, K_D, W)")
     adapt: bool = option(True, doc="adapt theta (false: theta stays 0)")
 
+    def __post_init__(self) -> None:
+        if self.sigma * max(self.Gamma) / self.rate >= 1.0:
+            # the discrete sigma-modification multiplies theta by 1 - sigma Gamma / rate
+            raise ValueError(f"sigma: sigma x Gamma / rate = "
+                             f"{self.sigma * max(self.Gamma) / self.rate:g} must be below 1")
+
 
 ControllerSpec = (BoundaryLayerSpec | SmcSpec | PdGravitySpec | ComputedTorqueSpec
                   | FuzzySmcSpec)

@@ -74,6 +74,11 @@ def test_scalar_gain_broadcasts_and_list_is_per_joint(tmp_path):
     ("plant: {uncertainty: {mode: corner, corner: {I1: 2}}}", "plant.uncertainty.corner",
      "-1, 0 or +1"),
     ("output: {plots: yes please}", "output.plots", "true or false"),
+    ("controller: {type: fuzzy_smc, sigma: 100, Gamma: 50}", "controller.sigma", "below 1"),
+    ("controller: {type: fuzzy_smc, estimators: [F1, F4]}", "controller.estimators", "F1, F2"),
+    ("controller: {type: fuzzy_smc, fuzzy: {q_range: [1, -1]}}", "controller.fuzzy.q_range",
+     "low < high"),
+    ("controller: {tuning: {alpha_min: 1.1}}", "controller.tuning.alpha_min", "contain 1"),
     ("seed: true", "seed", "expected an integer"),
     ("controller: 5", "controller", "expected a mapping"),
 ])
