@@ -3,7 +3,8 @@ estimators F1, F2, F3 for 3 joints, their output F, and one adaptation step.
 
 Default sets (5 per input: 25 rules per estimator and joint, 75 per joint).
 Prints JSON with microseconds per step for a single run and per run per step
-for a batch of 1,000.
+for a batch of 1,000, for the compiled estimator (numba, the default) and the
+vectorised numpy form (the fallback without numba).
 """
 
 from __future__ import annotations
@@ -17,9 +18,10 @@ from pumactl import config, controllers
 from pumactl.plant import Puma560
 
 
-def per_step_us(n: int, steps: int) -> float:
+def per_step_us(n: int, steps: int, compiled: bool) -> tuple[float, dict]:
     spec = config.from_dict({"controller": {"type": "fuzzy_smc"}}).controller
     ctrl = controllers.make(spec, Puma560())
+    ctrl.compiled = compiled
     ctrl.reset(n)
     rng = np.random.default_rng(0)
     q = rng.uniform(-1, 1, (n, 3))
@@ -37,11 +39,14 @@ def per_step_us(n: int, steps: int) -> float:
 
 
 def main() -> None:
-    single, rules = per_step_us(1, 2000)
-    batch, _ = per_step_us(1000, 50)
+    out = {}
+    for compiled, name in ((True, "compiled"), (False, "numpy")):
+        single, rules = per_step_us(1, 2000, compiled)
+        batch, _ = per_step_us(1000, 50, compiled)
+        out[name] = {"single_run_us_per_step": round(single, 2),
+                     "batch_1000_us_per_run_per_step": round(batch / 1000, 3)}
     print(json.dumps({"rules_per_joint": rules, "rules_per_joint_total": sum(rules.values()),
-                      "single_run_us_per_step": round(single, 2),
-                      "batch_1000_us_per_run_per_step": round(batch / 1000, 3)}, indent=2))
+                      **out}, indent=2))
 
 
 if __name__ == "__main__":

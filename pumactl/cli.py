@@ -159,6 +159,40 @@ def sweep(
         raise typer.Exit(EXIT_DIVERGED)
 
 
+@app.command()
+def reproduce(
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Output folder (default: results/reproduce/<time>).")] = None,
+    quick: Annotated[bool, typer.Option(
+        "--quick", help="Short runs and 3 seeds: a smoke test, not the figures to quote.")]
+        = False,
+    workers: Annotated[int | None, typer.Option("--workers", min=1,
+                                                help="Worker processes.")] = None,
+    executor: Annotated[str, typer.Option("--executor",
+                                          help="process, dask or serial.")] = "process",
+) -> None:
+    """Regenerate the paper's Table 3 and Figs. 5, 7, 9: REPRODUCTION.md, CSV and figures."""
+    import datetime as _dt
+
+    from pumactl import reproduce as rep
+
+    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+    folder = out if out is not None else Path("results") / "reproduce" / stamp
+    if folder.exists() and any(folder.iterdir()):
+        raise _fail(f"{folder}: the folder exists and is not empty; choose another --out")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        experiments = rep.run_all(folder, quick=quick, executor=executor, workers=workers,
+                                  progress=lambda text: typer.echo(text, err=True))
+        report = rep.write_report(experiments, folder, quick=quick)
+    except PumactlError as err:
+        raise _fail(str(err)) from None
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    typer.echo(f"report: {report}")
+
+
 class _progress:
     """A rich progress bar (runs done, rate, ETA), or nothing."""
 

@@ -56,10 +56,10 @@ def batch_key(s: Scenario) -> tuple:
     """What members of one batch must share: the structure of the simulation loop."""
     d = s.disturbance
     noise = (d.type, getattr(d, "inject", None), getattr(d, "sample_time", None))
-    return (s.sim.duration, s.sim.integrator, s.sim.substeps, s.sim.engine, s.sim.rtol, s.sim.atol,
-            s.sim.max_abs_q, s.sim.max_abs_qd, s.controller.type, s.controller.rate,
-            s.controller.velocity, s.trajectory.type, noise, s.plant.coulomb_velocity,
-            s.plant.torque_limit is None, s.metrics)
+    return (s.sim.duration, s.sim.integrator, s.sim.substeps, s.sim.engine, s.sim.rtol,
+            s.sim.atol, s.sim.max_abs_q, s.sim.max_abs_qd,
+            controllers.structure_key(s.controller), s.trajectory.type, noise,
+            s.plant.coulomb_velocity, s.plant.torque_limit is None, s.metrics)
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,18 @@ __all__ = ["BoundaryLayerSMC", "ComputedTorque", "ControlOutput", "Controller",
            "FuzzyEstimatorSMC", "PDGravity", "SampledController", "SlidingModeController", "make"]
 
 
+def structure_key(spec: ControllerSpec) -> tuple:
+    """What controllers of one batch must share (the rest, the gains, may differ)."""
+    key: tuple = (spec.type, spec.rate, spec.velocity)
+    tuning = getattr(spec, "tuning", None)
+    if tuning is not None:
+        key += (tuning.enabled, tuning.rate, tuning.r_min, tuning.alpha_min, tuning.alpha_max)
+    if isinstance(spec, FuzzySmcSpec):
+        key += (spec.sigma, spec.theta_max, tuple(spec.estimators), spec.fuzzy,
+                spec.accel_cutoff, spec.model_free, spec.adapt)
+    return key
+
+
 def make(specs: ControllerSpec | Sequence[ControllerSpec], model: Puma560) -> Controller:
     """The controller for one spec, or for a batch of specs of one type and rate.
 
@@ -36,9 +48,9 @@ def make(specs: ControllerSpec | Sequence[ControllerSpec], model: Puma560) -> Co
     """
     specs = [specs] if not isinstance(specs, Sequence) else list(specs)
     first = specs[0]
-    if any((s.type, s.rate, s.velocity) != (first.type, first.rate, first.velocity)
-           for s in specs):
-        raise ValueError("a batch of controllers must share type, rate and velocity source")
+    if any(structure_key(s) != structure_key(first) for s in specs):
+        raise ValueError("a batch of controllers must share type, rate, velocity source, "
+                         "tuning settings and (fuzzy_smc) the estimator structure")
 
     def gains(*names: str) -> dict[str, np.ndarray]:
         return {name: np.array([getattr(s, name) for s in specs]) for name in names}
@@ -51,11 +63,6 @@ def make(specs: ControllerSpec | Sequence[ControllerSpec], model: Puma560) -> Co
     if isinstance(first, SmcSpec):
         return SlidingModeController(**gains("lambda_", "K", "A"), **base)
     if isinstance(first, FuzzySmcSpec):
-        shared = {(s.sigma, s.theta_max, tuple(s.estimators), s.fuzzy, s.accel_cutoff,
-                   s.model_free, s.adapt) for s in specs}
-        if len(shared) > 1:
-            raise ValueError("a batch of fuzzy_smc controllers must share sigma, theta_max, "
-                             "estimators, fuzzy sets, accel_cutoff, model_free and adapt")
         fz = first.fuzzy
         part = {"q": Partition(*fz.q_range, fz.sets, fz.membership),
                 "F1": Partition(*fz.qd_range, fz.sets, fz.membership),
@@ -74,15 +81,9 @@ def make(specs: ControllerSpec | Sequence[ControllerSpec], model: Puma560) -> Co
 
 def _tuner(specs) -> LambdaTuner | None:
     """The lambda tuner of a batch (enabled for all members or none), or None."""
-    first = specs[0].tuning
-    if any(s.tuning.enabled != first.enabled for s in specs):
-        raise ValueError("a batch must enable lambda tuning for all members or none")
+    first = specs[0].tuning  # shared by the batch: see structure_key
     if not first.enabled:
         return None
-    shared = {(s.tuning.rate, s.tuning.r_min, s.tuning.alpha_min, s.tuning.alpha_max)
-              for s in specs}
-    if len(shared) > 1:
-        raise ValueError("a batch must share the tuning rate, r_min and alpha clamps")
     return LambdaTuner(lambda0=np.array([s.lambda_ for s in specs]),
                        every=round(specs[0].rate / first.rate), r_min=first.r_min,
                        alpha_min=first.alpha_min, alpha_max=first.alpha_max,

@@ -115,8 +115,12 @@ def run_id(scenario: Scenario) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def load(path: str | Path) -> SweepPlan:
+def load(path: str | Path, *, extra_set: dict[str, Any] | None = None,
+         max_samples: int | None = None) -> SweepPlan:
     """Read a sweep spec and expand it into validated runs.
+
+    ``extra_set`` adds overrides for every run (after the spec's ``set``) and
+    ``max_samples`` caps the Monte Carlo samples: the short form of a sweep.
 
     Raises
     ------
@@ -125,7 +129,14 @@ def load(path: str | Path) -> SweepPlan:
         whose overrides make an invalid scenario, the run's index and values.
     """
     path = Path(path)
-    spec: SweepSpec = build(SweepSpec, config.read_yaml(path), str(path))
+    raw = config.read_yaml(path)
+    if extra_set:
+        raw["set"] = {**(raw.get("set") or {}), **extra_set}
+    if max_samples is not None:
+        mc = dict(raw.get("monte_carlo") or {})
+        mc["samples"] = min(int(mc.get("samples", 1)), max_samples)
+        raw["monte_carlo"] = mc
+    spec: SweepSpec = build(SweepSpec, raw, str(path))
     if not spec.base:
         raise ConfigError(str(path), "base", "a sweep needs a base scenario file")
     base_path = (path.parent / spec.base)
