@@ -225,6 +225,36 @@ def _claim(exp: Experiment) -> list[str]:
     return lines
 
 
+def claims_table(exp: dict[str, Experiment]) -> list[str]:
+    """The paper's qualitative claims, what we measured, and notes."""
+    f9, f7 = _groups(exp["fig9"]), _groups(exp["fig7"])
+
+    def mean(recs, col):
+        return float(np.nanmean([np.nan if flatten(r)[col] is None else flatten(r)[col]
+                                 for r in recs]))
+
+    rows = ["| the paper says | we measure | notes |", "| --- | --- | --- |"]
+    if "smc" in f9 and "boundary_layer" in f9:
+        smc, bl = mean(f9["smc"], "s_sign_change_rate_2"), mean(f9["boundary_layer"],
+                                                               "s_sign_change_rate_2")
+        rows.append(f"| both controllers remove chattering with the boundary layer | s sign "
+                    f"changes on joint 2: {_fmt(smc)}/s with sgn, {_fmt(bl)}/s with sat(s/phi)"
+                    f" | Fig. 9; a chattering torque switches at up to the 1 kHz sample rate |")
+    if "boundary_layer" in f7:
+        bl = [np.linalg.norm([flatten(r)[f"ss_rms_error_{j}"] for j in (1, 2, 3)])
+              for r in f7["boundary_layer"]]
+        rows.append(f"| with the disturbance, SMC shows slight oscillations | boundary-layer "
+                    f"SMC, last-10 % RMS error (norm over joints) {_fmt(np.mean(bl))} rad | "
+                    "Fig. 7; noise read as sd = 0.4 x 37.2 N m on the torque (docs/model.md) |")
+    verdicts = _claim(exp["fig7"])
+    for line in verdicts:
+        name = line.split("**")[1]
+        verdict = line.split("The paper's claim (better disturbance rejection) ")[-1].rstrip(".")
+        rows.append(f"| the adaptive fuzzy SMC rejects the disturbance better | {name}: "
+                    f"{verdict} | paired over the noise seeds; details below Fig. 7 |")
+    return rows
+
+
 def _table3_comment(exp: Experiment) -> list[str]:
     worst = max(abs(flatten(r)[f"ss_error_{j}"]) for r in exp.records for j in (1, 2, 3))
     if worst < 1e-6:
@@ -287,6 +317,10 @@ def write_report(experiments: list[Experiment], out: Path, *, quick: bool) -> Pa
         "the joint torque, Christoffel C, signs of eq. 94/95): docs/model.md. The paper gives no",
         "units for its steady-state errors and no final pose, so its numbers cannot be matched",
         "one to one; they are shown beside ours.",
+        "",
+        "## The paper's claims",
+        "",
+        *claims_table(exp),
         "",
         "## Table 3: gain sets of the SMC (boundary layer), step, no disturbance",
         "",
