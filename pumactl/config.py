@@ -92,29 +92,29 @@ class PlantSpec:
 
 # --- trajectories -------------------------------------------------------------------------
 @dataclass(frozen=True)
-class StepSpec:
-    type: Literal["step"] = "step"
+class _PointToPointSpec:
+    """A move from ``start`` to ``final`` that begins at ``t0``."""
+
     start: Joint3 = option((0.0, 0.0, 0.0), doc="initial position, rad")
     final: Joint3 = option(DEFAULT_FINAL, doc="final position, rad")
-    t0: float = option(0.0, check=nonnegative, doc="time of the step, s")
+    t0: float = option(0.0, check=nonnegative, doc="time the move (or the step) starts, s")
 
 
 @dataclass(frozen=True)
-class SmoothStepSpec:
+class StepSpec(_PointToPointSpec):
+    type: Literal["step"] = "step"
+
+
+@dataclass(frozen=True)
+class SmoothStepSpec(_PointToPointSpec):
     type: Literal["smooth_step"] = "smooth_step"
-    start: Joint3 = option((0.0, 0.0, 0.0), doc="initial position, rad")
-    final: Joint3 = option(DEFAULT_FINAL, doc="final position, rad")
-    t0: float = option(0.0, check=nonnegative, doc="start of the move, s")
     time_constant: float = option(0.2, check=positive,
                                   doc="critically damped 2nd-order filter time constant, s")
 
 
 @dataclass(frozen=True)
-class QuinticSpec:
+class QuinticSpec(_PointToPointSpec):
     type: Literal["quintic"] = "quintic"
-    start: Joint3 = option((0.0, 0.0, 0.0), doc="initial position, rad")
-    final: Joint3 = option(DEFAULT_FINAL, doc="final position, rad")
-    t0: float = option(0.0, check=nonnegative, doc="start of the move, s")
     duration: float = option(2.0, check=positive, doc="duration of the move, s")
 
 
