@@ -21,6 +21,8 @@ def main() -> None:
     parser.add_argument("config", nargs="?", default="configs/step_noise.yaml")
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--no-plots", action="store_true")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="passed to pumactl run, e.g. --set sim.engine=numpy")
     args = parser.parse_args()
 
     walls, sims = [], []
@@ -30,6 +32,8 @@ def main() -> None:
             cmd = [sys.executable, "-m", "pumactl", "run", args.config, "--out", str(out)]
             if args.no_plots:
                 cmd.append("--no-plots")
+            for item in args.set:
+                cmd += ["--set", item]
             start = time.perf_counter()
             subprocess.run(cmd, check=True, capture_output=True)
             wall = time.perf_counter() - start
@@ -43,7 +47,8 @@ def main() -> None:
                 "max": round(max(xs), 3)}
 
     print(json.dumps({"command": f"pumactl run {args.config}"
-                      + (" --no-plots" if args.no_plots else ""),
+                      + (" --no-plots" if args.no_plots else "")
+                      + "".join(f" --set {item}" for item in args.set),
                       "runs": args.runs, "wall_s": stats(walls), "simulation_s": stats(sims)},
                      indent=2))
 
