@@ -39,10 +39,20 @@ def available() -> bool:
     return numba is not None
 
 
+# Outputs that equal another by symmetry, (copy, source): M_ji = M_ij and
+# Gamma_ikj = Gamma_ijk. The kernel computes only the sources.
+_MIRRORS = np.array(
+    [(3 * j + i, 3 * i + j) for i in range(3) for j in range(i + 1, 3)]
+    + [(9 + 9 * i + 3 * j + k, 9 + 9 * i + 3 * k + j)
+       for i in range(3) for k in range(3) for j in range(k + 1, 3)], dtype=np.int64)
+
+
 def sparse(W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(basis index, output index, values (Nw, nnz)) of the structural nonzeros of W."""
+    """(basis index, output index, values (Nw, nnz)) of the structural nonzeros of W,
+    without the outputs that :data:`_MIRRORS` copies."""
     W = W if W.ndim == 3 else W[None]
     mask = np.any(W != 0, axis=0)
+    mask[:, _MIRRORS[:, 0]] = False
     k, j = np.nonzero(mask)
     return k.astype(np.int64), j.astype(np.int64), np.ascontiguousarray(W[:, k, j])
 
@@ -51,7 +61,7 @@ if numba is not None:
 
     @njit(cache=True, error_model="numpy")
     def _terms(q, kk, jj, w, phi, out):
-        """out[0:9] = M (row-major), out[9:36] = Gamma_i{jk}, out[36:39] = G."""
+        """out[0:9] = M (row-major), out[9:36] = Gamma_ijk for j <= k, out[36:39] = G."""
         # sin and cos of q2 + q3 and 2 q2 + q3 by the addition theorems: 4 trig
         # calls instead of 8 (agrees with direct evaluation to a few ulp)
         s2, c2 = math.sin(q[1]), math.cos(q[1])
@@ -73,16 +83,23 @@ if numba is not None:
             out[n] = 0.0
         for n in range(kk.shape[0]):
             out[jj[n]] += phi[kk[n]] * w[n]
+        # M is symmetric: copy the lower triangle. The Gamma_ikj (k < j) copies are
+        # skipped: the contractions below read only Gamma_ijk with j <= k.
+        out[3] = out[1]
+        out[6] = out[2]
+        out[7] = out[5]
 
     @njit(cache=True, error_model="numpy")
     def _christoffel_apply(out, v, qd, res):
-        """res_i = sum_jk Gamma_ijk v_j qd_k."""
+        """res_i = sum_jk Gamma_ijk v_j qd_k, using Gamma_ijk = Gamma_ikj (6 terms, not 9)."""
+        p00, p11, p22 = v[0] * qd[0], v[1] * qd[1], v[2] * qd[2]
+        p01 = v[0] * qd[1] + v[1] * qd[0]
+        p02 = v[0] * qd[2] + v[2] * qd[0]
+        p12 = v[1] * qd[2] + v[2] * qd[1]
         for i in range(3):
-            acc = 0.0
-            for j in range(3):
-                for k in range(3):
-                    acc += out[9 + 9 * i + 3 * j + k] * v[j] * qd[k]
-            res[i] = acc
+            g = 9 + 9 * i
+            res[i] = (out[g] * p00 + out[g + 4] * p11 + out[g + 8] * p22
+                      + out[g + 1] * p01 + out[g + 2] * p02 + out[g + 5] * p12)
 
     @njit(cache=True, error_model="numpy")
     def _solve3(m, b, x):
@@ -96,15 +113,25 @@ if numba is not None:
         a20 = m[3] * m[7] - m[4] * m[6]
         a21 = m[1] * m[6] - m[0] * m[7]
         a22 = m[0] * m[4] - m[1] * m[3]
-        det = m[0] * a00 + m[1] * a10 + m[2] * a20
-        x[0] = (a00 * b[0] + a01 * b[1] + a02 * b[2]) / det
-        x[1] = (a10 * b[0] + a11 * b[1] + a12 * b[2]) / det
-        x[2] = (a20 * b[0] + a21 * b[1] + a22 * b[2]) / det
+        inv = 1.0 / (m[0] * a00 + m[1] * a10 + m[2] * a20)  # one division, not three
+        x[0] = (a00 * b[0] + a01 * b[1] + a02 * b[2]) * inv
+        x[1] = (a10 * b[0] + a11 * b[1] + a12 * b[2]) * inv
+        x[2] = (a20 * b[0] + a21 * b[1] + a22 * b[2]) * inv
+
+    @njit(cache=True, error_model="numpy")
+    def _coriolis_vector(out, v, h):
+        """h_i = sum_jk Gamma_ijk v_j v_k, using Gamma_ijk = Gamma_ikj (6 terms, not 9)."""
+        vv00, vv11, vv22 = v[0] * v[0], v[1] * v[1], v[2] * v[2]
+        vv01, vv02, vv12 = 2.0 * v[0] * v[1], 2.0 * v[0] * v[2], 2.0 * v[1] * v[2]
+        for i in range(3):
+            g = 9 + 9 * i
+            h[i] = (out[g] * vv00 + out[g + 4] * vv11 + out[g + 8] * vv22
+                    + out[g + 1] * vv01 + out[g + 2] * vv02 + out[g + 5] * vv12)
 
     @njit(cache=True, error_model="numpy")
     def _accel(q, v, tau, kk, jj, w, visc, coul, cvel, friction, phi, out, h, rhs, a):
         _terms(q, kk, jj, w, phi, out)
-        _christoffel_apply(out, v, v, h)
+        _coriolis_vector(out, v, h)
         for i in range(3):
             rhs[i] = tau[i] - h[i] - out[36 + i]
             if friction:
@@ -282,6 +309,12 @@ if numba is not None:
                     diverged_time[i] = t[k + 1]
                     diverged_joint[i] = bad + 1
                     valid[i] = k + 1
+                    for kk2 in range(k + 1, T):  # nothing is recorded past a divergence
+                        for j in range(3):
+                            rec_q[i, kk2, j] = np.nan
+                            rec_v[i, kk2, j] = np.nan
+                            rec_tau[i, kk2, j] = np.nan
+                            rec_s[i, kk2, j] = np.nan
                     break
 
 
@@ -336,7 +369,7 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
          for name in ("lambda", "K", "A", "inv_phi", "Kp", "Kd")}
     pk, pj, pw = sparse(plant._W)
     mk, mj, mw = sparse(controller.model._W)
-    rec = [np.full((n, T, 3), np.nan) for _ in range(4)]
+    rec = [np.empty((n, T, 3)) for _ in range(4)]  # the kernel writes every entry
     diverged_time = np.full(n, np.nan)
     diverged_joint = np.zeros(n, dtype=np.int64)
     valid = np.full(n, T, dtype=np.int64)
@@ -364,6 +397,8 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
     rec_q, rec_v, rec_tau, rec_s = (np.swapaxes(r, 0, 1) for r in rec)
     status = np.where(np.isnan(diverged_time), "ok", "diverged")
     dist = disturbance.at_samples()
-    return SimResult(t, rec_q, rec_v, reference.q, reference.qd, rec_tau, rec_s,
-                     np.where(np.isnan(rec_q), np.nan, dist), disturbance.inject,
-                     status, diverged_time, diverged_joint.astype(int), valid.astype(int))
+    for i in np.nonzero(valid < T)[0]:
+        dist[valid[i]:, i] = np.nan  # as the records: nothing past a divergence
+    return SimResult(t, rec_q, rec_v, reference.q, reference.qd, rec_tau, rec_s, dist,
+                     disturbance.inject, status, diverged_time, diverged_joint.astype(int),
+                     valid.astype(int))
