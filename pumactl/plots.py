@@ -30,7 +30,8 @@ def _joint_figure(t, series, ylabel: str, title: str) -> Figure:
 
 
 def write_figures(result: SimResult, folder: Path, run: int = 0, title: str = "") -> list[Path]:
-    """Write tracking, error, torque, sliding-surface (and disturbance) PNGs for one run."""
+    """Write tracking, error, torque, sliding-surface PNGs for one run, plus the
+    disturbance and each recorded controller signal (``signal_<name>.png``)."""
     folder.mkdir(parents=True, exist_ok=True)
     t = result.t
     q = result.q[:, run]
@@ -46,6 +47,11 @@ def write_figures(result: SimResult, folder: Path, run: int = 0, title: str = ""
         "sliding_surface": _joint_figure(t, [("s", result.s[:, run], "C4-")], "s (rad/s)",
                                          prefix + "sliding variable s = edot + lambda e"),
     }
+    units = {"lambda": "lambda (1/s)", "F": "F (N m)", "theta_norm": "|theta| (N m)"}
+    for name, values in result.extras.items():
+        figures[f"signal_{name}"] = _joint_figure(
+            t, [(name, values[:, run], "C5-")], units.get(name, name),
+            prefix + f"controller signal {name}")
     if result.inject != "none":
         unit = "N m" if result.inject == "torque" else "rad"
         figures["disturbance"] = _joint_figure(
