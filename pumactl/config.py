@@ -355,6 +355,13 @@ class Scenario:
     output: OutputSpec = section(OutputSpec)
 
     def __post_init__(self) -> None:
+        c = self.controller
+        if self.sim.engine == "numba" and (
+                self.sim.integrator != "rk4" or c.type == "fuzzy_smc"
+                or getattr(c, "tuning", None) is not None and c.tuning.enabled):
+            raise ValueError("sim.engine: the compiled kernel runs the smc, boundary_layer, "
+                             "pd_gravity and computed_torque laws with rk4 and no lambda "
+                             "tuning; use engine auto or numpy")
         period = 1.0 / self.controller.rate
         if period > self.sim.duration:
             raise ValueError(

@@ -127,8 +127,11 @@ def simulate(
             return kernel.simulate_compiled(plant, controller, reference, disturbance,
                                             settings, q0, qd0, torque_limit)
         if settings.engine == "numba":
-            raise ValueError("sim.engine numba: this controller or integrator has no kernel "
-                             "(or numba is not installed)")
+            from pumactl.errors import PumactlError
+
+            raise PumactlError("sim.engine: numba was asked for, but this controller or "
+                               "integrator has no kernel, or numba is not installed "
+                               "(pip install numba)")
     rate = controller.rate
     t = sample_times(settings.duration, rate)
     T = len(t)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from pumactl import config, kernel, runner
+from pumactl.errors import ConfigError
 from pumactl.simulate import simulate
 
 from .test_batch import variants
@@ -74,9 +75,11 @@ def test_position_noise_and_divergence():
 def test_unsupported_laws_fall_back_and_numba_is_refused_for_them():
     s = config.from_dict({"sim": {"duration": 0.1, "integrator": "solve_ivp"}})
     assert runner.run_scenario(s).result.status[0] == "ok"  # auto: numpy
-    with pytest.raises(ValueError, match="no kernel"):
-        runner.run_scenario(config.from_dict({"sim": {"duration": 0.1, "engine": "numba",
-                                                      "integrator": "solve_ivp"}}))
+    for bad in ({"sim": {"engine": "numba", "integrator": "solve_ivp"}},
+                {"sim": {"engine": "numba"}, "controller": {"type": "fuzzy_smc"}},
+                {"sim": {"engine": "numba"}, "controller": {"tuning": {"enabled": True}}}):
+        with pytest.raises(ConfigError, match="sim.engine: the compiled kernel runs"):
+            config.from_dict(bad)
 
 
 def test_without_numba_auto_uses_the_numpy_loop(monkeypatch):

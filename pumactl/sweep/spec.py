@@ -140,7 +140,12 @@ def load(path: str | Path, *, extra_set: dict[str, Any] | None = None,
     if not spec.base:
         raise ConfigError(str(path), "base", "a sweep needs a base scenario file")
     base_path = (path.parent / spec.base)
-    base = config.read_yaml(base_path)
+    try:
+        base = config.read_yaml(base_path)
+    except ConfigError as err:
+        if err.key:  # a problem inside the base file: its own message names it
+            raise
+        raise ConfigError(str(path), "base", f"{base_path}: {err.problem}") from None
     for key, value in spec.set.items():
         config.apply_override(base, key, value, f"{path} (set {key})")
 
