@@ -54,10 +54,13 @@ def heatmap(plan: SweepPlan, records: list[dict], path: Path) -> bool:
     ax.set_yticks(range(len(ys)), [_label(y) for y in ys])
     ax.set_xlabel(keys[1])
     ax.set_ylabel(keys[0])
+    mid = np.nanmean(table) if np.isfinite(table).any() else 0.0
     for i in range(len(ys)):
         for j in range(len(xs)):
             text = "diverged" if np.isnan(table[i, j]) else f"{table[i, j]:.3g}"
-            ax.text(j, i, text, ha="center", va="center", color="w", fontsize=8)
+            # dark text on the bright (high) end of viridis, light text on the dark end
+            color = "k" if np.isfinite(table[i, j]) and table[i, j] > mid else "w"
+            ax.text(j, i, text, ha="center", va="center", color=color, fontsize=8)
     fig.colorbar(im, ax=ax, label="mean overall RMS error (rad)")
     ax.set_title(f"{plan.spec.name}: {METRIC}")
     fig.savefig(path, dpi=100)
