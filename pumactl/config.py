@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -508,8 +508,3 @@ def check_memory(scenario: Scenario, source: str) -> None:
 def resolved_dict(scenario: Scenario) -> dict:
     """The scenario with every default filled in, as plain data (for config.resolved.yaml)."""
     return to_plain(scenario)
-
-
-def with_seed(scenario: Scenario, seed: int) -> Scenario:
-    """A copy of ``scenario`` with a new root seed."""
-    return replace(scenario, seed=seed)

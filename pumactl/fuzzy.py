@@ -74,8 +74,14 @@ def active_pair(partition: Partition, x: np.ndarray) -> tuple[np.ndarray, np.nda
     """
     if partition.shape != "triangular":
         raise ValueError("only a triangular partition has at most two active sets")
-    u = (np.clip(x, partition.low, partition.high) - partition.low) / partition.spacing
-    i0 = np.minimum(u.astype(np.intp), partition.n - 2)
+    return active_sets(x, partition.low, 1.0 / np.asarray(partition.spacing), partition.n)
+
+
+def active_sets(x, low, inv_spacing, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`active_pair` from precomputed constants, with plain ufuncs (no np.clip):
+    at 3 joints numpy's per-call overhead is the cost of the control step."""
+    u = np.minimum(np.maximum((x - low) * inv_spacing, 0.0), n - 1)
+    i0 = np.minimum(u.astype(np.intp), n - 2)
     return i0, u - i0
 
 

@@ -32,18 +32,12 @@ from pumactl.controllers.base import (
     sliding_reference,
 )
 from pumactl.controllers.tuning import LambdaTuner
-from pumactl.fuzzy import Partition, evaluate, firing_strengths
+from pumactl.fuzzy import Partition, active_sets, evaluate, firing_strengths
 
 ESTIMATORS = ("F1", "F2", "F3")  # inputs (q, qd), (q, qdd_r), (q, qdd)
 _SLOPE = np.array([-1.0, 1.0])   # (1 - t, t) = t * _SLOPE + _OFFSET
 _OFFSET = np.array([1.0, 0.0])
 
-
-def _active(x, low, inv_spacing, n):
-    """Lower active set and the upper set's weight of a triangular partition."""
-    u = np.minimum(np.maximum((x - low) * inv_spacing, 0.0), n - 1)
-    i0 = np.minimum(u.astype(np.intp), n - 2)
-    return i0, u - i0
 
 
 class FuzzyEstimatorSMC(SampledController):
@@ -184,8 +178,8 @@ class FuzzyEstimatorSMC(SampledController):
         adaptation touch 4 consequents of each (the same arithmetic as the dense
         form, whose other firing strengths are exactly 0). Written with plain
         ufuncs: at 3 joints, numpy's per-call overhead is the cost."""
-        iq, tq = _active(q, *self._q_grid)                   # (N, 3)
-        ix, tx = _active(x, *self._x_grid)                   # (N, E, 3)
+        iq, tq = active_sets(q, *self._q_grid)                   # (N, 3)
+        ix, tx = active_sets(x, *self._x_grid)                   # (N, E, 3)
         flat = (self._base + iq[:, None, :] * self._nx + ix)[..., None] + self._corner_offsets
         wq = tq[..., None] * _SLOPE + _OFFSET                 # (N, 3, 2): 1 - t, t
         wx = tx[..., None] * _SLOPE + _OFFSET                 # (N, E, 3, 2)
