@@ -180,6 +180,50 @@ if numba is not None:
                 F[i, j] = acc
 
     @njit(cache=True, nogil=True, error_model="numpy")
+    def rk4_batch(q, v, tau, substeps, hstep, pk, pj, pw, visc, coul, cvel, friction,
+                  q_out, v_out):
+        """One sample period of RK4 substeps for every member, the plant only: the
+        compiled counterpart of ``simulate.rk4_advance`` (same stage arithmetic)."""
+        h2 = hstep / 2.0
+        h6 = hstep / 6.0
+        phi = np.empty(16)
+        out = np.empty(39)
+        hb = np.empty(3)
+        rhs = np.empty(3)
+        st = np.empty((4, 2, 3))  # stages 2..4: (q, v)
+        a = np.empty((4, 3))
+        for i in range(q.shape[0]):
+            pwi = pw[0] if pw.shape[0] == 1 else pw[i]
+            vi = visc[0] if visc.shape[0] == 1 else visc[i]
+            ci = coul[0] if coul.shape[0] == 1 else coul[i]
+            qi = q[i].copy()
+            wi = v[i].copy()
+            for _ in range(substeps):
+                _accel(qi, wi, tau[i], pk, pj, pwi, vi, ci, cvel, friction, phi, out, hb,
+                       rhs, a[0])
+                for j in range(3):
+                    st[1, 0, j] = qi[j] + h2 * wi[j]
+                    st[1, 1, j] = wi[j] + h2 * a[0, j]
+                _accel(st[1, 0], st[1, 1], tau[i], pk, pj, pwi, vi, ci, cvel, friction, phi,
+                       out, hb, rhs, a[1])
+                for j in range(3):
+                    st[2, 0, j] = qi[j] + h2 * st[1, 1, j]
+                    st[2, 1, j] = wi[j] + h2 * a[1, j]
+                _accel(st[2, 0], st[2, 1], tau[i], pk, pj, pwi, vi, ci, cvel, friction, phi,
+                       out, hb, rhs, a[2])
+                for j in range(3):
+                    st[3, 0, j] = qi[j] + hstep * st[2, 1, j]
+                    st[3, 1, j] = wi[j] + hstep * a[2, j]
+                _accel(st[3, 0], st[3, 1], tau[i], pk, pj, pwi, vi, ci, cvel, friction, phi,
+                       out, hb, rhs, a[3])
+                for j in range(3):
+                    qi[j] = qi[j] + h6 * (wi[j] + 2.0 * (st[1, 1, j] + st[2, 1, j])
+                                          + st[3, 1, j])
+                    wi[j] = wi[j] + h6 * (a[0, j] + 2.0 * (a[1, j] + a[2, j]) + a[3, j])
+            q_out[i] = qi
+            v_out[i] = wi
+
+    @njit(cache=True, nogil=True, error_model="numpy")
     def _loop(t, rate, substeps, pk, pj, pw, visc, coul, cvel, friction, mk, mj, mw,
               law, lam, K, A, inv_phi, Kp, Kd, velocity_difference,
               rq, rqd, rqdd, levels, level_index, inject, limit, has_limit,
@@ -316,6 +360,29 @@ if numba is not None:
                             rec_tau[i, kk2, j] = np.nan
                             rec_s[i, kk2, j] = np.nan
                     break
+
+
+def compiled_rk4_advance(plant, period: float, substeps: int):
+    """``simulate.rk4_advance`` for the numpy loop, with the plant step compiled.
+
+    The numpy loop keeps the controller (any law, e.g. fuzzy_smc) in Python and
+    hands the plant's RK4 step to :func:`rk4_batch`.
+    """
+    pk, pj, pw = sparse(plant._W)
+    visc = np.ascontiguousarray(np.atleast_2d(plant.viscous), dtype=float)
+    coul = np.ascontiguousarray(np.atleast_2d(plant.coulomb), dtype=float)
+    h = period / substeps
+
+    def advance(t0, q, v, tau):
+        q_out = np.empty_like(q)
+        v_out = np.empty_like(v)
+        rk4_batch(np.ascontiguousarray(q), np.ascontiguousarray(v),
+                  np.ascontiguousarray(np.broadcast_to(tau, q.shape)), int(substeps), h,
+                  pk, pj, pw, visc, coul, float(plant.coulomb_velocity),
+                  bool(plant.has_friction), q_out, v_out)
+        return q_out, v_out
+
+    return advance
 
 
 def _kernel_law(controller) -> tuple[str, dict] | None:

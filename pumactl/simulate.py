@@ -118,7 +118,8 @@ def simulate(
 
     The loop runs in the compiled kernel (:mod:`pumactl.kernel`) when
     ``settings.engine`` allows and the law and integrator are supported, else
-    in numpy below; the two agree to 1e-12 rad (tests/test_kernel.py).
+    in the Python loop below, whose plant step is itself compiled unless
+    ``engine`` is ``"numpy"``; all agree to 1e-12 rad (tests/test_kernel.py).
     """
     if settings.engine != "numpy":
         from pumactl import kernel
@@ -151,7 +152,12 @@ def simulate(
     diverged_time = np.full(n, np.nan)
     diverged_joint = np.zeros(n, dtype=int)
     valid = np.full(n, T)
-    if settings.integrator == "rk4":
+    if settings.integrator == "rk4" and settings.engine != "numpy" and _kernel_available():
+        # the controller stays in Python; the plant's RK4 step runs compiled
+        from pumactl.kernel import compiled_rk4_advance
+
+        advance = compiled_rk4_advance(plant, 1.0 / rate, settings.substeps)
+    elif settings.integrator == "rk4":
         advance = rk4_advance(plant, 1.0 / rate, settings.substeps)
     else:
         advance = ivp_advance(plant, 1.0 / rate, settings)
@@ -195,6 +201,12 @@ def simulate(
     return SimResult(t, rec_q, rec_v, ref_q, ref_qd, rec_tau, rec_s,
                      np.where(np.isnan(rec_q), np.nan, dist), disturbance.inject,
                      status, diverged_time, diverged_joint, valid, extras)
+
+
+def _kernel_available() -> bool:
+    from pumactl import kernel
+
+    return kernel.available()
 
 
 def _mark_diverged(newly, q, v, bounds, t_next, k_next, diverged_time, diverged_joint,

@@ -89,3 +89,21 @@ def test_without_numba_auto_uses_the_numpy_loop(monkeypatch):
     assert not kernel.available()
     without = runner.run_scenario(s)
     np.testing.assert_allclose(without.result.q, with_kernel.result.q, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("controller", [
+    {"type": "fuzzy_smc", "model_free": True},
+    {"type": "boundary_layer", "tuning": {"enabled": True}},
+])
+def test_python_loop_with_the_compiled_plant_step(controller):
+    """Laws without a kernel run in the Python loop; its RK4 plant step is compiled
+    (engine auto) or numpy (engine numpy): the same simulation."""
+    data = {"controller": controller, "sim": {"duration": 1.0, "substeps": 2},
+            "plant": {"viscous": 0.5, "uncertainty": {"mode": "corner"}},
+            "disturbance": {"type": "band_limited_noise"}}
+    auto = runner.run_scenario(config.from_dict(data)).result
+    data["sim"]["engine"] = "numpy"
+    pure = runner.run_scenario(config.from_dict(data)).result
+    assert_same(auto, pure)
+    for name, values in pure.extras.items():
+        np.testing.assert_allclose(auto.extras[name], values, rtol=0, atol=1e-9, err_msg=name)
