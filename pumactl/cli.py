@@ -35,6 +35,15 @@ def _fail(message: str, code: int = EXIT_BAD_INPUT) -> typer.Exit:
     return typer.Exit(code)
 
 
+def _compile_notice() -> None:
+    """Say why the first run after an install is slower than the next ones."""
+    from pumactl import kernel
+
+    if not kernel.is_compiled_on_disk():
+        typer.echo("compiling the simulation kernel (first run after install only, "
+                   "a few seconds)...", err=True)
+
+
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"pumactl {pumactl.__version__}")
@@ -74,6 +83,7 @@ def run(
         scenario = config_mod.load(config, set_ or [])
         root = out if out is not None else Path(scenario.output.dir)
         io.prepare_root(root)
+        _compile_notice()
         outcome = runner.run_scenario(scenario)
         folder = io.write_run(outcome, root, command=io.command_line(),
                               wall_time=lambda: time.perf_counter() - started,
@@ -137,6 +147,7 @@ def sweep(
     try:
         plan = sweep_mod.load(spec)
         folder = out if out is not None else sweep_mod.default_folder(Path("results"), plan)
+        _compile_notice()
         with _progress(enabled=not no_progress) as (on_start, on_done):
             outcome = sweep_mod.run_sweep(plan, folder, resume=resume, executor=executor,
                                           workers=workers, scheduler=scheduler,

@@ -39,6 +39,22 @@ def available() -> bool:
     return numba is not None
 
 
+def is_compiled_on_disk() -> bool:
+    """Whether the kernel's numba cache exists (else the next run compiles it, ~5 s).
+
+    Reads numba's cache index path, a private detail: any surprise counts as cached,
+    so that the only effect of this check, a notice, is never wrong twice.
+    """
+    if numba is None:
+        return True
+    try:
+        from pathlib import Path
+
+        return Path(_loop._cache._cache_file._index_path).exists()
+    except Exception:  # noqa: BLE001 - a notice is not worth a crash
+        return True
+
+
 # Outputs that equal another by symmetry, (copy, source): M_ji = M_ij and
 # Gamma_ikj = Gamma_ijk. The kernel computes only the sources.
 _MIRRORS = np.array(
