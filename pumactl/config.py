@@ -252,6 +252,10 @@ class FuzzySetsSpec:
     """The fuzzy partitions of the estimators' inputs (n sets over each universe)."""
 
     sets: int = option(5, check=at_least(2), doc="fuzzy sets per input")
+    q_sets: int | None = option(None, check=at_least(2),
+                                doc="sets of q (the first input); null: sets")
+    x_sets: int | None = option(None, check=at_least(2),
+                                doc="sets of each estimator's second input; null: sets")
     membership: Literal["triangular", "gaussian"] = option(
         "triangular", doc="triangular (a partition of unity) or gaussian")
     q_range: tuple[float, float] = option((-3.2, 3.2), check=_ordered_range,

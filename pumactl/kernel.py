@@ -155,19 +155,20 @@ if numba is not None:
         _solve3(out, rhs, a)
 
     @njit(cache=True, error_model="numpy")
-    def fuzzy_estimate(theta, q, x, s, q_low, q_inv, x_low, x_inv, n_sets, gain_dt, decay,
-                       theta_max, adapt, F):
+    def fuzzy_estimate(theta, q, x, s, q_low, q_inv, q_sets, x_low, x_inv, n_sets, gain_dt,
+                       decay, theta_max, adapt, F):
         """The triangular fuzzy estimator bank of FuzzyEstimatorSMC, compiled.
 
         theta (N, E, 3, M) is updated in place; F (N, 3) receives the output. The
         arithmetic is that of ``FuzzyEstimatorSMC._estimate_sparse``.
         """
         n_runs, n_est = x.shape[0], x.shape[1]
-        top = n_sets - 1
+        top = n_sets - 1   # x partitions: n_sets sets; rule (a, b) is a * n_sets + b
+        q_top = q_sets - 1
         for i in range(n_runs):
             for j in range(3):
-                u = min(max((q[i, j] - q_low) * q_inv, 0.0), top)
-                iq = min(int(u), top - 1)
+                u = min(max((q[i, j] - q_low) * q_inv, 0.0), q_top)
+                iq = min(int(u), q_top - 1)
                 tq = u - iq
                 acc = 0.0
                 for e in range(n_est):

@@ -21,19 +21,22 @@ def drive(ctrl, steps: int, seed: int = 0) -> list[np.ndarray]:
     n = ctrl.theta.shape[0]
     outs = []
     for _ in range(steps):
-        q = rng.uniform(-2, 2, (n, 3))
-        x = rng.uniform(-5, 5, (n, ctrl.theta.shape[1], 3))
+        q = rng.uniform(-4, 4, (n, 3))  # beyond the universe too: the shoulder sets
+        x = rng.uniform(-80, 80, (n, ctrl.theta.shape[1], 3))
         s = rng.uniform(0.0, 0.3, (n, 3))  # one sign: theta drifts into the box
         outs.append(ctrl.estimate(q, x, s))
     return outs
 
 
-@pytest.mark.parametrize("sigma", [0.0, 0.05])  # sigma Gamma dt < 1: a stable decay
-def test_estimator_engines_agree(sigma):
+@pytest.mark.parametrize(("sigma", "fuzzy"), [
+    (0.0, {}), (0.05, {}),  # sigma Gamma dt < 1: a stable decay
+    (0.0, {"q_sets": 3, "x_sets": 6}),
+])
+def test_estimator_engines_agree(sigma, fuzzy):
     """Dense numpy (eq. 83 over all rules), sparse numpy (4 active rules), and compiled."""
     engines = {}
     for name in ("dense", "sparse", "compiled"):
-        ctrl = make({"sigma": sigma, "Gamma": 5000, "theta_max": 5.0}, n=4)
+        ctrl = make({"sigma": sigma, "Gamma": 5000, "theta_max": 5.0, "fuzzy": fuzzy}, n=4)
         ctrl._sparse = name != "dense"
         ctrl.compiled = name == "compiled"
         engines[name] = (drive(ctrl, 200), ctrl.theta.copy())
@@ -52,6 +55,9 @@ def test_rule_count_per_joint():
     assert ctrl.rules_per_joint() == {"F1": 25, "F2": 25, "F3": 25}
     ctrl = make({"fuzzy": {"sets": 3}, "estimators": ["F1"]}, n=1)
     assert ctrl.rules_per_joint() == {"F1": 9}
+    ctrl = make({"fuzzy": {"q_sets": 3, "x_sets": 7}, "estimators": ["F1", "F3"]}, n=2)
+    assert ctrl.rules_per_joint() == {"F1": 21, "F3": 21}
+    assert ctrl.theta.shape == (2, 2, 3, 21)
 
 
 def scenario(**controller):

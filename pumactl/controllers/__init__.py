@@ -64,10 +64,12 @@ def make(specs: ControllerSpec | Sequence[ControllerSpec], model: Puma560) -> Co
         return SlidingModeController(**gains("lambda_", "K", "A"), **base)
     if isinstance(first, FuzzySmcSpec):
         fz = first.fuzzy
-        part = {"q": Partition(*fz.q_range, fz.sets, fz.membership),
-                "F1": Partition(*fz.qd_range, fz.sets, fz.membership),
-                "F2": Partition(*fz.qddr_range, fz.sets, fz.membership),
-                "F3": Partition(*fz.qdd_range, fz.sets, fz.membership)}
+        nq = fz.q_sets or fz.sets
+        nx = fz.x_sets or fz.sets
+        part = {"q": Partition(*fz.q_range, nq, fz.membership),
+                "F1": Partition(*fz.qd_range, nx, fz.membership),
+                "F2": Partition(*fz.qddr_range, nx, fz.membership),
+                "F3": Partition(*fz.qdd_range, nx, fz.membership)}
         return FuzzyEstimatorSMC(**gains("lambda_", "KD", "W", "phi", "Gamma"),
                                  sigma=first.sigma, theta_max=first.theta_max, partitions=part,
                                  estimators=first.estimators, accel_cutoff=first.accel_cutoff,

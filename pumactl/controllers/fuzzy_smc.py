@@ -158,7 +158,7 @@ class FuzzyEstimatorSMC(SampledController):
         if self._sparse and self.compiled and kernel.available():
             F = np.empty_like(s)
             kernel.fuzzy_estimate(self.theta, np.ascontiguousarray(q), np.ascontiguousarray(x),
-                                  np.ascontiguousarray(s), *self._q_grid[:2],
+                                  np.ascontiguousarray(s), *self._q_grid,
                                   self._x_grid[0][:, 0], self._x_grid[1][:, 0], self._nx,
                                   self._gain_dt_n, self._decay_n, self.theta_max,
                                   self.adapt, F)
