@@ -493,8 +493,10 @@ def _blame_override(err: ConfigError, path: Path, applied: dict[str, str]) -> Co
     return err
 
 
-# Channels written per sample: t, then per joint q_d, q, qd, e, s, tau, disturbance.
-TIMESERIES_CHANNELS = 1 + 7 * 3
+# The per-joint signals a run records and writes to timeseries.csv (with t);
+# io.py writes them, and the memory check below counts them.
+TIMESERIES_SIGNALS = ("q_d", "q", "qd", "e", "s", "tau", "disturbance")
+TIMESERIES_CHANNELS = 1 + 3 * len(TIMESERIES_SIGNALS)
 
 
 def check_memory(scenario: Scenario, source: str) -> None:

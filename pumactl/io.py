@@ -23,11 +23,9 @@ import numpy as np
 import yaml
 
 import pumactl
-from pumactl.config import resolved_dict
+from pumactl.config import TIMESERIES_SIGNALS, resolved_dict
 from pumactl.errors import PumactlError
 from pumactl.runner import RunOutcome
-
-TIMESERIES_SIGNALS = ("q_d", "q", "qd", "e", "s", "tau", "disturbance")
 
 
 def timeseries_header(extras: tuple[str, ...] = ()) -> list[str]:

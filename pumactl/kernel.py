@@ -196,49 +196,56 @@ if numba is not None:
                                                      -theta_max), theta_max)
                 F[i, j] = acc
 
+    @njit(cache=True, error_model="numpy")
+    def _rk4_period(q, v, tau, substeps, hstep, pk, pj, pw, visc, coul, cvel, friction,
+                    phi, out, hb, rhs, st, a):
+        """Advance one member's (q, v) in place over ``substeps`` classical RK4 steps,
+        the stage arithmetic of ``simulate.rk4_advance``. ``st`` (4, 2, 3) and ``a``
+        (4, 3) are scratch for the stage states and accelerations."""
+        h2 = hstep / 2.0
+        h6 = hstep / 6.0
+        for _ in range(substeps):
+            _accel(q, v, tau, pk, pj, pw, visc, coul, cvel, friction, phi, out, hb, rhs, a[0])
+            for j in range(3):
+                st[1, 0, j] = q[j] + h2 * v[j]
+                st[1, 1, j] = v[j] + h2 * a[0, j]
+            _accel(st[1, 0], st[1, 1], tau, pk, pj, pw, visc, coul, cvel, friction, phi, out,
+                   hb, rhs, a[1])
+            for j in range(3):
+                st[2, 0, j] = q[j] + h2 * st[1, 1, j]
+                st[2, 1, j] = v[j] + h2 * a[1, j]
+            _accel(st[2, 0], st[2, 1], tau, pk, pj, pw, visc, coul, cvel, friction, phi, out,
+                   hb, rhs, a[2])
+            for j in range(3):
+                st[3, 0, j] = q[j] + hstep * st[2, 1, j]
+                st[3, 1, j] = v[j] + hstep * a[2, j]
+            _accel(st[3, 0], st[3, 1], tau, pk, pj, pw, visc, coul, cvel, friction, phi, out,
+                   hb, rhs, a[3])
+            for j in range(3):
+                q[j] = q[j] + h6 * (v[j] + 2.0 * (st[1, 1, j] + st[2, 1, j]) + st[3, 1, j])
+                v[j] = v[j] + h6 * (a[0, j] + 2.0 * (a[1, j] + a[2, j]) + a[3, j])
+
     @njit(cache=True, nogil=True, error_model="numpy")
     def rk4_batch(q, v, tau, substeps, hstep, pk, pj, pw, visc, coul, cvel, friction,
                   q_out, v_out):
-        """One sample period of RK4 substeps for every member, the plant only: the
-        compiled counterpart of ``simulate.rk4_advance`` (same stage arithmetic)."""
-        h2 = hstep / 2.0
-        h6 = hstep / 6.0
+        """One sample period of the plant for every member: the compiled counterpart
+        of ``simulate.rk4_advance``, for the laws that stay in the Python loop."""
         phi = np.empty(16)
         out = np.empty(39)
         hb = np.empty(3)
         rhs = np.empty(3)
-        st = np.empty((4, 2, 3))  # stages 2..4: (q, v)
+        st = np.empty((4, 2, 3))
         a = np.empty((4, 3))
         for i in range(q.shape[0]):
-            pwi = pw[0] if pw.shape[0] == 1 else pw[i]
-            vi = visc[0] if visc.shape[0] == 1 else visc[i]
-            ci = coul[0] if coul.shape[0] == 1 else coul[i]
             qi = q[i].copy()
-            wi = v[i].copy()
-            for _ in range(substeps):
-                _accel(qi, wi, tau[i], pk, pj, pwi, vi, ci, cvel, friction, phi, out, hb,
-                       rhs, a[0])
-                for j in range(3):
-                    st[1, 0, j] = qi[j] + h2 * wi[j]
-                    st[1, 1, j] = wi[j] + h2 * a[0, j]
-                _accel(st[1, 0], st[1, 1], tau[i], pk, pj, pwi, vi, ci, cvel, friction, phi,
-                       out, hb, rhs, a[1])
-                for j in range(3):
-                    st[2, 0, j] = qi[j] + h2 * st[1, 1, j]
-                    st[2, 1, j] = wi[j] + h2 * a[1, j]
-                _accel(st[2, 0], st[2, 1], tau[i], pk, pj, pwi, vi, ci, cvel, friction, phi,
-                       out, hb, rhs, a[2])
-                for j in range(3):
-                    st[3, 0, j] = qi[j] + hstep * st[2, 1, j]
-                    st[3, 1, j] = wi[j] + hstep * a[2, j]
-                _accel(st[3, 0], st[3, 1], tau[i], pk, pj, pwi, vi, ci, cvel, friction, phi,
-                       out, hb, rhs, a[3])
-                for j in range(3):
-                    qi[j] = qi[j] + h6 * (wi[j] + 2.0 * (st[1, 1, j] + st[2, 1, j])
-                                          + st[3, 1, j])
-                    wi[j] = wi[j] + h6 * (a[0, j] + 2.0 * (a[1, j] + a[2, j]) + a[3, j])
+            vi = v[i].copy()
+            _rk4_period(qi, vi, tau[i], substeps, hstep, pk, pj,
+                        pw[0] if pw.shape[0] == 1 else pw[i],
+                        visc[0] if visc.shape[0] == 1 else visc[i],
+                        coul[0] if coul.shape[0] == 1 else coul[i], cvel, friction,
+                        phi, out, hb, rhs, st, a)
             q_out[i] = qi
-            v_out[i] = wi
+            v_out[i] = vi
 
     @njit(cache=True, nogil=True, error_model="numpy")
     def _loop(t, rate, substeps, pk, pj, pw, visc, coul, cvel, friction, mk, mj, mw,
@@ -249,8 +256,6 @@ if numba is not None:
         """Members first..last-1; threads run disjoint ranges (the GIL is released)."""
         T = t.shape[0]
         hstep = 1.0 / rate / substeps
-        h2 = hstep / 2.0
-        h6 = hstep / 6.0
         for i in range(first, last):
             pwi = pw[0] if pw.shape[0] == 1 else pw[i]
             mwi = mw[0] if mw.shape[0] == 1 else mw[i]
@@ -266,10 +271,8 @@ if numba is not None:
             tau = np.empty(3)
             s = np.empty(3)
             applied = np.empty(3)
-            a1 = np.empty(3)
-            a2 = np.empty(3)
-            a3 = np.empty(3)
-            a4 = np.empty(3)
+            st = np.empty((4, 2, 3))  # RK4 scratch: stage states, accelerations
+            stage_acc = np.empty((4, 3))
             hb = np.empty(3)
             for k in range(T):
                 lev = levels[level_index[k], i]
@@ -334,30 +337,8 @@ if numba is not None:
                     break
                 for j in range(3):
                     applied[j] = tau[j] + lev[j] if inject == 1 else tau[j]
-                # --- RK4 substeps ---------------------------------------------------
-                q2, v2, q3, v3, q4, v4 = buf3[5], buf3[6], buf3[7], buf3[8], buf3[9], buf3[10]
-                rhs = buf3[11]
-                for _ in range(substeps):
-                    _accel(q, v, applied, pk, pj, pwi, visc[i], coul[i], cvel, friction,
-                           phi, out, hb, rhs, a1)
-                    for j in range(3):
-                        q2[j] = q[j] + h2 * v[j]
-                        v2[j] = v[j] + h2 * a1[j]
-                    _accel(q2, v2, applied, pk, pj, pwi, visc[i], coul[i], cvel, friction,
-                           phi, out, hb, rhs, a2)
-                    for j in range(3):
-                        q3[j] = q[j] + h2 * v2[j]
-                        v3[j] = v[j] + h2 * a2[j]
-                    _accel(q3, v3, applied, pk, pj, pwi, visc[i], coul[i], cvel, friction,
-                           phi, out, hb, rhs, a3)
-                    for j in range(3):
-                        q4[j] = q[j] + hstep * v3[j]
-                        v4[j] = v[j] + hstep * a3[j]
-                    _accel(q4, v4, applied, pk, pj, pwi, visc[i], coul[i], cvel, friction,
-                           phi, out, hb, rhs, a4)
-                    for j in range(3):
-                        q[j] = q[j] + h6 * (v[j] + 2.0 * (v2[j] + v3[j]) + v4[j])
-                        v[j] = v[j] + h6 * (a1[j] + 2.0 * (a2[j] + a3[j]) + a4[j])
+                _rk4_period(q, v, applied, substeps, hstep, pk, pj, pwi, visc[i], coul[i],
+                            cvel, friction, phi, out, hb, buf3[11], st, stage_acc)
                 # --- divergence: the first offending of q1..q3, qd1..qd3 ------------
                 bad = -1
                 for j in range(3):
