@@ -204,6 +204,56 @@ def reproduce(
     typer.echo(f"report: {report}")
 
 
+DEFAULT_FPGA_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "fpga.yaml"
+
+
+@app.command("export-vhdl")
+def export_vhdl(
+    config: Annotated[Path | None, typer.Argument(
+        help="Scenario YAML with the controller and its hdl section (default: "
+        "configs/fpga.yaml).", show_default=False, metavar="[CONFIG]")] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Export folder (default: results/fpga/<name>-<time>).")] = None,
+    set_: SetOpt = None,
+    vectors: Annotated[int, typer.Option("--vectors", min=1,
+                                         help="Test vectors for the testbench.")] = 2000,
+    no_check: Annotated[bool, typer.Option("--no-check",
+                                           help="Do not run the testbench in GHDL.")] = False,
+) -> None:
+    """Export the controller as VHDL and Verilog with a self-checking testbench."""
+    import datetime as _dt
+
+    from pumactl import config as config_mod
+
+    path = config if config is not None else DEFAULT_FPGA_CONFIG
+    try:
+        scenario = config_mod.load(path, set_ or [])
+        from hdl_gen.export import export
+
+        stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+        folder = out if out is not None else Path("results") / "fpga" / f"{scenario.name}-{stamp}"
+        if folder.exists() and any(folder.iterdir()):
+            raise PumactlError(f"{folder}: the folder exists and is not empty; "
+                               "choose another --out")
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        manifest = export(scenario, folder, source=str(path), n_vectors=vectors,
+                          check=not no_check, progress=lambda t: typer.echo(t, err=True))
+    except PumactlError as err:
+        raise _fail(str(err)) from None
+    except OSError as err:
+        raise _fail(f"{err.filename or out}: {err.strerror}") from None
+    typer.echo((folder / "operators.md").read_text())
+    g = manifest["checks"].get("ghdl")
+    if g and g.get("ran"):
+        verdict = "bit-exact" if g["passed"] else f"{g['mismatches']} MISMATCHES"
+        typer.echo(f"GHDL: {g['vectors']} vectors, {verdict} with the integer model")
+    elif g:
+        typer.echo(f"not checked in GHDL: {g['reason']}")
+    typer.echo(f"export folder: {folder}")
+    if g and g.get("ran") and not g["passed"]:
+        raise typer.Exit(EXIT_DIVERGED)
+
+
 class _progress:
     """A rich progress bar (runs done, rate, ETA), or nothing."""
 

@@ -270,8 +270,8 @@ class FuzzySetsSpec:
 
 def _estimator_names(value: Any) -> str | None:
     bad = [v for v in value if v not in ("F1", "F2", "F3")]
-    if bad or not value or len(set(value)) != len(value):
-        return f"must be a non-empty list of distinct F1, F2, F3, got {value}"
+    if bad or len(set(value)) != len(value):
+        return f"must be a list of distinct F1, F2, F3 ([] for none), got {value}"
     return None
 
 
@@ -296,8 +296,20 @@ class FuzzySmcSpec(_SurfaceSpec):
                                  doc="low-pass cutoff of the qdd estimate, Hz")
     model_free: bool = option(False, doc="drop M^ qdd_r + C^ qd_r + G^ (only F, K_D, W)")
     adapt: bool = option(True, doc="adapt theta (false: theta stays 0)")
+    arithmetic: Literal["float", "fixed"] = option(
+        "float", doc="float, or the bit-true fixed-point datapath of the FPGA design "
+        "(hdl_gen; needs model_free and the formats of the scenario's hdl section)")
 
     def __post_init__(self) -> None:
+        if self.arithmetic == "fixed":
+            if not self.model_free:
+                raise ValueError("arithmetic: fixed is the FPGA datapath, which has no model "
+                                 "M^ C^ G^; set model_free: true")
+            if self.sigma != 0.0:
+                raise ValueError("arithmetic: fixed has no sigma-modification; set sigma: 0")
+            if self.fuzzy.membership != "triangular":
+                raise ValueError("arithmetic: fixed needs fuzzy.membership: triangular "
+                                 "(two active sets per input)")
         if self.sigma * max(self.Gamma) / self.rate >= 1.0:
             # the discrete sigma-modification multiplies theta by 1 - sigma Gamma / rate
             raise ValueError(f"sigma: sigma x Gamma / rate = "
@@ -306,6 +318,68 @@ class FuzzySmcSpec(_SurfaceSpec):
 
 ControllerSpec = (BoundaryLayerSpec | SmcSpec | PdGravitySpec | ComputedTorqueSpec
                   | FuzzySmcSpec)
+
+
+# --- the FPGA design (hdl_gen) -----------------------------------------------------------------
+@dataclass(frozen=True)
+class HdlRanges:
+    """Bounds of the datapath's signals (symmetric, |x| <= bound); formats derive from them."""
+
+    q: float = option(4.0, check=positive, doc="q, q_d and e = q - q_d, rad")
+    qd: float = option(8.0, check=positive, doc="qd, qd_d and edot, rad/s")
+    s: float = option(16.0, check=positive, doc="s and lambda e, rad/s")
+    tau: float = option(256.0, check=positive, doc="tau, F, K_D s, W sat and theta eps, N m")
+    qdd: float = option(64.0, check=positive, doc="qdd_d, qdd_r, lambda edot, the qdd "
+                        "estimate, rad/s^2")
+    qdd_raw: float = option(1024.0, check=positive,
+                            doc="the backward difference of qd (F3's filter input), rad/s^2")
+    adapt: float = option(1.0, check=positive,
+                          doc="Gamma dt s and Gamma dt s eps (one adaptation step), N m")
+
+
+@dataclass(frozen=True)
+class HdlGainRanges:
+    """Bounds of the runtime gain registers (what the write port can set)."""
+
+    lambda_: float = option(64.0, check=positive, doc="lambda, 1/s")
+    KD: float = option(256.0, check=positive, doc="K_D, N m s/rad")
+    W: float = option(256.0, check=positive, doc="W, N m")
+    inv_phi: float = option(64.0, check=positive, doc="1 / phi, s/rad")
+    gamma_dt: float = option(1.0, check=positive, doc="Gamma / rate, N m per rad/s")
+
+
+def _widths(value: Any) -> str | None:
+    bad = {k: v for k, v in value.items() if v != int(v) or not 2 <= v <= 31}
+    return f"word lengths must be whole numbers from 2 to 31, got {bad}" if bad else None
+
+
+@dataclass(frozen=True)
+class HdlSpec:
+    """Fixed-point formats and architecture of the exported controller (``hdl_gen``)."""
+
+    word_length: int = option(18, check=at_least(4),
+                              doc="bits of every data signal (18 fits one MULT18X18)")
+    gain_word_length: int = option(18, check=at_least(4), doc="bits of every gain register")
+    widths: dict[str, float] = option({}, check=_widths,
+                                      doc="per-signal word lengths that override word_length, "
+                                      "e.g. {theta: 24}")
+    min_fraction_bits: int = option(4, check=nonnegative,
+                                    doc="a format with fewer fraction bits is rejected")
+    architecture: Literal["parallel", "shared"] = option(
+        "parallel", doc="one datapath per joint, or one shared by the 3 joints in turn")
+    pipeline: Literal["none", "multipliers", "all"] = option(
+        "multipliers", doc="registers after no operator, after every multiplier, or after "
+        "every operator")
+    gains: Literal["runtime", "constant"] = option(
+        "runtime", doc="gain registers behind a write port, or constants baked in")
+    ranges: HdlRanges = section(HdlRanges)
+    gain_ranges: HdlGainRanges = section(HdlGainRanges)
+
+    def __post_init__(self) -> None:
+        for key, bits in (("word_length", self.word_length),
+                          ("gain_word_length", self.gain_word_length)):
+            if bits > 31:
+                raise ValueError(f"{key}: {bits} bits; at most 31 (products must fit int64)")
 
 
 # --- simulation, metrics, output --------------------------------------------------------------
@@ -357,9 +431,17 @@ class Scenario:
     sim: SimSpec = section(SimSpec)
     metrics: MetricsSpec = section(MetricsSpec)
     output: OutputSpec = section(OutputSpec)
+    hdl: HdlSpec = section(HdlSpec)
 
     def __post_init__(self) -> None:
         c = self.controller
+        if getattr(c, "arithmetic", "float") == "fixed":
+            from hdl_gen.fixed import from_controller  # the formats must exist before a run
+
+            try:
+                from_controller(c, self.hdl)
+            except ConfigError as err:
+                raise ValueError(f"{err.key}: {err.problem}") from None
         if self.sim.engine == "numba" and (
                 self.sim.integrator != "rk4" or c.type == "fuzzy_smc"
                 or getattr(c, "tuning", None) is not None and c.tuning.enabled):

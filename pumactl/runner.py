@@ -59,7 +59,8 @@ def batch_key(s: Scenario) -> tuple:
     return (s.sim.duration, s.sim.integrator, s.sim.substeps, s.sim.engine, s.sim.rtol,
             s.sim.atol, s.sim.max_abs_q, s.sim.max_abs_qd,
             controllers.structure_key(s.controller), s.trajectory.type, noise,
-            s.plant.coulomb_velocity, s.plant.torque_limit is None, s.metrics)
+            s.plant.coulomb_velocity, s.plant.torque_limit is None, s.metrics,
+            s.hdl if getattr(s.controller, "arithmetic", "float") == "fixed" else None)
 
 
 @dataclass(frozen=True)
@@ -106,7 +107,7 @@ def build_batch(scenarios: Sequence[Scenario]) -> RunSetup:
                     coulomb=_stack(s.plant.coulomb for s in scenarios),
                     coulomb_velocity=first.plant.coulomb_velocity)
     model = Puma560(_stack_params(model_params))
-    controller = controllers.make([s.controller for s in scenarios], model)
+    controller = controllers.make([s.controller for s in scenarios], model, hdl=first.hdl)
 
     t = sample_times(first.sim.duration, first.controller.rate)
     trajs = [trajectories.make(s.trajectory) for s in scenarios]

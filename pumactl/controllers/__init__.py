@@ -11,6 +11,7 @@ from pumactl.config import (
     ComputedTorqueSpec,
     ControllerSpec,
     FuzzySmcSpec,
+    HdlSpec,
     PdGravitySpec,
     SmcSpec,
 )
@@ -36,15 +37,17 @@ def structure_key(spec: ControllerSpec) -> tuple:
         key += (tuning.enabled, tuning.rate, tuning.r_min, tuning.alpha_min, tuning.alpha_max)
     if isinstance(spec, FuzzySmcSpec):
         key += (spec.sigma, spec.theta_max, tuple(spec.estimators), spec.fuzzy,
-                spec.accel_cutoff, spec.model_free, spec.adapt)
+                spec.accel_cutoff, spec.model_free, spec.adapt, spec.arithmetic)
     return key
 
 
-def make(specs: ControllerSpec | Sequence[ControllerSpec], model: Puma560) -> Controller:
+def make(specs: ControllerSpec | Sequence[ControllerSpec], model: Puma560,
+         hdl: HdlSpec | None = None) -> Controller:
     """The controller for one spec, or for a batch of specs of one type and rate.
 
     Gains of a batch are stacked to shape (N, 3); ``model`` is the controllers'
-    M^, C^, G^ (with batched constants if they differ per member).
+    M^, C^, G^ (with batched constants if they differ per member). ``hdl`` gives
+    the fixed-point formats of ``arithmetic: fixed`` (default: the defaults).
     """
     specs = [specs] if not isinstance(specs, Sequence) else list(specs)
     first = specs[0]
@@ -62,6 +65,13 @@ def make(specs: ControllerSpec | Sequence[ControllerSpec], model: Puma560) -> Co
         return BoundaryLayerSMC(**gains("lambda_", "K", "A", "phi"), **base)
     if isinstance(first, SmcSpec):
         return SlidingModeController(**gains("lambda_", "K", "A"), **base)
+    if isinstance(first, FuzzySmcSpec) and first.arithmetic == "fixed":
+        from hdl_gen.fixed import from_controller
+        from hdl_gen.model import FixedPointController
+
+        fixed = [from_controller(s, hdl or HdlSpec()) for s in specs]
+        codes = {k: np.array([f.gains[k] for f in fixed]) for k in fixed[0].gains}
+        return FixedPointController(fixed[0], codes, tuner=base["tuner"])
     if isinstance(first, FuzzySmcSpec):
         fz = first.fuzzy
         nq = fz.q_sets or fz.sets

@@ -101,6 +101,13 @@ class FuzzyEstimatorSMC(SampledController):
 
     def reset(self, n: int) -> None:
         super().reset(n)
+        self._qd_prev: np.ndarray | None = None
+        self._qdd = np.zeros((n, 3))
+        if self.tuner is not None:
+            self.tuner.reset(n)
+        if not self.estimators:  # the SMC-only law: F = 0
+            self.theta = np.zeros((n, 0, 3, 0))
+            return
         parts = [self.partitions[e] for e in self.estimators]
         if len({p.n for p in parts}) != 1 or len({p.shape for p in parts}) != 1:
             raise ValueError("the estimators' second inputs must share set count and shape")
@@ -123,10 +130,6 @@ class FuzzyEstimatorSMC(SampledController):
         self._sigma_decay = 1.0 - self.sigma * self._gain_dt[..., None, :, None]
         self._gain_dt_n = np.ascontiguousarray(np.broadcast_to(self._gain_dt, (n, 3)))
         self._decay_n = 1.0 - self.sigma * self._gain_dt_n
-        self._qd_prev: np.ndarray | None = None
-        self._qdd = np.zeros((n, 3))
-        if self.tuner is not None:
-            self.tuner.reset(n)
 
     def _acceleration(self, qd: np.ndarray) -> np.ndarray:
         if self._qd_prev is not None:
@@ -138,15 +141,21 @@ class FuzzyEstimatorSMC(SampledController):
     def law(self, q, qd, e, edot, qd_d, qdd_d) -> ControlOutput:
         lam = self.lambda_ if self.tuner is None else self.tuner.update(e, edot)
         s, qd_r, qdd_r = sliding_reference(lam, e, edot, qd_d, qdd_d)
-        second = {"F1": qd, "F2": qdd_r, "F3": self._acceleration(qd)}
-        x = np.stack([second[name] for name in self.estimators], axis=1)  # (N, E, 3)
-        F = self.estimate(q, x, s)
+        if not self.estimators:
+            F = np.zeros_like(s)
+        else:
+            F = self._estimator_term(q, qd, qdd_r, s)
         tau = F - self.KD * s - self.W * np.clip(s * self._inv_phi, -1.0, 1.0)
         if not self.model_free:
             M, Gam, G = self.model.terms(q)
             tau += mat_vec(M, qdd_r) + self.model.coriolis_from(Gam, qd, qd_r) + G
         self._last = {"F": F, "lambda": lam}
         return ControlOutput(tau, s)
+
+    def _estimator_term(self, q, qd, qdd_r, s):
+        second = {"F1": qd, "F2": qdd_r, "F3": self._acceleration(qd)}
+        x = np.stack([second[name] for name in self.estimators], axis=1)  # (N, E, 3)
+        return self.estimate(q, x, s)
 
     def estimate(self, q: np.ndarray, x: np.ndarray, s: np.ndarray) -> np.ndarray:
         """The fuzzy estimator F (N, 3) for q (N, 3) and second inputs x (N, E, 3),

@@ -1,0 +1,208 @@
+"""``pumactl export-vhdl``: convert the controller and write everything a user needs.
+
+The export folder holds::
+
+    pumactl_controller.vhd, pck_myhdl_011.vhd   the design (VHDL, MyHDL's package)
+    pumactl_controller.v                        the same design in Verilog (for synthesis)
+    tb_pumactl_controller.vhd, vectors.txt      self-checking testbench + integer-model vectors
+    manifest.json                               formats, latency, ports, config hash, checks
+    operators.md                                operator counts per block
+    README.md                                   how to simulate (GHDL) and import (ISE, Vivado)
+
+It is written into a temporary sibling folder and renamed at the end, so an
+interrupted export leaves nothing half-written.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+from hdl_gen import ghdl, vectors
+from hdl_gen.fixed import FixedSpec, from_scenario
+from hdl_gen.rtl import INTERFACE
+from hdl_gen.verify import instantiate, ports
+from pumactl.config import Scenario, resolved_dict
+
+ENTITY = "pumactl_controller"
+
+
+@dataclass(frozen=True)
+class Design:
+    """One architecture of one spec: what ``rtl.controller`` is elaborated with."""
+
+    spec: FixedSpec
+    architecture: str
+    pipeline: str
+    gains: str
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, source: str = "<scenario>") -> Design:
+        h = scenario.hdl
+        return cls(from_scenario(scenario, source), h.architecture, h.pipeline, h.gains)
+
+    def options(self) -> dict:
+        return {"architecture": self.architecture, "pipeline": self.pipeline,
+                "gains": self.gains}
+
+
+def config_hash(scenario: Scenario) -> str:
+    text = json.dumps(resolved_dict(scenario), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def convert(design: Design, folder: Path, hdl: str) -> dict:
+    """Convert the design to ``hdl`` ("VHDL" or "Verilog") in ``folder``; return the
+    elaboration report (operator counts, stages, latency, register bits)."""
+    report: dict = {}
+    dut = instantiate(design.spec, ports(design.spec), report=report, **design.options())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # MyHDL warns about every unread port bit
+        kwargs = {"testbench": False} if hdl == "Verilog" else {}
+        dut.convert(hdl=hdl, path=str(folder), name=ENTITY, **kwargs)
+    return report
+
+
+def operator_table(report: dict) -> str:
+    """Markdown table of the operator counts per block."""
+    kinds = ["multipliers", "adders", "muxes", "pipeline register bits", "delay register bits",
+             "state register bits", "consequent memory bits"]
+    lines = ["| block | " + " | ".join(kinds) + " |", "|---" * (len(kinds) + 1) + "|"]
+    totals = dict.fromkeys(kinds, 0)
+    for blk, counts in report["blocks"].items():
+        lines.append(f"| {blk} | " + " | ".join(str(counts.get(k, 0)) for k in kinds) + " |")
+        for k in kinds:
+            totals[k] += counts.get(k, 0)
+    lines.append("| **total** | " + " | ".join(f"**{totals[k]}**" for k in kinds) + " |")
+    rb = report["register_bits"]
+    lines += ["", f"Register bits outside the datapath: inputs {rb['inputs']}, gains "
+              f"{rb['gains']}, outputs {rb['outputs']}.",
+              f"Latency {report['latency_cycles']} cycles from the start edge to valid; "
+              f"a new sample every {report['initiation_interval_cycles']} cycles."]
+    return "\n".join(lines) + "\n"
+
+
+def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vectors: int = 2000,
+           check: bool = True, seed: int = 0, progress=print) -> dict:
+    """Write the export folder ``out``; return its manifest.
+
+    Parameters
+    ----------
+    n_vectors : int
+        Test vectors written for the testbench (and run in GHDL when ``check``).
+    check : bool
+        Run the testbench in GHDL when it is installed.
+    """
+    design = Design.from_scenario(scenario, source)
+    out = Path(out)
+    tmp = out.parent / f".tmp-{out.name}"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    try:
+        progress("converting to VHDL and Verilog (MyHDL)")
+        report = convert(design, tmp, "VHDL")
+        convert(design, tmp, "Verilog")
+        progress(f"writing {n_vectors} test vectors from the integer model")
+        inputs = vectors.make_inputs(design.spec, n_vectors, seed)
+        expected = vectors.expected(design.spec, inputs)
+        vectors.write_vector_file(tmp / "vectors.txt", inputs, expected["tau"])
+        (tmp / f"tb_{ENTITY}.vhd").write_text(ghdl.testbench_vhdl(design.spec, ENTITY))
+        (tmp / "operators.md").write_text(operator_table(report))
+        checks = {}
+        if check:
+            if ghdl.ghdl_path() is None:
+                checks["ghdl"] = {"ran": False, "reason": ghdl.INSTALL_HINT}
+                progress(f"not checked in GHDL: GHDL is not installed; {ghdl.INSTALL_HINT}")
+            else:
+                progress("checking the VHDL against the vectors in GHDL")
+                result = ghdl.run_testbench(tmp, ENTITY, ["pck_myhdl_011.vhd", f"{ENTITY}.vhd"],
+                                            f"tb_{ENTITY}.vhd")
+                checks["ghdl"] = {"ran": result.ran, "vectors": result.vectors,
+                                  "mismatches": result.mismatches, "latency": result.latency,
+                                  "passed": result.passed, "reason": result.reason}
+                shutil.rmtree(tmp / "ghdl-work", ignore_errors=True)
+        manifest = {
+            "entity": ENTITY, "config_hash": config_hash(scenario), "source": source,
+            "architecture": design.architecture, "pipeline": design.pipeline,
+            "gains": design.gains, "latency_cycles": report["latency_cycles"],
+            "initiation_interval_cycles": report["initiation_interval_cycles"],
+            "stages": report["stages"], "formats": design.spec.describe(),
+            "gain_port": {name: 4 * i for i, name in enumerate(design.spec.gains)},
+            "operators": report["blocks"], "multiplies": report["multiplies"],
+            "register_bits": report["register_bits"],
+            "max_intermediate_bits": report["max_intermediate_bits"],
+            "vectors": {"count": n_vectors, "seed": seed,
+                        "saturations": expected["saturations"]},
+            "checks": checks,
+        }
+        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+        (tmp / "README.md").write_text(readme(design, manifest))
+        if out.exists():
+            shutil.rmtree(out)
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return manifest
+
+
+def readme(design: Design, manifest: dict) -> str:
+    f = design.spec.formats
+    rows = "\n".join(f"| {k} | {v.width} | {v.frac} | {v.lsb:.3g} | {v.max_value:.6g} |"
+                     for k, v in f.items())
+    gains = "\n".join(f"| {name} | {4 * i} + joint | {design.spec.gain_formats[name].describe()} "
+                      f"| {', '.join(str(c) for c in design.spec.gains[name])} |"
+                      for i, name in enumerate(design.spec.gains))
+    g = manifest["checks"].get("ghdl", {})
+    check = (f"GHDL: {g.get('vectors')} vectors, {g.get('mismatches')} mismatches"
+             if g.get("ran") else f"GHDL check not run: {g.get('reason', 'disabled')}")
+    return f"""# {ENTITY}: the FPGA controller exported by pumactl
+
+Architecture **{design.architecture}**, pipeline **{design.pipeline}**, gains
+**{design.gains}**; latency **{manifest['latency_cycles']} cycles** from the start edge to
+`valid`. Config hash `{manifest['config_hash']}`. {check}.
+
+## Files
+- `{ENTITY}.vhd` and `pck_myhdl_011.vhd`: the design in VHDL (analyse the package first).
+- `{ENTITY}.v`: the same design in Verilog, for synthesis flows that read Verilog.
+- `tb_{ENTITY}.vhd` and `vectors.txt`: a self-checking testbench; each line of the vectors
+  is one control sample (15 input codes, 3 expected torque codes from the integer model),
+  applied in order from reset.
+- `manifest.json`: formats, gains, latency, operator counts, saturation counts of the vectors.
+- `operators.md`: multipliers, adders, muxes and register bits per block.
+
+## Simulate in GHDL
+```
+ghdl -a --std=08 pck_myhdl_011.vhd {ENTITY}.vhd tb_{ENTITY}.vhd
+ghdl -e --std=08 tb_{ENTITY}
+ghdl -r --std=08 tb_{ENTITY}
+```
+It prints `RESULT vectors=N mismatches=0 latency=L` and exits 0 when every torque matches.
+
+## Import in Xilinx ISE or Vivado
+Add `pck_myhdl_011.vhd` (library `work`) and `{ENTITY}.vhd` as design sources, set
+`{ENTITY}` as top, and add `tb_{ENTITY}.vhd` as a simulation source with `vectors.txt` in
+the simulator's working directory (VHDL-2008 for the testbench). The design uses only
+`ieee.numeric_std`, synchronous logic on the rising edge of `clk` and a synchronous
+active-high `reset`. Constrain `clk` to the target rate; every output is registered.
+
+## Interface
+```
+{INTERFACE}```
+Latency: {manifest['latency_cycles']} cycles; accept a new `start` when `ready` = 1.
+
+### Data formats (signed two's complement, value = code x 2^-frac)
+| signal | bits | frac | LSB | max |
+|---|---|---|---|---|
+{rows}
+
+### Gain registers
+| gain | address | format | reset codes (joints 1..3) |
+|---|---|---|---|
+{gains}
+"""

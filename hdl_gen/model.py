@@ -1,0 +1,237 @@
+"""The bit-true integer model of the FPGA controller, on numpy int64 over the batch axis.
+
+:class:`NumpyOps` runs :func:`hdl_gen.datapath.joint_datapath` on arrays of
+shape (N, 3) (a batch of runs, the three joints side by side), with exactly the
+rounding and saturation the RTL implements. :class:`FixedPointController`
+wraps it in the :class:`pumactl.controllers.base.Controller` protocol, so
+``simulate()`` closes the loop with the plant; ``controller.arithmetic: fixed``
+selects it.
+
+The lambda tuning law, when enabled, runs outside the datapath as a supervisor:
+every ``1 / tuning.rate`` s it computes lambda in floating point from the
+measured e and edot, and writes the quantised value into the lambda gain
+register (in hardware: through the gain write port, from a soft core or host).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hdl_gen.datapath import Narrowing, Ops, joint_datapath
+from hdl_gen.fixed import FixedSpec, QFormat
+
+INPUTS = ("q", "q_d", "qd", "qd_d", "qdd_d")
+INPUT_FORMATS = {"q": "q", "q_d": "q", "qd": "qd", "qd_d": "qd", "qdd_d": "qdd"}
+
+
+@dataclass
+class Fx:
+    """A fixed-point value: int64 codes and their format."""
+
+    value: np.ndarray
+    fmt: QFormat
+
+
+class Registers:
+    """The datapath's state: the consequent memories and the per-joint registers."""
+
+    def __init__(self, spec: FixedSpec, n: int) -> None:
+        self.theta = {name: np.zeros((n, 3, spec.rules), dtype=np.int64)
+                      for name in spec.estimators}
+        self.state: dict[str, np.ndarray] = {}
+        self.n = n
+
+
+class NumpyOps(Ops):
+    """The :class:`~hdl_gen.datapath.Ops` backend of the integer model.
+
+    Parameters
+    ----------
+    spec : FixedSpec
+    registers : Registers
+        Read during the sample; written by :meth:`commit` at its end.
+    inputs : name -> (N, 3) int64 codes
+    gains : name -> (N, 3) or (3,) int64 codes
+    saturations : label -> (N, 3) int64, incremented where a narrowing clamps
+    """
+
+    def __init__(self, spec: FixedSpec, registers: Registers, inputs: dict, gains: dict,
+                 saturations: dict) -> None:
+        super().__init__(spec)
+        self.registers, self.inputs, self.gains = registers, inputs, gains
+        self.saturations = saturations
+        self.outputs: dict[str, Fx] = {}
+        self._pending_state: dict[str, np.ndarray] = {}
+        self._pending_rules: list[tuple[str, np.ndarray, np.ndarray]] = []
+        self._shape = (registers.n, 3)
+
+    def _narrow(self, x: np.ndarray, n: Narrowing, fmt: QFormat, label: str) -> Fx:
+        if n.shift > 0:
+            x = (x + (1 << (n.shift - 1))) >> n.shift
+        elif n.shift < 0:
+            x = x << -n.shift
+        clipped = np.minimum(np.maximum(x, n.lo), n.hi)
+        hits = clipped != x
+        if label in self.saturations:
+            self.saturations[label] += hits
+        else:
+            self.saturations[label] = hits.astype(np.int64)
+        return Fx(clipped, fmt)
+
+    def _mul(self, a, b, n, fmt, label):
+        return self._narrow(a.value * b.value, n, fmt, label)
+
+    def _add(self, a, b, sa, sb, subtract, n, fmt, label):
+        x, y = a.value << sa, b.value << sb
+        return self._narrow(x - y if subtract else x + y, n, fmt, label)
+
+    def _split(self, u, count, t_fmt, label):
+        frac = u.fmt.frac
+        index = np.minimum(u.value >> frac, count - 2)
+        return index, Fx(u.value - (index << frac), t_fmt)
+
+    def _one_minus(self, t, label):
+        return Fx((1 << t.fmt.frac) - t.value, t.fmt)
+
+    def _select(self, flag, a, b, label):
+        return Fx(np.where(flag.value != 0, a.value, b.value), a.fmt)
+
+    def _input(self, name, fmt):
+        return Fx(self.inputs[name], fmt)
+
+    def _gain(self, name, fmt):
+        return Fx(self.gains[name], fmt)
+
+    def _const(self, code, fmt):
+        return Fx(np.int64(code), fmt)
+
+    def _state(self, name, fmt):
+        value = self.registers.state.get(name)
+        if value is None:
+            value = self.registers.state[name] = np.zeros(self._shape, dtype=np.int64)
+        return Fx(value, fmt)
+
+    def _update(self, name, value):
+        self._pending_state[name] = np.broadcast_to(value.value, self._shape).copy()
+
+    def _rule_index(self, bank, iq, ix, corner):
+        nx = self.spec.partitions[bank].n
+        return (iq + corner[0]) * nx + (ix + corner[1])
+
+    def _rule_read(self, bank, iq, ix, corner, fmt):
+        index = self._rule_index(bank, iq, ix, corner)
+        return Fx(np.take_along_axis(self.registers.theta[bank], index[..., None], -1)[..., 0],
+                  fmt)
+
+    def _rule_write(self, bank, iq, ix, corner, value):
+        self._pending_rules.append((bank, self._rule_index(bank, iq, ix, corner), value.value))
+
+    def _output(self, name, value):
+        self.outputs[name] = value
+
+    def commit(self) -> None:
+        """End of the sample: the registers take their new values."""
+        self.registers.state.update(self._pending_state)
+        for bank, index, value in self._pending_rules:
+            np.put_along_axis(self.registers.theta[bank], index[..., None], value[..., None], -1)
+
+
+class IntegerDatapath:
+    """The datapath with its registers: one call per control sample.
+
+    Parameters
+    ----------
+    spec : FixedSpec
+    n : int
+        Batch size.
+    gains : name -> (N, 3) or (3,) int codes; default the spec's.
+    """
+
+    def __init__(self, spec: FixedSpec, n: int = 1, gains: dict | None = None) -> None:
+        self.spec = spec
+        self.gains = {k: np.asarray(v, dtype=np.int64) for k, v in (gains or spec.gains).items()}
+        self.reset(n)
+
+    def reset(self, n: int) -> None:
+        self.registers = Registers(self.spec, n)
+        self.saturations: dict[str, np.ndarray] = {}
+        self.n = n
+
+    def sample(self, inputs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """One control sample on input codes (N, 3); returns the output codes (tau, s)."""
+        shaped = {k: np.broadcast_to(np.asarray(inputs[k], dtype=np.int64), (self.n, 3))
+                  for k in INPUTS}
+        ops = NumpyOps(self.spec, self.registers, shaped, self.gains, self.saturations)
+        joint_datapath(ops)
+        ops.commit()
+        return {k: np.broadcast_to(v.value, (self.n, 3)).copy() for k, v in ops.outputs.items()}
+
+
+class FixedPointController:
+    """The integer datapath as a :class:`~pumactl.controllers.base.Controller`.
+
+    Inputs are quantised to their formats (round half up, saturate; counted as
+    ``<name>.in``), the datapath runs on the codes, and the torque code is
+    returned as N m.
+
+    Parameters
+    ----------
+    spec : FixedSpec
+    gains : name -> (N, 3) or (3,) gain codes
+    tuner : LambdaTuner, optional
+        The supervisory lambda update, written through the gain register.
+    """
+
+    def __init__(self, spec: FixedSpec, gains: dict | None = None, tuner=None) -> None:
+        self.spec = spec
+        self.rate = spec.rate
+        self.tuner = tuner
+        self.datapath = IntegerDatapath(spec, 1, gains)
+        self._q_prev: np.ndarray | None = None
+
+    def reset(self, n: int) -> None:
+        self.datapath.reset(n)
+        self.input_saturations: dict[str, np.ndarray] = {}
+        self._q_prev = None
+        if self.tuner is not None:
+            self.tuner.reset(n)
+
+    def quantize_inputs(self, q, qd, q_d, qd_d, qdd_d) -> dict[str, np.ndarray]:
+        n = self.datapath.n
+        codes = {}
+        for name, value in zip(INPUTS, (q, q_d, qd, qd_d, qdd_d), strict=True):
+            fmt = self.spec.formats[INPUT_FORMATS[name]]
+            code, hit = fmt.quantize(np.broadcast_to(value, (n, 3)))
+            codes[name] = code
+            key = f"{name}.in"
+            self.input_saturations[key] = self.input_saturations.get(key, 0) + hit
+        return codes
+
+    def step(self, t, q, qd, q_d, qd_d, qdd_d):
+        from pumactl.controllers.base import ControlOutput
+
+        codes = self.quantize_inputs(q, qd, q_d, qd_d, qdd_d)
+        if self.tuner is not None:
+            v = qd if self.spec.velocity == "measured" else (
+                np.zeros_like(q) if self._q_prev is None else (q - self._q_prev) * self.rate)
+            self._q_prev = np.array(q, copy=True)
+            lam = self.tuner.update(q - q_d, v - qd_d)
+            code, _ = self.spec.gain_formats["lambda"].quantize(lam)
+            self.datapath.gains["lambda"] = code
+        out = self.datapath.sample(codes)
+        f = self.spec.formats
+        return ControlOutput(f["tau"].to_float(out["tau"]), f["s"].to_float(out["s"]))
+
+    def saturation_counts(self) -> dict[str, np.ndarray]:
+        """Clamping events so far, per signal label: (N, 3) counts (joints separate)."""
+        return {**self.input_saturations, **self.datapath.saturations}
+
+    def signals(self) -> dict[str, np.ndarray]:
+        theta = self.spec.formats["theta"]
+        banks = self.datapath.registers.theta.values()
+        if not banks:
+            return {}
+        sq = sum(np.sum(theta.to_float(b) ** 2, axis=-1) for b in banks)
+        return {"theta_norm": np.sqrt(sq)}

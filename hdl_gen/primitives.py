@@ -1,0 +1,257 @@
+"""MyHDL primitives: each one is the hardware of one :class:`~hdl_gen.datapath.Ops` op.
+
+Every arithmetic primitive computes its exact result into a signal wide enough
+for it, then narrows: a rounding right shift written as
+``((x >> (k - 1)) + 1) >> 1`` (equal to ``(x + 2**(k-1)) >> k`` for integers,
+without a constant wider than VHDL's 32-bit integer), or an exact left shift,
+then a clamp to [lo, hi]. All signals are signed; all registers are clocked
+on the rising edge with a synchronous, active-high reset where they have one.
+"""
+
+from __future__ import annotations
+
+from myhdl import Signal, always, always_comb, block, intbv
+
+
+def signed(bits: int) -> Signal:
+    """A signed signal of ``bits`` bits, reset value 0."""
+    return Signal(intbv(0, min=-(1 << (bits - 1)), max=1 << (bits - 1)))
+
+
+def bits_of(sig) -> int:
+    return len(sig)
+
+
+@block
+def narrow(x, y, shift: int, lo: int, hi: int):
+    """y = clamp(round(x / 2**shift), lo, hi); a negative shift is an exact left shift."""
+    xb = bits_of(x)
+    gens = []
+    if shift > 0:
+        coarse = signed(max(xb - shift + 2, 2))
+        rounded = signed(max(xb - shift + 2, 2))
+
+        @always_comb
+        def drop():
+            coarse.next = x >> (shift - 1)
+
+        @always_comb
+        def round_up():
+            rounded.next = (coarse + 1) >> 1
+
+        gens += [drop, round_up]
+    elif shift < 0:
+        rounded = signed(xb - shift)
+
+        @always_comb
+        def widen():
+            rounded.next = x << (-shift)
+
+        gens.append(widen)
+    else:
+        rounded = x
+
+    @always_comb
+    def clamp():
+        if rounded > hi:
+            y.next = hi
+        elif rounded < lo:
+            y.next = lo
+        else:
+            y.next = rounded
+
+    gens.append(clamp)
+    return gens
+
+
+@block
+def multiply(a, b, y, shift: int, lo: int, hi: int):
+    """y = narrow(a * b); ``b`` may be a Python int (a constant operand)."""
+    b_bits = bits_of(b) if isinstance(b, type(a)) else max(abs(b), 1).bit_length() + 1
+    product = signed(bits_of(a) + b_bits)
+
+    @always_comb
+    def mul():
+        product.next = a * b
+
+    return mul, narrow(product, y, shift, lo, hi)
+
+
+@block
+def add(a, b, y, shift_a: int, shift_b: int, subtract: bool, shift: int, lo: int, hi: int,
+        reverse: bool = False):
+    """y = narrow((a << shift_a) +- (b << shift_b)), or with ``reverse``
+    narrow((b << shift_b) - (a << shift_a)); ``b`` may be a Python int."""
+    constant = not isinstance(b, type(a))
+    b_bits = max(abs(b), 1).bit_length() + 1 if constant else bits_of(b)
+    total = signed(max(bits_of(a) + shift_a, b_bits + shift_b) + 1)
+    sign = -1 if (subtract and not reverse) else 1
+    if constant:
+        c = b << shift_b  # folded here: VHDL has no shift of an integer literal
+        if reverse:
+            @always_comb
+            def arith():
+                total.next = c - (a << shift_a)
+        else:
+            bc = sign * c
+
+            @always_comb
+            def arith():
+                total.next = (a << shift_a) + bc
+    elif reverse:
+        @always_comb
+        def arith():
+            total.next = (b << shift_b) - (a << shift_a)
+    elif subtract:
+        @always_comb
+        def arith():
+            total.next = (a << shift_a) - (b << shift_b)
+    else:
+        @always_comb
+        def arith():
+            total.next = (a << shift_a) + (b << shift_b)
+
+    return arith, narrow(total, y, shift, lo, hi)
+
+
+@block
+def const_minus(c: int, b, y):
+    """y = c - b (exact; c a Python int)."""
+    @always_comb
+    def sub():
+        y.next = c - b
+
+    return sub
+
+
+@block
+def split(u, index, t, frac: int, top: int):
+    """index = min(u >> frac, top); t = u - (index << frac).
+
+    One process, so that index and t never glitch out of their ranges."""
+    top_scaled = top << frac
+
+    @always_comb
+    def active():
+        if (u >> frac) > top:
+            index.next = top
+            t.next = u - top_scaled
+        else:
+            index.next = u >> frac
+            t.next = u - ((u >> frac) << frac)
+
+    return active
+
+
+@block
+def select(flag, a, b, y):
+    """y = a if flag else b."""
+    @always_comb
+    def mux():
+        if flag != 0:
+            y.next = a
+        else:
+            y.next = b
+
+    return mux
+
+
+@block
+def register(clk, d, q):
+    """A free-running pipeline register (no reset: its valid bit travels beside it)."""
+    @always(clk.posedge)
+    def reg():
+        q.next = d
+
+    return reg
+
+
+@block
+def reset_register(clk, reset, d, q):
+    """A register with a synchronous reset to 0 (the valid chain)."""
+    @always(clk.posedge)
+    def reg():
+        if reset:
+            q.next = 0
+        else:
+            q.next = d
+
+    return reg
+
+
+@block
+def rule_index(iq, ix, jid, address, nx: int, rules: int, offset: int):
+    """address = jid * rules + iq * nx + ix + offset (``jid`` may be the int 0)."""
+    if isinstance(jid, int):
+        @always_comb
+        def index():
+            address.next = iq * nx + ix + offset
+    else:
+        @always_comb
+        def index():
+            address.next = jid * rules + iq * nx + ix + offset
+    return index
+
+
+@block
+def memory4(clk, reset, depth: int, lo: int, hi: int,
+            ra0, ra1, ra2, ra3, rd0, rd1, rd2, rd3,
+            we, wa0, wa1, wa2, wa3, wd0, wd1, wd2, wd3):
+    """A register file of ``depth`` words with 4 synchronous reads and 4 writes per
+    cycle (the four active rules of one estimator); reset clears it."""
+    cells = [Signal(intbv(0, min=lo, max=hi)) for _ in range(depth)]
+
+    @always(clk.posedge)
+    def read():
+        rd0.next = cells[ra0]
+        rd1.next = cells[ra1]
+        rd2.next = cells[ra2]
+        rd3.next = cells[ra3]
+
+    @always(clk.posedge)
+    def write():
+        if reset:
+            for i in range(depth):
+                cells[i].next = 0
+        elif we:
+            cells[wa0].next = wd0
+            cells[wa1].next = wd1
+            cells[wa2].next = wd2
+            cells[wa3].next = wd3
+
+    return read, write
+
+
+@block
+def memory1(clk, reset, depth: int, lo: int, hi: int, ra, rd, we, wa, wd):
+    """A register file of ``depth`` words (one per joint served), 1 synchronous read, 1 write."""
+    cells = [Signal(intbv(0, min=lo, max=hi)) for _ in range(depth)]
+
+    @always(clk.posedge)
+    def read():
+        rd.next = cells[ra]
+
+    @always(clk.posedge)
+    def write():
+        if reset:
+            for i in range(depth):
+                cells[i].next = 0
+        elif we:
+            cells[wa].next = wd
+
+    return read, write
+
+
+@block
+def pick3(sel, x0, x1, x2, y):
+    """y = (x0, x1, x2)[sel]; the x may be signals or Python ints."""
+    @always_comb
+    def mux():
+        if sel == 0:
+            y.next = x0
+        elif sel == 1:
+            y.next = x1
+        else:
+            y.next = x2
+
+    return mux

@@ -1,0 +1,509 @@
+"""The RTL: :func:`hdl_gen.datapath.joint_datapath` elaborated on MyHDL signals.
+
+:class:`MyHDLOps` builds one hardware datapath: each op becomes a primitive of
+:mod:`hdl_gen.primitives`. It tracks the pipeline stage of every value and
+balances the paths: an operand from an earlier stage goes through delay
+registers, so any op sees operands of one sample. The ``pipeline`` setting
+decides which ops end with a register: none, every multiplier, or every op.
+Consequent memories and (shared architecture) per-joint state have
+synchronous reads, which are stage boundaries too.
+
+:func:`controller` is the top level for three joints, ``parallel`` (three
+datapaths) or ``shared`` (one datapath fed joint 0, 1, 2 on consecutive cycles).
+Its interface is documented in :data:`INTERFACE` and in the export's README.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from myhdl import Signal, always, always_comb, block, intbv
+
+from hdl_gen import primitives as p
+from hdl_gen.datapath import CORNERS, Ops, joint_datapath
+from hdl_gen.fixed import GAINS, FixedSpec, QFormat
+from hdl_gen.model import INPUT_FORMATS, INPUTS
+
+INTERFACE = """\
+clk        in   1      rising-edge clock
+reset      in   1      synchronous, active high: clears the state and the consequent
+                       memories, loads the configured gains
+start      in   1      sampled when ready = 1: the inputs are registered and a control
+                       sample begins
+ready      out  1      1 when a start is accepted (no sample in flight)
+valid      out  1      a one-cycle pulse when tau_0..2 hold the new torques (they stay
+                       until the next sample's valid)
+q_j, q_d_j           in  position, reference position (format q)
+qd_j, qd_d_j         in  velocity, reference velocity (format qd)
+qdd_d_j              in  reference acceleration (format qdd)
+tau_j                out torque (format tau)
+gain_we, gain_addr, gain_data   in  gain write port (runtime gains only): when gain_we = 1
+                       at a rising edge, gain register gain_addr = 4 * gain + joint takes
+                       gain_data; write only while ready = 1
+"""
+
+
+@dataclass
+class Val:
+    """A value in the RTL: a signal (or an int constant), its format and its stage.
+
+    ``stage`` is None for constants and gains, which are valid at every stage.
+    """
+
+    sig: object
+    fmt: QFormat
+    stage: int | None
+    gain: str | None = None
+
+
+def _stage(*values) -> int:
+    return max((v.stage for v in values if v.stage is not None), default=0)
+
+
+class MyHDLOps(Ops):
+    """The hardware backend of :class:`~hdl_gen.datapath.Ops`.
+
+    Parameters
+    ----------
+    spec : FixedSpec
+    clk, reset : Signal
+    inputs : name -> Signal at stage 0
+    valid0 : Signal, 1 while a joint's inputs are at stage 0
+    jid : Signal (stage 0) or int
+        The joint at stage 0 (shared), or 0.
+    joints : int
+        Joints served by this datapath: 1 (parallel) or 3 (shared).
+    gains : name -> list of one Signal/int per joint served
+    pipeline : {"none", "multipliers", "all"}
+    """
+
+    def __init__(self, spec: FixedSpec, clk, reset, inputs, valid0, jid, joints: int,
+                 gains, pipeline: str) -> None:
+        super().__init__(spec)
+        self.clk, self.reset = clk, reset
+        self.input_sigs, self.gain_sources = inputs, gains
+        self.jid, self.joints, self.pipeline = jid, joints, pipeline
+        self.instances: list = []
+        self.register_bits = 0
+        self._chains: dict[int, list] = {}
+        self._valid0 = valid0
+        self._gain_mux: dict[tuple[str, int], object] = {}
+        self._reads: dict[str, dict] = {}
+        self._writes: dict[str, dict] = {}
+        self.outputs: dict[str, Val] = {}
+
+    def _inst(self, fn, *args) -> None:
+        """Record a primitive; :func:`realize` instantiates it inside a block (MyHDL
+        accepts sub-blocks only when they are called from a block function's body)."""
+        self.instances.append((fn, args))
+
+    # --- stages -------------------------------------------------------------------------
+    def at(self, v: Val, stage: int):
+        """v's signal as seen at ``stage`` (through delay registers if needed)."""
+        if v.stage is None:
+            if v.gain is not None and self.joints > 1:
+                return self._shared_gain(v, stage)
+            return v.sig
+        return self._delayed(v.sig, v.stage, stage)
+
+    def _delayed(self, sig, from_stage: int, stage: int, reset: bool = False):
+        if stage < from_stage:
+            raise AssertionError(f"value of stage {from_stage} needed at stage {stage}")
+        chain = self._chains.setdefault(id(sig), [sig])
+        while len(chain) <= stage - from_stage:
+            nxt = Signal(intbv(0, min=sig.min, max=sig.max)) if sig.min is not None \
+                else Signal(bool(0))
+            self._inst(p.reset_register, self.clk, self.reset, chain[-1], nxt) if reset \
+                else self._inst(p.register, self.clk, chain[-1], nxt)
+            self.register_bits += len(nxt)
+            self._count("delay register bits", len(nxt))
+            chain.append(nxt)
+        return chain[stage - from_stage]
+
+    def valid_at(self, stage: int):
+        return self._delayed(self._valid0, 0, stage, reset=True)
+
+    def jid_at(self, stage: int):
+        return self.jid if isinstance(self.jid, int) else self._delayed(self.jid, 0, stage)
+
+    def _shared_gain(self, v: Val, stage: int):
+        key = (v.gain, stage)
+        if key not in self._gain_mux:
+            y = p.signed(v.fmt.width)
+            x = self.gain_sources[v.gain]
+            self._inst(p.pick3, self.jid_at(stage), x[0], x[1], x[2], y)
+            self._count("muxes")
+            self._gain_mux[key] = y
+        return self._gain_mux[key]
+
+    def _result(self, fmt: QFormat, stage: int, registered: bool, build) -> Val:
+        y = p.signed(fmt.width)
+        self._inst(*build(y))
+        if not registered:
+            return Val(y, fmt, stage)
+        r = p.signed(fmt.width)
+        self._inst(p.register, self.clk, y, r)
+        self.register_bits += fmt.width
+        self._count("pipeline register bits", fmt.width)
+        return Val(r, fmt, stage + 1)
+
+    def _reg_after(self, kind: str) -> bool:
+        return self.pipeline == "all" or (self.pipeline == "multipliers" and kind == "mul")
+
+    # --- ops --------------------------------------------------------------------------------
+    def _is_const(self, v) -> bool:
+        return isinstance(v.sig, int) and v.gain is None and v.stage is None
+
+    def _operand(self, v: Val, stage: int):
+        return v.sig if self._is_const(v) else self.at(v, stage)
+
+    def _mul(self, a, b, n, fmt, label):
+        if self._is_const(a):
+            a, b = b, a
+        st = _stage(a, b)
+        x, y = self._operand(a, st), self._operand(b, st)
+        return self._result(fmt, st, self._reg_after("mul"),
+                            lambda out: (p.multiply, x, y, out, n.shift, n.lo, n.hi))
+
+    def _add(self, a, b, sa, sb, subtract, n, fmt, label):
+        st = _stage(a, b)
+        if self._is_const(a):  # c - b: rewrite as -(b - c) is not exact; use c - b directly
+            assert subtract, "a constant first operand only appears in c - x"
+            x, c = self.at(b, st), a.sig << sa
+            return self._result(fmt, st, self._reg_after("add"),
+                                lambda out: _const_sub(c, x, sb, out, n))
+        x, y = self._operand(a, st), self._operand(b, st)
+        return self._result(fmt, st, self._reg_after("add"),
+                            lambda out: (p.add, x, y, out, sa, sb, subtract, n.shift, n.lo, n.hi))
+
+    def _split(self, u, count, t_fmt, label):
+        st = _stage(u)
+        index = Signal(intbv(0, min=-count, max=count))
+        t = p.signed(t_fmt.width)
+        self._inst(p.split, self.at(u, st), index, t, u.fmt.frac, count - 2)
+        if not self._reg_after("split"):
+            return Val(index, QFormat(len(index), 0), st), Val(t, t_fmt, st)
+        ri, rt = Signal(intbv(0, min=-count, max=count)), p.signed(t_fmt.width)
+        self._inst(p.register, self.clk, index, ri)
+        self._inst(p.register, self.clk, t, rt)
+        self.register_bits += len(ri) + len(rt)
+        self._count("pipeline register bits", len(ri) + len(rt))
+        return Val(ri, QFormat(len(ri), 0), st + 1), Val(rt, t_fmt, st + 1)
+
+    def _one_minus(self, t, label):
+        st = _stage(t)
+        x = self.at(t, st)
+        return self._result(t.fmt, st, self._reg_after("add"),
+                            lambda out: (p.const_minus, 1 << t.fmt.frac, x, out))
+
+    def _select(self, flag, a, b, label):
+        st = _stage(flag, a, b)
+        f, x, y = self.at(flag, st), self._operand(a, st), self._operand(b, st)
+        return self._result(a.fmt, st, self._reg_after("select"),
+                            lambda out: (p.select, f, x, y, out))
+
+    def _input(self, name, fmt):
+        return Val(self.input_sigs[name], fmt, 0)
+
+    def _gain(self, name, fmt):
+        src = self.gain_sources[name]
+        if self.joints == 1:
+            return Val(src[0], fmt, None, gain=name)
+        return Val(None, fmt, None, gain=name)
+
+    def _const(self, code, fmt):
+        return Val(code, fmt, None)
+
+    # --- state ------------------------------------------------------------------------------
+    def _state(self, name, fmt):
+        rd = p.signed(fmt.width)
+        self._reads[f"state:{name}"] = {"fmt": fmt, "data": rd}
+        if self.joints == 1:  # a plain register: its value is the last sample's
+            return Val(rd, fmt, 0)
+        self._reads[f"state:{name}"]["addr"] = self.jid_at(0)
+        return Val(rd, fmt, 1)  # synchronous read
+
+    def _update(self, name, value):
+        self._writes[f"state:{name}"] = {"value": value}
+
+    def _rule_read(self, bank, iq, ix, corner, fmt):
+        st = _stage(iq, ix)
+        address = self._rule_address(bank, iq, ix, corner, st)
+        rd = p.signed(fmt.width)
+        reads = self._reads.setdefault(f"rules:{bank}", {"fmt": fmt, "ports": {}})
+        reads["ports"][corner] = (address, rd)
+        return Val(rd, fmt, st + 1)
+
+    def _rule_address(self, bank, iq, ix, corner, stage):
+        depth = self.spec.rules * self.joints
+        address = Signal(intbv(0, min=0, max=depth))
+        nx = self.spec.partitions[bank].n
+        offset = corner[0] * nx + corner[1]
+        self._inst(p.rule_index, self.at(iq, stage), self.at(ix, stage), self.jid_at(stage),
+                   address, nx, self.spec.rules, offset)
+        self._count("adders")
+        return Val(address, QFormat(len(address) + 1, 0), stage)
+
+    def _rule_write(self, bank, iq, ix, corner, value):
+        writes = self._writes.setdefault(f"rules:{bank}", {"ports": {}})
+        writes["ports"][corner] = (iq, ix, value)
+
+    def _output(self, name, value):
+        self.outputs[name] = value
+
+    # --- memories, once every read and write is known ------------------------------------
+    def finish(self) -> None:
+        """Instantiate the state registers and consequent memories."""
+        with self.block("state and memories"):
+            for key, rd in self._reads.items():
+                kind, name = key.split(":")
+                wr = self._writes[key]
+                if kind == "state":
+                    self._state_memory(name, rd, wr["value"])
+                else:
+                    self._rule_memory(name, rd, wr["ports"])
+
+    def _state_memory(self, name, rd, value: Val):
+        st = value.stage if value.stage is not None else 0
+        fmt = rd["fmt"]
+        data = self._operand(value, st)  # a signal, or an int constant (primed = 1)
+        we = self.valid_at(st)
+        if self.joints == 1:
+            self._inst(state_register, self.clk, self.reset, we, data, rd["data"])
+        else:
+            self._inst(p.memory1, self.clk, self.reset, self.joints, -fmt.max_int - 1,
+                       fmt.max_int + 1, rd["addr"], rd["data"], we, self.jid_at(st), data)
+        self.register_bits += fmt.width * self.joints
+        self._count("state register bits", fmt.width * self.joints)
+
+    def _rule_memory(self, bank, rd, ports):
+        fmt = rd["fmt"]
+        st = max(v.stage for (_, _, v) in ports.values())  # one write enable for the four
+        addresses = [self._rule_address(bank, *ports[c][:2], c, _stage(*ports[c][:2]))
+                     for c in CORNERS]
+        wa = [self.at(a, st) for a in addresses]
+        wd = [self.at(ports[c][2], st) for c in CORNERS]
+        ra = [self.at(rd["ports"][c][0], rd["ports"][c][0].stage) for c in CORNERS]
+        rdata = [rd["ports"][c][1] for c in CORNERS]
+        depth = self.spec.rules * self.joints
+        self._inst(p.memory4, self.clk, self.reset, depth, -fmt.max_int - 1, fmt.max_int + 1,
+                   *ra, *rdata, self.valid_at(st), *wa, *wd)
+        self.register_bits += depth * fmt.width
+        self._count("consequent memory bits", depth * fmt.width)
+
+
+def _const_sub(c: int, x, shift_x: int, out, n):
+    """out = narrow(c - (x << shift_x)) for an int c."""
+    return (p.add, x, c, out, shift_x, 0, True, n.shift, n.lo, n.hi, True)
+
+
+@block
+def realize(items):
+    """Instantiate recorded primitives ``(block function, args)``."""
+    insts = []
+    for fn, args in items:
+        insts.append(fn(*args))
+    return insts
+
+
+@block
+def state_register(clk, reset, we, d, q):
+    @always(clk.posedge)
+    def reg():
+        if reset:
+            q.next = 0
+        elif we:
+            q.next = d
+
+    return reg
+
+
+@block
+def load_register(clk, load, d, q):
+    @always(clk.posedge)
+    def reg():
+        if load:
+            q.next = d
+
+    return reg
+
+
+@block
+def gain_register(clk, reset, we, addr, data, q, address: int, code: int):
+    @always(clk.posedge)
+    def reg():
+        if reset:
+            q.next = code
+        elif we and addr == address:
+            q.next = data
+
+    return reg
+
+
+def port_names() -> list[str]:
+    """The data ports of :func:`controller`, in order."""
+    return [f"{name}_{j}" for name in INPUTS for j in range(3)]
+
+
+@block
+def controller(clk, reset, start, ready, valid,
+               q_0, q_1, q_2, q_d_0, q_d_1, q_d_2, qd_0, qd_1, qd_2, qd_d_0, qd_d_1, qd_d_2,
+               qdd_d_0, qdd_d_1, qdd_d_2, tau_0, tau_1, tau_2, gain_we, gain_addr, gain_data,
+               spec: FixedSpec, architecture: str = "parallel", pipeline: str = "multipliers",
+               gains: str = "runtime", report: dict | None = None):
+    """The 3-joint controller; ``report`` (a dict) receives the counts and the latency."""
+    ports = {"q": [q_0, q_1, q_2], "q_d": [q_d_0, q_d_1, q_d_2], "qd": [qd_0, qd_1, qd_2],
+             "qd_d": [qd_d_0, qd_d_1, qd_d_2], "qdd_d": [qdd_d_0, qdd_d_1, qdd_d_2]}
+    insts = []
+    load = Signal(bool(0))
+    busy = Signal(bool(0))
+    done = Signal(bool(0))
+
+    @always_comb
+    def accept():
+        load.next = start and not busy
+        ready.next = not busy
+
+    registers = {name: [p.signed(spec.formats[INPUT_FORMATS[name]].width) for _ in range(3)]
+                 for name in INPUTS}
+    for name in INPUTS:
+        for j in range(3):
+            insts.append(load_register(clk, load, ports[name][j], registers[name][j]))
+    input_bits = sum(len(r) for regs in registers.values() for r in regs)
+
+    # gain registers (runtime) or constants, per gain and joint
+    gain_src: dict[str, list] = {}
+    gain_bits = 0
+    for gi, name in enumerate(GAINS):
+        codes = [int(c) for c in spec.gains[name]]
+        if gains == "constant":
+            gain_src[name] = codes
+            continue
+        regs = [p.signed(spec.gain_formats[name].width) for _ in range(3)]
+        for j in range(3):
+            insts.append(gain_register(clk, reset, gain_we, gain_addr, gain_data, regs[j],
+                                        4 * gi + j, codes[j]))
+        gain_bits += sum(len(r) for r in regs)
+        gain_src[name] = regs
+
+    valid0 = Signal(bool(0))
+    datapaths: list[MyHDLOps] = []
+    if architecture == "parallel":
+        @always(clk.posedge)
+        def issue():
+            if reset:
+                valid0.next = 0
+            else:
+                valid0.next = load
+
+        insts.append(issue)
+        for j in range(3):
+            ops = MyHDLOps(spec, clk, reset, {n: registers[n][j] for n in INPUTS}, valid0, 0,
+                           1, {n: [gain_src[n][j]] for n in GAINS}, pipeline)
+            datapaths.append(ops)
+    else:
+        jid = Signal(intbv(0, min=0, max=4))
+
+        @always(clk.posedge)
+        def issue():
+            if reset:
+                valid0.next = 0
+                jid.next = 0
+            elif load:
+                valid0.next = 1
+                jid.next = 0
+            elif valid0 and jid < 2:
+                jid.next = jid + 1
+            else:
+                valid0.next = 0
+
+        insts.append(issue)
+        stage0 = {}
+        for name in INPUTS:
+            stage0[name] = p.signed(len(registers[name][0]))
+            insts.append(p.pick3(jid, *registers[name], stage0[name]))
+        datapaths.append(MyHDLOps(spec, clk, reset, stage0, valid0, jid, 3, gain_src, pipeline))
+
+    for ops in datapaths:
+        joint_datapath(ops)
+        ops.finish()
+    last = max(ops.outputs["tau"].stage for ops in datapaths)
+    taus = [tau_0, tau_1, tau_2]
+    if architecture == "parallel":
+        outs = [ops.at(ops.outputs["tau"], last) for ops in datapaths]
+        v_last = datapaths[0].valid_at(last)
+        for j in range(3):
+            insts.append(state_register(clk, reset, v_last, outs[j], taus[j]))
+
+        @always_comb
+        def finished():
+            done.next = v_last
+
+        insts.append(finished)
+    else:
+        ops = datapaths[0]
+        out = ops.at(ops.outputs["tau"], last)
+        v_last, j_last = ops.valid_at(last), ops.jid_at(last)
+        for j in range(3):
+            we = Signal(bool(0))
+            insts.append(joint_enable(v_last, j_last, we, j))
+            insts.append(state_register(clk, reset, we, out, taus[j]))
+
+        @always_comb
+        def finished():
+            done.next = v_last and j_last == 2
+
+        insts.append(finished)
+
+    @always(clk.posedge)
+    def control():
+        if reset:
+            busy.next = 0
+            valid.next = 0
+        else:
+            valid.next = done
+            if load:
+                busy.next = 1
+            elif done:
+                busy.next = 0
+
+    insts += [accept, control]
+    for ops in datapaths:
+        insts.append(realize(ops.instances))
+    if report is not None:
+        report.update(_report(spec, architecture, pipeline, gains, datapaths, last,
+                              input_bits, gain_bits, sum(len(t) for t in taus)))
+    return insts
+
+
+@block
+def joint_enable(v, j, we, joint: int):
+    @always_comb
+    def enable():
+        we.next = v and j == joint
+
+    return enable
+
+
+def _report(spec, architecture, pipeline, gains, datapaths, last, input_bits, gain_bits,
+            output_bits) -> dict:
+    blocks: dict[str, dict[str, int]] = {}
+    multiplies = []
+    for ops in datapaths:
+        for blk, counts in ops.counts.items():
+            target = blocks.setdefault(blk, {})
+            for kind, n in counts.items():
+                target[kind] = target.get(kind, 0) + n
+        multiplies += ops.multiplies
+    extra = 2 if architecture == "shared" else 0
+    latency = last + 1 + extra
+    return {
+        "architecture": architecture, "pipeline": pipeline, "gains": gains,
+        "blocks": blocks, "multiplies": multiplies,
+        "stages": last, "latency_cycles": latency,
+        "initiation_interval_cycles": latency,
+        "joint_interval_cycles": 1 if architecture == "shared" else 0,
+        "register_bits": {"inputs": input_bits, "gains": gain_bits, "outputs": output_bits,
+                          "datapath": sum(o.register_bits for o in datapaths)},
+        "max_intermediate_bits": max(o.max_intermediate_bits for o in datapaths),
+    }

@@ -1,0 +1,103 @@
+"""Drive the RTL in MyHDL's simulator with a sequence of control samples."""
+
+from __future__ import annotations
+
+import numpy as np
+from myhdl import (
+    ResetSignal,
+    Signal,
+    Simulation,
+    StopSimulation,
+    block,
+    delay,
+    instance,
+    intbv,
+)
+
+from hdl_gen import primitives as p
+from hdl_gen import rtl
+from hdl_gen.fixed import FixedSpec
+from hdl_gen.model import INPUT_FORMATS, INPUTS
+
+
+def ports(spec: FixedSpec) -> dict:
+    """Fresh signals for every port of :func:`hdl_gen.rtl.controller`."""
+    sig = {"clk": Signal(bool(0)), "reset": ResetSignal(0, active=1, isasync=False),
+           "start": Signal(bool(0)), "ready": Signal(bool(0)), "valid": Signal(bool(0))}
+    for name in INPUTS:
+        for j in range(3):
+            sig[f"{name}_{j}"] = p.signed(spec.formats[INPUT_FORMATS[name]].width)
+    for j in range(3):
+        sig[f"tau_{j}"] = p.signed(spec.formats["tau"].width)
+    gw = spec.hdl.gain_word_length
+    sig["gain_we"] = Signal(bool(0))
+    sig["gain_addr"] = Signal(intbv(0, min=0, max=32))
+    sig["gain_data"] = p.signed(gw)
+    return sig
+
+
+def port_order() -> list[str]:
+    return (["clk", "reset", "start", "ready", "valid"] + rtl.port_names()
+            + ["tau_0", "tau_1", "tau_2", "gain_we", "gain_addr", "gain_data"])
+
+
+def instantiate(spec: FixedSpec, sig: dict, **options):
+    return rtl.controller(*[sig[k] for k in port_order()], spec=spec, **options)
+
+
+def simulate_rtl(spec: FixedSpec, inputs: dict[str, np.ndarray], **options) -> dict:
+    """Run K control samples through the RTL in MyHDL.
+
+    Parameters
+    ----------
+    inputs : name -> (K, 3) int codes (see :data:`hdl_gen.model.INPUTS`)
+    **options : architecture, pipeline, gains
+
+    Returns
+    -------
+    dict with ``tau`` (K, 3) int codes and ``latency`` (cycles from the start edge
+    to valid, measured).
+    """
+    sig = ports(spec)
+    dut = instantiate(spec, sig, **options)
+    k_total = len(next(iter(inputs.values())))
+    tau = np.zeros((k_total, 3), dtype=np.int64)
+    measured = []
+
+    @block
+    def bench():
+        @instance
+        def clock():
+            while True:
+                yield delay(5)
+                sig["clk"].next = not sig["clk"]
+
+        @instance
+        def drive():
+            sig["reset"].next = 1
+            for _ in range(2):
+                yield sig["clk"].posedge
+            sig["reset"].next = 0
+            for k in range(k_total):
+                yield sig["clk"].negedge
+                for name in INPUTS:
+                    for j in range(3):
+                        sig[f"{name}_{j}"].next = int(inputs[name][k, j])
+                sig["start"].next = 1
+                yield sig["clk"].posedge
+                cycles = 0
+                yield sig["clk"].negedge
+                sig["start"].next = 0
+                while not sig["valid"]:
+                    yield sig["clk"].posedge
+                    cycles += 1
+                    yield delay(1)
+                measured.append(cycles)
+                for j in range(3):
+                    tau[k, j] = int(sig[f"tau_{j}"].val)
+            raise StopSimulation
+
+        return clock, drive
+
+    Simulation(dut, bench()).run(quiet=1)
+    return {"tau": tau, "latency": measured[0] if measured else None}
