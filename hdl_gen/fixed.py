@@ -225,23 +225,32 @@ def from_controller(c, hdl: HdlSpec, source: str = "<scenario>") -> FixedSpec:
     bounds = {"q": r.q, "qd": r.qd, "qd/rate": r.qd / c.rate, "s": r.s, "1": 1.0,
               "tau": r.tau, "qdd": r.qdd, "qdd_raw/rate": r.qdd_raw / c.rate,
               "qdd_raw": r.qdd_raw, "theta_max": c.theta_max, "adapt": r.adapt}
+    used = {"q", "e", "qd", "s", "sat", "tau", "qdd"}  # qdd: the qdd_d input port
+    used |= {"dq"} if c.velocity == "difference" else set()
+    used |= {"w", "theta", "adapt"} if c.estimators else set()
+    used |= {"dqd", "qdd_raw"} if "F3" in c.estimators else set()
     formats: dict[str, QFormat] = {}
+    too_small = []
     for name, (key, note) in DATA_SIGNALS.items():
         width = int(hdl.widths.get(name, hdl.word_length))
         bound = bounds[key]
         frac = frac_for(bound, width)
-        if frac < hdl.min_fraction_bits:
-            need = bits_needed(bound, hdl.min_fraction_bits)
-            raise ConfigError(source, f"hdl.widths.{name}" if name in hdl.widths
-                              else "hdl.word_length",
-                              f"{width} bits is too small for signal '{name}' ({note}, "
-                              f"|x| <= {bound:g}): it needs {need} bits for "
-                              f"{hdl.min_fraction_bits} fraction bits")
+        if frac < hdl.min_fraction_bits and name in used:
+            too_small.append((name, note, width, bound,
+                              bits_needed(bound, hdl.min_fraction_bits)))
         if key == "1":  # sat(s/phi) and memberships: clamp at exactly 1, not the word's reach
             one = 1 << frac
             formats[name] = QFormat(width, frac, lo=0 if name == "w" else -one, hi=one)
         else:
             formats[name] = QFormat(width, frac)
+    if too_small:
+        name, note, width, bound, need = too_small[0]
+        others = "".join(f"; {n} needs {b}" for n, _, _, _, b in too_small[1:])
+        raise ConfigError(source, f"hdl.widths.{name}" if name in hdl.widths
+                          else "hdl.word_length",
+                          f"{width} bits is too small for signal '{name}' ({note}, "
+                          f"|x| <= {bound:g}): it needs {need} bits for "
+                          f"{hdl.min_fraction_bits} fraction bits{others}")
     unknown = sorted(set(hdl.widths) - set(DATA_SIGNALS))
     if unknown:
         raise ConfigError(source, "hdl.widths", f"unknown signal(s) {', '.join(unknown)}; "

@@ -152,7 +152,8 @@ class MyHDLOps(Ops):
 
     # --- ops --------------------------------------------------------------------------------
     def _is_const(self, v) -> bool:
-        return isinstance(v.sig, int) and v.gain is None and v.stage is None
+        """A Python int: a constant, or a gain baked in (``gains: constant``, parallel)."""
+        return isinstance(v.sig, int) and v.stage is None
 
     def _operand(self, v: Val, stage: int):
         return v.sig if self._is_const(v) else self.at(v, stage)

@@ -219,6 +219,8 @@ def export_vhdl(
                                          help="Test vectors for the testbench.")] = 2000,
     no_check: Annotated[bool, typer.Option("--no-check",
                                            help="Do not run the testbench in GHDL.")] = False,
+    no_synth: Annotated[bool, typer.Option("--no-synth",
+                                           help="Skip the Yosys synthesis report.")] = False,
 ) -> None:
     """Export the controller as VHDL and Verilog with a self-checking testbench."""
     import datetime as _dt
@@ -243,6 +245,7 @@ def export_vhdl(
     except OSError as err:
         raise _fail(f"{err.filename or out}: {err.strerror}") from None
     typer.echo((folder / "operators.md").read_text())
+    _report(folder, not no_synth)
     g = manifest["checks"].get("ghdl")
     if g and g.get("ran"):
         verdict = "bit-exact" if g["passed"] else f"{g['mismatches']} MISMATCHES"
@@ -252,6 +255,27 @@ def export_vhdl(
     typer.echo(f"export folder: {folder}")
     if g and g.get("ran") and not g["passed"]:
         raise typer.Exit(EXIT_DIVERGED)
+
+
+def _report(folder: Path, run_synthesis: bool) -> None:
+    from hdl_gen import report as hdl_report
+
+    rep = hdl_report.build(folder, run_synthesis=run_synthesis,
+                           progress=lambda t: typer.echo(t, err=True))
+    typer.echo(hdl_report.terminal_table(rep))
+    typer.echo(f"report: {folder / 'report.md'}")
+
+
+@app.command("hdl-report")
+def hdl_report_cmd(
+    folder: Annotated[Path, typer.Argument(help="An export-vhdl folder.", show_default=False,
+                                           metavar="DIR")],
+    no_synth: Annotated[bool, typer.Option("--no-synth", help="Skip Yosys.")] = False,
+) -> None:
+    """(Re)build report.json and report.md of an existing export folder."""
+    if not (folder / "manifest.json").is_file():
+        raise _fail(f"{folder}: not an export folder (no manifest.json)")
+    _report(folder, not no_synth)
 
 
 class _progress:

@@ -26,3 +26,14 @@ def rng() -> np.random.Generator:
 def random_states(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Random configurations over the full circle, and velocities up to 3 rad/s."""
     return rng.uniform(-np.pi, np.pi, (n, 3)), rng.uniform(-3, 3, (n, 3))
+
+
+def require_ghdl() -> None:
+    """Skip without GHDL, except in CI (PUMACTL_REQUIRE_GHDL=1), where it must be there."""
+    import os
+    import shutil
+
+    if shutil.which("ghdl") is None:
+        if os.environ.get("PUMACTL_REQUIRE_GHDL") == "1":
+            pytest.fail("GHDL is required here (PUMACTL_REQUIRE_GHDL=1): apt-get install -y ghdl")
+        pytest.skip("GHDL not installed (apt-get install -y ghdl)")

@@ -1,0 +1,41 @@
+"""pumactl export-vhdl and hdl-report from the command line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from tests.conftest import CONFIGS
+
+
+def pumactl(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "pumactl", *args], capture_output=True,
+                          text=True, cwd=cwd)
+
+
+def test_export_vhdl_writes_the_folder(tmp_path):
+    out = tmp_path / "fpga"
+    proc = pumactl("export-vhdl", str(CONFIGS / "fpga.yaml"), "--out", str(out),
+                   "--set", "controller.estimators=[]", "--vectors", "50", "--no-synth")
+    assert proc.returncode == 0, proc.stderr
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["formats"]["signals"]["tau"]["width"] == 18
+    assert "multipliers" in proc.stdout and f"export folder: {out}" in proc.stdout
+    assert (out / "report.md").exists() and not list(tmp_path.glob(".tmp-*"))
+    again = pumactl("hdl-report", str(out), "--no-synth")
+    assert again.returncode == 0, again.stderr
+
+
+def test_bad_word_length_is_one_line_and_writes_nothing(tmp_path):
+    out = tmp_path / "fpga"
+    proc = pumactl("export-vhdl", "--out", str(out), "--set", "hdl.word_length=8")
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "hdl.word_length" in lines[0] and "needs" in lines[0]
+    assert "Traceback" not in proc.stderr and not out.exists()
+
+
+def test_hdl_report_on_a_non_export_folder(tmp_path):
+    proc = pumactl("hdl-report", str(tmp_path))
+    assert proc.returncode == 2 and "not an export folder" in proc.stderr

@@ -1,0 +1,127 @@
+"""The fixed-point spec and the integer model's arithmetic (hdl_gen.fixed, hdl_gen.model)."""
+
+from __future__ import annotations
+
+import dataclasses
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from hdl_gen.datapath import Narrowing
+from hdl_gen.fixed import QFormat, from_scenario
+from hdl_gen.model import Fx, IntegerDatapath, NumpyOps, Registers
+from pumactl import config
+from pumactl.errors import ConfigError
+from tests.conftest import CONFIGS
+
+FPGA = CONFIGS / "fpga.yaml"
+
+
+def spec_for(*overrides):
+    return from_scenario(config.load(FPGA, list(overrides)))
+
+
+def test_formats_come_from_the_configured_ranges():
+    spec = spec_for()
+    f = spec.formats
+    # the rule: the largest frac with bound * 2^frac <= 2^17 - 1 (18 bits)
+    for fmt in f.values():
+        assert fmt.width == 18
+        assert fmt.hi_int <= fmt.max_int
+    assert f["q"].frac == 14 and f["q"].max_value >= 4.0 - f["q"].lsb
+    assert f["q"].frac == 14           # 4 rad: 4 * 2^15 = 2^17 does not fit, 4 * 2^14 does
+    assert f["tau"].frac == 8          # 256 N m: 256 * 2^9 = 2^17 does not fit
+    assert f["sat"].hi_int == 1 << f["sat"].frac  # sat clamps at exactly 1
+    assert f["w"].lo_int == 0
+    # data1 gains are exact in their registers
+    assert np.allclose(spec.gain_values["lambda"], [3, 6, 6])
+    assert np.allclose(spec.gain_values["inv_phi"], 10)
+
+
+def test_widths_override_one_signal():
+    spec = spec_for("hdl.widths={theta: 24}")
+    assert spec.formats["theta"].width == 24 and spec.formats["tau"].width == 18
+
+
+def test_a_word_length_too_small_is_rejected_with_the_bits_needed():
+    with pytest.raises(ConfigError) as err:
+        config.load(FPGA, ["controller.arithmetic=fixed", "hdl.word_length=10"])
+    message = str(err.value)
+    # 256 N m with 4 fraction bits is the code 4096: 13 bits and a sign
+    assert "hdl.word_length: 10 bits is too small for signal 'tau'" in message
+    assert "it needs 14 bits for 4 fraction bits" in message
+    assert "qdd_raw needs 16" in message  # 1024 * 16 = 2^14: 15 bits and a sign
+
+
+def test_a_gain_above_its_register_is_rejected():
+    with pytest.raises(ConfigError, match=r"hdl.gain_ranges.lambda.*reaches 100"):
+        config.load(FPGA, ["controller.arithmetic=fixed", "controller.lambda=100"])
+
+
+def test_fixed_needs_the_model_free_law():
+    with pytest.raises(ConfigError, match="model_free"):
+        config.load(FPGA, ["controller.arithmetic=fixed", "controller.model_free=false"])
+
+
+@given(st.floats(-1e3, 1e3, allow_nan=False), st.integers(4, 31), st.integers(-4, 20))
+def test_quantize_rounds_half_up_and_saturates(x, width, frac):
+    fmt = QFormat(width, frac)
+    code, hit = fmt.quantize(x)
+    exact = Fraction(x) * Fraction(2) ** frac
+    rounded = int(np.floor(exact + Fraction(1, 2)))
+    expected = min(max(rounded, fmt.lo_int), fmt.hi_int)
+    assert int(code) == expected
+    assert bool(hit) == (expected != rounded)
+
+
+@given(st.integers(-(1 << 40), 1 << 40), st.integers(-8, 30))
+def test_narrowing_is_exact_rounding_then_clamp(x, shift):
+    """The model's narrowing equals round-half-up of x / 2^shift, clamped (no wrap)."""
+    spec = spec_for()
+    ops = NumpyOps(spec, Registers(spec, 1), {}, {}, {})
+    fmt = QFormat(18, 0)
+    out = ops._narrow(np.array([[x, 0, 0]], dtype=np.int64), Narrowing(shift, -1000, 1000), fmt,
+                      "t")
+    exact = Fraction(x) / Fraction(2) ** shift
+    expected = min(max(int(np.floor(exact + Fraction(1, 2))), -1000), 1000)
+    assert int(out.value[0, 0]) == expected
+    assert isinstance(out, Fx)
+
+
+def test_every_intermediate_fits_int64_and_31_bit_words_are_accepted():
+    spec = spec_for("hdl.word_length=31", "hdl.gain_word_length=31")
+    dp = IntegerDatapath(spec, 2)
+    codes = {k: np.full((2, 3), spec.formats[f].max_int, dtype=np.int64)
+             for k, f in {"q": "q", "q_d": "q", "qd": "qd", "qd_d": "qd", "qdd_d": "qdd"}.items()}
+    codes["q_d"] = -codes["q_d"]
+    out = dp.sample(codes)
+    assert np.all(np.abs(out["tau"]) <= spec.formats["tau"].max_int)
+    with pytest.raises(ConfigError, match="at most 31"):
+        spec_for("hdl.word_length=32")
+
+
+def test_the_model_runs_a_batch_like_single_runs():
+    from hdl_gen.vectors import make_inputs
+
+    spec = spec_for()
+    a, b = make_inputs(spec, 50, seed=1), make_inputs(spec, 50, seed=2)
+    batch = IntegerDatapath(spec, 2)
+    singles = [IntegerDatapath(spec, 1), IntegerDatapath(spec, 1)]
+    for k in range(50):
+        both = {n: np.stack([a[n][k], b[n][k]]) for n in a}
+        out = batch.sample(both)
+        for i, inputs in enumerate((a, b)):
+            one = singles[i].sample({n: inputs[n][k][None] for n in inputs})
+            assert np.array_equal(out["tau"][i], one["tau"][0])
+
+
+def test_spec_is_the_single_source_for_the_report():
+    spec = spec_for()
+    described = spec.describe()
+    assert described["signals"]["tau"]["width"] == spec.formats["tau"].width
+    assert described["gains"]["lambda"]["codes"] == spec.gains["lambda"].tolist()
+    changed = dataclasses.replace(spec, formats={**spec.formats, "tau": QFormat(20, 11)})
+    assert changed.describe()["signals"]["tau"]["width"] == 20

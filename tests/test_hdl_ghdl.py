@@ -1,0 +1,90 @@
+"""The emitted VHDL in GHDL: the export's testbench, a broken design, the closed loop."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from hdl_gen import ghdl
+from hdl_gen.cosim import run_cosim
+from hdl_gen.export import ENTITY, Design, convert, export
+from hdl_gen.vectors import expected, make_inputs, read_vector_file, write_vector_file
+from pumactl import config
+from tests.conftest import CONFIGS, require_ghdl
+
+FPGA = CONFIGS / "fpga.yaml"
+pytestmark = pytest.mark.ghdl
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    require_ghdl()
+    folder = tmp_path_factory.mktemp("export") / "fpga"
+    manifest = export(config.load(FPGA), folder, n_vectors=10_000, seed=11,
+                      progress=lambda _t: None)
+    return folder, manifest
+
+
+def test_the_vhdl_is_bit_exact_with_the_model_on_10000_vectors(exported):
+    folder, manifest = exported
+    g = manifest["checks"]["ghdl"]
+    assert g["ran"] and g["vectors"] == 10_000 and g["mismatches"] == 0
+    assert g["latency"] == manifest["latency_cycles"]
+    names = {p.name for p in folder.iterdir()}
+    assert {f"{ENTITY}.vhd", "pck_myhdl_011.vhd", f"{ENTITY}.v", f"tb_{ENTITY}.vhd",
+            "vectors.txt", "manifest.json", "README.md", "operators.md"} <= names
+    assert json.loads((folder / "manifest.json").read_text())["config_hash"]
+
+
+def _check(folder, design, inputs, tau):
+    folder.mkdir(parents=True)
+    convert(design, folder, "VHDL")
+    write_vector_file(folder / "vectors.txt", inputs, tau)
+    (folder / f"tb_{ENTITY}.vhd").write_text(ghdl.testbench_vhdl(design.spec, ENTITY))
+    return ghdl.run_testbench(folder, ENTITY, ["pck_myhdl_011.vhd", f"{ENTITY}.vhd"],
+                              f"tb_{ENTITY}.vhd")
+
+
+def test_a_broken_gain_or_width_fails_the_check(tmp_path, exported):
+    folder, _ = exported
+    inputs, tau = read_vector_file(folder / "vectors.txt")
+    inputs = {k: v[:300] for k, v in inputs.items()}
+    tau = tau[:300]
+    design = Design.from_scenario(config.load(FPGA))
+    good = _check(tmp_path / "good", design, inputs, tau)
+    assert good.passed
+    # K_D of joint 2 one LSB off: the hardware's reset value differs from the model's
+    gains = {**design.spec.gains, "KD": design.spec.gains["KD"] + np.array([0, 1, 0])}
+    broken = dataclasses.replace(design, spec=dataclasses.replace(design.spec, gains=gains))
+    bad = _check(tmp_path / "gain", broken, inputs, tau)
+    assert bad.ran and bad.mismatches > 0 and not bad.passed
+    # the product K_D s one fraction bit coarser
+    f = design.spec.formats
+    narrower = {**f, "tau": dataclasses.replace(f["tau"], frac=f["tau"].frac - 1)}
+    broken = dataclasses.replace(design, spec=dataclasses.replace(design.spec, formats=narrower))
+    bad = _check(tmp_path / "width", broken, inputs, tau)
+    assert bad.ran and bad.mismatches > 0
+
+
+def test_closed_loop_cosimulation_is_bit_identical(tmp_path):
+    require_ghdl()
+    result = run_cosim(FPGA, [], 2000, tmp_path / "cosim")
+    assert result["periods"] == 2000
+    assert result["mismatches_lockstep"] == 0
+    assert result["identical_to_model_closed_loop"]
+    assert result["status"] == "ok"
+
+
+def test_export_without_ghdl_still_writes_the_folder(tmp_path, monkeypatch):
+    monkeypatch.setattr(ghdl, "ghdl_path", lambda: None)
+    manifest = export(config.load(FPGA, ["controller.estimators=[]"]), tmp_path / "x",
+                      n_vectors=20, progress=lambda _t: None)
+    assert manifest["checks"]["ghdl"] == {"ran": False, "reason": ghdl.INSTALL_HINT}
+    assert (tmp_path / "x" / f"{ENTITY}.vhd").exists()
+    spec = Design.from_scenario(config.load(FPGA, ["controller.estimators=[]"])).spec
+    inputs, tau = read_vector_file(tmp_path / "x" / "vectors.txt")
+    assert np.array_equal(tau, expected(spec, inputs)["tau"])
+    assert make_inputs(spec, 20)["q"].shape == (20, 3)

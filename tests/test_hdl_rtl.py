@@ -1,0 +1,68 @@
+"""The MyHDL RTL against the integer model, bit for bit (hdl_gen.rtl, hdl_gen.verify)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hdl_gen.fixed import from_scenario
+from hdl_gen.vectors import expected, make_inputs
+from hdl_gen.verify import simulate_rtl
+from pumactl import config
+from tests.conftest import CONFIGS
+
+
+def spec_for(*overrides):
+    return from_scenario(config.load(CONFIGS / "fpga.yaml", list(overrides)))
+
+
+def test_the_exported_design_matches_the_model_on_10000_vectors():
+    """The default design (full controller, parallel, registers after multipliers)."""
+    spec = spec_for()
+    inputs = make_inputs(spec, 10_000, seed=11)
+    want = expected(spec, inputs)
+    # the vectors exercise what they claim: clamping in the datapath, both signs of s
+    assert want["saturations"]["tau"] > 0 and want["saturations"]["sat"] > 0
+    assert want["saturations"]["q.d"] > 0  # q outside the fuzzy universe
+    s = want["s"]
+    assert np.count_nonzero(np.diff(np.sign(s), axis=0)) > 1000
+    got = simulate_rtl(spec, inputs, architecture="parallel", pipeline="multipliers",
+                       gains="runtime")
+    assert np.array_equal(got["tau"], want["tau"])
+
+
+@pytest.mark.parametrize("architecture", ["parallel", "shared"])
+@pytest.mark.parametrize("pipeline", ["none", "multipliers", "all"])
+def test_every_architecture_matches_the_model(architecture, pipeline):
+    spec = spec_for()
+    inputs = make_inputs(spec, 150, seed=3)
+    got = simulate_rtl(spec, inputs, architecture=architecture, pipeline=pipeline,
+                       gains="runtime")
+    assert np.array_equal(got["tau"], expected(spec, inputs)["tau"])
+
+
+@pytest.mark.parametrize(("overrides", "architecture"), [
+    (["controller.estimators=[]"], "parallel"),                    # SMC-only datapath
+    (["controller.estimators=[]"], "shared"),
+    (["controller.velocity=difference", "controller.estimators=[F1]"], "shared"),
+    (["hdl.word_length=14", "hdl.gain_word_length=14", "controller.estimators=[F2]"], "shared"),
+    (["hdl.word_length=24", "hdl.gain_word_length=20"], "shared"),
+    (["hdl.widths={theta: 24}", "controller.estimators=[F3]"], "shared"),
+])
+def test_variants_with_constant_gains_match_the_model(overrides, architecture):
+    spec = spec_for(*overrides)
+    inputs = make_inputs(spec, 300, seed=5)
+    got = simulate_rtl(spec, inputs, architecture=architecture, pipeline="multipliers",
+                       gains="constant")
+    assert np.array_equal(got["tau"], expected(spec, inputs)["tau"])
+
+
+def test_latency_is_what_the_report_says():
+    from hdl_gen.verify import instantiate, ports
+
+    spec = spec_for("controller.estimators=[]")
+    for arch in ("parallel", "shared"):
+        report: dict = {}
+        instantiate(spec, ports(spec), architecture=arch, pipeline="all", report=report)
+        got = simulate_rtl(spec, make_inputs(spec, 3), architecture=arch, pipeline="all")
+        assert got["latency"] == report["latency_cycles"]
