@@ -51,17 +51,55 @@ def narrow(x, y, shift: int, lo: int, hi: int):
     else:
         rounded = x
 
+    gens.append(clamp(rounded, y, lo, hi))
+    return gens
+
+
+@block
+def clamp(x, y, lo: int, hi: int):
+    """y = min(max(x, lo), hi).
+
+    For the default symmetric bounds +-(2**(W-1) - 1) of a W-bit y, the test is
+    on bits, not by comparison: x fits when its bits W-1 and above are all equal
+    (and it is not -2**(W-1)). That needs no carry chain, which keeps the
+    narrowing small and fast; a narrower x needs no clamp at all."""
+    width, xb = bits_of(y), bits_of(x)
+    full = hi == (1 << (width - 1)) - 1 and lo == -hi
+    if full and xb < width:
+        @always_comb
+        def fits():
+            y.next = x
+
+        return fits
+    if full:
+        sign, top, low = xb - 1, xb, width - 1   # bits [top-1 .. low] must agree
+        ones = (1 << (top - low)) - 1
+
+        @always_comb
+        def saturate():
+            if x[sign] == 0:
+                if x[top:low] != 0:
+                    y.next = hi
+                else:
+                    y.next = x
+            else:
+                if x[top:low] != ones or x[low:0] == 0:
+                    y.next = lo
+                else:
+                    y.next = x
+
+        return saturate
+
     @always_comb
-    def clamp():
-        if rounded > hi:
+    def compare():
+        if x > hi:
             y.next = hi
-        elif rounded < lo:
+        elif x < lo:
             y.next = lo
         else:
-            y.next = rounded
+            y.next = x
 
-    gens.append(clamp)
-    return gens
+    return compare
 
 
 @block
@@ -75,6 +113,24 @@ def multiply(a, b, y, shift: int, lo: int, hi: int):
         product.next = a * b
 
     return mul, narrow(product, y, shift, lo, hi)
+
+
+@block
+def multiply_registered(clk, a, b, y, shift: int, lo: int, hi: int):
+    """y = narrow(a * b) with a register on the raw product (the MULT18X18 output)."""
+    b_bits = bits_of(b) if isinstance(b, type(a)) else max(abs(b), 1).bit_length() + 1
+    product = signed(bits_of(a) + b_bits)
+    held = signed(bits_of(a) + b_bits)
+
+    @always_comb
+    def mul():
+        product.next = a * b
+
+    @always(clk.posedge)
+    def hold():
+        held.next = product
+
+    return mul, hold, narrow(held, y, shift, lo, hi)
 
 
 @block

@@ -136,9 +136,12 @@ class MyHDLOps(Ops):
             self._gain_mux[key] = y
         return self._gain_mux[key]
 
-    def _result(self, fmt: QFormat, stage: int, registered: bool, build) -> Val:
+    def _result(self, fmt: QFormat, stage: int, registered: bool, build,
+                inner_stages: int = 0) -> Val:
+        """The op's output signal; ``inner_stages`` registers inside the primitive."""
         y = p.signed(fmt.width)
         self._inst(*build(y))
+        stage += inner_stages
         if not registered:
             return Val(y, fmt, stage)
         r = p.signed(fmt.width)
@@ -148,7 +151,8 @@ class MyHDLOps(Ops):
         return Val(r, fmt, stage + 1)
 
     def _reg_after(self, kind: str) -> bool:
-        return self.pipeline == "all" or (self.pipeline == "multipliers" and kind == "mul")
+        return self.pipeline in ("all", "deep") or (self.pipeline == "multipliers"
+                                                    and kind == "mul")
 
     # --- ops --------------------------------------------------------------------------------
     def _is_const(self, v) -> bool:
@@ -163,6 +167,14 @@ class MyHDLOps(Ops):
             a, b = b, a
         st = _stage(a, b)
         x, y = self._operand(a, st), self._operand(b, st)
+        if self.pipeline == "deep":  # a register on the raw product too
+            held = a.fmt.width + (max(abs(b.sig), 1).bit_length() + 1 if self._is_const(b)
+                                  else b.fmt.width)
+            self.register_bits += held
+            self._count("pipeline register bits", held)
+            return self._result(fmt, st, True, lambda out: (p.multiply_registered, self.clk,
+                                                            x, y, out, n.shift, n.lo, n.hi),
+                                inner_stages=1)
         return self._result(fmt, st, self._reg_after("mul"),
                             lambda out: (p.multiply, x, y, out, n.shift, n.lo, n.hi))
 

@@ -278,6 +278,46 @@ def hdl_report_cmd(
     _report(folder, not no_synth)
 
 
+@app.command("hdl-explore")
+def hdl_explore(
+    config: Annotated[Path | None, typer.Argument(
+        help="Scenario YAML (default: configs/fpga.yaml).", show_default=False,
+        metavar="[CONFIG]")] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Output folder (default: results/explore/<time>).")] = None,
+    quick: Annotated[bool, typer.Option(
+        "--quick", help="Two designs and 2 s runs: a smoke test.")] = False,
+    budget: Annotated[float, typer.Option(
+        "--budget", help="Error budget: tracking RMS within this fraction of float.")] = 0.05,
+    workers: Annotated[int, typer.Option("--workers", min=1, help="Worker processes.")] = 2,
+) -> None:
+    """Explore word length, architecture, pipelining and gains: accuracy against area and speed."""
+    import datetime as _dt
+
+    from pumactl import config as config_mod
+
+    path = config if config is not None else DEFAULT_FPGA_CONFIG
+    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+    folder = out if out is not None else Path("results") / "explore" / stamp
+    if folder.exists() and any(folder.iterdir()):
+        raise _fail(f"{folder}: the folder exists and is not empty; choose another --out")
+    try:
+        config_mod.load(path)
+        from hdl_gen import explore
+
+        result = explore.run(str(path), folder, quick=quick, budget=budget, workers=workers,
+                             progress=lambda t: typer.echo(t, err=True))
+    except PumactlError as err:
+        raise _fail(str(err)) from None
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    typer.echo((folder / "explore.md").read_text())
+    typer.echo(f"explore folder: {folder}")
+    if not any(result["recommendation"].values()):
+        raise typer.Exit(EXIT_DIVERGED)
+
+
 class _progress:
     """A rich progress bar (runs done, rate, ETA), or nothing."""
 

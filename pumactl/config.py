@@ -367,9 +367,9 @@ class HdlSpec:
                                     doc="a format with fewer fraction bits is rejected")
     architecture: Literal["parallel", "shared"] = option(
         "parallel", doc="one datapath per joint, or one shared by the 3 joints in turn")
-    pipeline: Literal["none", "multipliers", "all"] = option(
-        "multipliers", doc="registers after no operator, after every multiplier, or after "
-        "every operator")
+    pipeline: Literal["none", "multipliers", "all", "deep"] = option(
+        "multipliers", doc="registers after no operator, after every multiplier, after "
+        "every operator, or (deep) also on every raw product")
     gains: Literal["runtime", "constant"] = option(
         "runtime", doc="gain registers behind a write port, or constants baked in")
     ranges: HdlRanges = section(HdlRanges)

@@ -32,7 +32,7 @@ def test_the_exported_design_matches_the_model_on_10000_vectors():
 
 
 @pytest.mark.parametrize("architecture", ["parallel", "shared"])
-@pytest.mark.parametrize("pipeline", ["none", "multipliers", "all"])
+@pytest.mark.parametrize("pipeline", ["none", "multipliers", "all", "deep"])
 def test_every_architecture_matches_the_model(architecture, pipeline):
     spec = spec_for()
     inputs = make_inputs(spec, 150, seed=3)
@@ -62,7 +62,8 @@ def test_latency_is_what_the_report_says():
 
     spec = spec_for("controller.estimators=[]")
     for arch in ("parallel", "shared"):
-        report: dict = {}
-        instantiate(spec, ports(spec), architecture=arch, pipeline="all", report=report)
-        got = simulate_rtl(spec, make_inputs(spec, 3), architecture=arch, pipeline="all")
-        assert got["latency"] == report["latency_cycles"]
+        for pipeline in ("none", "all", "deep"):
+            report: dict = {}
+            instantiate(spec, ports(spec), architecture=arch, pipeline=pipeline, report=report)
+            got = simulate_rtl(spec, make_inputs(spec, 3), architecture=arch, pipeline=pipeline)
+            assert got["latency"] == report["latency_cycles"]
