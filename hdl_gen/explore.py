@@ -58,10 +58,10 @@ def default_points(quick: bool) -> list[Point]:
     if quick:
         return [Point("smc", w, "shared", "multipliers", "constant") for w in (16, 18)]
     smc = [Point("smc", *p) for p in itertools.product(
-        (12, 14, 16, 18, 20, 24), ("parallel", "shared"), ("none", "multipliers", "all"),
-        ("runtime", "constant"))]
+        (12, 14, 16, 18, 20, 24), ("parallel", "shared"),
+        ("none", "multipliers", "all", "deep"), ("runtime", "constant"))]
     full = [Point("full", 18, "parallel", "multipliers", "runtime")]
-    full += [Point("full", w, "shared", "multipliers", "runtime") for w in (16, 18, 24)]
+    full += [Point("full", w, "shared", "multipliers", "runtime") for w in (16, 18)]
     return smc + full
 
 
@@ -106,12 +106,12 @@ def hardware(config: str, point: Point, keep: Path | None) -> dict:
 
     row: dict = {}
     try:
-        scenario = config_mod.load(config, point.overrides())
+        design = Design.from_scenario(config_mod.load(config, point.overrides()))
     except PumactlError as err:
         return {"feasible": False, "reason": err.problem}
     folder = Path(tempfile.mkdtemp(prefix="explore-"))
     try:
-        report = convert(Design.from_scenario(scenario), folder, "Verilog")
+        report = convert(design, folder, "Verilog")
         syn = synth.synthesize(folder, ENTITY)
         row.update(latency_cycles=report["latency_cycles"], multiplies=len(report["multiplies"]))
         if not syn["ran"]:
@@ -154,7 +154,11 @@ def run(config: str, out: Path, *, quick: bool = False, budget: float = 0.05,
                         for p in ordered})
         for done, fut in enumerate(as_completed(futures), 1):
             kind, key = futures[fut]
-            (acc if kind == "acc" else hw)[key] = fut.result()
+            try:
+                value = fut.result()
+            except Exception as err:  # one broken point must not lose the others
+                value = {"feasible": False, "reason": f"{type(err).__name__}: {err}"}
+            (acc if kind == "acc" else hw)[key] = value
             if done % 10 == 0 or done == len(futures):
                 progress(f"  {done}/{len(futures)} done")
     rows = [_row(p, acc[(p.datapath, p.word_length)], hw[p], budget) for p in points]

@@ -27,9 +27,11 @@ def narrow(x, y, shift: int, lo: int, hi: int):
     """y = clamp(round(x / 2**shift), lo, hi); a negative shift is an exact left shift."""
     xb = bits_of(x)
     gens = []
+    width = bits_of(y)
+    full = hi == (1 << (width - 1)) - 1 and lo == -hi
     if shift > 0:
-        coarse = signed(max(xb - shift + 2, 2))
-        rounded = signed(max(xb - shift + 2, 2))
+        coarse = signed(max(xb - shift + 1, 2))    # x >> (shift - 1)
+        rounded = signed(max(xb - shift + 1, 2))   # (coarse + 1) >> 1 fits as many bits
 
         @always_comb
         def drop():
@@ -40,6 +42,9 @@ def narrow(x, y, shift: int, lo: int, hi: int):
             rounded.next = (coarse + 1) >> 1
 
         gens += [drop, round_up]
+        if full:  # decide the saturation from `coarse`, beside the rounding carry chain
+            gens.append(round_saturate(coarse, rounded, y, lo, hi))
+            return gens
     elif shift < 0:
         rounded = signed(xb - shift)
 
@@ -53,6 +58,41 @@ def narrow(x, y, shift: int, lo: int, hi: int):
 
     gens.append(clamp(rounded, y, lo, hi))
     return gens
+
+
+@block
+def round_saturate(coarse, rounded, y, lo: int, hi: int):
+    """y = clamp(rounded, lo, hi) for the symmetric bounds of a W-bit y, where
+    rounded = (coarse + 1) >> 1; the overflow is read off ``coarse``:
+    rounded > hi iff coarse >= 2**W - 1, rounded < lo iff coarse <= -2**W.
+    The select is ready when the rounding carry chain ends, not after it."""
+    width, cb = bits_of(y), bits_of(coarse)
+    if cb <= width:  # |coarse| < 2**(W-1): the rounded value always fits
+        @always_comb
+        def fits():
+            y.next = rounded
+
+        return fits
+    sign, top, low = cb - 1, cb, width          # bits [cb-1 .. W] and [W-1 .. 0]
+    ones_top, ones_low = (1 << (top - low)) - 1, (1 << low) - 1
+    over = Signal(bool(0))
+    under = Signal(bool(0))
+
+    @always_comb
+    def detect():
+        over.next = coarse[sign] == 0 and (coarse[top:low] != 0 or coarse[low:0] == ones_low)
+        under.next = coarse[sign] == 1 and (coarse[top:low] != ones_top or coarse[low:0] == 0)
+
+    @always_comb
+    def select_out():
+        if over:
+            y.next = hi
+        elif under:
+            y.next = lo
+        else:
+            y.next = rounded
+
+    return detect, select_out
 
 
 @block

@@ -12,6 +12,7 @@ Timing is :mod:`hdl_gen.timing`.
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -62,6 +63,21 @@ def cells_from_stat(stat: dict, top: str) -> dict[str, int]:
     modules = stat["modules"]
     key = next(k for k in modules if k.lstrip("\\") == top)
     return {k: int(v) for k, v in modules[key]["num_cells_by_type"].items()}
+
+
+def cells_from_log(text: str) -> dict[str, int]:
+    """Cell counts by type from the last ``stat`` printout in a Yosys log (the hierarchy
+    totals that ``synth_xilinx`` prints at its end)."""
+    block = text.rsplit("=== design hierarchy ===", 1)[-1]
+    after = block.split(" cells\n", 1)[-1]
+    counts = {}
+    for line in after.splitlines():
+        m = re.match(r"^\s+(\d+)\s+([A-Z][A-Z0-9_]*)\s*$", line)
+        if m:
+            counts[m.group(2)] = int(m.group(1))
+        elif line.strip().startswith("Estimated") or line.startswith("2."):
+            break
+    return counts
 
 
 def summarize(cells: dict[str, int]) -> dict[str, int]:

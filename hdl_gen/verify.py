@@ -45,12 +45,14 @@ def instantiate(spec: FixedSpec, sig: dict, **options):
     return rtl.controller(*[sig[k] for k in port_order()], spec=spec, **options)
 
 
-def simulate_rtl(spec: FixedSpec, inputs: dict[str, np.ndarray], **options) -> dict:
+def simulate_rtl(spec: FixedSpec, inputs: dict[str, np.ndarray],
+                 gain_writes: list[tuple[int, int]] = (), **options) -> dict:
     """Run K control samples through the RTL in MyHDL.
 
     Parameters
     ----------
     inputs : name -> (K, 3) int codes (see :data:`hdl_gen.model.INPUTS`)
+    gain_writes : (address, code) pairs written through the gain port after reset
     **options : architecture, pipeline, gains
 
     Returns
@@ -78,6 +80,14 @@ def simulate_rtl(spec: FixedSpec, inputs: dict[str, np.ndarray], **options) -> d
             for _ in range(2):
                 yield sig["clk"].posedge
             sig["reset"].next = 0
+            for address, code in gain_writes:
+                yield sig["clk"].negedge
+                sig["gain_we"].next = 1
+                sig["gain_addr"].next = address
+                sig["gain_data"].next = code
+                yield sig["clk"].posedge
+                yield sig["clk"].negedge
+                sig["gain_we"].next = 0
             for k in range(k_total):
                 yield sig["clk"].negedge
                 for name in INPUTS:

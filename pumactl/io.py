@@ -75,7 +75,7 @@ def run_record(outcome: RunOutcome, command: list[str], wall_time: float, run: i
     r, setup = outcome.result, outcome.setup
     diverged = r.status[run] == "diverged"
     dist = setup.disturbance
-    return {
+    record = {
         "status": str(r.status[run]),
         "divergence": ({"time": float(r.diverged_time[run]), "joint": int(r.diverged_joint[run])}
                        if diverged else None),
@@ -93,6 +93,11 @@ def run_record(outcome: RunOutcome, command: list[str], wall_time: float, run: i
         "disturbance": {"inject": dist.inject, "sigma": dist.sigma[run].tolist(),
                         "unit": {"torque": "N m", "position": "rad"}.get(dist.inject)},
     }
+    counts = getattr(setup.controller, "saturation_counts", None)
+    if counts is not None:  # arithmetic: fixed: clamping events per signal, joints 1..3
+        record["fixed_point_saturations"] = {
+            k: v[run].tolist() for k, v in sorted(counts().items()) if v[run].any()}
+    return record
 
 
 def _safe_name(name: str) -> str:

@@ -67,3 +67,25 @@ def test_latency_is_what_the_report_says():
             instantiate(spec, ports(spec), architecture=arch, pipeline=pipeline, report=report)
             got = simulate_rtl(spec, make_inputs(spec, 3), architecture=arch, pipeline=pipeline)
             assert got["latency"] == report["latency_cycles"]
+
+
+@pytest.mark.parametrize("architecture", ["parallel", "shared"])
+def test_gains_written_through_the_port_take_effect(architecture):
+    """Online tuning in hardware: K_D of joint 2 and lambda of joint 3 rewritten after reset."""
+    from hdl_gen.fixed import GAINS
+    from hdl_gen.model import IntegerDatapath
+
+    spec = spec_for("controller.estimators=[]")
+    inputs = make_inputs(spec, 40, seed=9)
+    gains = {k: v.copy() for k, v in spec.gains.items()}
+    gains["KD"][1] += 1000
+    gains["lambda"][2] -= 777
+    index = list(GAINS)
+    writes = [(4 * index.index("KD") + 1, int(gains["KD"][1])),
+              (4 * index.index("lambda") + 2, int(gains["lambda"][2]))]
+    model = IntegerDatapath(spec, 1, gains)
+    want = np.array([model.sample({n: inputs[n][k][None] for n in inputs})["tau"][0]
+                     for k in range(40)])
+    got = simulate_rtl(spec, inputs, gain_writes=writes, architecture=architecture)
+    assert np.array_equal(got["tau"], want)
+    assert not np.array_equal(want, expected(spec, inputs)["tau"])  # the writes mattered
