@@ -290,35 +290,6 @@ def rule_index(iq, ix, jid, address, nx: int, rules: int, offset: int):
 
 
 @block
-def memory4(clk, reset, depth: int, lo: int, hi: int,
-            ra0, ra1, ra2, ra3, rd0, rd1, rd2, rd3,
-            we, wa0, wa1, wa2, wa3, wd0, wd1, wd2, wd3):
-    """A register file of ``depth`` words with 4 synchronous reads and 4 writes per
-    cycle (the four active rules of one estimator); reset clears it."""
-    cells = [Signal(intbv(0, min=lo, max=hi)) for _ in range(depth)]
-
-    @always(clk.posedge)
-    def read():
-        rd0.next = cells[ra0]
-        rd1.next = cells[ra1]
-        rd2.next = cells[ra2]
-        rd3.next = cells[ra3]
-
-    @always(clk.posedge)
-    def write():
-        if reset:
-            for i in range(depth):
-                cells[i].next = 0
-        elif we:
-            cells[wa0].next = wd0
-            cells[wa1].next = wd1
-            cells[wa2].next = wd2
-            cells[wa3].next = wd3
-
-    return read, write
-
-
-@block
 def memory1(clk, reset, depth: int, lo: int, hi: int, ra, rd, we, wa, wd):
     """A register file of ``depth`` words (one per joint served), 1 synchronous read, 1 write."""
     cells = [Signal(intbv(0, min=lo, max=hi)) for _ in range(depth)]
@@ -351,3 +322,85 @@ def pick3(sel, x0, x1, x2, y):
             y.next = x2
 
     return mux
+
+
+@block
+def ram(clk, depth: int, lo: int, hi: int, ra, rd, we, wa, wd):
+    """``depth`` words, one synchronous read and one write per cycle, no reset: the
+    shape synthesis maps to distributed (LUT) RAM or block RAM."""
+    cells = [Signal(intbv(0, min=lo, max=hi)) for _ in range(depth)]
+
+    @always(clk.posedge)
+    def write():
+        if we:
+            cells[wa].next = wd
+
+    @always(clk.posedge)
+    def read():
+        rd.next = cells[ra]
+
+    return write, read
+
+
+@block
+def ram_write_port(clear, clear_addr, we_in, wa_in, wd_in, we, wa, wd):
+    """While ``clear`` is 1 the port writes 0 at ``clear_addr`` (the reset sweep)."""
+    @always_comb
+    def port():
+        if clear:
+            we.next = 1
+            wa.next = clear_addr
+            wd.next = 0
+        else:
+            we.next = we_in
+            wa.next = wa_in
+            wd.next = wd_in
+
+    return port
+
+
+@block
+def bank_address(iq, ix, jid, address, row_offset: int, col_offset: int, columns: int,
+                 per_joint: int):
+    """Word of rule bank (pa, pb) holding the active rule of its parity:
+    ((iq + 1 - pa) >> 1) * columns + ((ix + 1 - pb) >> 1) [+ jid * per_joint]."""
+    if isinstance(jid, int):
+        @always_comb
+        def index():
+            address.next = ((iq + row_offset) >> 1) * columns + ((ix + col_offset) >> 1)
+    else:
+        @always_comb
+        def index():
+            address.next = (((iq + row_offset) >> 1) * columns + ((ix + col_offset) >> 1)
+                            + jid * per_joint)
+    return index
+
+
+@block
+def low_bit(x, bit):
+    """bit = x & 1 (the parity of a set index)."""
+    @always_comb
+    def parity():
+        bit.next = x[0]
+
+    return parity
+
+
+@block
+def cross4(pi, pj, d00, d01, d10, d11, y, flip_i: bool, flip_j: bool):
+    """y = d[pi ^ flip_i][pj ^ flip_j]: steers the four rule banks to the four corners
+    (or the corners to the banks: the map is its own inverse)."""
+    @always_comb
+    def pick():
+        if pi == flip_i:
+            if pj == flip_j:
+                y.next = d00
+            else:
+                y.next = d01
+        else:
+            if pj == flip_j:
+                y.next = d10
+            else:
+                y.next = d11
+
+    return pick

@@ -26,8 +26,9 @@ from hdl_gen.model import INPUT_FORMATS, INPUTS
 
 INTERFACE = """\
 clk        in   1      rising-edge clock
-reset      in   1      synchronous, active high: clears the state and the consequent
-                       memories, loads the configured gains
+reset      in   1      synchronous, active high: clears the state, loads the configured
+                       gains, and starts the sweep that writes 0 into the consequent RAMs
+                       (one word per cycle; ready stays 0 until it ends)
 start      in   1      sampled when ready = 1: the inputs are registered and a control
                        sample begins
 ready      out  1      1 when a start is accepted (no sample in flight)
@@ -78,9 +79,11 @@ class MyHDLOps(Ops):
     """
 
     def __init__(self, spec: FixedSpec, clk, reset, inputs, valid0, jid, joints: int,
-                 gains, pipeline: str) -> None:
+                 gains, pipeline: str, clear=None, clear_addr=None) -> None:
         super().__init__(spec)
         self.clk, self.reset = clk, reset
+        self.clear, self.clear_addr = clear, clear_addr  # the memories' reset sweep
+        self.clear_depth = 0
         self.input_sigs, self.gain_sources = inputs, gains
         self.jid, self.joints, self.pipeline = jid, joints, pipeline
         self.instances: list = []
@@ -241,21 +244,10 @@ class MyHDLOps(Ops):
 
     def _rule_read(self, bank, iq, ix, corner, fmt):
         st = _stage(iq, ix)
-        address = self._rule_address(bank, iq, ix, corner, st)
-        rd = p.signed(fmt.width)
+        rd = p.signed(fmt.width)  # driven in finish(), through the bank crossbar
         reads = self._reads.setdefault(f"rules:{bank}", {"fmt": fmt, "ports": {}})
-        reads["ports"][corner] = (address, rd)
-        return Val(rd, fmt, st + 1)
-
-    def _rule_address(self, bank, iq, ix, corner, stage):
-        depth = self.spec.rules * self.joints
-        address = Signal(intbv(0, min=0, max=depth))
-        nx = self.spec.partitions[bank].n
-        offset = corner[0] * nx + corner[1]
-        self._inst(p.rule_index, self.at(iq, stage), self.at(ix, stage), self.jid_at(stage),
-                   address, nx, self.spec.rules, offset)
-        self._count("adders")
-        return Val(address, QFormat(len(address) + 1, 0), stage)
+        reads["ports"][corner] = (iq, ix, rd)
+        return Val(rd, fmt, st + 1)  # synchronous read
 
     def _rule_write(self, bank, iq, ix, corner, value):
         writes = self._writes.setdefault(f"rules:{bank}", {"ports": {}})
@@ -290,19 +282,53 @@ class MyHDLOps(Ops):
         self._count("state register bits", fmt.width * self.joints)
 
     def _rule_memory(self, bank, rd, ports):
+        """The consequents of one estimator in four banks by rule parity.
+
+        Rule (a, b) lives in bank (a % 2, b % 2), so the four active rules are
+        always in four different banks: each bank is a plain one-read,
+        one-write RAM, and a crossbar steers banks to corners and back.
+        """
         fmt = rd["fmt"]
-        st = max(v.stage for (_, _, v) in ports.values())  # one write enable for the four
-        addresses = [self._rule_address(bank, *ports[c][:2], c, _stage(*ports[c][:2]))
-                     for c in CORNERS]
-        wa = [self.at(a, st) for a in addresses]
-        wd = [self.at(ports[c][2], st) for c in CORNERS]
-        ra = [self.at(rd["ports"][c][0], rd["ports"][c][0].stage) for c in CORNERS]
-        rdata = [rd["ports"][c][1] for c in CORNERS]
-        depth = self.spec.rules * self.joints
-        self._inst(p.memory4, self.clk, self.reset, depth, -fmt.max_int - 1, fmt.max_int + 1,
-                   *ra, *rdata, self.valid_at(st), *wa, *wd)
-        self.register_bits += depth * fmt.width
-        self._count("consequent memory bits", depth * fmt.width)
+        iq, ix, _ = rd["ports"][CORNERS[0]]
+        st_r = _stage(iq, ix)
+        st_w = max(v.stage for (_, _, v) in ports.values())  # one write enable for the four
+        nq, nx = self.spec.partitions["q"].n, self.spec.partitions[bank].n
+        rows, columns = (nq + 1) // 2, (nx + 1) // 2
+        depth = rows * columns * self.joints
+        parity = {}
+        for name, v in (("i", iq), ("j", ix)):
+            bit = Signal(bool(0))
+            self._inst(p.low_bit, self.at(v, st_r), bit)
+            parity[name] = Val(bit, QFormat(2, 0), st_r)
+        data = {}
+        for pa, pb in CORNERS:
+            ra = Signal(intbv(0, min=0, max=depth))
+            wa = Signal(intbv(0, min=0, max=depth))
+            for address, stage in ((ra, st_r), (wa, st_w)):
+                self._inst(p.bank_address, self.at(iq, stage), self.at(ix, stage),
+                           self.jid_at(stage), address, 1 - pa, 1 - pb, columns,
+                           rows * columns)
+            self._count("adders", 2)
+            data[(pa, pb)] = p.signed(fmt.width)
+            wdata = p.signed(fmt.width)
+            self._inst(p.cross4, self.at(parity["i"], st_w), self.at(parity["j"], st_w),
+                       *[self.at(ports[c][2], st_w) for c in CORNERS], wdata,
+                       bool(pa), bool(pb))
+            we, waddr, wd = Signal(bool(0)), Signal(intbv(0, min=0, max=depth)), \
+                p.signed(fmt.width)
+            self._inst(p.ram_write_port, self.clear, self.clear_addr, self.valid_at(st_w), wa,
+                       wdata, we, waddr, wd)
+            self._inst(p.ram, self.clk, depth, -fmt.max_int - 1, fmt.max_int + 1, ra,
+                       data[(pa, pb)], we, waddr, wd)
+            self._count("muxes", 2)
+        for corner in CORNERS:
+            self._inst(p.cross4, self.at(parity["i"], st_r + 1), self.at(parity["j"], st_r + 1),
+                       *[data[c] for c in CORNERS], rd["ports"][corner][2],
+                       bool(corner[0]), bool(corner[1]))
+            self._count("muxes")
+        self.clear_depth = max(self.clear_depth, depth)
+        self.register_bits += 4 * depth * fmt.width
+        self._count("consequent memory bits", 4 * depth * fmt.width)
 
 
 def _const_sub(c: int, x, shift_x: int, out, n):
@@ -371,11 +397,36 @@ def controller(clk, reset, start, ready, valid,
     load = Signal(bool(0))
     busy = Signal(bool(0))
     done = Signal(bool(0))
+    # The consequent RAMs have no reset: after reset (and at power-up) a sweep
+    # writes 0 into every word, one word per cycle, and ready stays 0 meanwhile.
+    clear_depth = 0
+    if spec.estimators:
+        nq, nx = spec.partitions["q"].n, spec.partitions[spec.estimators[0]].n
+        clear_depth = ((nq + 1) // 2) * ((nx + 1) // 2) * (1 if architecture == "parallel"
+                                                            else 3)
+    clearing = Signal(bool(clear_depth > 0))
+    clear_addr = Signal(intbv(0, min=0, max=max(clear_depth, 2)))
+    if clear_depth:
+        last_word = clear_depth - 1
+
+        @always(clk.posedge)
+        def sweep():
+            if reset:
+                clearing.next = 1
+                clear_addr.next = 0
+            elif clearing:
+                if clear_addr == last_word:
+                    clearing.next = 0
+                    clear_addr.next = 0
+                else:
+                    clear_addr.next = clear_addr + 1
+
+        insts.append(sweep)
 
     @always_comb
     def accept():
-        load.next = start and not busy
-        ready.next = not busy
+        load.next = start and not busy and not clearing
+        ready.next = not busy and not clearing
 
     registers = {name: [p.signed(spec.formats[INPUT_FORMATS[name]].width) for _ in range(3)]
                  for name in INPUTS}
@@ -412,7 +463,8 @@ def controller(clk, reset, start, ready, valid,
         insts.append(issue)
         for j in range(3):
             ops = MyHDLOps(spec, clk, reset, {n: registers[n][j] for n in INPUTS}, valid0, 0,
-                           1, {n: [gain_src[n][j]] for n in GAINS}, pipeline)
+                           1, {n: [gain_src[n][j]] for n in GAINS}, pipeline, clearing,
+                           clear_addr)
             datapaths.append(ops)
     else:
         jid = Signal(intbv(0, min=0, max=4))
@@ -435,7 +487,8 @@ def controller(clk, reset, start, ready, valid,
         for name in INPUTS:
             stage0[name] = p.signed(len(registers[name][0]))
             insts.append(p.pick3(jid, *registers[name], stage0[name]))
-        datapaths.append(MyHDLOps(spec, clk, reset, stage0, valid0, jid, 3, gain_src, pipeline))
+        datapaths.append(MyHDLOps(spec, clk, reset, stage0, valid0, jid, 3, gain_src, pipeline,
+                                  clearing, clear_addr))
 
     for ops in datapaths:
         joint_datapath(ops)

@@ -178,8 +178,9 @@ def ecp5_fmax(folder: Path, top: str, yosys: list[str], timeout: float = 1800.0)
     log = (folder / "nextpnr.log").read_text() if (folder / "nextpnr.log").exists() else ""
     found = re.findall(r"Max frequency for clock\s+'[^']*':\s+([\d.]+) MHz", log)
     if proc.returncode != 0 or not found:
-        tail = (proc.stderr or log).strip().splitlines()[-1:] or ["no output"]
-        return {"ran": False, "reason": f"nextpnr-ecp5 failed: {tail[0][:200]}"}
+        errors = re.findall(r"^ERROR: (.*)$", log + (proc.stderr or ""), re.M)
+        why = errors[0] if errors else "no output"
+        return {"ran": False, "reason": f"nextpnr-ecp5 failed: {why[:240]}"}
     util = {m[0]: (int(m[1]), int(m[2])) for m in
             re.findall(r"^Info:\s+(\w+):\s+(\d+)/\s*(\d+)", log, re.M)}
     return {"ran": True, "fmax_mhz": float(found[-1]), "device": "LFE5U-85F CABGA756",

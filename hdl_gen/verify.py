@@ -90,6 +90,8 @@ def simulate_rtl(spec: FixedSpec, inputs: dict[str, np.ndarray],
                 sig["gain_we"].next = 0
             for k in range(k_total):
                 yield sig["clk"].negedge
+                while not sig["ready"]:  # e.g. the consequent memories' clearing sweep
+                    yield sig["clk"].negedge
                 for name in INPUTS:
                     for j in range(3):
                         sig[f"{name}_{j}"].next = int(inputs[name][k, j])
