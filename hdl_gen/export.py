@@ -24,7 +24,7 @@ from pathlib import Path
 
 from hdl_gen import ghdl, vectors
 from hdl_gen.fixed import FixedSpec, from_scenario
-from hdl_gen.rtl import INTERFACE
+from hdl_gen.top import INTERFACE
 from hdl_gen.verify import instantiate, ports
 from pumactl.config import Scenario, resolved_dict
 
@@ -33,7 +33,7 @@ ENTITY = "pumactl_controller"
 
 @dataclass(frozen=True)
 class Design:
-    """One architecture of one spec: what ``rtl.controller`` is elaborated with."""
+    """One architecture of one spec: what ``top.controller`` is elaborated with."""
 
     spec: FixedSpec
     architecture: str

@@ -404,3 +404,15 @@ def cross4(pi, pj, d00, d01, d10, d11, y, flip_i: bool, flip_j: bool):
                 y.next = d11
 
     return pick
+
+
+@block
+def state_register(clk, reset, we, d, q):
+    @always(clk.posedge)
+    def reg():
+        if reset:
+            q.next = 0
+        elif we:
+            q.next = d
+
+    return reg

@@ -15,13 +15,13 @@ from myhdl import (
 )
 
 from hdl_gen import primitives as p
-from hdl_gen import rtl
+from hdl_gen import top
 from hdl_gen.fixed import FixedSpec
 from hdl_gen.model import INPUT_FORMATS, INPUTS
 
 
 def ports(spec: FixedSpec) -> dict:
-    """Fresh signals for every port of :func:`hdl_gen.rtl.controller`."""
+    """Fresh signals for every port of :func:`hdl_gen.top.controller`."""
     sig = {"clk": Signal(bool(0)), "reset": ResetSignal(0, active=1, isasync=False),
            "start": Signal(bool(0)), "ready": Signal(bool(0)), "valid": Signal(bool(0))}
     for name in INPUTS:
@@ -37,12 +37,12 @@ def ports(spec: FixedSpec) -> dict:
 
 
 def port_order() -> list[str]:
-    return (["clk", "reset", "start", "ready", "valid"] + rtl.port_names()
+    return (["clk", "reset", "start", "ready", "valid"] + top.port_names()
             + ["tau_0", "tau_1", "tau_2", "gain_we", "gain_addr", "gain_data"])
 
 
 def instantiate(spec: FixedSpec, sig: dict, **options):
-    return rtl.controller(*[sig[k] for k in port_order()], spec=spec, **options)
+    return top.controller(*[sig[k] for k in port_order()], spec=spec, **options)
 
 
 def simulate_rtl(spec: FixedSpec, inputs: dict[str, np.ndarray],

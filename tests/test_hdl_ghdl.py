@@ -48,12 +48,13 @@ def _check(folder, design, inputs, tau):
                               f"tb_{ENTITY}.vhd")
 
 
-def test_a_broken_gain_or_width_fails_the_check(tmp_path, exported):
-    folder, _ = exported
-    inputs, tau = read_vector_file(folder / "vectors.txt")
-    inputs = {k: v[:300] for k, v in inputs.items()}
-    tau = tau[:300]
-    design = Design.from_scenario(config.load(FPGA))
+def test_a_broken_gain_or_width_fails_the_check(tmp_path):
+    """On the SMC-only datapath (quick to convert): the check that passes with the right
+    design fails when one gain or one format is off."""
+    require_ghdl()
+    design = Design.from_scenario(config.load(FPGA, ["controller.estimators=[]"]))
+    inputs = make_inputs(design.spec, 300, seed=4)
+    tau = expected(design.spec, inputs)["tau"]
     good = _check(tmp_path / "good", design, inputs, tau)
     assert good.passed
     # K_D of joint 2 one LSB off: the hardware's reset value differs from the model's

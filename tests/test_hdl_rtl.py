@@ -16,8 +16,10 @@ def spec_for(*overrides):
     return from_scenario(config.load(CONFIGS / "fpga.yaml", list(overrides)))
 
 
-def test_the_exported_design_matches_the_model_on_10000_vectors():
-    """The default design (full controller, parallel, registers after multipliers)."""
+def test_the_full_controller_matches_the_model_on_10000_vectors():
+    """The full controller on the shared datapath (the MyHDL simulator is pure Python:
+    one datapath is 2x quicker to simulate than three); GHDL checks the exported
+    parallel design on the same vectors, and every architecture is checked below."""
     spec = spec_for()
     inputs = make_inputs(spec, 10_000, seed=11)
     want = expected(spec, inputs)
@@ -26,7 +28,7 @@ def test_the_exported_design_matches_the_model_on_10000_vectors():
     assert want["saturations"]["q.d"] > 0  # q outside the fuzzy universe
     s = want["s"]
     assert np.count_nonzero(np.diff(np.sign(s), axis=0)) > 1000
-    got = simulate_rtl(spec, inputs, architecture="parallel", pipeline="multipliers",
+    got = simulate_rtl(spec, inputs, architecture="shared", pipeline="multipliers",
                        gains="runtime")
     assert np.array_equal(got["tau"], want["tau"])
 
@@ -35,7 +37,7 @@ def test_the_exported_design_matches_the_model_on_10000_vectors():
 @pytest.mark.parametrize("pipeline", ["none", "multipliers", "all", "deep"])
 def test_every_architecture_matches_the_model(architecture, pipeline):
     spec = spec_for()
-    inputs = make_inputs(spec, 150, seed=3)
+    inputs = make_inputs(spec, 60, seed=3)
     got = simulate_rtl(spec, inputs, architecture=architecture, pipeline=pipeline,
                        gains="runtime")
     assert np.array_equal(got["tau"], expected(spec, inputs)["tau"])

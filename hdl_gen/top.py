@@ -1,0 +1,264 @@
+"""The top level for three joints: input registers, gains, sequencing, outputs.
+
+:func:`controller` instantiates one :class:`~hdl_gen.rtl.MyHDLOps` datapath per
+joint (``parallel``) or one shared by the joints on consecutive cycles
+(``shared``), runs :func:`hdl_gen.datapath.joint_datapath` on it, and adds the
+start/ready/valid handshake, the gain write port and the clearing sweep of the
+consequent RAMs. :data:`INTERFACE` documents the ports.
+"""
+
+from __future__ import annotations
+
+from myhdl import Signal, always, always_comb, block, intbv
+
+from hdl_gen import primitives as p
+from hdl_gen.datapath import joint_datapath
+from hdl_gen.fixed import GAINS, FixedSpec
+from hdl_gen.model import INPUT_FORMATS, INPUTS
+from hdl_gen.rtl import MyHDLOps
+
+INTERFACE = """\
+clk        in   1      rising-edge clock
+reset      in   1      synchronous, active high: clears the state, loads the configured
+                       gains, and starts the sweep that writes 0 into the consequent RAMs
+                       (one word per cycle; ready stays 0 until it ends)
+start      in   1      sampled when ready = 1: the inputs are registered and a control
+                       sample begins
+ready      out  1      1 when a start is accepted (no sample in flight)
+valid      out  1      a one-cycle pulse when tau_0..2 hold the new torques (they stay
+                       until the next sample's valid)
+q_j, q_d_j           in  position, reference position (format q)
+qd_j, qd_d_j         in  velocity, reference velocity (format qd)
+qdd_d_j              in  reference acceleration (format qdd)
+tau_j                out torque (format tau)
+gain_we, gain_addr, gain_data   in  gain write port (runtime gains only): when gain_we = 1
+                       at a rising edge, gain register gain_addr = 4 * gain + joint takes
+                       gain_data; write only while ready = 1
+"""
+
+
+@block
+def realize(items):
+    """Instantiate recorded primitives ``(block function, args)``."""
+    insts = []
+    for fn, args in items:
+        insts.append(fn(*args))
+    return insts
+
+
+@block
+def load_register(clk, load, d, q):
+    @always(clk.posedge)
+    def reg():
+        if load:
+            q.next = d
+
+    return reg
+
+
+@block
+def gain_register(clk, reset, we, addr, data, q, address: int, code: int):
+    @always(clk.posedge)
+    def reg():
+        if reset:
+            q.next = code
+        elif we and addr == address:
+            q.next = data
+
+    return reg
+
+
+def port_names() -> list[str]:
+    """The data ports of :func:`controller`, in order."""
+    return [f"{name}_{j}" for name in INPUTS for j in range(3)]
+
+
+@block
+def controller(clk, reset, start, ready, valid,
+               q_0, q_1, q_2, q_d_0, q_d_1, q_d_2, qd_0, qd_1, qd_2, qd_d_0, qd_d_1, qd_d_2,
+               qdd_d_0, qdd_d_1, qdd_d_2, tau_0, tau_1, tau_2, gain_we, gain_addr, gain_data,
+               spec: FixedSpec, architecture: str = "parallel", pipeline: str = "multipliers",
+               gains: str = "runtime", report: dict | None = None):
+    """The 3-joint controller; ``report`` (a dict) receives the counts and the latency."""
+    ports = {"q": [q_0, q_1, q_2], "q_d": [q_d_0, q_d_1, q_d_2], "qd": [qd_0, qd_1, qd_2],
+             "qd_d": [qd_d_0, qd_d_1, qd_d_2], "qdd_d": [qdd_d_0, qdd_d_1, qdd_d_2]}
+    insts = []
+    load = Signal(bool(0))
+    busy = Signal(bool(0))
+    done = Signal(bool(0))
+    # The consequent RAMs have no reset: after reset (and at power-up) a sweep
+    # writes 0 into every word, one word per cycle, and ready stays 0 meanwhile.
+    clear_depth = 0
+    if spec.estimators:
+        nq, nx = spec.partitions["q"].n, spec.partitions[spec.estimators[0]].n
+        clear_depth = ((nq + 1) // 2) * ((nx + 1) // 2) * (1 if architecture == "parallel"
+                                                            else 3)
+    clearing = Signal(bool(clear_depth > 0))
+    clear_addr = Signal(intbv(0, min=0, max=max(clear_depth, 2)))
+    if clear_depth:
+        last_word = clear_depth - 1
+
+        @always(clk.posedge)
+        def sweep():
+            if reset:
+                clearing.next = 1
+                clear_addr.next = 0
+            elif clearing:
+                if clear_addr == last_word:
+                    clearing.next = 0
+                    clear_addr.next = 0
+                else:
+                    clear_addr.next = clear_addr + 1
+
+        insts.append(sweep)
+
+    @always_comb
+    def accept():
+        load.next = start and not busy and not clearing
+        ready.next = not busy and not clearing
+
+    registers = {name: [p.signed(spec.formats[INPUT_FORMATS[name]].width) for _ in range(3)]
+                 for name in INPUTS}
+    for name in INPUTS:
+        for j in range(3):
+            insts.append(load_register(clk, load, ports[name][j], registers[name][j]))
+    input_bits = sum(len(r) for regs in registers.values() for r in regs)
+
+    # gain registers (runtime) or constants, per gain and joint
+    gain_src: dict[str, list] = {}
+    gain_bits = 0
+    for gi, name in enumerate(GAINS):
+        codes = [int(c) for c in spec.gains[name]]
+        if gains == "constant":
+            gain_src[name] = codes
+            continue
+        regs = [p.signed(spec.gain_formats[name].width) for _ in range(3)]
+        for j in range(3):
+            insts.append(gain_register(clk, reset, gain_we, gain_addr, gain_data, regs[j],
+                                        4 * gi + j, codes[j]))
+        gain_bits += sum(len(r) for r in regs)
+        gain_src[name] = regs
+
+    valid0 = Signal(bool(0))
+    datapaths: list[MyHDLOps] = []
+    if architecture == "parallel":
+        @always(clk.posedge)
+        def issue():
+            if reset:
+                valid0.next = 0
+            else:
+                valid0.next = load
+
+        insts.append(issue)
+        for j in range(3):
+            ops = MyHDLOps(spec, clk, reset, {n: registers[n][j] for n in INPUTS}, valid0, 0,
+                           1, {n: [gain_src[n][j]] for n in GAINS}, pipeline, clearing,
+                           clear_addr)
+            datapaths.append(ops)
+    else:
+        jid = Signal(intbv(0, min=0, max=4))
+
+        @always(clk.posedge)
+        def issue():
+            if reset:
+                valid0.next = 0
+                jid.next = 0
+            elif load:
+                valid0.next = 1
+                jid.next = 0
+            elif valid0 and jid < 2:
+                jid.next = jid + 1
+            else:
+                valid0.next = 0
+
+        insts.append(issue)
+        stage0 = {}
+        for name in INPUTS:
+            stage0[name] = p.signed(len(registers[name][0]))
+            insts.append(p.pick3(jid, *registers[name], stage0[name]))
+        datapaths.append(MyHDLOps(spec, clk, reset, stage0, valid0, jid, 3, gain_src, pipeline,
+                                  clearing, clear_addr))
+
+    for ops in datapaths:
+        joint_datapath(ops)
+        ops.finish()
+    last = max(ops.outputs["tau"].stage for ops in datapaths)
+    taus = [tau_0, tau_1, tau_2]
+    if architecture == "parallel":
+        outs = [ops.at(ops.outputs["tau"], last) for ops in datapaths]
+        v_last = datapaths[0].valid_at(last)
+        for j in range(3):
+            insts.append(p.state_register(clk, reset, v_last, outs[j], taus[j]))
+
+        @always_comb
+        def finished():
+            done.next = v_last
+
+        insts.append(finished)
+    else:
+        ops = datapaths[0]
+        out = ops.at(ops.outputs["tau"], last)
+        v_last, j_last = ops.valid_at(last), ops.jid_at(last)
+        for j in range(3):
+            we = Signal(bool(0))
+            insts.append(joint_enable(v_last, j_last, we, j))
+            insts.append(p.state_register(clk, reset, we, out, taus[j]))
+
+        @always_comb
+        def finished():
+            done.next = v_last and j_last == 2
+
+        insts.append(finished)
+
+    @always(clk.posedge)
+    def control():
+        if reset:
+            busy.next = 0
+            valid.next = 0
+        else:
+            valid.next = done
+            if load:
+                busy.next = 1
+            elif done:
+                busy.next = 0
+
+    insts += [accept, control]
+    for ops in datapaths:
+        insts.append(realize(ops.instances))
+    if report is not None:
+        report.update(_report(spec, architecture, pipeline, gains, datapaths, last,
+                              input_bits, gain_bits, sum(len(t) for t in taus)))
+    return insts
+
+
+@block
+def joint_enable(v, j, we, joint: int):
+    @always_comb
+    def enable():
+        we.next = v and j == joint
+
+    return enable
+
+
+def _report(spec, architecture, pipeline, gains, datapaths, last, input_bits, gain_bits,
+            output_bits) -> dict:
+    blocks: dict[str, dict[str, int]] = {}
+    multiplies = []
+    for ops in datapaths:
+        for blk, counts in ops.counts.items():
+            target = blocks.setdefault(blk, {})
+            for kind, n in counts.items():
+                target[kind] = target.get(kind, 0) + n
+        multiplies += ops.multiplies
+    extra = 2 if architecture == "shared" else 0
+    latency = last + 1 + extra
+    return {
+        "architecture": architecture, "pipeline": pipeline, "gains": gains,
+        "blocks": blocks, "multiplies": multiplies,
+        "stages": last, "latency_cycles": latency,
+        "initiation_interval_cycles": latency,
+        "joint_interval_cycles": 1 if architecture == "shared" else 0,
+        "register_bits": {"inputs": input_bits, "gains": gain_bits, "outputs": output_bits,
+                          "datapath": sum(o.register_bits for o in datapaths)},
+        "max_intermediate_bits": max(o.max_intermediate_bits for o in datapaths),
+    }
