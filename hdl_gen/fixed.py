@@ -19,7 +19,7 @@ and the reports all read :class:`FixedSpec`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -172,10 +172,6 @@ class FixedSpec:
     rate: float
     rules: int
     hdl: object
-    notes: dict[str, str] = field(default_factory=dict)
-
-    def word_bits(self) -> dict[str, int]:
-        return {k: f.width for k, f in self.formats.items()}
 
     def describe(self) -> dict:
         """A plain summary for manifests and reports."""
