@@ -47,8 +47,9 @@ class Ops:
     returns a new value in the requested format.
     """
 
-    def __init__(self, spec: FixedSpec) -> None:
+    def __init__(self, spec: FixedSpec, record: bool = True) -> None:
         self.spec = spec
+        self.record = record  # operator counts and width checks (once per design, not per sample)
         self.block_name = "top"
         self.counts: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
         self.multiplies: list[dict] = []
@@ -64,9 +65,12 @@ class Ops:
             self.block_name = outer
 
     def _count(self, kind: str, n: int = 1) -> None:
-        self.counts[self.block_name][kind] += n
+        if self.record:
+            self.counts[self.block_name][kind] += n
 
     def _intermediate(self, bits: int, what: str) -> None:
+        if not self.record:
+            return
         if bits > INT64_BITS:
             raise ValueError(f"{what}: an intermediate needs {bits} bits, more than the "
                              f"{INT64_BITS} of int64; shorten the word lengths")
@@ -77,9 +81,10 @@ class Ops:
         frac = a.fmt.frac + b.fmt.frac
         self._intermediate(a.fmt.width + b.fmt.width, label)
         self._count("multipliers")
-        self.multiplies.append({"block": self.block_name, "label": label,
-                                "a_bits": a.fmt.width, "b_bits": b.fmt.width,
-                                "constant": self._is_const(b) or self._is_const(a)})
+        if self.record:
+            self.multiplies.append({"block": self.block_name, "label": label,
+                                    "a_bits": a.fmt.width, "b_bits": b.fmt.width,
+                                    "constant": self._is_const(b) or self._is_const(a)})
         return self._mul(a, b, Narrowing(frac - fmt.frac, fmt.lo_int, fmt.hi_int), fmt, label)
 
     def add(self, a, b, fmt: QFormat, label: str, subtract: bool = False):

@@ -58,8 +58,8 @@ class NumpyOps(Ops):
     """
 
     def __init__(self, spec: FixedSpec, registers: Registers, inputs: dict, gains: dict,
-                 saturations: dict) -> None:
-        super().__init__(spec)
+                 saturations: dict, record: bool = False) -> None:
+        super().__init__(spec, record)
         self.registers, self.inputs, self.gains = registers, inputs, gains
         self.saturations = saturations
         self.outputs: dict[str, Fx] = {}
@@ -153,6 +153,11 @@ class IntegerDatapath:
         self.spec = spec
         self.gains = {k: np.asarray(v, dtype=np.int64) for k, v in (gains or spec.gains).items()}
         self.reset(n)
+        # One recorded pass proves the widths (every intermediate within int64);
+        # the per-sample passes then skip the bookkeeping.
+        probe = Registers(spec, 1)
+        zeros = {k: np.zeros((1, 3), dtype=np.int64) for k in INPUTS}
+        joint_datapath(NumpyOps(spec, probe, zeros, self.gains, {}, record=True))
 
     def reset(self, n: int) -> None:
         self.registers = Registers(self.spec, n)
