@@ -6,6 +6,7 @@ The export folder holds::
     pumactl_controller.v                        the same design in Verilog (for synthesis)
     tb_pumactl_controller.vhd, vectors.txt      self-checking testbench + integer-model vectors
     manifest.json                               formats, latency, ports, config hash, checks
+    config.resolved.yaml                        the scenario, every default filled in
     operators.md                                operator counts per block
     README.md                                   how to simulate (GHDL) and import (ISE, Vivado)
 
@@ -21,6 +22,8 @@ import shutil
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+
+import yaml
 
 from hdl_gen import ghdl, vectors
 from hdl_gen.fixed import FixedSpec, from_scenario
@@ -141,6 +144,8 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
             "checks": checks,
         }
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+        (tmp / "config.resolved.yaml").write_text(
+            yaml.safe_dump(resolved_dict(scenario), sort_keys=False), encoding="utf-8")
         (tmp / "README.md").write_text(readme(design, manifest))
         if out.exists():
             shutil.rmtree(out)

@@ -55,6 +55,9 @@ def build(folder: Path, *, run_synthesis: bool = True, run_ecp5: bool = True,
     else:
         report["synthesis"] = {"ran": False, "reason": "skipped (--no-synth)"}
     report["timing"] = timing_section(folder, report, run_ecp5, progress)
+    if run_synthesis and manifest["formats"]["estimators"]:
+        progress("synthesising the SMC-only datapath too, for the like-for-like paper row")
+        report["smc_only"] = smc_only_row(folder)
     (folder / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     (folder / "report.md").write_text(markdown(report))
     return report
@@ -75,6 +78,54 @@ def timing_section(folder: Path, report: dict, run_ecp5: bool, progress) -> dict
     else:
         out["ecp5"] = {"ran": False, "reason": "skipped"}
     return out
+
+
+def smc_only_row(folder: Path) -> dict:
+    """Synthesis and timing of the same configuration without the estimators (the
+    kind of design the paper's VHDL shows), in ``folder/smc_only``."""
+    import shutil
+
+    from hdl_gen.export import Design, convert
+    from pumactl import config
+
+    resolved = folder / "config.resolved.yaml"
+    if not resolved.is_file():
+        return {"ran": False, "reason": "no config.resolved.yaml in the folder: export again"}
+    scenario = config.load(resolved, ["controller.estimators=[]"])
+    sub = folder / "smc_only"
+    shutil.rmtree(sub, ignore_errors=True)
+    sub.mkdir()
+    elaboration = convert(Design.from_scenario(scenario), sub, "Verilog")
+    syn = synth.synthesize(sub, ENTITY)
+    if not syn["ran"]:
+        return {"ran": False, "reason": syn["reason"]}
+    est = timing.estimate_file(sub, ENTITY)
+    return {"ran": True, "summary": syn["summary"], "fmax_mhz": est["fmax_mhz"],
+            "latency_cycles": elaboration["latency_cycles"],
+            "computation_time_us": elaboration["latency_cycles"] / est["fmax_mhz"]}
+
+
+def comparison_rows(report: dict) -> list[list[str]]:
+    """The paper's five figures, this design, and (for the full controller) its
+    SMC-only datapath: one row each."""
+    p = synth.PAPER
+    rows = [["paper (XA3S1600E)", str(p["LUTs"]), str(p["MULT18X18"]), str(p["registers"]),
+             f"{p['fmax_mhz']} MHz", f"{p['computation_time_us']} us"]]
+
+    def row(name, su, fmax, ct, cycles):
+        return [name, str(su["LUTs"]), str(su["MULT18X18"]), str(su["flip-flops"]),
+                f"{fmax:.1f} MHz (est.)", f"{ct:.3f} us ({cycles} cycles)"]
+
+    s, t, a = report["synthesis"], report["timing"], report["analytic"]
+    label = "this design" + (" (with the fuzzy estimators)" if "smc_only" in report else "")
+    if s["ran"] and t["ran"]:
+        rows.append(row(label, s["summary"], t["spartan3e_estimate"]["fmax_mhz"],
+                        t["computation_time_us"], a["latency_cycles"]))
+    o = report.get("smc_only")
+    if o and o["ran"]:
+        rows.append(row("its SMC-only datapath (like for like)", o["summary"], o["fmax_mhz"],
+                        o["computation_time_us"], o["latency_cycles"]))
+    return rows
 
 
 def paper_rows(report: dict) -> list[tuple[str, str, str, bool]]:
@@ -118,6 +169,9 @@ def markdown(report: dict) -> str:
                   "| figure | ours | paper | meets |", "|---|---|---|---|"]
         lines += [f"| {r} | {o} | {p} | {'yes' if m else 'no'} |"
                   for r, o, p, m in paper_rows(report)]
+        lines += ["", "| design | LUTs | MULT18X18 | registers | max clock | computation time |",
+                  "|---|---|---|---|---|---|"]
+        lines += ["| " + " | ".join(r) + " |" for r in comparison_rows(report)]
     else:
         lines.append(f"Not produced: {s['reason']}.")
     lines += ["", "## Timing", ""]
@@ -154,4 +208,10 @@ def terminal_table(report: dict) -> str:
         out.append(f"timing not produced: {report['timing']['reason']}")
     elif report["timing"]["ecp5"]["ran"]:
         out.append(f"ECP5 post-route check: {report['timing']['ecp5']['fmax_mhz']:.1f} MHz")
+    o = report.get("smc_only")
+    if o and o["ran"]:
+        su = o["summary"]
+        out.append(f"SMC-only datapath of the same configuration (like for like): {su['LUTs']} "
+                   f"LUTs, {su['MULT18X18']} MULT18X18, {su['flip-flops']} registers, "
+                   f"{o['fmax_mhz']:.1f} MHz (est.), {o['computation_time_us']:.3f} us")
     return "\n".join(out)
