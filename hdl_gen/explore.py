@@ -26,7 +26,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from hdl_gen import synth, timing
+from hdl_gen import synth
 
 # The paper's disturbance on top of the config's step (configs/step_noise.yaml)
 NOISE = ["disturbance.type=band_limited_noise", "disturbance.sample_time=0.1",
@@ -100,28 +100,26 @@ def accuracy(config: str, datapath: str, word_length: int, duration: float | Non
 
 def hardware(config: str, point: Point, keep: Path | None) -> dict:
     """Yosys counts and the timing estimate of one design (or why it is infeasible)."""
-    from hdl_gen.export import ENTITY, Design, convert
+    from hdl_gen.export import Design
+    from hdl_gen.report import design_figures
     from pumactl import config as config_mod
     from pumactl.errors import PumactlError
 
-    row: dict = {}
     try:
         design = Design.from_scenario(config_mod.load(config, point.overrides()))
     except PumactlError as err:
         return {"feasible": False, "reason": err.problem}
     folder = Path(tempfile.mkdtemp(prefix="explore-"))
     try:
-        report = convert(design, folder, "Verilog")
-        syn = synth.synthesize(folder, ENTITY)
-        row.update(latency_cycles=report["latency_cycles"], multiplies=len(report["multiplies"]))
-        if not syn["ran"]:
-            return {**row, "feasible": True, "synthesis": syn["reason"]}
-        s = syn["summary"]
-        est = timing.estimate_file(folder, ENTITY)
+        fig = design_figures(design, folder)
+        row = {"latency_cycles": fig["latency_cycles"], "multiplies": fig["multiplies"],
+               "feasible": True}
+        if not fig["ran"]:
+            return {**row, "synthesis": fig["reason"]}
+        s = fig["summary"]
         row.update(luts=s["LUTs"], ffs=s["flip-flops"], mult18=s["MULT18X18"],
-                   carry=s["carry (MUXCY + XORCY)"], fmax_mhz=est["fmax_mhz"],
-                   computation_time_us=report["latency_cycles"] / est["fmax_mhz"],
-                   feasible=True)
+                   carry=s["carry (MUXCY + XORCY)"], fmax_mhz=fig["fmax_mhz"],
+                   computation_time_us=fig["computation_time_us"])
         if keep is not None:  # the Yosys log and stat the row's numbers came from
             target = keep / point.name()
             target.mkdir(parents=True, exist_ok=True)
@@ -204,10 +202,8 @@ def recommend(rows: list[dict], datapath: str) -> dict | None:
 
 
 def meets_paper(row: dict) -> dict[str, bool]:
-    p = synth.PAPER
-    return {"LUTs": row["luts"] <= p["LUTs"], "MULT18X18": row["mult18"] <= p["MULT18X18"],
-            "registers": row["ffs"] <= p["registers"], "Fmax": row["fmax_mhz"] >= p["fmax_mhz"],
-            "computation time": row["computation_time_us"] <= p["computation_time_us"]}
+    return synth.meets_paper(row["luts"], row["mult18"], row["ffs"], row["fmax_mhz"],
+                             row["computation_time_us"])
 
 
 def paper_candidates(rows: list[dict]) -> dict:

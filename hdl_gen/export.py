@@ -16,7 +16,6 @@ interrupted export leaves nothing half-written.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import shutil
 import warnings
@@ -30,6 +29,7 @@ from hdl_gen.fixed import FixedSpec, from_scenario
 from hdl_gen.top import INTERFACE
 from hdl_gen.verify import instantiate, ports
 from pumactl.config import Scenario, resolved_dict
+from pumactl.sweep.spec import run_id  # the hash of the resolved config, as for runs
 
 ENTITY = "pumactl_controller"
 
@@ -51,11 +51,6 @@ class Design:
     def options(self) -> dict:
         return {"architecture": self.architecture, "pipeline": self.pipeline,
                 "gains": self.gains}
-
-
-def config_hash(scenario: Scenario) -> str:
-    text = json.dumps(resolved_dict(scenario), sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def convert(design: Design, folder: Path, hdl: str) -> dict:
@@ -130,7 +125,7 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
                                   "passed": result.passed, "reason": result.reason}
                 shutil.rmtree(tmp / "ghdl-work", ignore_errors=True)
         manifest = {
-            "entity": ENTITY, "config_hash": config_hash(scenario), "source": source,
+            "entity": ENTITY, "config_hash": run_id(scenario), "source": source,
             "architecture": design.architecture, "pipeline": design.pipeline,
             "gains": design.gains, "latency_cycles": report["latency_cycles"],
             "initiation_interval_cycles": report["initiation_interval_cycles"],

@@ -80,12 +80,31 @@ def timing_section(folder: Path, report: dict, run_ecp5: bool, progress) -> dict
     return out
 
 
+def design_figures(design, folder: Path) -> dict:
+    """Verilog, Yosys and the timing estimate of one design, in ``folder``.
+
+    Returns ``ran``; and when it ran ``summary`` (the Yosys figures), ``fmax_mhz``,
+    ``latency_cycles``, ``multiplies`` and ``computation_time_us``; else ``reason``.
+    """
+    from hdl_gen.export import convert
+
+    elaboration = convert(design, folder, "Verilog")
+    syn = synth.synthesize(folder, ENTITY)
+    latency = elaboration["latency_cycles"]
+    out = {"latency_cycles": latency, "multiplies": len(elaboration["multiplies"])}
+    if not syn["ran"]:
+        return {**out, "ran": False, "reason": syn["reason"]}
+    fmax = timing.estimate_file(folder, ENTITY)["fmax_mhz"]
+    return {**out, "ran": True, "summary": syn["summary"], "fmax_mhz": fmax,
+            "computation_time_us": latency / fmax}
+
+
 def smc_only_row(folder: Path) -> dict:
     """Synthesis and timing of the same configuration without the estimators (the
     kind of design the paper's VHDL shows), in ``folder/smc_only``."""
     import shutil
 
-    from hdl_gen.export import Design, convert
+    from hdl_gen.export import Design
     from pumactl import config
 
     resolved = folder / "config.resolved.yaml"
@@ -95,14 +114,7 @@ def smc_only_row(folder: Path) -> dict:
     sub = folder / "smc_only"
     shutil.rmtree(sub, ignore_errors=True)
     sub.mkdir()
-    elaboration = convert(Design.from_scenario(scenario), sub, "Verilog")
-    syn = synth.synthesize(sub, ENTITY)
-    if not syn["ran"]:
-        return {"ran": False, "reason": syn["reason"]}
-    est = timing.estimate_file(sub, ENTITY)
-    return {"ran": True, "summary": syn["summary"], "fmax_mhz": est["fmax_mhz"],
-            "latency_cycles": elaboration["latency_cycles"],
-            "computation_time_us": elaboration["latency_cycles"] / est["fmax_mhz"]}
+    return design_figures(Design.from_scenario(scenario), sub)
 
 
 def comparison_rows(report: dict) -> list[list[str]]:
@@ -133,21 +145,20 @@ def paper_rows(report: dict) -> list[tuple[str, str, str, bool]]:
     s, t, a = report["synthesis"], report["timing"], report["analytic"]
     if not s["ran"]:
         return []
-    su = s["summary"]
-    rows = [(name, f"{ours} of {cap} ({100 * ours / cap:.1f} %)", str(paper), ours <= paper)
-            for name, ours, cap, paper in (
-                ("LUTs", su["LUTs"], synth.XA3S1600E["LUTs"], synth.PAPER["LUTs"]),
-                ("MULT18X18", su["MULT18X18"], synth.XA3S1600E["MULT18X18"],
-                 synth.PAPER["MULT18X18"]),
-                ("registers (flip-flops)", su["flip-flops"], synth.XA3S1600E["flip-flops"],
-                 synth.PAPER["registers"]))]
+    su, p, cap = s["summary"], synth.PAPER, synth.XA3S1600E
+    f, ct = ((t["spartan3e_estimate"]["fmax_mhz"], t["computation_time_us"]) if t["ran"]
+             else (0.0, math.inf))
+    meets = synth.meets_paper(su["LUTs"], su["MULT18X18"], su["flip-flops"], f, ct)
+    counts = (("LUTs", "LUTs", su["LUTs"], cap["LUTs"]),
+              ("MULT18X18", "MULT18X18", su["MULT18X18"], cap["MULT18X18"]),
+              ("registers (flip-flops)", "registers", su["flip-flops"], cap["flip-flops"]))
+    rows = [(label, f"{ours} of {capacity} ({100 * ours / capacity:.1f} %)", str(p[figure]),
+             meets[figure]) for label, figure, ours, capacity in counts]
     if t["ran"]:
-        f, ct = t["spartan3e_estimate"]["fmax_mhz"], t["computation_time_us"]
-        rows += [("max clock (estimate)", f"{f:.1f} MHz", f"{synth.PAPER['fmax_mhz']} MHz",
-                  f >= synth.PAPER["fmax_mhz"]),
+        rows += [("max clock (estimate)", f"{f:.1f} MHz", f"{p['fmax_mhz']} MHz",
+                  meets["Fmax"]),
                  ("computation time", f"{ct:.3f} us ({a['latency_cycles']} cycles)",
-                  f"{synth.PAPER['computation_time_us']} us",
-                  ct <= synth.PAPER["computation_time_us"])]
+                  f"{p['computation_time_us']} us", meets["computation time"])]
     return rows
 
 

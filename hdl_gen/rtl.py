@@ -69,8 +69,11 @@ class MyHDLOps(Ops):
         self._chains: dict[int, list] = {}
         self._valid0 = valid0
         self._gain_mux: dict[tuple[str, int], object] = {}
-        self._reads: dict[str, dict] = {}
-        self._writes: dict[str, dict] = {}
+        # recorded while the datapath runs, instantiated by finish()
+        self._state_reads: dict[str, tuple] = {}    # name -> (format, data, address)
+        self._state_writes: dict[str, Val] = {}     # name -> new value
+        self._rule_reads: dict[str, dict] = {}      # bank -> corner -> (iq, ix, data)
+        self._rule_writes: dict[str, dict] = {}     # bank -> corner -> new value
         self.outputs: dict[str, Val] = {}
 
     def _inst(self, fn, *args) -> None:
@@ -211,25 +214,22 @@ class MyHDLOps(Ops):
     # --- state ------------------------------------------------------------------------------
     def _state(self, name, fmt):
         rd = p.signed(fmt.width)
-        self._reads[f"state:{name}"] = {"fmt": fmt, "data": rd}
         if self.joints == 1:  # a plain register: its value is the last sample's
+            self._state_reads[name] = (fmt, rd, None)
             return Val(rd, fmt, 0)
-        self._reads[f"state:{name}"]["addr"] = self.jid_at(0)
+        self._state_reads[name] = (fmt, rd, self.jid_at(0))
         return Val(rd, fmt, 1)  # synchronous read
 
     def _update(self, name, value):
-        self._writes[f"state:{name}"] = {"value": value}
+        self._state_writes[name] = value
 
     def _rule_read(self, bank, iq, ix, corner, fmt):
-        st = _stage(iq, ix)
         rd = p.signed(fmt.width)  # driven in finish(), through the bank crossbar
-        reads = self._reads.setdefault(f"rules:{bank}", {"fmt": fmt, "ports": {}})
-        reads["ports"][corner] = (iq, ix, rd)
-        return Val(rd, fmt, st + 1)  # synchronous read
+        self._rule_reads.setdefault(bank, {})[corner] = (iq, ix, rd)
+        return Val(rd, fmt, _stage(iq, ix) + 1)  # synchronous read
 
     def _rule_write(self, bank, iq, ix, corner, value):
-        writes = self._writes.setdefault(f"rules:{bank}", {"ports": {}})
-        writes["ports"][corner] = (iq, ix, value)
+        self._rule_writes.setdefault(bank, {})[corner] = value
 
     def _output(self, name, value):
         self.outputs[name] = value
@@ -238,38 +238,34 @@ class MyHDLOps(Ops):
     def finish(self) -> None:
         """Instantiate the state registers and consequent memories."""
         with self.block("state and memories"):
-            for key, rd in self._reads.items():
-                kind, name = key.split(":")
-                wr = self._writes[key]
-                if kind == "state":
-                    self._state_memory(name, rd, wr["value"])
-                else:
-                    self._rule_memory(name, rd, wr["ports"])
+            for name, (fmt, data, address) in self._state_reads.items():
+                self._state_memory(fmt, data, address, self._state_writes[name])
+            for bank, reads in self._rule_reads.items():
+                self._rule_memory(bank, reads, self._rule_writes[bank])
 
-    def _state_memory(self, name, rd, value: Val):
+    def _state_memory(self, fmt: QFormat, rd, address, value: Val):
         st = value.stage if value.stage is not None else 0
-        fmt = rd["fmt"]
         data = self._operand(value, st)  # a signal, or an int constant (primed = 1)
         we = self.valid_at(st)
         if self.joints == 1:
-            self._inst(p.state_register, self.clk, self.reset, we, data, rd["data"])
+            self._inst(p.state_register, self.clk, self.reset, we, data, rd)
         else:
             self._inst(p.memory1, self.clk, self.reset, self.joints, -fmt.max_int - 1,
-                       fmt.max_int + 1, rd["addr"], rd["data"], we, self.jid_at(st), data)
+                       fmt.max_int + 1, address, rd, we, self.jid_at(st), data)
         self.register_bits += fmt.width * self.joints
         self._count("state register bits", fmt.width * self.joints)
 
-    def _rule_memory(self, bank, rd, ports):
+    def _rule_memory(self, bank, reads, writes):
         """The consequents of one estimator in four banks by rule parity.
 
         Rule (a, b) lives in bank (a % 2, b % 2), so the four active rules are
         always in four different banks: each bank is a plain one-read,
         one-write RAM, and a crossbar steers banks to corners and back.
         """
-        fmt = rd["fmt"]
-        iq, ix, _ = rd["ports"][CORNERS[0]]
+        fmt = self.spec.formats["theta"]
+        iq, ix, _ = reads[CORNERS[0]]
         st_r = _stage(iq, ix)
-        st_w = max(v.stage for (_, _, v) in ports.values())  # one write enable for the four
+        st_w = max(v.stage for v in writes.values())  # one write enable for the four
         nq, nx = self.spec.partitions["q"].n, self.spec.partitions[bank].n
         rows, columns = (nq + 1) // 2, (nx + 1) // 2
         depth = rows * columns * self.joints
@@ -290,7 +286,7 @@ class MyHDLOps(Ops):
             data[(pa, pb)] = p.signed(fmt.width)
             wdata = p.signed(fmt.width)
             self._inst(p.cross4, self.at(parity["i"], st_w), self.at(parity["j"], st_w),
-                       *[self.at(ports[c][2], st_w) for c in CORNERS], wdata,
+                       *[self.at(writes[c], st_w) for c in CORNERS], wdata,
                        bool(pa), bool(pb))
             we, waddr, wd = Signal(bool(0)), Signal(intbv(0, min=0, max=depth)), \
                 p.signed(fmt.width)
@@ -301,7 +297,7 @@ class MyHDLOps(Ops):
             self._count("muxes", 2)
         for corner in CORNERS:
             self._inst(p.cross4, self.at(parity["i"], st_r + 1), self.at(parity["j"], st_r + 1),
-                       *[data[c] for c in CORNERS], rd["ports"][corner][2],
+                       *[data[c] for c in CORNERS], reads[corner][2],
                        bool(corner[0]), bool(corner[1]))
             self._count("muxes")
         self.clear_depth = max(self.clear_depth, depth)

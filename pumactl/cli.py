@@ -35,6 +35,22 @@ def _fail(message: str, code: int = EXIT_BAD_INPUT) -> typer.Exit:
     return typer.Exit(code)
 
 
+def _output_folder(out: Path | None, kind: str, prefix: str = "") -> Path:
+    """``--out``, or results/<kind>/<prefix><UTC time>; refuse a folder with content.
+
+    Raises
+    ------
+    PumactlError
+        If the folder exists and is not empty (nothing is overwritten).
+    """
+    from pumactl.io import utc_stamp
+
+    folder = out if out is not None else Path("results") / kind / f"{prefix}{utc_stamp()}"
+    if folder.exists() and any(folder.iterdir()):
+        raise PumactlError(f"{folder}: the folder exists and is not empty; choose another --out")
+    return folder
+
+
 def _compile_notice() -> None:
     """Say why the first run after an install is slower than the next ones."""
     from pumactl import kernel
@@ -183,15 +199,10 @@ def reproduce(
                                           help="process, dask or serial.")] = "process",
 ) -> None:
     """Regenerate the paper's Table 3 and Figs. 5, 7, 9: REPRODUCTION.md, CSV and figures."""
-    import datetime as _dt
-
     from pumactl import reproduce as rep
 
-    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
-    folder = out if out is not None else Path("results") / "reproduce" / stamp
-    if folder.exists() and any(folder.iterdir()):
-        raise _fail(f"{folder}: the folder exists and is not empty; choose another --out")
     try:
+        folder = _output_folder(out, "reproduce")
         folder.mkdir(parents=True, exist_ok=True)
         experiments = rep.run_all(folder, quick=quick, executor=executor, workers=workers,
                                   progress=lambda text: typer.echo(text, err=True))
@@ -223,8 +234,6 @@ def export_vhdl(
                                            help="Skip the Yosys synthesis report.")] = False,
 ) -> None:
     """Export the controller as VHDL and Verilog with a self-checking testbench."""
-    import datetime as _dt
-
     from pumactl import config as config_mod
 
     path = config if config is not None else DEFAULT_FPGA_CONFIG
@@ -232,11 +241,7 @@ def export_vhdl(
         scenario = config_mod.load(path, set_ or [])
         from hdl_gen.export import export
 
-        stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
-        folder = out if out is not None else Path("results") / "fpga" / f"{scenario.name}-{stamp}"
-        if folder.exists() and any(folder.iterdir()):
-            raise PumactlError(f"{folder}: the folder exists and is not empty; "
-                               "choose another --out")
+        folder = _output_folder(out, "fpga", f"{scenario.name}-")
         folder.parent.mkdir(parents=True, exist_ok=True)
         manifest = export(scenario, folder, source=str(path), n_vectors=vectors,
                           check=not no_check, progress=lambda t: typer.echo(t, err=True))
@@ -292,16 +297,11 @@ def hdl_explore(
     workers: Annotated[int, typer.Option("--workers", min=1, help="Worker processes.")] = 2,
 ) -> None:
     """Explore word length, architecture, pipelining and gains: accuracy against area and speed."""
-    import datetime as _dt
-
     from pumactl import config as config_mod
 
     path = config if config is not None else DEFAULT_FPGA_CONFIG
-    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
-    folder = out if out is not None else Path("results") / "explore" / stamp
-    if folder.exists() and any(folder.iterdir()):
-        raise _fail(f"{folder}: the folder exists and is not empty; choose another --out")
     try:
+        folder = _output_folder(out, "explore")
         config_mod.load(path)
         from hdl_gen import explore
 

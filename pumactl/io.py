@@ -100,6 +100,11 @@ def run_record(outcome: RunOutcome, command: list[str], wall_time: float, run: i
     return record
 
 
+def utc_stamp() -> str:
+    """The time stamp of output folder names, e.g. 20261213T221500Z."""
+    return _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+
+
 def _safe_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._") or "run"
 
@@ -131,8 +136,7 @@ def write_run(
         If the output root cannot be created or written.
     """
     prepare_root(root)
-    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
-    base = f"{stamp}-{_safe_name(outcome.scenario.name)}"
+    base = f"{utc_stamp()}-{_safe_name(outcome.scenario.name)}"
     tmp = root / f".tmp-{base}-{uuid.uuid4().hex[:8]}"
     try:
         tmp.mkdir()

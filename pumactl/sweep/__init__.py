@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import datetime as _dt
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -11,6 +10,7 @@ from pathlib import Path
 import yaml
 
 from pumactl.errors import PumactlError
+from pumactl.io import utc_stamp
 from pumactl.schema import to_plain
 from pumactl.sweep import report
 from pumactl.sweep.execute import execute
@@ -30,8 +30,7 @@ class SweepOutcome:
 
 
 def default_folder(root: Path, plan: SweepPlan) -> Path:
-    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
-    return root / "sweeps" / f"{stamp}-{plan.spec.name}"
+    return root / "sweeps" / f"{utc_stamp()}-{plan.spec.name}"
 
 
 def prepare(plan: SweepPlan, folder: Path, *, resume: bool) -> tuple[RunStore, list[Run]]:
