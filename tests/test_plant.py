@@ -206,3 +206,32 @@ def test_params_reject_bad_values():
         Puma560Params(np.full(len(NOMINAL), np.nan))
     with pytest.raises(KeyError, match="unknown PUMA 560 parameter"):
         Puma560Params.nominal(I99=1.0)
+
+
+# Values at three more poses, puma560-akb.md "Values at three more poses (nominal
+# constants)", from an independent implementation; qd = (0.5, -1, 1.5) rad/s. They pin
+# every s2, s3 and s23 term that the values at q = 0 leave free (a wrong I5 fails here).
+POSES = [
+    ((0.3, -0.7, 1.1),
+     [[3.628998, -0.551602, -0.125295], [-0.551602, 7.450789, 0.663145],
+      [-0.125295, 0.663145, 1.1625]],
+     (0.0, -32.17756, -3.068328), (-0.027306, -0.417426, -0.270737)),
+    ((-1.2, 0.9, -0.4),
+     [[3.366837, 0.435499, -0.119791], [0.435499, 6.484544, 0.180022],
+      [-0.119791, 0.180022, 1.1625]],
+     (0.0, -26.166251, -3.841353), (1.392263, -0.135765, -0.421376)),
+    ((2.0, 1.5, 2.6),
+     [[2.724724, 0.770331, 0.080375], [0.770331, 7.199163, 0.537332],
+      [0.080375, 0.537332, 1.1625]],
+     (0.0, 5.172224, 6.786203), (-0.145303, 0.151326, 0.281864)),
+]
+POSE_QD = np.array([0.5, -1.0, 1.5])
+
+
+@pytest.mark.parametrize(("q", "M", "G", "h"), POSES, ids=["pose1", "pose2", "pose3"])
+def test_values_at_three_more_poses_match_reference(plant, q, M, G, h):
+    q = np.array(q)
+    # The table gives 6 or 7 significant digits: 1e-6 is its last digit.
+    np.testing.assert_allclose(plant.inertia(q), M, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(plant.gravity(q), G, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(plant.coriolis(q, POSE_QD), h, rtol=0, atol=1e-6)
