@@ -12,7 +12,8 @@ import time
 
 import numpy as np
 
-from pumactl import config, runner
+from pumactl import spec as config
+from pumactl.batch import runner
 
 
 def timed(scenario):

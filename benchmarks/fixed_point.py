@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pumactl import config, controllers
+from pumactl import control as controllers
+from pumactl import spec as config
 from pumactl.plant import Puma560
 
 FPGA = Path(__file__).resolve().parents[1] / "configs" / "fpga.yaml"

@@ -14,7 +14,8 @@ import time
 
 import numpy as np
 
-from pumactl import config, controllers
+from pumactl import control as controllers
+from pumactl import spec as config
 from pumactl.plant import Puma560
 
 

@@ -28,7 +28,7 @@ CHUNK = 1000  # larger batches run in chunks of this many, as a sweep would
 
 
 def scenarios(n: int, duration: float, engine: str = "auto"):
-    from pumactl import config
+    from pumactl import spec as config
 
     base = config.read_yaml(config.Path("configs/step_noise.yaml"))
     base["sim"] = {"duration": duration, "engine": engine}
@@ -36,7 +36,7 @@ def scenarios(n: int, duration: float, engine: str = "auto"):
 
 
 def measure(case: str, engine: str) -> dict:
-    from pumactl import runner
+    from pumactl.batch import runner
 
     runner.run_batch(scenarios(1, 0.01, engine))  # load (or compile) the kernel first
     if case == "single":

@@ -35,7 +35,7 @@ def run_cosim(config: str | Path, overrides: list[str], periods: int, folder: Pa
     from cocotb_tools.check_results import get_results
     from cocotb_tools.runner import get_runner
 
-    from pumactl import config as config_mod
+    from pumactl import spec as config_mod
 
     folder = Path(folder).resolve()
     folder.mkdir(parents=True, exist_ok=True)
@@ -87,7 +87,7 @@ class HardwareController:
         self.model.reset(1)
 
     def step(self, t, q, qd, q_d, qd_d, qdd_d):
-        from pumactl.controllers.base import ControlOutput
+        from pumactl.control import ControlOutput
 
         codes = self.model.quantize_inputs(q, qd, q_d, qd_d, qdd_d)
         hw = np.array(self.sample({k: v[0] for k, v in codes.items()}), dtype=np.int64)

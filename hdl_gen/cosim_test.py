@@ -19,8 +19,10 @@ from hdl_gen.model import INPUTS
 @cocotb.test()
 async def closed_loop(dut):
     """Run simulate() with the DUT as the controller; compare with the integer model."""
-    from pumactl import config, controllers, runner
-    from pumactl.simulate import simulate
+    from pumactl import control as controllers
+    from pumactl import spec as config
+    from pumactl.batch import runner
+    from pumactl.sim import simulate
 
     req = request()
     scenario = config.load(req["config"], req["set"])

@@ -17,16 +17,15 @@ scenarios, the proposal a fixed-point tool makes.
 
 from __future__ import annotations
 
-import csv
 import itertools
-import multiprocessing
 import shutil
 import tempfile
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from hdl_gen import synth
+from pumactl.batch.executors import Failed, run_calls
+from pumactl.io.tables import write_dict_rows
 
 # The paper's disturbance on top of the config's step (configs/step_noise.yaml)
 NOISE = ["disturbance.type=band_limited_noise", "disturbance.sample_time=0.1",
@@ -67,9 +66,9 @@ def default_points(quick: bool) -> list[Point]:
 
 def accuracy(config: str, datapath: str, word_length: int, duration: float | None) -> dict:
     """Closed-loop RMS of float and fixed point on both scenarios (or why it is infeasible)."""
-    from pumactl import config as config_mod
-    from pumactl import runner
-    from pumactl.errors import PumactlError
+    from pumactl import spec as config_mod
+    from pumactl.batch import runner
+    from pumactl.spec import PumactlError
 
     out: dict = {"datapath": datapath, "word_length": word_length}
     base = [*DATAPATHS[datapath], f"hdl.word_length={word_length}",
@@ -102,8 +101,8 @@ def hardware(config: str, point: Point, keep: Path | None) -> dict:
     """Yosys counts and the timing estimate of one design (or why it is infeasible)."""
     from hdl_gen.export import Design
     from hdl_gen.report import design_figures
-    from pumactl import config as config_mod
-    from pumactl.errors import PumactlError
+    from pumactl import spec as config_mod
+    from pumactl.spec import PumactlError
 
     try:
         design = Design.from_scenario(config_mod.load(config, point.overrides()))
@@ -140,25 +139,22 @@ def run(config: str, out: Path, *, quick: bool = False, budget: float = 0.05,
     keep = out / "designs"
     keep.mkdir(exist_ok=True)
     acc_keys = sorted({(p.datapath, p.word_length) for p in points})
-    ctx = multiprocessing.get_context("spawn")
     acc, hw = {}, {}
     progress(f"{len(points)} designs, {len(acc_keys)} closed-loop pairs, {workers} workers")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = {pool.submit(accuracy, str(config), d, w, duration): ("acc", (d, w))
-                   for d, w in acc_keys}
-        # the slow full-controller syntheses first, so they overlap with the rest
-        ordered = sorted(points, key=lambda p: p.datapath != "full")
-        futures.update({pool.submit(hardware, str(config), p, keep): ("hw", p)
-                        for p in ordered})
-        for done, fut in enumerate(as_completed(futures), 1):
-            kind, key = futures[fut]
-            try:
-                value = fut.result()
-            except Exception as err:  # one broken point must not lose the others
-                value = {"feasible": False, "reason": f"{type(err).__name__}: {err}"}
-            (acc if kind == "acc" else hw)[key] = value
-            if done % 10 == 0 or done == len(futures):
-                progress(f"  {done}/{len(futures)} done")
+    # the slow full-controller syntheses first, so that they overlap with the rest
+    ordered = sorted(points, key=lambda p: p.datapath != "full")
+    keys = [("acc", (d, w)) for d, w in acc_keys] + [("hw", p) for p in ordered]
+    calls = ([(accuracy, (str(config), d, w, duration)) for d, w in acc_keys]
+             + [(hardware, (str(config), p, keep)) for p in ordered])
+    # one broken point must not lose the others: keep_going turns its error into a row
+    for done, (i, value) in enumerate(run_calls(calls, executor="process", workers=workers,
+                                                keep_going=True), 1):
+        kind, key = keys[i]
+        if isinstance(value, Failed):
+            value = {"feasible": False, "reason": value.error}
+        (acc if kind == "acc" else hw)[key] = value
+        if done % 10 == 0 or done == len(calls):
+            progress(f"  {done}/{len(calls)} done")
     rows = [_row(p, acc[(p.datapath, p.word_length)], hw[p], budget) for p in points]
     result = {"rows": rows, "budget": budget,
               "recommendation": {d: recommend(rows, d) for d in DATAPATHS},
@@ -220,10 +216,5 @@ def paper_candidates(rows: list[dict]) -> dict:
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:
-    keys: list[str] = []
-    for r in rows:
-        keys += [k for k in r if k not in keys]
-    with open(path, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=keys)
-        writer.writeheader()
-        writer.writerows(rows)
+    """``explore.csv``: one row per design, every key that any row has."""
+    write_dict_rows(path, rows)

@@ -10,8 +10,9 @@ The export folder holds::
     operators.md                                operator counts per block
     README.md                                   how to simulate (GHDL) and import (ISE, Vivado)
 
-It is written into a temporary sibling folder and renamed at the end, so an
-interrupted export leaves nothing half-written.
+It is written into a temporary sibling folder and renamed at the end
+(:func:`pumactl.io.files.staged_folder`), so an interrupted export leaves nothing
+half-written; an existing folder with content is refused, never replaced.
 """
 
 from __future__ import annotations
@@ -26,12 +27,10 @@ import yaml
 
 from hdl_gen import ghdl, vectors
 from hdl_gen.fixed import FixedSpec, from_scenario
-from hdl_gen.top import INTERFACE
+from hdl_gen.top import ENTITY, INTERFACE
 from hdl_gen.verify import instantiate, ports
-from pumactl.config import Scenario, resolved_dict
-from pumactl.sweep.spec import run_id  # the hash of the resolved config, as for runs
-
-ENTITY = "pumactl_controller"
+from pumactl.io import files
+from pumactl.spec import Scenario, config_hash, resolved_dict
 
 
 @dataclass(frozen=True)
@@ -96,12 +95,8 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
         Run the testbench in GHDL when it is installed.
     """
     design = Design.from_scenario(scenario, source)
-    out = Path(out)
-    tmp = out.parent / f".tmp-{out.name}"
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir(parents=True)
-    try:
+    out = files.claim_folder(Path(out))  # an export never deletes a user's folder
+    with files.staged_folder(out) as tmp:
         progress("converting to VHDL and Verilog (MyHDL)")
         report = convert(design, tmp, "VHDL")
         convert(design, tmp, "Verilog")
@@ -125,7 +120,7 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
                                   "passed": result.passed, "reason": result.reason}
                 shutil.rmtree(tmp / "ghdl-work", ignore_errors=True)
         manifest = {
-            "entity": ENTITY, "config_hash": run_id(scenario), "source": source,
+            "entity": ENTITY, "config_hash": config_hash(scenario), "source": source,
             "architecture": design.architecture, "pipeline": design.pipeline,
             "gains": design.gains, "latency_cycles": report["latency_cycles"],
             "initiation_interval_cycles": report["initiation_interval_cycles"],
@@ -142,12 +137,6 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
         (tmp / "config.resolved.yaml").write_text(
             yaml.safe_dump(resolved_dict(scenario), sort_keys=False), encoding="utf-8")
         (tmp / "README.md").write_text(readme(design, manifest))
-        if out.exists():
-            shutil.rmtree(out)
-        tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return manifest
 
 

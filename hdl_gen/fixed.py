@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pumactl.config import FuzzySmcSpec, HdlSpec, Scenario
-from pumactl.errors import ConfigError
+from hdl_gen.spec import HdlSpec
+from pumactl.spec import ConfigError, FuzzySmcSpec, Scenario
 
 INT64_BITS = 63  # every intermediate of the integer model must fit a signed int64
 

@@ -14,11 +14,11 @@ then ``std.env.finish`` (exit code 0) when m = 0, or a failure assertion
 from __future__ import annotations
 
 import re
-import shutil
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
+from hdl_gen import tools
 from hdl_gen.fixed import FixedSpec
 from hdl_gen.model import INPUT_FORMATS, INPUTS
 
@@ -146,7 +146,9 @@ class GhdlResult:
 
 
 def ghdl_path() -> str | None:
-    return shutil.which("ghdl")
+    """The GHDL command (``PUMACTL_GHDL`` or the PATH; see :mod:`hdl_gen.tools`), or None."""
+    tool = tools.find("ghdl")
+    return tool.command[0] if tool.found else None
 
 
 def run_testbench(folder: Path, entity: str, sources: list[str], testbench: str,

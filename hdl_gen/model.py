@@ -215,7 +215,7 @@ class FixedPointController:
         return codes
 
     def step(self, t, q, qd, q_d, qd_d, qdd_d):
-        from pumactl.controllers.base import ControlOutput
+        from pumactl.control import ControlOutput
 
         codes = self.quantize_inputs(q, qd, q_d, qd_d, qdd_d)
         if self.tuner is not None:

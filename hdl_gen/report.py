@@ -13,8 +13,7 @@ import math
 from pathlib import Path
 
 from hdl_gen import synth, timing
-
-ENTITY = "pumactl_controller"
+from hdl_gen.top import ENTITY
 
 
 def mult18_equivalents(a_bits: int, b_bits: int) -> int:
@@ -105,7 +104,7 @@ def smc_only_row(folder: Path) -> dict:
     import shutil
 
     from hdl_gen.export import Design
-    from pumactl import config
+    from pumactl import spec as config
 
     resolved = folder / "config.resolved.yaml"
     if not resolved.is_file():

@@ -17,6 +17,8 @@ from hdl_gen.fixed import GAINS, FixedSpec
 from hdl_gen.model import INPUT_FORMATS, INPUTS
 from hdl_gen.rtl import MyHDLOps
 
+ENTITY = "pumactl_controller"  # the name of the exported design (VHDL entity, Verilog module)
+
 INTERFACE = """\
 clk        in   1      rising-edge clock
 reset      in   1      synchronous, active high: clears the state, loads the configured

@@ -1,5 +1,5 @@
-"""``python -m pumactl``."""
+"""``python -m pumactl``: the same as the ``pumactl`` command."""
 
-from pumactl.cli import main
+from pumactl.app.cli import main
 
 main()

@@ -10,10 +10,10 @@ import yaml
 from hypothesis import given
 from hypothesis import strategies as st
 
-from pumactl import config
-from pumactl.config import BoundaryLayerSpec, Scenario, StepSpec
-from pumactl.errors import ConfigError
-from pumactl.schema import describe_schema
+from pumactl import spec as config
+from pumactl.spec import BoundaryLayerSpec, Scenario, StepSpec
+from pumactl.spec.errors import ConfigError
+from pumactl.spec.schema import describe_schema
 
 from .conftest import CONFIGS
 
@@ -163,7 +163,7 @@ def test_gain_validation_property(value):
 @given(st.dictionaries(st.text(min_size=1, max_size=8), st.integers(), max_size=3))
 def test_unknown_top_level_keys_are_rejected(extra):
     known = {"name", "seed", "plant", "trajectory", "disturbance", "controller", "sim",
-             "metrics", "output"}
+             "metrics", "output", *config.registry.sections()}  # + the plugin sections
     unknown = set(extra) - known
     if not unknown:
         return

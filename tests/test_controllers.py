@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pumactl import config, controllers
+from pumactl import control as controllers
+from pumactl import spec as config
 from pumactl.plant import Puma560
 
 Q = np.array([[0.2, -0.4, 0.9]])

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pumactl import config, disturbances
-from pumactl.simulate import sample_times
+from pumactl import spec as config
+from pumactl.sim import disturbances
+from pumactl.sim.loop import sample_times
 
 
 def noise(spec: dict, duration: float = 100.0, seeds=(0,), rate: float = 1000.0):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from pumactl import docs
+from pumactl.app import docs
 
 from .conftest import ROOT
 
@@ -12,4 +12,4 @@ from .conftest import ROOT
 @pytest.mark.parametrize("name", sorted(docs.PAGES))
 def test_generated_page_is_current(name):
     committed = (ROOT / "docs" / name).read_text(encoding="utf-8")
-    assert committed == docs.PAGES[name](), f"run: python -m pumactl.docs  ({name} is stale)"
+    assert committed == docs.PAGES[name](), f"run: python -m pumactl.app.docs  ({name} is stale)"

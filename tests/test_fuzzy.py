@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pumactl.fuzzy import Partition, active_pair, evaluate, firing_strengths
+from pumactl.control.fuzzy import Partition, active_pair, evaluate, firing_strengths
 
 
 @pytest.mark.parametrize("shape", ["triangular", "gaussian"])

@@ -5,8 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pumactl import config, controllers, kernel, runner
+from pumactl import control as controllers
+from pumactl import spec as config
+from pumactl.batch import runner
 from pumactl.plant import Puma560
+from pumactl.sim import kernel
 
 
 def make(spec: dict, n: int):

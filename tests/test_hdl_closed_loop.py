@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pumactl import config, runner
+from pumactl import spec as config
+from pumactl.batch import runner
 from tests.conftest import CONFIGS
 
 NOISE = ["disturbance.type=band_limited_noise", "disturbance.sample_time=0.1",

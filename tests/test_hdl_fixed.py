@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 from hdl_gen.datapath import Narrowing
 from hdl_gen.fixed import QFormat, from_scenario
 from hdl_gen.model import Fx, IntegerDatapath, NumpyOps, Registers
-from pumactl import config
-from pumactl.errors import ConfigError
+from pumactl import spec as config
+from pumactl.spec.errors import ConfigError
 from tests.conftest import CONFIGS
 
 FPGA = CONFIGS / "fpga.yaml"

@@ -12,7 +12,7 @@ from hdl_gen import ghdl
 from hdl_gen.cosim import run_cosim
 from hdl_gen.export import ENTITY, Design, convert, export
 from hdl_gen.vectors import expected, make_inputs, read_vector_file, write_vector_file
-from pumactl import config
+from pumactl import spec as config
 from tests.conftest import CONFIGS, require_ghdl
 
 FPGA = CONFIGS / "fpga.yaml"

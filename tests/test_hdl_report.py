@@ -9,7 +9,7 @@ import pytest
 from hdl_gen import explore, report, synth, timing
 from hdl_gen.export import export
 from hdl_gen.report import mult18_equivalents
-from pumactl import config
+from pumactl import spec as config
 from tests.conftest import CONFIGS
 
 

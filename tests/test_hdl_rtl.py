@@ -8,7 +8,7 @@ import pytest
 from hdl_gen.fixed import from_scenario
 from hdl_gen.vectors import expected, make_inputs
 from hdl_gen.verify import simulate_rtl
-from pumactl import config
+from pumactl import spec as config
 from tests.conftest import CONFIGS
 
 

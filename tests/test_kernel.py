@@ -7,9 +7,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from pumactl import config, kernel, runner
-from pumactl.errors import ConfigError
-from pumactl.simulate import simulate
+from pumactl import spec as config
+from pumactl.batch import limits, runner
+from pumactl.plant import compiled as plant_compiled
+from pumactl.sim import kernel
+from pumactl.sim.loop import simulate
+from pumactl.spec.errors import ConfigError, PumactlError
 
 from .test_batch import variants
 
@@ -78,14 +81,17 @@ def test_unsupported_laws_fall_back_and_numba_is_refused_for_them():
     for bad in ({"sim": {"engine": "numba", "integrator": "solve_ivp"}},
                 {"sim": {"engine": "numba"}, "controller": {"type": "fuzzy_smc"}},
                 {"sim": {"engine": "numba"}, "controller": {"tuning": {"enabled": True}}}):
-        with pytest.raises(ConfigError, match="sim.engine: the compiled kernel runs"):
-            config.from_dict(bad)
+        scenario = config.from_dict(bad)  # valid data; the engine is checked before a run
+        with pytest.raises(ConfigError, match="sim.engine: numba was asked for, but"):
+            limits.check(scenario, "<test>")
+        with pytest.raises(PumactlError, match="sim.engine: numba was asked for"):
+            runner.run_scenario(scenario)
 
 
 def test_without_numba_auto_uses_the_numpy_loop(monkeypatch):
     s = config.from_dict({"sim": {"duration": 0.2}})
     with_kernel = runner.run_scenario(s)
-    monkeypatch.setattr(kernel, "numba", None)
+    monkeypatch.setattr(plant_compiled, "numba", None)  # what engine.select asks
     assert not kernel.available()
     without = runner.run_scenario(s)
     np.testing.assert_allclose(without.result.q, with_kernel.result.q, rtol=0, atol=1e-12)

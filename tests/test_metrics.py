@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pumactl.config import MetricsSpec
-from pumactl.metrics import DEFINITIONS, compute
-from pumactl.simulate import SimResult
+from pumactl.analysis.metrics import DEFINITIONS, compute
+from pumactl.sim.loop import SimResult
+from pumactl.spec import MetricsSpec
 
 RATE = 1000.0
 

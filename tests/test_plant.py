@@ -7,7 +7,7 @@ import pytest
 
 from pumactl.plant import Puma560, Puma560Params, corner, scaled, uniform_in_box
 from pumactl.plant.params import NOMINAL, PARAMETER_NAMES, TOLERANCE
-from pumactl.simulate import rk4_advance
+from pumactl.sim.loop import rk4_advance
 
 from .conftest import random_states
 

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pumactl import config, runner
-from pumactl.simulate import simulate
+from pumactl import spec as config
+from pumactl.batch import runner
+from pumactl.sim.loop import simulate
 
 from .conftest import CONFIGS
 
@@ -73,7 +74,7 @@ def test_batch_members_equal_single_runs():
     # Three copies of a run with per-member initial positions in one batch
     setup = runner.build(config.from_dict({"sim": {"duration": 0.5}}))
     q0 = np.array([[0.0, 0.0, 0.0], [0.2, -0.1, 0.3], [0.5, 0.5, -0.5]])
-    from pumactl.disturbances import Disturbance
+    from pumactl.sim.disturbances import Disturbance
     dist = Disturbance("none", np.zeros((1, 3, 3)), setup.disturbance.index, np.zeros((3, 3)))
     batch = simulate(setup.plant, setup.controller, setup.reference, dist, setup.settings,
                      q0, np.zeros((3, 3)))

@@ -10,9 +10,9 @@ import time
 
 import pytest
 
-from pumactl import sweep
-from pumactl.errors import ConfigError, PumactlError
-from pumactl.sweep.spec import run_id
+from pumactl.app import sweep
+from pumactl.batch.plan import run_id
+from pumactl.spec.errors import ConfigError, PumactlError
 
 from .conftest import CONFIGS, ROOT
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pumactl import config, trajectories
+from pumactl import spec as config
+from pumactl.sim import trajectories
 
 
 def make(spec: dict) -> trajectories.Trajectory:

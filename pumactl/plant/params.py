@@ -16,48 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# name: (nominal, published +/- tolerance)
-_TABLE: dict[str, tuple[float, float]] = {
-    # Table 1, inertial constants (kg m^2). The paper's table prints I8 as "I_g".
-    "I1": (1.43, 0.05),
-    "I2": (1.75, 0.07),
-    "I3": (1.38, 0.05),
-    "I4": (0.69, 0.02),
-    "I5": (0.372, 0.031),
-    "I6": (0.333, 0.016),
-    "I7": (0.298, 0.029),
-    "I8": (-0.134, 0.014),
-    "I9": (0.0238, 0.012),
-    "I10": (-0.0213, 0.0022),
-    "I11": (-0.0142, 0.0070),
-    "I12": (-0.011, 0.0011),
-    "I13": (-0.00379, 0.0009),
-    "I14": (0.00164, 0.00007),
-    "I15": (0.00125, 0.0003),
-    "I16": (0.00124, 0.0003),
-    "I17": (0.000642, 0.0003),
-    "I18": (0.000431, 0.00013),
-    "I19": (0.0003, 0.0014),
-    "I20": (-0.000202, 0.0008),
-    "I21": (-0.0001, 0.0006),
-    "I22": (-0.000058, 0.00001),
-    "I23": (0.00004, 0.00002),
-    # Motor (rotor) inertias reflected to the joints (kg m^2).
-    "Im1": (1.14, 0.27),
-    "Im2": (4.71, 0.54),
-    "Im3": (0.827, 0.093),
-    "Im4": (0.2, 0.016),
-    "Im5": (0.179, 0.014),
-    "Im6": (0.193, 0.016),
-    # Table 2, gravitational constants (N m).
-    "g1": (-37.2, 0.5),
-    "g2": (-8.44, 0.20),
-    "g3": (1.02, 0.50),
-    "g4": (0.249, 0.025),
-    "g5": (-0.0282, 0.0056),
-}
+from pumactl.spec.constants import AKB_CONSTANTS as _TABLE
+from pumactl.spec.constants import PARAMETER_NAMES
 
-PARAMETER_NAMES: tuple[str, ...] = tuple(_TABLE)
 NOMINAL: np.ndarray = np.array([v[0] for v in _TABLE.values()])
 TOLERANCE: np.ndarray = np.array([v[1] for v in _TABLE.values()])
 NOMINAL.setflags(write=False)

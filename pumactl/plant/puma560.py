@@ -260,12 +260,20 @@ class Puma560:
         self.params = Puma560Params.nominal() if params is None else params
         self._W = coefficient_matrix(self.params)
         self._batched_params = self.params.batch_size is not None
-        self.viscous = _joint_array(viscous, "viscous")
-        self.coulomb = _joint_array(coulomb, "coulomb")
+        self.viscous = joint_array(viscous, "viscous")
+        self.coulomb = joint_array(coulomb, "coulomb")
         if coulomb_velocity <= 0:
             raise ValueError(f"coulomb_velocity must be positive, got {coulomb_velocity}")
         self.coulomb_velocity = float(coulomb_velocity)
         self.has_friction = bool(np.any(self.viscous) or np.any(self.coulomb))
+
+    @property
+    def coefficients(self) -> np.ndarray:
+        """The coefficient matrix W of ``phi(q) @ W`` (read-only), shape (16, 39), or
+        (N, 16, 39) for batched constants: what the compiled kernel evaluates."""
+        view = self._W.view()
+        view.setflags(write=False)
+        return view
 
     # --- core, on (N, 3) arrays ---------------------------------------------------
     def terms(self, q: np.ndarray) -> DynamicsTerms:
@@ -353,13 +361,14 @@ class Puma560:
         return kinetic + self.potential(q)
 
 
-def _joint_array(value, name: str) -> np.ndarray:
-    """Per-joint coefficients, shape (3,) or (N, 3); zeros when ``None``."""
+def joint_array(value, name: str) -> np.ndarray:
+    """Per-joint values as an array broadcastable to (N, 3): a scalar or (3,) gives (3,),
+    (N, 3) stays; ``None`` gives zeros. Gains and friction coefficients use it."""
     arr = np.zeros(3) if value is None else np.array(value, dtype=float)
     if arr.ndim == 0:
         arr = np.full(3, float(arr))
     if arr.shape[-1] != 3 or arr.ndim > 2:
-        raise ValueError(f"{name} must have shape (3,) or (N, 3), got {arr.shape}")
+        raise ValueError(f"{name} must be a scalar, 3 values or (N, 3) values, got {arr.shape}")
     return arr
 
 

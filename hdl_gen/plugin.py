@@ -1,0 +1,54 @@
+"""The FPGA side as a pumactl plugin: the ``hdl`` section and ``arithmetic: fixed``.
+
+``pyproject.toml`` names :data:`PLUGIN` under the entry-point group
+``pumactl.plugins``; the core finds it through :mod:`pumactl.spec.registry` and
+never imports this package.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hdl_gen.spec import HdlSpec
+from pumactl.spec import ConfigError, FieldError, FuzzySmcSpec, Scenario
+from pumactl.spec.registry import Plugin
+
+
+def check_fixed(scenario: Scenario) -> None:
+    """An ``arithmetic: fixed`` scenario must describe a datapath whose formats exist:
+    checked when the scenario is built, so that ``validate`` reports it as one line."""
+    c = scenario.controller
+    if getattr(c, "arithmetic", "float") != "fixed":
+        return
+    if not isinstance(c, FuzzySmcSpec):  # the schema puts arithmetic on fuzzy_smc only
+        return
+    if not c.model_free:
+        raise FieldError("controller.arithmetic", "fixed is the FPGA datapath, which has no "
+                         "model M^ C^ G^; set model_free: true")
+    if c.sigma != 0.0:
+        raise FieldError("controller.arithmetic",
+                         "fixed has no sigma-modification; set sigma: 0")
+    if c.fuzzy.membership != "triangular":
+        raise FieldError("controller.arithmetic", "fixed needs fuzzy.membership: triangular "
+                         "(two active sets per input)")
+    from hdl_gen.fixed import from_controller  # the formats must exist before a run
+
+    try:
+        from_controller(c, scenario.hdl)
+    except ConfigError as err:
+        raise FieldError(err.key, err.problem) from None
+
+
+def make_fixed(specs, *, model, tuner, sections):
+    """The bit-true integer datapath as the controller of a batch of specs."""
+    from hdl_gen.fixed import from_controller
+    from hdl_gen.model import FixedPointController
+
+    hdl = sections.get("hdl") or HdlSpec()
+    fixed = [from_controller(s, hdl) for s in specs]
+    codes = {k: np.array([f.gains[k] for f in fixed]) for k in fixed[0].gains}
+    return FixedPointController(fixed[0], codes, tuner=tuner)
+
+
+PLUGIN = Plugin(name="hdl_gen", sections={"hdl": HdlSpec}, arithmetics={"fixed": make_fixed},
+                checks=(check_fixed,))

@@ -1,0 +1,75 @@
+"""The ``hdl`` section of a scenario: fixed-point formats and architecture of the export.
+
+The core does not know this section: :mod:`hdl_gen.plugin` registers it with
+:mod:`pumactl.spec.registry`, and the scenario loader validates it like any
+other section (unknown keys, types, checks, one-line errors).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from pumactl.spec import FieldError
+from pumactl.spec.schema import at_least, nonnegative, option, positive, section
+
+
+@dataclass(frozen=True)
+class HdlRanges:
+    """Bounds of the datapath's signals (symmetric, |x| <= bound); formats derive from them."""
+
+    q: float = option(4.0, check=positive, doc="q, q_d and e = q - q_d, rad")
+    qd: float = option(8.0, check=positive, doc="qd, qd_d and edot, rad/s")
+    s: float = option(16.0, check=positive, doc="s and lambda e, rad/s")
+    tau: float = option(256.0, check=positive, doc="tau, F, K_D s, W sat and theta eps, N m")
+    qdd: float = option(64.0, check=positive, doc="qdd_d, qdd_r, lambda edot, the qdd "
+                        "estimate, rad/s^2")
+    qdd_raw: float = option(1024.0, check=positive,
+                            doc="the backward difference of qd (F3's filter input), rad/s^2")
+    adapt: float = option(1.0, check=positive,
+                          doc="Gamma dt s and Gamma dt s eps (one adaptation step), N m")
+
+
+@dataclass(frozen=True)
+class HdlGainRanges:
+    """Bounds of the runtime gain registers (what the write port can set)."""
+
+    lambda_: float = option(64.0, check=positive, doc="lambda, 1/s")
+    KD: float = option(256.0, check=positive, doc="K_D, N m s/rad")
+    W: float = option(256.0, check=positive, doc="W, N m")
+    inv_phi: float = option(64.0, check=positive, doc="1 / phi, s/rad")
+    gamma_dt: float = option(1.0, check=positive, doc="Gamma / rate, N m per rad/s")
+
+
+def _widths(value: Any) -> str | None:
+    bad = {k: v for k, v in value.items() if v != int(v) or not 2 <= v <= 31}
+    return f"word lengths must be whole numbers from 2 to 31, got {bad}" if bad else None
+
+
+@dataclass(frozen=True)
+class HdlSpec:
+    """Fixed-point formats and architecture of the exported controller (``hdl_gen``)."""
+
+    word_length: int = option(18, check=at_least(4),
+                              doc="bits of every data signal (18 fits one MULT18X18)")
+    gain_word_length: int = option(18, check=at_least(4), doc="bits of every gain register")
+    widths: dict[str, float] = option({}, check=_widths,
+                                      doc="per-signal word lengths that override word_length, "
+                                      "e.g. {theta: 24}")
+    min_fraction_bits: int = option(4, check=nonnegative,
+                                    doc="a format with fewer fraction bits is rejected")
+    architecture: Literal["parallel", "shared"] = option(
+        "parallel", doc="one datapath per joint, or one shared by the 3 joints in turn")
+    pipeline: Literal["none", "multipliers", "all", "deep"] = option(
+        "multipliers", doc="registers after no operator, after every multiplier, after "
+        "every operator, or (deep) also on every raw product")
+    gains: Literal["runtime", "constant"] = option(
+        "runtime", doc="gain registers behind a write port, or constants baked in")
+    ranges: HdlRanges = section(HdlRanges)
+    gain_ranges: HdlGainRanges = section(HdlGainRanges)
+
+    def __post_init__(self) -> None:
+        for key, bits in (("word_length", self.word_length),
+                          ("gain_word_length", self.gain_word_length)):
+            if bits > 31:
+                raise FieldError(key, f"{bits} bits; at most 31 (products must fit int64)")

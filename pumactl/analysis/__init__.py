@@ -1,0 +1,1 @@
+"""The analysis layer: metrics of finished simulations (:mod:`pumactl.analysis.metrics`)."""

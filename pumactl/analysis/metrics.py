@@ -1,0 +1,179 @@
+"""Tracking, effort and chattering metrics from a :class:`~pumactl.simulate.SimResult`.
+
+The definitions live in :data:`pumactl.spec.metrics.DEFINITIONS` and nowhere
+else; the docs and ``metrics.json`` quote them. This module computes them.
+``e = q - q_d`` uses the true joint position.
+Integrals are left Riemann sums over the controller samples (the torque is held
+over each period, so for torque terms the sum is exact). Samples after a
+divergence are NaN, so the metrics of a diverged run are NaN where they need them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pumactl.sim import SimResult
+from pumactl.spec import MetricsSpec
+from pumactl.spec.metrics import DEFINITIONS as DEFINITIONS  # the catalogue, re-exported
+from pumactl.spec.metrics import OVERALL as OVERALL
+
+# Step metrics are NaN for joints that do not move (final = start) and for a sine.
+STEP_METRICS = ("overshoot", "rise_time", "settling_time")
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Metrics for a batch of N runs.
+
+    Attributes
+    ----------
+    status : (N,) "ok" or "diverged"
+    rms_error : (N,) overall RMS error (rad)
+    joints : dict name -> ndarray (N, 3), per :data:`DEFINITIONS`
+    """
+
+    status: np.ndarray
+    rms_error: np.ndarray
+    joints: dict[str, np.ndarray]
+
+    def for_run(self, i: int = 0) -> dict:
+        """JSON-ready metrics of run ``i``; NaN becomes ``None`` (null)."""
+        return {
+            "status": str(self.status[i]),
+            "rms_error": _plain(self.rms_error[i]),
+            "joints": {name: [_plain(x) for x in values[i]]
+                       for name, values in self.joints.items()},
+        }
+
+
+def _plain(x: float) -> float | None:
+    return None if not np.isfinite(x) else float(x)
+
+
+def compute(result: SimResult, spec: MetricsSpec,
+            step: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> Metrics:
+    """All metrics of a result.
+
+    Parameters
+    ----------
+    result : SimResult
+    spec : MetricsSpec
+        Transient, cutoff frequency and settling band.
+    step : (start, final, t0) or None
+        The point-to-point move of each run, for overshoot, rise and settling
+        time: start and final (N, 3) or (3,) rad, t0 (N,) or scalar s.
+        ``None`` (a sine) leaves them NaN.
+    """
+    t = result.t
+    dt = t[1] - t[0]
+    duration = t[-1] - t[0]
+    q = result.q
+    q_d = np.broadcast_to(result.q_d if result.q_d.ndim == 3 else result.q_d[:, None, :],
+                          q.shape)
+    e = q - q_d                        # (T, N, 3)
+    tau = result.tau
+    tail = t >= t[0] + 0.9 * duration
+    after = t >= t[0] + spec.transient
+    with np.errstate(invalid="ignore"):
+        joints = {
+            "ss_error": e[tail].mean(axis=0),
+            "ss_error_final": e[-1],
+            "rms_error": np.sqrt(np.mean(e**2, axis=0)),
+            "ss_rms_error": np.sqrt(np.mean(e[tail] ** 2, axis=0)),
+            "iae": np.sum(np.abs(e), axis=0) * dt,
+            "ise": np.sum(e**2, axis=0) * dt,
+            "itae": np.sum(t[:, None, None] * np.abs(e), axis=0) * dt,
+            **_step_metrics(t, q, step, spec.settling_band),
+            "control_effort": np.sum(tau[:-1] ** 2, axis=0) * dt,
+            "tv_rate": _tv_rate(t[after], tau[after]),
+            "hf_torque_rms": _hf_rms(tau[after], dt, spec.cutoff),
+            "s_sign_change_rate": _sign_change_rate(t[after], result.s[after], spec.s_deadband),
+        }
+        overall = np.sqrt(np.mean(e**2, axis=(0, 2)))
+    return Metrics(result.status, overall, joints)
+
+
+def _step_metrics(t, q, step, band) -> dict[str, np.ndarray]:
+    n = q.shape[1]
+    out = {name: np.full((n, 3), np.nan) for name in STEP_METRICS}
+    if step is None:
+        return out
+    start, final, t0 = (np.asarray(x, dtype=float) for x in step)
+    t0 = t0.reshape(-1, 1) if t0.ndim else t0  # (N, 1): broadcasts over joints
+    delta = final - start
+    moving = np.abs(delta) > 0
+    if not moving.any():
+        return out
+    # Progress along the move, 0 at start and 1 at final, per sample, run, joint.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        progress = (q - start) / np.where(moving, delta, 1.0)
+    valid = np.all(np.isfinite(q), axis=(0, 2))  # (N,) runs with a full record
+    out["overshoot"] = np.where(moving, np.clip(np.max(progress, axis=0) - 1, 0, None) * 100,
+                                np.nan)
+    t10 = _first_time(t, progress >= 0.1)
+    t90 = _first_time(t, progress >= 0.9)
+    out["rise_time"] = np.where(moving, t90 - t10, np.nan)
+    outside = np.abs(progress - 1.0) > band
+    last_out = _last_index(outside)  # -1 if always inside
+    settle = np.where(last_out + 1 < len(t), t[np.minimum(last_out + 1, len(t) - 1)] - t0,
+                      np.nan)
+    settle = np.where(last_out < 0, 0.0, settle)
+    out["settling_time"] = np.where(moving, np.clip(settle, 0, None), np.nan)
+    for name in STEP_METRICS:
+        out[name][~valid] = np.nan
+    return out
+
+
+def _first_time(t: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Time of the first True along axis 0, NaN if never; (T, N, 3) -> (N, 3)."""
+    hit = mask.any(axis=0)
+    return np.where(hit, t[np.argmax(mask, axis=0)], np.nan)
+
+
+def _last_index(mask: np.ndarray) -> np.ndarray:
+    """Index of the last True along axis 0, -1 if none; (T, N, 3) -> (N, 3)."""
+    T = mask.shape[0]
+    rev = np.argmax(mask[::-1], axis=0)
+    return np.where(mask.any(axis=0), T - 1 - rev, -1)
+
+
+def _tv_rate(t: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    span = t[-1] - t[0] if len(t) > 1 else np.nan
+    return np.sum(np.abs(np.diff(tau, axis=0)), axis=0) / span
+
+
+def _hf_rms(tau: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
+    """RMS of the content of tau above ``cutoff`` Hz, by Parseval on the rFFT."""
+    m = tau.shape[0]
+    if m < 2:
+        return np.full(tau.shape[1:], np.nan)
+    # The Hann window keeps a strong low-frequency torque (the gravity hold, a
+    # slow transient) from leaking into the bins above the cutoff.
+    window = np.hanning(m).reshape((-1,) + (1,) * (tau.ndim - 1))
+    x = (tau - tau.mean(axis=0)) * window
+    X = np.fft.rfft(x, axis=0)
+    f = np.fft.rfftfreq(m, dt)
+    # One-sided power: every bin but DC (and Nyquist for even m) counts twice.
+    weight = np.full(len(f), 2.0)
+    weight[0] = 1.0
+    if m % 2 == 0:
+        weight[-1] = 1.0
+    keep = (f > cutoff) * weight
+    # Parseval with the window's power: E[x^2] = sum |X_k|^2 / (m sum w^2)
+    power = np.tensordot(keep, np.abs(X) ** 2, axes=(0, 0)) / (m * np.sum(window**2))
+    return np.sqrt(power)
+
+
+def _sign_change_rate(t: np.ndarray, s: np.ndarray, deadband: float) -> np.ndarray:
+    span = t[-1] - t[0] if len(t) > 1 else np.nan
+    # Rounding noise on a converged s (|s| ~ 1e-13) is not chattering.
+    sign = np.where(np.abs(s) > deadband, np.sign(s), 0.0)
+    # Carry the last nonzero sign forward over exact zeros, so that touching 0
+    # is not a change and leaving it on the same side is not one either.
+    steps = np.arange(len(sign)).reshape((-1,) + (1,) * (sign.ndim - 1))
+    last_nonzero = np.maximum.accumulate(np.where(sign != 0, steps, 0), axis=0)
+    filled = np.take_along_axis(sign, last_nonzero, axis=0)
+    flips = (filled[1:] != filled[:-1]) & (filled[1:] != 0) & (filled[:-1] != 0)
+    return flips.sum(axis=0) / span

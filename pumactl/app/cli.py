@@ -1,0 +1,442 @@
+"""The ``pumactl`` command line: parse, load, call the library, print. No numerics here.
+
+Exit codes: 0 success; 2 bad input (one line on stderr, nothing written);
+3 the simulation diverged (the run folder is written, with status "diverged").
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+import pumactl
+from pumactl.spec.errors import PumactlError
+
+EXIT_BAD_INPUT = 2
+EXIT_DIVERGED = 3   # run: the simulation diverged; sweep: a run diverged or broke a bound
+EXIT_INTERRUPTED = 130
+
+app = typer.Typer(
+    name="pumactl",
+    help="PUMA 560 sliding-mode control: simulate scenarios, measure, export to FPGA.",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+)
+
+
+def _fail(message: str, code: int = EXIT_BAD_INPUT) -> typer.Exit:
+    typer.echo(f"error: {message}", err=True)
+    return typer.Exit(code)
+
+
+def _output_folder(out: Path | None, kind: str, name: str = "") -> Path:
+    """``--out``, or results/<kind>/<UTC time>[-name]; refuse a folder with content.
+
+    Raises
+    ------
+    PumactlError
+        If the folder exists and is not empty (nothing is overwritten or deleted).
+    """
+    from pumactl.io.runs import files
+
+    if out is not None:
+        return files.claim_folder(out)
+    return files.default_folder(Path("results"), kind, name)
+
+
+def _config_path(config: Path) -> Path:
+    """CONFIG as given, or the shipped config of that name (``configs/fpga.yaml`` works
+    from any folder once pumactl is installed)."""
+    from pumactl.spec import shipped
+
+    return shipped.resolve(config)
+
+
+def _compile_notice() -> None:
+    """Say why the first run after an install is slower than the next ones."""
+    from pumactl.sim import kernel
+
+    if not kernel.is_compiled_on_disk():
+        typer.echo("compiling the simulation kernel (first run after install only, "
+                   "a few seconds)...", err=True)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"pumactl {pumactl.__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Print the version and exit.")] = False,
+) -> None:
+    """PUMA 560 sliding-mode control: simulate scenarios, measure, export to FPGA."""
+
+
+ConfigArg = Annotated[Path, typer.Argument(help="Scenario YAML file.", show_default=False,
+                                           metavar="CONFIG")]
+SetOpt = Annotated[list[str] | None, typer.Option(
+    "--set", help="Override a key, e.g. --set controller.K=300 (value read as YAML).",
+    metavar="KEY=VALUE")]
+
+
+@app.command()
+def run(
+    config: ConfigArg,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Output root (default: the scenario's output.dir, 'results').")] = None,
+    set_: SetOpt = None,
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the figures.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print metrics as JSON.")] = False,
+) -> None:
+    """Simulate a scenario and write a run folder with metrics, time series and figures."""
+    started = time.perf_counter()
+    from pumactl import spec as config_mod
+    from pumactl.app import report
+    from pumactl.batch import limits, runner
+    from pumactl.io.runs import files
+    from pumactl.io.runs import runs as io
+
+    try:
+        config = _config_path(config)
+        scenario = config_mod.load(config, set_ or [])
+        limits.check(scenario, str(config))
+        root = out if out is not None else Path(scenario.output.dir)
+        files.prepare_root(root)
+        _compile_notice()
+        outcome = runner.run_scenario(scenario)
+        folder = io.write_run(outcome, root, command=io.command_line(),
+                              wall_time=lambda: time.perf_counter() - started,
+                              plots=scenario.output.plots and not no_plots,
+                              timeseries=scenario.output.timeseries)
+    except PumactlError as err:
+        raise _fail(str(err)) from None
+    metrics = outcome.metrics.for_run(0)
+    if as_json:
+        typer.echo(json.dumps({**metrics, "run_dir": str(folder)}, indent=2))
+    else:
+        typer.echo(report.metrics_table(metrics))
+        typer.echo(report.status_line(outcome))
+        typer.echo(f"run folder: {folder}")
+    if metrics["status"] == "diverged":
+        if as_json:
+            typer.echo(report.status_line(outcome), err=True)
+        raise typer.Exit(EXIT_DIVERGED)
+
+
+@app.command()
+def validate(config: Annotated[Path, typer.Argument(
+        help="A scenario, sweep spec or FPGA config (YAML).", show_default=False,
+        metavar="CONFIG")], set_: SetOpt = None) -> None:
+    """Check a scenario or a sweep spec without running it; write nothing.
+
+    A sweep spec is expanded and every run validated; the run count, the batches
+    and the memory estimate are printed.
+    """
+    from pumactl.app import validation
+
+    try:
+        lines = validation.validate(_config_path(config), set_ or [])
+    except PumactlError as err:
+        raise _fail(str(err)) from None
+    for line in lines:
+        typer.echo(line)
+
+
+@app.command()
+def sweep(
+    spec: Annotated[Path, typer.Argument(help="Sweep YAML file.", show_default=False,
+                                         metavar="SWEEP")],
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Sweep folder (default: results/sweeps/<time>-<name>).")] = None,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", min=1, help="Worker processes (default: the core count).")] = None,
+    executor: Annotated[str, typer.Option(
+        "--executor", help="process (local pool), dask, or serial (in this process).")]
+        = "process",
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="Dask scheduler address, tcp://host:port (implies dask).")] = None,
+    resume: Annotated[bool, typer.Option(
+        "--resume", help="Continue the sweep in --out, skipping finished runs.")] = False,
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the figures.")] = False,
+    no_progress: Annotated[bool, typer.Option("--no-progress", help="No progress bar.")]
+        = False,
+) -> None:
+    """Run many scenarios from a sweep spec: summary.csv, aggregate.json and figures."""
+    from pumactl.app import sweep as sweep_mod
+
+    if executor not in ("process", "dask", "serial"):
+        raise _fail(f"--executor: must be process, dask or serial, got {executor!r}")
+    if resume and out is None:
+        raise _fail("--resume needs --out, the folder of the sweep to continue")
+    try:
+        plan = sweep_mod.load(_config_path(spec))
+        folder = out if out is not None else sweep_mod.default_folder(Path("results"), plan)
+        _compile_notice()
+        with _progress(enabled=not no_progress) as (on_start, on_done):
+            outcome = sweep_mod.run_sweep(plan, folder, resume=resume, executor=executor,
+                                          workers=workers, scheduler=scheduler,
+                                          plots=not no_plots, on_start=on_start,
+                                          on_done=on_done)
+    except PumactlError as err:
+        raise _fail(str(err)) from None
+    except KeyboardInterrupt:
+        typer.echo(f"interrupted: finished runs are kept in {folder}; continue with "
+                   f"pumactl sweep {spec} --out {folder} --resume", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    typer.echo(f"{outcome.total} runs ({outcome.skipped} reused from an earlier run of this "
+               f"sweep); summary: {outcome.folder / 'summary.csv'}")
+    if outcome.violations:
+        typer.echo(f"{len(outcome.violations)} problem(s):")
+        for line in outcome.violations[:20]:
+            typer.echo(f"  {line}")
+        if len(outcome.violations) > 20:
+            typer.echo(f"  ... and {len(outcome.violations) - 20} more (see summary.csv)")
+        raise typer.Exit(EXIT_DIVERGED)
+
+
+@app.command()
+def reproduce(
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Output folder (default: results/reproduce/<time>).")] = None,
+    quick: Annotated[bool, typer.Option(
+        "--quick", help="Short runs and 3 seeds: a smoke test, not the figures to quote.")]
+        = False,
+    workers: Annotated[int | None, typer.Option("--workers", min=1,
+                                                help="Worker processes.")] = None,
+    executor: Annotated[str, typer.Option("--executor",
+                                          help="process, dask or serial.")] = "process",
+) -> None:
+    """Regenerate the paper's Table 3 and Figs. 5, 7, 9: REPRODUCTION.md, CSV and figures."""
+    from pumactl.app import reproduce as rep
+
+    try:
+        folder = _output_folder(out, "reproduce")
+        folder.mkdir(parents=True, exist_ok=True)
+        experiments = rep.run_all(folder, quick=quick, executor=executor, workers=workers,
+                                  progress=lambda text: typer.echo(text, err=True))
+        report = rep.write_report(experiments, folder, quick=quick)
+    except PumactlError as err:
+        raise _fail(str(err)) from None
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    typer.echo(f"report: {report}")
+
+
+DEFAULT_FPGA_CONFIG = "fpga.yaml"  # a shipped config (pumactl.spec.shipped)
+
+
+def _fpga_config(config: Path | None) -> Path:
+    from pumactl.spec import shipped
+
+    return shipped.path(DEFAULT_FPGA_CONFIG) if config is None else _config_path(config)
+
+
+@app.command("export-vhdl")
+def export_vhdl(
+    config: Annotated[Path | None, typer.Argument(
+        help="Scenario YAML with the controller and its hdl section (default: "
+        "configs/fpga.yaml).", show_default=False, metavar="[CONFIG]")] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Export folder (default: results/fpga/<name>-<time>).")] = None,
+    set_: SetOpt = None,
+    vectors: Annotated[int, typer.Option("--vectors", min=1,
+                                         help="Test vectors for the testbench.")] = 2000,
+    no_check: Annotated[bool, typer.Option("--no-check",
+                                           help="Do not run the testbench in GHDL.")] = False,
+    no_synth: Annotated[bool, typer.Option("--no-synth",
+                                           help="Skip the Yosys synthesis report.")] = False,
+) -> None:
+    """Export the controller as VHDL and Verilog with a self-checking testbench."""
+    from pumactl import spec as config_mod
+
+    path = _fpga_config(config)
+    try:
+        scenario = config_mod.load(path, set_ or [])
+        from hdl_gen.export import export
+
+        folder = _output_folder(out, "fpga", scenario.name)
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        manifest = export(scenario, folder, source=str(path), n_vectors=vectors,
+                          check=not no_check, progress=lambda t: typer.echo(t, err=True))
+    except PumactlError as err:
+        raise _fail(str(err)) from None
+    except OSError as err:
+        raise _fail(f"{err.filename or out}: {err.strerror}") from None
+    typer.echo((folder / "operators.md").read_text())
+    _report(folder, not no_synth)
+    g = manifest["checks"].get("ghdl")
+    if g and g.get("ran"):
+        verdict = "bit-exact" if g["passed"] else f"{g['mismatches']} MISMATCHES"
+        typer.echo(f"GHDL: {g['vectors']} vectors, {verdict} with the integer model")
+    elif g:
+        typer.echo(f"not checked in GHDL: {g['reason']}")
+    typer.echo(f"export folder: {folder}")
+    if g and g.get("ran") and not g["passed"]:
+        raise typer.Exit(EXIT_DIVERGED)
+
+
+def _report(folder: Path, run_synthesis: bool) -> None:
+    from hdl_gen import report as hdl_report
+
+    rep = hdl_report.build(folder, run_synthesis=run_synthesis,
+                           progress=lambda t: typer.echo(t, err=True))
+    typer.echo(hdl_report.terminal_table(rep))
+    typer.echo(f"report: {folder / 'report.md'}")
+
+
+@app.command("hdl-report")
+def hdl_report_cmd(
+    folder: Annotated[Path, typer.Argument(help="An export-vhdl folder.", show_default=False,
+                                           metavar="DIR")],
+    no_synth: Annotated[bool, typer.Option("--no-synth", help="Skip Yosys.")] = False,
+) -> None:
+    """(Re)build report.json and report.md of an existing export folder."""
+    if not (folder / "manifest.json").is_file():
+        raise _fail(f"{folder}: not an export folder (no manifest.json)")
+    _report(folder, not no_synth)
+
+
+@app.command("hdl-explore")
+def hdl_explore(
+    config: Annotated[Path | None, typer.Argument(
+        help="Scenario YAML (default: configs/fpga.yaml).", show_default=False,
+        metavar="[CONFIG]")] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Output folder (default: results/explore/<time>).")] = None,
+    quick: Annotated[bool, typer.Option(
+        "--quick", help="Two designs and 2 s runs: a smoke test.")] = False,
+    budget: Annotated[float, typer.Option(
+        "--budget", help="Error budget: tracking RMS within this fraction of float.")] = 0.05,
+    workers: Annotated[int, typer.Option("--workers", min=1, help="Worker processes.")] = 2,
+) -> None:
+    """Explore word length, architecture, pipelining and gains: accuracy against area and speed."""
+    from pumactl import spec as config_mod
+
+    path = _fpga_config(config)
+    try:
+        folder = _output_folder(out, "explore")
+        config_mod.load(path)
+        from hdl_gen import explore
+
+        result = explore.run(str(path), folder, quick=quick, budget=budget, workers=workers,
+                             progress=lambda t: typer.echo(t, err=True))
+    except PumactlError as err:
+        raise _fail(str(err)) from None
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    typer.echo((folder / "explore.md").read_text())
+    typer.echo(f"explore folder: {folder}")
+    if not any(result["recommendation"].values()):
+        raise typer.Exit(EXIT_DIVERGED)
+
+
+@app.command()
+def schema(
+    kind: Annotated[str, typer.Argument(help="scenario or sweep.", show_default=True,
+                                        metavar="[scenario|sweep]")] = "scenario",
+) -> None:
+    """Print the JSON Schema of scenario files (or of sweep specs), for editors."""
+    from pumactl.spec import json_schema
+
+    try:
+        typer.echo(json.dumps(json_schema(kind), indent=1))
+    except PumactlError as err:
+        raise _fail(str(err)) from None
+
+
+configs_app = typer.Typer(help="The shipped configs: list them, or copy them out to edit.",
+                          invoke_without_command=True, no_args_is_help=False)
+app.add_typer(configs_app, name="configs")
+
+
+@configs_app.callback()
+def configs_list(ctx: typer.Context) -> None:
+    """List the shipped configs (scenarios, sweeps, the FPGA config)."""
+    if ctx.invoked_subcommand is not None:
+        return
+    from pumactl.spec import shipped
+
+    typer.echo(f"shipped configs in {shipped.root()}:")
+    for name in shipped.names():
+        typer.echo(f"  {name}")
+    typer.echo("copy them out to edit: pumactl configs copy DIR")
+
+
+@configs_app.command("copy")
+def configs_copy(
+    dest: Annotated[Path, typer.Argument(help="A new (or empty) folder.", show_default=False,
+                                         metavar="DIR")],
+) -> None:
+    """Copy every shipped config into DIR, keeping the folders (sweeps find their bases)."""
+    from pumactl.io.runs import files
+    from pumactl.spec import shipped
+
+    try:
+        files.claim_folder(dest, hint="choose a new folder")
+        copied = files.copy_files(shipped.root(), shipped.names(), dest)
+    except PumactlError as err:
+        raise _fail(str(err)) from None
+    except OSError as err:
+        raise _fail(f"{dest}: cannot copy the configs: {err.strerror}") from None
+    typer.echo(f"{len(copied)} configs copied to {dest}")
+
+
+class _progress:
+    """A rich progress bar (runs done, rate, ETA), or nothing."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
+        self.bar = None
+        self.task = None
+
+    def __enter__(self):
+        if self.enabled:
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+            self.bar = Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(),
+                                TextColumn("{task.fields[rate]}"), TimeElapsedColumn(),
+                                TextColumn("ETA"), TimeRemainingColumn(), transient=False)
+            self.bar.__enter__()
+        return self.on_start, self.on_done
+
+    def on_start(self, total: int, pending: int) -> None:
+        self.started = time.perf_counter()
+        self.done = 0
+        if self.bar is not None:
+            self.task = self.bar.add_task("runs", total=pending, rate="")
+
+    def on_done(self, n: int) -> None:
+        self.done += n
+        if self.bar is not None:
+            rate = self.done / max(time.perf_counter() - self.started, 1e-9)
+            self.bar.update(self.task, advance=n, rate=f"{rate:.1f} runs/s")
+
+    def __exit__(self, *exc) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(*exc)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    try:
+        app()
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        sys.exit(130)

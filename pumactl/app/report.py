@@ -1,0 +1,32 @@
+"""Plain-text summaries of a run for the terminal."""
+
+from __future__ import annotations
+
+from pumactl.analysis.metrics import DEFINITIONS
+from pumactl.batch.runner import RunOutcome
+
+
+def _fmt(x: float | None) -> str:
+    return "-" if x is None else f"{x:.4g}"
+
+
+def metrics_table(metrics: dict) -> str:
+    """Metrics of one run (as from :meth:`Metrics.for_run`) as an aligned table."""
+    rows = [("metric", "unit", "joint 1", "joint 2", "joint 3")]
+    for name, values in metrics["joints"].items():
+        rows.append((name, DEFINITIONS[name][0], *(_fmt(v) for v in values)))
+    widths = [max(len(r[i]) for r in rows) for i in range(5)]
+    lines = ["  ".join(c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in
+                       enumerate(zip(r, widths, strict=True))) for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    lines.append(f"overall rms_error (rad): {_fmt(metrics['rms_error'])}")
+    return "\n".join(lines)
+
+
+def status_line(outcome: RunOutcome, run: int = 0) -> str:
+    r = outcome.result
+    if r.status[run] == "diverged":
+        return (f"status: diverged at t = {r.diverged_time[run]:.4g} s on joint "
+                f"{r.diverged_joint[run]} (|q| > {outcome.setup.settings.max_abs_q:g} rad, "
+                f"|qd| > {outcome.setup.settings.max_abs_qd:g} rad/s, or not finite)")
+    return "status: ok"

@@ -1,0 +1,356 @@
+"""`pumactl reproduce`: the paper's Table 3 and Figs. 5, 7 and 9, ours next to theirs.
+
+Each experiment is a shipped sweep spec (``configs/paper/``, found through
+:mod:`pumactl.spec.shipped`) run with the sweep machinery; this module only
+assembles the tables, the overlay figures and ``REPRODUCTION.md`` from the sweeps'
+records. Every number in the report is computed from those records; the paper's
+values are quoted from its text (``shared/paper/README.md``).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pumactl.app import sweep
+from pumactl.batch.aggregate import flatten
+from pumactl.io.files import write_text
+from pumactl.io.tables import write_csv
+from pumactl.spec import shipped
+
+EXPERIMENTS = ("table3", "fig5", "fig7", "fig9")
+
+# Table 3 of the paper (no units given there).
+PAPER_TABLE3 = {
+    "data1": {"lambda": (3, 6, 6), "K": 30, "phi": 0.1, "ss": "0, 0, -5.3e-15", "rms": "0"},
+    "data2": {"lambda": (30, 60, 60), "K": 30, "phi": 0.1, "ss": "-5.17, 14.27, -1.142",
+              "rms": "0.05"},
+    "data3": {"lambda": (3, 6, 6), "K": 300, "phi": 0.1, "ss": "2.28, 0.97, 0.076",
+              "rms": "0.08"},
+}
+QUICK = {"set": {"sim.duration": 2.0}, "max_samples": 3}
+QUICK_WARNING = "QUICK FORM: short runs and 3 seeds; not the figures to quote."
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    plan: sweep.SweepPlan
+    records: list[dict]
+    folder: Path
+
+
+def label(values: dict) -> str:
+    """A controller's name from its swept values."""
+    c = values.get("controller")
+    if not isinstance(c, dict):
+        return ", ".join(f"{k}={v}" for k, v in values.items()) or "base"
+    name = c["type"]
+    if c.get("model_free"):
+        name += " (model-free)"
+    if c.get("tuning", {}).get("enabled"):
+        name += " + lambda tuning"
+    return name
+
+
+def run_all(out: Path, *, quick: bool, executor: str, workers: int | None,
+            progress: Callable[[str], None] = lambda text: None) -> list[Experiment]:
+    experiments = []
+    for name in EXPERIMENTS:
+        plan = sweep.load(shipped.path(f"paper/{name}.yaml"),
+                          extra_set=QUICK["set"] if quick else None,
+                          max_samples=QUICK["max_samples"] if quick else None)
+        progress(f"{name}: {len(plan.runs)} runs")
+        outcome = sweep.run_sweep(plan, out / name, executor=executor, workers=workers,
+                                  plots=False)
+        store = sweep.RunStore(outcome.folder)
+        records = [store.load(r.run_id) for r in plan.runs]
+        experiments.append(Experiment(name, plan, records, outcome.folder))
+    return experiments
+
+
+def _mean_std(values: list[float | None]) -> tuple[float, float, int]:
+    x = np.array([np.nan if v is None else v for v in values], dtype=float)
+    x = x[np.isfinite(x)]
+    return (float(x.mean()), float(x.std()), len(x)) if len(x) else (np.nan, np.nan, 0)
+
+
+def _fmt(x: float, digits: int = 3) -> str:
+    if x is None or not np.isfinite(x):
+        return "-"
+    return f"{x:.{digits}g}"
+
+
+def _groups(exp: Experiment) -> dict[str, list[dict]]:
+    out: dict[str, list[dict]] = {}
+    for rec in exp.records:
+        out.setdefault(label(rec["values"]), []).append(rec)
+    return out
+
+
+def _overlay(exp: Experiment, signal: str, ylabel: str, path_for: Callable[[int], Path],
+             title: str) -> list[Path]:
+    """One figure per joint, every controller's first run overlaid (as the paper's figures)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    series = {}
+    for name, recs in _groups(exp).items():
+        path = exp.folder / "timeseries" / f"{recs[0]['run_id']}.csv"
+        if path.exists():
+            series[name] = np.genfromtxt(path, delimiter=",", names=True)
+    paths = []
+    for j in (1, 2, 3):
+        fig = Figure(figsize=(8, 4.5), layout="constrained")
+        FigureCanvasAgg(fig)
+        ax = fig.subplots()
+        if signal == "q" and series:
+            first = next(iter(series.values()))
+            ax.plot(first["t"], first[f"q_d{j}"], "k--", linewidth=1, label="reference")
+        for name, data in series.items():
+            ax.plot(data["t"], data[f"{signal}{j}"], linewidth=1, label=name)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{title}, joint {j}")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+        fig.savefig(path_for(j), dpi=100)
+        paths.append(path_for(j))
+    return paths
+
+
+def table3(exp: Experiment, out: Path) -> list[str]:
+    rows, lines = [], [
+        "| gains | paper SS error (joints 1-3) | paper RMS | our SS error (rad) | "
+        "our RMS error (rad), whole run | our RMS error (rad), last 10 % | notes |",
+        "| --- | --- | --- | --- | --- | --- | --- |"]
+    for (key, paper), rec in zip(PAPER_TABLE3.items(), exp.records, strict=True):
+        f = flatten(rec)
+        ss = [f[f"ss_error_{j}"] for j in (1, 2, 3)]
+        tail = [f[f"ss_rms_error_{j}"] for j in (1, 2, 3)]
+        gains = f"{key}: lambda = {paper['lambda']}, K = {paper['K']}, phi = {paper['phi']}"
+        note = ("converged" if max(abs(x) for x in ss) < 1e-3
+                else "steady error of the boundary layer")
+        lines.append(f"| {gains} | {paper['ss']} | {paper['rms']} | "
+                     f"{', '.join(_fmt(x, 2) for x in ss)} | {_fmt(f['rms_error'], 4)} | "
+                     f"{', '.join(_fmt(x, 2) for x in tail)} | {note} |")
+        rows.append([key, *paper["lambda"], paper["K"], paper["phi"], *ss, f["rms_error"],
+                     *tail])
+    write_csv(out / "table3.csv", ["gains", "lambda1", "lambda2", "lambda3", "K", "phi",
+                                     "ss_error_1", "ss_error_2", "ss_error_3", "rms_error",
+                                     "ss_rms_error_1", "ss_rms_error_2", "ss_rms_error_3"],
+               rows)
+    return lines
+
+
+def per_controller(exp: Experiment, out: Path, csv_name: str,
+                   columns: list[tuple[str, str]]) -> list[str]:
+    """mean +/- std over each controller's runs, for the given (column, heading) pairs."""
+    groups = _groups(exp)
+    n_runs = {len(r) for r in groups.values()}
+    lines = ["| controller | runs | " + " | ".join(h for _, h in columns) + " |",
+             "| --- | --- | " + " | ".join("---" for _ in columns) + " |"]
+    rows = []
+    for name, recs in groups.items():
+        flats = [flatten(r) for r in recs]
+        cells, row = [], [name, len(recs)]
+        for col, _ in columns:
+            mean, std, n = _mean_std([f[col] for f in flats])
+            cells.append(_fmt(mean) if max(n_runs) == 1 else f"{_fmt(mean)} ± {_fmt(std, 2)}")
+            row += [mean, std]
+        diverged = sum(r["status"] == "diverged" for r in recs)
+        lines.append(f"| {name}{' (' + str(diverged) + ' diverged)' if diverged else ''} | "
+                     f"{len(recs)} | " + " | ".join(cells) + " |")
+        rows.append(row)
+    header = ["controller", "runs"] + [f"{c}_{s}" for c, _ in columns for s in ("mean", "std")]
+    write_csv(out / csv_name, header, rows)
+    return lines
+
+
+def _claim(exp: Experiment) -> list[str]:
+    """Does the adaptive fuzzy SMC reject the disturbance better than boundary-layer SMC?
+
+    Runs of the same Monte Carlo sample share the noise seed, so the comparison
+    is paired: the difference per seed, its mean and standard error.
+    """
+    groups = _groups(exp)
+    base = {r["sample"]: r for r in groups.get("boundary_layer", [])}
+    if not base:
+        return []
+
+    def ss_norm(rec: dict) -> float:
+        return float(np.linalg.norm([flatten(rec)[f"ss_rms_error_{j}"] for j in (1, 2, 3)]))
+
+    def tv(rec: dict) -> float:
+        return float(sum(flatten(rec)[f"tv_rate_{j}"] for j in (1, 2, 3)))
+
+    lines = []
+    for name, recs in groups.items():
+        if name == "boundary_layer":
+            continue
+        pairs = [(ss_norm(r), ss_norm(base[r["sample"]])) for r in recs if r["sample"] in base]
+        if len(pairs) < 2:
+            continue
+        ours, ref = np.array(pairs).T
+        diff = ours - ref
+        se = diff.std(ddof=1) / np.sqrt(len(diff))
+        wins = int((diff < 0).sum())
+        if diff.mean() < -2 * se:
+            verdict = "holds: the improvement is larger than two standard errors"
+        elif diff.mean() > 2 * se:
+            verdict = "does not hold: this variant is worse, by more than two standard errors"
+        else:
+            verdict = ("is not confirmed: the difference is within two standard errors "
+                       "of zero")
+        tv_ours = np.mean([tv(r) for r in recs])
+        tv_ref = np.mean([tv(r) for r in base.values()])
+        lines.append(
+            f"- **{name}** against boundary-layer SMC, paired over {len(diff)} noise seeds: "
+            f"steady-state RMS error (norm over the joints, last 10 % of the run) "
+            f"{_fmt(ours.mean())} against {_fmt(ref.mean())} rad; difference "
+            f"{_fmt(diff.mean(), 2)} ± {_fmt(se, 2)} rad (mean ± standard error), better on "
+            f"{wins} of {len(diff)} seeds. Torque total variation {_fmt(tv_ours)} against "
+            f"{_fmt(tv_ref)} N m/s. The paper's claim (better disturbance rejection) "
+            f"{verdict}.")
+    return lines
+
+
+def claims_table(exp: dict[str, Experiment]) -> list[str]:
+    """The paper's qualitative claims, what we measured, and notes."""
+    f9, f7 = _groups(exp["fig9"]), _groups(exp["fig7"])
+
+    def mean(recs, col):
+        return float(np.nanmean([np.nan if flatten(r)[col] is None else flatten(r)[col]
+                                 for r in recs]))
+
+    rows = ["| the paper says | we measure | notes |", "| --- | --- | --- |"]
+    if "smc" in f9 and "boundary_layer" in f9:
+        smc, bl = mean(f9["smc"], "s_sign_change_rate_2"), mean(f9["boundary_layer"],
+                                                               "s_sign_change_rate_2")
+        rows.append(f"| both controllers remove chattering with the boundary layer | s sign "
+                    f"changes on joint 2: {_fmt(smc)}/s with sgn, {_fmt(bl)}/s with sat(s/phi)"
+                    f" | Fig. 9; a chattering torque switches at up to the 1 kHz sample rate |")
+    if "boundary_layer" in f7:
+        bl = [np.linalg.norm([flatten(r)[f"ss_rms_error_{j}"] for j in (1, 2, 3)])
+              for r in f7["boundary_layer"]]
+        rows.append(f"| with the disturbance, SMC shows slight oscillations | boundary-layer "
+                    f"SMC, last-10 % RMS error (norm over joints) {_fmt(np.mean(bl))} rad | "
+                    "Fig. 7; noise read as sd = 0.4 x 37.2 N m on the torque (docs/model.md) |")
+    verdicts = _claim(exp["fig7"])
+    for line in verdicts:
+        name = line.split("**")[1]
+        verdict = line.split("The paper's claim (better disturbance rejection) ")[-1].rstrip(".")
+        rows.append(f"| the adaptive fuzzy SMC rejects the disturbance better | {name}: "
+                    f"{verdict} | paired over the noise seeds; details below Fig. 7 |")
+    return rows
+
+
+def _table3_comment(exp: Experiment) -> list[str]:
+    worst = max(abs(flatten(r)[f"ss_error_{j}"]) for r in exp.records for j in (1, 2, 3))
+    if worst < 1e-6:
+        return ["With the exact nominal model the error decays as e^(-lambda t) on the surface:",
+                f"our steady-state errors are at most {_fmt(worst, 2)} rad for all three sets;",
+                "lambda and K change the transient only. The paper's nonzero data2 and data3",
+                "errors are not reproduced: with an exact model, nothing in eq. 72 leaves a",
+                "steady error of that size (the paper does not say what its plant differed in)."]
+    return [f"Our largest steady-state error over the three sets is {_fmt(worst, 2)} rad."]
+
+
+def _chatter_comment(exp: Experiment) -> list[str]:
+    groups = _groups(exp)
+    rate = {name: np.mean([flatten(r)["s_sign_change_rate_2"] for r in recs])
+            for name, recs in groups.items()}
+    tv = {name: np.mean([flatten(r)["tv_rate_2"] for r in recs]) for name, recs in groups.items()}
+    lines = []
+    if "smc" in rate and "boundary_layer" in rate:
+        lines.append(f"Joint 2: classical SMC (sgn) flips s {_fmt(rate['smc'])} times per second "
+                     f"(torque variation {_fmt(tv['smc'])} N m/s); the boundary layer "
+                     f"{_fmt(rate['boundary_layer'])} per second ({_fmt(tv['boundary_layer'])} "
+                     "N m/s): the saturation removes the chattering, as the paper says of both "
+                     "its controllers (what remains is the response to the 10 Hz noise staircase).")
+    return lines
+
+
+def write_report(experiments: list[Experiment], out: Path, *, quick: bool) -> Path:
+    exp = {e.name: e for e in experiments}
+    figures = out / "figures"
+    figures.mkdir(exist_ok=True)
+    fig5 = _overlay(exp["fig5"], "q", "q (rad)", lambda j: figures / f"fig5_joint{j}.png",
+                    "Fig. 5: step tracking, no disturbance")
+    fig7 = _overlay(exp["fig7"], "q", "q (rad)", lambda j: figures / f"fig7_joint{j}.png",
+                    "Fig. 7: 40 % noise, plant at the upper tolerance corner")
+    fig9 = _overlay(exp["fig9"], "tau", "tau (N m)", lambda j: figures / f"fig9_joint{j}.png",
+                    "Fig. 9: torque under 40 % noise")
+    duration = experiments[0].plan.runs[0].scenario.sim.duration
+    seeds = exp["fig7"].plan.spec.monte_carlo.samples
+    tracking = [("ss_error_1", "SS error j1 (rad)"), ("ss_error_2", "SS error j2 (rad)"),
+                ("ss_error_3", "SS error j3 (rad)"), ("rms_error", "RMS error (rad)"),
+                ("settling_time_2", "settling j2 (s)")]
+    noisy = [("rms_error", "RMS error (rad)"), ("ss_rms_error_1", "last-10 % RMS j1 (rad)"),
+             ("ss_rms_error_2", "last-10 % RMS j2 (rad)"),
+             ("ss_rms_error_3", "last-10 % RMS j3 (rad)"), ("tv_rate_2", "TV of tau j2 (N m/s)"),
+             ("hf_torque_rms_2", "tau RMS > 50 Hz j2 (N m)")]
+    chatter = [("tv_rate_1", "TV j1 (N m/s)"), ("tv_rate_2", "TV j2 (N m/s)"),
+               ("tv_rate_3", "TV j3 (N m/s)"), ("hf_torque_rms_2", "tau RMS > 50 Hz j2 (N m)"),
+               ("s_sign_change_rate_2", "s sign changes j2 (1/s)")]
+
+    def images(paths: list[Path]) -> str:
+        return " ".join(f"![{p.stem}](figures/{p.name})" for p in paths)
+
+    text = [
+        "# Reproduction of Piltan et al. (IJRA 2(5), 2011)",
+        "",
+        f"Generated by `pumactl reproduce{' --quick' if quick else ''}`: {duration:g} s per run"
+        f", controller at 1 kHz, RK4. {QUICK_WARNING if quick else ''}",
+        "Units: rad, s, N m. Definitions of every metric: docs/metrics.md. Our choices where the",
+        "paper is silent (final pose (1, 1, 1) rad, A = 30, noise read as sd = 0.4 x 37.2 N m on",
+        "the joint torque, Christoffel C, signs of eq. 94/95): docs/model.md. The paper gives no",
+        "units for its steady-state errors and no final pose, so its numbers cannot be matched",
+        "one to one; they are shown beside ours.",
+        "",
+        "## The paper's claims",
+        "",
+        *claims_table(exp),
+        "",
+        "## Table 3: gain sets of the SMC (boundary layer), step, no disturbance",
+        "",
+        *table3(exp["table3"], out),
+        "",
+        *_table3_comment(exp["table3"]),
+        "",
+        "## Fig. 5: tracking of the step, no disturbance, nominal plant",
+        "",
+        *per_controller(exp["fig5"], out, "fig5.csv", tracking),
+        "",
+        images(fig5),
+        "",
+        f"## Fig. 7: disturbance rejection, 40 % noise and model mismatch, {seeds} noise seeds",
+        "",
+        "The plant is at the upper corner of the published tolerance box; every controller's",
+        "model is nominal. Mean ± std over the seeds.",
+        "",
+        *per_controller(exp["fig7"], out, "fig7.csv", noisy),
+        "",
+        *_claim(exp["fig7"]),
+        "",
+        images(fig7),
+        "",
+        "## Fig. 9: chattering, torque under 40 % noise, nominal plant",
+        "",
+        *per_controller(exp["fig9"], out, "fig9.csv", chatter),
+        "",
+        *_chatter_comment(exp["fig9"]),
+        "",
+        images(fig9),
+        "",
+    ]
+    path = out / "REPRODUCTION.md"
+    write_text(path, "\n".join(text))
+    write_text(out / "experiments.json", json.dumps(
+        {e.name: {"runs": len(e.records), "folder": e.folder.name} for e in experiments},
+        indent=1) + "\n")
+    return path

@@ -1,0 +1,86 @@
+"""Sweeps: many scenarios from one spec, run in batches, resumable, on any executor.
+
+This composes the layers: the plan (:mod:`pumactl.batch.plan`), the execution
+(:mod:`pumactl.batch.execute`), the run store and tables (:mod:`pumactl.io`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from pumactl.batch import aggregate
+from pumactl.batch.execute import execute
+from pumactl.batch.plan import Run, SweepPlan, load
+from pumactl.io import files
+from pumactl.io.store import RunStore, write_sweep_tables
+from pumactl.spec import PumactlError
+from pumactl.spec.schema import to_plain
+
+__all__ = ["RunStore", "SweepOutcome", "default_folder", "load", "prepare", "run_sweep"]
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    folder: Path
+    total: int
+    skipped: int           # already finished, reused by --resume
+    violations: list[str]  # diverged runs and broken bounds
+    figures: list[Path]
+
+
+def default_folder(root: Path, plan: SweepPlan) -> Path:
+    """``root/sweeps/<UTC time>-<safe name>``, never an existing folder."""
+    return files.default_folder(root, "sweeps", plan.spec.name)
+
+
+def prepare(plan: SweepPlan, folder: Path, *, resume: bool) -> tuple[RunStore, list[Run]]:
+    """Create (or reopen, with ``resume``) the sweep folder; return the runs still to do."""
+    store = RunStore(folder)
+    if not resume:
+        files.claim_folder(folder, hint="use --resume to continue that sweep, or another --out")
+    elif not folder.exists():
+        raise PumactlError(f"{folder}: no sweep to resume there")
+    try:
+        store.create()
+        files.write_text(folder / "sweep.resolved.yaml",
+                         yaml.safe_dump(to_plain(plan.spec), sort_keys=False))
+    except OSError as err:
+        raise PumactlError(f"{folder}: cannot create the sweep folder: {err.strerror}") from None
+    done = store.finished()
+    return store, [r for r in plan.runs if r.run_id not in done]
+
+
+def run_sweep(
+    plan: SweepPlan,
+    folder: Path,
+    *,
+    resume: bool = False,
+    executor: str = "process",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    plots: bool = True,
+    on_start: Callable[[int, int], None] = lambda total, pending: None,
+    on_done: Callable[[int], None] = lambda n: None,
+) -> SweepOutcome:
+    """Run every pending run of ``plan`` into ``folder``, then write the tables and figures."""
+    store, pending = prepare(plan, folder, resume=resume)
+    on_start(len(plan.runs), len(pending))
+    if pending:
+        execute(plan, pending, save=store.save, executor=executor, workers=workers,
+                scheduler=scheduler, on_done=on_done)
+    records = [store.load(r.run_id) for r in plan.runs]
+    for rec, run in zip(records, plan.runs, strict=True):
+        # Index and group follow the current plan, even for runs reused by --resume.
+        rec.update(index=run.index, group=run.group, sample=run.sample, values=run.values)
+    header, rows = aggregate.summary_table(plan, records)
+    write_sweep_tables(folder, header, rows, aggregate.aggregate(plan, records))
+    figures = []
+    if plots:
+        from pumactl.io.sweep_figures import write_all  # matplotlib is slow to import
+        figures = write_all(plan, records, folder)
+    return SweepOutcome(folder, len(plan.runs), len(plan.runs) - len(pending),
+                        aggregate.bound_violations(plan, records), figures)

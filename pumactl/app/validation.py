@@ -1,0 +1,80 @@
+"""``pumactl validate``: any config the project ships, checked without running anything.
+
+A scenario is loaded and checked as ``run`` would (schema, memory, engine); an
+FPGA config (a model-free fuzzy SMC with an ``hdl`` section) also derives its
+fixed-point formats; a sweep spec is expanded and every run validated. Nothing
+is written.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pumactl import spec
+from pumactl.batch import limits
+from pumactl.batch.execute import chunks
+from pumactl.batch.executors import default_workers
+from pumactl.spec import FuzzySmcSpec, Scenario, SweepSpec
+from pumactl.spec.schema import extension_sections
+
+# Keys that only a sweep spec has: a document with one of them is a sweep spec.
+_SWEEP_ONLY = ({f for f in SweepSpec.__dataclass_fields__}
+               - {f for f in Scenario.__dataclass_fields__} - {"extensions"})
+
+
+def is_sweep(data: dict) -> bool:
+    """Whether a YAML mapping is a sweep spec (it has a key only sweep specs have)."""
+    return bool(_SWEEP_ONLY & set(data))
+
+
+def validate(path: Path, overrides: list[str]) -> list[str]:
+    """Check ``path`` and return the lines to print.
+
+    Raises
+    ------
+    ConfigError
+        The first problem, one line naming the file, the key and the problem.
+    """
+    data = spec.read_yaml(path)
+    if is_sweep(data):
+        return _validate_sweep(path, overrides)
+    scenario = spec.load(path, overrides)
+    limits.check(scenario, str(path))
+    lines = [f"{path}: ok ({scenario.controller.type}, {scenario.trajectory.type}, "
+             f"{scenario.disturbance.type}, {scenario.sim.duration:g} s at "
+             f"{scenario.controller.rate:g} Hz)"]
+    if "hdl" in data and "hdl" in extension_sections(Scenario):
+        lines.append(_fpga_line(scenario, path))
+    return lines
+
+
+def _fpga_line(scenario: Scenario, path: Path) -> str:
+    """The FPGA datapath of an export config: its formats must exist (as export-vhdl needs)."""
+    from hdl_gen.fixed import from_scenario
+
+    c = scenario.controller
+    if not (isinstance(c, FuzzySmcSpec) and c.model_free):
+        return "hdl: present, but the controller is not the model-free fuzzy SMC of the FPGA design"
+    fixed = from_scenario(scenario, str(path))
+    h = scenario.hdl
+    return (f"FPGA datapath: ok ({len(fixed.formats)} signal formats, {h.word_length}-bit words, "
+            f"{h.architecture}, pipeline {h.pipeline}, {h.gains} gains, estimators "
+            f"{', '.join(fixed.estimators) or 'none'})")
+
+
+def _validate_sweep(path: Path, overrides: list[str]) -> list[str]:
+    from pumactl.batch import plan as plan_mod
+
+    extra = dict(spec.parse_override(text, str(path)) for text in overrides)
+    plan = plan_mod.load(path, extra_set=extra or None)
+    workers = default_workers()
+    parts = chunks(plan.runs, plan.spec.batch_size, workers)
+    per_run = max(limits.timeseries_mib(r.scenario) for r in plan.runs)
+    largest = max(len(p) for p in parts)
+    kept = sum(plan.keeps_timeseries(r) for r in plan.runs)
+    return [f"{path}: ok, sweep '{plan.spec.name}': {len(plan.runs)} runs",
+            f"  {len(parts)} batches on {workers} workers (batch_size {plan.spec.batch_size}, "
+            f"largest {largest} runs)",
+            f"  memory: {per_run:,.1f} MiB of time series per run, about "
+            f"{per_run * largest:,.0f} MiB for the largest batch; {kept} runs keep their "
+            f"time series"]

@@ -1,0 +1,100 @@
+"""Running a sweep's pending runs: batching, executors, progress, interruption.
+
+Pending runs are grouped by :func:`~pumactl.batch.runner.batch_key` and cut into
+chunks; each chunk is one vectorised :func:`~pumactl.batch.runner.run_batch` call
+in a worker, through :func:`pumactl.batch.executors.run_calls`. Each finished
+chunk's runs are handed to the caller's ``save`` as they arrive, so Ctrl-C keeps
+them. No file is touched here.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from pumactl.batch import runner
+from pumactl.batch.executors import default_workers, run_calls
+from pumactl.batch.plan import Run, SweepPlan
+from pumactl.spec import Scenario
+
+Result = tuple[dict, "tuple[np.ndarray, tuple[str, ...]] | None"]  # record, (table, extras)
+
+
+def run_chunk(scenarios: Sequence[Scenario], keep: Sequence[bool],
+              threads: int = 0) -> list[Result]:
+    """Simulate one batch; return each run's record and (if kept) its time series."""
+    outcome = runner.run_batch(scenarios, threads=threads)
+    r = outcome.result
+    out = []
+    for i in range(len(scenarios)):
+        record = {
+            "status": str(r.status[i]),
+            "divergence": r.divergence(i),
+            "metrics": outcome.metrics.for_run(i),
+            "plant_params": _row(outcome.setup.plant.params.values, i),
+        }
+        table = r.timeseries(i) if keep[i] else None
+        out.append((record, None if table is None else (table, tuple(r.extras))))
+    return out
+
+
+def _row(values: np.ndarray, i: int) -> list[float]:
+    return (values if values.ndim == 1 else values[i]).tolist()
+
+
+def chunks(runs: Sequence[Run], batch_size: int, workers: int) -> list[list[Run]]:
+    """Group runs by batch key, then cut groups so that every worker has work."""
+    groups: dict[tuple, list[Run]] = {}
+    for run in runs:
+        groups.setdefault(runner.batch_key(run.scenario), []).append(run)
+    out = []
+    for members in groups.values():
+        size = max(1, min(batch_size, math.ceil(len(members) / max(1, workers))))
+        out.extend(members[i:i + size] for i in range(0, len(members), size))
+    return out
+
+
+def execute(
+    plan: SweepPlan,
+    pending: Sequence[Run],
+    *,
+    save: Callable[[dict, tuple | None], None],
+    executor: str = "process",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    on_done: Callable[[int], None] = lambda n: None,
+) -> None:
+    """Run ``pending`` and hand each run's record to ``save`` as its chunk finishes.
+
+    The tasks sent to workers are ``(scenarios, keep, threads)``, plain picklable data.
+
+    Parameters
+    ----------
+    save : callable
+        ``save(record, series)`` with a run's record and, when kept, its time series
+        ``(table, extras)`` (the run store of :mod:`pumactl.io.store` writes them).
+    executor : {"serial", "process", "dask"}
+        See :func:`pumactl.batch.executors.run_calls`.
+    workers : int, optional
+        Processes of the local pool or of a Dask ``LocalCluster``; default: the core count.
+    scheduler : str, optional
+        A Dask scheduler address (``tcp://host:port``); implies ``executor="dask"``.
+    on_done : callable
+        Called with the number of runs each finished chunk completed (progress).
+    """
+    workers = workers or default_workers()
+    if scheduler:
+        executor = "dask"
+    parts = chunks(pending, plan.spec.batch_size, workers if executor != "serial" else 1)
+    # In-process, the kernel's threads use every core; in a pool, the workers do.
+    threads = 0 if executor == "serial" else 1
+    calls = [(run_chunk, ([r.scenario for r in part], [plan.keeps_timeseries(r) for r in part],
+                          threads)) for part in parts]
+    for i, results in run_calls(calls, executor=executor, workers=workers,
+                                scheduler=scheduler):
+        for run, (record, table) in zip(parts[i], results, strict=True):
+            save({"run_id": run.run_id, "index": run.index, "group": run.group,
+                  "sample": run.sample, "values": run.values, **record}, table)
+        on_done(len(results))

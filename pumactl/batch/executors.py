@@ -1,0 +1,117 @@
+"""The one executor layer: independent calls in this process, a process pool, or Dask.
+
+``sweep``, ``reproduce`` (through its sweeps) and ``hdl-explore`` all send their
+work through :func:`run_calls`: a list of ``(function, args)`` calls of plain,
+picklable data, answered as ``(index, result)`` in the order they finish.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from multiprocessing import get_context
+from typing import Any
+
+from pumactl.spec.errors import PumactlError
+
+EXECUTORS = ("process", "dask", "serial")
+Call = tuple[Callable[..., Any], tuple]
+
+
+@dataclass(frozen=True)
+class Failed:
+    """The result of a call that raised, when the caller asked to keep going."""
+
+    error: str  # "ExceptionType: message"
+
+
+def default_workers() -> int:
+    return os.cpu_count() or 1
+
+
+def run_calls(calls: Sequence[Call], *, executor: str = "process", workers: int | None = None,
+              scheduler: str | None = None, keep_going: bool = False
+              ) -> Iterator[tuple[int, Any]]:
+    """Run ``calls`` and yield ``(index, result)`` as each finishes.
+
+    Parameters
+    ----------
+    executor : {"process", "dask", "serial"}
+        A local pool of spawned processes (the default), a Dask cluster, or in turn
+        in this process.
+    workers : int, optional
+        Processes of the pool or of a Dask ``LocalCluster``; default: the core count.
+    scheduler : str, optional
+        A running Dask scheduler (``tcp://host:port``); implies ``executor="dask"``.
+    keep_going : bool
+        A call that raises yields :class:`Failed` instead of stopping the rest.
+    """
+    workers = workers or default_workers()
+    if scheduler:
+        executor = "dask"
+    if executor == "serial":
+        yield from _serial(calls, keep_going)
+    elif executor == "process":
+        yield from _process_pool(calls, workers, keep_going)
+    elif executor == "dask":
+        yield from _dask(calls, workers, scheduler, keep_going)
+    else:
+        raise PumactlError(f"--executor: must be one of {', '.join(EXECUTORS)}, "
+                           f"got {executor!r}")
+
+
+def _call(fn, args, keep_going: bool):
+    if not keep_going:
+        return fn(*args)
+    try:
+        return fn(*args)
+    except Exception as err:  # noqa: BLE001 - one broken call must not lose the others
+        return Failed(f"{type(err).__name__}: {err}")
+
+
+def _serial(calls, keep_going) -> Iterator[tuple[int, Any]]:
+    for i, (fn, args) in enumerate(calls):
+        yield i, _call(fn, args, keep_going)
+
+
+def _process_pool(calls, workers: int, keep_going: bool) -> Iterator[tuple[int, Any]]:
+    # spawn: workers start clean, with no state inherited from the parent
+    pool = ProcessPoolExecutor(max_workers=min(workers, max(1, len(calls))),
+                               mp_context=get_context("spawn"))
+    try:
+        futures = {pool.submit(_call, fn, args, keep_going): i
+                   for i, (fn, args) in enumerate(calls)}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _dask(calls, workers: int, scheduler: str | None, keep_going: bool
+          ) -> Iterator[tuple[int, Any]]:
+    try:
+        from distributed import Client, LocalCluster
+        from distributed import as_completed as dask_completed
+    except ImportError:
+        raise PumactlError("the dask executor needs Dask: pip install 'pumactl[dask]'") from None
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=None)
+        client = Client(cluster)
+    try:
+        futures = [client.submit(_call, fn, args, keep_going, pure=False)
+                   for fn, args in calls]
+        index_of = {f.key: i for i, f in enumerate(futures)}
+        for future in dask_completed(futures):
+            yield index_of[future.key], future.result()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

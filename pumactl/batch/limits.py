@@ -1,0 +1,60 @@
+"""Checks that need more than the schema: what a scenario costs and where it can run.
+
+:func:`check` is what ``pumactl validate`` and ``pumactl run`` call after loading,
+and what a sweep calls for every run before the first one starts, so that a
+run that cannot work fails as bad input (exit 2), with nothing written.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pumactl import control
+from pumactl.plant.puma560 import Puma560
+from pumactl.sim import RECORDED_SIGNALS, engine
+from pumactl.spec import ConfigError, FieldError, Scenario
+
+# t, then every recorded signal per joint
+TIMESERIES_CHANNELS = 1 + 3 * len(RECORDED_SIGNALS)
+
+
+def check(scenario: Scenario, source: str) -> None:
+    """Reject a scenario whose time series would not fit its memory budget, or that asks
+    for the compiled engine where it cannot run.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``source``, the key and the problem.
+    """
+    check_memory(scenario, source)
+    check_engine(scenario, source)
+
+
+def timeseries_mib(scenario: Scenario) -> float:
+    """MiB of the time series one run records (float64, every channel)."""
+    samples = scenario.sim.duration * scenario.controller.rate + 1
+    return samples * TIMESERIES_CHANNELS * 8 / 2**20
+
+
+def check_memory(scenario: Scenario, source: str) -> None:
+    """Reject horizons whose recorded time series would not fit the memory budget."""
+    mib = timeseries_mib(scenario)
+    if not math.isfinite(mib) or mib > scenario.sim.max_memory_mb:
+        raise ConfigError(
+            source, "sim.duration",
+            f"{scenario.sim.duration:g} s at {scenario.controller.rate:g} Hz needs "
+            f"{mib:,.0f} MiB of time series, over sim.max_memory_mb = "
+            f"{scenario.sim.max_memory_mb:g}")
+
+
+def check_engine(scenario: Scenario, source: str) -> None:
+    """Ask :func:`pumactl.sim.engine.select`, the one place that decides, whether the
+    configured ``sim.engine`` can run this controller (building it costs microseconds)."""
+    if scenario.sim.engine != "numba":
+        return
+    controller = control.make(scenario.controller, Puma560(), sections=scenario.extensions)
+    try:
+        engine.select(controller, scenario.sim)
+    except FieldError as err:
+        raise ConfigError(source, err.key, err.problem) from None

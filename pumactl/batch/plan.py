@@ -1,0 +1,153 @@
+"""Sweep specs: a base scenario, a grid, zipped lists and Monte Carlo axes -> runs.
+
+The schema of a spec is :class:`pumactl.spec.SweepSpec`. Every run of a sweep is
+a plain, fully resolved :class:`~pumactl.spec.Scenario`
+(the base file, the spec's ``set``, the run's grid/zip values and its Monte
+Carlo draws, applied as key overrides), so any run can be repeated alone with
+``pumactl run`` on its resolved config. A run is keyed by a hash of that
+resolved config: the key of ``--resume``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pumactl import spec as config
+from pumactl.batch import limits
+from pumactl.batch.runner import batch_key
+from pumactl.spec import ConfigError, MonteCarloSpec, Scenario, SweepSpec, config_hash
+from pumactl.spec.schema import build
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run of a sweep: its index, swept values, resolved scenario and key."""
+
+    index: int
+    group: int                 # grid point (and zip row); Monte Carlo samples share it
+    sample: int                # Monte Carlo sample within the group
+    values: dict[str, Any]     # the swept values, by key
+    scenario: Scenario
+    run_id: str = field(default="")
+
+
+@dataclass(frozen=True)
+class SweepPlan:
+    spec: SweepSpec
+    source: Path
+    runs: tuple[Run, ...]
+    swept_keys: tuple[str, ...]
+
+    @property
+    def controller_swept(self) -> bool:
+        return any(k in ("controller", "controller.type") for k in self.swept_keys)
+
+    def keeps_timeseries(self, run: Run) -> bool:
+        """Whether the run's full time series are written (by default only metrics are)."""
+        keep = self.spec.keep_timeseries
+        if keep == "all" or (keep != "none" and run.index in keep):
+            return True
+        # When the controller is swept, the first sample of each group is kept
+        # so that the controllers can be overlaid.
+        return self.controller_swept and run.sample == 0
+
+
+def run_id(scenario: Scenario) -> str:
+    """Hash of the resolved config: the same scenario always has the same id."""
+    return config_hash(scenario)
+
+
+def load(path: str | Path, *, extra_set: dict[str, Any] | None = None,
+         max_samples: int | None = None) -> SweepPlan:
+    """Read a sweep spec and expand it into validated runs.
+
+    ``extra_set`` adds overrides for every run (after the spec's ``set``) and
+    ``max_samples`` caps the Monte Carlo samples: the short form of a sweep.
+
+    Raises
+    ------
+    ConfigError
+        Naming the sweep (or base) file, the key and the problem; for a run
+        whose overrides make an invalid scenario, the run's index and values.
+    """
+    path = Path(path)
+    raw = config.read_yaml(path)
+    if extra_set:
+        raw["set"] = {**(raw.get("set") or {}), **extra_set}
+    if max_samples is not None:
+        mc = dict(raw.get("monte_carlo") or {})
+        mc["samples"] = min(int(mc.get("samples", 1)), max_samples)
+        raw["monte_carlo"] = mc
+    spec: SweepSpec = build(SweepSpec, raw, str(path))
+    if not spec.base:
+        raise ConfigError(str(path), "base", "a sweep needs a base scenario file")
+    base_path = (path.parent / spec.base)
+    try:
+        base = config.read_yaml(base_path)
+    except ConfigError as err:
+        if err.key:  # a problem inside the base file: its own message names it
+            raise
+        raise ConfigError(str(path), "base", f"{base_path}: {err.problem}") from None
+    for key, value in spec.set.items():
+        config.apply_override(base, key, value, f"{path} (set {key})")
+
+    grid_keys = list(spec.grid)
+    zip_keys = list(spec.zip)
+    grid_points = list(itertools.product(*spec.grid.values())) or [()]
+    zip_rows = list(zip(*spec.zip.values(), strict=True)) or [()]
+    mc = spec.monte_carlo
+
+    runs: list[Run] = []
+    checked: set[str] = set()  # batch keys whose engine choice was checked
+    group = 0
+    for point in grid_points:
+        for row in zip_rows:
+            values = dict(zip(grid_keys, point, strict=True)) | dict(zip(zip_keys, row,
+                                                                         strict=True))
+            for sample in range(mc.samples):
+                data = json.loads(json.dumps(base))  # a deep copy of plain data
+                for key, value in values.items():
+                    config.apply_override(data, key, value, f"{path} (grid {key})")
+                draws = _monte_carlo_draws(mc, sample)
+                for key, value in draws.items():
+                    config.apply_override(data, key, value, f"{path} (monte_carlo)")
+                index = len(runs)
+                source = f"{path} (run {index}: {_describe(values)})"
+                scenario = config.from_dict(data, source)
+                limits.check_memory(scenario, source)
+                key = batch_key(scenario)
+                if key not in checked:  # the engine depends only on what a batch shares
+                    limits.check_engine(scenario, source)
+                    checked.add(key)
+                runs.append(Run(index, group, sample, values, scenario, run_id(scenario)))
+            group += 1
+    return SweepPlan(spec, path, tuple(runs), tuple(grid_keys + zip_keys))
+
+
+def _monte_carlo_draws(mc: MonteCarloSpec, sample: int) -> dict[str, Any]:
+    """Overrides for Monte Carlo sample ``sample``, drawn from its own stream."""
+    if mc.samples == 1 and not (mc.plant or mc.noise or mc.q0):
+        return {}
+    rng = np.random.default_rng([mc.seed, sample])
+    plant_seed, noise_seed = (int(x) for x in rng.integers(0, 2**31, size=2))
+    draws: dict[str, Any] = {}
+    if mc.plant:
+        draws["plant.uncertainty.mode"] = "uniform"
+        draws["plant.uncertainty.seed"] = plant_seed
+        draws["plant.uncertainty.fraction"] = mc.plant_fraction
+    if mc.noise:
+        draws["seed"] = noise_seed
+    if mc.q0 is not None:
+        low, high = np.array(mc.q0.low), np.array(mc.q0.high)
+        draws["sim.q0"] = [float(x) for x in low + (high - low) * rng.uniform(size=3)]
+    return draws
+
+
+def _describe(values: dict[str, Any]) -> str:
+    return ", ".join(f"{k}={json.dumps(v)}" for k, v in values.items()) or "base"

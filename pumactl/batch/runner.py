@@ -1,0 +1,179 @@
+"""From validated Scenarios to finished simulations: build the pieces, run, measure.
+
+One scenario and a batch of N share one code path: :func:`build_batch` stacks
+the members' plant constants, controller gains, references, noise and initial
+states along a leading batch axis, and :func:`run_batch` simulates them in one
+vectorised loop. Members of a batch must share what the loop itself is made of
+(:func:`batch_key`: every field the schema does not mark per run). No I/O here.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from pumactl import control as controllers
+from pumactl.analysis.metrics import Metrics, compute
+from pumactl.control.base import Controller
+from pumactl.plant.params import Puma560Params, corner, scaled, uniform_in_box
+from pumactl.plant.puma560 import Puma560
+from pumactl.sim import SimResult, disturbances, sample_times, simulate, trajectories
+from pumactl.sim.disturbances import Disturbance
+from pumactl.sim.seeds import STREAM_MODEL, STREAM_PLANT, rng
+from pumactl.sim.trajectories import Reference
+from pumactl.spec import Scenario, SimSpec, Uncertainty, schema
+
+
+def resolve_params(unc: Uncertainty, seed: int, stream: int,
+                   plant_params: Puma560Params | None = None) -> Puma560Params:
+    """The constants an :class:`Uncertainty` spec describes (shape (P,)).
+
+    ``plant_params`` is what ``mode: plant`` copies (the controller knows the
+    true plant). ``overrides`` are applied last, as exact values.
+    """
+    if unc.mode == "nominal":
+        params = Puma560Params.nominal()
+    elif unc.mode == "uniform":
+        params = uniform_in_box(rng(seed if unc.seed is None else unc.seed, stream),
+                                fraction=unc.fraction)
+    elif unc.mode == "corner":
+        params = corner(unc.corner, fraction=unc.fraction)
+    elif unc.mode == "scale":
+        params = scaled(unc.scale)
+    elif unc.mode == "plant":
+        if plant_params is None:
+            raise ValueError("mode 'plant' needs the plant's parameters")
+        params = plant_params
+    else:  # the schema's Literal makes this unreachable from a config
+        raise ValueError(f"unknown uncertainty mode {unc.mode!r}")
+    return params.with_overrides(unc.overrides) if unc.overrides else params
+
+
+def batch_key(s: Scenario) -> str:
+    """What members of one batch must share: every field the schema does not mark
+    ``per_run`` (the horizon, rates, integrator, law and its structure, noise timing,
+    metric settings, plugin sections). See :func:`pumactl.spec.schema.batch_key`."""
+    return schema.batch_key(s)
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    """Every object the simulation of a batch of N scenarios needs."""
+
+    scenarios: tuple[Scenario, ...]
+    plant: Puma560
+    model: Puma560
+    controller: Controller
+    reference: Reference             # arrays (T, 3) when shared, else (T, N, 3)
+    step: tuple | None               # (start (N, 3), final (N, 3), t0 (N,)) or None for a sine
+    disturbance: Disturbance
+    settings: SimSpec                # the first member's (shared by the batch)
+    q0: np.ndarray                   # (N, 3) rad
+    qd0: np.ndarray                  # (N, 3) rad/s
+    torque_limit: np.ndarray | None  # (N, 3) N m
+
+
+def build(scenario: Scenario) -> RunSetup:
+    """The setup of a single scenario (a batch of one)."""
+    return build_batch([scenario])
+
+
+def build_batch(scenarios: Sequence[Scenario]) -> RunSetup:
+    """Stack scenarios that share :func:`batch_key` into one vectorised setup.
+
+    Raises
+    ------
+    ValueError
+        If the scenarios do not share a batch key.
+    """
+    scenarios = tuple(scenarios)
+    first = scenarios[0]
+    key = batch_key(first)
+    if any(batch_key(s) != key for s in scenarios[1:]):
+        raise ValueError("scenarios in one batch must share horizon, rates, integrator, "
+                         "controller type, trajectory type and noise timing")
+    plant_params = [resolve_params(s.plant.uncertainty, s.seed, STREAM_PLANT) for s in scenarios]
+    model_params = [resolve_params(s.controller.model, s.seed, STREAM_MODEL, p)
+                    for s, p in zip(scenarios, plant_params, strict=True)]
+    plant = Puma560(_stack_params(plant_params),
+                    viscous=_stack(s.plant.viscous for s in scenarios),
+                    coulomb=_stack(s.plant.coulomb for s in scenarios),
+                    coulomb_velocity=first.plant.coulomb_velocity)
+    model = Puma560(_stack_params(model_params))
+    controller = controllers.make([s.controller for s in scenarios], model,
+                                  sections=first.extensions)
+
+    t = sample_times(first.sim.duration, first.controller.rate)
+    trajs = [trajectories.make(s.trajectory) for s in scenarios]
+    reference = _stack_references(trajs, [s.trajectory for s in scenarios], t)
+    disturbance = disturbances.make([s.disturbance for s in scenarios], t,
+                                    [s.seed for s in scenarios],
+                                    np.array([tr.excursion() for tr in trajs]))
+    q0 = _stack(tr.initial if s.sim.q0 is None else s.sim.q0
+                for s, tr in zip(scenarios, trajs, strict=True))
+    qd0 = _stack(s.sim.qd0 for s in scenarios)
+    limit = (None if first.plant.torque_limit is None
+             else _stack(s.plant.torque_limit for s in scenarios))
+    steps = [tr.step for tr in trajs]
+    step = None if steps[0] is None else (_stack(st[0] for st in steps),
+                                          _stack(st[1] for st in steps),
+                                          np.array([st[2] for st in steps]))
+    return RunSetup(scenarios, plant, model, controller, reference, step, disturbance,
+                    first.sim, q0, qd0, limit)
+
+
+def _stack(rows) -> np.ndarray:
+    return np.array([np.asarray(r, dtype=float) for r in rows])
+
+
+def _stack_params(params: list[Puma560Params]) -> Puma560Params:
+    if len(params) == 1:
+        return params[0]  # a single plant keeps the faster unbatched model
+    return Puma560Params(np.stack([p.values for p in params]))
+
+
+def _stack_references(trajs, specs, t) -> Reference:
+    """One (T, 3) reference when every member follows the same trajectory, else (T, N, 3)."""
+    if all(spec == specs[0] for spec in specs):
+        return trajs[0].sample(t)
+    refs = [tr.sample(t) for tr in trajs]
+    return Reference(*(np.stack([r[i] for r in refs], axis=1) for i in range(3)))
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """A finished batch: its setup, signals, metrics and simulation wall time (s)."""
+
+    setup: RunSetup
+    result: SimResult
+    metrics: Metrics
+    sim_wall_time: float
+
+    @property
+    def scenario(self) -> Scenario:
+        """The first (for a single run: the only) scenario."""
+        return self.setup.scenarios[0]
+
+
+def run_batch(scenarios: Sequence[Scenario], *, threads: int = 0) -> RunOutcome:
+    """Simulate scenarios that share a batch key in one vectorised loop, and measure them.
+
+    ``threads`` bounds the compiled kernel's threads (0: one per core); a worker
+    of a process pool passes 1, so that the pool does not oversubscribe the cores.
+    """
+    setup = build_batch(scenarios)
+    start = time.perf_counter()
+    result = simulate(setup.plant, setup.controller, setup.reference, setup.disturbance,
+                      setup.settings, setup.q0, setup.qd0, setup.torque_limit,
+                      threads=threads)
+    wall = time.perf_counter() - start
+    metrics = compute(result, setup.scenarios[0].metrics, setup.step)
+    return RunOutcome(setup, result, metrics, wall)
+
+
+def run_scenario(scenario: Scenario) -> RunOutcome:
+    """Simulate one scenario and compute its metrics."""
+    return run_batch([scenario])

@@ -1,0 +1,105 @@
+"""The control layer: one module per law, all behind :class:`~pumactl.control.base.Controller`.
+
+:func:`make` builds the controller of one spec or of a batch of specs. A
+``controller.arithmetic`` other than float comes from a plugin through
+:mod:`pumactl.spec.registry` (``fixed``: :mod:`hdl_gen`); this package never
+imports a plugin.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from pumactl.control.base import Controller, ControlOutput, KernelLaw, SampledController
+from pumactl.control.boundary_layer import BoundaryLayerSMC
+from pumactl.control.computed_torque import ComputedTorque
+from pumactl.control.fuzzy import Partition
+from pumactl.control.fuzzy_smc import FuzzyEstimatorSMC
+from pumactl.control.pd_gravity import PDGravity
+from pumactl.control.smc import SlidingModeController
+from pumactl.control.tuning import LambdaTuner
+from pumactl.plant.puma560 import Puma560
+from pumactl.spec import registry
+from pumactl.spec.scenario import (
+    BoundaryLayerSpec,
+    ComputedTorqueSpec,
+    ControllerSpec,
+    FuzzySmcSpec,
+    PdGravitySpec,
+    SmcSpec,
+)
+from pumactl.spec.schema import batch_key
+
+__all__ = ["BoundaryLayerSMC", "ComputedTorque", "ControlOutput", "Controller",
+           "FuzzyEstimatorSMC", "KernelLaw", "LambdaTuner", "PDGravity", "SampledController",
+           "SlidingModeController", "make"]
+
+
+def make(specs: ControllerSpec | Sequence[ControllerSpec], model: Puma560,
+         sections: Mapping[str, Any] | None = None) -> Controller:
+    """The controller for one spec, or for a batch of specs that share their structure.
+
+    Gains of a batch are stacked to shape (N, 3); ``model`` is the controllers'
+    M^, C^, G^ (with batched constants if they differ per member). ``sections``
+    are the scenario's plugin sections, passed to a plugin arithmetic's factory
+    (``hdl`` for ``arithmetic: fixed``; default: each section's defaults).
+
+    Raises
+    ------
+    ValueError
+        If the specs differ in a field that is not marked per run in the schema.
+    """
+    specs = [specs] if not isinstance(specs, Sequence) else list(specs)
+    first = specs[0]
+    if any(batch_key(s) != batch_key(first) for s in specs[1:]):
+        raise ValueError("a batch of controllers must share every field that is not per run "
+                         "(type, rate, velocity source, tuning settings, estimator structure)")
+
+    def gains(*names: str) -> dict[str, np.ndarray]:
+        return {name: np.array([getattr(s, name) for s in specs]) for name in names}
+
+    base = dict(model=model, rate=first.rate, velocity=first.velocity)
+    if isinstance(first, BoundaryLayerSpec | SmcSpec | FuzzySmcSpec):
+        base["tuner"] = _tuner(specs)
+    if isinstance(first, BoundaryLayerSpec):
+        return BoundaryLayerSMC(**gains("lambda_", "K", "A", "phi"), **base)
+    if isinstance(first, SmcSpec):
+        return SlidingModeController(**gains("lambda_", "K", "A"), **base)
+    arithmetic = getattr(first, "arithmetic", "float")
+    if arithmetic != "float":
+        factory = registry.arithmetics()[arithmetic]  # the schema admits only known ones
+        if sections is None:
+            sections = {k: cls() for k, cls in registry.sections().items()}
+        return factory(specs, model=model, tuner=base["tuner"], sections=sections)
+    if isinstance(first, FuzzySmcSpec):
+        fz = first.fuzzy
+        nq = fz.q_sets or fz.sets
+        nx = fz.x_sets or fz.sets
+        part = {"q": Partition(*fz.q_range, nq, fz.membership),
+                "F1": Partition(*fz.qd_range, nx, fz.membership),
+                "F2": Partition(*fz.qddr_range, nx, fz.membership),
+                "F3": Partition(*fz.qdd_range, nx, fz.membership)}
+        return FuzzyEstimatorSMC(**gains("lambda_", "KD", "W", "phi", "Gamma"),
+                                 sigma=first.sigma, theta_max=first.theta_max, partitions=part,
+                                 estimators=first.estimators, accel_cutoff=first.accel_cutoff,
+                                 model_free=first.model_free, adapt=first.adapt, **base)
+    if isinstance(first, PdGravitySpec):
+        return PDGravity(**gains("Kp", "Kd"), **base)
+    if isinstance(first, ComputedTorqueSpec):
+        return ComputedTorque(**gains("Kp", "Kd"), **base)
+    raise TypeError(f"no controller for spec {first!r}")
+
+
+def _tuner(specs) -> LambdaTuner | None:
+    """The lambda tuner of a batch (enabled for all members or none), or None."""
+    first = specs[0].tuning  # shared by the batch: see structure_key
+    if not first.enabled:
+        return None
+    return LambdaTuner(lambda0=np.array([s.lambda_ for s in specs]),
+                       every=round(specs[0].rate / first.rate), r_min=first.r_min,
+                       alpha_min=first.alpha_min, alpha_max=first.alpha_max,
+                       lambda_min=np.array([s.tuning.lambda_min for s in specs]),
+                       lambda_max=np.array([s.tuning.lambda_max for s in specs]))

@@ -1,0 +1,136 @@
+"""The one output-folder policy and the one atomic-write helper every command uses.
+
+- A folder name built from user input (a scenario or sweep name) goes through
+  :func:`safe_name`.
+- A folder is claimed with :func:`claim_folder`: an existing folder with content
+  is refused, never deleted or overwritten.
+- Files are written with :func:`write_text` / :func:`write_with`: to a hidden
+  temporary name beside the target, then renamed, so a reader sees the old file
+  or the whole new one, never a part.
+- A folder assembled in one go (a run, an export) is built by :func:`staged_folder`
+  under a hidden temporary name and renamed into place when complete; on any
+  error the temporary folder is removed.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import re
+import shutil
+import uuid
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from pumactl.spec.errors import PumactlError
+
+
+def utc_stamp() -> str:
+    """The time stamp of output folder names, e.g. 20261213T221500Z."""
+    return _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+
+
+def safe_name(name: str) -> str:
+    """``name`` reduced to letters, digits, ``_ . -`` (no separators, no leading dot)."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._") or "run"
+
+
+def is_empty_or_missing(folder: Path) -> bool:
+    return not folder.exists() or (folder.is_dir() and not any(folder.iterdir()))
+
+
+def claim_folder(folder: Path, *, hint: str = "choose another --out") -> Path:
+    """Refuse ``folder`` if it holds anything; nothing of a user's is ever deleted.
+
+    Raises
+    ------
+    PumactlError
+        If the folder exists and is not empty, or is a file.
+    """
+    if folder.exists() and not folder.is_dir():
+        raise PumactlError(f"{folder}: exists and is not a folder; {hint}")
+    if not is_empty_or_missing(folder):
+        raise PumactlError(f"{folder}: the folder exists and is not empty; {hint}")
+    return folder
+
+
+def default_folder(root: Path, kind: str, name: str = "") -> Path:
+    """``root/kind/<UTC time>[-name]``, with ``-2``, ``-3`` ... when that exists."""
+    base = utc_stamp() + (f"-{safe_name(name)}" if name else "")
+    return free_name(root / kind, base)
+
+
+def free_name(parent: Path, base: str) -> Path:
+    """``parent/base``, or ``parent/base-2``, ``-3`` ... : the first that does not exist."""
+    candidate = parent / base
+    i = 2
+    while candidate.exists():
+        candidate = parent / f"{base}-{i}"
+        i += 1
+    return candidate
+
+
+def prepare_root(root: Path) -> None:
+    """Create the output root (before a long simulation, so a bad path fails at once)."""
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise PumactlError(f"{root}: cannot create the output folder: {err.strerror}") from None
+    if not os.access(root, os.W_OK):
+        raise PumactlError(f"{root}: the output folder is not writable")
+
+
+def _tmp_beside(path: Path) -> Path:
+    return path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
+
+
+def write_with(path: Path, write: Callable[[Path], None]) -> None:
+    """Let ``write(tmp)`` create a file at a temporary name beside ``path``, then rename it
+    to ``path``; if ``write`` fails, the temporary file is removed."""
+    tmp = _tmp_beside(path)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    write_with(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
+@contextmanager
+def staged_folder(final: Path) -> Iterator[Path]:
+    """Assemble a folder at a hidden temporary name beside ``final``; rename it to
+    ``final`` when the block ends without error, else remove it.
+
+    ``final`` must not exist yet (see :func:`claim_folder`, :func:`free_name`); an
+    empty folder there is replaced.
+    """
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = final.parent / f".tmp-{final.name}-{uuid.uuid4().hex[:8]}"
+    tmp.mkdir()
+    try:
+        yield tmp
+        if final.is_dir() and not any(final.iterdir()):
+            final.rmdir()  # an empty --out folder the user made for us
+        os.rename(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def copy_files(src: Path, names: list[str], dest: Path) -> list[Path]:
+    """Copy ``src/name`` for every relative ``name`` into ``dest`` (made, with its
+    subfolders), each file atomically; return the copies."""
+    copied = []
+    for name in names:
+        target = dest / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        data = (src / name).read_bytes()
+        write_with(target, lambda tmp, data=data: tmp.write_bytes(data))
+        copied.append(target)
+    return copied

@@ -1,0 +1,56 @@
+"""The on-disk record of a sweep's finished runs, written one atomic file per run.
+
+``runs/<run_id>.json`` holds a run's metrics and status; ``timeseries/<run_id>.csv``
+its full time series when kept. Each file is written under a temporary name
+and renamed, so an interrupted sweep leaves only whole runs, and ``--resume``
+skips exactly the runs whose record exists.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from pumactl.io.files import write_text
+from pumactl.io.runs import write_timeseries
+
+
+class RunStore:
+    """Finished-run records of one sweep folder."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.runs = folder / "runs"
+        self.timeseries = folder / "timeseries"
+
+    def create(self) -> None:
+        self.runs.mkdir(parents=True, exist_ok=True)
+        self.timeseries.mkdir(exist_ok=True)
+
+    def finished(self) -> set[str]:
+        """Run ids with a complete record."""
+        if not self.runs.is_dir():
+            return set()
+        return {p.stem for p in self.runs.glob("*.json")}
+
+    def save(self, record: dict, series: tuple[np.ndarray, tuple[str, ...]] | None) -> None:
+        """Write one run's record (and time series, with the names of its extra
+        signals) atomically; the record goes last."""
+        rid = record["run_id"]
+        if series is not None:
+            write_timeseries(self.timeseries / f"{rid}.csv", *series)  # atomic
+        write_text(self.runs / f"{rid}.json", json.dumps(record, indent=1) + "\n")
+
+    def load(self, run_id: str) -> dict:
+        return json.loads((self.runs / f"{run_id}.json").read_text(encoding="utf-8"))
+
+
+def write_sweep_tables(folder: Path, header: list[str], rows: list[list[str]],
+                       aggregate: dict) -> None:
+    """``summary.csv`` and ``aggregate.json`` of a finished sweep, each atomically."""
+    from pumactl.io.tables import write_csv
+
+    write_csv(folder / "summary.csv", header, rows)
+    write_text(folder / "aggregate.json", json.dumps(aggregate, indent=1) + "\n")

@@ -1,0 +1,130 @@
+"""Sweep figures: a heatmap over a 2-D grid, box plots over Monte Carlo samples,
+and tracking overlays when the controller is the swept key."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from pumactl.batch.aggregate import flatten
+from pumactl.batch.plan import SweepPlan
+
+METRIC = "rms_error"  # the overall RMS tracking error, rad
+
+
+def _figure(**kw) -> Figure:
+    fig = Figure(layout="constrained", **kw)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _label(value) -> str:
+    if isinstance(value, dict):
+        return str(value.get("type", json.dumps(value)))
+    return json.dumps(value, separators=(",", ":"))
+
+
+def _group_label(values: dict) -> str:
+    return ", ".join(f"{k.split('.')[-1]}={_label(v)}" for k, v in values.items()) or "base"
+
+
+def heatmap(plan: SweepPlan, records: list[dict], path: Path) -> bool:
+    """Mean overall RMS error over a 2-key grid; False when the sweep is not 2-D."""
+    keys = list(plan.spec.grid)
+    if len(keys) != 2 or plan.spec.zip:
+        return False
+    xs = plan.spec.grid[keys[1]]
+    ys = plan.spec.grid[keys[0]]
+    table = np.full((len(ys), len(xs)), np.nan)
+    for i, y in enumerate(ys):
+        for j, x in enumerate(xs):
+            vals = [flatten(r)[METRIC] for r in records
+                    if r["values"][keys[0]] == y and r["values"][keys[1]] == x]
+            vals = [v for v in vals if v is not None]
+            if vals:
+                table[i, j] = np.mean(vals)
+    fig = _figure(figsize=(7, 5))
+    ax = fig.subplots()
+    im = ax.imshow(table, origin="lower", aspect="auto", cmap="viridis")
+    ax.set_xticks(range(len(xs)), [_label(x) for x in xs], rotation=30)
+    ax.set_yticks(range(len(ys)), [_label(y) for y in ys])
+    ax.set_xlabel(keys[1])
+    ax.set_ylabel(keys[0])
+    mid = np.nanmean(table) if np.isfinite(table).any() else 0.0
+    for i in range(len(ys)):
+        for j in range(len(xs)):
+            text = "diverged" if np.isnan(table[i, j]) else f"{table[i, j]:.3g}"
+            # dark text on the bright (high) end of viridis, light text on the dark end
+            color = "k" if np.isfinite(table[i, j]) and table[i, j] > mid else "w"
+            ax.text(j, i, text, ha="center", va="center", color=color, fontsize=8)
+    fig.colorbar(im, ax=ax, label="mean overall RMS error (rad)")
+    ax.set_title(f"{plan.spec.name}: {METRIC}")
+    fig.savefig(path, dpi=100)
+    return True
+
+
+def boxplots(plan: SweepPlan, records: list[dict], path: Path) -> bool:
+    """RMS error over the Monte Carlo samples of each group; False without samples."""
+    if plan.spec.monte_carlo.samples < 2:
+        return False
+    groups: dict[int, list[dict]] = {}
+    for rec in records:
+        groups.setdefault(rec["group"], []).append(rec)
+    data, labels = [], []
+    for _, recs in sorted(groups.items()):
+        vals = [flatten(r)[METRIC] for r in recs]
+        data.append([v for v in vals if v is not None])
+        labels.append(_group_label(recs[0]["values"]))
+    fig = _figure(figsize=(max(5, 1.2 * len(data)), 5))
+    ax = fig.subplots()
+    ax.boxplot(data, tick_labels=labels)
+    ax.tick_params(axis="x", rotation=30)
+    ax.set_ylabel("overall RMS error (rad)")
+    ax.set_title(f"{plan.spec.name}: {plan.spec.monte_carlo.samples} Monte Carlo samples "
+                 "per point")
+    ax.grid(True, alpha=0.3)
+    fig.savefig(path, dpi=100)
+    return True
+
+
+def overlays(plan: SweepPlan, records: list[dict], folder: Path, path: Path) -> bool:
+    """Tracking of every swept controller in one figure (3 axes, one per joint)."""
+    if not plan.controller_swept:
+        return False
+    fig = _figure(figsize=(8, 7))
+    axes = fig.subplots(3, 1, sharex=True)
+    drawn = False
+    for rec in records:
+        csv_path = folder / "timeseries" / f"{rec['run_id']}.csv"
+        if rec["sample"] != 0 or not csv_path.exists():
+            continue
+        data = np.genfromtxt(csv_path, delimiter=",", names=True)
+        for j, ax in enumerate(axes, start=1):
+            if not drawn:
+                ax.plot(data["t"], data[f"q_d{j}"], "k--", linewidth=1, label="q_d")
+            ax.plot(data["t"], data[f"q{j}"], linewidth=1, label=_group_label(rec["values"]))
+            ax.set_ylabel(f"joint {j}\nq (rad)")
+        drawn = True
+    if not drawn:
+        return False
+    axes[0].legend(fontsize="small")
+    axes[0].set_title(f"{plan.spec.name}: tracking by controller")
+    axes[-1].set_xlabel("t (s)")
+    fig.savefig(path, dpi=100)
+    return True
+
+
+def write_all(plan: SweepPlan, records: list[dict], folder: Path) -> list[Path]:
+    out = folder / "figures"
+    out.mkdir(exist_ok=True)
+    made = []
+    for name, draw in (("heatmap.png", lambda p: heatmap(plan, records, p)),
+                       ("boxplot.png", lambda p: boxplots(plan, records, p)),
+                       ("overlay.png", lambda p: overlays(plan, records, folder, p))):
+        if draw(out / name):
+            made.append(out / name)
+    return made

@@ -1,0 +1,54 @@
+"""The one place that decides how a closed loop runs: the compiled kernel or the Python loop.
+
+A controller says whether the kernel can run its law (``kernel_law()``, see
+:class:`pumactl.control.base.KernelLaw`); this module adds what the loop needs
+besides the law (RK4, numba installed) and the user's ``sim.engine``:
+
+- ``"kernel"``: the whole loop in :mod:`pumactl.sim.kernel`;
+- ``"python"``: :func:`pumactl.sim.loop.simulate`'s loop, the controller in Python
+  and the plant's RK4 period compiled (``plant_compiled``) unless
+  ``sim.engine: numpy`` asks for the pure numpy reference.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pumactl.plant import compiled as plant_compiled
+from pumactl.spec.errors import FieldError
+
+
+@dataclass(frozen=True)
+class Engine:
+    """How one loop runs."""
+
+    loop: str              # "kernel" or "python"
+    plant_compiled: bool   # the Python loop's RK4 step runs in numba
+
+
+def select(controller, settings) -> Engine:
+    """The engine for ``controller`` under ``settings`` (a :class:`SimSpec`).
+
+    Raises
+    ------
+    FieldError
+        ``sim.engine: numba`` for a loop the kernel cannot run, saying why.
+    """
+    numba = plant_compiled.available()
+    law = controller.kernel_law() if hasattr(controller, "kernel_law") else None
+    if settings.engine == "numpy":
+        return Engine("python", False)
+    if numba and settings.integrator == "rk4" and law is not None:
+        return Engine("kernel", True)
+    if settings.engine == "numba":
+        if not numba:
+            why = "numba is not installed (pip install numba)"
+        elif settings.integrator != "rk4":
+            why = f"the kernel integrates with rk4, not {settings.integrator}"
+        else:
+            why = (f"the {type(controller).__name__} law as configured has no kernel (the "
+                   "kernel runs the smc, boundary_layer, pd_gravity and computed_torque laws "
+                   "without lambda tuning)")
+        raise FieldError("sim.engine", f"numba was asked for, but {why}; use engine auto "
+                         "or numpy")
+    return Engine("python", numba and settings.integrator == "rk4")

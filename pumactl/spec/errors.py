@@ -1,0 +1,50 @@
+"""Exceptions that the CLI turns into one-line messages and exit codes.
+
+Errors are typed objects from where they are raised to where they are printed:
+a schema check raises :class:`FieldError` with its key, the loader prefixes the
+key path and adds the file, and the CLI prints :class:`ConfigError` as it is.
+"""
+
+from __future__ import annotations
+
+
+class PumactlError(Exception):
+    """An error the user can fix; the CLI prints it on one line, exit code 2."""
+
+
+class FieldError(Exception):
+    """A bad value found by a schema check, relative to the section that raised it.
+
+    Raised by ``__post_init__`` checks and plugin checks; the loader turns it into
+    a :class:`ConfigError` with the full key path and the file.
+
+    Parameters
+    ----------
+    key : str
+        Dotted key relative to the section being built (``""``: the section itself).
+    problem : str
+        What is wrong, with the offending value.
+    """
+
+    def __init__(self, key: str, problem: str) -> None:
+        super().__init__(f"{key}: {problem}" if key else problem)
+        self.key, self.problem = key, problem
+
+
+class ConfigError(PumactlError):
+    """A scenario file, or an override, that does not fit the schema.
+
+    Parameters
+    ----------
+    source : str
+        Where the value came from: a file path, or ``"<file> (--set key=value)"``.
+    key : str
+        Dotted key path, e.g. ``"controller.K"``; empty for the whole document.
+    problem : str
+        What is wrong, with the offending value.
+    """
+
+    def __init__(self, source: str, key: str, problem: str) -> None:
+        self.source, self.key, self.problem = source, key, problem
+        where = f"{source}: {key}" if key else source
+        super().__init__(f"{where}: {problem}")

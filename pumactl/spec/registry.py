@@ -1,0 +1,93 @@
+"""Plugins: what packages outside the core add to it, found through entry points.
+
+The core never imports a plugin. A plugin (the FPGA side, :mod:`hdl_gen`, is one)
+declares an entry point in the group ``pumactl.plugins`` that names a
+:class:`Plugin`; the core asks this registry, at the moment it needs them, for
+
+- the extra scenario sections (``hdl``), each a schema dataclass with defaults;
+- the controllers of a non-float ``controller.arithmetic`` (``fixed``);
+- cross-section checks that run after a scenario is built.
+
+This is how pytest and amaranth load their plugins. Tests and scripts can also
+:func:`register` a plugin object in-process.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from importlib.metadata import entry_points
+from typing import Any
+
+GROUP = "pumactl.plugins"
+
+
+@dataclass(frozen=True)
+class Plugin:
+    """What one plugin adds.
+
+    Attributes
+    ----------
+    name : str
+        Shown in messages, e.g. ``"hdl_gen"``.
+    sections : mapping of str to type
+        Top-level scenario keys and the schema dataclass of each (every field
+        with a default, so an absent section is its defaults).
+    arithmetics : mapping of str to callable
+        ``controller.arithmetic`` value -> factory. A factory is called as
+        ``factory(specs, *, model, tuner, sections)`` with the controller specs
+        of one batch, the controllers' model, the lambda tuner (or None) and the
+        batch's plugin sections, and returns a controller.
+    checks : sequence of callable
+        ``check(scenario)``, run after a scenario is built; raises
+        :class:`~pumactl.spec.errors.FieldError` naming the key.
+    """
+
+    name: str
+    sections: Mapping[str, type] = field(default_factory=dict)
+    arithmetics: Mapping[str, Callable[..., Any]] = field(default_factory=dict)
+    checks: tuple[Callable[[Any], None], ...] = ()
+
+
+_registered: list[Plugin] = []
+_loaded: list[Plugin] | None = None
+
+
+def register(plugin: Plugin) -> None:
+    """Add a plugin in-process (in addition to the installed entry points)."""
+    global _loaded
+    _registered.append(plugin)
+    _loaded = None
+
+
+def plugins() -> list[Plugin]:
+    """The installed plugins (entry points, loaded once) and the registered ones."""
+    global _loaded
+    if _loaded is None:
+        found = []
+        for ep in sorted(entry_points(group=GROUP), key=lambda e: e.name):
+            plugin = ep.load()
+            found.append(plugin() if callable(plugin) and not isinstance(plugin, Plugin)
+                         else plugin)
+        _loaded = found + _registered
+    return _loaded
+
+
+def sections() -> dict[str, type]:
+    """Every plugin section: top-level key -> schema dataclass."""
+    out: dict[str, type] = {}
+    for p in plugins():
+        out.update(p.sections)
+    return out
+
+
+def arithmetics() -> dict[str, Callable[..., Any]]:
+    """Every non-float arithmetic: name -> controller factory."""
+    out: dict[str, Callable[..., Any]] = {}
+    for p in plugins():
+        out.update(p.arithmetics)
+    return out
+
+
+def checks() -> list[Callable[[Any], None]]:
+    return [c for p in plugins() for c in p.checks]
