@@ -9,7 +9,7 @@ import sys
 import pytest
 import yaml
 
-from pumactl.io.runs import timeseries_header
+from pumactl.sim import timeseries_header
 
 from .conftest import CONFIGS, ROOT
 

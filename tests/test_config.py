@@ -11,6 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from pumactl import spec as config
+from pumactl.batch import limits
 from pumactl.spec import BoundaryLayerSpec, Scenario, StepSpec
 from pumactl.spec.errors import ConfigError
 from pumactl.spec.schema import describe_schema
@@ -63,7 +64,6 @@ def test_scalar_gain_broadcasts_and_list_is_per_joint(tmp_path):
     ("sim: {substeps: 0}", "sim.substeps", "at least 1"),
     ("sim: {substeps: 1.5}", "sim.substeps", "expected an integer"),
     ("controller: {rate: -1000}", "controller.rate", "must be positive"),
-    ("sim: {duration: 1.0e9}", "sim.duration", "MiB of time series"),
     ("controller: {rate: 1}\nsim: {duration: 0.5}", "controller.rate", "longer than"),
     ("disturbance: {type: band_limited_noise, sample_time: 0.00015}",
      "disturbance.sample_time", "whole multiple"),
@@ -89,6 +89,16 @@ def test_bad_values_name_the_file_key_and_problem(tmp_path, text, key, fragment)
     message = str(err)
     assert message.startswith(str(tmp_path / "s.yaml"))
     assert "\n" not in message
+
+
+def test_memory_budget_is_checked_before_a_run(tmp_path):
+    # Not a schema rule (it needs duration x rate): pumactl.batch.limits, which validate,
+    # run and sweep call before anything runs.
+    s = load_text(tmp_path, "sim: {duration: 1.0e9}")
+    with pytest.raises(ConfigError) as info:
+        limits.check(s, str(tmp_path / "s.yaml"))
+    assert info.value.key == "sim.duration" and "MiB of time series" in info.value.problem
+    assert str(info.value).startswith(str(tmp_path / "s.yaml")) and "\n" not in str(info.value)
 
 
 def test_malformed_yaml_and_missing_file(tmp_path):

@@ -6,6 +6,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from tests.conftest import CONFIGS
 
 
@@ -14,6 +16,7 @@ def pumactl(*args, cwd=None):
                           text=True, cwd=cwd)
 
 
+@pytest.mark.slow  # MyHDL conversion and GHDL
 def test_export_vhdl_writes_the_folder(tmp_path):
     out = tmp_path / "fpga"
     proc = pumactl("export-vhdl", str(CONFIGS / "fpga.yaml"), "--out", str(out),

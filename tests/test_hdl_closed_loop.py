@@ -12,6 +12,8 @@ from tests.conftest import CONFIGS
 NOISE = ["disturbance.type=band_limited_noise", "disturbance.sample_time=0.1",
          "disturbance.relative_amplitude=0.4", "disturbance.amplitude=37.2"]
 
+pytestmark = pytest.mark.slow  # 10 s closed loops in the numpy integer model
+
 
 @pytest.mark.parametrize("scenario", ["step", "step_noise"])
 def test_fixed_point_tracks_like_float(scenario):

@@ -16,7 +16,8 @@ from pumactl import spec as config
 from tests.conftest import CONFIGS, require_ghdl
 
 FPGA = CONFIGS / "fpga.yaml"
-pytestmark = pytest.mark.ghdl
+# GHDL on 10,000 vectors and the cocotb closed loop
+pytestmark = [pytest.mark.ghdl, pytest.mark.slow]
 
 
 @pytest.fixture(scope="module")

@@ -12,6 +12,8 @@ from hdl_gen.report import mult18_equivalents
 from pumactl import spec as config
 from tests.conftest import CONFIGS
 
+pytestmark = pytest.mark.slow  # Yosys synthesis
+
 
 def test_mult18_equivalents():
     assert mult18_equivalents(18, 18) == 1

@@ -11,6 +11,8 @@ from hdl_gen.verify import simulate_rtl
 from pumactl import spec as config
 from tests.conftest import CONFIGS
 
+pytestmark = pytest.mark.slow  # MyHDL simulates in pure Python: minutes
+
 
 def spec_for(*overrides):
     return from_scenario(config.load(CONFIGS / "fpga.yaml", list(overrides)))

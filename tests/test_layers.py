@@ -158,9 +158,15 @@ def test_every_package_is_listed_for_the_wheel():
                  ["tool"]["setuptools"]["packages"])
     found = {".".join(p.parent.relative_to(ROOT).parts)
              for top in ("pumactl", "hdl_gen") for p in (ROOT / top).rglob("__init__.py")}
-    found |= {"pumactl.configs" + "".join("." + part for part in d.relative_to(CONFIGS).parts)
-              for d in [CONFIGS, *[p for p in CONFIGS.iterdir() if p.is_dir()]]}
+    found.add("pumactl.configs")  # configs/, mapped by [tool.setuptools.package-dir]
     assert listed == found
+
+
+def test_the_wheel_packages_every_shipped_config():
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    globs = data["package-data"]["pumactl.configs"]
+    assert {p.relative_to(CONFIGS).as_posix() for g in globs for p in CONFIGS.glob(g)} == \
+        {p.relative_to(CONFIGS).as_posix() for p in CONFIGS.rglob("*.yaml")}
 
 
 def test_every_imported_package_is_declared():

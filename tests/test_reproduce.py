@@ -6,9 +6,12 @@ import csv
 import subprocess
 import sys
 
+import pytest
+
 from .conftest import ROOT
 
 
+@pytest.mark.slow  # four sweeps in subprocesses
 def test_quick_reproduction(tmp_path):
     out = tmp_path / "rep"
     res = subprocess.run([sys.executable, "-m", "pumactl", "reproduce", "--quick", "--out",

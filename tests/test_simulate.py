@@ -19,6 +19,7 @@ def run(path=None, **sections):
     return runner.run_scenario(config.from_dict(data))
 
 
+@pytest.mark.slow  # solve_ivp at rtol 1e-10
 @pytest.mark.parametrize("name", ["step.yaml", "step_noise.yaml"])
 def test_rk4_agrees_with_solve_ivp(name):
     # The full 10 s scenarios; solve_ivp (DOP853, rtol 1e-10, atol 1e-12)

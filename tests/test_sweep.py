@@ -112,6 +112,7 @@ def test_process_pool_and_serial_give_the_same_summary(tmp_path):
     assert (a.folder / "aggregate.json").read_bytes() == (b.folder / "aggregate.json").read_bytes()
 
 
+@pytest.mark.slow  # starts Dask clusters
 def test_dask_gives_the_same_summary_as_the_process_pool(tmp_path):
     distributed = pytest.importorskip("distributed")
     plan = sweep.load(write_spec(tmp_path, SMALL))

@@ -43,7 +43,7 @@ def _output_folder(out: Path | None, kind: str, name: str = "") -> Path:
     PumactlError
         If the folder exists and is not empty (nothing is overwritten or deleted).
     """
-    from pumactl.io.runs import files
+    from pumactl.io import files
 
     if out is not None:
         return files.claim_folder(out)
@@ -102,8 +102,8 @@ def run(
     from pumactl import spec as config_mod
     from pumactl.app import report
     from pumactl.batch import limits, runner
-    from pumactl.io.runs import files
-    from pumactl.io.runs import runs as io
+    from pumactl.io import files
+    from pumactl.io import runs as io
 
     try:
         config = _config_path(config)
@@ -379,7 +379,7 @@ def configs_copy(
                                          metavar="DIR")],
 ) -> None:
     """Copy every shipped config into DIR, keeping the folders (sweeps find their bases)."""
-    from pumactl.io.runs import files
+    from pumactl.io import files
     from pumactl.spec import shipped
 
     try:

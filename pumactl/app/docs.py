@@ -29,7 +29,7 @@ def schema_reference(cls: type, title: str, source: str, intro: list[str]) -> st
 def config_reference() -> str:
     return schema_reference(
         Scenario, "Scenario configuration reference",
-        "pumactl/spec/scenario.py` and the plugin sections (`hdl`: `hdl_gen/spec.py", [
+        "pumactl/spec/scenario.py` and, for the plugin sections, `hdl_gen/spec.py", [
         "Every key is optional. Joint values take a scalar (applied to all three",
         "joints) or a list of three. Unknown keys are rejected. `[variant]` marks keys",
         "that exist only for that `type` of the section. Units are SI."])

@@ -298,7 +298,7 @@ def _arithmetic(value: Any) -> str | None:
     return None
 
 
-_arithmetic.json = {}  # the choices depend on the installed plugins
+_arithmetic.choices = arithmetics  # known only once the plugins are loaded
 
 
 def _estimator_names(value: Any) -> str | None:

@@ -317,8 +317,6 @@ def describe_schema(cls: type, prefix: str = "") -> list[tuple[str, str, str, st
     """
     rows = []
     hints = typing.get_type_hints(cls)
-    for key, section_cls in extension_sections(cls).items():
-        rows.extend(describe_schema(section_cls, _join(prefix, key)))
     for f in sorted((f for f in dataclasses.fields(cls) if f.name != "extensions"),
                     key=lambda f: f.name != "type"):
         key = _join(prefix, _yaml_key(f))
@@ -350,7 +348,11 @@ def describe_schema(cls: type, prefix: str = "") -> list[tuple[str, str, str, st
             default = f.default_factory()
         else:
             default = "(required)"
-        rows.append((key, _type_name(tp), json.dumps(to_plain(default)), f.metadata.get("doc", "")))
+        choices = getattr(f.metadata.get("check"), "choices", None)
+        type_name = " | ".join(choices()) if choices else _type_name(tp)
+        rows.append((key, type_name, json.dumps(to_plain(default)), f.metadata.get("doc", "")))
+    for key, section_cls in extension_sections(cls).items():  # plugin sections last
+        rows.extend(describe_schema(section_cls, _join(prefix, key)))
     return rows
 
 
@@ -412,6 +414,12 @@ def json_schema(cls: type, title: str = "") -> dict:
     return out
 
 
+def _choices_schema(check: Check | None) -> dict | None:
+    """A check with ``choices`` (values known only at run time, e.g. from plugins)."""
+    choices = getattr(check, "choices", None)
+    return {"enum": list(choices())} if choices else None
+
+
 def _number_schema(check: Check | None) -> dict:
     return {"type": "number", **getattr(check, "json", {})}
 
@@ -422,7 +430,8 @@ def _object_schema(cls: type) -> dict:
     for f in dataclasses.fields(cls):
         if f.name == "extensions":
             continue
-        prop = _type_schema(hints[f.name], f.metadata.get("check"))
+        prop = (_choices_schema(f.metadata.get("check"))
+                or _type_schema(hints[f.name], f.metadata.get("check")))
         doc = f.metadata.get("doc")
         if doc:
             prop["description"] = doc
