@@ -25,6 +25,7 @@ from pathlib import Path
 
 from hdl_gen import synth
 from pumactl.batch.executors import Failed, run_calls
+from pumactl.io import files
 from pumactl.io.tables import write_dict_rows
 
 # The paper's disturbance on top of the config's step (configs/step_noise.yaml)
@@ -163,7 +164,7 @@ def run(config: str, out: Path, *, quick: bool = False, budget: float = 0.05,
     from hdl_gen import explore_report
 
     explore_report.figures(rows, out / "figures")
-    (out / "explore.md").write_text(explore_report.markdown(result))
+    files.write_text(out / "explore.md", explore_report.markdown(result))
     return result
 
 

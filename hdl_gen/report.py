@@ -14,6 +14,7 @@ from pathlib import Path
 
 from hdl_gen import synth, timing
 from hdl_gen.top import ENTITY
+from pumactl.io import files
 
 
 def mult18_equivalents(a_bits: int, b_bits: int) -> int:
@@ -57,8 +58,8 @@ def build(folder: Path, *, run_synthesis: bool = True, run_ecp5: bool = True,
     if run_synthesis and manifest["formats"]["estimators"]:
         progress("synthesising the SMC-only datapath too, for the like-for-like paper row")
         report["smc_only"] = smc_only_row(folder)
-    (folder / "report.json").write_text(json.dumps(report, indent=2) + "\n")
-    (folder / "report.md").write_text(markdown(report))
+    files.write_text(folder / "report.json", json.dumps(report, indent=2) + "\n")
+    files.write_text(folder / "report.md", markdown(report))
     return report
 
 

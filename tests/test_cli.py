@@ -145,3 +145,41 @@ def test_version_and_help():
 def test_console_script_is_installed():
     res = subprocess.run(["pumactl", "--version"], capture_output=True, text=True, check=False)
     assert res.returncode == 0
+
+
+def test_validate_a_sweep_spec_prints_runs_batches_and_memory(tmp_path):
+    res = pumactl("validate", CONFIGS / "paper" / "fig5.yaml")
+    assert res.returncode == 0, res.stderr
+    assert "ok, sweep 'fig5': 7 runs" in res.stdout
+    assert "batches" in res.stdout and "MiB" in res.stdout
+    bad = tmp_path / "sweep.yaml"
+    bad.write_text(f"base: {CONFIGS / 'step.yaml'}\ngrid: {{controller.K: [10, -1]}}\n")
+    res = pumactl("validate", bad)
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+    assert "run 1: controller.K=-1" in res.stderr and "must be positive" in res.stderr
+
+
+def test_configs_lists_and_copies_editable_configs_that_run(tmp_path):
+    res = pumactl("configs")
+    assert res.returncode == 0 and "step_noise.yaml" in res.stdout
+    assert "paper/fig5.yaml" in res.stdout
+    dest = tmp_path / "mine"
+    res = pumactl("configs", "copy", dest)
+    assert res.returncode == 0, res.stderr
+    copied = sorted(p.relative_to(dest).as_posix() for p in dest.rglob("*.yaml"))
+    assert copied == sorted(p.relative_to(CONFIGS).as_posix() for p in CONFIGS.rglob("*.yaml"))
+    (dest / "step.yaml").write_text((dest / "step.yaml").read_text() + "seed: 5\n")
+    res = pumactl("run", dest / "step.yaml", "--out", tmp_path / "r", "--set",
+                  "sim.duration=0.2", "--no-plots", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    res = pumactl("validate", dest / "sweeps" / "ci.yaml", cwd=tmp_path)  # base found beside it
+    assert res.returncode == 0, res.stderr
+    res = pumactl("configs", "copy", dest)  # a folder with content is refused
+    assert res.returncode == 2 and "not empty" in res.stderr
+
+
+def test_a_shipped_config_is_found_from_any_folder(tmp_path):
+    res = pumactl("validate", "configs/step_noise.yaml", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    res = pumactl("validate", "step_noise.yaml", cwd=tmp_path)  # no configs/ prefix: not replaced
+    assert res.returncode == 2 and "no such file" in res.stderr

@@ -42,3 +42,18 @@ def test_bad_word_length_is_one_line_and_writes_nothing(tmp_path):
 def test_hdl_report_on_a_non_export_folder(tmp_path):
     proc = pumactl("hdl-report", str(tmp_path))
     assert proc.returncode == 2 and "not an export folder" in proc.stderr
+
+
+def test_export_never_replaces_a_folder_with_content(tmp_path):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("a user's file")
+    proc = pumactl("export-vhdl", "--out", str(out), "--no-synth")
+    assert proc.returncode == 2 and "not empty" in proc.stderr
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]
+
+
+def test_export_default_config_is_found_from_any_folder(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "pumactl", "validate", "configs/fpga.yaml"],
+                          cwd=tmp_path, capture_output=True, text=True, check=False)
+    assert proc.returncode == 0 and "FPGA datapath: ok" in proc.stdout, proc.stderr

@@ -35,14 +35,15 @@ def names() -> list[str]:
 
 
 def resolve(config: str | Path) -> Path:
-    """``config`` as given when that file exists, else the shipped config of that name
-    (so ``configs/fpga.yaml`` works from a checkout and from anywhere after an install)."""
+    """``config`` as given when that file exists; else, for a relative ``configs/NAME``
+    that names a shipped config, that shipped file. So ``pumactl run
+    configs/step_noise.yaml`` works in a checkout and from any folder after an install,
+    and a path without the ``configs/`` prefix is never silently replaced."""
     given = Path(config)
-    if given.exists():
+    if given.exists() or given.is_absolute():
         return given
-    text = given.as_posix()
-    for prefix in ("configs/", "./configs/"):
-        if text.startswith(prefix):
-            text = text[len(prefix):]
-    candidate = path(text)
+    parts = given.parts[1:] if given.parts[:1] == (".",) else given.parts
+    if len(parts) < 2 or parts[0] != "configs":
+        return given
+    candidate = path("/".join(parts[1:]))
     return candidate if candidate.is_file() else given

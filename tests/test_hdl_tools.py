@@ -1,0 +1,52 @@
+"""Tool discovery (hdl_gen/tools.py): environment overrides, the PATH, version checks."""
+
+from __future__ import annotations
+
+import pytest
+
+from hdl_gen import tools
+
+
+@pytest.fixture(autouse=True)
+def _fresh_lookup():
+    tools.find.cache_clear()
+    yield
+    tools.find.cache_clear()
+
+
+def _fake(tmp_path, name: str, version: str):
+    path = tmp_path / name
+    path.write_text(f"#!/bin/sh\necho '{version}'\n")
+    path.chmod(0o755)
+    return path
+
+
+def test_the_environment_override_wins_and_its_version_is_read(tmp_path, monkeypatch):
+    fake = _fake(tmp_path, "my-yosys", "Yosys 0.55 (git sha1 1234)")
+    monkeypatch.setenv("PUMACTL_YOSYS", str(fake))
+    tool = tools.find("yosys")
+    assert tool.found and tool.command == [str(fake)] and "0.55" in tool.version
+
+
+def test_too_old_a_version_counts_as_missing_with_the_reason(tmp_path, monkeypatch):
+    monkeypatch.setenv("PUMACTL_GHDL", str(_fake(tmp_path, "ghdl", "GHDL 1.0.0 (tarball)")))
+    tool = tools.find("ghdl")
+    assert not tool.found and "older than 2.0" in tool.reason
+
+
+def test_an_empty_override_disables_and_a_bad_one_is_named(tmp_path, monkeypatch):
+    monkeypatch.setenv("PUMACTL_NEXTPNR", "")
+    assert "disabled" in tools.find("nextpnr-ecp5").reason
+    tools.find.cache_clear()
+    monkeypatch.setenv("PUMACTL_NEXTPNR", str(tmp_path / "nowhere"))
+    tool = tools.find("nextpnr-ecp5")
+    assert not tool.found and "is not a command" in tool.reason
+
+
+def test_without_override_the_path_is_searched(tmp_path, monkeypatch):
+    monkeypatch.delenv("PUMACTL_GHDL", raising=False)
+    monkeypatch.setenv("PATH", str(tmp_path))
+    assert "not installed" in tools.find("ghdl").reason
+    tools.find.cache_clear()
+    _fake(tmp_path, "ghdl", "GHDL 3.0.0 (Debian)")
+    assert tools.find("ghdl").command == [str(tmp_path / "ghdl")]
