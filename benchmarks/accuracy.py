@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -29,7 +30,7 @@ def main() -> None:
     args = parser.parse_args()
     rows = []
     for path in args.configs:
-        data = config.read_yaml(config.Path(path))
+        data = config.read_yaml(Path(path))
         fixed = config.from_dict(data, path)
         data.setdefault("sim", {})["integrator"] = "solve_ivp"
         reference = config.from_dict(data, path)

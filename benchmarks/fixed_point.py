@@ -23,7 +23,7 @@ FPGA = Path(__file__).resolve().parents[1] / "configs" / "fpga.yaml"
 
 def per_step_us(overrides: list[str], n: int, steps: int) -> float:
     sc = config.load(FPGA, overrides)
-    ctrl = controllers.make(sc.controller, Puma560(), hdl=sc.hdl)
+    ctrl = controllers.make(sc.controller, Puma560(), sections=sc.extensions)
     ctrl.reset(n)
     rng = np.random.default_rng(0)
     q = rng.uniform(-1, 1, (n, 3))

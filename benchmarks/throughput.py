@@ -22,6 +22,7 @@ import resource
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 CASES = ["single", "1", "100", "1000", "10000"]
 CHUNK = 1000  # larger batches run in chunks of this many, as a sweep would
@@ -30,7 +31,7 @@ CHUNK = 1000  # larger batches run in chunks of this many, as a sweep would
 def scenarios(n: int, duration: float, engine: str = "auto"):
     from pumactl import spec as config
 
-    base = config.read_yaml(config.Path("configs/step_noise.yaml"))
+    base = config.read_yaml(Path("configs/step_noise.yaml"))
     base["sim"] = {"duration": duration, "engine": engine}
     return [config.from_dict({**base, "seed": i}) for i in range(n)]
 

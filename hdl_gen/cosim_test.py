@@ -66,7 +66,7 @@ async def closed_loop(dut):
     wall = time.perf_counter() - started
     hw_tau = np.array(hardware.hw_tau)
     # The integer model's own closed loop, from a fresh controller: its torque codes
-    fresh = controllers.make(scenario.controller, setup.model, hdl=scenario.hdl)
+    fresh = controllers.make(scenario.controller, setup.model, sections=scenario.extensions)
     alone = simulate(setup.plant, fresh, setup.reference, setup.disturbance, setup.settings,
                      setup.q0, setup.qd0, setup.torque_limit)
     tau_fmt = model.spec.formats["tau"]

@@ -95,7 +95,7 @@ def make(specs: ControllerSpec | Sequence[ControllerSpec], model: Puma560,
 
 def _tuner(specs) -> LambdaTuner | None:
     """The lambda tuner of a batch (enabled for all members or none), or None."""
-    first = specs[0].tuning  # shared by the batch: see structure_key
+    first = specs[0].tuning  # its settings are shared by the batch (only the clamps are per run)
     if not first.enabled:
         return None
     return LambdaTuner(lambda0=np.array([s.lambda_ for s in specs]),
