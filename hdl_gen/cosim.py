@@ -2,7 +2,7 @@
 
 :func:`run_cosim` converts the design, builds it in GHDL through
 ``cocotb_tools.runner`` and runs :mod:`hdl_gen.cosim_test`. That test calls
-:func:`pumactl.simulate.simulate` itself, with a controller whose ``step``
+:func:`pumactl.sim.simulate` itself, with a controller whose ``step``
 drives the DUT's ports (start, wait for valid, read tau): the loop, plant,
 reference and disturbance are exactly those of ``pumactl run``. The integer
 model runs beside it on the same inputs, and every torque code is compared;
@@ -66,7 +66,7 @@ def run_cosim(config: str | Path, overrides: list[str], periods: int, folder: Pa
 
 
 class HardwareController:
-    """A :class:`~pumactl.controllers.base.Controller` whose torques come from the DUT.
+    """A :class:`~pumactl.control.base.Controller` whose torques come from the DUT.
 
     ``sample`` is a blocking function (made by ``cocotb.task.resume``) that
     applies input codes, pulses start and returns the tau codes at valid.

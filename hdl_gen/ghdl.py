@@ -161,6 +161,7 @@ def run_testbench(folder: Path, entity: str, sources: list[str], testbench: str,
     ghdl = ghdl_path()
     if ghdl is None:
         return GhdlResult(False, reason=f"GHDL not found: {INSTALL_HINT}")
+    folder = Path(folder).resolve()  # GHDL runs in folder: a relative --workdir would nest
     work = folder / "ghdl-work"
     work.mkdir(exist_ok=True)
     common = ["--std=08", f"--workdir={work}"]

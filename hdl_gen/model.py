@@ -3,7 +3,7 @@
 :class:`NumpyOps` runs :func:`hdl_gen.datapath.joint_datapath` on arrays of
 shape (N, 3) (a batch of runs, the three joints side by side), with exactly the
 rounding and saturation the RTL implements. :class:`FixedPointController`
-wraps it in the :class:`pumactl.controllers.base.Controller` protocol, so
+wraps it in the :class:`pumactl.control.base.Controller` protocol, so
 ``simulate()`` closes the loop with the plant; ``controller.arithmetic: fixed``
 selects it.
 
@@ -175,7 +175,7 @@ class IntegerDatapath:
 
 
 class FixedPointController:
-    """The integer datapath as a :class:`~pumactl.controllers.base.Controller`.
+    """The integer datapath as a :class:`~pumactl.control.base.Controller`.
 
     Inputs are quantised to their formats (round half up, saturate; counted as
     ``<name>.in``), the datapath runs on the codes, and the torque code is

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from tests.conftest import CONFIGS
+from tests.conftest import CONFIGS, require_ghdl
 
 
 def pumactl(*args, cwd=None):
@@ -28,6 +28,18 @@ def test_export_vhdl_writes_the_folder(tmp_path):
     assert (out / "report.md").exists() and not list(tmp_path.glob(".tmp-*"))
     again = pumactl("hdl-report", str(out), "--no-synth")
     assert again.returncode == 0, again.stderr
+
+
+@pytest.mark.slow  # MyHDL conversion and GHDL
+def test_export_with_a_relative_out_is_checked_in_ghdl(tmp_path):
+    # The default config and a relative --out, from an unrelated folder: the GHDL check
+    # runs inside the staged folder and must not lose its relative work directory.
+    require_ghdl()
+    proc = pumactl("export-vhdl", "--out", "rel/fpga", "--set", "controller.estimators=[]",
+                   "--vectors", "50", "--no-synth", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "GHDL: 50 vectors, bit-exact" in proc.stdout, proc.stdout[-800:]
+    assert (tmp_path / "rel" / "fpga" / "manifest.json").exists()
 
 
 def test_bad_word_length_is_one_line_and_writes_nothing(tmp_path):

@@ -1,4 +1,4 @@
-"""Tracking, effort and chattering metrics from a :class:`~pumactl.simulate.SimResult`.
+"""Tracking, effort and chattering metrics from a :class:`~pumactl.sim.SimResult`.
 
 The definitions live in :data:`pumactl.spec.metrics.DEFINITIONS` and nowhere
 else; the docs and ``metrics.json`` quote them. This module computes them.

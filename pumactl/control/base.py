@@ -36,7 +36,7 @@ class KernelLaw(NamedTuple):
 
 
 class Controller(Protocol):
-    """What :func:`pumactl.simulate.simulate` needs from a controller."""
+    """What :func:`pumactl.sim.simulate` needs from a controller."""
 
     rate: float  # sample rate, Hz
 

@@ -111,7 +111,8 @@ def staged_folder(final: Path) -> Iterator[Path]:
     empty folder there is replaced.
     """
     final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = final.parent / f".tmp-{final.name}-{uuid.uuid4().hex[:8]}"
+    # absolute, so that tools run inside it (GHDL, Yosys) see the same path as we do
+    tmp = final.parent.resolve() / f".tmp-{final.name}-{uuid.uuid4().hex[:8]}"
     tmp.mkdir()
     try:
         yield tmp

@@ -43,7 +43,8 @@ from pumactl.spec.scenario import (
 from pumactl.spec.sweep import MonteCarloSpec, SweepSpec
 from pumactl.spec.yamlio import apply_override, parse_override, read_yaml, yaml_load
 
-SCHEMAS = {"scenario": (Scenario, "pumactl scenario"), "sweep": (SweepSpec, "pumactl sweep spec")}
+SCHEMAS = {"scenario": (Scenario, "pumactl scenario"),
+           "sweep": (SweepSpec, "pumactl sweep spec")}
 
 
 def json_schema(kind: str = "scenario") -> dict:

@@ -14,6 +14,7 @@ This is how pytest and amaranth load their plugins. Tests and scripts can also
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
@@ -66,7 +67,12 @@ def plugins() -> list[Plugin]:
     if _loaded is None:
         found = []
         for ep in sorted(entry_points(group=GROUP), key=lambda e: e.name):
-            plugin = ep.load()
+            try:
+                plugin = ep.load()
+            except Exception as err:  # noqa: BLE001 - a broken plugin must not break the core
+                warnings.warn(f"pumactl plugin {ep.name!r} ({ep.value}) failed to load and is "
+                              f"ignored: {type(err).__name__}: {err}", stacklevel=2)
+                continue
             found.append(plugin() if callable(plugin) and not isinstance(plugin, Plugin)
                          else plugin)
         _loaded = found + _registered

@@ -1,6 +1,6 @@
 """A small typed-schema loader: plain YAML data -> frozen dataclasses.
 
-The scenario schema (:mod:`pumactl.config`) is written as frozen dataclasses
+The scenario schema (:mod:`pumactl.spec.scenario`) is written as frozen dataclasses
 whose type hints say what each key accepts. This module walks such a class and
 a nested ``dict`` together and either builds the instance or raises
 :class:`~pumactl.errors.ConfigError` naming the key path and the problem.
