@@ -183,3 +183,17 @@ def test_a_shipped_config_is_found_from_any_folder(tmp_path):
     assert res.returncode == 0, res.stderr
     res = pumactl("validate", "step_noise.yaml", cwd=tmp_path)  # no configs/ prefix: not replaced
     assert res.returncode == 2 and "no such file" in res.stderr
+
+
+def test_a_sweep_name_cannot_write_outside_the_output_root(tmp_path):
+    # issue 11's report: the sweep folder was built from the raw name
+    spec = tmp_path / "s.yaml"
+    spec.write_text(f'name: "../../../../../../escaped"\nbase: {CONFIGS / "step.yaml"}\n'
+                    "set: {sim.duration: 0.05}\n")
+    work = tmp_path / "work"
+    work.mkdir()
+    res = pumactl("sweep", spec, "--executor", "serial", "--no-plots", "--no-progress", cwd=work)
+    assert res.returncode == 0, res.stderr
+    (folder,) = (work / "results" / "sweeps").iterdir()
+    assert folder.name.endswith("-escaped") and (folder / "summary.csv").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.yaml", "work"]

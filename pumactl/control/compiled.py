@@ -20,27 +20,31 @@ PARAMETERS = ("lambda", "K", "A", "inv_phi", "Kp", "Kd")
 
 if numba is not None:
 
-    @njit(cache=True, error_model="numpy")
-    def law_step(law, qm, vm, rq, rqd, rqdd, lam, K, A, inv_phi, Kp, Kd, mk, mj, mw,
-                 phi, out, buf3, tau, s):
-        """tau (3,) and s (3,) of one member at one sample, for law id ``law``.
+    # inlined into the closed loop (numba IR level), as the laws were when the loop
+    # spelled them out: no call and no array views per sample
+    @njit(cache=True, error_model="numpy", inline="always")
+    def law_step(law, qm, vm, rq, rqd, rqdd, k, r, lam, K, A, inv_phi, Kp, Kd, i,
+                 mk, mj, mw, phi, out, buf3, tau, s):
+        """tau (3,) and s (3,) of member ``i`` at sample ``k``, for law id ``law``.
 
-        ``qm``, ``vm`` are the measured state; ``rq``, ``rqd``, ``rqdd`` the reference
-        at this sample; the gains are this member's (3,) rows; ``mk, mj, mw`` the
-        controller model's sparse coefficients; ``phi``, ``out``, ``buf3`` scratch.
+        ``qm``, ``vm`` are the measured state; ``rq[k, r]``, ``rqd[k, r]``, ``rqdd[k, r]``
+        the reference at this sample; the gains are rows ``i`` of (N, 3) arrays;
+        ``mk, mj, mw`` the controller model's sparse coefficients; ``phi``, ``out``,
+        ``buf3`` scratch. Indices, not row views, are passed: a view per argument and
+        sample costs a measurable share of a 10 us run-step.
         """
         e = buf3[0]
         ed = buf3[1]
         for j in range(3):
-            e[j] = qm[j] - rq[j]
-            ed[j] = vm[j] - rqd[j]
+            e[j] = qm[j] - rq[k, r, j]
+            ed[j] = vm[j] - rqd[k, r, j]
         if law <= 1:  # smc, boundary layer (SlidingModeController, BoundaryLayerSMC)
             qdr = buf3[2]
             qddr = buf3[3]
             for j in range(3):
-                s[j] = ed[j] + lam[j] * e[j]
-                qdr[j] = rqd[j] - lam[j] * e[j]
-                qddr[j] = rqdd[j] - lam[j] * ed[j]
+                s[j] = ed[j] + lam[i, j] * e[j]
+                qdr[j] = rqd[k, r, j] - lam[i, j] * e[j]
+                qddr[j] = rqdd[k, r, j] - lam[i, j] * ed[j]
             terms(qm, mk, mj, mw, phi, out)
             cv = buf3[4]
             christoffel_apply(out, qdr, vm, cv)
@@ -48,26 +52,26 @@ if numba is not None:
                 if law == 0:
                     sw = 1.0 if s[j] > 0 else (-1.0 if s[j] < 0 else 0.0)
                 else:
-                    sw = min(1.0, max(-1.0, s[j] * inv_phi[j]))
+                    sw = min(1.0, max(-1.0, s[j] * inv_phi[i, j]))
                 tau[j] = (out[3 * j] * qddr[0] + out[3 * j + 1] * qddr[1]
                           + out[3 * j + 2] * qddr[2] + cv[j] + out[36 + j]
-                          - A[j] * s[j] - K[j] * sw)
+                          - A[i, j] * s[j] - K[i, j] * sw)
         elif law == 2:  # pd plus gravity (PDGravity)
             terms(qm, mk, mj, mw, phi, out)
             for j in range(3):
-                tau[j] = out[36 + j] - Kp[j] * e[j] - Kd[j] * ed[j]
-                s[j] = ed[j] + (Kp[j] / Kd[j]) * e[j]
+                tau[j] = out[36 + j] - Kp[i, j] * e[j] - Kd[i, j] * ed[j]
+                s[j] = ed[j] + (Kp[i, j] / Kd[i, j]) * e[j]
         else:  # computed torque (ComputedTorque)
             terms(qm, mk, mj, mw, phi, out)
             acc = buf3[2]
             cv = buf3[4]
             for j in range(3):
-                acc[j] = rqdd[j] - Kd[j] * ed[j] - Kp[j] * e[j]
+                acc[j] = rqdd[k, r, j] - Kd[i, j] * ed[j] - Kp[i, j] * e[j]
             christoffel_apply(out, vm, vm, cv)
             for j in range(3):
                 tau[j] = (out[3 * j] * acc[0] + out[3 * j + 1] * acc[1]
                           + out[3 * j + 2] * acc[2] + cv[j] + out[36 + j])
-                s[j] = ed[j] + (Kp[j] / Kd[j]) * e[j]
+                s[j] = ed[j] + (Kp[i, j] / Kd[i, j]) * e[j]
 
     @njit(cache=True, error_model="numpy")
     def fuzzy_estimate(theta, q, x, s, q_low, q_inv, q_sets, x_low, x_inv, n_sets, gain_dt,

@@ -31,9 +31,15 @@ def utc_stamp() -> str:
     return _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
 
 
+# A folder name stays well under the 255 bytes of common file systems, with room for
+# the time stamp and a -N suffix.
+MAX_NAME = 100
+
+
 def safe_name(name: str) -> str:
-    """``name`` reduced to letters, digits, ``_ . -`` (no separators, no leading dot)."""
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._") or "run"
+    """``name`` reduced to letters, digits, ``_ . -`` (no separator, no leading dot, so
+    it can never leave the folder it is joined to), at most :data:`MAX_NAME` characters."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._")[:MAX_NAME].rstrip("._") or "run"
 
 
 def is_empty_or_missing(folder: Path) -> bool:

@@ -47,7 +47,7 @@ def sparse(W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 if numba is not None:
 
-    @njit(cache=True, error_model="numpy")
+    @njit(cache=True, error_model="numpy", inline="always")
     def terms(q, kk, jj, w, phi, out):
         """out[0:9] = M (row-major), out[9:36] = Gamma_ijk for j <= k, out[36:39] = G."""
         # sin and cos of q2 + q3 and 2 q2 + q3 by the addition theorems: 4 trig
@@ -77,7 +77,7 @@ if numba is not None:
         out[6] = out[2]
         out[7] = out[5]
 
-    @njit(cache=True, error_model="numpy")
+    @njit(cache=True, error_model="numpy", inline="always")
     def christoffel_apply(out, v, qd, res):
         """res_i = sum_jk Gamma_ijk v_j qd_k, using Gamma_ijk = Gamma_ikj (6 terms, not 9)."""
         p00, p11, p22 = v[0] * qd[0], v[1] * qd[1], v[2] * qd[2]
@@ -89,7 +89,7 @@ if numba is not None:
             res[i] = (out[g] * p00 + out[g + 4] * p11 + out[g + 8] * p22
                       + out[g + 1] * p01 + out[g + 2] * p02 + out[g + 5] * p12)
 
-    @njit(cache=True, error_model="numpy")
+    @njit(cache=True, error_model="numpy", inline="always")
     def _solve3(m, b, x):
         """Cramer's rule on a row-major 3x3 m (first 9 entries of ``m``)."""
         a00 = m[4] * m[8] - m[5] * m[7]
@@ -106,7 +106,7 @@ if numba is not None:
         x[1] = (a10 * b[0] + a11 * b[1] + a12 * b[2]) * inv
         x[2] = (a20 * b[0] + a21 * b[1] + a22 * b[2]) * inv
 
-    @njit(cache=True, error_model="numpy")
+    @njit(cache=True, error_model="numpy", inline="always")
     def _coriolis_vector(out, v, h):
         """h_i = sum_jk Gamma_ijk v_j v_k, using Gamma_ijk = Gamma_ikj (6 terms, not 9)."""
         vv00, vv11, vv22 = v[0] * v[0], v[1] * v[1], v[2] * v[2]
@@ -116,7 +116,7 @@ if numba is not None:
             h[i] = (out[g] * vv00 + out[g + 4] * vv11 + out[g + 8] * vv22
                     + out[g + 1] * vv01 + out[g + 2] * vv02 + out[g + 5] * vv12)
 
-    @njit(cache=True, error_model="numpy")
+    @njit(cache=True, error_model="numpy", inline="always")
     def _accel(q, v, tau, kk, jj, w, visc, coul, cvel, friction, phi, out, h, rhs, a):
         terms(q, kk, jj, w, phi, out)
         _coriolis_vector(out, v, h)

@@ -97,8 +97,8 @@ if numba is not None:
                     for j in range(3):
                         vm[j] = v[j]
                 # --- the control law: pumactl.control.compiled, as the class declared
-                law_step(law, qm, vm, rq[k, ri], rqd[k, ri], rqdd[k, ri], lam[i], K[i], A[i],
-                         inv_phi[i], Kp[i], Kd[i], mk, mj, mwi, phi, out, buf3, tau, s)
+                law_step(law, qm, vm, rq, rqd, rqdd, k, ri, lam, K, A, inv_phi, Kp, Kd, i,
+                         mk, mj, mwi, phi, out, buf3, tau, s)
                 if has_limit:
                     for j in range(3):
                         tau[j] = min(limit[i, j], max(-limit[i, j], tau[j]))
