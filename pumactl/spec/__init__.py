@@ -10,6 +10,8 @@ Public API (what the other layers and plugins use)::
     SweepSpec                  the sweep spec schema (pumactl.spec.sweep)
     ConfigError, FieldError, PumactlError
     registry                   plugins: extra sections and arithmetics
+    schema.option, section, positive, nonnegative, at_least
+                               what a plugin declares its section with (hdl_gen/spec.py)
 """
 
 from pumactl.spec import registry
