@@ -7,15 +7,14 @@ other section (unknown keys, types, checks, one-line errors).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, Literal
 
 from pumactl.spec import FieldError
-from pumactl.spec.schema import at_least, nonnegative, option, positive, section
+from pumactl.spec.schema import Schema, at_least, nonnegative, option, positive, schema, section
 
 
-@dataclass(frozen=True)
-class HdlRanges:
+@schema
+class HdlRanges(Schema):
     """Bounds of the datapath's signals (symmetric, |x| <= bound); formats derive from them."""
 
     q: float = option(4.0, check=positive, doc="q, q_d and e = q - q_d, rad")
@@ -30,8 +29,8 @@ class HdlRanges:
                           doc="Gamma dt s and Gamma dt s eps (one adaptation step), N m")
 
 
-@dataclass(frozen=True)
-class HdlGainRanges:
+@schema
+class HdlGainRanges(Schema):
     """Bounds of the runtime gain registers (what the write port can set)."""
 
     lambda_: float = option(64.0, check=positive, doc="lambda, 1/s")
@@ -46,8 +45,8 @@ def _widths(value: Any) -> str | None:
     return f"word lengths must be whole numbers from 2 to 31, got {bad}" if bad else None
 
 
-@dataclass(frozen=True)
-class HdlSpec:
+@schema
+class HdlSpec(Schema):
     """Fixed-point formats and architecture of the exported controller (``hdl_gen``)."""
 
     word_length: int = option(18, check=at_least(4),

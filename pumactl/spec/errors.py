@@ -12,11 +12,13 @@ class PumactlError(Exception):
     """An error the user can fix; the CLI prints it on one line, exit code 2."""
 
 
-class FieldError(Exception):
+class FieldError(ValueError):
     """A bad value found by a schema check, relative to the section that raised it.
 
-    Raised by ``__post_init__`` checks and plugin checks; the loader turns it into
-    a :class:`ConfigError` with the full key path and the file.
+    Raised by ``__post_init__`` checks, field checks and plugin checks. It is a
+    ``ValueError`` so that pydantic records it with the location of the section;
+    the loader reads it back as this object (never as text) and turns it into a
+    :class:`ConfigError` with the full key path and the file.
 
     Parameters
     ----------

@@ -32,8 +32,10 @@ class Plugin:
     name : str
         Shown in messages, e.g. ``"hdl_gen"``.
     sections : mapping of str to type
-        Top-level scenario keys and the schema dataclass of each (every field
-        with a default, so an absent section is its defaults).
+        Top-level scenario keys and the schema class of each: a subclass of
+        :class:`pumactl.spec.schema.Schema` decorated with
+        :func:`~pumactl.spec.schema.schema`, every field with a default (an absent
+        section is its defaults).
     arithmetics : mapping of str to callable
         ``controller.arithmetic`` value -> factory. A factory is called as
         ``factory(specs, *, model, tuner, sections)`` with the controller specs

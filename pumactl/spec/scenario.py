@@ -16,7 +16,7 @@ the members of one vectorised batch; every other field must be shared
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import field
 from typing import Any, Literal
 
 from pumactl.spec import registry
@@ -27,12 +27,15 @@ from pumactl.spec.schema import (
     PER_RUN_IF_SET,
     Joint3,
     JointFlags,
+    Schema,
     at_least,
     extension_sections,
     nonnegative,
     option,
     positive,
+    schema,
     section,
+    tagged,
 )
 
 # The default final pose of the step: 1 rad on each of joints 1 to 3, from home
@@ -62,8 +65,8 @@ def _corner(value: Any) -> str | None:
     return None
 
 
-@dataclass(frozen=True)
-class Uncertainty:
+@schema
+class Uncertainty(Schema):
     """How a set of PUMA 560 constants departs from the published nominal values."""
 
     mode: Literal["nominal", "uniform", "corner", "scale", "plant"] = option(
@@ -79,8 +82,8 @@ class Uncertainty:
                                          doc="exact values for named constants, applied last")
 
 
-@dataclass(frozen=True)
-class PlantSpec:
+@schema
+class PlantSpec(Schema):
     uncertainty: Uncertainty = section(Uncertainty, batch=PER_RUN)
     viscous: Joint3 = option((0.0, 0.0, 0.0), check=nonnegative, doc="viscous friction, N m s/rad",
                              batch=PER_RUN)
@@ -99,8 +102,8 @@ class PlantSpec:
 
 
 # --- trajectories -------------------------------------------------------------------------
-@dataclass(frozen=True)
-class _PointToPointSpec:
+@schema
+class _PointToPointSpec(Schema):
     """A move from ``start`` to ``final`` that begins at ``t0``."""
 
     start: Joint3 = option((0.0, 0.0, 0.0), doc="initial position, rad", batch=PER_RUN)
@@ -109,12 +112,12 @@ class _PointToPointSpec:
                        batch=PER_RUN)
 
 
-@dataclass(frozen=True)
+@schema
 class StepSpec(_PointToPointSpec):
     type: Literal["step"] = "step"
 
 
-@dataclass(frozen=True)
+@schema
 class SmoothStepSpec(_PointToPointSpec):
     type: Literal["smooth_step"] = "smooth_step"
     time_constant: float = option(0.2, check=positive,
@@ -122,14 +125,14 @@ class SmoothStepSpec(_PointToPointSpec):
                                   batch=PER_RUN)
 
 
-@dataclass(frozen=True)
+@schema
 class QuinticSpec(_PointToPointSpec):
     type: Literal["quintic"] = "quintic"
     duration: float = option(2.0, check=positive, doc="duration of the move, s", batch=PER_RUN)
 
 
-@dataclass(frozen=True)
-class SineSpec:
+@schema
+class SineSpec(Schema):
     type: Literal["sine"] = "sine"
     offset: Joint3 = option((0.0, 0.0, 0.0), doc="centre, rad", batch=PER_RUN)
     amplitude: Joint3 = option((0.5, 0.5, 0.5), doc="amplitude, rad", batch=PER_RUN)
@@ -137,17 +140,17 @@ class SineSpec:
     phase: Joint3 = option((0.0, 0.0, 0.0), doc="phase, rad", batch=PER_RUN)
 
 
-TrajectorySpec = StepSpec | SmoothStepSpec | QuinticSpec | SineSpec
+TrajectorySpec = tagged(StepSpec, SmoothStepSpec, QuinticSpec, SineSpec)
 
 
 # --- disturbances ---------------------------------------------------------------------------
-@dataclass(frozen=True)
-class NoDisturbance:
+@schema
+class NoDisturbance(Schema):
     type: Literal["none"] = "none"
 
 
-@dataclass(frozen=True)
-class BandLimitedNoiseSpec:
+@schema
+class BandLimitedNoiseSpec(Schema):
     """Simulink's band-limited white noise: Gaussian samples held for ``sample_time``."""
 
     type: Literal["band_limited_noise"] = "band_limited_noise"
@@ -170,12 +173,12 @@ class BandLimitedNoiseSpec:
                               batch=PER_RUN)
 
 
-DisturbanceSpec = NoDisturbance | BandLimitedNoiseSpec
+DisturbanceSpec = tagged(NoDisturbance, BandLimitedNoiseSpec)
 
 
 # --- controllers ----------------------------------------------------------------------------
-@dataclass(frozen=True)
-class _SampledControllerSpec:
+@schema
+class _SampledControllerSpec(Schema):
     """Keys every controller has: its sample rate, velocity source and model."""
 
     rate: float = option(1000.0, check=positive, doc="controller sample rate, Hz")
@@ -190,8 +193,8 @@ def _ordered_range(value: Any) -> str | None:
     return None
 
 
-@dataclass(frozen=True)
-class TuningSpec:
+@schema
+class TuningSpec(Schema):
     """Model-free online tuning of lambda (eqs. 104 to 106); see docs/model.md."""
 
     enabled: bool = option(False, doc="tune lambda online")
@@ -211,7 +214,7 @@ class TuningSpec:
             raise FieldError("lambda_min", "must not exceed lambda_max")
 
 
-@dataclass(frozen=True)
+@schema
 class _SurfaceSpec(_SampledControllerSpec):
     """The sliding surface s = edot + lambda e, and its optional online tuning."""
 
@@ -220,7 +223,7 @@ class _SurfaceSpec(_SampledControllerSpec):
     tuning: TuningSpec = section(TuningSpec)
 
 
-@dataclass(frozen=True)
+@schema
 class _SlidingSpec(_SurfaceSpec):
     """Gains of the model-based sliding-mode laws, in the paper's symbols."""
 
@@ -229,7 +232,7 @@ class _SlidingSpec(_SurfaceSpec):
                        doc="linear surface gain, N m s/rad", batch=PER_RUN)
 
 
-@dataclass(frozen=True)
+@schema
 class BoundaryLayerSpec(_SlidingSpec):
     """Boundary-layer SMC, eqs. 72 and 77: sat(s / phi) in place of sgn(s)."""
 
@@ -238,14 +241,14 @@ class BoundaryLayerSpec(_SlidingSpec):
                          batch=PER_RUN)
 
 
-@dataclass(frozen=True)
+@schema
 class SmcSpec(_SlidingSpec):
     """Classical SMC with sgn(s), eq. 65."""
 
     type: Literal["smc"] = "smc"
 
 
-@dataclass(frozen=True)
+@schema
 class PdGravitySpec(_SampledControllerSpec):
     """PD plus gravity compensation: tau = G^(q) - Kp e - Kd edot."""
 
@@ -255,7 +258,7 @@ class PdGravitySpec(_SampledControllerSpec):
     Kd: Joint3 = option((30.0, 30.0, 30.0), check=positive, doc="N m s/rad", batch=PER_RUN)
 
 
-@dataclass(frozen=True)
+@schema
 class ComputedTorqueSpec(_SampledControllerSpec):
     """Computed torque: tau = M^(qdd_d - Kd edot - Kp e) + C^ qd + G^."""
 
@@ -266,8 +269,8 @@ class ComputedTorqueSpec(_SampledControllerSpec):
                         batch=PER_RUN)
 
 
-@dataclass(frozen=True)
-class FuzzySetsSpec:
+@schema
+class FuzzySetsSpec(Schema):
     """The fuzzy partitions of the estimators' inputs (n sets over each universe)."""
 
     sets: int = option(5, check=at_least(2), doc="fuzzy sets per input")
@@ -308,7 +311,7 @@ def _estimator_names(value: Any) -> str | None:
     return None
 
 
-@dataclass(frozen=True)
+@schema
 class FuzzySmcSpec(_SurfaceSpec):
     """MIMO adaptive fuzzy-estimator SMC, eqs. 91 to 95."""
 
@@ -342,13 +345,13 @@ class FuzzySmcSpec(_SurfaceSpec):
                              f"{self.sigma * max(self.Gamma) / self.rate:g} must be below 1")
 
 
-ControllerSpec = (BoundaryLayerSpec | SmcSpec | PdGravitySpec | ComputedTorqueSpec
-                  | FuzzySmcSpec)
+ControllerSpec = tagged(BoundaryLayerSpec, SmcSpec, PdGravitySpec, ComputedTorqueSpec,
+                        FuzzySmcSpec)
 
 
 # --- simulation, metrics, output --------------------------------------------------------------
-@dataclass(frozen=True)
-class SimSpec:
+@schema
+class SimSpec(Schema):
     duration: float = option(10.0, check=positive, doc="horizon, s")
     integrator: Literal["rk4", "solve_ivp"] = option(
         "rk4", doc="fixed-step RK4 between samples, or scipy solve_ivp (the accuracy reference)")
@@ -368,8 +371,8 @@ class SimSpec:
                                   batch=PER_RUN)
 
 
-@dataclass(frozen=True)
-class MetricsSpec:
+@schema
+class MetricsSpec(Schema):
     transient: float = option(1.0, check=nonnegative,
                               doc="chattering metrics ignore t < transient, s")
     cutoff: float = option(50.0, check=positive,
@@ -379,15 +382,15 @@ class MetricsSpec:
                                doc="|s| at or below this counts as zero for sign changes, rad/s")
 
 
-@dataclass(frozen=True)
-class OutputSpec:
+@schema
+class OutputSpec(Schema):
     dir: str = option("results", doc="output root for run folders")
     plots: bool = option(True, doc="write figures/*.png")
     timeseries: bool = option(True, doc="write timeseries.csv")
 
 
-@dataclass(frozen=True)
-class Scenario:
+@schema
+class Scenario(Schema):
     name: str = option("scenario", doc="used in the run folder name", batch=PER_RUN)
     seed: int = option(0, doc="root seed of every random stream", batch=PER_RUN)
     plant: PlantSpec = section(PlantSpec)

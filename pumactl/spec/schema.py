@@ -1,9 +1,12 @@
-"""A small typed-schema loader: plain YAML data -> frozen dataclasses.
+"""The typed schema: pydantic v2 dataclasses, their converters, docs, JSON Schema, batch keys.
 
-The scenario schema (:mod:`pumactl.spec.scenario`) is written as frozen dataclasses
-whose type hints say what each key accepts. This module walks such a class and
-a nested ``dict`` together and either builds the instance or raises
-:class:`~pumactl.errors.ConfigError` naming the key path and the problem.
+The scenario schema (:mod:`pumactl.spec.scenario`) is written as frozen pydantic
+dataclasses (:func:`schema`, :class:`Schema`) whose type hints say what each key
+accepts. pydantic builds them (``extra="forbid"``, ``type``-discriminated unions
+through :func:`tagged`, defaults); each field's value goes through this module's
+converters (scalar-or-three broadcasting, finite numbers, no silent coercion of
+``"3"`` or ``true`` into numbers) and its ``check``, and a failure is one
+:class:`~pumactl.spec.errors.ConfigError` naming the key path and the problem.
 
 Supported field types: ``float``, ``int``, ``bool``, ``str``, ``Literal[...]``,
 :data:`Joint3` (a scalar or 3 per-joint floats), :data:`JointFlags` (a bool or
@@ -21,7 +24,20 @@ import math
 import types
 import typing
 from collections.abc import Callable, Mapping
-from typing import Any, Literal, Union, get_args, get_origin
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
+
+from pydantic import (
+    ConfigDict,
+    Discriminator,
+    Tag,
+    TypeAdapter,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+from pydantic.dataclasses import dataclass as pydantic_dataclass
+from pydantic_core import ArgsKwargs
 
 from pumactl.spec.errors import ConfigError, FieldError
 
@@ -94,9 +110,140 @@ def at_least(bound: float) -> Check:
     return check
 
 
-# --- loader -----------------------------------------------------------------------
+# --- the pydantic v2 models ---------------------------------------------------------
+# Every schema class is a frozen pydantic dataclass deriving from Schema: pydantic
+# builds the instances (nesting, defaults, unknown keys forbidden, the ``type``
+# discriminated unions), and the validators below convert and check each value
+# with this module's converters, so that every message names the key path and
+# the problem in the project's words.
+_CONFIG = ConfigDict(extra="forbid")  # frozen: set on each dataclass
+_HINTS: dict[type, dict[str, Any]] = {}
+_ADAPTERS: dict[type, TypeAdapter] = {}
+
+
+def schema(cls: type) -> type:
+    """Class decorator: ``cls`` (a subclass of :class:`Schema`) as a frozen pydantic
+    dataclass of the schema."""
+    return pydantic_dataclass(cls, frozen=True, config=_CONFIG)
+
+
+def tagged(*variants: type) -> Any:
+    """A union of schema classes told apart by their ``type`` field (pydantic's
+    discriminated union); a mapping without ``type`` is the first variant."""
+    tags = [_tag_of(v) for v in variants]
+    return Annotated[Union[tuple(Annotated[v, Tag(t)] for v, t in  # noqa: UP007
+                                 zip(variants, tags, strict=True))],
+                     Discriminator(lambda value: _discriminate(value, tags[0]))]
+
+
+def _discriminate(value: Any, default: str) -> str | None:
+    if isinstance(value, Mapping):
+        return value.get("type", default)
+    return getattr(value, "type", None)
+
+
+def _tag_of(cls: type) -> str:
+    return get_args(_hints(cls)["type"])[0]
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    if cls not in _HINTS:
+        _HINTS[cls] = typing.get_type_hints(cls)
+    return _HINTS[cls]
+
+
+def _dataclass_options(tp: Any) -> list[type]:
+    """The schema classes a field's type admits (a section, an optional section, the
+    variants of a tagged union), or none for a plain value."""
+    if dataclasses.is_dataclass(tp):
+        return [tp]
+    if get_origin(tp) in (Union, types.UnionType):
+        return [a for a in get_args(tp) if dataclasses.is_dataclass(a)]
+    return []
+
+
+@pydantic_dataclass(frozen=True, config=_CONFIG)
+class Schema:
+    """Base of every schema class: YAML spellings, unknown keys, plugin sections, and
+    each field's conversion and check, with one-line typed errors (:class:`FieldError`)."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_yaml(cls, data: Any) -> Any:
+        if isinstance(data, ArgsKwargs):  # built in code, with field names
+            return data
+        if data is None:
+            data = {}
+        if not isinstance(data, Mapping):
+            raise FieldError("", f"expected a mapping of keys, got {_describe(data)}")
+        fields = {f.name: f for f in dataclasses.fields(cls) if f.init and f.name != "extensions"}
+        aliases = {_yaml_key(f): name for name, f in fields.items()}
+        extensions = extension_sections(cls)
+        out: dict[str, Any] = {}
+        for key, value in data.items():
+            if isinstance(key, str) and key in extensions and key not in aliases:
+                continue
+            if not isinstance(key, str) or key not in aliases:
+                known = ", ".join(sorted([*aliases, *extensions]))
+                raise FieldError(str(key), f"unknown key (known keys here: {known})")
+            out[aliases[key]] = value
+        if extensions:
+            out["extensions"] = {key: _build_section(section_cls, data.get(key), key)
+                                 for key, section_cls in extensions.items()}
+        return out
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _convert_field(cls, value: Any, info: ValidationInfo) -> Any:
+        if info.field_name == "extensions":
+            return value
+        tp = _hints(cls)[info.field_name]
+        options = _dataclass_options(tp)
+        try:
+            if options:
+                return _prepare_section(tp, options, value)
+            return _convert(tp, value, "")
+        except _Invalid as err:
+            raise FieldError(err.key, err.problem) from None
+
+    @field_validator("*", mode="after")
+    @classmethod
+    def _check_field(cls, value: Any, info: ValidationInfo) -> Any:
+        check = cls.__dataclass_fields__[info.field_name].metadata.get("check")
+        problem = check(value) if check is not None else None
+        if problem:
+            raise FieldError("", problem)
+        return value
+
+
+def _prepare_section(tp: Any, options: list[type], value: Any) -> Any:
+    """A section's raw value, ready for pydantic: null is the defaults (``{}``) unless
+    the field itself is optional; a tagged union's mapping gets its ``type``."""
+    nullable = get_origin(tp) in (Union, types.UnionType) and type(None) in get_args(tp)
+    if value is None:
+        return None if nullable else {}
+    if isinstance(value, tuple(options)) or len(options) == 1:
+        return value
+    return _tagged(tuple(options), value)
+
+
+def _build_section(cls: type, value: Any, key: str) -> Any:
+    """A plugin section, validated on its own; errors carry the section's key."""
+    try:
+        return _adapter(cls).validate_python({} if value is None else value)
+    except ValidationError as err:
+        inner, problem = _first_problem(cls, err)
+        raise FieldError(_join(key, inner), problem) from None
+
+
+def _adapter(cls: type) -> TypeAdapter:
+    if cls not in _ADAPTERS:
+        _ADAPTERS[cls] = TypeAdapter(cls)
+    return _ADAPTERS[cls]
+
+
 class _Invalid(Exception):
-    """Raised inside the walk with a key path; converted to ConfigError at the top."""
+    """Raised by a converter with a key relative to the value it converts."""
 
     def __init__(self, key: str, problem: str) -> None:
         super().__init__(problem)
@@ -104,15 +251,53 @@ class _Invalid(Exception):
 
 
 def build(cls: type, data: Any, source: str) -> Any:
-    """Build dataclass ``cls`` from YAML data, or raise ConfigError naming ``source``."""
+    """Build schema class ``cls`` from YAML data, or raise ConfigError naming ``source``."""
     try:
-        return _build_dataclass(cls, {} if data is None else data, "")
-    except _Invalid as err:
-        raise ConfigError(source, err.key, err.problem) from None
+        return _adapter(cls).validate_python({} if data is None else data)
+    except ValidationError as err:
+        key, problem = _first_problem(cls, err)
+        raise ConfigError(source, key, problem) from None
+
+
+def _first_problem(cls: type, err: ValidationError) -> tuple[str, str]:
+    """The first error of a pydantic ValidationError as (YAML key path, problem).
+
+    pydantic's ``loc`` names fields (``lambda_``) and, inside a tagged union, the
+    variant's tag; the path walks the schema to spell keys as in YAML and to drop
+    the tags. A :class:`FieldError` raised by our validators adds its own key.
+    """
+    e = err.errors(include_url=False)[0]
+    loc, path, cur, i = list(e["loc"]), "", cls, 0
+    while i < len(loc):
+        element = loc[i]
+        i += 1
+        if isinstance(element, int) or cur is None:
+            path = _join(path, f"[{element}]" if isinstance(element, int) else str(element))
+            continue
+        f = cur.__dataclass_fields__.get(element)
+        path = _join(path, _yaml_key(f) if f is not None else str(element))
+        tp = _hints(cur).get(element)
+        options = _dataclass_options(tp) if tp is not None else []
+        if len(options) > 1 and i < len(loc):  # a tagged union: the next element is the tag
+            tag = loc[i]
+            i += 1
+            cur = next((o for o in options if _tag_of(o) == tag), None)
+        else:
+            cur = options[0] if options else None
+    error = (e.get("ctx") or {}).get("error")
+    if isinstance(error, FieldError):
+        return _join(path, error.key), error.problem
+    if e["type"] in ("unexpected_keyword_argument", "extra_forbidden"):
+        return path, "unknown key"
+    return path, e["msg"]
 
 
 def _join(path: str, key: str) -> str:
-    return f"{path}.{key}" if path else key
+    if not key:
+        return path
+    if not path or key.startswith("["):
+        return f"{path}{key}"
+    return f"{path}.{key}"
 
 
 def extension_sections(cls: type) -> dict[str, type]:
@@ -120,43 +305,6 @@ def extension_sections(cls: type) -> dict[str, type]:
     :mod:`pumactl.spec.registry`): ``cls.__extensions__()``, or none."""
     hook = getattr(cls, "__extensions__", None)
     return dict(hook()) if hook is not None else {}
-
-
-def _build_dataclass(cls: type, data: Any, path: str) -> Any:
-    if not isinstance(data, Mapping):
-        raise _Invalid(path, f"expected a mapping of keys, got {_describe(data)}")
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init and f.name != "extensions"}
-    aliases = {_yaml_key(f): name for name, f in fields.items()}
-    extensions = extension_sections(cls)
-    sections = {}
-    kwargs = {}
-    for key, value in data.items():
-        if isinstance(key, str) and key in extensions and key not in aliases:
-            sections[key] = _build_dataclass(extensions[key], {} if value is None else value,
-                                             _join(path, key))
-            continue
-        if not isinstance(key, str) or key not in aliases:
-            known = ", ".join(sorted([*aliases, *extensions]))
-            raise _Invalid(_join(path, str(key)), f"unknown key (known keys here: {known})")
-        name = aliases[key]
-        field = fields[name]
-        kp = _join(path, key)
-        converted = _convert(hints[name], value, kp)
-        check = field.metadata.get("check")
-        if check is not None:
-            problem = check(converted)
-            if problem:
-                raise _Invalid(kp, problem)
-        kwargs[name] = converted
-    if extensions:
-        kwargs["extensions"] = {key: sections.get(key) or section_cls()
-                                for key, section_cls in extensions.items()}
-    try:
-        instance = cls(**kwargs)
-    except FieldError as err:  # cross-field checks: a key relative to this section
-        raise _Invalid(_join(path, err.key), err.problem) from None
-    return instance
 
 
 def _yaml_key(field: dataclasses.Field) -> str:
@@ -193,8 +341,6 @@ def _convert(tp: Any, value: Any, path: str) -> Any:
             raise _Invalid(path, f"expected a mapping, got {_describe(value)}")
         return {str(k): _convert(get_args(tp)[1], v, _join(path, str(k)))
                 for k, v in value.items()}
-    if dataclasses.is_dataclass(tp):
-        return _build_dataclass(tp, {} if value is None else value, path)
     if tp is float:
         return _float(value, path)
     if tp is int:
@@ -228,9 +374,10 @@ def _convert_union(options: tuple, value: Any, path: str) -> Any:
     raise TypeError(f"schema union {options!r} at {path} is not supported")
 
 
-def _tagged(options: tuple, value: Any, path: str) -> Any:
-    """A union of dataclasses, chosen by the mapping's ``type`` key."""
-    tags = {get_args(typing.get_type_hints(o)["type"])[0]: o for o in options}
+def _tagged(options: tuple, value: Any, path: str = "") -> dict:
+    """A tagged union's raw mapping with its ``type`` (the first variant's when absent);
+    a key of another variant, or an unknown ``type``, is refused here, by name."""
+    tags = {_tag_of(o): o for o in options}
     if not isinstance(value, Mapping):
         raise _Invalid(path, f"expected a mapping with a 'type' key, got {_describe(value)}")
     tag = value.get("type", next(iter(tags)))
@@ -243,7 +390,7 @@ def _tagged(options: tuple, value: Any, path: str) -> Any:
         if key not in own and owners:
             raise _Invalid(_join(path, str(key)),
                            f"is not a key of type {tag!r} (it belongs to {', '.join(owners)})")
-    return _build_dataclass(tags[tag], {**value, "type": tag}, path)
+    return {**value, "type": tag}
 
 
 def _keys(cls: type) -> set[str]:

@@ -6,22 +6,21 @@ what a spec file may contain.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 from pumactl.spec.errors import FieldError
 from pumactl.spec.metrics import DEFINITIONS
-from pumactl.spec.schema import at_least, nonnegative, option, section
+from pumactl.spec.schema import Schema, at_least, nonnegative, option, schema, section
 
 
-@dataclass(frozen=True)
-class Range3:
+@schema
+class Range3(Schema):
     low: tuple[float, float, float] = option((0.0, 0.0, 0.0), doc="lower bound per joint")
     high: tuple[float, float, float] = option((0.0, 0.0, 0.0), doc="upper bound per joint")
 
 
-@dataclass(frozen=True)
-class MonteCarloSpec:
+@schema
+class MonteCarloSpec(Schema):
     samples: int = option(1, check=at_least(1), doc="Monte Carlo samples per grid point")
     seed: int = option(0, doc="seed of the Monte Carlo draws")
     plant: bool = option(False, doc="draw the plant's constants uniformly in the box")
@@ -39,8 +38,8 @@ def _metric_names(value: Any) -> str | None:
     return None
 
 
-@dataclass(frozen=True)
-class SweepSpec:
+@schema
+class SweepSpec(Schema):
     name: str = option("sweep", doc="used in the output folder name")
     base: str = option("", doc="base scenario file, relative to the sweep file")
     set: dict[str, Any] = option({}, doc="overrides applied to every run")
