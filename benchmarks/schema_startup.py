@@ -1,12 +1,12 @@
-"""What the typed config costs at CLI start-up: today's loader against pydantic v2.
+"""What the typed config costs at CLI start-up, and pydantic's share of it.
 
-The layers issue asks for pydantic models unless pydantic costs more than 150 ms
-of start-up. This measures it on *our* schema: the pydantic side builds, with
-``create_model``, one model per schema dataclass (same fields, defaults,
-``extra="forbid"``, frozen, scalar-or-three joint values through a
-``BeforeValidator``, discriminated unions on ``type``) and validates the same
-document. Each side runs in fresh processes (imports included), median of
-``--repeat`` runs. Prints JSON.
+``ours``: importing the spec layer (pydantic dataclasses, the plugin registry and
+its hdl section) and validating ``configs/fuzzy_smc.yaml``. ``pydantic``: pydantic
+alone on this schema, rebuilt with ``create_model`` (one model per schema class,
+same fields and defaults, ``extra="forbid"``, frozen, discriminated unions on
+``type``), split into import, model building and validation; this is what the
+layers issue's 150 ms budget was measured with. Each side runs in fresh
+processes (imports included), alternated, median of ``--repeat`` runs. Prints JSON.
 
     python benchmarks/schema_startup.py [--repeat 7]
 """
