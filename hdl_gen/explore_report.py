@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from hdl_gen import synth
+from pumactl.io.files import save_figure
 
 
 def pareto_front(points: list[tuple[float, float]]) -> list[int]:
@@ -59,7 +60,7 @@ def figures(rows: list[dict], folder: Path) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         fig.tight_layout()
-        fig.savefig(folder / f"{name}.png", dpi=120)
+        save_figure(fig, folder / f"{name}.png", dpi=120)
         plt.close(fig)
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 from hdl_gen import synth, timing
 from hdl_gen.top import ENTITY
 from pumactl.io import files
+from pumactl.spec import PumactlError
 
 
 def mult18_equivalents(a_bits: int, b_bits: int) -> int:
@@ -39,11 +40,27 @@ def analytic(manifest: dict) -> dict:
             "gains": manifest["gains"]}
 
 
+MANIFEST_KEYS = ("config_hash", "multiplies", "operators", "register_bits")
+
+
+def read_manifest(folder: Path) -> dict:
+    """An export's ``manifest.json``, or PumactlError saying why it cannot be read."""
+    path = Path(folder) / "manifest.json"
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise PumactlError(f"{path}: not a readable export manifest ({err})") from None
+    missing = [k for k in MANIFEST_KEYS if not isinstance(manifest, dict) or k not in manifest]
+    if missing:
+        raise PumactlError(f"{path}: not an export manifest (missing {', '.join(missing)})")
+    return manifest
+
+
 def build(folder: Path, *, run_synthesis: bool = True, run_ecp5: bool = True,
           progress=print) -> dict:
     """Write ``report.json`` and ``report.md`` in an export folder; return the report."""
     folder = Path(folder)
-    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest = read_manifest(folder)
     report = {"config_hash": manifest["config_hash"], "analytic": analytic(manifest)}
     if run_synthesis:
         if synth.yosys_command() and "yowasp" in synth.yosys_command()[0]:

@@ -168,7 +168,8 @@ def test_configs_lists_and_copies_editable_configs_that_run(tmp_path):
     assert res.returncode == 0, res.stderr
     copied = sorted(p.relative_to(dest).as_posix() for p in dest.rglob("*.yaml"))
     assert copied == sorted(p.relative_to(CONFIGS).as_posix() for p in CONFIGS.rglob("*.yaml"))
-    (dest / "step.yaml").write_text((dest / "step.yaml").read_text() + "seed: 5\n")
+    edited = (dest / "step.yaml").read_text().replace("seed: 0", "seed: 5")
+    (dest / "step.yaml").write_text(edited)
     res = pumactl("run", dest / "step.yaml", "--out", tmp_path / "r", "--set",
                   "sim.duration=0.2", "--no-plots", cwd=tmp_path)
     assert res.returncode == 0, res.stderr

@@ -61,7 +61,7 @@ def test_scalar_gain_broadcasts_and_list_is_per_joint(tmp_path):
      "not a key of type 'smc' (it belongs to boundary_layer"),
     ("bogus: 1", "bogus", "unknown key"),
     ("sim: {duration: 0}", "sim.duration", "must be positive"),
-    ("sim: {substeps: 0}", "sim.substeps", "at least 1"),
+    ("sim: {substeps: 0}", "sim.substeps", "must be from 1 to 10000"),
     ("sim: {substeps: 1.5}", "sim.substeps", "expected an integer"),
     ("controller: {rate: -1000}", "controller.rate", "must be positive"),
     ("controller: {rate: 1}\nsim: {duration: 0.5}", "controller.rate", "longer than"),

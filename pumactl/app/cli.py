@@ -35,6 +35,15 @@ def _fail(message: str, code: int = EXIT_BAD_INPUT) -> typer.Exit:
     return typer.Exit(code)
 
 
+def _problem(err: Exception) -> str:
+    """One line for a user-fixable error: our own, or the OS refusing a file (a full
+    disk, a read-only folder, a path that vanished)."""
+    if isinstance(err, OSError):
+        where = err.filename or "output"
+        return f"{where}: {err.strerror or err}"
+    return str(err)
+
+
 def _output_folder(out: Path | None, kind: str, name: str = "") -> Path:
     """``--out``, or results/<kind>/<UTC time>[-name]; refuse a folder with content.
 
@@ -117,8 +126,8 @@ def run(
                               wall_time=lambda: time.perf_counter() - started,
                               plots=scenario.output.plots and not no_plots,
                               timeseries=scenario.output.timeseries)
-    except PumactlError as err:
-        raise _fail(str(err)) from None
+    except (PumactlError, OSError) as err:
+        raise _fail(_problem(err)) from None
     metrics = outcome.metrics.for_run(0)
     if as_json:
         typer.echo(json.dumps({**metrics, "run_dir": str(folder)}, indent=2))
@@ -145,8 +154,8 @@ def validate(config: Annotated[Path, typer.Argument(
 
     try:
         lines = validation.validate(_config_path(config), set_ or [])
-    except PumactlError as err:
-        raise _fail(str(err)) from None
+    except (PumactlError, OSError) as err:
+        raise _fail(_problem(err)) from None
     for line in lines:
         typer.echo(line)
 
@@ -186,8 +195,8 @@ def sweep(
                                           workers=workers, scheduler=scheduler,
                                           plots=not no_plots, on_start=on_start,
                                           on_done=on_done)
-    except PumactlError as err:
-        raise _fail(str(err)) from None
+    except (PumactlError, OSError) as err:
+        raise _fail(_problem(err)) from None
     except KeyboardInterrupt:
         typer.echo(f"interrupted: finished runs are kept in {folder}; continue with "
                    f"pumactl sweep {spec} --out {folder} --resume", err=True)
@@ -224,8 +233,8 @@ def reproduce(
         experiments = rep.run_all(folder, quick=quick, executor=executor, workers=workers,
                                   progress=lambda text: typer.echo(text, err=True))
         report = rep.write_report(experiments, folder, quick=quick)
-    except PumactlError as err:
-        raise _fail(str(err)) from None
+    except (PumactlError, OSError) as err:
+        raise _fail(_problem(err)) from None
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
@@ -249,7 +258,7 @@ def export_vhdl(
     out: Annotated[Path | None, typer.Option(
         "--out", help="Export folder (default: results/fpga/<name>-<time>).")] = None,
     set_: SetOpt = None,
-    vectors: Annotated[int, typer.Option("--vectors", min=1,
+    vectors: Annotated[int, typer.Option("--vectors", min=1, max=1_000_000,
                                          help="Test vectors for the testbench.")] = 2000,
     no_check: Annotated[bool, typer.Option("--no-check",
                                            help="Do not run the testbench in GHDL.")] = False,
@@ -268,10 +277,8 @@ def export_vhdl(
         folder.parent.mkdir(parents=True, exist_ok=True)
         manifest = export(scenario, folder, source=str(path), n_vectors=vectors,
                           check=not no_check, progress=lambda t: typer.echo(t, err=True))
-    except PumactlError as err:
-        raise _fail(str(err)) from None
-    except OSError as err:
-        raise _fail(f"{err.filename or out}: {err.strerror}") from None
+    except (PumactlError, OSError) as err:
+        raise _fail(_problem(err)) from None
     typer.echo((folder / "operators.md").read_text())
     _report(folder, not no_synth)
     g = manifest["checks"].get("ghdl")
@@ -303,7 +310,10 @@ def hdl_report_cmd(
     """(Re)build report.json and report.md of an existing export folder."""
     if not (folder / "manifest.json").is_file():
         raise _fail(f"{folder}: not an export folder (no manifest.json)")
-    _report(folder, not no_synth)
+    try:
+        _report(folder, not no_synth)
+    except (PumactlError, OSError) as err:
+        raise _fail(_problem(err)) from None
 
 
 @app.command("hdl-explore")
@@ -316,7 +326,8 @@ def hdl_explore(
     quick: Annotated[bool, typer.Option(
         "--quick", help="Two designs and 2 s runs: a smoke test.")] = False,
     budget: Annotated[float, typer.Option(
-        "--budget", help="Error budget: tracking RMS within this fraction of float.")] = 0.05,
+        "--budget", min=0.0, max=1.0,
+        help="Error budget: tracking RMS within this fraction of float.")] = 0.05,
     workers: Annotated[int, typer.Option("--workers", min=1, help="Worker processes.")] = 2,
 ) -> None:
     """Explore word length, architecture, pipelining and gains: accuracy against area and speed."""
@@ -325,13 +336,16 @@ def hdl_explore(
     path = _fpga_config(config)
     try:
         folder = _output_folder(out, "explore")
-        config_mod.load(path)
+        from hdl_gen.fixed import from_scenario
+
+        # bad input before any folder exists: the FPGA datapath must be derivable
+        from_scenario(config_mod.load(path), str(path))
         from hdl_gen import explore
 
         result = explore.run(str(path), folder, quick=quick, budget=budget, workers=workers,
                              progress=lambda t: typer.echo(t, err=True))
-    except PumactlError as err:
-        raise _fail(str(err)) from None
+    except (PumactlError, OSError) as err:
+        raise _fail(_problem(err)) from None
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
@@ -351,8 +365,8 @@ def schema(
 
     try:
         typer.echo(json.dumps(json_schema(kind), indent=1))
-    except PumactlError as err:
-        raise _fail(str(err)) from None
+    except (PumactlError, OSError) as err:
+        raise _fail(_problem(err)) from None
 
 
 configs_app = typer.Typer(help="The shipped configs: list them, or copy them out to edit.",
@@ -385,10 +399,8 @@ def configs_copy(
     try:
         files.claim_folder(dest, hint="choose a new folder")
         copied = files.copy_files(shipped.root(), shipped.names(), dest)
-    except PumactlError as err:
-        raise _fail(str(err)) from None
-    except OSError as err:
-        raise _fail(f"{dest}: cannot copy the configs: {err.strerror}") from None
+    except (PumactlError, OSError) as err:
+        raise _fail(_problem(err)) from None
     typer.echo(f"{len(copied)} configs copied to {dest}")
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from pumactl.app import sweep
 from pumactl.batch.aggregate import flatten
-from pumactl.io.files import write_text
+from pumactl.io.files import save_figure, write_text
 from pumactl.io.tables import write_csv
 from pumactl.spec import shipped
 
@@ -118,7 +118,7 @@ def _overlay(exp: Experiment, signal: str, ylabel: str, path_for: Callable[[int]
         ax.set_title(f"{title}, joint {j}")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small")
-        fig.savefig(path_for(j), dpi=100)
+        save_figure(fig, path_for(j), dpi=100)
         paths.append(path_for(j))
     return paths
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -99,9 +100,22 @@ def load(path: str | Path, *, extra_set: dict[str, Any] | None = None,
 
     grid_keys = list(spec.grid)
     zip_keys = list(spec.zip)
+    mc = spec.monte_carlo
+    count = run_count(spec)
+    if count > spec.max_runs:  # refused before a single run is built
+        sizes = " x ".join(f"{len(v)} ({k})" for k, v in spec.grid.items()) or "1"
+        zip_rows_n = len(next(iter(spec.zip.values()))) if spec.zip else 1
+        raise ConfigError(str(path), "max_runs", f"the spec expands to {count:,} runs (grid "
+                          f"{sizes} x zip {zip_rows_n} x samples {mc.samples}), over "
+                          f"max_runs = {spec.max_runs:,}; raise max_runs to run it")
+    keep = spec.keep_timeseries
+    if isinstance(keep, list):
+        bad = [i for i in keep if not 0 <= i < count]
+        if bad:
+            raise ConfigError(str(path), "keep_timeseries", f"run indices {bad} are outside "
+                              f"0..{count - 1} ({count} runs)")
     grid_points = list(itertools.product(*spec.grid.values())) or [()]
     zip_rows = list(zip(*spec.zip.values(), strict=True)) or [()]
-    mc = spec.monte_carlo
 
     runs: list[Run] = []
     checked: set[str] = set()  # batch keys whose engine choice was checked
@@ -128,6 +142,13 @@ def load(path: str | Path, *, extra_set: dict[str, Any] | None = None,
                 runs.append(Run(index, group, sample, values, scenario, run_id(scenario)))
             group += 1
     return SweepPlan(spec, path, tuple(runs), tuple(grid_keys + zip_keys))
+
+
+def run_count(spec: SweepSpec) -> int:
+    """Runs a spec expands to, computed without expanding it."""
+    grid = math.prod(len(v) for v in spec.grid.values())
+    rows = len(next(iter(spec.zip.values()))) if spec.zip else 1
+    return grid * rows * spec.monte_carlo.samples
 
 
 def _monte_carlo_draws(mc: MonteCarloSpec, sample: int) -> dict[str, Any]:

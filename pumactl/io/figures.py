@@ -7,6 +7,7 @@ from pathlib import Path
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from pumactl.io.files import save_figure
 from pumactl.sim.loop import SimResult
 
 JOINTS = ("joint 1", "joint 2", "joint 3")
@@ -60,7 +61,7 @@ def write_figures(result: SimResult, folder: Path, run: int = 0, title: str = ""
     paths = []
     for name, fig in figures.items():
         path = folder / f"{name}.png"
-        fig.savefig(path, dpi=100)
+        save_figure(fig, path, dpi=100)
         paths.append(path)
     return paths
 

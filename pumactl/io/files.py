@@ -141,3 +141,8 @@ def copy_files(src: Path, names: list[str], dest: Path) -> list[Path]:
         write_with(target, lambda tmp, data=data: tmp.write_bytes(data))
         copied.append(target)
     return copied
+
+
+def save_figure(fig, path: Path, dpi: int = 100) -> None:
+    """A matplotlib figure as PNG at ``path``, atomically (never a 0-byte file)."""
+    write_with(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))

@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 
 from pumactl.batch.aggregate import flatten
 from pumactl.batch.plan import SweepPlan
+from pumactl.io.files import save_figure
 
 METRIC = "rms_error"  # the overall RMS tracking error, rad
 
@@ -63,7 +64,7 @@ def heatmap(plan: SweepPlan, records: list[dict], path: Path) -> bool:
             ax.text(j, i, text, ha="center", va="center", color=color, fontsize=8)
     fig.colorbar(im, ax=ax, label="mean overall RMS error (rad)")
     ax.set_title(f"{plan.spec.name}: {METRIC}")
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     return True
 
 
@@ -87,7 +88,7 @@ def boxplots(plan: SweepPlan, records: list[dict], path: Path) -> bool:
     ax.set_title(f"{plan.spec.name}: {plan.spec.monte_carlo.samples} Monte Carlo samples "
                  "per point")
     ax.grid(True, alpha=0.3)
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     return True
 
 
@@ -114,7 +115,7 @@ def overlays(plan: SweepPlan, records: list[dict], folder: Path, path: Path) -> 
     axes[0].legend(fontsize="small")
     axes[0].set_title(f"{plan.spec.name}: tracking by controller")
     axes[-1].set_xlabel("t (s)")
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     return True
 
 

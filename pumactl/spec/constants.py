@@ -55,3 +55,15 @@ AKB_CONSTANTS: dict[str, tuple[float, float]] = {
 
 
 PARAMETER_NAMES: tuple[str, ...] = tuple(AKB_CONSTANTS)
+
+
+def max_box_fraction() -> tuple[float, str]:
+    """The largest fraction of the published tolerance box that keeps the sign of every
+    constant the published box keeps signed, and the constant that sets it.
+
+    The published box already lets three tiny couplings (I19, I20, I21) change sign;
+    past this fraction (1.98, I9) it starts flipping the others, up to the inertias.
+    """
+    ratios = [(abs(nominal) / tol, name) for name, (nominal, tol) in AKB_CONSTANTS.items()
+              if tol > 0 and abs(nominal) > tol]
+    return min(ratios)

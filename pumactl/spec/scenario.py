@@ -20,7 +20,7 @@ from dataclasses import field
 from typing import Any, Literal
 
 from pumactl.spec import registry
-from pumactl.spec.constants import PARAMETER_NAMES
+from pumactl.spec.constants import PARAMETER_NAMES, max_box_fraction
 from pumactl.spec.errors import FieldError
 from pumactl.spec.schema import (
     PER_RUN,
@@ -29,6 +29,7 @@ from pumactl.spec.schema import (
     JointFlags,
     Schema,
     at_least,
+    between,
     extension_sections,
     nonnegative,
     option,
@@ -49,6 +50,21 @@ def _parameter_names(value: Any) -> str | None:
         if unknown:
             return f"unknown PUMA 560 constant(s) {', '.join(unknown)}"
     return None
+
+
+def box_fraction(value: Any) -> str | None:
+    """A tolerance-box fraction: zero or more, and small enough that no constant flips sign."""
+    problem = nonnegative(value)
+    if problem:
+        return problem
+    limit, name = max_box_fraction()
+    if value >= limit:
+        return (f"must be below {limit:.3g}: a box {value:g} times the published "
+                f"tolerances flips the sign of {name} and, further out, of the inertias")
+    return None
+
+
+box_fraction.json = {"minimum": 0, "exclusiveMaximum": max_box_fraction()[0]}
 
 
 def _corner(value: Any) -> str | None:
@@ -72,12 +88,14 @@ class Uncertainty(Schema):
     mode: Literal["nominal", "uniform", "corner", "scale", "plant"] = option(
         "nominal", doc="nominal; uniform in the +/- box; a fixed corner; a scale factor; "
         "plant (controller model only: the plant's true constants)")
-    fraction: float = option(1.0, check=nonnegative,
-                             doc="size of the box as a fraction of the published tolerances")
+    fraction: float = option(1.0, check=box_fraction,
+                             doc="size of the box as a fraction of the published tolerances "
+                             "(below the fraction that flips a constant's sign, 1.98)")
     corner: str | dict[str, float] = option(
         "upper", check=_corner, doc="upper, lower, or a mapping of constant to -1/0/+1")
     scale: float = option(1.0, check=positive, doc="factor on every constant (mode scale)")
-    seed: int | None = option(None, doc="seed for mode uniform; default: from the scenario seed")
+    seed: int | None = option(None, check=nonnegative,
+                              doc="seed for mode uniform; default: from the scenario seed")
     overrides: dict[str, float] = option({}, check=_parameter_names,
                                          doc="exact values for named constants, applied last")
 
@@ -169,7 +187,8 @@ class BandLimitedNoiseSpec(Schema):
                                   batch=PER_RUN)
     inject: Literal["torque", "position"] = option("torque", doc="joint torque or measured q")
     joints: JointFlags = option((True, True, True), doc="per-joint enable", batch=PER_RUN)
-    seed: int | None = option(None, doc="noise seed; default: from the scenario seed",
+    seed: int | None = option(None, check=nonnegative,
+                              doc="noise seed; default: from the scenario seed",
                               batch=PER_RUN)
 
 
@@ -355,7 +374,8 @@ class SimSpec(Schema):
     duration: float = option(10.0, check=positive, doc="horizon, s")
     integrator: Literal["rk4", "solve_ivp"] = option(
         "rk4", doc="fixed-step RK4 between samples, or scipy solve_ivp (the accuracy reference)")
-    substeps: int = option(1, check=at_least(1), doc="RK4 steps per controller period")
+    substeps: int = option(1, check=between(1, 10_000),
+                           doc="RK4 steps per controller period (at most 10,000)")
     engine: Literal["auto", "numba", "numpy"] = option(
         "auto", doc="the compiled kernel (numba) or the numpy loop; auto: numba when the law "
         "and integrator have a kernel")
@@ -392,7 +412,8 @@ class OutputSpec(Schema):
 @schema
 class Scenario(Schema):
     name: str = option("scenario", doc="used in the run folder name", batch=PER_RUN)
-    seed: int = option(0, doc="root seed of every random stream", batch=PER_RUN)
+    seed: int = option(0, check=nonnegative, doc="root seed of every random stream",
+                       batch=PER_RUN)
     plant: PlantSpec = section(PlantSpec)
     trajectory: TrajectorySpec = option(StepSpec())
     disturbance: DisturbanceSpec = option(NoDisturbance())

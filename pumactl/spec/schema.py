@@ -110,6 +110,16 @@ def at_least(bound: float) -> Check:
     return check
 
 
+def between(low: float, high: float) -> Check:
+    """``low <= value <= high`` for every value: a bound that keeps a run affordable."""
+    def check(value: Any) -> str | None:
+        if value is not None and any(not low <= v <= high for v in _each(value)):
+            return f"must be from {low:g} to {high:g}, got {_show(value)}"
+        return None
+    check.json = {"minimum": low, "maximum": high}
+    return check
+
+
 # --- the pydantic v2 models ---------------------------------------------------------
 # Every schema class is a frozen pydantic dataclass deriving from Schema: pydantic
 # builds the instances (nesting, defaults, unknown keys forbidden, the ``type``
@@ -400,9 +410,14 @@ def _keys(cls: type) -> set[str]:
 def _float(value: Any, path: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise _Invalid(path, f"expected a number, got {_describe(value)}")
-    if not math.isfinite(value):
+    try:
+        number = float(value)
+    except OverflowError:  # an integer beyond every float, e.g. 10**1000
+        raise _Invalid(path, f"must be a finite number, got an integer of "
+                             f"{len(str(abs(value)))} digits") from None
+    if not math.isfinite(number):
         raise _Invalid(path, f"must be a finite number, got {value}")
-    return float(value)
+    return number
 
 
 def _joint3(value: Any, path: str) -> Joint3:

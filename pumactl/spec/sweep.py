@@ -10,6 +10,7 @@ from typing import Any
 
 from pumactl.spec.errors import FieldError
 from pumactl.spec.metrics import DEFINITIONS
+from pumactl.spec.scenario import box_fraction
 from pumactl.spec.schema import Schema, at_least, nonnegative, option, schema, section
 
 
@@ -18,13 +19,20 @@ class Range3(Schema):
     low: tuple[float, float, float] = option((0.0, 0.0, 0.0), doc="lower bound per joint")
     high: tuple[float, float, float] = option((0.0, 0.0, 0.0), doc="upper bound per joint")
 
+    def __post_init__(self) -> None:
+        bad = [j + 1 for j, (lo, hi) in enumerate(zip(self.low, self.high, strict=True))
+               if lo > hi]
+        if bad:
+            raise FieldError("low", f"is above high on joint(s) {bad}: low {list(self.low)}, "
+                             f"high {list(self.high)}")
+
 
 @schema
 class MonteCarloSpec(Schema):
     samples: int = option(1, check=at_least(1), doc="Monte Carlo samples per grid point")
-    seed: int = option(0, doc="seed of the Monte Carlo draws")
+    seed: int = option(0, check=nonnegative, doc="seed of the Monte Carlo draws")
     plant: bool = option(False, doc="draw the plant's constants uniformly in the box")
-    plant_fraction: float = option(1.0, check=nonnegative,
+    plant_fraction: float = option(1.0, check=box_fraction,
                                    doc="size of that box, as a fraction of the tolerances")
     noise: bool = option(False, doc="give each sample its own root seed (noise stream)")
     q0: Range3 | None = option(None, doc="draw the initial position uniformly in [low, high]")
@@ -52,6 +60,8 @@ class SweepSpec(Schema):
         {}, check=_metric_names,
         doc="metric -> largest allowed |value| (any joint); a run beyond fails the sweep")
     batch_size: int = option(64, check=at_least(1), doc="runs simulated together in one batch")
+    max_runs: int = option(100_000, check=at_least(1),
+                           doc="refuse a spec that expands to more runs than this")
 
     def __post_init__(self) -> None:
         lengths = {len(v) for v in self.zip.values()}

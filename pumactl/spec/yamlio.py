@@ -16,9 +16,36 @@ import yaml
 
 from pumactl.spec.errors import ConfigError
 
+# What one document may cost before anything is validated: a scenario or sweep file
+# is a few KiB; these bounds refuse a file that would take minutes or gigabytes.
+MAX_FILE_BYTES = 10 * 2**20      # 10 MiB
+MAX_VALUES = 1_000_000           # scalars, lists and mappings, with YAML aliases expanded
+
+
+class DuplicateKey(yaml.YAMLError):
+    """A mapping names a key twice (YAML would silently keep the last)."""
+
+    def __init__(self, key: str, first: int, second: int) -> None:
+        super().__init__(f"duplicate key {key!r}")
+        self.key, self.first, self.second = key, first, second
+
 
 class _Loader(yaml.SafeLoader):
-    """Safe YAML with YAML 1.2 floats: PyYAML alone reads ``1e-10`` as a string."""
+    """Safe YAML with YAML 1.2 floats (PyYAML alone reads ``1e-10`` as a string), and
+    no duplicate keys."""
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            line = key_node.start_mark.line + 1
+            try:
+                if key in seen:
+                    raise DuplicateKey(str(key), seen[key], line)
+                seen[key] = line
+            except TypeError:  # an unhashable key: the base class reports it
+                continue
+        return super().construct_mapping(node, deep=deep)
 
 
 _Loader.add_implicit_resolver(
@@ -29,8 +56,44 @@ _Loader.add_implicit_resolver(
 
 
 def yaml_load(text: str):
-    """Parse YAML text the way scenario files are parsed."""
-    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+    """Parse YAML text the way scenario files are parsed.
+
+    Raises
+    ------
+    yaml.YAMLError
+        Malformed YAML, a duplicate key (:class:`DuplicateKey`), nesting deeper than
+        the parser can follow, or a document that expands (through aliases) to more
+        than :data:`MAX_VALUES` values.
+    """
+    try:
+        data = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+    except RecursionError:
+        raise yaml.YAMLError("nested deeper than the parser can follow") from None
+    count_values(data)
+    return data
+
+
+def count_values(data: Any, limit: int = MAX_VALUES) -> int:
+    """The number of values in ``data`` with shared (aliased) parts counted each time
+    they appear, which is what a copy or a validation walks; stops past ``limit``.
+
+    Raises
+    ------
+    yaml.YAMLError
+        When the count passes ``limit`` (an alias "bomb" or a huge document).
+    """
+    count, stack = 0, [data]
+    while stack:  # iterative: a deep document must not hit the recursion limit here
+        node = stack.pop()
+        count += 1
+        if count > limit:
+            raise yaml.YAMLError(f"the document expands to more than {limit:,} values "
+                                 "(nested YAML aliases?); that is not a pumactl config")
+        if isinstance(node, dict):
+            stack.extend(node.values())
+        elif isinstance(node, list):
+            stack.extend(node)
+    return count
 
 
 def parse_override(text: str, source: str = "--set") -> tuple[str, Any]:
@@ -71,9 +134,18 @@ def read_yaml(path: Path) -> dict:
     if not path.is_file():
         raise ConfigError(source, "", "not a file")
     try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ConfigError(source, "", f"{size / 2**20:,.1f} MiB; a config file is at "
+                              f"most {MAX_FILE_BYTES // 2**20} MiB")
         data = yaml_load(path.read_text(encoding="utf-8"))
     except UnicodeDecodeError:
         raise ConfigError(source, "", "not a UTF-8 text file") from None
+    except OSError as err:
+        raise ConfigError(source, "", f"cannot read it: {err.strerror or err}") from None
+    except DuplicateKey as err:
+        raise ConfigError(source, err.key, f"duplicate key (lines {err.first} and "
+                          f"{err.second}); YAML would keep only the last") from None
     except yaml.YAMLError as err:
         raise ConfigError(source, "", f"malformed YAML: {_yaml_problem(err)}") from None
     if data is None:
