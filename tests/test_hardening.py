@@ -31,6 +31,7 @@ def one_line_exit_2(res, *fragments):
         assert fragment in lines[0], lines[0]
 
 
+THOUSAND = ", ".join(map(str, range(1, 1001)))
 BOMB = "\n".join([f"{c}: &{c} [{', '.join(['*' + p] * 10)}]"
                   for p, c in zip("abcdef", "bcdefg", strict=True)])
 
@@ -62,8 +63,7 @@ def test_a_huge_file_is_refused_before_it_is_parsed(tmp_path):
 
 
 @pytest.mark.parametrize(("body", "fragments"), [
-    ("grid: {controller.K: [%s], controller.phi: [%s]}" % (
-        ", ".join(map(str, range(1, 1001))), ", ".join(map(str, range(1, 1001)))),
+    (f"grid: {{controller.K: [{THOUSAND}], controller.phi: [{THOUSAND}]}}",
      ["max_runs: the spec expands to 1,000,000 runs"]),
     ("monte_carlo: {samples: 1000000000000}", ["1,000,000,000,000 runs"]),
     ("keep_timeseries: [0, 5]", ["keep_timeseries: run indices [5] are outside 0..0"]),
