@@ -68,3 +68,29 @@ def test_members_must_share_the_loop_structure():
     with pytest.raises(ValueError, match="share"):
         runner.build_batch([config.from_dict({}),
                             config.from_dict({"controller": {"rate": 500}})])
+
+
+@pytest.mark.parametrize("engine", ["auto", "numpy"])  # auto: the kernel, or the compiled plant
+@pytest.mark.parametrize("controller", [{}, {"type": "fuzzy_smc"}])
+def test_a_runs_bits_do_not_depend_on_its_batch(engine, controller):
+    """Every recorded signal and every metric of a run is the same bits alone, in a batch,
+    and at another place in the batch (what makes a resumed sweep byte-identical)."""
+    scenarios = []
+    for s in variants(1.0):
+        data = config.resolved_dict(s)
+        data["sim"]["engine"] = engine
+        if controller:
+            data["controller"] = {**controller, "model": data["controller"]["model"]}
+        scenarios.append(config.from_dict(data))
+    batch = runner.run_batch(scenarios)
+    shuffled = runner.run_batch(scenarios[::-1])
+    n = len(scenarios)
+    for i, scenario in enumerate(scenarios):
+        alone = runner.run_scenario(scenario)
+        for name in ("q", "qd", "tau", "s"):
+            a = getattr(alone.result, name)[:, 0]
+            assert np.array_equal(getattr(batch.result, name)[:, i], a), (i, name)
+            assert np.array_equal(getattr(shuffled.result, name)[:, n - 1 - i], a), (i, name)
+        mine = alone.metrics.for_run(0)
+        assert batch.metrics.for_run(i) == mine, i
+        assert shuffled.metrics.for_run(n - 1 - i) == mine, i

@@ -72,27 +72,37 @@ def compute(result: SimResult, spec: MetricsSpec,
     q = result.q
     q_d = np.broadcast_to(result.q_d if result.q_d.ndim == 3 else result.q_d[:, None, :],
                           q.shape)
-    e = q - q_d                        # (T, N, 3)
-    tau = result.tau
+    # Reductions run over each run's own contiguous time row, (N, 3, T): numpy then
+    # sums every row the same way whatever the batch size, the member's place in it,
+    # or the memory layout an engine recorded in, so a run's metrics are the same
+    # bits alone and in any batch (and a resumed sweep is byte-identical).
+    e = _rows(q - q_d)
+    tau = _rows(result.tau)
     tail = t >= t[0] + 0.9 * duration
     after = t >= t[0] + spec.transient
     with np.errstate(invalid="ignore"):
         joints = {
-            "ss_error": e[tail].mean(axis=0),
-            "ss_error_final": e[-1],
-            "rms_error": np.sqrt(np.mean(e**2, axis=0)),
-            "ss_rms_error": np.sqrt(np.mean(e[tail] ** 2, axis=0)),
-            "iae": np.sum(np.abs(e), axis=0) * dt,
-            "ise": np.sum(e**2, axis=0) * dt,
-            "itae": np.sum(t[:, None, None] * np.abs(e), axis=0) * dt,
+            "ss_error": e[..., tail].mean(axis=-1),
+            "ss_error_final": e[..., -1].copy(),
+            "rms_error": np.sqrt(np.mean(e**2, axis=-1)),
+            "ss_rms_error": np.sqrt(np.mean(e[..., tail] ** 2, axis=-1)),
+            "iae": np.sum(np.abs(e), axis=-1) * dt,
+            "ise": np.sum(e**2, axis=-1) * dt,
+            "itae": np.sum(t * np.abs(e), axis=-1) * dt,
             **_step_metrics(t, q, step, spec.settling_band),
-            "control_effort": np.sum(tau[:-1] ** 2, axis=0) * dt,
-            "tv_rate": _tv_rate(t[after], tau[after]),
-            "hf_torque_rms": _hf_rms(tau[after], dt, spec.cutoff),
+            "control_effort": np.sum(tau[..., :-1] ** 2, axis=-1) * dt,
+            "tv_rate": _tv_rate(t[after], tau[..., after]),
+            "hf_torque_rms": _hf_rms(tau[..., after], dt, spec.cutoff),
             "s_sign_change_rate": _sign_change_rate(t[after], result.s[after], spec.s_deadband),
         }
-        overall = np.sqrt(np.mean(e**2, axis=(0, 2)))
+        n = e.shape[0]
+        overall = np.sqrt(np.mean(e.reshape(n, -1) ** 2, axis=-1))
     return Metrics(result.status, overall, joints)
+
+
+def _rows(x: np.ndarray) -> np.ndarray:
+    """(T, N, 3) -> (N, 3, T), C-contiguous: each run's and joint's series as one row."""
+    return np.ascontiguousarray(np.moveaxis(x, 0, -1))
 
 
 def _step_metrics(t, q, step, band) -> dict[str, np.ndarray]:
@@ -140,20 +150,22 @@ def _last_index(mask: np.ndarray) -> np.ndarray:
 
 
 def _tv_rate(t: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Total variation per second of rows tau (N, 3, T)."""
     span = t[-1] - t[0] if len(t) > 1 else np.nan
-    return np.sum(np.abs(np.diff(tau, axis=0)), axis=0) / span
+    return np.sum(np.abs(np.diff(tau, axis=-1)), axis=-1) / span
 
 
 def _hf_rms(tau: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
-    """RMS of the content of tau above ``cutoff`` Hz, by Parseval on the rFFT."""
-    m = tau.shape[0]
+    """RMS of the content of rows tau (N, 3, T) above ``cutoff`` Hz, by Parseval on the
+    rFFT (each row on its own: no BLAS product whose blocking depends on the batch)."""
+    m = tau.shape[-1]
     if m < 2:
-        return np.full(tau.shape[1:], np.nan)
+        return np.full(tau.shape[:-1], np.nan)
     # The Hann window keeps a strong low-frequency torque (the gravity hold, a
     # slow transient) from leaking into the bins above the cutoff.
-    window = np.hanning(m).reshape((-1,) + (1,) * (tau.ndim - 1))
-    x = (tau - tau.mean(axis=0)) * window
-    X = np.fft.rfft(x, axis=0)
+    window = np.hanning(m)
+    x = (tau - tau.mean(axis=-1, keepdims=True)) * window
+    X = np.fft.rfft(x, axis=-1)
     f = np.fft.rfftfreq(m, dt)
     # One-sided power: every bin but DC (and Nyquist for even m) counts twice.
     weight = np.full(len(f), 2.0)
@@ -162,7 +174,7 @@ def _hf_rms(tau: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
         weight[-1] = 1.0
     keep = (f > cutoff) * weight
     # Parseval with the window's power: E[x^2] = sum |X_k|^2 / (m sum w^2)
-    power = np.tensordot(keep, np.abs(X) ** 2, axes=(0, 0)) / (m * np.sum(window**2))
+    power = np.sum(keep * np.abs(X) ** 2, axis=-1) / (m * np.sum(window**2))
     return np.sqrt(power)
 
 

@@ -12,7 +12,7 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from pumactl.plant.puma560 import Puma560, joint_array
+from pumactl.plant.puma560 import Puma560, joint_array, row_dot
 
 
 class ControlOutput(NamedTuple):
@@ -109,5 +109,6 @@ per_joint = joint_array  # a gain: a scalar, (3,) or (N, 3) values
 
 
 def mat_vec(m_flat: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Batch of row-major 3x3 matrices (N, 9) times vectors (N, 3)."""
-    return (m_flat.reshape(-1, 3, 3) @ v[:, :, None])[:, :, 0]
+    """Batch of row-major 3x3 matrices (N, 9) times vectors (N, 3), in a fixed summation
+    order (:func:`pumactl.plant.puma560.row_dot`), so a run's bits do not depend on its batch."""
+    return row_dot(m_flat.reshape(-1, 3, 3), v)

@@ -220,8 +220,15 @@ def solve3(m: np.ndarray, b: np.ndarray) -> np.ndarray:
     prod = left * right
     adj = prod[:, :9] - prod[:, 9:]
     det = m[:, 0] * adj[:, 0] + m[:, 1] * adj[:, 3] + m[:, 2] * adj[:, 6]
-    x = (adj.reshape(-1, 3, 3) @ b[:, :, None])[:, :, 0]
+    x = row_dot(adj.reshape(-1, 3, 3), b)
     return x / det[:, None]
+
+
+def row_dot(m: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``m @ v`` for a batch, (N, R, C) times (N, C) -> (N, R), as elementwise products
+    summed in a fixed order. Not ``matmul``: numpy picks BLAS or its own loop by the
+    batch's size and layout, and the last bits of a run must not depend on its batch."""
+    return (m * v[:, None, :]).sum(axis=-1)
 
 
 class DynamicsTerms(NamedTuple):
@@ -279,10 +286,13 @@ class Puma560:
     def terms(self, q: np.ndarray) -> DynamicsTerms:
         """M, the Christoffel symbols and G at ``q`` of shape (N, 3)."""
         phi = basis(q)
+        # einsum's own loops, not BLAS: a BLAS product's blocking (and so its last
+        # bits) depends on how many rows it gets, and a run's bits must not depend on
+        # the batch it runs in
         if self._batched_params:
-            out = (phi[:, None, :] @ self._W)[:, 0, :]
+            out = np.einsum("nk,nkj->nj", phi, self._W)
         else:
-            out = phi @ self._W
+            out = np.einsum("nk,kj->nj", phi, self._W)
         return DynamicsTerms(out[:, :9], out[:, 9:36].reshape(-1, 3, 9), out[:, 36:])
 
     @staticmethod
@@ -292,8 +302,8 @@ class Puma560:
         ``(C v)_i = sum_jk Gamma_ijk v_j qd_k``; with ``v = qd`` this is the
         Coriolis and centrifugal vector.
         """
-        outer = (v[:, :, None] * qd[:, None, :]).reshape(-1, 9, 1)
-        return (christoffel @ outer)[:, :, 0]
+        outer = (v[:, :, None] * qd[:, None, :]).reshape(-1, 9)
+        return row_dot(christoffel, outer)
 
     def friction(self, qd: np.ndarray) -> np.ndarray:
         """Friction torque opposing motion (N m), shape like ``qd``."""
