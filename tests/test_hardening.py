@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -118,3 +119,128 @@ def test_a_long_name_is_shortened_not_fatal(tmp_path):
 def test_duplicate_keys_in_a_set_value_are_refused():
     with pytest.raises(spec.ConfigError, match="duplicate key"):
         spec.parse_override("controller={K: 1, K: 2}", "f.yaml")
+
+
+# --- --resume trusts nothing -----------------------------------------------------------
+def _sweep_spec(tmp_path, extra: str = "") -> object:
+    path = tmp_path / "sweep.yaml"
+    path.write_text(f"name: trust\nbase: {CONFIGS / 'step.yaml'}\nset: {{sim.duration: 0.05}}\n"
+                    f"monte_carlo: {{samples: 4, seed: 2, noise: true}}\n{extra}")
+    return path
+
+
+def _sweep(spec_path, out, *extra):
+    return pumactl("sweep", spec_path, "--out", out, "--executor", "serial", "--no-plots",
+                   "--no-progress", *extra)
+
+
+def test_resume_refuses_a_different_or_foreign_folder(tmp_path):
+    out = tmp_path / "out"
+    assert _sweep(_sweep_spec(tmp_path), out).returncode == 0
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    changed = _sweep_spec(tmp_path, "keep_timeseries: all\n")
+    one_line_exit_2(_sweep(changed, out, "--resume"), "holds a different sweep")
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "summary.csv").write_text("my own table\n")
+    one_line_exit_2(_sweep(_sweep_spec(tmp_path), foreign, "--resume"),
+                    "not a pumactl sweep folder")
+    assert (foreign / "summary.csv").read_text() == "my own table\n"
+
+
+def test_resume_reruns_broken_records_and_missing_time_series(tmp_path):
+    spec_path = _sweep_spec(tmp_path, "keep_timeseries: all\n")
+    straight, out = tmp_path / "straight", tmp_path / "out"
+    assert _sweep(spec_path, straight).returncode == 0
+    assert _sweep(spec_path, out).returncode == 0
+    records = sorted((out / "runs").glob("*.json"))
+    records[0].write_text("")                                   # empty
+    records[1].write_text(records[1].read_text()[:40])          # truncated
+    records[2].write_text('{"run_id": "someone-else", "status": "ok", "metrics": {}}')
+    series = sorted((out / "timeseries").glob("*.csv"))[3]
+    series.unlink()                                             # a kept series lost
+    (out / "summary.csv").unlink()
+    res = _sweep(spec_path, out, "--resume")
+    assert res.returncode == 0, res.stderr
+    assert "(0 reused" in res.stdout  # all four were broken in some way
+    for name in ("summary.csv", "aggregate.json"):
+        assert (out / name).read_bytes() == (straight / name).read_bytes(), name
+    assert series.exists()
+
+
+# --- kill and signals ------------------------------------------------------------------
+def _children(pid: int) -> set[int]:
+    """Every descendant of ``pid`` (workers, the resource tracker), from /proc."""
+    out, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            try:
+                kids = {int(x) for x in (task / "children").read_text().split()}
+            except OSError:
+                continue
+            todo.extend(kids - out)
+            out |= kids
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"  # a zombie has ended; only its parent's bookkeeping is left
+
+
+def _kill_and_resume(tmp_path, trial: int, sig: int) -> str:
+    """Kill a sweep at a random moment, check no process outlives it, resume it, and
+    compare with an uninterrupted sweep; return how far it had got."""
+    import random
+    import time
+
+    spec_path = tmp_path / "sweep.yaml"
+    spec_path.write_text(f"name: kill\nbase: {CONFIGS / 'step_noise.yaml'}\n"
+                         "set: {sim.duration: 1.0, sim.engine: numpy}\nbatch_size: 1\n"
+                         "monte_carlo: {samples: 16, seed: 4, noise: true}\n")
+    out, straight = tmp_path / f"out{trial}", tmp_path / "straight"
+    cmd = [sys.executable, "-m", "pumactl", "sweep", str(spec_path), "--workers", "2",
+           "--no-plots", "--no-progress"]
+    if not straight.exists():
+        assert subprocess.run([*cmd, "--out", str(straight)], cwd=ROOT, capture_output=True,
+                              timeout=300, check=False).returncode == 0
+    proc = subprocess.Popen([*cmd, "--out", str(out)], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(random.Random(trial).uniform(1.0, 5.0))
+    kids = _children(proc.pid)
+    proc.send_signal(sig)
+    proc.wait(timeout=30)
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and any(_alive(k) for k in kids):
+        time.sleep(0.1)
+    assert not [k for k in kids if _alive(k)], f"orphans 5 s after the kill (trial {trial})"
+    if not (out / "sweep.resolved.yaml").exists():  # killed before the folder was made
+        return "before"
+    done = len(list((out / "runs").glob("*.json")))
+    stage = "after" if (out / "summary.csv").exists() else f"partial {done}"
+    res = subprocess.run([*cmd, "--out", str(out), "--resume"], cwd=ROOT, capture_output=True,
+                         text=True, timeout=300, check=False)
+    assert res.returncode == 0, res.stderr
+    for name in ("summary.csv", "aggregate.json"):
+        assert (out / name).read_bytes() == (straight / name).read_bytes(), (trial, name)
+    return stage
+
+
+def test_sigterm_mid_sweep_stops_workers_and_resume_completes(tmp_path):
+    import signal
+
+    assert _kill_and_resume(tmp_path, 0, signal.SIGTERM) != "before"
+
+
+@pytest.mark.slow  # 20 sweeps killed at random points, each resumed
+def test_sigkill_at_random_points_then_resume_is_byte_identical(tmp_path):
+    import signal
+
+    stages = [_kill_and_resume(tmp_path, trial, signal.SIGKILL) for trial in range(20)]
+    # the kills must land mid-sweep for the test to mean anything
+    assert sum(s.startswith("partial") for s in stages) >= 10, stages

@@ -128,6 +128,10 @@ def run(
                               timeseries=scenario.output.timeseries)
     except (PumactlError, OSError) as err:
         raise _fail(_problem(err)) from None
+    except KeyboardInterrupt:
+        typer.echo("interrupted: nothing was written (a run folder appears only when "
+                   "complete)", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
     metrics = outcome.metrics.for_run(0)
     if as_json:
         typer.echo(json.dumps({**metrics, "run_dir": str(folder)}, indent=2))
@@ -445,10 +449,18 @@ class _progress:
             self.bar.__exit__(*exc)
 
 
+def _terminate_as_interrupt(signum, frame) -> None:
+    """SIGTERM (a scheduler, ``kill``) is handled as Ctrl-C: what is finished is kept."""
+    raise KeyboardInterrupt
+
+
 def main() -> None:
     """Console-script entry point."""
+    import signal
+
+    signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     try:
         app()
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
-        sys.exit(130)
+        sys.exit(EXIT_INTERRUPTED)

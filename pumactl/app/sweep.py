@@ -17,7 +17,7 @@ from pumactl.batch.execute import execute
 from pumactl.batch.plan import Run, SweepPlan, load
 from pumactl.io import files
 from pumactl.io.store import RunStore, write_sweep_tables
-from pumactl.spec import PumactlError
+from pumactl.spec import PumactlError, config_hash
 from pumactl.spec.schema import to_plain
 
 __all__ = ["RunStore", "SweepOutcome", "default_folder", "load", "prepare", "run_sweep"]
@@ -37,21 +37,60 @@ def default_folder(root: Path, plan: SweepPlan) -> Path:
     return files.default_folder(root, "sweeps", plan.spec.name)
 
 
+RESOLVED = "sweep.resolved.yaml"
+_HASH_PREFIX = "# plan_hash: "
+
+
+def plan_hash(plan: SweepPlan) -> str:
+    """What a sweep folder belongs to: the resolved spec and the id of every run (each
+    the hash of its fully resolved scenario, so an edited base file counts too)."""
+    return config_hash({"spec": to_plain(plan.spec), "runs": [r.run_id for r in plan.runs]})
+
+
 def prepare(plan: SweepPlan, folder: Path, *, resume: bool) -> tuple[RunStore, list[Run]]:
-    """Create (or reopen, with ``resume``) the sweep folder; return the runs still to do."""
+    """Create (or reopen, with ``resume``) the sweep folder; return the runs still to do.
+
+    ``resume`` trusts nothing: the folder must hold a sweep of this very plan (the
+    hash on the first line of ``sweep.resolved.yaml``), and a run counts as done only
+    if its record is whole (:meth:`RunStore.finished`).
+
+    Raises
+    ------
+    PumactlError
+        A folder with content without ``resume``; with it, a missing, foreign or
+        different sweep folder.
+    """
     store = RunStore(folder)
+    digest = plan_hash(plan)
     if not resume:
         files.claim_folder(folder, hint="use --resume to continue that sweep, or another --out")
-    elif not folder.exists():
-        raise PumactlError(f"{folder}: no sweep to resume there")
+    else:
+        _check_resumable(folder, digest)
     try:
         store.create()
-        files.write_text(folder / "sweep.resolved.yaml",
-                         yaml.safe_dump(to_plain(plan.spec), sort_keys=False))
+        if not resume:
+            files.write_text(folder / RESOLVED, f"{_HASH_PREFIX}{digest}\n" + yaml.safe_dump(
+                to_plain(plan.spec), sort_keys=False))
     except OSError as err:
         raise PumactlError(f"{folder}: cannot create the sweep folder: {err.strerror}") from None
-    done = store.finished()
+    done = store.finished({r.run_id: plan.keeps_timeseries(r) for r in plan.runs})
     return store, [r for r in plan.runs if r.run_id not in done]
+
+
+def _check_resumable(folder: Path, digest: str) -> None:
+    if not folder.is_dir():
+        raise PumactlError(f"{folder}: no sweep to resume there")
+    try:
+        first = (folder / RESOLVED).read_text(encoding="utf-8").partition("\n")[0]
+    except (OSError, UnicodeDecodeError):
+        first = ""
+    if not first.startswith(_HASH_PREFIX):
+        raise PumactlError(f"{folder}: not a pumactl sweep folder (no {RESOLVED} with a plan "
+                           "hash); nothing there was touched")
+    if first[len(_HASH_PREFIX):].strip() != digest:
+        raise PumactlError(f"{folder}: holds a different sweep (its spec, base scenario or "
+                           "runs changed since); resume it with the spec it ran, or use a "
+                           "new --out")
 
 
 def run_sweep(

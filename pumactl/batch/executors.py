@@ -8,6 +8,7 @@ picklable data, answered as ``(index, result)`` in the order they finish.
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -76,17 +77,55 @@ def _serial(calls, keep_going) -> Iterator[tuple[int, Any]]:
         yield i, _call(fn, args, keep_going)
 
 
+def _die_with_parent(parent: int) -> None:
+    """Worker initializer: end this worker when the process that started it ends, even
+    by SIGKILL, so that a killed sweep leaves no orphan computing on (and no 100 MB
+    process) behind. Linux's PR_SET_PDEATHSIG does it at once; a watcher thread that
+    polls the parent's pid is the portable fallback (within half a second)."""
+    import signal as _signal
+    import threading
+
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, _signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    # Ctrl-C goes to the whole process group: the parent decides what happens, so a
+    # worker ignores SIGINT instead of printing a traceback of its own.
+    _signal.signal(_signal.SIGINT, _signal.SIG_IGN)
+    if os.getppid() != parent:  # the parent died before the handler was in place
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent:
+                os._exit(1)
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, daemon=True, name="parent-watch").start()
+
+
 def _process_pool(calls, workers: int, keep_going: bool) -> Iterator[tuple[int, Any]]:
     # spawn: workers start clean, with no state inherited from the parent
     pool = ProcessPoolExecutor(max_workers=min(workers, max(1, len(calls))),
-                               mp_context=get_context("spawn"))
+                               mp_context=get_context("spawn"), initializer=_die_with_parent,
+                               initargs=(os.getpid(),))
     try:
         futures = {pool.submit(_call, fn, args, keep_going): i
                    for i, (fn, args) in enumerate(calls)}
         for future in as_completed(futures):
             yield futures[future], future.result()
     except BaseException:
+        # Interrupted (Ctrl-C, SIGTERM) or failed: stop the workers now rather than let
+        # them finish chunks nobody will save (the finished ones already are).
+        processes = list(getattr(pool, "_processes", {}).values())  # no public handle
         pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.terminate()
+        for process in processes:
+            process.join(timeout=5)
         raise
     pool.shutdown(wait=True)
 

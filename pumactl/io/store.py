@@ -29,11 +29,24 @@ class RunStore:
         self.runs.mkdir(parents=True, exist_ok=True)
         self.timeseries.mkdir(exist_ok=True)
 
-    def finished(self) -> set[str]:
-        """Run ids with a complete record."""
-        if not self.runs.is_dir():
-            return set()
-        return {p.stem for p in self.runs.glob("*.json")}
+    def finished(self, wanted: dict[str, bool]) -> set[str]:
+        """The ids of ``wanted`` (run id -> its time series is kept) whose record is whole:
+        it parses, names its own id, has a status and metrics, and, for a kept run,
+        its time series file exists. Anything else is run again (and overwritten)."""
+        done = set()
+        for rid, keeps in wanted.items():
+            path = self.runs / f"{rid}.json"
+            try:
+                record = json.loads(path.read_text(encoding="utf-8"))
+            except (OSError, UnicodeDecodeError, ValueError):
+                continue  # missing, truncated, empty or foreign
+            if not (isinstance(record, dict) and record.get("run_id") == rid
+                    and "status" in record and isinstance(record.get("metrics"), dict)):
+                continue
+            if keeps and not (self.timeseries / f"{rid}.csv").is_file():
+                continue
+            done.add(rid)
+        return done
 
     def save(self, record: dict, series: tuple[np.ndarray, tuple[str, ...]] | None) -> None:
         """Write one run's record (and time series, with the names of its extra
