@@ -244,3 +244,26 @@ def test_sigkill_at_random_points_then_resume_is_byte_identical(tmp_path):
     stages = [_kill_and_resume(tmp_path, trial, signal.SIGKILL) for trial in range(20)]
     # the kills must land mid-sweep for the test to mean anything
     assert sum(s.startswith("partial") for s in stages) >= 10, stages
+
+
+def test_batches_are_cut_to_the_memory_budget(tmp_path):
+    # issue 11: 8 runs of 60 s at 50 kHz passed validate, then died as one batch
+    from pumactl.batch import limits
+    from pumactl.batch.execute import chunks
+    from pumactl.batch.plan import load
+
+    path = tmp_path / "mem.yaml"
+    path.write_text(f"base: {CONFIGS / 'step.yaml'}\n"
+                    "set: {sim.duration: 60, controller.rate: 50000}\n"
+                    "monte_carlo: {samples: 8, seed: 1, noise: true}\n")
+    plan = load(path)
+    budget = plan.runs[0].scenario.sim.max_memory_mb
+    peak = limits.run_peak_mib(plan.runs[0].scenario)
+    parts = chunks(plan.runs, batch_size=64, workers=1)
+    assert sum(len(p) for p in parts) == 8
+    assert all(len(p) * peak <= budget for p in parts) and len(parts) == 8
+    res = pumactl("validate", path)
+    assert res.returncode == 0 and "largest 1 runs" in res.stdout
+    path.write_text(f"base: {CONFIGS / 'step.yaml'}\nset: {{sim.duration: 600, "
+                    "controller.rate: 50000}\n")
+    one_line_exit_2(pumactl("validate", path), "MiB at its peak", "sim.max_memory_mb")

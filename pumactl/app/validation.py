@@ -69,12 +69,13 @@ def _validate_sweep(path: Path, overrides: list[str]) -> list[str]:
     plan = plan_mod.load(path, extra_set=extra or None)
     workers = default_workers()
     parts = chunks(plan.runs, plan.spec.batch_size, workers)
-    per_run = max(limits.timeseries_mib(r.scenario) for r in plan.runs)
+    series = max(limits.timeseries_mib(r.scenario) for r in plan.runs)
+    peak = max(limits.run_peak_mib(r.scenario) for r in plan.runs)
     largest = max(len(p) for p in parts)
     kept = sum(plan.keeps_timeseries(r) for r in plan.runs)
     return [f"{path}: ok, sweep '{plan.spec.name}': {len(plan.runs)} runs",
             f"  {len(parts)} batches on {workers} workers (batch_size {plan.spec.batch_size}, "
             f"largest {largest} runs)",
-            f"  memory: {per_run:,.1f} MiB of time series per run, about "
-            f"{per_run * largest:,.0f} MiB for the largest batch; {kept} runs keep their "
+            f"  memory: {series:,.1f} MiB of time series per run, about {peak * largest:,.0f} "
+            f"MiB at the peak of the largest batch (per worker); {kept} runs keep their "
             f"time series"]

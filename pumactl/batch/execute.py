@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from pumactl.batch import runner
+from pumactl.batch import limits, runner
 from pumactl.batch.executors import default_workers, run_calls
 from pumactl.batch.plan import Run, SweepPlan
 from pumactl.spec import Scenario
@@ -45,13 +45,16 @@ def _row(values: np.ndarray, i: int) -> list[float]:
 
 
 def chunks(runs: Sequence[Run], batch_size: int, workers: int) -> list[list[Run]]:
-    """Group runs by batch key, then cut groups so that every worker has work."""
-    groups: dict[tuple, list[Run]] = {}
+    """Group runs by batch key, then cut groups so that every worker has work and no
+    batch needs more than its members' ``sim.max_memory_mb`` (the measured peak model
+    of :mod:`pumactl.batch.limits`: a long run goes in small batches, not out of memory)."""
+    groups: dict[str, list[Run]] = {}
     for run in runs:
         groups.setdefault(runner.batch_key(run.scenario), []).append(run)
     out = []
     for members in groups.values():
         size = max(1, min(batch_size, math.ceil(len(members) / max(1, workers))))
+        size = min(size, min(limits.runs_per_batch(r.scenario, size) for r in members))
         out.extend(members[i:i + size] for i in range(0, len(members), size))
     return out
 

@@ -16,6 +16,11 @@ from pumactl.spec import ConfigError, FieldError, Scenario
 
 # t, then every recorded signal per joint
 TIMESERIES_CHANNELS = 1 + 3 * len(RECORDED_SIGNALS)
+# A run's peak resident memory over its time series: the records, the noise and the
+# reference at every sample, and the metrics' temporaries (error rows, squares, the
+# torque's FFT) come to about 3.3 times the time series alone for a long run, less
+# for a batch (`python benchmarks/memory_model.py`); 3.5 bounds both.
+PEAK_FACTOR = 3.5
 
 
 def check(scenario: Scenario, source: str) -> None:
@@ -37,15 +42,28 @@ def timeseries_mib(scenario: Scenario) -> float:
     return samples * TIMESERIES_CHANNELS * 8 / 2**20
 
 
+def run_peak_mib(scenario: Scenario) -> float:
+    """The measured model of one run's peak memory (MiB): :data:`PEAK_FACTOR` times its
+    time series."""
+    return PEAK_FACTOR * timeseries_mib(scenario)
+
+
+def runs_per_batch(scenario: Scenario, wanted: int) -> int:
+    """How many runs like ``scenario`` one batch may hold within ``sim.max_memory_mb``
+    (at least 1, at most ``wanted``): a sweep cuts its batches to this size."""
+    fits = int(scenario.sim.max_memory_mb // max(run_peak_mib(scenario), 1e-9))
+    return max(1, min(wanted, fits))
+
+
 def check_memory(scenario: Scenario, source: str) -> None:
-    """Reject horizons whose recorded time series would not fit the memory budget."""
-    mib = timeseries_mib(scenario)
+    """Reject a run whose peak memory (the measured model) would exceed its budget."""
+    mib = run_peak_mib(scenario)
     if not math.isfinite(mib) or mib > scenario.sim.max_memory_mb:
         raise ConfigError(
             source, "sim.duration",
-            f"{scenario.sim.duration:g} s at {scenario.controller.rate:g} Hz needs "
-            f"{mib:,.0f} MiB of time series, over sim.max_memory_mb = "
-            f"{scenario.sim.max_memory_mb:g}")
+            f"{scenario.sim.duration:g} s at {scenario.controller.rate:g} Hz needs about "
+            f"{mib:,.0f} MiB at its peak ({timeseries_mib(scenario):,.0f} MiB of time "
+            f"series), over sim.max_memory_mb = {scenario.sim.max_memory_mb:g}")
 
 
 def check_engine(scenario: Scenario, source: str) -> None:
