@@ -267,3 +267,37 @@ def test_batches_are_cut_to_the_memory_budget(tmp_path):
     path.write_text(f"base: {CONFIGS / 'step.yaml'}\nset: {{sim.duration: 600, "
                     "controller.rate: 50000}\n")
     one_line_exit_2(pumactl("validate", path), "MiB at its peak", "sim.max_memory_mb")
+
+
+@pytest.mark.parametrize(("args", "fragment"), [
+    (["hdl-explore", "--budget", "-1"], "Invalid value for '--budget'"),
+    (["export-vhdl", "--vectors", "100000000"], "Invalid value for '--vectors'"),
+    (["run"], "Missing argument 'CONFIG'"),
+    (["nonsense"], "No such command 'nonsense'"),
+    (["run", CONFIGS / "step.yaml", "--bogus"], "No such option: --bogus"),
+    (["sweep", CONFIGS / "sweeps" / "ci.yaml", "--workers", "0"], "Invalid value for '--workers'"),
+])
+def test_usage_errors_are_one_line_too(args, fragment):
+    one_line_exit_2(pumactl(*args), fragment)
+
+
+def test_a_run_whose_output_root_vanishes_is_not_presented_complete(tmp_path, monkeypatch):
+    # issue 11: deleting results/ while `run` wrote gave exit 0 and a "complete" folder
+    # holding only run.json and figures/ (drawing the figures recreated the folder)
+    import shutil
+
+    from pumactl.batch import runner
+    from pumactl.io import figures, runs
+
+    outcome = runner.run_scenario(spec.from_dict({"sim": {"duration": 0.1}}))
+    root = tmp_path / "results"
+    real = figures.write_figures
+
+    def vanish_then_draw(result, folder, title):
+        shutil.rmtree(root)  # the user deletes the output root mid-run
+        real(result, folder, title=title)
+
+    monkeypatch.setattr(figures, "write_figures", vanish_then_draw)
+    with pytest.raises(spec.PumactlError, match="changed while it was written"):
+        runs.write_run(outcome, root, command=[], wall_time=lambda: 0.0, plots=True)
+    assert not root.exists() or not any(root.iterdir())  # the half folder is gone too

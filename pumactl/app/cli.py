@@ -460,7 +460,15 @@ def main() -> None:
 
     signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     try:
-        app()
+        # not standalone: a usage error comes back to us, to print as the one line
+        # every other bad input gets (Typer would draw a box over several lines)
+        code = app(standalone_mode=False)
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         sys.exit(EXIT_INTERRUPTED)
+    except typer.exceptions.TyperException as err:
+        message = err.format_message() if hasattr(err, "format_message") else str(err)
+        command = f" {err.ctx.command_path}" if getattr(err, "ctx", None) else ""
+        typer.echo(f"error:{command}: {' '.join(message.split())} (see --help)", err=True)
+        sys.exit(getattr(err, "exit_code", EXIT_BAD_INPUT))
+    sys.exit(code if isinstance(code, int) else 0)

@@ -109,12 +109,19 @@ def write_text(path: Path, text: str) -> None:
 
 
 @contextmanager
-def staged_folder(final: Path) -> Iterator[Path]:
+def staged_folder(final: Path, expect: tuple[str, ...] = ()) -> Iterator[Path]:
     """Assemble a folder at a hidden temporary name beside ``final``; rename it to
-    ``final`` when the block ends without error, else remove it.
+    ``final`` when the block ends without error and every file of ``expect`` is there
+    (checked, so that a folder deleted mid-write, then partly recreated by a later
+    write, is never presented as complete); else remove it.
 
     ``final`` must not exist yet (see :func:`claim_folder`, :func:`free_name`); an
     empty folder there is replaced.
+
+    Raises
+    ------
+    PumactlError
+        If an expected file is missing when the block ends (the folder changed under us).
     """
     final.parent.mkdir(parents=True, exist_ok=True)
     # absolute, so that tools run inside it (GHDL, Yosys) see the same path as we do
@@ -122,12 +129,26 @@ def staged_folder(final: Path) -> Iterator[Path]:
     tmp.mkdir()
     try:
         yield tmp
+        missing = [name for name in expect if not (tmp / name).is_file()]
+        if missing:
+            raise PumactlError(f"{final}: the output folder changed while it was written "
+                               f"({', '.join(missing)} missing); nothing was kept")
+        _fsync_tree(tmp)
         if final.is_dir() and not any(final.iterdir()):
             final.rmdir()  # an empty --out folder the user made for us
         os.rename(tmp, final)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def _fsync_tree(folder: Path) -> None:
+    """Flush a finished folder's files to disk before it is renamed into place, so that
+    a crash after the rename cannot leave a complete-looking folder of empty files."""
+    for path in folder.rglob("*"):
+        if path.is_file():
+            with path.open("rb") as fh:
+                os.fsync(fh.fileno())
 
 
 def copy_files(src: Path, names: list[str], dest: Path) -> list[Path]:

@@ -97,7 +97,9 @@ def write_run(
     prepare_root(root)
     final = free_name(root, f"{utc_stamp()}-{safe_name(outcome.scenario.name)}")
     try:
-        with staged_folder(final) as tmp:
+        expect = ("config.resolved.yaml", "metrics.json", "run.json",
+                  *(("timeseries.csv",) if timeseries else ()))
+        with staged_folder(final, expect) as tmp:
             (tmp / "config.resolved.yaml").write_text(
                 yaml.safe_dump(resolved_dict(outcome.scenario), sort_keys=False),
                 encoding="utf-8")
