@@ -37,3 +37,31 @@ def require_ghdl() -> None:
         if os.environ.get("PUMACTL_REQUIRE_GHDL") == "1":
             pytest.fail("GHDL is required here (PUMACTL_REQUIRE_GHDL=1): apt-get install -y ghdl")
         pytest.skip("GHDL not installed (apt-get install -y ghdl)")
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """``make(kib)`` -> a folder on a file system of ``kib`` KiB (a tmpfs; root only).
+
+    Without root (or where mounting is refused) the test is skipped: the per-process
+    RLIMIT_FSIZE, the other way to make writes fail, limits one file, not a disk.
+    """
+    import os
+    import subprocess
+
+    mounted = []
+
+    def make(kib: int, *, read_only: bool = False):
+        mnt = tmp_path / f"disk-{kib}k-{len(mounted)}"
+        mnt.mkdir()
+        options = f"size={kib}k" + (",ro" if read_only else "")
+        if os.geteuid() != 0 or subprocess.run(
+                ["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(mnt)],
+                capture_output=True, check=False).returncode != 0:
+            pytest.skip("needs root to mount a small tmpfs")
+        mounted.append(mnt)
+        return mnt
+
+    yield make
+    for mnt in mounted:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True, check=False)

@@ -301,3 +301,54 @@ def test_a_run_whose_output_root_vanishes_is_not_presented_complete(tmp_path, mo
     with pytest.raises(spec.PumactlError, match="changed while it was written"):
         runs.write_run(outcome, root, command=[], wall_time=lambda: 0.0, plots=True)
     assert not root.exists() or not any(root.iterdir())  # the half folder is gone too
+
+
+# --- a full disk, a read-only disk -----------------------------------------------------
+def _no_debris(root) -> None:
+    """Nothing half-written: no temporary file, no empty file, every JSON parses."""
+    import json
+
+    for p in root.rglob("*"):
+        assert not p.name.endswith(".tmp") and not p.name.startswith(".tmp"), p
+        if p.is_file():
+            assert p.stat().st_size > 0, f"empty {p}"
+            if p.suffix == ".json":
+                json.loads(p.read_text())
+
+
+@pytest.mark.parametrize("kib", [8, 64, 150])  # the whole sweep needs about 176 KiB
+def test_a_sweep_on_a_full_disk_is_one_line_and_leaves_only_whole_files(small_disk, kib):
+    disk = small_disk(kib)
+    res = pumactl("sweep", CONFIGS / "sweeps" / "ci.yaml", "--out", disk / "sweep",
+                  "--executor", "serial", "--no-progress")
+    one_line_exit_2(res, "No space left on device")
+    _no_debris(disk)
+
+
+@pytest.mark.parametrize("command", [
+    ["run", CONFIGS / "step.yaml", "--set", "sim.duration=2"],
+    ["reproduce", "--quick", "--executor", "serial"],
+])
+def test_run_and_reproduce_on_a_full_disk(small_disk, command):
+    disk = small_disk(48)
+    res = pumactl(*command, "--out", disk / "out")
+    errors = [line for line in res.stderr.splitlines() if line.startswith("error: ")]
+    assert res.returncode == 2 and len(errors) == 1, res.stderr  # reproduce also reports progress
+    assert "No space left on device" in errors[0] and "Traceback" not in res.stderr
+    _no_debris(disk)
+    if command[0] == "run":  # the output root is the user's; no run folder appears in it
+        assert not any((disk / "out").iterdir())
+
+
+@pytest.mark.parametrize("command", [
+    ["run", CONFIGS / "step.yaml", "--set", "sim.duration=0.2"],
+    ["sweep", CONFIGS / "sweeps" / "ci.yaml", "--no-progress"],
+    ["reproduce", "--quick"],
+    ["configs", "copy"],
+])
+def test_a_read_only_output_root_is_one_line(small_disk, command):
+    disk = small_disk(64, read_only=True)
+    target = ["--out", disk / "out"] if command[0] != "configs" else [disk / "out"]
+    res = pumactl(*command, *target)
+    one_line_exit_2(res)
+    assert any(w in res.stderr for w in ("Read-only file system", "not writable")), res.stderr

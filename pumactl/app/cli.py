@@ -35,12 +35,13 @@ def _fail(message: str, code: int = EXIT_BAD_INPUT) -> typer.Exit:
     return typer.Exit(code)
 
 
-def _problem(err: Exception) -> str:
+def _problem(err: Exception, where: Path | None = None) -> str:
     """One line for a user-fixable error: our own, or the OS refusing a file (a full
-    disk, a read-only folder, a path that vanished)."""
+    disk, a read-only folder, a path that vanished), named by the file, else by the
+    command's output folder ``where``."""
     if isinstance(err, OSError):
-        where = err.filename or "output"
-        return f"{where}: {err.strerror or err}"
+        name = err.filename or where or "the output folder"
+        return f"{name}: {err.strerror or err}"
     return str(err)
 
 
@@ -190,6 +191,7 @@ def sweep(
         raise _fail(f"--executor: must be process, dask or serial, got {executor!r}")
     if resume and out is None:
         raise _fail("--resume needs --out, the folder of the sweep to continue")
+    folder = out  # named in an OS error before the folder is chosen
     try:
         plan = sweep_mod.load(_config_path(spec))
         folder = out if out is not None else sweep_mod.default_folder(Path("results"), plan)
@@ -200,7 +202,7 @@ def sweep(
                                           plots=not no_plots, on_start=on_start,
                                           on_done=on_done)
     except (PumactlError, OSError) as err:
-        raise _fail(_problem(err)) from None
+        raise _fail(_problem(err, folder)) from None
     except KeyboardInterrupt:
         typer.echo(f"interrupted: finished runs are kept in {folder}; continue with "
                    f"pumactl sweep {spec} --out {folder} --resume", err=True)
@@ -231,6 +233,7 @@ def reproduce(
     """Regenerate the paper's Table 3 and Figs. 5, 7, 9: REPRODUCTION.md, CSV and figures."""
     from pumactl.app import reproduce as rep
 
+    folder = out  # named in an OS error before the folder is chosen
     try:
         folder = _output_folder(out, "reproduce")
         folder.mkdir(parents=True, exist_ok=True)
@@ -238,7 +241,7 @@ def reproduce(
                                   progress=lambda text: typer.echo(text, err=True))
         report = rep.write_report(experiments, folder, quick=quick)
     except (PumactlError, OSError) as err:
-        raise _fail(_problem(err)) from None
+        raise _fail(_problem(err, folder)) from None
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
@@ -284,7 +287,11 @@ def export_vhdl(
     except (PumactlError, OSError) as err:
         raise _fail(_problem(err)) from None
     typer.echo((folder / "operators.md").read_text())
-    _report(folder, not no_synth)
+    try:
+        _report(folder, not no_synth)
+    except (PumactlError, OSError) as err:
+        raise _fail(f"the export in {folder} is complete, but its report is not: "
+                    f"{_problem(err)}") from None
     g = manifest["checks"].get("ghdl")
     if g and g.get("ran"):
         verdict = "bit-exact" if g["passed"] else f"{g['mismatches']} MISMATCHES"
@@ -338,6 +345,7 @@ def hdl_explore(
     from pumactl import spec as config_mod
 
     path = _fpga_config(config)
+    folder = out  # named in an OS error before the folder is chosen
     try:
         folder = _output_folder(out, "explore")
         from hdl_gen.fixed import from_scenario
@@ -349,7 +357,7 @@ def hdl_explore(
         result = explore.run(str(path), folder, quick=quick, budget=budget, workers=workers,
                              progress=lambda t: typer.echo(t, err=True))
     except (PumactlError, OSError) as err:
-        raise _fail(_problem(err)) from None
+        raise _fail(_problem(err, folder)) from None
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
