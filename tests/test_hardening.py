@@ -352,3 +352,36 @@ def test_a_read_only_output_root_is_one_line(small_disk, command):
     res = pumactl(*command, *target)
     one_line_exit_2(res)
     assert any(w in res.stderr for w in ("Read-only file system", "not writable")), res.stderr
+
+
+def test_an_unreachable_scheduler_fails_at_once_and_writes_nothing(tmp_path):
+    import time
+
+    start = time.monotonic()
+    res = pumactl("sweep", CONFIGS / "sweeps" / "ci.yaml", "--scheduler", "tcp://127.0.0.1:9",
+                  "--out", tmp_path / "out", "--no-progress")
+    one_line_exit_2(res, "cannot reach the Dask scheduler")
+    assert time.monotonic() - start < 15 and not (tmp_path / "out").exists()
+
+
+def test_sigint_to_the_main_process_alone_stops_the_sweep_quickly(tmp_path):
+    import signal
+    import time
+
+    spec_path = tmp_path / "s.yaml"
+    spec_path.write_text(f"name: int\nbase: {CONFIGS / 'step_noise.yaml'}\n"
+                         "set: {sim.duration: 1.0, sim.engine: numpy}\nbatch_size: 1\n"
+                         "monte_carlo: {samples: 16, seed: 4, noise: true}\n")
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "pumactl", "sweep", str(spec_path), "--out",
+                             str(out), "--workers", "2", "--no-plots", "--no-progress"],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(list(out.glob("runs/*.json"))) < 2:
+        time.sleep(0.05)
+    start = time.monotonic()
+    proc.send_signal(signal.SIGINT)  # the main process only, not its group
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and "--resume" in err and "Traceback" not in err
+    assert time.monotonic() - start < 3, "the workers must stop, not finish their chunks"

@@ -77,6 +77,36 @@ def prepare(plan: SweepPlan, folder: Path, *, resume: bool) -> tuple[RunStore, l
     return store, [r for r in plan.runs if r.run_id not in done]
 
 
+def check_scheduler(address: str, timeout: float = 5.0) -> None:
+    """Refuse an unreachable Dask scheduler at once, before any folder is made (Dask
+    itself would wait 30 s and then fail)."""
+    import socket
+    from urllib.parse import urlparse
+
+    parsed = urlparse(address if "://" in address else f"tcp://{address}")
+    if not parsed.hostname or not parsed.port:
+        raise PumactlError(f"--scheduler: expected tcp://HOST:PORT, got {address!r}")
+    try:
+        socket.create_connection((parsed.hostname, parsed.port), timeout=timeout).close()
+    except OSError as err:
+        raise PumactlError(f"--scheduler: cannot reach the Dask scheduler at {address} "
+                           f"({err.strerror or err}); nothing was written") from None
+
+
+def _remove_empty_sweep(folder: Path, *, keep_root: bool) -> None:
+    """Remove what :func:`prepare` made in a new folder that holds no finished run."""
+    import shutil
+
+    for name in ("runs", "timeseries"):
+        shutil.rmtree(folder / name, ignore_errors=True)
+    (folder / RESOLVED).unlink(missing_ok=True)
+    if not keep_root:
+        try:
+            folder.rmdir()
+        except OSError:
+            pass  # something else is in it now: not ours to remove
+
+
 def _check_resumable(folder: Path, digest: str) -> None:
     if not folder.is_dir():
         raise PumactlError(f"{folder}: no sweep to resume there")
@@ -105,12 +135,25 @@ def run_sweep(
     on_start: Callable[[int, int], None] = lambda total, pending: None,
     on_done: Callable[[int], None] = lambda n: None,
 ) -> SweepOutcome:
-    """Run every pending run of ``plan`` into ``folder``, then write the tables and figures."""
+    """Run every pending run of ``plan`` into ``folder``, then write the tables and figures.
+
+    A new sweep that fails or is interrupted before its first run is saved leaves no
+    folder behind (it would only block a rerun); one with finished runs keeps them for
+    ``--resume``.
+    """
+    if scheduler:
+        check_scheduler(scheduler)
+    existed = folder.exists()
     store, pending = prepare(plan, folder, resume=resume)
     on_start(len(plan.runs), len(pending))
-    if pending:
-        execute(plan, pending, save=store.save, executor=executor, workers=workers,
-                scheduler=scheduler, on_done=on_done)
+    try:
+        if pending:
+            execute(plan, pending, save=store.save, executor=executor, workers=workers,
+                    scheduler=scheduler, on_done=on_done)
+    except BaseException:
+        if not resume and not any(store.runs.glob("*.json")):
+            _remove_empty_sweep(folder, keep_root=existed)
+        raise
     records = [store.load(r.run_id) for r in plan.runs]
     for rec, run in zip(records, plan.runs, strict=True):
         # Index and group follow the current plan, even for runs reused by --resume.
