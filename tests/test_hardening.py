@@ -385,3 +385,15 @@ def test_sigint_to_the_main_process_alone_stops_the_sweep_quickly(tmp_path):
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 130 and "--resume" in err and "Traceback" not in err
     assert time.monotonic() - start < 3, "the workers must stop, not finish their chunks"
+
+
+@pytest.mark.slow  # a MyHDL conversion
+def test_export_on_a_full_disk_leaves_no_folder(small_disk):
+    disk = small_disk(96)
+    res = pumactl("export-vhdl", "--out", disk / "fpga", "--set", "controller.estimators=[]",
+                  "--vectors", "50", "--no-synth", "--no-check")
+    errors = [line for line in res.stderr.splitlines() if line.startswith("error: ")]
+    assert res.returncode == 2 and len(errors) == 1, res.stderr
+    assert "No space left on device" in errors[0] and "Traceback" not in res.stderr
+    assert not (disk / "fpga").exists()
+    _no_debris(disk)
