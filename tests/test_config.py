@@ -57,6 +57,7 @@ def test_scalar_gain_broadcasts_and_list_is_per_joint(tmp_path):
     ("controller: {K: fast}", "controller.K", "expected a number"),
     ("controller: {Kgain: 3}", "controller.Kgain", "unknown key"),
     ("controller: {type: pid}", "controller.type", "must be one of"),
+    ("controller: {type: []}", "controller.type", "must be one of"),  # found by the fuzz test
     ("controller: {type: smc, phi: 0.1}", "controller.phi",
      "not a key of type 'smc' (it belongs to boundary_layer"),
     ("bogus: 1", "bogus", "unknown key"),

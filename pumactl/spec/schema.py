@@ -391,7 +391,7 @@ def _tagged(options: tuple, value: Any, path: str = "") -> dict:
     if not isinstance(value, Mapping):
         raise _Invalid(path, f"expected a mapping with a 'type' key, got {_describe(value)}")
     tag = value.get("type", next(iter(tags)))
-    if tag not in tags:
+    if not isinstance(tag, str) or tag not in tags:  # (a list is not even hashable)
         choices = ", ".join(map(repr, tags))
         raise _Invalid(_join(path, "type"), f"must be one of {choices}, got {tag!r}")
     own = _keys(tags[tag])
