@@ -397,3 +397,14 @@ def test_export_on_a_full_disk_leaves_no_folder(small_disk):
     assert "No space left on device" in errors[0] and "Traceback" not in res.stderr
     assert not (disk / "fpga").exists()
     _no_debris(disk)
+
+
+def test_a_diverged_run_that_cannot_be_written_exits_3(small_disk):
+    disk = small_disk(8)
+    path = disk.parent / "wild.yaml"
+    path.write_text("controller: {type: smc, K: 1.0e6}\nsim: {duration: 0.5}\n")
+    res = pumactl("run", path, "--out", disk / "out", "--no-plots")
+    assert res.returncode == 3, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "No space left on device" in lines[0] and "diverged at t" in lines[0]
+    _no_debris(disk)

@@ -115,6 +115,7 @@ def run(
     from pumactl.io import files
     from pumactl.io import runs as io
 
+    outcome = None
     try:
         config = _config_path(config)
         scenario = config_mod.load(config, set_ or [])
@@ -128,6 +129,10 @@ def run(
                               plots=scenario.output.plots and not no_plots,
                               timeseries=scenario.output.timeseries)
     except (PumactlError, OSError) as err:
+        # the folder could not be written; if the run had diverged, say that too (exit 3)
+        if outcome is not None and outcome.result.status[0] == "diverged":
+            raise _fail(f"{_problem(err)}; and the run had {report.status_line(outcome)[8:]}",
+                        EXIT_DIVERGED) from None
         raise _fail(_problem(err)) from None
     except KeyboardInterrupt:
         typer.echo("interrupted: nothing was written (a run folder appears only when "
