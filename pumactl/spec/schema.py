@@ -374,8 +374,6 @@ def _convert_union(options: tuple, value: Any, path: str) -> Any:
     options = tuple(o for o in options if o is not type(None))
     if len(options) == 1:
         return _convert(options[0], value, path)
-    if all(dataclasses.is_dataclass(o) for o in options):
-        return _tagged(options, value, path)
     if str in options and isinstance(value, str):
         return value
     rest = [o for o in options if o is not str]
