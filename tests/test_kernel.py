@@ -79,8 +79,8 @@ def test_unsupported_laws_fall_back_and_numba_is_refused_for_them():
     s = config.from_dict({"sim": {"duration": 0.1, "integrator": "solve_ivp"}})
     assert runner.run_scenario(s).result.status[0] == "ok"  # auto: numpy
     for bad in ({"sim": {"engine": "numba", "integrator": "solve_ivp"}},
-                {"sim": {"engine": "numba"}, "controller": {"type": "fuzzy_smc"}},
-                {"sim": {"engine": "numba"}, "controller": {"tuning": {"enabled": True}}}):
+                {"sim": {"engine": "numba"},
+                 "controller": {"type": "fuzzy_smc", "fuzzy": {"membership": "gaussian"}}}):
         scenario = config.from_dict(bad)  # valid data; the engine is checked before a run
         with pytest.raises(ConfigError, match="sim.engine: numba was asked for, but"):
             limits.check(scenario, "<test>")
@@ -98,8 +98,8 @@ def test_without_numba_auto_uses_the_numpy_loop(monkeypatch):
 
 
 @pytest.mark.parametrize("controller", [
-    {"type": "fuzzy_smc", "model_free": True},
-    {"type": "boundary_layer", "tuning": {"enabled": True}},
+    {"type": "fuzzy_smc", "model_free": True, "fuzzy": {"membership": "gaussian"}},
+    {"type": "fuzzy_smc", "fuzzy": {"membership": "gaussian"}, "tuning": {"enabled": True}},
 ])
 def test_python_loop_with_the_compiled_plant_step(controller):
     """Laws without a kernel run in the Python loop; its RK4 plant step is compiled
@@ -113,3 +113,82 @@ def test_python_loop_with_the_compiled_plant_step(controller):
     assert_same(auto, pure)
     for name, values in pure.extras.items():
         np.testing.assert_allclose(auto.extras[name], values, rtol=0, atol=1e-9, err_msg=name)
+
+
+FUZZY_VARIANTS = [
+    {},
+    {"model_free": True, "sigma": 0.05, "velocity": "difference"},
+    {"estimators": ["F1", "F3"], "fuzzy": {"q_sets": 3, "x_sets": 6}, "Gamma": [20, 50, 80]},
+    {"theta_max": 2.0, "Gamma": 5000},          # the projection box is reached
+    {"adapt": False},
+    {"estimators": []},                          # the SMC-only law: F = 0
+    {"tuning": {"enabled": True, "rate": 100}},
+    {"model_free": True, "tuning": {"enabled": True, "rate": 50, "lambda_min": [1, 2, 2],
+                                    "lambda_max": [9, 9, 9]}},
+]
+
+
+def fuzzy_scenario(change, duration=1.5, **extra):
+    controller = {"type": "fuzzy_smc", "lambda": [3, 6, 6], "KD": 30, "W": 30, "phi": 0.1,
+                  "Gamma": 50, "theta_max": 200, **change}
+    return config.from_dict({"controller": controller, "sim": {"duration": duration},
+                             "plant": {"uncertainty": {"mode": "corner"}, "viscous": 0.5},
+                             "disturbance": {"type": "band_limited_noise"}, **extra})
+
+
+def assert_same_extras(a, b, atol=1e-12):
+    assert list(a.extras) == list(b.extras)
+    for name, x in a.extras.items():
+        np.testing.assert_allclose(b.extras[name], x, rtol=0,
+                                   atol=atol * max(1.0, np.nanmax(np.abs(x))), err_msg=name)
+
+
+@pytest.mark.parametrize("change", FUZZY_VARIANTS, ids=range(len(FUZZY_VARIANTS)))
+def test_the_fuzzy_smc_kernel_is_the_python_law(change):
+    """Estimator bank, adaptation, projection, sigma-modification, the qdd filter and
+    lambda tuning in the kernel, held to the numpy loop's law to 1e-12."""
+    scenario = fuzzy_scenario(change)
+    setup = runner.build_batch([scenario])
+    assert setup.controller.kernel_law() is not None
+    a, b = both_engines([scenario])
+    assert_same(a, b)
+    assert_same_extras(a, b)
+    if change.get("theta_max") == 2.0:
+        assert np.nanmax(b.extras["theta_norm"]) > 2.0  # many consequents at the box
+
+
+def test_a_fuzzy_batch_in_the_kernel_equals_its_members_alone():
+    scenarios = [fuzzy_scenario(c, duration=0.5, seed=i)
+                 for i, c in enumerate(FUZZY_VARIANTS[:2] * 2)]
+    scenarios = [s for s in scenarios if s.controller.model_free is False]
+    batch = both_engines(scenarios)[1]
+    for i, s in enumerate(scenarios):
+        alone = both_engines([s])[1]
+        np.testing.assert_array_equal(batch.q[:, i], alone.q[:, 0])
+        np.testing.assert_array_equal(batch.extras["F"][:, i], alone.extras["F"][:, 0])
+
+
+@pytest.mark.parametrize("kind", ["smc", "boundary_layer"])
+def test_lambda_tuning_of_the_fixed_laws_in_the_kernel(kind):
+    data = {"controller": {"type": kind, "tuning": {"enabled": True, "rate": 100,
+                                                     "lambda_min": [1, 2, 2]}},
+            "sim": {"duration": 1.0}, "disturbance": {"type": "band_limited_noise"}}
+    a, b = both_engines([config.from_dict(data)])
+    assert_same(a, b)
+    assert_same_extras(a, b)
+    assert not np.allclose(b.extras["lambda"][-1, 0], b.extras["lambda"][0, 0])  # it moved
+
+
+def test_a_changed_tuner_or_estimator_runs_in_python():
+    from pumactl.control.tuning import LambdaTuner
+
+    class Halving(LambdaTuner):
+        def update(self, e, edot):
+            return super().update(e, edot) / 2
+
+    setup = runner.build_batch([fuzzy_scenario({"tuning": {"enabled": True}})])
+    setup.controller.tuner.__class__ = Halving
+    assert setup.controller.kernel_law() is None
+    setup = runner.build_batch([fuzzy_scenario({})])
+    setup.controller.compiled = False  # the numpy estimator asked for
+    assert setup.controller.kernel_law() is None

@@ -1,7 +1,13 @@
 """Tracking, effort and chattering metrics from a :class:`~pumactl.sim.SimResult`.
 
 The definitions live in :data:`pumactl.spec.metrics.DEFINITIONS` and nowhere
-else; the docs and ``metrics.json`` quote them. This module computes them.
+else; the docs and ``metrics.json`` quote them. :func:`compute` gives them from
+the streaming accumulators of :mod:`pumactl.sim.measure`: those the compiled
+loop filled while it ran, or, for a loop that recorded its series instead, a
+compiled pass over the records that folds the same samples the same way (so a
+run's metrics are the same bits whatever engine or batch ran it).
+:func:`compute_reference` is the numpy statement of every definition over the
+whole series; tests hold the streaming metrics to it.
 ``e = q - q_d`` uses the true joint position.
 Integrals are left Riemann sums over the controller samples (the torque is held
 over each period, so for torque terms the sum is exact). Samples after a
@@ -14,13 +20,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pumactl.plant.compiled import available as compiled_available
 from pumactl.sim import SimResult
+from pumactl.sim import measure as streaming
 from pumactl.spec import MetricsSpec
 from pumactl.spec.metrics import DEFINITIONS as DEFINITIONS  # the catalogue, re-exported
 from pumactl.spec.metrics import OVERALL as OVERALL
 
 # Step metrics are NaN for joints that do not move (final = start) and for a sine.
-STEP_METRICS = ("overshoot", "rise_time", "settling_time")
+STEP_METRICS = streaming.STEP_METRICS
 
 
 @dataclass(frozen=True)
@@ -52,9 +60,35 @@ def _plain(x: float) -> float | None:
     return None if not np.isfinite(x) else float(x)
 
 
+def plan(result_t: np.ndarray, spec: MetricsSpec, step, n: int) -> streaming.MetricPlan:
+    """What the compiled loop needs to accumulate the metrics of ``n`` runs sampled at
+    ``result_t`` (pass it as ``simulate(metrics=...)``)."""
+    return streaming.plan(result_t, spec, step, n)
+
+
 def compute(result: SimResult, spec: MetricsSpec,
             step: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> Metrics:
-    """All metrics of a result.
+    """All metrics of a result, streamed (see the module's docstring).
+
+    Parameters as :func:`compute_reference`. Without numba, the reference computes them.
+    """
+    if result.measured is None and not compiled_available():
+        return compute_reference(result, spec, step)
+    mp = streaming.plan(result.t, spec, step, result.batch_size)
+    if result.measured is not None:
+        acc, hf = result.measured
+    else:
+        acc = streaming.accumulate_records(result.q, result.q_d, result.tau, result.s, mp)
+        after = result.t >= result.t[0] + spec.transient
+        hf = streaming.hf_torque_rms(_rows(result.tau[after]), result.t[1] - result.t[0],
+                                     spec.cutoff)
+    overall, joints = streaming.finish(acc, hf, mp)
+    return Metrics(result.status, overall, joints)
+
+
+def compute_reference(result: SimResult, spec: MetricsSpec,
+                      step: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> Metrics:
+    """All metrics of a recorded result, in numpy over the whole series (the reference).
 
     Parameters
     ----------
@@ -156,26 +190,10 @@ def _tv_rate(t: np.ndarray, tau: np.ndarray) -> np.ndarray:
 
 
 def _hf_rms(tau: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
-    """RMS of the content of rows tau (N, 3, T) above ``cutoff`` Hz, by Parseval on the
-    rFFT (each row on its own: no BLAS product whose blocking depends on the batch)."""
-    m = tau.shape[-1]
-    if m < 2:
-        return np.full(tau.shape[:-1], np.nan)
-    # The Hann window keeps a strong low-frequency torque (the gravity hold, a
-    # slow transient) from leaking into the bins above the cutoff.
-    window = np.hanning(m)
-    x = (tau - tau.mean(axis=-1, keepdims=True)) * window
-    X = np.fft.rfft(x, axis=-1)
-    f = np.fft.rfftfreq(m, dt)
-    # One-sided power: every bin but DC (and Nyquist for even m) counts twice.
-    weight = np.full(len(f), 2.0)
-    weight[0] = 1.0
-    if m % 2 == 0:
-        weight[-1] = 1.0
-    keep = (f > cutoff) * weight
-    # Parseval with the window's power: E[x^2] = sum |X_k|^2 / (m sum w^2)
-    power = np.sum(keep * np.abs(X) ** 2, axis=-1) / (m * np.sum(window**2))
-    return np.sqrt(power)
+    """RMS of the content of rows tau (N, 3, T) above ``cutoff`` Hz (Hann window,
+    Parseval on the rFFT): :func:`pumactl.sim.measure.hf_torque_rms`, which the
+    streaming metrics apply to the window the loop kept."""
+    return streaming.hf_torque_rms(tau, dt, cutoff)
 
 
 def _sign_change_rate(t: np.ndarray, s: np.ndarray, deadband: float) -> np.ndarray:

@@ -25,7 +25,7 @@ Result = tuple[dict, "tuple[np.ndarray, tuple[str, ...]] | None"]  # record, (ta
 def run_chunk(scenarios: Sequence[Scenario], keep: Sequence[bool],
               threads: int = 0) -> list[Result]:
     """Simulate one batch; return each run's record and (if kept) its time series."""
-    outcome = runner.run_batch(scenarios, threads=threads)
+    outcome = runner.run_batch(scenarios, threads=threads, record=any(keep))
     r = outcome.result
     out = []
     for i in range(len(scenarios)):
@@ -44,17 +44,22 @@ def _row(values: np.ndarray, i: int) -> list[float]:
     return (values if values.ndim == 1 else values[i]).tolist()
 
 
-def chunks(runs: Sequence[Run], batch_size: int, workers: int) -> list[list[Run]]:
-    """Group runs by batch key, then cut groups so that every worker has work and no
-    batch needs more than its members' ``sim.max_memory_mb`` (the measured peak model
-    of :mod:`pumactl.batch.limits`: a long run goes in small batches, not out of memory)."""
-    groups: dict[str, list[Run]] = {}
-    for run in runs:
-        groups.setdefault(runner.batch_key(run.scenario), []).append(run)
+def chunks(runs: Sequence[Run], batch_size: int, workers: int,
+           keep: Callable[[Run], bool] | None = None) -> list[list[Run]]:
+    """Group runs by batch key and by ``keep`` (whether their series are kept), then cut
+    groups so that every worker has work and no recording batch needs more than its
+    members' ``sim.max_memory_mb`` (the measured peak model of
+    :mod:`pumactl.batch.limits`: a long run goes in small batches, not out of memory).
+    A batch that keeps no series streams its metrics (no per-sample array)."""
+    groups: dict[tuple, list[Run]] = {}
+    for run in runs:  # kept and unkept runs apart: a batch records all or none
+        key = (runner.batch_key(run.scenario), keep(run) if keep else True)
+        groups.setdefault(key, []).append(run)
     out = []
-    for members in groups.values():
+    for (_, kept), members in groups.items():
         size = max(1, min(batch_size, math.ceil(len(members) / max(1, workers))))
-        size = min(size, min(limits.runs_per_batch(r.scenario, size) for r in members))
+        if kept:  # a batch that streams its metrics bounds its own windows (sim.kernel)
+            size = min(size, min(limits.runs_per_batch(r.scenario, size) for r in members))
         out.extend(members[i:i + size] for i in range(0, len(members), size))
     return out
 
@@ -90,7 +95,8 @@ def execute(
     workers = workers or default_workers()
     if scheduler:
         executor = "dask"
-    parts = chunks(pending, plan.spec.batch_size, workers if executor != "serial" else 1)
+    parts = chunks(pending, plan.spec.batch_size, workers if executor != "serial" else 1,
+                   keep=plan.keeps_timeseries)
     # In-process, the kernel's threads use every core; in a pool, the workers do.
     threads = 0 if executor == "serial" else 1
     calls = [(run_chunk, ([r.scenario for r in part], [plan.keeps_timeseries(r) for r in part],

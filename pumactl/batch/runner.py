@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pumactl import control as controllers
-from pumactl.analysis.metrics import Metrics, compute
+from pumactl.analysis.metrics import Metrics, compute, plan
 from pumactl.control.base import Controller
 from pumactl.plant.params import Puma560Params, corner, scaled, uniform_in_box
 from pumactl.plant.puma560 import Puma560
@@ -158,19 +158,25 @@ class RunOutcome:
         return self.setup.scenarios[0]
 
 
-def run_batch(scenarios: Sequence[Scenario], *, threads: int = 0) -> RunOutcome:
+def run_batch(scenarios: Sequence[Scenario], *, threads: int = 0,
+              record: bool = True) -> RunOutcome:
     """Simulate scenarios that share a batch key in one vectorised loop, and measure them.
 
     ``threads`` bounds the compiled kernel's threads (0: one per core); a worker
     of a process pool passes 1, so that the pool does not oversubscribe the cores.
+    ``record=False`` keeps no time series: the compiled loop then streams the metrics
+    and allocates no per-sample array (``outcome.result.recorded`` is False).
     """
     setup = build_batch(scenarios)
+    spec = setup.scenarios[0].metrics
+    mp = plan(sample_times(setup.settings.duration, setup.controller.rate), spec, setup.step,
+              len(setup.scenarios))
     start = time.perf_counter()
     result = simulate(setup.plant, setup.controller, setup.reference, setup.disturbance,
                       setup.settings, setup.q0, setup.qd0, setup.torque_limit,
-                      threads=threads)
+                      threads=threads, record=record, metrics=mp)
     wall = time.perf_counter() - start
-    metrics = compute(result, setup.scenarios[0].metrics, setup.step)
+    metrics = compute(result, spec, setup.step)
     return RunOutcome(setup, result, metrics, wall)
 
 

@@ -27,12 +27,19 @@ class KernelLaw(NamedTuple):
 
     ``law`` names a law of :data:`pumactl.control.compiled.LAWS`; ``params`` maps the
     names of :data:`pumactl.control.compiled.PARAMETERS` it uses to arrays (3,) or
-    (N, 3). A controller returns one from ``kernel_law()`` only when that compiled
-    law is exactly its ``law``; otherwise None, and the Python loop runs it.
+    (N, 3). ``tuner`` is the law's :class:`~pumactl.control.tuning.LambdaTuner` (the
+    kernel runs its update), ``fuzzy`` the estimator bank's constants
+    (:class:`~pumactl.control.fuzzy_smc.FuzzyKernel`), and ``signals`` the names of
+    ``signals()`` the kernel records, in order. A controller returns one from
+    ``kernel_law()`` only when that compiled law is exactly its ``law``; otherwise
+    None, and the Python loop runs it.
     """
 
     law: str
     params: dict[str, np.ndarray]
+    tuner: object = None
+    fuzzy: object = None
+    signals: tuple[str, ...] = ()
 
 
 class Controller(Protocol):
@@ -93,6 +100,14 @@ class SampledController:
         """The compiled law that equals this controller's ``law``, or None (the default:
         the Python loop runs it). See :func:`pumactl.sim.engine.select`."""
         return None
+
+    def _tuner_compiles(self) -> bool:
+        """Whether the kernel's tuning is this controller's: none, or a LambdaTuner
+        itself (a subclass may change the update)."""
+        from pumactl.control.tuning import LambdaTuner
+
+        tuner = getattr(self, "tuner", None)
+        return tuner is None or type(tuner) is LambdaTuner
 
     def _same_law_as(self, cls: type, *methods: str) -> bool:
         """Whether this object's ``methods`` are those of ``cls``: a subclass that

@@ -25,8 +25,8 @@ class BoundaryLayerSMC(SlidingModeController):
         return np.clip(s * self._inv_phi, -1.0, 1.0)
 
     def kernel_law(self) -> KernelLaw | None:
-        if self.tuner is not None or not self._same_law_as(
-                BoundaryLayerSMC, "law", "switching", "slope", "step"):
+        if not self._same_law_as(BoundaryLayerSMC, "law", "switching", "slope",
+                                 "step") or not self._tuner_compiles():
             return None
         return KernelLaw("boundary_layer", {"lambda": self.lambda_, "K": self.K, "A": self.A,
-                                            "inv_phi": self._inv_phi})
+                                            "inv_phi": self._inv_phi}, **self._kernel_tuning())

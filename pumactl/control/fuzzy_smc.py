@@ -21,11 +21,14 @@ of the backward difference of the velocity the controller uses.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from pumactl.control import compiled as compiled_laws
 from pumactl.control.base import (
     ControlOutput,
+    KernelLaw,
     SampledController,
     mat_vec,
     per_joint,
@@ -38,6 +41,22 @@ ESTIMATORS = ("F1", "F2", "F3")  # inputs (q, qd), (q, qdd_r), (q, qdd)
 _SLOPE = np.array([-1.0, 1.0])   # (1 - t, t) = t * _SLOPE + _OFFSET
 _OFFSET = np.array([1.0, 0.0])
 
+
+class FuzzyKernel(NamedTuple):
+    """The estimator bank's constants as the compiled law takes them
+    (:func:`pumactl.control.compiled.fuzzy_law_step`)."""
+
+    inputs: tuple[int, ...]  # per estimator: 0 qd, 1 qdd_r, 2 the filtered qdd
+    q_low: float
+    q_inv: float             # 1 / spacing of the q sets
+    q_sets: int
+    x_low: np.ndarray        # (E,) the second inputs' universes
+    x_inv: np.ndarray        # (E,)
+    x_sets: int
+    theta_max: float
+    accel_gain: float        # the qdd low-pass's step gain
+    model_free: bool
+    adapt: bool
 
 
 class FuzzyEstimatorSMC(SampledController):
@@ -93,6 +112,31 @@ class FuzzyEstimatorSMC(SampledController):
         self._accel_gain = 1.0 - np.exp(-2 * np.pi * accel_cutoff * self._dt)
         self.theta: dict[str, np.ndarray] = {}
         self._last: dict[str, np.ndarray] = {}
+
+    def kernel_law(self) -> KernelLaw | None:
+        """The compiled law: triangular sets (the sparse bank), this class's law and
+        estimator, and the compiled estimator not switched off."""
+        parts = [self.partitions[e] for e in self.estimators]
+        pq = self.partitions["q"]
+        if (not self.compiled or not self._tuner_compiles()
+                or any(p.shape != "triangular" for p in [pq, *parts])
+                or len({p.n for p in parts}) > 1
+                or not self._same_law_as(FuzzyEstimatorSMC, "law", "step", "estimate",
+                                         "_estimator_term", "_acceleration", "reset")):
+            return None
+        gain_dt = self.Gamma * self._dt
+        params = {"lambda": self.lambda_, "K": self.W, "A": self.KD, "inv_phi": self._inv_phi,
+                  "gain_dt": gain_dt, "decay": 1.0 - self.sigma * gain_dt}
+        codes = {name: code for code, name in enumerate(ESTIMATORS)}
+        fuzzy = FuzzyKernel(
+            inputs=tuple(codes[e] for e in self.estimators), q_low=float(pq.low),
+            q_inv=1.0 / float(pq.spacing), q_sets=pq.n,
+            x_low=np.array([float(p.low) for p in parts]),
+            x_inv=np.array([1.0 / float(p.spacing) for p in parts]),
+            x_sets=parts[0].n if parts else 2, theta_max=self.theta_max,
+            accel_gain=float(self._accel_gain), model_free=self.model_free, adapt=self.adapt)
+        signals = ("F", "theta_norm") + (("lambda",) if self.tuner is not None else ())
+        return KernelLaw("fuzzy_smc", params, tuner=self.tuner, fuzzy=fuzzy, signals=signals)
 
     def rules_per_joint(self) -> dict[str, int]:
         """Rule count of each estimator for one joint (n_q x n_x)."""

@@ -70,10 +70,17 @@ class SlidingModeController(SampledController):
         return np.sign(s)
 
     def kernel_law(self) -> KernelLaw | None:
-        if self.tuner is not None or not self._same_law_as(
-                SlidingModeController, "law", "switching", "slope", "step"):
-            return None  # lambda changes online, or a subclass changed the law
-        return KernelLaw("smc", {"lambda": self.lambda_, "K": self.K, "A": self.A})
+        if not self._same_law_as(SlidingModeController, "law", "switching", "slope",
+                                 "step") or not self._tuner_compiles():
+            return None  # a subclass changed the law
+        return KernelLaw("smc", {"lambda": self.lambda_, "K": self.K, "A": self.A},
+                         **self._kernel_tuning())
+
+    def _kernel_tuning(self) -> dict:
+        """The tuner and its recorded signal, for :class:`KernelLaw`."""
+        if self.tuner is None:
+            return {}
+        return {"tuner": self.tuner, "signals": ("lambda",)}
 
     def law(self, q, qd, e, edot, qd_d, qdd_d) -> ControlOutput:
         s, qd_r, qdd_r = sliding_reference(self.slope(e, edot), e, edot, qd_d, qdd_d)

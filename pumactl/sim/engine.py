@@ -47,8 +47,8 @@ def select(controller, settings) -> Engine:
             why = f"the kernel integrates with rk4, not {settings.integrator}"
         else:
             why = (f"the {type(controller).__name__} law as configured has no kernel (the "
-                   "kernel runs the smc, boundary_layer, pd_gravity and computed_torque laws "
-                   "without lambda tuning)")
+                   "kernel runs the smc, boundary_layer, pd_gravity, computed_torque and "
+                   "float fuzzy_smc laws with triangular sets, lambda tuning included)")
         raise FieldError("sim.engine", f"numba was asked for, but {why}; use engine auto "
                          "or numpy")
     return Engine("python", numba and settings.integrator == "rk4")

@@ -27,13 +27,16 @@ import numpy as np
 
 from pumactl.control.compiled import LAWS, PARAMETERS
 from pumactl.plant.compiled import available, numba, sparse
+from pumactl.sim import measure as measure_
+from pumactl.sim.measure import MetricPlan
 from pumactl.sim.result import SimResult, sample_times
 
 if numba is not None:
     from numba import njit
 
-    from pumactl.control.compiled import law_step
+    from pumactl.control.compiled import fuzzy_law_step, law_step, tune_step
     from pumactl.plant.compiled import rk4_period
+    from pumactl.sim.measure import accumulate
 
 INJECT = {"none": 0, "torque": 1, "position": 2}
 
@@ -60,13 +63,24 @@ if numba is not None:
 
     @njit(cache=True, nogil=True, error_model="numpy")
     def _loop(t, rate, substeps, pk, pj, pw, visc, coul, cvel, friction, mk, mj, mw,
-              law, lam, K, A, inv_phi, Kp, Kd, velocity_difference,
+              law, lam, K, A, inv_phi, Kp, Kd, gain_dt, decay, velocity_difference,
+              tune, tune_every, tune_consts, lam_min, lam_max,
+              fz_int, fz_real, fz_inputs, fz_xlow, fz_xinv, n_rules,
               rq, rqd, rqdd, levels, level_index, inject, limit, has_limit,
-              max_q, max_qd, q0, qd0, rec_q, rec_v, rec_tau, rec_s,
-              diverged_time, diverged_joint, valid, first, last):
-        """Members first..last-1; threads run disjoint ranges (the GIL is released)."""
+              max_q, max_qd, q0, qd0, record, rec_q, rec_v, rec_tau, rec_s, rec_x, x_slots,
+              measure, acc, k_tail, k_after, m_start, m_den, has_step, band, deadband,
+              hf_win, hf_lo, diverged_time, diverged_joint, valid, first, last):
+        """Members first..last-1; threads run disjoint ranges (the GIL is released).
+
+        ``lam`` is the batch's working copy of lambda (the tuner rewrites its rows);
+        ``record`` says whether to write the series (else they are (1, 1, 3) dummies);
+        ``measure`` whether to fold every sample into ``acc`` (N, 3, SLOTS) and keep the
+        post-transient torque in ``hf_win`` (rows ``i - hf_lo``).
+        """
         T = t.shape[0]
         hstep = 1.0 / rate / substeps
+        n_est = fz_int[0]
+        nan3 = np.full(3, np.nan)
         for i in range(first, last):
             pwi = pw[0] if pw.shape[0] == 1 else pw[i]
             mwi = mw[0] if mw.shape[0] == 1 else mw[i]
@@ -81,10 +95,20 @@ if numba is not None:
             vm = np.empty(3)
             tau = np.empty(3)
             s = np.empty(3)
+            e_true = np.empty(3)
             applied = np.empty(3)
             st = np.empty((4, 2, 3))  # RK4 scratch: stage states, accelerations
             stage_acc = np.empty((4, 3))
             hb = np.empty(3)
+            edot_prev = np.zeros(3)    # the tuner's memory
+            tune_state = np.zeros(1, dtype=np.int64)
+            fzi = fz_int.copy()        # fzi[5]: this member has a previous velocity
+            fzi[5] = 0
+            th = np.zeros((max(n_est, 1), 3, max(n_rules, 1)))  # the consequents
+            xin = np.empty((max(n_est, 1), 3))
+            qdd = np.zeros(3)
+            qd_prev = np.zeros(3)
+            F = np.zeros(3)
             for k in range(T):
                 lev = levels[level_index[k], i]
                 for j in range(3):
@@ -96,17 +120,48 @@ if numba is not None:
                 else:
                     for j in range(3):
                         vm[j] = v[j]
+                if tune:  # lambda tuning (eqs. 104-106) before the law reads lambda
+                    tune_step(k, tune_every, tune_consts, qm, vm, rq, rqd, ri, lam, lam_min,
+                              lam_max, i, edot_prev, tune_state)
                 # --- the control law: pumactl.control.compiled, as the class declared
-                law_step(law, qm, vm, rq, rqd, rqdd, k, ri, lam, K, A, inv_phi, Kp, Kd, i,
-                         mk, mj, mwi, phi, out, buf3, tau, s)
+                if law == 4:
+                    fuzzy_law_step(qm, vm, rq, rqd, rqdd, k, ri, lam, K, A, inv_phi, gain_dt,
+                                   decay, i, mk, mj, mwi, phi, out, buf3, fzi, fz_real,
+                                   fz_inputs, fz_xlow, fz_xinv, th, xin, qdd, qd_prev, F,
+                                   tau, s)
+                else:
+                    law_step(law, qm, vm, rq, rqd, rqdd, k, ri, lam, K, A, inv_phi, Kp, Kd,
+                             i, mk, mj, mwi, phi, out, buf3, tau, s)
                 if has_limit:
                     for j in range(3):
                         tau[j] = min(limit[i, j], max(-limit[i, j], tau[j]))
-                for j in range(3):  # records are member-major, (N, T, 3), for locality
-                    rec_q[i, k, j] = q[j]
-                    rec_v[i, k, j] = v[j]
-                    rec_tau[i, k, j] = tau[j]
-                    rec_s[i, k, j] = s[j]
+                if record:
+                    for j in range(3):  # records are member-major, (N, T, 3), for locality
+                        rec_q[i, k, j] = q[j]
+                        rec_v[i, k, j] = v[j]
+                        rec_tau[i, k, j] = tau[j]
+                        rec_s[i, k, j] = s[j]
+                    if x_slots[0] >= 0:
+                        for j in range(3):
+                            rec_x[x_slots[0], i, k, j] = F[j]
+                    if x_slots[1] >= 0:
+                        for j in range(3):
+                            sq = 0.0
+                            for m in range(n_est):
+                                for r in range(n_rules):
+                                    sq += th[m, j, r] * th[m, j, r]
+                            rec_x[x_slots[1], i, k, j] = np.sqrt(sq)
+                    if x_slots[2] >= 0:
+                        for j in range(3):
+                            rec_x[x_slots[2], i, k, j] = lam[i, j]
+                if measure:
+                    for j in range(3):
+                        e_true[j] = q[j] - rq[k, ri, j]
+                    accumulate(acc[i], k, T, t[k], e_true, q, tau, s, k_tail, k_after,
+                               m_start[i], m_den[i], has_step, band, deadband)
+                    if k >= k_after:
+                        for j in range(3):
+                            hf_win[i - hf_lo, j, k - k_after] = tau[j]
                 if k == T - 1:
                     break
                 for j in range(3):
@@ -126,20 +181,61 @@ if numba is not None:
                     diverged_joint[i] = bad + 1
                     valid[i] = k + 1
                     for kk2 in range(k + 1, T):  # nothing is recorded past a divergence
-                        for j in range(3):
-                            rec_q[i, kk2, j] = np.nan
-                            rec_v[i, kk2, j] = np.nan
-                            rec_tau[i, kk2, j] = np.nan
-                            rec_s[i, kk2, j] = np.nan
+                        if record:
+                            for j in range(3):
+                                rec_q[i, kk2, j] = np.nan
+                                rec_v[i, kk2, j] = np.nan
+                                rec_tau[i, kk2, j] = np.nan
+                                rec_s[i, kk2, j] = np.nan
+                            for x in range(rec_x.shape[0]):
+                                for j in range(3):
+                                    rec_x[x, i, kk2, j] = np.nan
+                        if measure:  # the metrics see NaN samples, as the reference does
+                            accumulate(acc[i], kk2, T, t[kk2], nan3, nan3, nan3, nan3,
+                                       k_tail, k_after, m_start[i], m_den[i], has_step,
+                                       band, deadband)
+                            if kk2 >= k_after:
+                                for j in range(3):
+                                    hf_win[i - hf_lo, j, kk2 - k_after] = np.nan
                     break
 
 
+def _kernel_parameters(law, controller, n: int) -> dict:
+    """The law's arrays in the kernel's argument order: gains (N, 3), the tuner's
+    constants and the fuzzy estimator's, with unused ones as small dummies."""
+    def per_member(x) -> np.ndarray:
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n, 3)))
+
+    g = {name: per_member(law.params.get(name, 1.0)) for name in PARAMETERS}
+    g["lambda"] = g["lambda"].copy()  # the tuner rewrites it
+    tuner = law.tuner
+    if tuner is None:
+        tuning = (False, 1, np.zeros(4), g["lambda"], g["lambda"])
+    else:
+        tuning = (True, int(tuner.every),
+                  np.array([tuner.r_min, tuner.alpha_min, tuner.alpha_max, tuner.eps]),
+                  per_member(tuner.lambda_min), per_member(tuner.lambda_max))
+    fz = law.fuzzy
+    if fz is None:
+        fuzzy = (np.zeros(6, dtype=np.int64), np.zeros(5), np.zeros(1, dtype=np.int64),
+                 np.zeros(1), np.zeros(1), 0)
+    else:
+        fuzzy = (np.array([len(fz.inputs), fz.q_sets, fz.x_sets, fz.model_free, fz.adapt, 0],
+                          dtype=np.int64),
+                 np.array([fz.theta_max, fz.accel_gain, fz.q_low, fz.q_inv,
+                           float(controller.rate)]),
+                 np.asarray(fz.inputs, dtype=np.int64), np.asarray(fz.x_low, dtype=float),
+                 np.asarray(fz.x_inv, dtype=float), fz.q_sets * fz.x_sets)
+    return {"gains": tuple(g[name] for name in PARAMETERS), "tuning": tuning, "fuzzy": fuzzy}
+
+
 def simulate_compiled(plant, controller, reference, disturbance, settings, q0, qd0,
-                      torque_limit, threads: int = 0):
+                      torque_limit, threads: int = 0, *, record: bool = True,
+                      metrics: MetricPlan | None = None):
     """Run the loop in the kernel; the arguments and result are those of ``simulate``
-    (``threads``: kernel threads over the batch, 0 for one per core)."""
+    (``threads``: kernel threads over the batch, 0 for one per core; ``record``: write
+    the time series; ``metrics``: accumulate the metrics while running)."""
     law = controller.kernel_law()
-    gains = law.params
     t = sample_times(settings.duration, controller.rate)
     T = len(t)
     q0 = np.ascontiguousarray(np.array(q0, dtype=float, ndmin=2))
@@ -152,39 +248,80 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
     def ref(x) -> np.ndarray:
         return np.ascontiguousarray(x if x.ndim == 3 else x[:, None, :])
 
-    g = {name: per_member(gains.get(name, 1.0)) for name in PARAMETERS}
+    kp = _kernel_parameters(law, controller, n)
     pk, pj, pw = sparse(plant.coefficients)
     mk, mj, mw = sparse(controller.model.coefficients)
-    rec = [np.empty((n, T, 3)) for _ in range(4)]  # the kernel writes every entry
+    signals = law.signals
+    slots = np.array([signals.index(x) if x in signals else -1
+                      for x in ("F", "theta_norm", "lambda")], dtype=np.int64)
+    shape = (n, T, 3) if record else (1, 1, 3)
+    rec = [np.empty(shape) for _ in range(4)]  # the kernel writes every entry
+    rec_x = np.empty((len(signals),) + shape)
     diverged_time = np.full(n, np.nan)
     diverged_joint = np.zeros(n, dtype=np.int64)
     valid = np.full(n, T, dtype=np.int64)
     limit = per_member(torque_limit if torque_limit is not None else np.inf)
+    measure = metrics is not None
+    if measure:
+        acc = measure_.start_accumulators(n)
+        m_args = (acc, metrics.k_tail, metrics.k_after, metrics.start, metrics.denominator,
+                  metrics.has_step, float(metrics.band), float(metrics.deadband))
+        window = T - metrics.k_after
+        hf = np.full((n, 3), np.nan)
+    else:
+        acc = np.zeros((1, 3, measure_.SLOTS))
+        m_args = (acc, T, T, np.zeros((1, 3)), np.ones((1, 3)), False, 0.0, 0.0)
+        window = 0
     args = (t, float(controller.rate), int(settings.substeps), pk, pj, pw,
             per_member(plant.viscous), per_member(plant.coulomb), float(plant.coulomb_velocity),
-            bool(plant.has_friction), mk, mj, mw, LAWS[law.law], g["lambda"], g["K"], g["A"],
-            g["inv_phi"], g["Kp"], g["Kd"], controller.velocity == "difference",
+            bool(plant.has_friction), mk, mj, mw, LAWS[law.law], *kp["gains"],
+            controller.velocity == "difference", *kp["tuning"], *kp["fuzzy"],
             ref(reference.q), ref(reference.qd), ref(reference.qdd),
             np.ascontiguousarray(disturbance.levels), disturbance.index.astype(np.int64),
             INJECT[disturbance.inject], limit, torque_limit is not None,
-            float(settings.max_abs_q), float(settings.max_abs_qd), q0, qd0, *rec,
-            diverged_time, diverged_joint, valid)
+            float(settings.max_abs_q), float(settings.max_abs_qd), q0, qd0, record, *rec,
+            rec_x, slots, measure, *m_args)
     threads = max(1, min(threads or os.cpu_count() or 1, n))
-    bounds = np.linspace(0, n, threads + 1).astype(int)
-    if threads == 1:
-        _loop(*args, 0, n)
-    else:
-        with ThreadPoolExecutor(max_workers=threads) as pool:
-            done = [pool.submit(_loop, *args, int(lo), int(hi))
-                    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)]
-            for future in done:
-                future.result()
+    # Blocks of runs bound the torque windows the HF metric needs: HF_BLOCK per thread,
+    # fewer when a run's window and its spectrum's temporaries (~6 windows) would pass
+    # sim.max_memory_mb
+    block = n
+    if measure:
+        fits = int(settings.max_memory_mb * 2**20 // max(6 * 3 * 8 * window, 1))
+        block = max(1, min(measure_.HF_BLOCK * threads, fits))
+    hf_win = np.empty((min(block, n), 3, max(window, 1)) if measure else (1, 3, 1))
+    tail = (diverged_time, diverged_joint, valid)
+    pool = ThreadPoolExecutor(max_workers=threads) if threads > 1 else None
+    try:
+        for lo in range(0, n, block):
+            hi = min(n, lo + block)
+            bounds = np.linspace(lo, hi, min(threads, hi - lo) + 1).astype(int)
+            if pool is None or len(bounds) == 2:
+                _loop(*args, hf_win, lo, *tail, lo, hi)
+            else:
+                done = [pool.submit(_loop, *args, hf_win, lo, *tail, int(a), int(b))
+                        for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+                for future in done:
+                    future.result()
+            for a in range(lo, hi, measure_.HF_SPECTRA) if measure else ():
+                b = min(hi, a + measure_.HF_SPECTRA)
+                hf[a:b] = measure_.hf_torque_rms(hf_win[a - lo:b - lo, :, :window],
+                                                 t[1] - t[0], metrics.cutoff)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    status = np.where(np.isnan(diverged_time), "ok", "diverged")
+    measured = (acc, hf) if measure else None
+    if not record:
+        return SimResult(t, None, None, reference.q, reference.qd, None, None, None,
+                         disturbance.inject, status, diverged_time, diverged_joint.astype(int),
+                         valid.astype(int), {}, measured)
     # SimResult is time-major: (T, N, 3) views of the member-major records
     rec_q, rec_v, rec_tau, rec_s = (np.swapaxes(r, 0, 1) for r in rec)
-    status = np.where(np.isnan(diverged_time), "ok", "diverged")
+    extras = {name: np.swapaxes(rec_x[x], 0, 1) for x, name in enumerate(signals)}
     dist = disturbance.at_samples()
     for i in np.nonzero(valid < T)[0]:
         dist[valid[i]:, i] = np.nan  # as the records: nothing past a divergence
     return SimResult(t, rec_q, rec_v, reference.q, reference.qd, rec_tau, rec_s, dist,
                      disturbance.inject, status, diverged_time, diverged_joint.astype(int),
-                     valid.astype(int))
+                     valid.astype(int), extras, measured)

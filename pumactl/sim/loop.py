@@ -20,6 +20,7 @@ from pumactl.plant import compiled as plant_compiled
 from pumactl.plant.puma560 import Puma560
 from pumactl.sim import engine
 from pumactl.sim.disturbances import Disturbance
+from pumactl.sim.measure import MetricPlan
 from pumactl.sim.result import SimResult, sample_times
 from pumactl.sim.trajectories import Reference
 from pumactl.spec.errors import FieldError, PumactlError
@@ -37,6 +38,8 @@ def simulate(
     torque_limit: np.ndarray | None = None,
     *,
     threads: int = 0,
+    record: bool = True,
+    metrics: MetricPlan | None = None,
 ) -> SimResult:
     """Run the closed loop for a batch.
 
@@ -57,6 +60,13 @@ def simulate(
         Actuator limit on |tau| (N m).
     threads : int
         Compiled-kernel threads over the batch; 0: one per core.
+    record : bool
+        Keep the time series. False lets the compiled loop allocate no per-sample
+        array (the Python loop records regardless: it needs them).
+    metrics : MetricPlan, optional
+        Have the compiled loop accumulate the metrics while it runs
+        (``SimResult.measured``); :func:`pumactl.analysis.metrics.compute` takes them
+        from there, or from the records of a loop that did not.
 
     :func:`pumactl.sim.engine.select` decides where the loop runs: the compiled
     kernel (:mod:`pumactl.sim.kernel`), or the Python loop below, whose plant
@@ -76,7 +86,8 @@ def simulate(
         from pumactl.sim import kernel
 
         return kernel.simulate_compiled(plant, controller, reference, disturbance,
-                                        settings, q0, qd0, torque_limit, threads)
+                                        settings, q0, qd0, torque_limit, threads,
+                                        record=record, metrics=metrics)
     rate = controller.rate
     t = sample_times(settings.duration, rate)
     T = len(t)

@@ -34,6 +34,14 @@ class SimResult:
     valid : (N,) number of valid samples in each run
     extras : name -> (T, N, 3), the controller's own signals (e.g. ``lambda`` when
         it is tuned, the estimator output ``F`` and ``theta_norm``)
+    measured : (accumulators (N, 3, SLOTS), HF torque RMS (N, 3)) or None
+        The metrics the compiled loop accumulated while it ran
+        (:mod:`pumactl.sim.measure`); None when it was not asked to, or the Python
+        loop ran.
+
+    A loop asked not to record (``simulate(record=False)``) leaves ``q``, ``qd``,
+    ``tau``, ``s``, ``disturbance`` as None: then only ``measured``, the status and
+    the divergence are there, and no per-sample array was ever allocated.
     """
 
     t: np.ndarray
@@ -50,10 +58,16 @@ class SimResult:
     diverged_joint: np.ndarray
     valid: np.ndarray
     extras: dict[str, np.ndarray] = field(default_factory=dict)
+    measured: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def batch_size(self) -> int:
-        return self.q.shape[1]
+        return self.status.shape[0]
+
+    @property
+    def recorded(self) -> bool:
+        """Whether the time series are here (see ``simulate(record=...)``)."""
+        return self.q is not None
 
     def divergence(self, run: int) -> dict | None:
         """Where and when run ``run`` diverged, ``{"time": s, "joint": 1..3}``, or None."""

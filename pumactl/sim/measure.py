@@ -1,0 +1,259 @@
+"""Streaming metrics: every metric of ``docs/metrics.md``, accumulated sample by sample.
+
+The compiled loop (:mod:`pumactl.sim.kernel`) calls :func:`accumulate` at every
+sample of every run while it simulates, so a sweep that keeps no time series
+never holds one. A loop that records its series (the Python loop, the integer
+model) gets the same numbers from :func:`accumulate_records`, a compiled pass
+over the records that calls the same function in the same order: a run's
+metric bits depend on its samples only, not on the engine or the batch it
+shared. :func:`finish` turns the accumulators into the metrics.
+
+One metric needs more than running sums: the high-frequency torque RMS is a
+Hann-windowed spectrum of the torque for ``t >= transient``. The loop keeps
+exactly that window of the torque, for a bounded block of runs at a time
+(:data:`HF_BLOCK`), and :func:`hf_torque_rms` takes its spectrum as
+``pumactl.analysis.metrics`` always has (the same function, so the same bits).
+
+The numpy definitions in :func:`pumactl.analysis.metrics.compute_reference` stay
+the reference; tests hold these to them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pumactl.plant.compiled import numba
+
+if numba is not None:
+    from numba import njit
+
+# Accumulator slots per run and joint, (N, 3, SLOTS)
+(SUM_E_TAIL, E_FINAL, SUM_E2, SUM_E2_TAIL, SUM_ABS_E, SUM_T_ABS_E, MAX_PROGRESS, K10, K90,
+ K_OUTSIDE, SUM_TAU2, TV, TAU_PREV, FLIPS, LAST_SIGN) = range(15)
+SLOTS = 15
+# Runs per thread whose post-transient torque window the loop holds at once (the HF
+# torque RMS), and runs per spectrum call (its temporaries are ~5 windows): 16 runs x
+# 2 threads x 3 joints x 9,000 samples is 7 MiB of window for a 10 s run.
+HF_BLOCK = 16
+HF_SPECTRA = 8
+
+
+@dataclass(frozen=True)
+class MetricPlan:
+    """What the accumulator needs besides the samples, for a batch of N runs.
+
+    Attributes
+    ----------
+    t : (T,) s, the sample times
+    k_tail, k_after : int
+        First sample of the last 10 % of the horizon, and first with ``t >= transient``.
+    start, denominator : (N, 3) rad
+        The step's start and ``final - start`` (1 where the joint does not move): the
+        progress along the move is ``(q - start) / denominator``.
+    moving : (N, 3) bool, or None for a sine (no step metrics)
+    t0 : (N,) s, the step's start time
+    band, deadband, cutoff : the metric settings (fraction, rad/s, Hz)
+    """
+
+    t: np.ndarray
+    k_tail: int
+    k_after: int
+    start: np.ndarray
+    denominator: np.ndarray
+    moving: np.ndarray | None
+    t0: np.ndarray
+    band: float
+    deadband: float
+    cutoff: float
+
+    @property
+    def has_step(self) -> bool:
+        return self.moving is not None
+
+
+def plan(t: np.ndarray, spec, step, n: int) -> MetricPlan:
+    """The :class:`MetricPlan` of a batch of ``n`` runs sampled at ``t`` (a
+    :class:`~pumactl.spec.MetricsSpec`; ``step`` = (start, final, t0) or None)."""
+    duration = t[-1] - t[0]
+    k_tail = int(np.argmax(t >= t[0] + 0.9 * duration))
+    after = t >= t[0] + spec.transient
+    k_after = int(np.argmax(after)) if after.any() else len(t)
+    if step is None:
+        zeros = np.zeros((n, 3))
+        return MetricPlan(t, k_tail, k_after, zeros, np.ones((n, 3)), None, np.zeros(n),
+                          spec.settling_band, spec.s_deadband, spec.cutoff)
+    start, final, t0 = (np.asarray(x, dtype=float) for x in step)
+    start = np.ascontiguousarray(np.broadcast_to(start, (n, 3)))
+    delta = np.broadcast_to(final, (n, 3)) - start
+    moving = np.abs(delta) > 0
+    return MetricPlan(t, k_tail, k_after, start,
+                      np.ascontiguousarray(np.where(moving, delta, 1.0)), moving,
+                      np.ascontiguousarray(np.broadcast_to(t0, (n,))), spec.settling_band,
+                      spec.s_deadband, spec.cutoff)
+
+
+def start_accumulators(n: int) -> np.ndarray:
+    """Fresh accumulators (N, 3, SLOTS): sums 0, maxima -inf, first/last indices -1."""
+    acc = np.zeros((n, 3, SLOTS))
+    acc[..., MAX_PROGRESS] = -np.inf
+    acc[..., (K10, K90, K_OUTSIDE)] = -1.0
+    return acc
+
+
+if numba is not None:
+
+    @njit(cache=True, error_model="numpy", inline="always")
+    def accumulate(acc, k, T, t_k, e, q, tau, s, k_tail, k_after, start, denominator,
+                   has_step, band, deadband):
+        """Fold sample ``k`` of one run into its accumulators ``acc`` (3, SLOTS).
+
+        ``e``, ``q``, ``tau``, ``s`` are (3,) at this sample (NaN past a divergence,
+        which makes the metrics that need those samples NaN, as in the reference);
+        ``start``, ``denominator`` the run's (3,) step rows.
+        """
+        for j in range(3):
+            a = acc[j]
+            ej = e[j]
+            abs_e = abs(ej)
+            a[SUM_E2] += ej * ej
+            a[SUM_ABS_E] += abs_e
+            a[SUM_T_ABS_E] += t_k * abs_e
+            if k >= k_tail:
+                a[SUM_E_TAIL] += ej
+                a[SUM_E2_TAIL] += ej * ej
+            if k == T - 1:
+                a[E_FINAL] = ej
+            else:
+                a[SUM_TAU2] += tau[j] * tau[j]  # tau is held over [t_k, t_k+1)
+            if has_step:
+                p = (q[j] - start[j]) / denominator[j]
+                if p > a[MAX_PROGRESS]:
+                    a[MAX_PROGRESS] = p
+                if a[K10] < 0 and p >= 0.1:
+                    a[K10] = k
+                if a[K90] < 0 and p >= 0.9:
+                    a[K90] = k
+                if abs(p - 1.0) > band:
+                    a[K_OUTSIDE] = k
+            if k >= k_after:
+                if k > k_after:
+                    a[TV] += abs(tau[j] - a[TAU_PREV])
+                a[TAU_PREV] = tau[j]
+                sign = 0.0
+                if abs(s[j]) > deadband:
+                    sign = 1.0 if s[j] > 0 else -1.0
+                if sign != 0.0:
+                    if a[LAST_SIGN] != 0.0 and sign != a[LAST_SIGN]:
+                        a[FLIPS] += 1.0
+                    a[LAST_SIGN] = sign
+
+    @njit(cache=True, error_model="numpy")
+    def _accumulate_records(t, q, q_d, tau, s, k_tail, k_after, start, denominator,
+                            has_step, band, deadband, acc):
+        T, n = q.shape[0], q.shape[1]
+        shared = q_d.shape[1] == 1
+        e = np.empty(3)
+        for i in range(n):
+            r = 0 if shared else i
+            for k in range(T):
+                for j in range(3):
+                    e[j] = q[k, i, j] - q_d[k, r, j]
+                accumulate(acc[i], k, T, t[k], e, q[k, i], tau[k, i], s[k, i], k_tail,
+                           k_after, start[i], denominator[i], has_step, band, deadband)
+
+
+def accumulate_records(q: np.ndarray, q_d: np.ndarray, tau: np.ndarray, s: np.ndarray,
+                       mp: MetricPlan) -> np.ndarray:
+    """The accumulators (N, 3, SLOTS) of recorded series (T, N, 3) (``q_d`` (T, 3) or
+    (T, N, 3)): :func:`accumulate` over every sample, as the compiled loop does."""
+    n = q.shape[1]
+    acc = start_accumulators(n)
+    q_d = q_d[:, None, :] if q_d.ndim == 2 else q_d
+    _accumulate_records(mp.t, np.ascontiguousarray(q), np.ascontiguousarray(q_d),
+                        np.ascontiguousarray(tau), np.ascontiguousarray(s), mp.k_tail,
+                        mp.k_after, mp.start, mp.denominator, mp.has_step, mp.band,
+                        mp.deadband, acc)
+    return acc
+
+
+def hf_torque_rms(window: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
+    """RMS of the content of rows ``window`` (N, 3, M) above ``cutoff`` Hz, by Parseval
+    on the rFFT (each row on its own, so a run's bits do not depend on its batch)."""
+    m = window.shape[-1]
+    if m < 2:
+        return np.full(window.shape[:-1], np.nan)
+    # The Hann window keeps a strong low-frequency torque (the gravity hold, a
+    # slow transient) from leaking into the bins above the cutoff.
+    hann = np.hanning(m)
+    x = (window - window.mean(axis=-1, keepdims=True)) * hann
+    X = np.fft.rfft(x, axis=-1)
+    f = np.fft.rfftfreq(m, dt)
+    # One-sided power: every bin but DC (and Nyquist for even m) counts twice.
+    weight = np.full(len(f), 2.0)
+    weight[0] = 1.0
+    if m % 2 == 0:
+        weight[-1] = 1.0
+    keep = (f > cutoff) * weight
+    # Parseval with the window's power: E[x^2] = sum |X_k|^2 / (m sum w^2)
+    power = np.sum(keep * np.abs(X) ** 2, axis=-1) / (m * np.sum(hann**2))
+    return np.sqrt(power)
+
+
+def finish(acc: np.ndarray, hf: np.ndarray, mp: MetricPlan) -> tuple[np.ndarray, dict]:
+    """The metrics from accumulators (N, 3, SLOTS) and the HF torque RMS (N, 3):
+    (overall RMS error (N,), per-joint metrics name -> (N, 3)), as
+    :data:`pumactl.spec.metrics.DEFINITIONS` defines them."""
+    t = mp.t
+    T = len(t)
+    dt = t[1] - t[0]
+    n_tail = T - mp.k_tail
+    after = t[mp.k_after:]
+    span = after[-1] - after[0] if len(after) > 1 else np.nan
+    with np.errstate(invalid="ignore"):
+        joints = {
+            "ss_error": acc[..., SUM_E_TAIL] / n_tail,
+            "ss_error_final": acc[..., E_FINAL].copy(),
+            "rms_error": np.sqrt(acc[..., SUM_E2] / T),
+            "ss_rms_error": np.sqrt(acc[..., SUM_E2_TAIL] / n_tail),
+            "iae": acc[..., SUM_ABS_E] * dt,
+            "ise": acc[..., SUM_E2] * dt,
+            "itae": acc[..., SUM_T_ABS_E] * dt,
+            **_step_metrics(acc, mp),
+            "control_effort": acc[..., SUM_TAU2] * dt,
+            "tv_rate": acc[..., TV] / span,
+            "hf_torque_rms": hf,
+            "s_sign_change_rate": acc[..., FLIPS] / span,
+        }
+        sums = acc[..., SUM_E2]
+        overall = np.sqrt((sums[:, 0] + sums[:, 1] + sums[:, 2]) / (3 * T))
+    return overall, joints
+
+
+STEP_METRICS = ("overshoot", "rise_time", "settling_time")
+
+
+def _step_metrics(acc: np.ndarray, mp: MetricPlan) -> dict[str, np.ndarray]:
+    n = acc.shape[0]
+    out = {name: np.full((n, 3), np.nan) for name in STEP_METRICS}
+    if not mp.has_step or not mp.moving.any():
+        return out
+    t, T, moving = mp.t, len(mp.t), mp.moving
+    valid = np.all(np.isfinite(acc[..., SUM_E2]), axis=1)  # (N,) runs with a full record
+    out["overshoot"] = np.where(moving, np.clip(acc[..., MAX_PROGRESS] - 1, 0, None) * 100,
+                                np.nan)
+
+    def first_time(slot):
+        k = acc[..., slot].astype(np.int64)
+        return np.where(k >= 0, t[np.maximum(k, 0)], np.nan)
+
+    out["rise_time"] = np.where(moving, first_time(K90) - first_time(K10), np.nan)
+    last_out = acc[..., K_OUTSIDE].astype(np.int64)  # -1 if always inside
+    t0 = mp.t0.reshape(-1, 1)
+    settle = np.where(last_out + 1 < T, t[np.minimum(last_out + 1, T - 1)] - t0, np.nan)
+    settle = np.where(last_out < 0, 0.0, settle)
+    out["settling_time"] = np.where(moving, np.clip(settle, 0, None), np.nan)
+    for name in STEP_METRICS:
+        out[name][~valid] = np.nan
+    return out
