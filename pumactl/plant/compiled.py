@@ -37,11 +37,12 @@ _MIRRORS = np.array(
 
 def sparse(W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(basis index, output index, values (Nw, nnz)) of the structural nonzeros of W,
-    without the outputs that :data:`_MIRRORS` copies."""
+    without the outputs that :data:`_MIRRORS` copies, ordered by output (so that
+    :func:`terms` sums each output in a register, not through memory)."""
     W = W if W.ndim == 3 else W[None]
     mask = np.any(W != 0, axis=0)
     mask[:, _MIRRORS[:, 0]] = False
-    k, j = np.nonzero(mask)
+    j, k = np.nonzero(mask.T)
     return k.astype(np.int64), j.astype(np.int64), np.ascontiguousarray(W[:, k, j])
 
 
@@ -69,8 +70,16 @@ if numba is not None:
         phi[15] = phi[5] * phi[7]
         for n in range(39):
             out[n] = 0.0
+        # entries come ordered by output: each output's sum stays in a register
+        current = jj[0]
+        total = 0.0
         for n in range(kk.shape[0]):
-            out[jj[n]] += phi[kk[n]] * w[n]
+            if jj[n] != current:
+                out[current] = total
+                total = 0.0
+                current = jj[n]
+            total += phi[kk[n]] * w[n]
+        out[current] = total
         # M is symmetric: copy the lower triangle. The Gamma_ikj (k < j) copies are
         # skipped: the contractions below read only Gamma_ijk with j <= k.
         out[3] = out[1]

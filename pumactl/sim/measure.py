@@ -104,7 +104,7 @@ def start_accumulators(n: int) -> np.ndarray:
 
 if numba is not None:
 
-    @njit(cache=True, error_model="numpy", inline="always")
+    @njit(cache=True, error_model="numpy")
     def accumulate(acc, k, T, t_k, e, q, tau, s, k_tail, k_after, start, denominator,
                    has_step, band, deadband):
         """Fold sample ``k`` of one run into its accumulators ``acc`` (3, SLOTS).
@@ -113,41 +113,43 @@ if numba is not None:
         which makes the metrics that need those samples NaN, as in the reference);
         ``start``, ``denominator`` the run's (3,) step rows.
         """
+        tail = k >= k_tail
+        last = k == T - 1
+        after = k >= k_after
         for j in range(3):
-            a = acc[j]
             ej = e[j]
             abs_e = abs(ej)
-            a[SUM_E2] += ej * ej
-            a[SUM_ABS_E] += abs_e
-            a[SUM_T_ABS_E] += t_k * abs_e
-            if k >= k_tail:
-                a[SUM_E_TAIL] += ej
-                a[SUM_E2_TAIL] += ej * ej
-            if k == T - 1:
-                a[E_FINAL] = ej
+            e2 = ej * ej
+            acc[j, SUM_E2] += e2
+            acc[j, SUM_ABS_E] += abs_e
+            acc[j, SUM_T_ABS_E] += t_k * abs_e
+            if tail:
+                acc[j, SUM_E_TAIL] += ej
+                acc[j, SUM_E2_TAIL] += e2
+            if last:
+                acc[j, E_FINAL] = ej
             else:
-                a[SUM_TAU2] += tau[j] * tau[j]  # tau is held over [t_k, t_k+1)
+                acc[j, SUM_TAU2] += tau[j] * tau[j]  # tau is held over [t_k, t_k+1)
             if has_step:
                 p = (q[j] - start[j]) / denominator[j]
-                if p > a[MAX_PROGRESS]:
-                    a[MAX_PROGRESS] = p
-                if a[K10] < 0 and p >= 0.1:
-                    a[K10] = k
-                if a[K90] < 0 and p >= 0.9:
-                    a[K90] = k
+                if p > acc[j, MAX_PROGRESS]:
+                    acc[j, MAX_PROGRESS] = p
+                if acc[j, K10] < 0 and p >= 0.1:
+                    acc[j, K10] = k
+                if acc[j, K90] < 0 and p >= 0.9:
+                    acc[j, K90] = k
                 if abs(p - 1.0) > band:
-                    a[K_OUTSIDE] = k
-            if k >= k_after:
+                    acc[j, K_OUTSIDE] = k
+            if after:
                 if k > k_after:
-                    a[TV] += abs(tau[j] - a[TAU_PREV])
-                a[TAU_PREV] = tau[j]
-                sign = 0.0
-                if abs(s[j]) > deadband:
-                    sign = 1.0 if s[j] > 0 else -1.0
-                if sign != 0.0:
-                    if a[LAST_SIGN] != 0.0 and sign != a[LAST_SIGN]:
-                        a[FLIPS] += 1.0
-                    a[LAST_SIGN] = sign
+                    acc[j, TV] += abs(tau[j] - acc[j, TAU_PREV])
+                acc[j, TAU_PREV] = tau[j]
+                sj = s[j]
+                if abs(sj) > deadband:
+                    sign = 1.0 if sj > 0 else -1.0
+                    if acc[j, LAST_SIGN] != 0.0 and sign != acc[j, LAST_SIGN]:
+                        acc[j, FLIPS] += 1.0
+                    acc[j, LAST_SIGN] = sign
 
     @njit(cache=True, error_model="numpy")
     def _accumulate_records(t, q, q_d, tau, s, k_tail, k_after, start, denominator,
