@@ -282,34 +282,33 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
             float(settings.max_abs_q), float(settings.max_abs_qd), q0, qd0, record, *rec,
             rec_x, slots, measure, *m_args)
     threads = max(1, min(threads or os.cpu_count() or 1, n))
-    # Blocks of runs bound the torque windows the HF metric needs: HF_BLOCK per thread,
-    # fewer when a run's window and its spectrum's temporaries (~6 windows) would pass
-    # sim.max_memory_mb
-    block = n
+    # Runs go in blocks of HF_BLOCK that the threads take as they come free (a noisy
+    # core does not hold the other up). A block holds its runs' torque windows for the
+    # HF metric: fewer runs when their windows and the spectrum's temporaries (~6
+    # windows) would pass sim.max_memory_mb over all threads.
+    block = measure_.HF_BLOCK
     if measure:
-        fits = int(settings.max_memory_mb * 2**20 // max(6 * 3 * 8 * window, 1))
-        block = max(1, min(measure_.HF_BLOCK * threads, fits))
-    hf_win = np.empty((min(block, n), 3, max(window, 1)) if measure else (1, 3, 1))
+        fits = int(settings.max_memory_mb * 2**20 // max(6 * 3 * 8 * window * threads, 1))
+        block = max(1, min(block, fits))
+    dt = t[1] - t[0]
     tail = (diverged_time, diverged_joint, valid)
-    pool = ThreadPoolExecutor(max_workers=threads) if threads > 1 else None
-    try:
-        for lo in range(0, n, block):
-            hi = min(n, lo + block)
-            bounds = np.linspace(lo, hi, min(threads, hi - lo) + 1).astype(int)
-            if pool is None or len(bounds) == 2:
-                _loop(*args, hf_win, lo, *tail, lo, hi)
-            else:
-                done = [pool.submit(_loop, *args, hf_win, lo, *tail, int(a), int(b))
-                        for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
-                for future in done:
-                    future.result()
-            for a in range(lo, hi, measure_.HF_SPECTRA) if measure else ():
-                b = min(hi, a + measure_.HF_SPECTRA)
-                hf[a:b] = measure_.hf_torque_rms(hf_win[a - lo:b - lo, :, :window],
-                                                 t[1] - t[0], metrics.cutoff)
-    finally:
-        if pool is not None:
-            pool.shutdown()
+
+    def run_block(lo: int, hi: int) -> None:
+        hf_win = np.empty((hi - lo, 3, max(window, 1)) if measure else (1, 3, 1))
+        _loop(*args, hf_win, lo, *tail, lo, hi)
+        for a in range(lo, hi, measure_.HF_SPECTRA) if measure else ():
+            b = min(hi, a + measure_.HF_SPECTRA)
+            hf[a:b] = measure_.hf_torque_rms(hf_win[a - lo:b - lo, :, :window], dt,
+                                             metrics.cutoff)
+
+    blocks = [(lo, min(n, lo + block)) for lo in range(0, n, block)]
+    if threads == 1:
+        for lo, hi in blocks:
+            run_block(lo, hi)
+    else:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            for future in [pool.submit(run_block, lo, hi) for lo, hi in blocks]:
+                future.result()
     status = np.where(np.isnan(diverged_time), "ok", "diverged")
     measured = (acc, hf) if measure else None
     if not record:
