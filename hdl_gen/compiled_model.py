@@ -159,25 +159,66 @@ class CompiledDatapath:
         for k, bank in enumerate(lay["banks"]):
             self._thetas[k] = dp.registers.theta[bank]
             dp.registers.theta[bank] = self._thetas[k]
+        # clamp counts accumulate in place: dp.saturations holds views of the stack
+        self._sat = np.zeros((len(lay["labels"]), n, 3), np.int64)
+        for k, label in enumerate(lay["labels"]):
+            if label in dp.saturations:
+                self._sat[k] = dp.saturations[label]
+            dp.saturations[label] = self._sat[k]
+        self._inp = np.zeros((5, n, 3), np.int64)
+        self._real = np.zeros((5, n, 3))
+        self._gains = np.zeros((len(lay["gains"]), n, 3), np.int64)
+        self._gain_ids: tuple = ()
         self._registers = dp.registers
 
     def sample(self, inputs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """One sample on input codes name -> (N, 3) (or (3,)); returns tau and s codes."""
         from hdl_gen.model import INPUTS
 
-        dp, lay = self.dp, self.layout
-        if self._registers is not dp.registers:  # a reset made new registers
+        if self._registers is not self.dp.registers:  # a reset made new registers
             self._bind()
+        for k, name in enumerate(INPUTS):
+            self._inp[k] = inputs[name]
+        return self._run()
+
+    def sample_floats(self, values, scale, lo, hi, hits) -> dict[str, np.ndarray]:
+        """:meth:`sample` on real inputs (the five of ``INPUTS``, in order, each (N, 3) or
+        (3,)), quantised in compiled code as ``Fx.quantize`` does (round half up, NaN to
+        0, saturate): ``scale``, ``lo``, ``hi`` (5,) per input; ``hits`` (5, N, 3) counts
+        the saturated inputs."""
+        if self._registers is not self.dp.registers:
+            self._bind()
+        for k, value in enumerate(values):
+            self._real[k] = value
+        _quantize(self._real, scale, lo, hi, self._inp, hits)
+        return self._run()
+
+    def _run(self) -> dict[str, np.ndarray]:
+        dp, lay = self.dp, self.layout
+        # gains are restacked when one was rewritten (a supervisor may write lambda
+        # between samples); else the stack of the last sample stands
+        current = tuple(id(dp.gains[k]) for k in lay["gains"])
+        if current != self._gain_ids:
+            for k, name in enumerate(lay["gains"]):
+                self._gains[k] = dp.gains[name]
+            self._gain_ids = current
         n = dp.n
-        inp = np.stack([np.broadcast_to(np.asarray(inputs[k], dtype=np.int64), (n, 3))
-                        for k in INPUTS])
-        # gains are stacked per sample: a supervisor may rewrite lambda between samples
-        gains = np.stack([np.broadcast_to(dp.gains[k], (n, 3)) for k in lay["gains"]])
         tau, s = np.zeros((n, 3), np.int64), np.zeros((n, 3), np.int64)
-        sat = np.zeros((len(lay["labels"]), n, 3), np.int64)
-        self.fn(inp, gains, self._states, self._thetas, tau, s, sat)
-        for k, label in enumerate(lay["labels"]):
-            if label in dp.saturations:
-                dp.saturations[label] += sat[k]
-            else:
-                dp.saturations[label] = sat[k]
+        self.fn(self._inp, self._gains, self._states, self._thetas, tau, s, self._sat)
         return {"tau": tau, "s": s}
+
+
+if numba is not None:
+
+    @numba.njit(cache=True, nogil=True)
+    def _quantize(x, scale, lo, hi, codes, hits):
+        for k in range(x.shape[0]):
+            for i in range(x.shape[1]):
+                for j in range(3):
+                    v = np.floor(x[k, i, j] * scale[k] + 0.5)
+                    if v != v:
+                        v = 0.0
+                    c = min(max(v, lo[k]), hi[k])
+                    if c != v:
+                        hits[k, i, j] += 1
+                    codes[k, i, j] = np.int64(c)

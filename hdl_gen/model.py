@@ -174,17 +174,21 @@ class IntegerDatapath:
 
     extremes: dict | None = None  # set to {} to record every narrowing's largest |value|
 
+    def compiled(self):
+        """The generated numba model bound to these registers (built on first use), or
+        False without numba."""
+        if self._compiled is None:
+            from hdl_gen import compiled_model
+
+            built = compiled_model.compile_sample(self.spec)
+            self._compiled = False if built is None else \
+                compiled_model.CompiledDatapath(self, *built)
+        return self._compiled
+
     def sample(self, inputs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """One control sample on input codes (N, 3); returns the output codes (tau, s)."""
-        if self.engine == "compiled" and self.extremes is None:
-            if self._compiled is None:
-                from hdl_gen import compiled_model
-
-                built = compiled_model.compile_sample(self.spec)
-                self._compiled = False if built is None else \
-                    compiled_model.CompiledDatapath(self, *built)
-            if self._compiled:
-                return self._compiled.sample(inputs)
+        if self.engine == "compiled" and self.extremes is None and self.compiled():
+            return self._compiled.sample(inputs)
         shaped = {k: np.broadcast_to(np.asarray(inputs[k], dtype=np.int64), (self.n, 3))
                   for k in INPUTS}
         ops = NumpyOps(self.spec, self.registers, shaped, self.gains, self.saturations,
@@ -224,6 +228,29 @@ class FixedPointController:
         if self.tuner is not None:
             self.tuner.reset(n)
 
+    def _compiled_inputs(self):
+        """The compiled model's input path (None while extremes are recorded, or without
+        numba): quantisation constants per input, and the hit counts as views."""
+        dp = self.datapath
+        if dp.engine != "compiled" or dp.extremes is not None:
+            return None
+        compiled = dp.compiled()
+        if not compiled:
+            return None
+        if getattr(self, "_hits_for", None) is not dp.registers:
+            fmts = [self.spec.formats[INPUT_FORMATS[name]] for name in INPUTS]
+            self._q_consts = (np.array([2.0**f.frac for f in fmts]),
+                              np.array([float(f.lo_int) for f in fmts]),
+                              np.array([float(f.hi_int) for f in fmts]))
+            self._hits = np.zeros((len(INPUTS), dp.n, 3), np.int64)
+            for k, name in enumerate(INPUTS):
+                key = f"{name}.in"
+                if key in self.input_saturations:
+                    self._hits[k] = self.input_saturations[key]
+                self.input_saturations[key] = self._hits[k]
+            self._hits_for = dp.registers
+        return compiled
+
     def quantize_inputs(self, q, qd, q_d, qd_d, qdd_d) -> dict[str, np.ndarray]:
         n = self.datapath.n
         codes = {}
@@ -242,7 +269,7 @@ class FixedPointController:
     def step(self, t, q, qd, q_d, qd_d, qdd_d):
         from pumactl.control import ControlOutput
 
-        codes = self.quantize_inputs(q, qd, q_d, qd_d, qdd_d)
+        compiled = self._compiled_inputs()
         if self.tuner is not None:
             v = qd if self.spec.velocity == "measured" else (
                 np.zeros_like(q) if self._q_prev is None else (q - self._q_prev) * self.rate)
@@ -250,7 +277,11 @@ class FixedPointController:
             lam = self.tuner.update(q - q_d, v - qd_d)
             code, _ = self.spec.gain_formats["lambda"].quantize(lam)
             self.datapath.gains["lambda"] = code
-        out = self.datapath.sample(codes)
+        if compiled:  # quantisation and datapath in compiled code
+            out = compiled.sample_floats((q, q_d, qd, qd_d, qdd_d), *self._q_consts,
+                                         self._hits)
+        else:
+            out = self.datapath.sample(self.quantize_inputs(q, qd, q_d, qd_d, qdd_d))
         f = self.spec.formats
         return ControlOutput(f["tau"].to_float(out["tau"]), f["s"].to_float(out["s"]))
 
