@@ -8,7 +8,11 @@ noise seed per run. Each case runs in its own process, so that its peak memory
   substeps included) per second of ``simulate()`` wall time;
 - ``end_to_end_s``: build + simulate + metrics, without interpreter start and plots;
 - ``solve_ivp_ratio`` (single run): wall time of the solve_ivp reference path
-  over the RK4 path, measured in the same process.
+  over the RK4 path, measured in the same process;
+- ``1000-stream``: a batch of 1,000 with no time series kept (as a sweep runs its
+  runs): the metrics are streamed, no per-sample array exists; ``peak_rss_mib`` is the
+  process's whole peak, ``baseline_rss_mib`` the same process before the batch
+  (interpreter, numpy, numba and the loaded kernel).
 
     python benchmarks/throughput.py              # all cases
     python benchmarks/throughput.py --case 1000  # one case, in this process
@@ -24,7 +28,7 @@ import sys
 import time
 from pathlib import Path
 
-CASES = ["single", "1", "100", "1000", "10000"]
+CASES = ["single", "1", "100", "1000", "10000", "1000-stream"]
 CHUNK = 1000  # larger batches run in chunks of this many, as a sweep would
 
 
@@ -57,6 +61,17 @@ def measure(case: str, engine: str) -> dict:
                 "run_steps_per_s": round(steps / out.sim_wall_time),
                 "solve_ivp_s": round(ivp_wall, 3),
                 "solve_ivp_ratio": round(ivp_wall / total, 1)}
+    if case == "1000-stream":
+        batch = scenarios(1000, 10.0, engine)
+        baseline = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        start = time.perf_counter()
+        out = runner.run_batch(batch, record=False)
+        total = time.perf_counter() - start
+        steps = 10000 * len(batch)
+        return {"case": "batch of 1000, no series kept", "engine": engine, "runs": 1000,
+                "simulate_s": round(out.sim_wall_time, 3), "end_to_end_s": round(total, 3),
+                "run_steps_per_s": round(steps / out.sim_wall_time),
+                "baseline_rss_mib": round(baseline)}
     n = int(case)
     sim_wall = total = 0.0
     steps = 0
