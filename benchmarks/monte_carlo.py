@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -49,12 +50,32 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=10_000)
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--workers", type=int, default=None)
+    parser.add_argument("--controller", choices=["boundary_layer", "fuzzy_smc"],
+                        default="boundary_layer",
+                        help="the scenario's law, or the fuzzy SMC of configs/fuzzy_smc.yaml")
+    parser.add_argument("--repeat", type=int, default=1, help="sweeps to run (median, range)")
     args = parser.parse_args()
+    runs = [one_sweep(args) for _ in range(args.repeat)]
+    walls = [r["wall_s"] for r in runs]
+    print(json.dumps({**runs[-1], "controller": args.controller, "repeat": args.repeat,
+                      "wall_s": {"median": statistics.median(walls), "min": min(walls),
+                                 "max": max(walls)},
+                      "run_steps_per_s": round(args.samples * round(args.duration * 1000)
+                                               / statistics.median(walls)),
+                      "peak_tree_rss_mib": max(r["peak_tree_rss_mib"] for r in runs),
+                      "runs_per_s": round(args.samples / statistics.median(walls), 1)},
+                     indent=2))
+
+
+def one_sweep(args) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         spec = Path(tmp) / "mc.yaml"
+        controller = ""
+        if args.controller == "fuzzy_smc":
+            controller = f", controller: {json.dumps(fuzzy_controller())}"
         spec.write_text(
             f"name: mc{args.samples}\nbase: {ROOT / 'configs' / 'step_noise.yaml'}\n"
-            f"set: {{sim.duration: {args.duration}}}\n"
+            f"set: {{sim.duration: {args.duration}{controller}}}\n"
             f"monte_carlo: {{samples: {args.samples}, seed: 1, plant: true, noise: true}}\n")
         cmd = [sys.executable, "-m", "pumactl", "sweep", str(spec), "--out",
                str(Path(tmp) / "out"), "--no-progress", "--no-plots"]
@@ -70,14 +91,20 @@ def main() -> None:
         wall = time.perf_counter() - start
         out, err = proc.communicate()
         rows = len((Path(tmp) / "out" / "summary.csv").read_text().splitlines()) - 1
-    steps = args.samples * round(args.duration * 1000)
-    print(json.dumps({
+    print(json.dumps({"wall_s": round(wall, 1), "peak_tree_rss_mib": round(peak)}),
+          file=sys.stderr)
+    return {
         "command": "pumactl sweep (process pool)", "samples": args.samples,
         "duration_s": args.duration, "exit_code": proc.returncode, "summary_rows": rows,
-        "wall_s": round(wall, 1), "runs_per_s": round(args.samples / wall, 1),
-        "run_steps_per_s": round(steps / wall),
-        "peak_tree_rss_mib": round(peak), "stderr_tail": err.strip().splitlines()[-3:],
-    }, indent=2))
+        "wall_s": round(wall, 1), "peak_tree_rss_mib": round(peak),
+        "stderr_tail": err.strip().splitlines()[-3:],
+    }
+
+
+def fuzzy_controller() -> dict:
+    import yaml
+
+    return yaml.safe_load((ROOT / "configs" / "fuzzy_smc.yaml").read_text())["controller"]
 
 
 if __name__ == "__main__":
