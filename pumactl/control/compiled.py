@@ -78,7 +78,7 @@ if numba is not None:
                           + out[3 * j + 2] * acc[2] + cv[j] + out[36 + j])
                 s[j] = ed[j] + (Kp[i, j] / Kd[i, j]) * e[j]
 
-    @njit(cache=True, error_model="numpy")
+    @njit(cache=True, error_model="numpy", inline="always")
     def fuzzy_member(th, q, x, s, q_low, q_inv, q_sets, x_low, x_inv, n_sets, gain_dt,
                      decay, theta_max, adapt, F):
         """One run's estimator bank: th (E, 3, M) updated in place, F (3,) written.
@@ -130,19 +130,24 @@ if numba is not None:
             fuzzy_member(theta[i], q[i], x[i], s[i], q_low, q_inv, q_sets, x_low, x_inv,
                          n_sets, gain_dt[i], decay[i], theta_max, adapt, F[i])
 
-    @njit(cache=True, error_model="numpy")
+    @njit(cache=True, error_model="numpy", inline="always")
     def fuzzy_law_step(qm, vm, rq, rqd, rqdd, k, r, lam, K, A, inv_phi, gain_dt, decay, i,
-                       mk, mj, mw, phi, out, buf3, fz_int, fz_real, fz_inputs, fz_xlow,
-                       fz_xinv, th, xin, qdd, qd_prev, F, tau, s):
+                       mk, mj, mw, phi, out, buf3, fz_int, fz_real, fz_x, th, xin, fz_state,
+                       tau, s):
         """tau and s of the fuzzy-estimator SMC (``FuzzyEstimatorSMC.law``) for member ``i``.
 
-        ``fz_int`` = (estimators, q sets, x sets, model_free, adapt, has qd_prev);
-        ``fz_real`` = (theta_max, accel_gain, q_low, 1 / q spacing, rate);
-        ``fz_inputs`` (E,) the input code of each estimator, ``fz_xlow``, ``fz_xinv`` (E,)
-        their universes. State, updated in place: ``th`` (E, 3, M) the consequents,
-        ``qdd`` (3,) the filtered acceleration, ``qd_prev`` (3,) the last velocity
-        (``fz_int[5]`` says whether it exists). ``xin`` (E, 3) scratch; ``F`` (3,) out.
+        ``fz_int`` = (estimators E, q sets, x sets, model_free, adapt, has qd_prev, then
+        the input code of each estimator); ``fz_real`` = (theta_max, accel_gain, q_low,
+        1 / q spacing, rate); ``fz_x`` (2, E) the second inputs' universes (low,
+        1 / spacing). State, updated in place: ``th`` (E, 3, M) the consequents;
+        ``fz_state`` (3, 3) rows the filtered acceleration, the last velocity
+        (``fz_int[5]`` says whether it exists) and the output F. ``xin`` (E, 3) scratch.
+        Under 30 arguments, so that CPython passes them one by one and numba can inline
+        the call (a *args call it cannot).
         """
+        qdd = fz_state[0]
+        qd_prev = fz_state[1]
+        F = fz_state[2]
         e = buf3[0]
         ed = buf3[1]
         qdr = buf3[2]
@@ -164,10 +169,10 @@ if numba is not None:
             for j in range(3):
                 qd_prev[j] = vm[j]
             for m in range(n_est):
-                code = fz_inputs[m]
+                code = fz_int[6 + m]
                 for j in range(3):
                     xin[m, j] = vm[j] if code == 0 else (qddr[j] if code == 1 else qdd[j])
-            fuzzy_member(th, qm, xin, s, fz_real[2], fz_real[3], fz_int[1], fz_xlow, fz_xinv,
+            fuzzy_member(th, qm, xin, s, fz_real[2], fz_real[3], fz_int[1], fz_x[0], fz_x[1],
                          fz_int[2], gain_dt[i], decay[i], fz_real[0], fz_int[4] != 0, F)
         else:
             for j in range(3):

@@ -65,7 +65,7 @@ if numba is not None:
     def _loop(t, rate, substeps, pk, pj, pw, visc, coul, cvel, friction, mk, mj, mw,
               law, lam, K, A, inv_phi, Kp, Kd, gain_dt, decay, velocity_difference,
               tune, tune_every, tune_consts, lam_min, lam_max,
-              fz_int, fz_real, fz_inputs, fz_xlow, fz_xinv, n_rules,
+              fz_int, fz_real, fz_x, n_rules,
               rq, rqd, rqdd, levels, level_index, inject, limit, has_limit,
               max_q, max_qd, q0, qd0, record, rec_q, rec_v, rec_tau, rec_s, rec_x, x_slots,
               measure, acc, k_tail, k_after, m_start, m_den, has_step, band, deadband,
@@ -106,9 +106,8 @@ if numba is not None:
             fzi[5] = 0
             th = np.zeros((max(n_est, 1), 3, max(n_rules, 1)))  # the consequents
             xin = np.empty((max(n_est, 1), 3))
-            qdd = np.zeros(3)
-            qd_prev = np.zeros(3)
-            F = np.zeros(3)
+            fz_state = np.zeros((3, 3))  # qdd, the last velocity, F
+            F = fz_state[2]
             for k in range(T):
                 lev = levels[level_index[k], i]
                 for j in range(3):
@@ -126,9 +125,8 @@ if numba is not None:
                 # --- the control law: pumactl.control.compiled, as the class declared
                 if law == 4:
                     fuzzy_law_step(qm, vm, rq, rqd, rqdd, k, ri, lam, K, A, inv_phi, gain_dt,
-                                   decay, i, mk, mj, mwi, phi, out, buf3, fzi, fz_real,
-                                   fz_inputs, fz_xlow, fz_xinv, th, xin, qdd, qd_prev, F,
-                                   tau, s)
+                                   decay, i, mk, mj, mwi, phi, out, buf3, fzi, fz_real, fz_x,
+                                   th, xin, fz_state, tau, s)
                 else:
                     law_step(law, qm, vm, rq, rqd, rqdd, k, ri, lam, K, A, inv_phi, Kp, Kd,
                              i, mk, mj, mwi, phi, out, buf3, tau, s)
@@ -217,15 +215,15 @@ def _kernel_parameters(law, controller, n: int) -> dict:
                   per_member(tuner.lambda_min), per_member(tuner.lambda_max))
     fz = law.fuzzy
     if fz is None:
-        fuzzy = (np.zeros(6, dtype=np.int64), np.zeros(5), np.zeros(1, dtype=np.int64),
-                 np.zeros(1), np.zeros(1), 0)
+        fuzzy = (np.zeros(6, dtype=np.int64), np.zeros(5), np.zeros((2, 1)), 0)
     else:
-        fuzzy = (np.array([len(fz.inputs), fz.q_sets, fz.x_sets, fz.model_free, fz.adapt, 0],
-                          dtype=np.int64),
+        fuzzy = (np.array([len(fz.inputs), fz.q_sets, fz.x_sets, fz.model_free, fz.adapt, 0,
+                           *fz.inputs], dtype=np.int64),
                  np.array([fz.theta_max, fz.accel_gain, fz.q_low, fz.q_inv,
                            float(controller.rate)]),
-                 np.asarray(fz.inputs, dtype=np.int64), np.asarray(fz.x_low, dtype=float),
-                 np.asarray(fz.x_inv, dtype=float), fz.q_sets * fz.x_sets)
+                 np.ascontiguousarray(np.array([fz.x_low, fz.x_inv], dtype=float)
+                                      .reshape(2, -1)),
+                 fz.q_sets * fz.x_sets)
     return {"gains": tuple(g[name] for name in PARAMETERS), "tuning": tuning, "fuzzy": fuzzy}
 
 
