@@ -10,7 +10,9 @@ repeats, against machine noise).
 
 from __future__ import annotations
 
+import argparse
 import json
+import statistics
 import time
 from pathlib import Path
 
@@ -44,23 +46,37 @@ def per_step_us(overrides: list[str], n: int, steps: int, engine: str | None = N
     return best * 1e6
 
 
+def stats(xs: list[float], digits: int) -> dict:
+    return {"median": round(statistics.median(xs), digits), "min": round(min(xs), digits),
+            "max": round(max(xs), digits)}
+
+
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="repetitions, each measuring every engine in turn (median, range)")
+    args = parser.parse_args()
     out = {}
     for datapath, extra in (("full", []), ("smc_only", ["controller.estimators=[]"])):
-        for arithmetic, engine in (("float", None), ("fixed", "compiled"),
-                                   ("fixed", "numpy")):
-            ov = [*extra, f"controller.arithmetic={arithmetic}"]
-            single = per_step_us(ov, 1, 300, engine)
-            batch = per_step_us(ov, 1000, 20, engine) / 1000
-            key = f"{datapath}_{arithmetic}" + (f"_{engine}" if engine else "")
-            out[key] = {"single_run_us_per_step": round(single, 1),
-                        "batch_1000_us_per_run_step": round(batch, 3)}
-        f = out[f"{datapath}_float"]
-        for engine in ("compiled", "numpy"):
-            x = out[f"{datapath}_fixed_{engine}"]
-            out[f"{datapath}_fixed_{engine}_over_float"] = {k: round(x[k] / f[k], 2)
-                                                            for k in f}
-    print(json.dumps(out, indent=2))
+        samples: dict[str, list[float]] = {}
+        for _ in range(args.repeat):  # the engines alternate within each repetition
+            row = {}
+            for arithmetic, engine in (("float", None), ("fixed", "compiled"),
+                                       ("fixed", "numpy")):
+                ov = [*extra, f"controller.arithmetic={arithmetic}"]
+                key = f"{arithmetic}" + (f"_{engine}" if engine else "")
+                row[f"{key}.single_run_us_per_step"] = per_step_us(ov, 1, 300, engine)
+                row[f"{key}.batch_1000_us_per_run_step"] = per_step_us(ov, 1000, 20,
+                                                                       engine) / 1000
+            for engine in ("compiled", "numpy"):
+                for case in ("single_run_us_per_step", "batch_1000_us_per_run_step"):
+                    row[f"fixed_{engine}_over_float.{case}"] = (
+                        row[f"fixed_{engine}.{case}"] / row[f"float.{case}"])
+            for k, v in row.items():
+                samples.setdefault(k, []).append(v)
+        out[datapath] = {k: stats(v, 3) for k, v in samples.items()}
+    print(json.dumps({"repeat": args.repeat, **out}, indent=2))
 
 
 if __name__ == "__main__":

@@ -51,7 +51,10 @@ def sim_time(batch, record: bool = True) -> tuple[float, float, int]:
     from pumactl.batch import runner
 
     start = time.perf_counter()
-    out = runner.run_batch(batch, record=record)
+    try:
+        out = runner.run_batch(batch, record=record)
+    except TypeError:  # a tree from before streaming metrics (for before/after tables)
+        out = runner.run_batch(batch)
     total = time.perf_counter() - start
     steps = (round(batch[0].sim.duration * batch[0].controller.rate)) * len(batch)
     return out.sim_wall_time, total, steps

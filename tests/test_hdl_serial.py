@@ -157,10 +157,12 @@ def test_range_proposal_rules():
 # --- the hardware (slow: MyHDL, GHDL, Yosys, closed loops) ------------------------------
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("budget", "count"), [(8, 10_000), (1, 1_000)])
+@pytest.mark.parametrize(("budget", "count"), [(8, 2_000), (1, 1_000)])
 def test_the_serial_rtl_matches_the_model(budget, count):
-    """MyHDL is pure Python: the one-multiplier design (156 cycles a sample) runs 1,000
-    vectors here (10,000 would take 14 min); GHDL runs both budgets on 10,000."""
+    """MyHDL is pure Python: the default design runs 2,000 of the vectors here (10,000
+    took 5.6 min of CI) and the one-multiplier design (156 cycles a sample) 1,000; the
+    VHDL that MyHDL emits for both budgets runs all 10,000 in GHDL
+    (tests/test_hdl_ghdl.py, test_serial_on_one_multiplier_in_ghdl)."""
     from hdl_gen.verify import simulate_rtl
 
     spec = spec_for()
