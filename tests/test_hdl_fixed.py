@@ -13,7 +13,9 @@ from hypothesis import strategies as st
 from hdl_gen.datapath import Narrowing
 from hdl_gen.fixed import QFormat, from_scenario
 from hdl_gen.model import Fx, IntegerDatapath, NumpyOps, Registers
+from pumactl import control as controllers
 from pumactl import spec as config
+from pumactl.plant import Puma560
 from pumactl.spec.errors import ConfigError
 from tests.conftest import CONFIGS
 
@@ -158,3 +160,36 @@ def test_the_compiled_model_is_the_numpy_model_bit_for_bit(overrides):
     for label, count in ref.saturations.items():
         assert np.array_equal(count, fast.saturations[label]), label
     assert sum(int(v.sum()) for v in ref.saturations.values()) > 0
+
+
+@pytest.mark.parametrize("overrides", [[], ["controller.tuning.enabled=true"]])
+def test_the_controllers_compiled_input_path_is_the_reference(overrides):
+    """FixedPointController quantises its real inputs in compiled code; the numpy path
+    (Fx.quantize, then the numpy model) must give the same bits: outputs, registers, and
+    every clamp count, inputs included, for values past the formats, inf and NaN."""
+    from hdl_gen import compiled_model
+
+    if compiled_model.numba is None:
+        pytest.skip("numba not installed")
+    scenario = config.load(FPGA, ["controller.arithmetic=fixed", *overrides])
+    ctrls = {}
+    for engine in ("compiled", "numpy"):
+        ctrl = controllers.make(scenario.controller, Puma560(), sections=scenario.extensions)
+        ctrl.datapath.engine = engine
+        ctrl.reset(4)
+        ctrls[engine] = ctrl
+    rng = np.random.default_rng(5)
+    for k in range(400):
+        scale = 50.0 if k % 7 == 0 else 1.0  # now and then far past every format
+        q, qd = rng.normal(0, scale, (4, 3)), rng.normal(0, 3 * scale, (4, 3))
+        q_d, qd_d, qdd_d = rng.normal(0, 1, 3), rng.normal(0, 2, 3), rng.normal(0, 50, 3)
+        if k == 100:
+            q[0, 1], qd[2, 0] = np.inf, np.nan
+        outs = [c.step(k / 1000, q, qd, q_d, qd_d, qdd_d) for c in ctrls.values()]
+        assert np.array_equal(outs[0].tau, outs[1].tau) and np.array_equal(outs[0].s, outs[1].s)
+    fast, ref = ctrls["compiled"], ctrls["numpy"]
+    assert fast.datapath._compiled and fast._hits.sum() > 0  # it ran, and inputs clamped
+    a, b = fast.saturation_counts(), ref.saturation_counts()
+    assert a.keys() == b.keys()
+    for label, count in b.items():
+        assert np.array_equal(np.asarray(a[label]), np.asarray(count)), label
