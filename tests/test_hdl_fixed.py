@@ -193,3 +193,29 @@ def test_the_controllers_compiled_input_path_is_the_reference(overrides):
     assert a.keys() == b.keys()
     for label, count in b.items():
         assert np.array_equal(np.asarray(a[label]), np.asarray(count)), label
+
+
+def test_the_compiled_model_closes_the_loop_as_the_numpy_model_does():
+    """The closed loop (plant, noise, the fixed-point controller), once on each engine
+    of the integer model: the same torques, bit for bit, and the same clamp counts."""
+    from dataclasses import replace
+
+    from pumactl.batch import runner
+    from pumactl.sim.loop import simulate
+
+    scenario = config.load(FPGA, ["controller.arithmetic=fixed", "sim.duration=0.4"])
+    scenario = replace(scenario, disturbance=config.from_dict(
+        config.read_yaml(CONFIGS / "step_noise.yaml")).disturbance)
+    results, counts = {}, {}
+    for engine in ("compiled", "numpy"):
+        setup = runner.build_batch([scenario, replace(scenario, seed=3)])
+        setup.controller.datapath.engine = engine
+        results[engine] = simulate(setup.plant, setup.controller, setup.reference,
+                                   setup.disturbance, setup.settings, setup.q0, setup.qd0,
+                                   setup.torque_limit)
+        counts[engine] = setup.controller.saturation_counts()
+    a, b = results["compiled"], results["numpy"]
+    assert np.array_equal(a.tau, b.tau) and np.array_equal(a.q, b.q)
+    assert counts["compiled"].keys() == counts["numpy"].keys()
+    for label, count in counts["numpy"].items():
+        assert np.array_equal(np.asarray(counts["compiled"][label]), np.asarray(count)), label
