@@ -192,3 +192,17 @@ def test_a_changed_tuner_or_estimator_runs_in_python():
     setup = runner.build_batch([fuzzy_scenario({})])
     setup.controller.compiled = False  # the numpy estimator asked for
     assert setup.controller.kernel_law() is None
+
+
+def test_a_tuned_batch_equals_its_members_alone():
+    """A batch whose members tune lambda (per-run bounds): each member is its run alone."""
+    scenarios = [fuzzy_scenario({"tuning": {"enabled": True, "rate": 100,
+                                            "lambda_min": [1, 2, 2 + i]}}, duration=0.5, seed=i)
+                 for i in range(3)]
+    batch = both_engines(scenarios)
+    for i, s in enumerate(scenarios):
+        alone = both_engines([s])
+        for engine in (0, 1):
+            np.testing.assert_array_equal(batch[engine].extras["lambda"][:, i],
+                                          alone[engine].extras["lambda"][:, 0])
+            np.testing.assert_array_equal(batch[engine].q[:, i], alone[engine].q[:, 0])

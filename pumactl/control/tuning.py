@@ -41,7 +41,7 @@ class LambdaTuner:
         self.lambda_min = np.asarray(lambda_min, dtype=float)
         self.lambda_max = np.asarray(lambda_max, dtype=float)
         self.eps = eps
-        self.reset(1)
+        self.reset(self.lambda0.shape[0] if self.lambda0.ndim == 2 else 1)
 
     def reset(self, n: int) -> None:
         self.lam = np.broadcast_to(self.lambda0, (n, 3)).copy()
