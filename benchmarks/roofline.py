@@ -123,9 +123,9 @@ def machine_rates() -> dict:
 
 def kernel_ns_per_run_step() -> dict:
     from pumactl import spec as config
-    from pumactl.analysis.metrics import plan
     from pumactl.batch import runner
     from pumactl.sim import kernel
+    from pumactl.sim.measure import plan
 
     base = config.read_yaml(ROOT / "configs" / "step_noise.yaml")
     batch = [config.from_dict({**base, "seed": i}) for i in range(64)]

@@ -462,10 +462,11 @@ def enable_register(clk, en, d, q):
 
 
 @block
-def joint_enable(v, j, we, joint: int):
-    """we = v and j == joint (a per-joint write enable)."""
+def match_enable(valid, sel, en, value: int):
+    """en = valid and sel == value: a per-joint write enable (sel the joint), or the
+    enable of one cycle of a schedule (sel the cycle counter)."""
     @always_comb
     def enable():
-        we.next = v and j == joint
+        en.next = valid and sel == value
 
     return enable

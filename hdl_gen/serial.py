@@ -57,16 +57,6 @@ def rom(addr, out, table: tuple):
 
 
 @block
-def decode(running, cyc, en, t: int):
-    """en = running and cyc == t."""
-    @always_comb
-    def match():
-        en.next = running and cyc == t
-
-    return match
-
-
-@block
 def sequencer(clk, reset, load, running, cyc, jid, done, last: int):
     """cyc counts 0..last within a pass; jid counts the passes 0..2; done in the last cycle."""
     @always(clk.posedge)
@@ -133,7 +123,7 @@ class SerialBuilder:
     def enable(self, t: int):
         if t not in self._enables:
             en = Signal(bool(0))
-            self._inst(decode, self.running, self.cyc, en, t)
+            self._inst(p.match_enable, self.running, self.cyc, en, t)
             self._enables[t] = en
         return self._enables[t]
 
@@ -395,7 +385,7 @@ class SerialBuilder:
                 d = self.value(e.value)
                 for j in range(JOINTS):
                     we = Signal(bool(0))
-                    self._inst(p.joint_enable, self.enable(t), self.jid, we, j)
+                    self._inst(p.match_enable, self.enable(t), self.jid, we, j)
                     self._inst(p.state_register, self.clk, self.reset, we, d, regs[j])
             elif e.kind == "output" and e.name == "tau":
                 self.tau_value, self.tau_cycle = self.value(e.value), t
@@ -404,7 +394,7 @@ class SerialBuilder:
         """The torque registers: joint j's takes the result in the last cycle of its pass."""
         for j in range(JOINTS):
             we = Signal(bool(0))
-            self._inst(p.joint_enable, self.enable(self.tau_cycle), self.jid, we, j)
+            self._inst(p.match_enable, self.enable(self.tau_cycle), self.jid, we, j)
             self._inst(p.state_register, self.clk, self.reset, we, self.tau_value,
                                                taus[j])
 

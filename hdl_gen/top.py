@@ -230,7 +230,7 @@ def controller(clk, reset, start, ready, valid,
         v_last, j_last = ops.valid_at(last), ops.jid_at(last)
         for j in range(3):
             we = Signal(bool(0))
-            insts.append(p.joint_enable(v_last, j_last, we, j))
+            insts.append(p.match_enable(v_last, j_last, we, j))
             insts.append(p.state_register(clk, reset, we, out, taus[j]))
 
         @always_comb

@@ -60,12 +60,6 @@ def _plain(x: float) -> float | None:
     return None if not np.isfinite(x) else float(x)
 
 
-def plan(result_t: np.ndarray, spec: MetricsSpec, step, n: int) -> streaming.MetricPlan:
-    """What the compiled loop needs to accumulate the metrics of ``n`` runs sampled at
-    ``result_t`` (pass it as ``simulate(metrics=...)``)."""
-    return streaming.plan(result_t, spec, step, n)
-
-
 def compute(result: SimResult, spec: MetricsSpec,
             step: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> Metrics:
     """All metrics of a result, streamed (see the module's docstring).
@@ -79,9 +73,8 @@ def compute(result: SimResult, spec: MetricsSpec,
         acc, hf = result.measured
     else:
         acc = streaming.accumulate_records(result.q, result.q_d, result.tau, result.s, mp)
-        after = result.t >= result.t[0] + spec.transient
-        hf = streaming.hf_torque_rms(_rows(result.tau[after]), result.t[1] - result.t[0],
-                                     spec.cutoff)
+        hf = streaming.hf_torque_rms(_rows(result.tau[mp.k_after:]),
+                                     result.t[1] - result.t[0], spec.cutoff)
     overall, joints = streaming.finish(acc, hf, mp)
     return Metrics(result.status, overall, joints)
 
@@ -126,7 +119,7 @@ def compute_reference(result: SimResult, spec: MetricsSpec,
             **_step_metrics(t, q, step, spec.settling_band),
             "control_effort": np.sum(tau[..., :-1] ** 2, axis=-1) * dt,
             "tv_rate": _tv_rate(t[after], tau[..., after]),
-            "hf_torque_rms": _hf_rms(tau[..., after], dt, spec.cutoff),
+            "hf_torque_rms": streaming.hf_torque_rms(tau[..., after], dt, spec.cutoff),
             "s_sign_change_rate": _sign_change_rate(t[after], result.s[after], spec.s_deadband),
         }
         n = e.shape[0]
@@ -187,13 +180,6 @@ def _tv_rate(t: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """Total variation per second of rows tau (N, 3, T)."""
     span = t[-1] - t[0] if len(t) > 1 else np.nan
     return np.sum(np.abs(np.diff(tau, axis=-1)), axis=-1) / span
-
-
-def _hf_rms(tau: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
-    """RMS of the content of rows tau (N, 3, T) above ``cutoff`` Hz (Hann window,
-    Parseval on the rFFT): :func:`pumactl.sim.measure.hf_torque_rms`, which the
-    streaming metrics apply to the window the loop kept."""
-    return streaming.hf_torque_rms(tau, dt, cutoff)
 
 
 def _sign_change_rate(t: np.ndarray, s: np.ndarray, deadband: float) -> np.ndarray:

@@ -16,12 +16,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from pumactl import control as controllers
-from pumactl.analysis.metrics import Metrics, compute, plan
+from pumactl.analysis.metrics import Metrics, compute
 from pumactl.control.base import Controller
 from pumactl.plant.params import Puma560Params, corner, scaled, uniform_in_box
 from pumactl.plant.puma560 import Puma560
 from pumactl.sim import SimResult, disturbances, sample_times, simulate, trajectories
 from pumactl.sim.disturbances import Disturbance
+from pumactl.sim.measure import plan
 from pumactl.sim.seeds import STREAM_MODEL, STREAM_PLANT, rng
 from pumactl.sim.trajectories import Reference
 from pumactl.spec import Scenario, SimSpec, Uncertainty, schema

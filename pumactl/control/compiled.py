@@ -145,6 +145,8 @@ if numba is not None:
         Under 30 arguments, so that CPython passes them one by one and numba can inline
         the call (a *args call it cannot).
         """
+        # The sliding variables and the model torque are written out as in law_step:
+        # shared inline helpers for both compiled to a 3-8 % slower loop (paired).
         qdd = fz_state[0]
         qd_prev = fz_state[1]
         F = fz_state[2]

@@ -127,9 +127,9 @@ class FuzzyEstimatorSMC(SampledController):
         gain_dt = self.Gamma * self._dt
         params = {"lambda": self.lambda_, "K": self.W, "A": self.KD, "inv_phi": self._inv_phi,
                   "gain_dt": gain_dt, "decay": 1.0 - self.sigma * gain_dt}
-        codes = {name: code for code, name in enumerate(ESTIMATORS)}
         fuzzy = FuzzyKernel(
-            inputs=tuple(codes[e] for e in self.estimators), q_low=float(pq.low),
+            inputs=tuple(compiled_laws.ESTIMATOR_INPUTS[e] for e in self.estimators),
+            q_low=float(pq.low),
             q_inv=1.0 / float(pq.spacing), q_sets=pq.n,
             x_low=np.array([float(p.low) for p in parts]),
             x_inv=np.array([1.0 / float(p.spacing) for p in parts]),

@@ -198,13 +198,15 @@ if numba is not None:
                     break
 
 
+def _per_member(x, n: int) -> np.ndarray:
+    """A scalar, (3,) or (N, 3) value as a contiguous (N, 3) float array."""
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n, 3)))
+
+
 def _kernel_parameters(law, controller, n: int) -> dict:
     """The law's arrays in the kernel's argument order: gains (N, 3), the tuner's
     constants and the fuzzy estimator's, with unused ones as small dummies."""
-    def per_member(x) -> np.ndarray:
-        return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n, 3)))
-
-    g = {name: per_member(law.params.get(name, 1.0)) for name in PARAMETERS}
+    g = {name: _per_member(law.params.get(name, 1.0), n) for name in PARAMETERS}
     g["lambda"] = g["lambda"].copy()  # the tuner rewrites it
     tuner = law.tuner
     if tuner is None:
@@ -212,7 +214,7 @@ def _kernel_parameters(law, controller, n: int) -> dict:
     else:
         tuning = (True, int(tuner.every),
                   np.array([tuner.r_min, tuner.alpha_min, tuner.alpha_max, tuner.eps]),
-                  per_member(tuner.lambda_min), per_member(tuner.lambda_max))
+                  _per_member(tuner.lambda_min, n), _per_member(tuner.lambda_max, n))
     fz = law.fuzzy
     if fz is None:
         fuzzy = (np.zeros(6, dtype=np.int64), np.zeros(5), np.zeros((2, 1)), 0)
@@ -240,9 +242,6 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
     qd0 = np.ascontiguousarray(np.array(qd0, dtype=float, ndmin=2))
     n = q0.shape[0]
 
-    def per_member(x) -> np.ndarray:
-        return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n, 3)))
-
     def ref(x) -> np.ndarray:
         return np.ascontiguousarray(x if x.ndim == 3 else x[:, None, :])
 
@@ -258,7 +257,7 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
     diverged_time = np.full(n, np.nan)
     diverged_joint = np.zeros(n, dtype=np.int64)
     valid = np.full(n, T, dtype=np.int64)
-    limit = per_member(torque_limit if torque_limit is not None else np.inf)
+    limit = _per_member(torque_limit if torque_limit is not None else np.inf, n)
     measure = metrics is not None
     if measure:
         acc = measure_.start_accumulators(n)
@@ -271,7 +270,8 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
         m_args = (acc, T, T, np.zeros((1, 3)), np.ones((1, 3)), False, 0.0, 0.0)
         window = 0
     args = (t, float(controller.rate), int(settings.substeps), pk, pj, pw,
-            per_member(plant.viscous), per_member(plant.coulomb), float(plant.coulomb_velocity),
+            _per_member(plant.viscous, n), _per_member(plant.coulomb, n),
+            float(plant.coulomb_velocity),
             bool(plant.has_friction), mk, mj, mw, LAWS[law.law], *kp["gains"],
             controller.velocity == "difference", *kp["tuning"], *kp["fuzzy"],
             ref(reference.q), ref(reference.qd), ref(reference.qdd),
