@@ -92,6 +92,14 @@ def test_total_variation_and_sign_changes():
     np.testing.assert_allclose(m.joints["s_sign_change_rate"][0], [10.0, 0.0, 0.0])
 
 
+def test_peak_torque_is_the_largest_applied_magnitude():
+    t = grid(1.0)
+    tau = np.column_stack([np.sin(2 * np.pi * t), -3.0 * t, np.zeros_like(t)])
+    tau[-1] = [50.0, 50.0, 50.0]  # the last sample is never applied (held over [t_k, t_k+1))
+    m = compute(result(t, np.zeros((len(t), 3)), tau=tau), MetricsSpec(), None)
+    np.testing.assert_allclose(m.joints["peak_torque"][0], [1.0, 3.0 * t[-2], 0.0], atol=1e-12)
+
+
 def test_sign_changes_skip_zeros():
     t = grid(2.0)
     s1 = np.zeros_like(t)

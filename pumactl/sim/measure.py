@@ -31,8 +31,8 @@ if numba is not None:
 
 # Accumulator slots per run and joint, (N, 3, SLOTS)
 (SUM_E_TAIL, E_FINAL, SUM_E2, SUM_E2_TAIL, SUM_ABS_E, SUM_T_ABS_E, MAX_PROGRESS, K10, K90,
- K_OUTSIDE, SUM_TAU2, TV, TAU_PREV, FLIPS, LAST_SIGN) = range(15)
-SLOTS = 15
+ K_OUTSIDE, SUM_TAU2, TV, TAU_PREV, FLIPS, LAST_SIGN, PEAK_TAU) = range(16)
+SLOTS = 16
 # Runs per thread whose post-transient torque window the loop holds at once (the HF
 # torque RMS), and runs per spectrum call (its temporaries are ~5 windows): 16 runs x
 # 2 threads x 3 joints x 9,000 samples is 7 MiB of window for a 10 s run.
@@ -130,6 +130,9 @@ if numba is not None:
                 acc[j, E_FINAL] = ej
             else:
                 acc[j, SUM_TAU2] += tau[j] * tau[j]  # tau is held over [t_k, t_k+1)
+                peak = abs(tau[j])
+                if not peak <= acc[j, PEAK_TAU]:  # a NaN (past a divergence) sticks
+                    acc[j, PEAK_TAU] = peak
             if has_step:
                 p = (q[j] - start[j]) / denominator[j]
                 if p > acc[j, MAX_PROGRESS]:
@@ -224,6 +227,7 @@ def finish(acc: np.ndarray, hf: np.ndarray, mp: MetricPlan) -> tuple[np.ndarray,
             "itae": acc[..., SUM_T_ABS_E] * dt,
             **_step_metrics(acc, mp),
             "control_effort": acc[..., SUM_TAU2] * dt,
+            "peak_torque": acc[..., PEAK_TAU].copy(),
             "tv_rate": acc[..., TV] / span,
             "hf_torque_rms": hf,
             "s_sign_change_rate": acc[..., FLIPS] / span,

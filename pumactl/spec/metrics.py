@@ -20,6 +20,8 @@ DEFINITIONS: dict[str, tuple[str, str]] = {
     "settling_time": ("s", "time after the step's start t0 from which |q - final| stays "
                            "within settling_band x |final - start|"),
     "control_effort": ("N^2 m^2 s", "integral of tau^2 dt (controller torque)"),
+    "peak_torque": ("N m", "max |tau| over the run (the torque applied, as for "
+                           "control_effort)"),
     "tv_rate": ("N m/s", "total variation of tau per second, sum |tau_k+1 - tau_k| / "
                          "duration, for t >= transient"),
     "hf_torque_rms": ("N m", "RMS of the part of tau above the cutoff frequency, from the "
