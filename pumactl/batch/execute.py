@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from pumactl.batch import limits, runner
-from pumactl.batch.executors import default_workers, run_calls
+from pumactl.batch.executors import Session, default_workers, run_calls
 from pumactl.batch.plan import Run, SweepPlan
 from pumactl.spec import Scenario
 
@@ -73,6 +73,7 @@ def execute(
     workers: int | None = None,
     scheduler: str | None = None,
     on_done: Callable[[int], None] = lambda n: None,
+    session: Session | None = None,
 ) -> None:
     """Run ``pending`` and hand each run's record to ``save`` as its chunk finishes.
 
@@ -91,7 +92,12 @@ def execute(
         A Dask scheduler address (``tcp://host:port``); implies ``executor="dask"``.
     on_done : callable
         Called with the number of runs each finished chunk completed (progress).
+    session : Session, optional
+        An executor already open (its executor and workers replace the three above):
+        a caller with many rounds starts its pool once.
     """
+    if session is not None:
+        executor, workers = session.executor, session.workers
     workers = workers or default_workers()
     if scheduler:
         executor = "dask"
@@ -101,8 +107,9 @@ def execute(
     threads = 0 if executor == "serial" else 1
     calls = [(run_chunk, ([r.scenario for r in part], [plan.keeps_timeseries(r) for r in part],
                           threads)) for part in parts]
-    for i, results in run_calls(calls, executor=executor, workers=workers,
-                                scheduler=scheduler):
+    rounds = (session.run(calls) if session is not None else
+              run_calls(calls, executor=executor, workers=workers, scheduler=scheduler))
+    for i, results in rounds:
         for run, (record, table) in zip(parts[i], results, strict=True):
             save({"run_id": run.run_id, "index": run.index, "group": run.group,
                   "sample": run.sample, "values": run.values, **record}, table)

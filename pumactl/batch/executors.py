@@ -50,17 +50,101 @@ def run_calls(calls: Sequence[Call], *, executor: str = "process", workers: int 
         A call that raises yields :class:`Failed` instead of stopping the rest.
     """
     workers = workers or default_workers()
-    if scheduler:
-        executor = "dask"
-    if executor == "serial":
-        yield from _serial(calls, keep_going)
-    elif executor == "process":
-        yield from _process_pool(calls, workers, keep_going)
-    elif executor == "dask":
-        yield from _dask(calls, workers, scheduler, keep_going)
-    else:
-        raise PumactlError(f"--executor: must be one of {', '.join(EXECUTORS)}, "
-                           f"got {executor!r}")
+    with Session(executor, min(workers, max(1, len(calls))), scheduler) as session:
+        yield from session.run(calls, keep_going=keep_going)
+
+
+class Session:
+    """An executor held open over several rounds of calls, so that a caller with many
+    small rounds (the generations of ``pumactl tune``) starts its pool or cluster once.
+
+    Use as a context manager; :meth:`run` is :func:`run_calls` on the open executor.
+    An interrupted or failed round stops the pool's workers at once (finished calls
+    were already yielded), and the session is closed.
+    """
+
+    def __init__(self, executor: str = "process", workers: int | None = None,
+                 scheduler: str | None = None) -> None:
+        if scheduler:
+            executor = "dask"
+        if executor not in EXECUTORS:
+            raise PumactlError(f"--executor: must be one of {', '.join(EXECUTORS)}, "
+                               f"got {executor!r}")
+        self.executor, self.workers, self.scheduler = executor, workers or default_workers(), \
+            scheduler
+        self._pool: ProcessPoolExecutor | None = None
+        self._client = self._cluster = None
+
+    def __enter__(self) -> Session:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def run(self, calls: Sequence[Call], *, keep_going: bool = False
+            ) -> Iterator[tuple[int, Any]]:
+        if self.executor == "serial":
+            yield from _serial(calls, keep_going)
+        elif self.executor == "process":
+            yield from self._run_pool(calls, keep_going)
+        else:
+            yield from self._run_dask(calls, keep_going)
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+    def _run_pool(self, calls, keep_going: bool) -> Iterator[tuple[int, Any]]:
+        if self._pool is None:
+            # spawn: workers start clean, with no state inherited from the parent
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers, mp_context=get_context("spawn"),
+                initializer=_die_with_parent, initargs=(os.getpid(),))
+        pool = self._pool
+        try:
+            futures = {pool.submit(_call, fn, args, keep_going): i
+                       for i, (fn, args) in enumerate(calls)}
+            for future in as_completed(futures):
+                yield futures[future], future.result()
+        except BaseException:
+            # Interrupted (Ctrl-C, SIGTERM) or failed: stop the workers now rather than
+            # let them finish calls nobody will save (the finished ones already are).
+            self._pool = None
+            processes = list(getattr(pool, "_processes", {}).values())  # no public handle
+            pool.shutdown(wait=False, cancel_futures=True)
+            for process in processes:
+                process.terminate()
+            for process in processes:
+                process.join(timeout=5)
+            raise
+
+    def _run_dask(self, calls, keep_going: bool) -> Iterator[tuple[int, Any]]:
+        try:
+            from distributed import Client, LocalCluster
+            from distributed import as_completed as dask_completed
+        except ImportError:
+            raise PumactlError("the dask executor needs Dask: pip install 'pumactl[dask]'"
+                               ) from None
+        if self._client is None:
+            if self.scheduler:
+                self._client = Client(self.scheduler)
+            else:
+                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                             processes=True, host="127.0.0.1",
+                                             dashboard_address=None)
+                self._client = Client(self._cluster)
+        futures = [self._client.submit(_call, fn, args, keep_going, pure=False)
+                   for fn, args in calls]
+        index_of = {f.key: i for i, f in enumerate(futures)}
+        for future in dask_completed(futures):
+            yield index_of[future.key], future.result()
 
 
 def _call(fn, args, keep_going: bool):
@@ -105,52 +189,3 @@ def _die_with_parent(parent: int) -> None:
             time.sleep(0.5)
 
     threading.Thread(target=watch, daemon=True, name="parent-watch").start()
-
-
-def _process_pool(calls, workers: int, keep_going: bool) -> Iterator[tuple[int, Any]]:
-    # spawn: workers start clean, with no state inherited from the parent
-    pool = ProcessPoolExecutor(max_workers=min(workers, max(1, len(calls))),
-                               mp_context=get_context("spawn"), initializer=_die_with_parent,
-                               initargs=(os.getpid(),))
-    try:
-        futures = {pool.submit(_call, fn, args, keep_going): i
-                   for i, (fn, args) in enumerate(calls)}
-        for future in as_completed(futures):
-            yield futures[future], future.result()
-    except BaseException:
-        # Interrupted (Ctrl-C, SIGTERM) or failed: stop the workers now rather than let
-        # them finish chunks nobody will save (the finished ones already are).
-        processes = list(getattr(pool, "_processes", {}).values())  # no public handle
-        pool.shutdown(wait=False, cancel_futures=True)
-        for process in processes:
-            process.terminate()
-        for process in processes:
-            process.join(timeout=5)
-        raise
-    pool.shutdown(wait=True)
-
-
-def _dask(calls, workers: int, scheduler: str | None, keep_going: bool
-          ) -> Iterator[tuple[int, Any]]:
-    try:
-        from distributed import Client, LocalCluster
-        from distributed import as_completed as dask_completed
-    except ImportError:
-        raise PumactlError("the dask executor needs Dask: pip install 'pumactl[dask]'") from None
-    cluster = None
-    if scheduler:
-        client = Client(scheduler)
-    else:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None)
-        client = Client(cluster)
-    try:
-        futures = [client.submit(_call, fn, args, keep_going, pure=False)
-                   for fn, args in calls]
-        index_of = {f.key: i for i, f in enumerate(futures)}
-        for future in dask_completed(futures):
-            yield index_of[future.key], future.result()
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
