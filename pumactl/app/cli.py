@@ -224,6 +224,77 @@ def sweep(
 
 
 @app.command()
+def tune(
+    spec: Annotated[Path, typer.Argument(help="Tune spec YAML file.", show_default=False,
+                                         metavar="SPEC")],
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Tune folder (default: results/tune/<time>-<name>).")] = None,
+    resume: Annotated[bool, typer.Option(
+        "--resume", help="Continue the search in --out from its last finished generation.")]
+        = False,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", min=1, help="Worker processes of process or dask (default: the core "
+                                 "count).")] = None,
+    executor: Annotated[str, typer.Option(
+        "--executor", help="serial (this process, the kernel on every core; the default), "
+                           "process (local pool) or dask.")] = "serial",
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="Dask scheduler address, tcp://host:port (implies dask).")] = None,
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the figures.")] = False,
+) -> None:
+    """Search a scenario's gains (CMA-ES, DE or NSGA-II) over Monte Carlo samples, check
+    them on held-out samples: best.yaml, history.csv, TUNE.md and figures."""
+    from pumactl.app import sweep as sweep_mod
+    from pumactl.app import tune as tune_mod
+
+    if executor not in ("process", "dask", "serial"):
+        raise _fail(f"--executor: must be process, dask or serial, got {executor!r}")
+    if resume and out is None:
+        raise _fail("--resume needs --out, the folder of the search to continue")
+    folder = out  # named in an OS error before the folder is chosen
+
+    def progress(generation: int, replayed: int, best: float) -> None:
+        how = "replayed from the checkpoint" if generation < replayed else "evaluated"
+        typer.echo(f"generation {generation}: {how}; best objective so far {best:.6g}",
+                   err=True)
+
+    try:
+        if scheduler:
+            sweep_mod.check_scheduler(scheduler)
+        plan = tune_mod.load(_config_path(spec))
+        folder = out if out is not None else tune_mod.default_folder(Path("results"), plan)
+        _compile_notice()
+        outcome = tune_mod.run_tune(plan, folder, resume=resume, executor=executor,
+                                    workers=workers, scheduler=scheduler, plots=not no_plots,
+                                    on_generation=progress)
+    except (PumactlError, OSError) as err:
+        raise _fail(_problem(err, folder)) from None
+    except KeyboardInterrupt:
+        typer.echo(f"interrupted: finished generations are kept in {folder}; continue with "
+                   f"pumactl tune {spec} --out {folder} --resume", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    if outcome.best_score is None:
+        typer.echo(f"no feasible candidate in {outcome.evaluations} evaluations; see "
+                   f"{folder / 'TUNE.md'}")
+        raise typer.Exit(EXIT_DIVERGED)
+    values = ", ".join(f"{k} = {v if not isinstance(v, float) else f'{v:.4g}'}"
+                       if not isinstance(v, list) else
+                       f"{k} = [{', '.join(f'{x:.4g}' for x in v)}]"
+                       for k, v in outcome.best.items())
+    typer.echo(f"best: {values}")
+    held = outcome.held_out
+    if held is not None:
+        for name, pr in held.pairs.items():
+            if name.startswith("objective"):
+                typer.echo(f"held out ({pr.n} samples), {name}: tuned {pr.mean_a:.4g}, "
+                           f"{plan.spec.held_out.baseline_label} {pr.mean_b:.4g}, difference "
+                           f"{pr.difference:.3g} ± {pr.standard_error:.2g}, {pr.wins} wins of "
+                           f"{pr.n}")
+    typer.echo(f"{outcome.evaluations} evaluations in {outcome.seconds:.1f} s; report: "
+               f"{folder / 'TUNE.md'}; scenario: {folder / 'best.yaml'}")
+
+
+@app.command()
 def reproduce(
     out: Annotated[Path | None, typer.Option(
         "--out", help="Output folder (default: results/reproduce/<time>).")] = None,

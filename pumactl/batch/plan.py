@@ -130,7 +130,7 @@ def load(path: str | Path, *, extra_set: dict[str, Any] | None = None,
                 data = json.loads(json.dumps(base_data))  # a deep copy of plain data
                 for key, value in values.items():
                     config.apply_override(data, key, value, f"{path} (grid {key})")
-                draws = _monte_carlo_draws(mc, sample)
+                draws = monte_carlo_draws(mc, sample)
                 for key, value in draws.items():
                     config.apply_override(data, key, value, f"{path} (monte_carlo)")
                 index = len(runs)
@@ -153,7 +153,7 @@ def run_count(spec: SweepSpec) -> int:
     return grid * rows * spec.monte_carlo.samples
 
 
-def _monte_carlo_draws(mc: MonteCarloSpec, sample: int) -> dict[str, Any]:
+def monte_carlo_draws(mc: MonteCarloSpec, sample: int) -> dict[str, Any]:
     """Overrides for Monte Carlo sample ``sample``, drawn from its own stream."""
     if mc.samples == 1 and not (mc.plant or mc.noise or mc.q0):
         return {}

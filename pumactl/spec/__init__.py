@@ -8,6 +8,7 @@ Public API (what the other layers and plugins use)::
     config_hash(obj)           the hash of a resolved config (run ids, export ids)
     Scenario and its sections  (pumactl.spec.scenario)
     SweepSpec                  the sweep spec schema (pumactl.spec.sweep)
+    TuneSpec                   the tune spec schema (pumactl.spec.tune)
     ConfigError, FieldError, PumactlError
     registry                   plugins: extra sections and arithmetics
     schema.option, section, positive, nonnegative, at_least
@@ -43,14 +44,17 @@ from pumactl.spec.scenario import (
     Uncertainty,
 )
 from pumactl.spec.sweep import MonteCarloSpec, SweepSpec
+from pumactl.spec.tune import TuneSpec
 from pumactl.spec.yamlio import apply_override, parse_override, read_yaml, yaml_load
 
 SCHEMAS = {"scenario": (Scenario, "pumactl scenario"),
-           "sweep": (SweepSpec, "pumactl sweep spec")}
+           "sweep": (SweepSpec, "pumactl sweep spec"),
+           "tune": (TuneSpec, "pumactl tune spec")}
 
 
 def json_schema(kind: str = "scenario") -> dict:
-    """The JSON Schema of ``kind`` (``"scenario"`` or ``"sweep"``), plugin sections included.
+    """The JSON Schema of ``kind`` (``"scenario"``, ``"sweep"`` or ``"tune"``), plugin
+    sections included.
 
     Raises
     ------
@@ -69,7 +73,8 @@ __all__ = [
     "ControllerSpec", "DisturbanceSpec", "FieldError", "FuzzySetsSpec", "FuzzySmcSpec",
     "MetricsSpec", "MonteCarloSpec", "NoDisturbance", "OutputSpec", "PdGravitySpec",
     "PlantSpec", "PumactlError", "QuinticSpec", "Scenario", "SimSpec", "SineSpec", "SmcSpec",
-    "SmoothStepSpec", "StepSpec", "SweepSpec", "TrajectorySpec", "TuningSpec", "Uncertainty",
+    "SmoothStepSpec", "StepSpec", "SweepSpec", "TrajectorySpec", "TuneSpec", "TuningSpec",
+    "Uncertainty",
     "apply_override", "config_hash", "from_dict", "json_schema", "load", "parse_override",
     "read_yaml", "registry", "resolved_dict", "yaml_load",
 ]

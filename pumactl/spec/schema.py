@@ -351,6 +351,12 @@ def _convert(tp: Any, value: Any, path: str) -> Any:
             raise _Invalid(path, f"expected a mapping, got {_describe(value)}")
         return {str(k): _convert(get_args(tp)[1], v, _join(path, str(k)))
                 for k, v in value.items()}
+    if isinstance(tp, type) and issubclass(tp, Schema):  # a section inside a mapping
+        try:
+            return _adapter(tp).validate_python({} if value is None else value)
+        except ValidationError as err:
+            inner, problem = _first_problem(tp, err)
+            raise _Invalid(_join(path, inner), problem) from None
     if tp is float:
         return _float(value, path)
     if tp is int:
@@ -483,6 +489,10 @@ def describe_schema(cls: type, prefix: str = "") -> list[tuple[str, str, str, st
         tp = hints[f.name]
         if dataclasses.is_dataclass(tp):
             rows.extend(describe_schema(tp, key))
+            continue
+        if get_origin(tp) is dict and dataclasses.is_dataclass(get_args(tp)[1]):
+            rows.append((key, "mapping of key to section", "{}", f.metadata.get("doc", "")))
+            rows.extend(describe_schema(get_args(tp)[1], _join(key, "<key>")))
             continue
         variants = [a for a in get_args(tp) if dataclasses.is_dataclass(a)]
         if len(variants) == 1:  # an optional section: null, or these keys
