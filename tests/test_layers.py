@@ -133,7 +133,8 @@ def _shipped_yaml() -> list[Path]:
 @pytest.mark.parametrize("path", _shipped_yaml(), ids=lambda p: p.relative_to(CONFIGS).as_posix())
 def test_every_shipped_yaml_validates_against_the_json_schema(path):
     data = spec.read_yaml(path)
-    kind = "sweep" if validation.is_sweep(data) else "scenario"
+    kind = ("tune" if validation.is_tune(data) else
+            "sweep" if validation.is_sweep(data) else "scenario")
     jsonschema.validate(data, spec.json_schema(kind))
 
 
@@ -150,7 +151,10 @@ def test_the_json_schema_rejects_what_the_loader_rejects():
 def test_validate_takes_every_shipped_config(path):
     lines = validation.validate(path, [])
     assert lines[0].startswith(f"{path}: ok")
-    if validation.is_sweep(spec.read_yaml(path)):
+    data = spec.read_yaml(path)
+    if validation.is_tune(data):
+        assert "dimensions" in lines[0] and "runs of" in lines[1]
+    elif validation.is_sweep(data):
         assert " runs" in lines[0] and "batches" in lines[1] and "MiB" in lines[2]
 
 

@@ -24,6 +24,15 @@ def test_quick_reproduction(tmp_path):
         assert heading in text
     # the paper's values stand next to ours
     assert "-5.17, 14.27, -1.142" in text and "paired over 3 noise seeds" in text
+    # Table 3 under both readings of A, and the tuned row from a fresh (CI-sized) search
+    assert "A = 0: SS error (rad)" in text and "A = 30: SS error (rad)" in text
+    assert "| tuned: lambda = (" in text and "tune/TUNE.md" in text
+    assert (out / "tune" / "TUNE.md").exists() and (out / "tune" / "best.yaml").exists()
+    with (out / "table3.csv").open() as fh:
+        table = list(csv.DictReader(fh))
+    assert [(r["gains"], float(r["A"])) for r in table[:6]] == [
+        (g, a) for g in ("data1", "data2", "data3") for a in (0.0, 30.0)]
+    assert [r["gains"] for r in table[6:]] == ["tuned", "tuned"]
     with (out / "fig5.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert {r["controller"] for r in rows} >= {"boundary_layer", "fuzzy_smc",
@@ -33,3 +42,15 @@ def test_quick_reproduction(tmp_path):
     again = subprocess.run([sys.executable, "-m", "pumactl", "reproduce", "--quick", "--out",
                             str(out)], cwd=ROOT, capture_output=True, text=True, check=False)
     assert again.returncode == 2 and "not empty" in again.stderr
+
+
+@pytest.mark.parametrize("name,fragment", [
+    ("fuzzy_smc.yaml", "controller.type: Table 3's tuned row needs a boundary-layer SMC"),
+    ("nothing.yaml", "no such file"),
+])
+def test_a_bad_tuned_row_is_one_line_and_writes_nothing(tmp_path, name, fragment):
+    res = subprocess.run([sys.executable, "-m", "pumactl", "reproduce", "--quick", "--out",
+                          str(tmp_path / "rep"), "--tuned", str(ROOT / "configs" / name)],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120, check=False)
+    assert res.returncode == 2 and fragment in res.stderr, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and not (tmp_path / "rep").exists()

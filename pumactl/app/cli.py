@@ -305,16 +305,23 @@ def reproduce(
                                                 help="Worker processes.")] = None,
     executor: Annotated[str, typer.Option("--executor",
                                           help="process, dask or serial.")] = "process",
+    tuned: Annotated[Path | None, typer.Option(
+        "--tuned", help="Table 3's tuned row from this best.yaml (default: run pumactl tune "
+                        "on configs/tune/boundary_layer.yaml; --quick: tune/ci.yaml).")] = None,
 ) -> None:
-    """Regenerate the paper's Table 3 and Figs. 5, 7, 9: REPRODUCTION.md, CSV and figures."""
+    """Regenerate the paper's Table 3 (A = 0, A = 30, tuned) and Figs. 5, 7, 9:
+    REPRODUCTION.md, CSV and figures."""
     from pumactl.app import reproduce as rep
 
     folder = out  # named in an OS error before the folder is chosen
     try:
+        if tuned is not None:
+            tuned = _config_path(tuned)
+            rep.tuned_sweep(tuned)  # a bad --tuned fails here, before any folder or run
         folder = _output_folder(out, "reproduce")
         folder.mkdir(parents=True, exist_ok=True)
         experiments = rep.run_all(folder, quick=quick, executor=executor, workers=workers,
-                                  progress=lambda text: typer.echo(text, err=True))
+                                  tuned=tuned, progress=lambda text: typer.echo(text, err=True))
         report = rep.write_report(experiments, folder, quick=quick)
     except (PumactlError, OSError) as err:
         raise _fail(_problem(err, folder)) from None

@@ -1,7 +1,7 @@
 """Reference pages generated from the code, so that they cannot drift from it.
 
-``python -m pumactl.app.docs`` rewrites ``docs/config.md``, ``docs/sweep.md`` and
-``docs/metrics.md``;
+``python -m pumactl.app.docs`` rewrites ``docs/config.md``, ``docs/sweep.md``,
+``docs/tune.md`` and ``docs/metrics.md``;
 a test fails when the committed pages differ from what this module produces.
 """
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 from pumactl.analysis.metrics import DEFINITIONS, OVERALL
 from pumactl.batch.plan import SweepSpec
-from pumactl.spec import Scenario
+from pumactl.spec import Scenario, TuneSpec
 from pumactl.spec.schema import describe_schema
 
 
@@ -40,6 +40,25 @@ def sweep_reference() -> str:
         "A run is the base scenario, then `set`, then its `grid` / `zip` values, then its",
         "Monte Carlo draws, each applied as a key override (`controller.K`, or a whole",
         "section such as `controller`). Runs = grid points x zip rows x samples."])
+
+
+def tune_reference() -> str:
+    return schema_reference(TuneSpec, "Tune spec reference", "pumactl/spec/tune.py", [
+        "`pumactl tune SPEC [--out DIR] [--resume] [--executor serial|process|dask]`",
+        "searches the scenario keys under `parameters` (each in its box, linear or log, one",
+        "value or one per joint). A candidate is the base scenario, then `set`, then its",
+        "values, then each Monte Carlo draw; every candidate is scored on the same samples.",
+        "Per sample the objective is the weighted sum of its `terms` (a per-joint metric",
+        "without a joint suffix reduced over the joints by `objective.joints`), then",
+        "aggregated over the samples (`mean`, `worst` or `{cvar: ALPHA}`, the mean of the",
+        "worst 1 - ALPHA share). A list of terms without weights is several objectives",
+        "(a Pareto front, `nsga2`). A candidate with a diverged sample, an undefined term or",
+        "a broken `constraints` bound is infeasible. The held-out check runs the best",
+        "candidate and the baseline (the base, or the base with `held_out.baseline`) on",
+        "`held_out.samples` fresh samples from `held_out.seed`, drawn with the search's",
+        "Monte Carlo axes. Metric names: docs/metrics.md. The folder: history.csv,",
+        "checkpoint.jsonl, best.yaml, held_out.csv, convergence.png, pareto.csv and",
+        "pareto.png (several objectives), TUNE.md."])
 
 
 def metrics_reference() -> str:
@@ -82,7 +101,7 @@ def _cell(text: str) -> str:
 
 
 PAGES = {"config.md": config_reference, "metrics.md": metrics_reference,
-         "sweep.md": sweep_reference}
+         "sweep.md": sweep_reference, "tune.md": tune_reference}
 
 
 def main(folder: str = "docs") -> None:

@@ -15,14 +15,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import yaml
 
-from pumactl.app import sweep
+from pumactl.app import sweep, tune
 from pumactl.batch.aggregate import flatten
 from pumactl.io.files import save_figure, write_text
 from pumactl.io.tables import write_csv
-from pumactl.spec import shipped
+from pumactl.spec import PumactlError, shipped
+from pumactl.spec import load as load_scenario
 
-EXPERIMENTS = ("table3", "fig5", "fig7", "fig9")
+EXPERIMENTS = ("table3", "fig5", "fig7", "fig9")  # then Table 3's tuned row
 
 # Table 3 of the paper (no units given there).
 PAPER_TABLE3 = {
@@ -42,6 +44,7 @@ class Experiment:
     plan: sweep.SweepPlan
     records: list[dict]
     folder: Path
+    source: str = ""  # where the runs' values came from, when not a shipped spec
 
 
 def label(values: dict) -> str:
@@ -58,19 +61,69 @@ def label(values: dict) -> str:
 
 
 def run_all(out: Path, *, quick: bool, executor: str, workers: int | None,
+            tuned: Path | None = None,
             progress: Callable[[str], None] = lambda text: None) -> list[Experiment]:
+    """Run the four experiments, then Table 3's fourth row: the gains of ``tuned`` (a
+    best.yaml), or of a fresh ``pumactl tune`` of :data:`TUNE_SPEC` (``--quick``: the CI
+    spec), on Table 3's scenario under both readings of A."""
     experiments = []
     for name in EXPERIMENTS:
         plan = sweep.load(shipped.path(f"paper/{name}.yaml"),
                           extra_set=QUICK["set"] if quick else None,
                           max_samples=QUICK["max_samples"] if quick else None)
-        progress(f"{name}: {len(plan.runs)} runs")
-        outcome = sweep.run_sweep(plan, out / name, executor=executor, workers=workers,
-                                  plots=False)
-        store = sweep.RunStore(outcome.folder)
-        records = [store.load(r.run_id) for r in plan.runs]
-        experiments.append(Experiment(name, plan, records, outcome.folder))
+        experiments.append(_run(name, plan, out, executor, workers, progress))
+    if tuned is None:
+        spec = shipped.path(TUNE_SPEC_QUICK if quick else TUNE_SPEC)
+        progress(f"tune: {spec.name} (the tuned row of Table 3)")
+        tune_plan = tune.load(spec)
+        tune.run_tune(tune_plan, out / "tune", executor="serial" if executor == "serial"
+                      else executor, workers=workers)
+        tuned = out / "tune" / "best.yaml"
+    write_text(out / TUNED_SWEEP, tuned_sweep(tuned))
+    plan = sweep.load(out / TUNED_SWEEP, extra_set=QUICK["set"] if quick else None)
+    row = _run("table3_tuned", plan, out, executor, workers, progress)
+    source = ("tune/best.yaml (its search and held-out check: tune/TUNE.md)"
+              if tuned == out / "tune" / "best.yaml" else f"{tuned}")
+    experiments.append(Experiment(row.name, row.plan, row.records, row.folder, source))
     return experiments
+
+
+def _run(name: str, plan: sweep.SweepPlan, out: Path, executor: str, workers: int | None,
+         progress: Callable[[str], None]) -> Experiment:
+    progress(f"{name}: {len(plan.runs)} runs")
+    outcome = sweep.run_sweep(plan, out / name, executor=executor, workers=workers,
+                              plots=False)
+    store = sweep.RunStore(outcome.folder)
+    records = [store.load(r.run_id) for r in plan.runs]
+    return Experiment(name, plan, records, outcome.folder)
+
+
+TUNE_SPEC = "tune/boundary_layer.yaml"
+TUNE_SPEC_QUICK = "tune/ci.yaml"
+TUNED_SWEEP = "table3_tuned.yaml"
+TUNED_KEYS = ("lambda", "K", "phi", "A")
+
+
+def tuned_sweep(best: Path) -> str:
+    """A sweep spec of Table 3's scenario with the gains of ``best`` (a boundary-layer
+    scenario, e.g. ``pumactl tune``'s best.yaml), once with A = 0 and once with its A.
+
+    Raises
+    ------
+    PumactlError
+        When ``best`` is not a boundary-layer SMC scenario.
+    """
+    scenario = load_scenario(best)
+    c = scenario.controller
+    if c.type != "boundary_layer":
+        raise PumactlError(f"{best}: controller.type: Table 3's tuned row needs a "
+                           f"boundary-layer SMC scenario, got {c.type!r}")
+    gains = {"lambda": list(c.lambda_), "K": list(c.K), "phi": list(c.phi), "A": list(c.A)}
+    spec = {"name": "table3_tuned", "base": str(shipped.path("step.yaml")),
+            "zip": {f"controller.{k}": [gains[k], gains[k]] for k in TUNED_KEYS[:3]}
+            | {"controller.A": [[0.0, 0.0, 0.0], gains["A"]]}}
+    return (f"# Table 3's fourth row: the gains of {best}, on Table 3's scenario, with A = 0 "
+            "and with their own A.\n" + yaml.safe_dump(spec, sort_keys=False))
 
 
 def _mean_std(values: list[float | None]) -> tuple[float, float, int]:
@@ -123,27 +176,49 @@ def _overlay(exp: Experiment, signal: str, ylabel: str, path_for: Callable[[int]
     return paths
 
 
-def table3(exp: Experiment, out: Path) -> list[str]:
-    rows, lines = [], [
-        "| gains | paper SS error (joints 1-3) | paper RMS | our SS error (rad) | "
-        "our RMS error (rad), whole run | our RMS error (rad), last 10 % | notes |",
-        "| --- | --- | --- | --- | --- | --- | --- |"]
-    for (key, paper), rec in zip(PAPER_TABLE3.items(), exp.records, strict=True):
-        f = flatten(rec)
-        ss = [f[f"ss_error_{j}"] for j in (1, 2, 3)]
-        tail = [f[f"ss_rms_error_{j}"] for j in (1, 2, 3)]
+def _table3_cells(rec: dict) -> tuple[list[float], float, list[float]]:
+    f = flatten(rec)
+    return ([f[f"ss_error_{j}"] for j in (1, 2, 3)], f["rms_error"],
+            [f[f"tv_rate_{j}"] for j in (1, 2, 3)])
+
+
+def table3(exp: Experiment, tuned: Experiment | None, out: Path) -> list[str]:
+    """Table 3 under both readings of eq. 72 (A = 0, A = 30) side by side, the paper's
+    figures beside them, and the tuned gains as a fourth row (A = 0 and their own A)."""
+    n = len(PAPER_TABLE3)
+    by_a = {0.0: exp.records[:n], 30.0: exp.records[n:2 * n]}
+    lines = [
+        "| gains | paper SS error (joints 1-3) | paper RMS | A = 0: SS error (rad) | "
+        "A = 0: RMS (rad) | A = 0: torque TV (N m/s) | A = 30: SS error (rad) | "
+        "A = 30: RMS (rad) | A = 30: torque TV (N m/s) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    rows = []
+
+    def cells(rec: dict) -> list[str]:
+        ss, rms, tv = _table3_cells(rec)
+        return [", ".join(_fmt(x, 2) for x in ss), _fmt(rms, 4), ", ".join(_fmt(x, 2)
+                                                                         for x in tv)]
+
+    for k, (key, paper) in enumerate(PAPER_TABLE3.items()):
         gains = f"{key}: lambda = {paper['lambda']}, K = {paper['K']}, phi = {paper['phi']}"
-        note = ("converged" if max(abs(x) for x in ss) < 1e-3
-                else "steady error of the boundary layer")
         lines.append(f"| {gains} | {paper['ss']} | {paper['rms']} | "
-                     f"{', '.join(_fmt(x, 2) for x in ss)} | {_fmt(f['rms_error'], 4)} | "
-                     f"{', '.join(_fmt(x, 2) for x in tail)} | {note} |")
-        rows.append([key, *paper["lambda"], paper["K"], paper["phi"], *ss, f["rms_error"],
-                     *tail])
-    write_csv(out / "table3.csv", ["gains", "lambda1", "lambda2", "lambda3", "K", "phi",
+                     + " | ".join(cells(by_a[0.0][k]) + cells(by_a[30.0][k])) + " |")
+        for a in (0.0, 30.0):
+            ss, rms, tv = _table3_cells(by_a[a][k])
+            rows.append([key, a, *paper["lambda"], paper["K"], paper["phi"], *ss, rms, *tv])
+    if tuned is not None:
+        c = tuned.plan.runs[1].scenario.controller
+        gains = (f"tuned: lambda = ({', '.join(_fmt(x) for x in c.lambda_)}), K = "
+                 f"{_fmt(c.K[0])}, phi = {_fmt(c.phi[0])}, own A = {_fmt(c.A[0])}")
+        own = cells(tuned.records[1])
+        lines.append(f"| {gains} (A = 30 columns: its own A) | - | - | "
+                     + " | ".join(cells(tuned.records[0]) + own) + " |")
+        for rec, a in ((tuned.records[0], 0.0), (tuned.records[1], float(c.A[0]))):
+            ss, rms, tv = _table3_cells(rec)
+            rows.append(["tuned", a, *c.lambda_, c.K[0], c.phi[0], *ss, rms, *tv])
+    write_csv(out / "table3.csv", ["gains", "A", "lambda1", "lambda2", "lambda3", "K", "phi",
                                      "ss_error_1", "ss_error_2", "ss_error_3", "rms_error",
-                                     "ss_rms_error_1", "ss_rms_error_2", "ss_rms_error_3"],
-               rows)
+                                     "tv_rate_1", "tv_rate_2", "tv_rate_3"], rows)
     return lines
 
 
@@ -249,15 +324,70 @@ def claims_table(exp: dict[str, Experiment]) -> list[str]:
     return rows
 
 
-def _table3_comment(exp: Experiment) -> list[str]:
-    worst = max(abs(flatten(r)[f"ss_error_{j}"]) for r in exp.records for j in (1, 2, 3))
-    if worst < 1e-6:
-        return ["With the exact nominal model the error decays as e^(-lambda t) on the surface:",
-                f"our steady-state errors are at most {_fmt(worst, 2)} rad for all three sets;",
-                "lambda and K change the transient only. The paper's nonzero data2 and data3",
-                "errors are not reproduced: with an exact model, nothing in eq. 72 leaves a",
-                "steady error of that size (the paper does not say what its plant differed in)."]
-    return [f"Our largest steady-state error over the three sets is {_fmt(worst, 2)} rad."]
+def _table3_comment(exp: Experiment, tuned: Experiment | None) -> list[str]:
+    """What Table 3 shows under each reading of A, explained from the runs' own numbers
+    and the plant's inertia (reaching time, and the boundary layer's discrete gain)."""
+    from pumactl.plant import Puma560
+
+    n = len(PAPER_TABLE3)
+    runs = exp.plan.runs
+    a0, a30 = exp.records[:n], exp.records[n:2 * n]
+    worst30 = max(abs(x) for r in a30 for x in _table3_cells(r)[0])
+    first = runs[0].scenario
+    start = np.array(first.trajectory.start)
+    final = np.array(first.trajectory.final)
+    inertia = np.maximum(Puma560().inertia(start[None, :])[0].diagonal(),
+                         Puma560().inertia(final[None, :])[0].diagonal())
+    dt = 1.0 / first.controller.rate
+    duration = first.sim.duration
+    lines = [
+        "**Two readings of eqs. 65/72.** The paper prints `- A s` in the law but gives no "
+        "value for A; the project's default is A = 30. With A = 30 every set converges "
+        f"(largest steady-state error {_fmt(worst30, 2)} rad): the linear term pulls s to "
+        "the surface whatever its initial size, and lambda and K change the transient only.",
+        "", "With A = 0 (the term absent):", ""]
+    converged = []
+    for k, key in enumerate(PAPER_TABLE3):
+        c = runs[k].scenario.controller
+        ss, _, tv = _table3_cells(a0[k])
+        j = int(np.argmax(np.abs(ss)))
+        converged.append(abs(ss[j]) < 1e-3)
+        text = (f"- **{key}** converges (largest steady-state error {_fmt(ss[j], 2)} rad)"
+                if converged[-1] else
+                f"- **{key}** leaves {_fmt(ss[j], 2)} rad on joint {j + 1}")
+        s0 = c.lambda_[j] * abs(final[j] - start[j])
+        reach = s0 * inertia[j] / c.K[j]
+        if not converged[-1] and reach > duration:
+            text += (f": it has not finished reaching. |s(0)| = lambda |final - start| = "
+                     f"{_fmt(s0)} rad/s, and K sat(s/phi) alone brings s down at about K / M_jj"
+                     f" = {_fmt(c.K[j] / inertia[j])} rad/s^2 (M_jj up to "
+                     f"{_fmt(inertia[j])} kg m^2), so reaching takes about {_fmt(reach)} s, "
+                     f"longer than the {duration:g} s run")
+        stiff = np.array(c.K) * dt / (np.array(c.phi) * inertia)
+        js = int(np.argmax(stiff))
+        if stiff[js] > 2:
+            text += (f"{';' if not converged[-1] else ','} and its torque varies at "
+                     f"{_fmt(tv[js])} N m/s on joint {js + 1}: inside the layer the law is the "
+                     f"gain K/phi = {_fmt(c.K[js] / c.phi[js])} N m s/rad, and one 1/rate sample"
+                     f" of it moves s by K dt / (phi M_jj) = {_fmt(stiff[js])} times the layer "
+                     f"(above 2: the sampled loop overshoots the layer at every sample, too "
+                     f"stiff for {first.controller.rate:g} Hz; the same with A = 30)")
+        lines.append(text + ".")
+    if converged[0] and not any(converged[1:]):
+        lines += ["", "This is the paper's pattern: data1 converges, data2 and data3 do not "
+                  "(the paper's -5.17, 14.27, -1.142 and 2.28, 0.97, 0.076 carry no units and "
+                  "no final pose, so their sizes cannot be matched one to one). Under A = 30 "
+                  "the pattern is not reproduced."]
+    if tuned is not None:
+        ss, rms, tv = _table3_cells(tuned.records[1])
+        lines += ["", f"The tuned row: the gains of `{tuned.source}` (`pumactl tune` of "
+                  f"`configs/{TUNE_SPEC}` searches over the tolerance box with the 40 % noise"
+                  "), run here on Table 3's nominal step: steady-state error at most "
+                  f"{_fmt(max(abs(x) for x in ss), 2)} rad, RMS {_fmt(rms, 4)} rad, torque "
+                  f"variation {', '.join(_fmt(x, 2) for x in tv)} N m/s with its own A; with A "
+                  f"= 0, {', '.join(_fmt(x, 2) for x in _table3_cells(tuned.records[0])[0])} "
+                  "rad."]
+    return lines
 
 
 def _chatter_comment(exp: Experiment) -> list[str]:
@@ -316,11 +446,12 @@ def write_report(experiments: list[Experiment], out: Path, *, quick: bool) -> Pa
         "",
         *claims_table(exp),
         "",
-        "## Table 3: gain sets of the SMC (boundary layer), step, no disturbance",
+        "## Table 3: gain sets of the SMC (boundary layer), step, no disturbance, A = 0 "
+        "and A = 30, and tuned",
         "",
-        *table3(exp["table3"], out),
+        *table3(exp["table3"], exp.get("table3_tuned"), out),
         "",
-        *_table3_comment(exp["table3"]),
+        *_table3_comment(exp["table3"], exp.get("table3_tuned")),
         "",
         "## Fig. 5: tracking of the step, no disturbance, nominal plant",
         "",

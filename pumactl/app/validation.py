@@ -14,12 +14,23 @@ from pumactl import spec
 from pumactl.batch import limits
 from pumactl.batch.execute import chunks
 from pumactl.batch.executors import default_workers
-from pumactl.spec import FuzzySmcSpec, Scenario, SweepSpec
+from pumactl.spec import FuzzySmcSpec, Scenario, SweepSpec, TuneSpec
 from pumactl.spec.schema import extension_sections
 
 # Keys that only a sweep spec has: a document with one of them is a sweep spec.
 _SWEEP_ONLY = ({f for f in SweepSpec.__dataclass_fields__}
                - {f for f in Scenario.__dataclass_fields__} - {"extensions"})
+
+
+# Keys that only a tune spec has.
+_TUNE_ONLY = ({f for f in TuneSpec.__dataclass_fields__}
+              - {f for f in SweepSpec.__dataclass_fields__}
+              - {f for f in Scenario.__dataclass_fields__})
+
+
+def is_tune(data: dict) -> bool:
+    """Whether a YAML mapping is a tune spec (it has a key only tune specs have)."""
+    return bool(_TUNE_ONLY & set(data))
 
 
 def is_sweep(data: dict) -> bool:
@@ -36,6 +47,10 @@ def validate(path: Path, overrides: list[str]) -> list[str]:
         The first problem, one line naming the file, the key and the problem.
     """
     data = spec.read_yaml(path)
+    if is_tune(data):
+        if overrides:
+            raise spec.PumactlError("--set: a tune spec takes its overrides in its own 'set'")
+        return _validate_tune(path)
     if is_sweep(data):
         return _validate_sweep(path, overrides)
     scenario = spec.load(path, overrides)
@@ -79,3 +94,17 @@ def _validate_sweep(path: Path, overrides: list[str]) -> list[str]:
             f"  memory: {series:,.1f} MiB of time series per run, about {peak * largest:,.0f} "
             f"MiB at the peak of the largest batch (per worker); {kept} runs keep their "
             f"time series"]
+
+
+def _validate_tune(path: Path) -> list[str]:
+    from pumactl.batch import search
+
+    plan = search.load(path)
+    o = plan.spec.optimizer
+    runs = search.runs_needed(plan.spec, len(plan.samples))
+    duration = spec.from_dict(plan.base_data, str(path)).sim.duration
+    return [f"{path}: ok, tune '{plan.spec.name}': {plan.space.dimensions} dimensions "
+            f"({', '.join(plan.space.columns)})",
+            f"  {o.method}, {o.population} candidates x {o.generations} generations x "
+            f"{len(plan.samples)} samples, then 2 x {len(plan.held_out)} held out: "
+            f"{runs:,} runs of {duration:g} s"]

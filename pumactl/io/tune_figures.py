@@ -62,7 +62,7 @@ def pareto(values: np.ndarray, front: np.ndarray, names: list[str], path: Path) 
     ax.set_xlabel(names[0])
     ax.set_ylabel(names[1])
     for axis, column in ((ax.set_xscale, values[finite, 0]), (ax.set_yscale, values[finite, 1])):
-        if len(column) and column.min() > 0 and column.max() / column.min() > 100:
+        if len(column) and column.min() > 0 and column.max() / column.min() > 20:
             axis("log")
     ax.set_title("Pareto front")
     ax.grid(True, alpha=0.3)

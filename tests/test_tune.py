@@ -1,0 +1,338 @@
+"""`pumactl tune`: the spec, the scores, the optimisers' replay, the outputs, the errors."""
+
+from __future__ import annotations
+
+import filecmp
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from pumactl.analysis import objective as obj
+from pumactl.app import tune
+from pumactl.batch import optimizers, search
+from pumactl.spec import ConfigError
+from pumactl.spec.tune import OptimizerSpec, ParameterSpec
+
+from .conftest import CONFIGS
+from .test_cli import pumactl
+
+SMALL = {
+    "name": "small",
+    "base": str(CONFIGS / "step_noise.yaml"),
+    "set": {"sim.duration": 0.5, "metrics.transient": 0.1},
+    "parameters": {
+        "controller.lambda": {"low": [1, 2, 2], "high": [30, 60, 60], "scale": "log",
+                              "per_joint": True},
+        "controller.K": {"low": 3, "high": 300, "scale": "log"},
+        "controller.A": {"low": 0, "high": 100},
+    },
+    "objective": {"terms": {"rms_error": 1.0, "tv_rate": 1e-5}},
+    "monte_carlo": {"samples": 2, "seed": 1, "plant": True, "noise": True},
+    "optimizer": {"method": "cmaes", "population": 6, "generations": 3, "seed": 0},
+    "held_out": {"samples": 3, "seed": 9},
+}
+
+
+def write_spec(tmp_path: Path, name: str = "spec.yaml", **changes) -> Path:
+    data = yaml.safe_load(yaml.safe_dump(SMALL))
+    for key, value in changes.items():
+        node = data
+        *parents, last = key.split("__")
+        for part in parents:
+            node = node.setdefault(part, {})
+        if value is None:
+            node.pop(last, None)
+        else:
+            node[last] = value
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+# --- the scores ------------------------------------------------------------------------
+def test_risk_measures():
+    x = np.array([1.0, 5.0, 2.0, 4.0, 3.0])
+    assert obj.aggregate(x, "mean") == 3.0
+    assert obj.aggregate(x, "worst") == 5.0
+    assert obj.aggregate(x, {"cvar": 0.6}) == 4.5    # the worst 40 %: 5 and 4
+    assert obj.aggregate(x, {"cvar": 0.0}) == 3.0    # alpha 0 is the mean
+    assert obj.aggregate(x, {"cvar": 0.99}) == 5.0   # at least one sample
+
+
+def record(status="ok", rms=0.1, tv=(1.0, 2.0, 3.0), overshoot=(0.0, 1.0, 0.0)):
+    return {"status": status, "metrics": {"rms_error": rms, "joints": {
+        "tv_rate": list(tv), "overshoot": list(overshoot)}}}
+
+
+def test_a_score_is_the_weighted_sum_per_sample_then_aggregated():
+    recs = [record(rms=0.1), record(rms=0.3, tv=(2.0, 2.0, 2.0))]
+    s = obj.score(recs, {"rms_error": 1.0, "tv_rate": 0.01}, "worst", "sum", {})
+    # per sample: 0.1 + 0.06 and 0.3 + 0.06; worst 0.36
+    assert s.feasible and s.objectives[0] == pytest.approx(0.36)
+    assert s.terms == {"rms_error": pytest.approx(0.3), "tv_rate": pytest.approx(6.0)}
+    m = obj.score(recs, ["rms_error", "tv_rate_3"], "mean", "sum", {})
+    np.testing.assert_allclose(m.objectives, [0.2, 2.5])
+
+
+def test_divergence_and_broken_bounds_are_infeasible_by_how_far():
+    recs = [record(overshoot=(0.0, 12.0, 0.0)), record(status="diverged")]
+    s = obj.score(recs, {"rms_error": 1.0}, "mean", "sum", {"overshoot": 10.0})
+    assert not s.feasible and s.diverged == 1
+    assert s.violation == pytest.approx(1.0 + 0.2)   # one diverged + 20 % over the bound
+    assert np.isnan(s.objectives).all()
+    assert s.optimiser_values()[0] == pytest.approx(obj.PENALTY * 2.2)
+    worse = obj.score(recs[:1] * 2, {"rms_error": 1.0}, "mean", "sum", {"overshoot": 1.0})
+    assert worse.optimiser_values()[0] > s.optimiser_values()[0]
+    # an undefined term (NaN) is infeasible too, not a silently good score
+    nan = obj.score([record(rms=None)], {"rms_error": 1.0}, "mean", "sum", {})
+    assert not nan.feasible
+
+
+def test_the_front_keeps_only_non_dominated_distinct_points():
+    v = np.array([[1, 5], [2, 2], [3, 3], [5, 1], [2, 2], [np.nan, 0], [1, 6]], float)
+    assert obj.non_dominated(v).tolist() == [True, True, False, True, False, False, False]
+
+
+def test_paired_statistics():
+    a, b = np.array([1.0, 2.0, 3.0, np.nan]), np.array([2.0, 2.5, 5.0, 1.0])
+    p = obj.paired(a, b)
+    assert (p.n, p.wins) == (3, 3)
+    d = np.array([-1.0, -0.5, -2.0])
+    assert p.difference == pytest.approx(d.mean())
+    assert p.standard_error == pytest.approx(d.std(ddof=1) / math.sqrt(3))
+
+
+# --- the space -------------------------------------------------------------------------
+def test_the_unit_box_maps_to_the_bounds_linear_and_log():
+    space = search.Space(("a", "b"), (
+        ParameterSpec(low=(1.0, 10.0, 100.0), high=(10.0, 100.0, 1000.0), scale="log",
+                      per_joint=True),
+        ParameterSpec(low=(0.0, 0.0, 0.0), high=(4.0, 4.0, 4.0))))
+    assert space.columns == ["a[1]", "a[2]", "a[3]", "b"]
+    v = space.values(np.array([0.5, 0.0, 1.0, 0.25]))
+    np.testing.assert_allclose(v["a"], [math.sqrt(10), 10, 1000])
+    assert v["b"] == 1.0
+    np.testing.assert_allclose(space.unit(v), [0.5, 0.0, 1.0, 0.25], atol=1e-12)
+    assert space.unit({"a": 1e6, "b": "x"}).tolist() == [1.0, 1.0, 1.0, 0.5]  # clipped
+
+
+def test_the_search_starts_from_the_base_gains(tmp_path):
+    plan = search.load(write_spec(tmp_path))
+    np.testing.assert_allclose(plan.space.values(plan.start)["controller.lambda"], [3, 6, 6])
+    assert plan.space.values(plan.start)["controller.K"] == pytest.approx(30)
+    assert plan.space.values(plan.start)["controller.A"] == pytest.approx(30)
+
+
+def test_held_out_samples_are_not_the_search_samples(tmp_path):
+    plan = search.load(write_spec(tmp_path))
+    seeds = {d["plant.uncertainty.seed"] for d in plan.samples}
+    held = {d["plant.uncertainty.seed"] for d in plan.held_out}
+    assert len(held) == 3 and not seeds & held
+
+
+# --- the optimisers replay ------------------------------------------------------------------
+@pytest.mark.parametrize("method,m", [("cmaes", 1), ("de", 1), ("nsga2", 2)])
+def test_every_optimiser_proposes_the_same_generations_whatever_runs_between(method, m):
+    def run_once(noise_between: bool):
+        seen = []
+
+        def evaluate(u):
+            seen.append(u.copy())
+            if noise_between:  # another user of numpy's global stream must not matter
+                np.random.seed(len(seen))  # noqa: NPY002
+                np.random.rand(7)  # noqa: NPY002
+            f = np.sum((u - 0.3) ** 2, axis=1)
+            values = f[:, None] if m == 1 else np.column_stack([f, np.sum((u - 0.7) ** 2, 1)])
+            return values, np.zeros(len(u))
+
+        optimizers.run(OptimizerSpec(method=method, population=6, generations=4, seed=2),
+                       np.full(3, 0.5), m, evaluate)
+        return seen
+
+    a, b = run_once(False), run_once(True)
+    assert len(a) == len(b) == 4
+    assert all(x.shape == (6, 3) and np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert np.array_equal(a[0][0], np.full(3, 0.5)) or method == "cmaes"  # x0 is in gen 0
+
+
+def test_cmaes_improves_on_a_quadratic():
+    best = []
+
+    def evaluate(u):
+        f = np.sum((u - 0.2) ** 2, axis=1)
+        best.append(f.min())
+        return f[:, None], np.zeros(len(u))
+
+    optimizers.run(OptimizerSpec(population=8, generations=40, seed=0), np.full(4, 0.8), 1,
+                   evaluate)
+    assert best[-1] < 1e-4 * best[0]  # the same path as cma alone: 1.0 to 3.6e-6
+
+
+# --- the search, end to end ------------------------------------------------------------------
+@pytest.mark.parametrize("method", ["cmaes", "de", "nsga2"])
+def test_resume_after_an_interrupt_gives_the_same_history(tmp_path, method):
+    changes = {"optimizer__method": method}
+    if method == "nsga2":
+        changes["objective__terms"] = ["rms_error", "tv_rate"]
+    plan = tune.load(write_spec(tmp_path, **changes))
+    straight = tune.run_tune(plan, tmp_path / "straight", plots=False)
+
+    def interrupt(generation, replayed, best):
+        if generation == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        tune.run_tune(plan, tmp_path / "cut", plots=False, on_generation=interrupt)
+    assert len((tmp_path / "cut" / "checkpoint.jsonl").read_text().splitlines()) == 2
+    resumed = tune.run_tune(plan, tmp_path / "cut", resume=True, plots=False)
+    assert resumed.resumed == 2 and resumed.generations == straight.generations == 3
+    for name in ("history.csv", "checkpoint.jsonl", "best.yaml", "held_out.csv"):
+        assert filecmp.cmp(tmp_path / "straight" / name, tmp_path / "cut" / name,
+                           shallow=False), name
+    rows = (tmp_path / "straight" / "history.csv").read_text().splitlines()
+    assert len(rows) == 1 + 3 * 6
+
+
+def test_the_outputs_and_best_yaml_runs_as_it_is(tmp_path):
+    plan = tune.load(write_spec(tmp_path))
+    out = tune.run_tune(plan, tmp_path / "t")
+    folder = tmp_path / "t"
+    names = {p.name for p in folder.iterdir()}
+    assert names == {"tune.resolved.yaml", "checkpoint.jsonl", "history.csv", "best.yaml",
+                     "held_out.csv", "convergence.png", "TUNE.md"}
+    report = (folder / "TUNE.md").read_text()
+    assert "## Held-out check" in report and "wins" in report and "data1" in report
+    # best.yaml's gains are the best feasible row of history.csv
+    header, *rows = [r.split(",") for r in (folder / "history.csv").read_text().splitlines()]
+    col = {h: i for i, h in enumerate(header)}
+    feasible = [r for r in rows if r[col["feasible"]] == "true"]
+    best_row = min(feasible, key=lambda r: float(r[col["objective"]]))
+    assert float(best_row[col["controller.K"]]) == pytest.approx(out.best["controller.K"],
+                                                                rel=1e-11)
+    res = pumactl("run", folder / "best.yaml", "--out", tmp_path / "run", "--no-plots")
+    assert res.returncode == 0, res.stderr
+    best = yaml.safe_load((folder / "best.yaml").read_text())
+    assert best["controller"]["K"] == [out.best["controller.K"]] * 3
+    assert best["plant"]["uncertainty"]["mode"] == "nominal"  # the base's plant, not a draw
+    # the held-out pairs are the per-sample scores in held_out.csv
+    held = np.genfromtxt(folder / "held_out.csv", delimiter=",", names=True)
+    pr = out.held_out.pairs["objective"]
+    assert pr.difference == pytest.approx(np.mean(held["tuned_objective"]
+                                                  - held["baseline_objective"]))
+
+
+def test_a_pareto_search_writes_its_front(tmp_path):
+    plan = tune.load(write_spec(
+        tmp_path, objective__terms=["ss_rms_error", "tv_rate"], optimizer__method="nsga2",
+        optimizer__population=16, optimizer__generations=3))
+    tune.run_tune(plan, tmp_path / "p")
+    front = np.genfromtxt(tmp_path / "p" / "pareto.csv", delimiter=",", names=True)
+    v = np.column_stack([front["ss_rms_error"], front["tv_rate"]])
+    assert len(v) >= 3 and obj.non_dominated(v).all()
+    assert (tmp_path / "p" / "pareto.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_a_pool_gives_the_same_search_as_this_process(tmp_path):
+    plan = tune.load(write_spec(tmp_path, optimizer__generations=2))
+    tune.run_tune(plan, tmp_path / "serial", plots=False)
+    tune.run_tune(plan, tmp_path / "pool", plots=False, executor="process", workers=2)
+    assert filecmp.cmp(tmp_path / "serial" / "history.csv", tmp_path / "pool" / "history.csv",
+                       shallow=False)
+
+
+def test_a_tune_spec_may_take_a_sweep_as_its_base(tmp_path):
+    sweep = tmp_path / "mc.yaml"
+    sweep.write_text(yaml.safe_dump({
+        "base": str(CONFIGS / "step_noise.yaml"), "set": {"sim.duration": 0.5},
+        "monte_carlo": {"samples": 3, "seed": 4, "noise": True}}))
+    plan = search.load(write_spec(tmp_path, base=str(sweep), monte_carlo=None, set=None))
+    assert len(plan.samples) == 3 and "plant.uncertainty.mode" not in plan.samples[0]
+    assert plan.base_data["sim"]["duration"] == 0.5
+
+
+# --- errors ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("changes,fragment", [
+    ({"objective__terms": {"rms_eror": 1.0}}, "objective.terms: unknown metric(s) rms_eror"),
+    ({"objective__terms": {"rms_error": -1}}, "objective.terms.rms_error: weight must be"),
+    ({"objective__terms": ["rms_error", "tv_rate"]}, "optimizer.method: a list of terms"),
+    ({"objective__aggregate": {"cvar": 1.5}}, "objective.aggregate: cvar must be in [0, 1)"),
+    ({"parameters__controller.K": {"low": 30, "high": 3}}, "parameters.controller.K.low: "
+                                                           "must be below high"),
+    ({"parameters__controller.K": {"low": 0, "high": 3, "scale": "log"}},
+     "must be positive for scale: log"),
+    ({"parameters__controller.Kx": {"low": 1, "high": 3}},
+     "(parameters controller.Kx): controller.Kx: unknown key"),
+    ({"parameters__controller.phi": {"low": -1, "high": 3}},
+     "(parameters controller.phi): controller.phi: must be positive"),
+    ({"parameters": {}}, "parameters: names no scenario key"),
+    ({"held_out__seed": 1}, "held_out.seed: equals monte_carlo.seed"),
+    ({"constraints": {"overshot": 5}}, "constraints: unknown metric(s) overshot"),
+    ({"optimizer__population": 2}, "optimizer.population: must be at least 4"),
+    ({"max_runs": 10}, "max_runs: the search needs 42 runs"),
+    ({"base": "missing.yaml"}, "base: "),
+    ({"bogus": 1}, "bogus: unknown key"),
+])
+def test_bad_tune_specs_get_one_line_errors_and_write_nothing(tmp_path, changes, fragment):
+    spec = write_spec(tmp_path, **changes)
+    res = pumactl("tune", spec, "--out", tmp_path / "out")
+    assert res.returncode == 2, res.stdout + res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {spec}"), lines
+    assert fragment in lines[0], lines[0]
+    assert "Traceback" not in res.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_resume_refuses_another_search_and_a_used_folder_is_refused(tmp_path):
+    spec = write_spec(tmp_path, optimizer__generations=1)
+    assert pumactl("tune", spec, "--out", tmp_path / "t", "--no-plots").returncode == 0
+    again = pumactl("tune", spec, "--out", tmp_path / "t")
+    assert again.returncode == 2 and "--resume" in again.stderr
+    other = write_spec(tmp_path, "other.yaml", optimizer__seed=5, optimizer__generations=1)
+    res = pumactl("tune", other, "--out", tmp_path / "t", "--resume")
+    assert res.returncode == 2 and "holds a different search" in res.stderr
+    res = pumactl("tune", spec, "--out", tmp_path / "nothing", "--resume")
+    assert res.returncode == 2 and "no search to resume" in res.stderr
+    res = pumactl("tune", spec, "--resume")
+    assert res.returncode == 2 and "--resume needs --out" in res.stderr
+
+
+def test_an_interrupted_new_search_without_a_generation_leaves_no_folder(tmp_path):
+    plan = tune.load(write_spec(tmp_path))
+
+    def stop(*_):
+        raise KeyboardInterrupt
+
+    original = search.evaluate
+    try:
+        search.evaluate = lambda *a, **k: stop()
+        with pytest.raises(KeyboardInterrupt):
+            tune.run_tune(plan, tmp_path / "t", plots=False)
+    finally:
+        search.evaluate = original
+    assert not (tmp_path / "t").exists()
+
+
+def test_the_shipped_tune_specs_load():
+    for path in sorted((CONFIGS / "tune").glob("*.yaml")):
+        plan = search.load(path)
+        assert plan.space.dimensions >= 3, path
+    with pytest.raises(ConfigError):
+        search.load(CONFIGS / "step.yaml")  # a scenario is not a tune spec
+
+
+def test_the_ci_spec_is_small():
+    plan = search.load(CONFIGS / "tune" / "ci.yaml")
+    spec = plan.spec
+    runs = search.runs_needed(spec, len(plan.samples))
+    assert runs * plan.base_data["sim"]["duration"] <= 2000  # run-seconds: well under 60 s
+
+
+def test_validate_reads_a_tune_spec():
+    res = pumactl("validate", CONFIGS / "tune" / "boundary_layer.yaml")
+    assert res.returncode == 0, res.stderr
+    assert "6 dimensions" in res.stdout and "4,864 runs of 10 s" in res.stdout
