@@ -236,10 +236,11 @@ def test_a_pareto_search_writes_its_front(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_pool_gives_the_same_search_as_this_process(tmp_path):
+@pytest.mark.parametrize("executor", ["process", "dask"])
+def test_a_pool_or_dask_gives_the_same_search_as_this_process(tmp_path, executor):
     plan = tune.load(write_spec(tmp_path, optimizer__generations=2))
     tune.run_tune(plan, tmp_path / "serial", plots=False)
-    tune.run_tune(plan, tmp_path / "pool", plots=False, executor="process", workers=2)
+    tune.run_tune(plan, tmp_path / "pool", plots=False, executor=executor, workers=2)
     assert filecmp.cmp(tmp_path / "serial" / "history.csv", tmp_path / "pool" / "history.csv",
                        shallow=False)
 
@@ -336,3 +337,42 @@ def test_validate_reads_a_tune_spec():
     res = pumactl("validate", CONFIGS / "tune" / "boundary_layer.yaml")
     assert res.returncode == 0, res.stderr
     assert "6 dimensions" in res.stdout and "4,864 runs of 10 s" in res.stdout
+
+
+def test_a_budget_in_evaluations_rounds_up_to_whole_generations(tmp_path):
+    plan = tune.load(write_spec(tmp_path, optimizer__evaluations=7, optimizer__generations=9))
+    out = tune.run_tune(plan, tmp_path / "t", plots=False)
+    assert (plan.spec.optimizer.budget, out.generations, out.evaluations) == (2, 2, 12)
+
+
+@pytest.mark.slow  # three searches in subprocesses
+def test_sigint_mid_search_then_resume_gives_the_uninterrupted_history(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from .conftest import ROOT
+
+    spec = write_spec(tmp_path, optimizer__generations=6, set={"sim.duration": 2.0})
+    assert pumactl("tune", spec, "--out", tmp_path / "straight", "--no-plots").returncode == 0
+    proc = subprocess.Popen([sys.executable, "-m", "pumactl", "tune", str(spec), "--out",
+                             str(tmp_path / "cut"), "--no-plots"], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    checkpoint = tmp_path / "cut" / "checkpoint.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if checkpoint.exists() and checkpoint.read_text().count("\n") >= 2:
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    finished = checkpoint.read_text().count("\n")
+    assert proc.returncode == 130 and "--resume" in err, err
+    assert 2 <= finished < 6, "the search ended before the interrupt: make it longer"
+    res = pumactl("tune", spec, "--out", tmp_path / "cut", "--resume", "--no-plots")
+    assert res.returncode == 0, res.stderr
+    assert "replayed from the checkpoint" in res.stderr
+    for name in ("history.csv", "checkpoint.jsonl", "best.yaml"):
+        assert filecmp.cmp(tmp_path / "straight" / name, tmp_path / "cut" / name,
+                           shallow=False), name

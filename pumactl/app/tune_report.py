@@ -77,9 +77,11 @@ def report(plan: TunePlan, outcome: TuneOutcome, generations: list[Generation]) 
         f"- **Search samples:** {_samples_text(plan, len(plan.samples), mc_seed)}; every "
         "candidate is scored on the same samples (common random numbers).",
         f"- **Optimiser:** {opt.method}, population {opt.population}, seed {opt.seed}; budget "
-        f"{opt.generations} generations. Ran {outcome.generations} generations, "
+        f"{opt.budget} generations"
+        + (f" (of {opt.evaluations} evaluations)" if opt.evaluations else "")
+        + f". Ran {outcome.generations} generations, "
         f"{outcome.evaluations} evaluations"
-        + (f" ({outcome.resumed} of them generations replayed from the checkpoint)"
+        + (f" ({outcome.resumed} of the generations replayed from the checkpoint)"
            if outcome.resumed else "")
         + f"; {outcome.runs:,} simulations in this session, {outcome.seconds:.1f} s in all.",
         "",

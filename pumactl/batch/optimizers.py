@@ -29,7 +29,7 @@ Evaluate = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 def run(spec: OptimizerSpec, x0: np.ndarray, n_objectives: int, evaluate: Evaluate) -> None:
     """Run the search of ``spec`` from ``x0`` (d,) in the unit box; every generation
-    goes through ``evaluate``. Stops after ``spec.generations`` generations (sooner if
+    goes through ``evaluate``. Stops after ``spec.budget`` generations (sooner if
     CMA-ES meets one of its own stopping rules, such as a collapsed step size)."""
     {"cmaes": _cmaes, "de": _de, "nsga2": _nsga2}[spec.method](spec, np.asarray(x0, float),
                                                               n_objectives, evaluate)
@@ -66,11 +66,11 @@ def _cmaes(spec: OptimizerSpec, x0, n_objectives, evaluate: Evaluate) -> None:
     # cma takes 0 (and None) as "seed from the clock": shift, never 0.
     options = {"bounds": [0.0, 1.0], "popsize": spec.population, "seed": spec.seed + 1,
                "verbose": -10, "verb_log": 0, "verb_disp": 0, "verb_filenameprefix": "",
-               "maxiter": spec.generations}
+               "maxiter": spec.budget}
     state: list = [None]
     with _own_global_stream(state):
         es = cma.CMAEvolutionStrategy(list(np.clip(x0, 0.0, 1.0)), spec.sigma0, options)
-    for generation in range(spec.generations):
+    for generation in range(spec.budget):
         if generation and es.stop():
             break
         with _own_global_stream(state):
@@ -90,7 +90,7 @@ def _de(spec: OptimizerSpec, x0, n_objectives, evaluate: Evaluate) -> None:
         return values[:, 0]
 
     differential_evolution(
-        batch, [(0.0, 1.0)] * d, maxiter=spec.generations - 1,
+        batch, [(0.0, 1.0)] * d, maxiter=spec.budget - 1,
         init=initial_population(spec.population, np.clip(x0, 0.0, 1.0), spec.seed),
         rng=np.random.default_rng(spec.seed), polish=False, tol=0.0, atol=0.0,
         updating="deferred", vectorized=True)
@@ -107,7 +107,7 @@ def _nsga2(spec: OptimizerSpec, x0, n_objectives, evaluate: Evaluate) -> None:
                       xu=np.ones(d))
     algorithm = NSGA2(pop_size=spec.population, sampling=initial_population(
         spec.population, np.clip(x0, 0.0, 1.0), spec.seed))
-    algorithm.setup(problem, termination=("n_gen", spec.generations), seed=spec.seed,
+    algorithm.setup(problem, termination=("n_gen", spec.budget), seed=spec.seed,
                     verbose=False)
     while algorithm.has_next():
         population = algorithm.ask()

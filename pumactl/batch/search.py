@@ -204,7 +204,7 @@ def _flat_values(resolved: dict, keys) -> dict[str, Any]:
 
 def runs_needed(spec: TuneSpec, samples: int) -> int:
     o = spec.optimizer
-    return o.population * o.generations * samples + 2 * spec.held_out.samples
+    return o.population * o.budget * samples + 2 * spec.held_out.samples
 
 
 def _check(plan: TunePlan, mc: MonteCarloSpec) -> None:
@@ -215,7 +215,7 @@ def _check(plan: TunePlan, mc: MonteCarloSpec) -> None:
     if count > spec.max_runs:
         raise ConfigError(str(path), "max_runs", f"the search needs {count:,} runs "
                           f"({spec.optimizer.population} candidates x "
-                          f"{spec.optimizer.generations} generations x {mc.samples} samples, "
+                          f"{spec.optimizer.budget} generations x {mc.samples} samples, "
                           f"plus 2 x {spec.held_out.samples} held out), over max_runs = "
                           f"{spec.max_runs:,}; raise max_runs to run it")
     d = plan.space.dimensions

@@ -134,12 +134,23 @@ class OptimizerSpec(Schema):
     population: int = option(12, check=at_least(4), doc="candidates per generation")
     generations: int = option(10, check=at_least(1),
                               doc="generations, the initial one included (the budget)")
+    evaluations: int | None = option(
+        None, check=at_least(1),
+        doc="or a budget in evaluations, rounded up to whole generations (with both: the "
+            "smaller)")
     seed: int = option(0, check=nonnegative, doc="seed of the optimiser's own draws")
     sigma0: float = option(0.25, doc="cmaes: initial step, as a fraction of each box side")
 
     def __post_init__(self) -> None:
         if not 0.0 < self.sigma0 <= 1.0:
             raise FieldError("sigma0", f"must be in (0, 1], got {self.sigma0}")
+
+    @property
+    def budget(self) -> int:
+        """Generations to run: ``generations``, or fewer when ``evaluations`` says so."""
+        if self.evaluations is None:
+            return self.generations
+        return min(self.generations, -(-self.evaluations // self.population))
 
 
 @schema
