@@ -501,10 +501,10 @@ def hdl_ranges(
 
 @app.command()
 def schema(
-    kind: Annotated[str, typer.Argument(help="scenario or sweep.", show_default=True,
-                                        metavar="[scenario|sweep]")] = "scenario",
+    kind: Annotated[str, typer.Argument(help="scenario, sweep or tune.", show_default=True,
+                                        metavar="[scenario|sweep|tune]")] = "scenario",
 ) -> None:
-    """Print the JSON Schema of scenario files (or of sweep specs), for editors."""
+    """Print the JSON Schema of scenario files (or of sweep or tune specs), for editors."""
     from pumactl.spec import json_schema
 
     try:

@@ -76,14 +76,13 @@ def run_all(out: Path, *, quick: bool, executor: str, workers: int | None,
         spec = shipped.path(TUNE_SPEC_QUICK if quick else TUNE_SPEC)
         progress(f"tune: {spec.name} (the tuned row of Table 3)")
         tune_plan = tune.load(spec)
-        tune.run_tune(tune_plan, out / "tune", executor="serial" if executor == "serial"
-                      else executor, workers=workers)
+        tune.run_tune(tune_plan, out / "tune", executor=executor, workers=workers)
         tuned = out / "tune" / "best.yaml"
     write_text(out / TUNED_SWEEP, tuned_sweep(tuned))
     plan = sweep.load(out / TUNED_SWEEP, extra_set=QUICK["set"] if quick else None)
     row = _run("table3_tuned", plan, out, executor, workers, progress)
-    source = ("tune/best.yaml (its search and held-out check: tune/TUNE.md)"
-              if tuned == out / "tune" / "best.yaml" else f"{tuned}")
+    source = ("`tune/best.yaml` (its search and held-out check: `tune/TUNE.md`)"
+              if tuned == out / "tune" / "best.yaml" else f"`{tuned}`")
     experiments.append(Experiment(row.name, row.plan, row.records, row.folder, source))
     return experiments
 
@@ -380,7 +379,7 @@ def _table3_comment(exp: Experiment, tuned: Experiment | None) -> list[str]:
                   "the pattern is not reproduced."]
     if tuned is not None:
         ss, rms, tv = _table3_cells(tuned.records[1])
-        lines += ["", f"The tuned row: the gains of `{tuned.source}` (`pumactl tune` of "
+        lines += ["", f"The tuned row: the gains of {tuned.source} (`pumactl tune` of "
                   f"`configs/{TUNE_SPEC}` searches over the tolerance box with the 40 % noise"
                   "), run here on Table 3's nominal step: steady-state error at most "
                   f"{_fmt(max(abs(x) for x in ss), 2)} rad, RMS {_fmt(rms, 4)} rad, torque "
