@@ -276,6 +276,8 @@ def test_a_tune_spec_may_take_a_sweep_as_its_base(tmp_path):
     ({"max_runs": 10}, "max_runs: the search needs 42 runs"),
     ({"base": "missing.yaml"}, "base: "),
     ({"bogus": 1}, "bogus: unknown key"),
+    ({"parameters__seed": {"low": 0, "high": 100}}, "parameters.seed: is set by every Monte "
+                                                    "Carlo sample (seed)"),
 ])
 def test_bad_tune_specs_get_one_line_errors_and_write_nothing(tmp_path, changes, fragment):
     spec = write_spec(tmp_path, **changes)
@@ -376,3 +378,17 @@ def test_sigint_mid_search_then_resume_gives_the_uninterrupted_history(tmp_path)
     for name in ("history.csv", "checkpoint.jsonl", "best.yaml"):
         assert filecmp.cmp(tmp_path / "straight" / name, tmp_path / "cut" / name,
                            shallow=False), name
+
+
+def test_a_search_where_every_candidate_diverges_says_so(tmp_path):
+    spec = write_spec(tmp_path, parameters={"controller.A": {"low": 1e5, "high": 1e7,
+                                                             "scale": "log"}},
+                      optimizer__generations=1)
+    res = pumactl("tune", spec, "--out", tmp_path / "t", "--no-plots")
+    assert res.returncode == 3, res.stderr
+    assert "no feasible candidate in 6 evaluations" in res.stdout
+    assert "No feasible candidate was found" in (tmp_path / "t" / "TUNE.md").read_text()
+    header, *rows = (tmp_path / "t" / "history.csv").read_text().splitlines()
+    col = header.split(",").index("diverged")
+    assert len(rows) == 6 and all(r.split(",")[col] == "2" for r in rows)
+    assert not (tmp_path / "t" / "best.yaml").exists()

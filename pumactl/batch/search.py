@@ -221,6 +221,11 @@ def _check(plan: TunePlan, mc: MonteCarloSpec) -> None:
     d = plan.space.dimensions
     draws = plan.samples[0] if plan.samples else {}
     for key in plan.space.keys:
+        for drawn in draws:
+            if key == drawn or drawn.startswith(key + ".") or key.startswith(drawn + "."):
+                raise ConfigError(str(path), f"parameters.{key}", f"is set by every Monte "
+                                  f"Carlo sample ({drawn}), so the search could not move it")
+    for key in plan.space.keys:
         for corner in (0.0, 0.5, 1.0):
             values = plan.space.values(np.full(d, corner))
             source = f"{path} (parameters {key})"
