@@ -298,6 +298,10 @@ def test_resume_refuses_another_search_and_a_used_folder_is_refused(tmp_path):
     other = write_spec(tmp_path, "other.yaml", optimizer__seed=5, optimizer__generations=1)
     res = pumactl("tune", other, "--out", tmp_path / "t", "--resume")
     assert res.returncode == 2 and "holds a different search" in res.stderr
+    checkpoint = tmp_path / "t" / "checkpoint.jsonl"
+    checkpoint.write_text(checkpoint.read_text() + "{not json\n")
+    res = pumactl("tune", spec, "--out", tmp_path / "t", "--resume")
+    assert res.returncode == 2 and "line 2 is not a finished generation" in res.stderr
     res = pumactl("tune", spec, "--out", tmp_path / "nothing", "--resume")
     assert res.returncode == 2 and "no search to resume" in res.stderr
     res = pumactl("tune", spec, "--resume")

@@ -38,7 +38,6 @@ def default_folder(root: Path, plan: SweepPlan) -> Path:
 
 
 RESOLVED = "sweep.resolved.yaml"
-_HASH_PREFIX = "# plan_hash: "
 
 
 def plan_hash(plan: SweepPlan) -> str:
@@ -69,8 +68,8 @@ def prepare(plan: SweepPlan, folder: Path, *, resume: bool) -> tuple[RunStore, l
     try:
         store.create()
         if not resume:
-            files.write_text(folder / RESOLVED, f"{_HASH_PREFIX}{digest}\n" + yaml.safe_dump(
-                to_plain(plan.spec), sort_keys=False))
+            files.write_plan(folder / RESOLVED, digest,
+                             yaml.safe_dump(to_plain(plan.spec), sort_keys=False))
     except OSError as err:
         raise PumactlError(f"{folder}: cannot create the sweep folder: {err.strerror}") from None
     done = store.finished({r.run_id: plan.keeps_timeseries(r) for r in plan.runs})
@@ -95,32 +94,12 @@ def check_scheduler(address: str, timeout: float = 5.0) -> None:
 
 def _remove_empty_sweep(folder: Path, *, keep_root: bool) -> None:
     """Remove what :func:`prepare` made in a new folder that holds no finished run."""
-    import shutil
-
-    for name in ("runs", "timeseries"):
-        shutil.rmtree(folder / name, ignore_errors=True)
-    (folder / RESOLVED).unlink(missing_ok=True)
-    if not keep_root:
-        try:
-            folder.rmdir()
-        except OSError:
-            pass  # something else is in it now: not ours to remove
+    files.remove_unfinished(folder, ("runs", "timeseries", RESOLVED), keep_root=keep_root)
 
 
 def _check_resumable(folder: Path, digest: str) -> None:
-    if not folder.is_dir():
-        raise PumactlError(f"{folder}: no sweep to resume there")
-    try:
-        first = (folder / RESOLVED).read_text(encoding="utf-8").partition("\n")[0]
-    except (OSError, UnicodeDecodeError):
-        first = ""
-    if not first.startswith(_HASH_PREFIX):
-        raise PumactlError(f"{folder}: not a pumactl sweep folder (no {RESOLVED} with a plan "
-                           "hash); nothing there was touched")
-    if first[len(_HASH_PREFIX):].strip() != digest:
-        raise PumactlError(f"{folder}: holds a different sweep (its spec, base scenario or "
-                           "runs changed since); resume it with the spec it ran, or use a "
-                           "new --out")
+    files.check_resumable(folder, RESOLVED, digest, what="sweep", kind="sweep",
+                          changed="its spec, base scenario or runs")
 
 
 def run_sweep(

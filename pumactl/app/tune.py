@@ -45,7 +45,6 @@ __all__ = ["TuneOutcome", "default_folder", "load", "run_tune"]
 load = search.load
 RESOLVED = "tune.resolved.yaml"
 CHECKPOINT = "checkpoint.jsonl"
-_HASH_PREFIX = "# plan_hash: "
 
 
 def default_folder(root: Path, plan: search.TunePlan) -> Path:
@@ -215,25 +214,14 @@ def prepare(plan: search.TunePlan, folder: Path, *, resume: bool) -> list[Genera
                                         "--out")
         try:
             folder.mkdir(parents=True, exist_ok=True)
-            files.write_text(folder / RESOLVED, f"{_HASH_PREFIX}{plan.digest}\n" +
+            files.write_plan(folder / RESOLVED, plan.digest,
                              yaml.safe_dump(to_plain(plan.spec), sort_keys=False))
         except OSError as err:
             raise PumactlError(f"{folder}: cannot create the tune folder: {err.strerror}"
                                ) from None
         return []
-    if not folder.is_dir():
-        raise PumactlError(f"{folder}: no search to resume there")
-    try:
-        first = (folder / RESOLVED).read_text(encoding="utf-8").partition("\n")[0]
-    except (OSError, UnicodeDecodeError):
-        first = ""
-    if not first.startswith(_HASH_PREFIX):
-        raise PumactlError(f"{folder}: not a pumactl tune folder (no {RESOLVED} with a plan "
-                           "hash); nothing there was touched")
-    if first[len(_HASH_PREFIX):].strip() != plan.digest:
-        raise PumactlError(f"{folder}: holds a different search (its spec, base scenario or "
-                           "samples changed since); resume it with the spec it ran, or use a "
-                           "new --out")
+    files.check_resumable(folder, RESOLVED, plan.digest, what="search", kind="tune",
+                          changed="its spec, base scenario or samples")
     done = []
     path = folder / CHECKPOINT
     if path.exists():
@@ -304,13 +292,8 @@ def run_tune(plan: search.TunePlan, folder: Path, *, resume: bool = False,
 
 
 def _remove_empty(folder: Path, *, keep_root: bool) -> None:
-    for name in (RESOLVED, "history.csv"):
-        (folder / name).unlink(missing_ok=True)
-    if not keep_root:
-        try:
-            folder.rmdir()
-        except OSError:
-            pass  # something else is in it now: not ours to remove
+    """Remove what :func:`prepare` made in a new folder that holds no finished generation."""
+    files.remove_unfinished(folder, (RESOLVED, "history.csv"), keep_root=keep_root)
 
 
 def _evaluations(generations: list[Generation]) -> list[tuple[int, obj.Score]]:

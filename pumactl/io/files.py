@@ -25,6 +25,56 @@ from pathlib import Path
 
 from pumactl.spec.errors import PumactlError
 
+PLAN_HASH = "# plan_hash: "  # the first line of a resumable folder's resolved spec
+
+
+def write_plan(path: Path, digest: str, text: str) -> None:
+    """A resumable folder's resolved spec ``text``, with its plan hash on the first line."""
+    write_text(path, f"{PLAN_HASH}{digest}\n" + text)
+
+
+def check_resumable(folder: Path, name: str, digest: str, *, what: str, kind: str,
+                    changed: str) -> None:
+    """Refuse to resume into ``folder`` unless its ``name`` file carries plan hash ``digest``.
+
+    ``what`` names the work ("sweep", "search"), ``kind`` the folder ("sweep", "tune"),
+    ``changed`` what a different hash means ("its spec, base scenario or runs").
+
+    Raises
+    ------
+    PumactlError
+        A missing folder, a folder that is not one of ours, or one of another plan.
+    """
+    if not folder.is_dir():
+        raise PumactlError(f"{folder}: no {what} to resume there")
+    try:
+        first = (folder / name).read_text(encoding="utf-8").partition("\n")[0]
+    except (OSError, UnicodeDecodeError):
+        first = ""
+    if not first.startswith(PLAN_HASH):
+        raise PumactlError(f"{folder}: not a pumactl {kind} folder (no {name} with a plan "
+                           "hash); nothing there was touched")
+    if first[len(PLAN_HASH):].strip() != digest:
+        raise PumactlError(f"{folder}: holds a different {what} ({changed} changed since); "
+                           f"resume it with the spec it ran, or use a new --out")
+
+
+def remove_unfinished(folder: Path, names: tuple[str, ...], *, keep_root: bool) -> None:
+    """Remove ``names`` (files or folders) that a command made in ``folder`` before it
+    failed with nothing worth keeping, then ``folder`` itself unless ``keep_root`` (it
+    existed before) or something else is in it now."""
+    for name in names:
+        path = folder / name
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+    if not keep_root:
+        try:
+            folder.rmdir()
+        except OSError:
+            pass  # something else is in it now: not ours to remove
+
 
 def utc_stamp() -> str:
     """The time stamp of output folder names, e.g. 20261213T221500Z."""
