@@ -148,7 +148,7 @@ def test_every_optimiser_proposes_the_same_generations_whatever_runs_between(met
             values = f[:, None] if m == 1 else np.column_stack([f, np.sum((u - 0.7) ** 2, 1)])
             return values, np.zeros(len(u))
 
-        optimizers.run(OptimizerSpec(method=method, population=6, generations=4, seed=2),
+        optimizers.run(method, OptimizerSpec(population=6, generations=4, seed=2),
                        np.full(3, 0.5), m, evaluate)
         return seen
 
@@ -166,8 +166,8 @@ def test_cmaes_improves_on_a_quadratic():
         best.append(f.min())
         return f[:, None], np.zeros(len(u))
 
-    optimizers.run(OptimizerSpec(population=8, generations=40, seed=0), np.full(4, 0.8), 1,
-                   evaluate)
+    optimizers.run("cmaes", OptimizerSpec(population=8, generations=40, seed=0),
+                   np.full(4, 0.8), 1, evaluate)
     assert best[-1] < 1e-4 * best[0]  # the same path as cma alone: 1.0 to 3.6e-6
 
 
@@ -175,8 +175,8 @@ def test_cmaes_improves_on_a_quadratic():
 @pytest.mark.parametrize("method", ["cmaes", "de", "nsga2"])
 def test_resume_after_an_interrupt_gives_the_same_history(tmp_path, method):
     changes = {"optimizer__method": method}
-    if method == "nsga2":
-        changes["objective__terms"] = ["rms_error", "tv_rate"]
+    if method == "nsga2":  # several objectives: auto picks NSGA-II
+        changes = {"objective__terms": ["rms_error", "tv_rate"], "optimizer__method": "auto"}
     plan = tune.load(write_spec(tmp_path, **changes))
     straight = tune.run_tune(plan, tmp_path / "straight", plots=False)
 
@@ -259,7 +259,8 @@ def test_a_tune_spec_may_take_a_sweep_as_its_base(tmp_path):
 @pytest.mark.parametrize("changes,fragment", [
     ({"objective__terms": {"rms_eror": 1.0}}, "objective.terms: unknown metric(s) rms_eror"),
     ({"objective__terms": {"rms_error": -1}}, "objective.terms.rms_error: weight must be"),
-    ({"objective__terms": ["rms_error", "tv_rate"]}, "optimizer.method: a list of terms"),
+    ({"objective__terms": ["rms_error", "tv_rate"], "optimizer__method": "de"},
+     "optimizer.method: a list of terms"),
     ({"objective__aggregate": {"cvar": 1.5}}, "objective.aggregate: cvar must be in [0, 1)"),
     ({"parameters__controller.K": {"low": 30, "high": 3}}, "parameters.controller.K.low: "
                                                            "must be below high"),

@@ -20,7 +20,7 @@ monte_carlo:
   plant: true
   noise: true
 optimizer:
-  method: nsga2
+  method: auto        # several objectives: NSGA-II
   population: 40
   generations: 15
   seed: 0

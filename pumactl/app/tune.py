@@ -254,7 +254,7 @@ def run_tune(plan: search.TunePlan, folder: Path, *, resume: bool = False,
     try:
         with Session(executor, workers, scheduler) as session:
             searcher = _Search(plan, folder, done, session, on_generation)
-            optimizers.run(spec.optimizer, plan.start, n_objectives, searcher)
+            optimizers.run(spec.method, spec.optimizer, plan.start, n_objectives, searcher)
             generations = searcher.generations
             if len(generations) < len(done):
                 raise PumactlError(f"{folder}: the checkpoint holds more generations than "

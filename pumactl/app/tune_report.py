@@ -76,7 +76,7 @@ def report(plan: TunePlan, outcome: TuneOutcome, generations: list[Generation]) 
         + ".",
         f"- **Search samples:** {_samples_text(plan, len(plan.samples), mc_seed)}; every "
         "candidate is scored on the same samples (common random numbers).",
-        f"- **Optimiser:** {opt.method}, population {opt.population}, seed {opt.seed}; budget "
+        f"- **Optimiser:** {spec.method}, population {opt.population}, seed {opt.seed}; budget "
         f"{opt.budget} generations"
         + (f" (of {opt.evaluations} evaluations)" if opt.evaluations else "")
         + f". Ran {outcome.generations} generations, "

@@ -105,6 +105,6 @@ def _validate_tune(path: Path) -> list[str]:
     duration = spec.from_dict(plan.base_data, str(path)).sim.duration
     return [f"{path}: ok, tune '{plan.spec.name}': {plan.space.dimensions} dimensions "
             f"({', '.join(plan.space.columns)})",
-            f"  {o.method}, {o.population} candidates x {o.budget} generations x "
+            f"  {plan.spec.method}, {o.population} candidates x {o.budget} generations x "
             f"{len(plan.samples)} samples, then 2 x {len(plan.held_out)} held out: "
             f"{runs:,} runs of {duration:g} s"]

@@ -27,12 +27,14 @@ from pumactl.spec.tune import OptimizerSpec
 Evaluate = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
-def run(spec: OptimizerSpec, x0: np.ndarray, n_objectives: int, evaluate: Evaluate) -> None:
-    """Run the search of ``spec`` from ``x0`` (d,) in the unit box; every generation
-    goes through ``evaluate``. Stops after ``spec.budget`` generations (sooner if
-    CMA-ES meets one of its own stopping rules, such as a collapsed step size)."""
-    {"cmaes": _cmaes, "de": _de, "nsga2": _nsga2}[spec.method](spec, np.asarray(x0, float),
-                                                              n_objectives, evaluate)
+def run(method: str, spec: OptimizerSpec, x0: np.ndarray, n_objectives: int,
+        evaluate: Evaluate) -> None:
+    """Run ``method`` (cmaes, de or nsga2) with the settings of ``spec`` from ``x0`` (d,)
+    in the unit box; every generation goes through ``evaluate``. Stops after
+    ``spec.budget`` generations (sooner if CMA-ES meets one of its own stopping rules,
+    such as a collapsed step size)."""
+    {"cmaes": _cmaes, "de": _de, "nsga2": _nsga2}[method](spec, np.asarray(x0, float),
+                                                         n_objectives, evaluate)
 
 
 def initial_population(size: int, x0: np.ndarray, seed: int) -> np.ndarray:

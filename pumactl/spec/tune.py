@@ -128,9 +128,10 @@ class ObjectiveSpec(Schema):
 
 @schema
 class OptimizerSpec(Schema):
-    method: Literal["cmaes", "de", "nsga2"] = option(
-        "cmaes", doc="cmaes (the cma package), de (SciPy's differential evolution), or "
-                     "nsga2 (pymoo; for a list of terms)")
+    method: Literal["auto", "cmaes", "de", "nsga2"] = option(
+        "auto", doc="cmaes (the cma package), de (SciPy's differential evolution), nsga2 "
+                    "(pymoo; several objectives), or auto: cmaes for one objective, nsga2 "
+                    "for several")
     population: int = option(12, check=at_least(4), doc="candidates per generation")
     generations: int = option(10, check=at_least(1),
                               doc="generations, the initial one included (the budget)")
@@ -195,7 +196,9 @@ class TuneSpec(Schema):
             if bound < 0:
                 raise FieldError(f"constraints.{name}", f"must be zero or positive, got {bound}")
         multi, method = self.objective.multi, self.optimizer.method
-        if multi and method != "nsga2":
+        if method == "auto":
+            pass
+        elif multi and method != "nsga2":
             raise FieldError("optimizer.method", f"a list of terms is several objectives: "
                              f"use nsga2, not {method}")
         if not multi and method == "nsga2":
@@ -208,3 +211,10 @@ class TuneSpec(Schema):
     @property
     def dimensions(self) -> int:
         return sum(p.dimensions for p in self.parameters.values())
+
+    @property
+    def method(self) -> str:
+        """The optimiser that runs: ``optimizer.method``, with ``auto`` resolved."""
+        if self.optimizer.method != "auto":
+            return self.optimizer.method
+        return "nsga2" if self.objective.multi else "cmaes"
