@@ -6,6 +6,8 @@
 # (CVaR 0.8): gains that hold on the bad plants, not only on the average one.
 # The held-out check runs the tuned gains and the paper's data1 gains (the base's)
 # on 32 fresh plants and noise seeds.
+# Budget: 25 generations of 12 candidates (300 evaluations; 4,864 runs of 10 s with
+# the check): about 35 s on 2 cores (python benchmarks/tune.py).
 name: boundary_layer
 base: ../step_noise.yaml
 parameters:

@@ -2,6 +2,8 @@
 # (eqs. 91 to 95): K_D, W, phi and the adaptation gain Gamma, over the tolerance box
 # with the 40 % noise, the same objective as boundary_layer.yaml. The held-out check
 # compares them with the shipped configs/fuzzy_smc.yaml gains.
+# Budget: 20 generations of 10 (200 evaluations; 2,464 runs of 10 s with the check):
+# about 25 s on 2 cores.
 name: fuzzy_smc
 base: ../step_noise.yaml
 set:

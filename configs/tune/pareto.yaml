@@ -2,6 +2,8 @@
 # tracking error under the 40 % noise and the torque's total variation, as a Pareto
 # front (NSGA-II), over the tolerance box. best.yaml is the front's compromise
 # point; pareto.csv lists every non-dominated gain set.
+# Budget: 15 generations of 40 (600 evaluations; 4,864 runs of 10 s with the check):
+# about 35 s on 2 cores.
 name: pareto
 base: ../step_noise.yaml
 parameters:

@@ -255,8 +255,9 @@ def tune(
 
     def progress(generation: int, replayed: int, best: float) -> None:
         how = "replayed from the checkpoint" if generation < replayed else "evaluated"
-        typer.echo(f"generation {generation}: {how}; best objective so far {best:.6g}",
-                   err=True)
+        what = (f"lowest {plan.spec.objective.names[0]}" if plan.spec.objective.multi
+                else "best objective")
+        typer.echo(f"generation {generation}: {how}; {what} so far {best:.6g}", err=True)
 
     try:
         if scheduler:

@@ -117,7 +117,8 @@ def report(plan: TunePlan, outcome: TuneOutcome, generations: list[Generation]) 
             f"{_samples_text(plan, h, spec.held_out.seed)}, never seen by the search. Paired "
             "per sample: difference = tuned - "
             f"{label} (negative is better), mean ± standard error; wins = samples where the "
-            "tuned gains score lower.", "",
+            "tuned gains score lower. A sample that diverged under either is left out of the "
+            "pairs and counted below the table.", "",
             f"| quantity | tuned | {label} | difference | wins | verdict |",
             "| --- | --- | --- | --- | --- | --- |"]
         for name, pr in held.pairs.items():
