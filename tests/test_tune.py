@@ -103,6 +103,9 @@ def test_paired_statistics():
     d = np.array([-1.0, -0.5, -2.0])
     assert p.difference == pytest.approx(d.mean())
     assert p.standard_error == pytest.approx(d.std(ddof=1) / math.sqrt(3))
+    assert p.verdict == "better, by more than two standard errors"
+    same = obj.paired(np.array([1.0, 2.0, 3.0]) * (1 - 1e-15), np.array([1.0, 2.0, 3.0]))
+    assert same.wins == 3 and same.verdict.startswith("the same")
 
 
 # --- the space -------------------------------------------------------------------------

@@ -18,6 +18,9 @@ import numpy as np
 # What the optimiser sees for an infeasible candidate: above any feasible score, and
 # ordered by how far it is from feasible (a ranking optimiser then walks back in).
 PENALTY = 1e30
+# A paired difference this small relative to the means is floating-point rounding, not
+# a difference between controllers, however small its standard error.
+ROUNDING = 1e-9
 
 
 def flat_metrics(record: dict) -> dict[str, float]:
@@ -186,6 +189,9 @@ class Paired:
     def verdict(self) -> str:
         if self.n < 2:
             return "too few pairs to tell"
+        if abs(self.difference) <= ROUNDING * max(abs(self.mean_a), abs(self.mean_b)):
+            # the same gains reached through the search's unit box differ in the last bits
+            return "the same (the difference is at rounding level)"
         if self.difference < -2 * self.standard_error:
             return "better, by more than two standard errors"
         if self.difference > 2 * self.standard_error:

@@ -342,7 +342,7 @@ def check_held_out(plan: search.TunePlan, best: dict, session: Session) -> HeldO
             pairs[f"objective {name}"] = obj.paired(a[:, k], b[:, k])
     else:
         pairs["objective"] = obj.paired(a, b)
-    for name in o.names:
+    for name in o.names if not o.multi else ():  # (several: each term is an objective row)
         pairs[name] = obj.paired(_per_run(tuned, obj.term, name, o.joints),
                                  _per_run(base, obj.term, name, o.joints))
     for name in spec.constraints:  # read as the bound reads it: the largest |value|

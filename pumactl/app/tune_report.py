@@ -71,7 +71,7 @@ def report(plan: TunePlan, outcome: TuneOutcome, generations: list[Generation]) 
         f"`pumactl run {outcome.folder / 'best.yaml'}`.",
         "",
         f"- **Objective:** {_objective_text(plan)}.",
-        "- **Constraints:** every sample must not diverge"
+        "- **Constraints:** no sample may diverge"
         + "".join(f"; `|{n}| <= {b:g}` on every joint" for n, b in spec.constraints.items())
         + ".",
         f"- **Search samples:** {_samples_text(plan, len(plan.samples), mc_seed)}; every "
@@ -132,7 +132,11 @@ def report(plan: TunePlan, outcome: TuneOutcome, generations: list[Generation]) 
                   f"Diverged held-out samples: tuned {t.diverged}, {label} {b.diverged}.", ""]
         if not o.multi:
             pr = held.pairs["objective"]
-            if pr.n and pr.difference < 0:
+            if pr.verdict.startswith("the same"):
+                lines.append(f"**The tuned gains score the same as {label} on the held-out "
+                             "samples** (the search kept gains equal to the baseline's, up to "
+                             "rounding).")
+            elif pr.n and pr.difference < 0:
                 lines.append(f"**The tuned gains beat {label} on the held-out samples** by "
                              f"{_g(-pr.difference, 3)} ({_g(-100 * pr.difference / pr.mean_b, 3)}"
                              f" % of {label}'s mean objective), {pr.wins} wins of {pr.n}.")
