@@ -56,6 +56,17 @@ class Metrics:
         }
 
 
+def flatten(record: dict) -> dict[str, float | None]:
+    """A run record's metrics (``Metrics.for_run``'s form) as flat columns: ``rms_error``,
+    then ``<metric>_<joint>``; null where undefined."""
+    m = record["metrics"]
+    flat = {"rms_error": m["rms_error"]}
+    for name, values in m["joints"].items():
+        for j, v in enumerate(values, start=1):
+            flat[f"{name}_{j}"] = v
+    return flat
+
+
 def _plain(x: float) -> float | None:
     return None if not np.isfinite(x) else float(x)
 

@@ -11,9 +11,12 @@ weighted terms.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+
+from pumactl.analysis.metrics import flatten
 
 # What the optimiser sees for an infeasible candidate: above any feasible score, and
 # ordered by how far it is from feasible (a ranking optimiser then walks back in).
@@ -25,16 +28,7 @@ ROUNDING = 1e-9
 
 def flat_metrics(record: dict) -> dict[str, float]:
     """A run record's metrics as ``rms_error`` and ``<metric>_<joint>`` (NaN for null)."""
-    m = record["metrics"]
-    flat = {"rms_error": _num(m["rms_error"])}
-    for name, values in m["joints"].items():
-        for j, v in enumerate(values, start=1):
-            flat[f"{name}_{j}"] = _num(v)
-    return flat
-
-
-def _num(x) -> float:
-    return math.nan if x is None else float(x)
+    return {k: math.nan if v is None else float(v) for k, v in flatten(record).items()}
 
 
 def term(flat: dict[str, float], name: str, joints: str = "sum") -> float:
@@ -212,19 +206,18 @@ def paired(a: np.ndarray, b: np.ndarray) -> Paired:
     return Paired(float(a.mean()), float(b.mean()), float(d.mean()), se, int((d < 0).sum()), n)
 
 
+def per_run(records: list[dict], metric: Callable[[dict[str, float]], float]) -> np.ndarray:
+    """``metric`` of each record's flat metrics (S,); NaN for a diverged run."""
+    return np.array([math.nan if r["status"] == "diverged" else metric(flat_metrics(r))
+                     for r in records])
+
+
 def per_sample(records: list[dict], terms: dict[str, float] | list[str],
                joints: str) -> np.ndarray:
     """Each sample's score (S,) under a weighted objective, or (S, m) per term of a list;
     NaN for a diverged sample."""
     names = list(terms)
-    rows = []
-    for r in records:
-        f = flat_metrics(r)
-        values = np.array([term(f, n, joints) for n in names])
-        if r["status"] == "diverged":
-            values[:] = np.nan
-        rows.append(values)
-    x = np.array(rows)
+    x = np.column_stack([per_run(records, lambda f, n=n: term(f, n, joints)) for n in names])
     if isinstance(terms, dict):
         return x @ np.array([terms[n] for n in names], dtype=float)
     return x

@@ -278,11 +278,9 @@ def tune(
         typer.echo(f"no feasible candidate in {outcome.evaluations} evaluations; see "
                    f"{folder / 'TUNE.md'}")
         raise typer.Exit(EXIT_DIVERGED)
-    values = ", ".join(f"{k} = {v if not isinstance(v, float) else f'{v:.4g}'}"
-                       if not isinstance(v, list) else
-                       f"{k} = [{', '.join(f'{x:.4g}' for x in v)}]"
-                       for k, v in outcome.best.items())
-    typer.echo(f"best: {values}")
+    from pumactl.app.tune_report import show_value
+
+    typer.echo("best: " + ", ".join(f"{k} = {show_value(v)}" for k, v in outcome.best.items()))
     held = outcome.held_out
     if held is not None:
         for name, pr in held.pairs.items():

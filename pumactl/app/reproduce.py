@@ -80,27 +80,25 @@ def run_all(out: Path, *, quick: bool, executor: str, workers: int | None,
         tuned = out / "tune" / "best.yaml"
     write_text(out / TUNED_SWEEP, tuned_sweep(tuned))
     plan = sweep.load(out / TUNED_SWEEP, extra_set=QUICK["set"] if quick else None)
-    row = _run("table3_tuned", plan, out, executor, workers, progress)
     source = ("`tune/best.yaml` (its search and held-out check: `tune/TUNE.md`)"
               if tuned == out / "tune" / "best.yaml" else f"`{tuned}`")
-    experiments.append(Experiment(row.name, row.plan, row.records, row.folder, source))
+    experiments.append(_run("table3_tuned", plan, out, executor, workers, progress, source))
     return experiments
 
 
 def _run(name: str, plan: sweep.SweepPlan, out: Path, executor: str, workers: int | None,
-         progress: Callable[[str], None]) -> Experiment:
+         progress: Callable[[str], None], source: str = "") -> Experiment:
     progress(f"{name}: {len(plan.runs)} runs")
     outcome = sweep.run_sweep(plan, out / name, executor=executor, workers=workers,
                               plots=False)
     store = sweep.RunStore(outcome.folder)
     records = [store.load(r.run_id) for r in plan.runs]
-    return Experiment(name, plan, records, outcome.folder)
+    return Experiment(name, plan, records, outcome.folder, source)
 
 
 TUNE_SPEC = "tune/boundary_layer.yaml"
 TUNE_SPEC_QUICK = "tune/ci.yaml"
 TUNED_SWEEP = "table3_tuned.yaml"
-TUNED_KEYS = ("lambda", "K", "phi", "A")
 
 
 def tuned_sweep(best: Path) -> str:
@@ -117,10 +115,10 @@ def tuned_sweep(best: Path) -> str:
     if c.type != "boundary_layer":
         raise PumactlError(f"{best}: controller.type: Table 3's tuned row needs a "
                            f"boundary-layer SMC scenario, got {c.type!r}")
-    gains = {"lambda": list(c.lambda_), "K": list(c.K), "phi": list(c.phi), "A": list(c.A)}
     spec = {"name": "table3_tuned", "base": str(shipped.path("step.yaml")),
-            "zip": {f"controller.{k}": [gains[k], gains[k]] for k in TUNED_KEYS[:3]}
-            | {"controller.A": [[0.0, 0.0, 0.0], gains["A"]]}}
+            "zip": {"controller.lambda": [list(c.lambda_)] * 2, "controller.K": [list(c.K)] * 2,
+                    "controller.phi": [list(c.phi)] * 2,
+                    "controller.A": [[0.0, 0.0, 0.0], list(c.A)]}}
     return (f"# Table 3's fourth row: the gains of {best}, on Table 3's scenario, with A = 0 "
             "and with their own A.\n" + yaml.safe_dump(spec, sort_keys=False))
 

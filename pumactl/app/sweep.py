@@ -127,7 +127,8 @@ def run_sweep(
     on_start(len(plan.runs), len(pending))
     try:
         if pending:
-            execute(plan, pending, save=store.save, executor=executor, workers=workers,
+            execute(pending, batch_size=plan.spec.batch_size, keep=plan.keeps_timeseries,
+                    save=store.save, executor=executor, workers=workers,
                     scheduler=scheduler, on_done=on_done)
     except BaseException:
         if not resume and not any(store.runs.glob("*.json")):

@@ -33,6 +33,7 @@ import numpy as np
 import yaml
 
 from pumactl.analysis import objective as obj
+from pumactl.app.tune_report import report, show_value
 from pumactl.batch import optimizers, search
 from pumactl.batch.executors import Session
 from pumactl.io import files
@@ -54,17 +55,20 @@ def default_folder(root: Path, plan: search.TunePlan) -> Path:
 
 @dataclass
 class Generation:
-    """One finished generation: its unit-box candidates (P, d), what the optimiser was
-    told (P, m), and each candidate's score."""
+    """One finished generation: its unit-box candidates (P, d) and each one's score."""
 
     index: int
     u: np.ndarray
-    told: np.ndarray
     scores: list[obj.Score]
+
+    @property
+    def told(self) -> np.ndarray:
+        """What the optimiser is told (P, m): the objectives, or the penalty."""
+        return np.array([s.optimiser_values() for s in self.scores])
 
     def to_json(self) -> str:
         return json.dumps({
-            "generation": self.index, "u": self.u.tolist(), "told": self.told.tolist(),
+            "generation": self.index, "u": self.u.tolist(),
             "scores": [{"objectives": s.objectives.tolist(), "terms": s.terms,
                         "violation": s.violation, "diverged": s.diverged}
                        for s in self.scores]})
@@ -74,8 +78,7 @@ class Generation:
         d = json.loads(line)
         scores = [obj.Score(np.array(s["objectives"], dtype=float), s["terms"],
                             s["violation"], s["diverged"]) for s in d["scores"]]
-        return Generation(d["generation"], np.array(d["u"], dtype=float),
-                          np.array(d["told"], dtype=float), scores)
+        return Generation(d["generation"], np.array(d["u"], dtype=float), scores)
 
 
 @dataclass(frozen=True)
@@ -100,6 +103,7 @@ class TuneOutcome:
     best_score: obj.Score | None
     held_out: HeldOut | None
     seconds: float
+    front: int | None = None          # several objectives: non-dominated evaluations
     files: list[Path] = field(default_factory=list)
 
 
@@ -142,8 +146,7 @@ class _Search:
         scores = [obj.score(records[c * s:(c + 1) * s], spec.objective.terms,
                             spec.objective.aggregate, spec.objective.joints, spec.constraints)
                   for c in range(len(candidates))]
-        generation = Generation(g, u, np.array([sc.optimiser_values() for sc in scores]),
-                                scores)
+        generation = Generation(g, u, scores)
         self._save(generation)
         return generation
 
@@ -172,8 +175,7 @@ def history_rows(plan: search.TunePlan, generations: list[Generation]
     rows, k = [], 0
     for g in generations:
         for c, (u, s) in enumerate(zip(g.u, g.scores, strict=True)):
-            flat = _flat(plan.space.values(u))
-            rows.append([k, g.index, c, *flat, s.feasible, s.violation, s.diverged,
+            rows.append([k, g.index, c, *plan.space.decode(u), s.feasible, s.violation, s.diverged,
                          *s.objectives, *(s.terms[n] for n in names),
                          *(s.terms[n] for n in extra)])
             k += 1
@@ -183,13 +185,6 @@ def history_rows(plan: search.TunePlan, generations: list[Generation]
 def write_history(path: Path, plan: search.TunePlan, generations: list[Generation]) -> None:
     header, rows = history_rows(plan, generations)
     write_csv(path, header, rows)
-
-
-def _flat(values: dict) -> list[float]:
-    out = []
-    for v in values.values():
-        out.extend(v if isinstance(v, list) else [v])
-    return out
 
 
 def _cell(x) -> str:
@@ -276,18 +271,21 @@ def run_tune(plan: search.TunePlan, folder: Path, *, resume: bool = False,
     if held is not None:
         outcome.files.append(write_held_out(plan, held, folder / "held_out.csv"))
     if spec.objective.multi:
-        outcome.files.append(write_front(plan, generations, folder / "pareto.csv"))
+        values, front = _front(generations)
+        outcome.front = int(front.sum())
+        outcome.files.append(write_front(plan, generations, values, front,
+                                         folder / "pareto.csv"))
     if plots:
         from pumactl.io import tune_figures  # matplotlib is slow to import
 
         outcome.files.append(tune_figures.convergence(
             _evaluations(generations), folder / "convergence.png", spec.objective.multi))
         if spec.objective.multi:
-            values, front = _front(generations)
             outcome.files.append(tune_figures.pareto(values, front, list(spec.objective.names),
                                                      folder / "pareto.png"))
     outcome.seconds = time.perf_counter() - start
-    outcome.files.append(write_report(plan, outcome, generations, folder / "TUNE.md"))
+    files.write_text(folder / "TUNE.md", report(plan, outcome))
+    outcome.files.append(folder / "TUNE.md")
     return outcome
 
 
@@ -343,20 +341,15 @@ def check_held_out(plan: search.TunePlan, best: dict, session: Session) -> HeldO
     else:
         pairs["objective"] = obj.paired(a, b)
     for name in o.names if not o.multi else ():  # (several: each term is an objective row)
-        pairs[name] = obj.paired(_per_run(tuned, obj.term, name, o.joints),
-                                 _per_run(base, obj.term, name, o.joints))
+        pairs[name] = obj.paired(obj.per_run(tuned, lambda f, n=name: obj.term(f, n, o.joints)),
+                                 obj.per_run(base, lambda f, n=name: obj.term(f, n, o.joints)))
     for name in spec.constraints:  # read as the bound reads it: the largest |value|
         if name not in o.names:
-            pairs[name] = obj.paired(_per_run(tuned, obj.largest_magnitude, name),
-                                     _per_run(base, obj.largest_magnitude, name))
+            pairs[name] = obj.paired(
+                obj.per_run(tuned, lambda f, n=name: obj.largest_magnitude(f, n)),
+                obj.per_run(base, lambda f, n=name: obj.largest_magnitude(f, n)))
     score = lambda recs: obj.score(recs, o.terms, o.aggregate, o.joints, spec.constraints)  # noqa: E731
     return HeldOut(a, b, score(tuned), score(base), pairs)
-
-
-def _per_run(records: list[dict], metric, *args) -> np.ndarray:
-    """``metric(flat, *args)`` of each record (NaN for a diverged run)."""
-    return np.array([math.nan if r["status"] == "diverged"
-                     else metric(obj.flat_metrics(r), *args) for r in records])
 
 
 def write_best(plan: search.TunePlan, best: dict, score: obj.Score, path: Path) -> Path:
@@ -365,7 +358,7 @@ def write_best(plan: search.TunePlan, best: dict, score: obj.Score, path: Path) 
     scenario = plan.scenario(best, {}, f"{plan.source} (best)")
     data = resolved_dict(scenario)
     data["name"] = f"{plan.spec.name}-best"
-    values = ", ".join(f"{k} = {_show(v)}" for k, v in best.items())
+    values = ", ".join(f"{k} = {show_value(v, 6)}" for k, v in best.items())
     objective = (", ".join(f"{n} {x:.6g}" for n, x in zip(plan.spec.objective.names,
                                                           score.objectives, strict=True))
                  if plan.spec.objective.multi else f"{score.objectives[0]:.6g}")
@@ -374,12 +367,6 @@ def write_best(plan: search.TunePlan, best: dict, score: obj.Score, path: Path) 
               "check is in TUNE.md\n")
     files.write_text(path, header + yaml.safe_dump(data, sort_keys=False))
     return path
-
-
-def _show(v) -> str:
-    if isinstance(v, list):
-        return "[" + ", ".join(f"{x:.6g}" for x in v) + "]"
-    return f"{v:.6g}"
 
 
 def write_held_out(plan: search.TunePlan, held: HeldOut, path: Path) -> Path:
@@ -394,23 +381,17 @@ def write_held_out(plan: search.TunePlan, held: HeldOut, path: Path) -> Path:
     return path
 
 
-def write_front(plan: search.TunePlan, generations: list[Generation], path: Path) -> Path:
-    """``pareto.csv``: the non-dominated feasible evaluations, by the first objective."""
-    values, front = _front(generations)
+def write_front(plan: search.TunePlan, generations: list[Generation], values: np.ndarray,
+                front: np.ndarray, path: Path) -> Path:
+    """``pareto.csv``: the non-dominated feasible evaluations (``front``, a mask over every
+    evaluation's ``values``), by the first objective."""
     points = [(g.index, c, u) for g in generations for c, u in enumerate(g.u)]
     names = list(plan.spec.objective.names)
     rows = []
     for k in sorted(np.flatnonzero(front), key=lambda k: values[k][0]):
         g, c, u = points[k]
-        rows.append([g, c, *(_cell(x) for x in _flat(plan.space.values(u))),
+        rows.append([g, c, *(_cell(x) for x in plan.space.decode(u)),
                      *(_cell(float(x)) for x in values[k])])
     write_csv(path, ["generation", "candidate", *plan.space.columns, *names], rows)
     return path
 
-
-def write_report(plan: search.TunePlan, outcome: TuneOutcome, generations: list[Generation],
-                 path: Path) -> Path:
-    from pumactl.app.tune_report import report
-
-    files.write_text(path, report(plan, outcome, generations))
-    return path

@@ -9,10 +9,10 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-import numpy as np
+from pumactl.spec import lookup
 
 if TYPE_CHECKING:  # the types only; importing the module would be a cycle
-    from pumactl.app.tune import Generation, TuneOutcome
+    from pumactl.app.tune import TuneOutcome
     from pumactl.batch.search import TunePlan
 
 
@@ -20,17 +20,11 @@ def _g(x: float, digits: int = 4) -> str:
     return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}g}"
 
 
-def _value(v) -> str:
+def show_value(v, digits: int = 4) -> str:
+    """A parameter's value for people: ``30``, or ``[3, 6, 6]`` for one per joint."""
     if isinstance(v, list):
-        return "[" + ", ".join(_g(x) for x in v) + "]"
-    return _g(v) if isinstance(v, int | float) else str(v)
-
-
-def _lookup(data: dict, key: str):
-    node = data
-    for part in key.split("."):
-        node = node.get(part) if isinstance(node, dict) else None
-    return node
+        return "[" + ", ".join(_g(x, digits) for x in v) + "]"
+    return _g(v, digits) if isinstance(v, int | float) else str(v)
 
 
 def _objective_text(plan: TunePlan) -> str:
@@ -59,7 +53,7 @@ def _samples_text(plan: TunePlan, n: int, seed: int) -> str:
     return f"{n} samples (seed {seed}): {what}"
 
 
-def report(plan: TunePlan, outcome: TuneOutcome, generations: list[Generation]) -> str:
+def report(plan: TunePlan, outcome: TuneOutcome) -> str:
     spec = plan.spec
     o = spec.objective
     opt = spec.optimizer
@@ -96,12 +90,12 @@ def report(plan: TunePlan, outcome: TuneOutcome, generations: list[Generation]) 
               f"| parameter | box | {spec.held_out.baseline_label} | tuned |",
               "| --- | --- | --- | --- |"]
     for key, p in zip(plan.space.keys, plan.space.params, strict=True):
-        start = baseline.get(key, _lookup(base, key))
-        box = (f"[{_value(list(p.low))}, {_value(list(p.high))}]" if p.per_joint
+        start = baseline.get(key, lookup(base, key))
+        box = (f"[{show_value(list(p.low))}, {show_value(list(p.high))}]" if p.per_joint
                else f"[{_g(p.low[0])}, {_g(p.high[0])}]")
         lines.append(f"| `{key}` | {box}{' log' if p.scale == 'log' else ''} | "
-                     f"{_value(start) if start is not None else '(default)'} | "
-                     f"{_value(outcome.best[key])} |")
+                     f"{show_value(start) if start is not None else '(default)'} | "
+                     f"{show_value(outcome.best[key])} |")
     best = outcome.best_score
     lines += ["", "Search score of the best candidate: " + ", ".join(
         f"`{n}` {_g(best.terms[n])}" for n in (*o.names, *spec.constraints)
@@ -147,10 +141,8 @@ def report(plan: TunePlan, outcome: TuneOutcome, generations: list[Generation]) 
             lines.append("")
     figures = ["![convergence](convergence.png)"]
     if o.multi:
-        n_front = int(np.sum([1 for _ in open(outcome.folder / "pareto.csv", encoding="utf-8")]
-                             )) - 1
         lines += ["## Pareto front", "",
-                  f"{n_front} non-dominated feasible evaluations (`pareto.csv`). `best.yaml` "
+                  f"{outcome.front} non-dominated feasible evaluations (`pareto.csv`). `best.yaml` "
                   "is the front's point nearest the ideal point, each objective scaled to "
                   "[0, 1] over the front.", "", "![pareto](pareto.png)", ""]
     lines += ["## Convergence", "", *figures, "",

@@ -12,22 +12,13 @@ import math
 
 import numpy as np
 
-from pumactl.analysis.metrics import DEFINITIONS
+from pumactl.analysis.metrics import DEFINITIONS, flatten
 from pumactl.batch.plan import SweepPlan
 
 
 def metric_columns() -> list[str]:
     """Flat metric names: ``rms_error`` (overall), then ``<metric>_<joint>``."""
     return ["rms_error"] + [f"{name}_{j}" for name in DEFINITIONS for j in (1, 2, 3)]
-
-
-def flatten(record: dict) -> dict[str, float | None]:
-    m = record["metrics"]
-    flat = {"rms_error": m["rms_error"]}
-    for name, values in m["joints"].items():
-        for j, v in enumerate(values, start=1):
-            flat[f"{name}_{j}"] = v
-    return flat
 
 
 def _fmt(x) -> str:

@@ -16,7 +16,7 @@ import numpy as np
 
 from pumactl.batch import limits, runner
 from pumactl.batch.executors import Session, default_workers, run_calls
-from pumactl.batch.plan import Run, SweepPlan
+from pumactl.batch.plan import Run
 from pumactl.spec import Scenario
 
 Result = tuple[dict, "tuple[np.ndarray, tuple[str, ...]] | None"]  # record, (table, extras)
@@ -65,10 +65,11 @@ def chunks(runs: Sequence[Run], batch_size: int, workers: int,
 
 
 def execute(
-    plan: SweepPlan,
     pending: Sequence[Run],
     *,
+    batch_size: int,
     save: Callable[[dict, tuple | None], None],
+    keep: Callable[[Run], bool] = lambda run: False,
     executor: str = "process",
     workers: int | None = None,
     scheduler: str | None = None,
@@ -81,9 +82,13 @@ def execute(
 
     Parameters
     ----------
+    batch_size : int
+        Runs simulated together in one batch, at most (:func:`chunks`).
     save : callable
         ``save(record, series)`` with a run's record and, when kept, its time series
         ``(table, extras)`` (the run store of :mod:`pumactl.io.store` writes them).
+    keep : callable
+        Whether a run's time series are kept (a sweep's ``keeps_timeseries``); default none.
     executor : {"serial", "process", "dask"}
         See :func:`pumactl.batch.executors.run_calls`.
     workers : int, optional
@@ -101,12 +106,11 @@ def execute(
     workers = workers or default_workers()
     if scheduler:
         executor = "dask"
-    parts = chunks(pending, plan.spec.batch_size, workers if executor != "serial" else 1,
-                   keep=plan.keeps_timeseries)
+    parts = chunks(pending, batch_size, workers if executor != "serial" else 1, keep=keep)
     # In-process, the kernel's threads use every core; in a pool, the workers do.
     threads = 0 if executor == "serial" else 1
-    calls = [(run_chunk, ([r.scenario for r in part], [plan.keeps_timeseries(r) for r in part],
-                          threads)) for part in parts]
+    calls = [(run_chunk, ([r.scenario for r in part], [keep(r) for r in part], threads))
+             for part in parts]
     rounds = (session.run(calls) if session is not None else
               run_calls(calls, executor=executor, workers=workers, scheduler=scheduler))
     for i, results in rounds:

@@ -24,7 +24,7 @@ from pumactl import spec as config
 from pumactl.batch import limits
 from pumactl.batch.execute import execute
 from pumactl.batch.executors import Session
-from pumactl.batch.plan import Run, SweepPlan, monte_carlo_draws
+from pumactl.batch.plan import Run, monte_carlo_draws
 from pumactl.spec import ConfigError, MonteCarloSpec, Scenario, SweepSpec, config_hash
 from pumactl.spec.schema import build, to_plain
 from pumactl.spec.tune import ParameterSpec, TuneSpec
@@ -53,17 +53,22 @@ class Space:
             out.extend([f"{key}[{j}]" for j in (1, 2, 3)] if p.per_joint else [key])
         return out
 
+    def decode(self, u: np.ndarray) -> list[float]:
+        """The values (d,) of the unit-box point ``u`` (d,), one per dimension (the
+        order of :attr:`columns`)."""
+        out: list[float] = []
+        for p in self.params:
+            first = len(out)
+            out += [_from_unit(float(u[first + k]), p.low[k], p.high[k], p.scale)
+                    for k in range(p.dimensions)]
+        return out
+
     def values(self, u: np.ndarray) -> dict[str, float | list[float]]:
         """Scenario overrides for the unit-box point ``u`` (d,): a float per shared
         parameter, three per per-joint one."""
-        out: dict[str, float | list[float]] = {}
-        i = 0
-        for key, p in zip(self.keys, self.params, strict=True):
-            n = p.dimensions
-            x = [_from_unit(float(u[i + k]), p.low[k], p.high[k], p.scale) for k in range(n)]
-            out[key] = x if p.per_joint else x[0]
-            i += n
-        return out
+        x = iter(self.decode(u))
+        return {key: [next(x) for _ in range(3)] if p.per_joint else next(x)
+                for key, p in zip(self.keys, self.params, strict=True)}
 
     def unit(self, values: dict[str, Any]) -> np.ndarray:
         """The unit-box point (d,) of scenario values, clipped into the box; 0.5 for a key
@@ -168,8 +173,9 @@ def load(path: str | Path) -> TunePlan:
     for key, value in spec.set.items():
         config.apply_override(data, key, value, f"{path} (set {key})")
     base = config.from_dict(json.loads(json.dumps(data)), f"{path} (base {spec.base})")
-    if spec.held_out.seed == mc.seed:  # the sweep's seed can meet the check's only here
-        raise ConfigError(str(path), "held_out.seed", f"equals the Monte Carlo seed ({mc.seed})"
+    if spec.held_out.seed == mc.seed:  # checked here: the axes may be a sweep base's
+        raise ConfigError(str(path), "held_out.seed", f"equals monte_carlo.seed ({mc.seed}"
+                          f"{', from the sweep base' if mc is not spec.monte_carlo else ''})"
                           ": the held-out samples would be the search's own")
     space = Space(tuple(spec.parameters), tuple(spec.parameters.values()))
     held = MonteCarloSpec(samples=spec.held_out.samples, seed=spec.held_out.seed,
@@ -177,8 +183,9 @@ def load(path: str | Path) -> TunePlan:
                           q0=mc.q0)
     samples = tuple(monte_carlo_draws(mc, s) for s in range(mc.samples))
     held_out = tuple(monte_carlo_draws(held, s) for s in range(held.samples))
+    resolved = config.resolved_dict(base)
     plan = TunePlan(spec, path, data, space, samples, held_out,
-                    space.unit(_flat_values(config.resolved_dict(base), spec.parameters)), mc)
+                    space.unit({k: config.lookup(resolved, k) for k in spec.parameters}), mc)
     _check(plan, mc)
     return plan
 
@@ -190,16 +197,6 @@ def _read_base(path: Path, base_path: Path) -> dict:
         if err.key:  # a problem inside the base file: its own message names it
             raise
         raise ConfigError(str(path), "base", f"{base_path}: {err.problem}") from None
-
-
-def _flat_values(resolved: dict, keys) -> dict[str, Any]:
-    out = {}
-    for key in keys:
-        node: Any = resolved
-        for part in key.split("."):
-            node = node.get(part) if isinstance(node, dict) else None
-        out[key] = node
-    return out
 
 
 def runs_needed(spec: TuneSpec, samples: int) -> int:
@@ -249,7 +246,5 @@ def evaluate(plan: TunePlan, runs: Sequence[Run], session: Session) -> list[dict
     def save(record: dict, _series) -> None:
         records[position[record["run_id"]]] = record
 
-    shim = SweepPlan(SweepSpec(name=plan.spec.name, batch_size=plan.spec.batch_size),
-                     plan.source, tuple(runs), ())
-    execute(shim, runs, save=save, session=session)
+    execute(runs, batch_size=plan.spec.batch_size, save=save, session=session)
     return records  # type: ignore[return-value]

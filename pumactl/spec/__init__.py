@@ -45,7 +45,7 @@ from pumactl.spec.scenario import (
 )
 from pumactl.spec.sweep import MonteCarloSpec, SweepSpec
 from pumactl.spec.tune import TuneSpec
-from pumactl.spec.yamlio import apply_override, parse_override, read_yaml, yaml_load
+from pumactl.spec.yamlio import apply_override, lookup, parse_override, read_yaml, yaml_load
 
 SCHEMAS = {"scenario": (Scenario, "pumactl scenario"),
            "sweep": (SweepSpec, "pumactl sweep spec"),
@@ -75,6 +75,7 @@ __all__ = [
     "PlantSpec", "PumactlError", "QuinticSpec", "Scenario", "SimSpec", "SineSpec", "SmcSpec",
     "SmoothStepSpec", "StepSpec", "SweepSpec", "TrajectorySpec", "TuneSpec", "TuningSpec",
     "Uncertainty",
-    "apply_override", "config_hash", "from_dict", "json_schema", "load", "parse_override",
+    "apply_override", "config_hash", "from_dict", "json_schema", "load", "lookup",
+    "parse_override",
     "read_yaml", "registry", "resolved_dict", "yaml_load",
 ]

@@ -204,9 +204,6 @@ class TuneSpec(Schema):
         if not multi and method == "nsga2":
             raise FieldError("objective.terms", "nsga2 needs several objectives: a list of "
                              "metrics without weights")
-        if self.held_out.seed == self.monte_carlo.seed:
-            raise FieldError("held_out.seed", f"equals monte_carlo.seed ({self.monte_carlo.seed})"
-                             ": the held-out samples would be the search's own")
 
     @property
     def dimensions(self) -> int:

@@ -126,6 +126,15 @@ def apply_override(data: dict, key: str, value: Any, source: str) -> None:
     node[parts[-1]] = value
 
 
+def lookup(data: dict, key: str) -> Any:
+    """The value at dotted ``key`` in nested ``data`` (``None`` where the path ends):
+    the read that :func:`apply_override` writes."""
+    node: Any = data
+    for part in key.split("."):
+        node = node.get(part) if isinstance(node, dict) else None
+    return node
+
+
 def read_yaml(path: Path) -> dict:
     """Read a YAML mapping from ``path``, or raise ConfigError naming the file."""
     source = str(path)
