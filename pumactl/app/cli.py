@@ -9,6 +9,8 @@ from __future__ import annotations
 import json
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
 
@@ -66,6 +68,32 @@ def _config_path(config: Path) -> Path:
     from pumactl.spec import shipped
 
     return shipped.resolve(config)
+
+
+def _check_resumable_options(executor: str, resume: bool, out: Path | None, what: str) -> None:
+    """The options ``sweep`` and ``tune`` share, checked before anything is read."""
+    if executor not in ("process", "dask", "serial"):
+        raise _fail(f"--executor: must be process, dask or serial, got {executor!r}")
+    if resume and out is None:
+        raise _fail(f"--resume needs --out, the folder of the {what} to continue")
+
+
+@contextmanager
+def _resumable(command: str, spec: Path, kept: str, out: Path | None
+               ) -> Iterator[list[Path | None]]:
+    """Run a resumable command's body: a user-fixable error is one line naming the output
+    folder, and Ctrl-C or SIGTERM says what is kept and how to continue. Yields a
+    one-item list the body sets to the output folder once it is chosen (``--out`` until
+    then, so an OS error before the choice still names it)."""
+    target: list[Path | None] = [out]
+    try:
+        yield target
+    except (PumactlError, OSError) as err:
+        raise _fail(_problem(err, target[0])) from None
+    except KeyboardInterrupt:
+        typer.echo(f"interrupted: finished {kept} are kept in {target[0]}; continue with "
+                   f"pumactl {command} {spec} --out {target[0]} --resume", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
 
 
 def _compile_notice() -> None:
@@ -192,26 +220,16 @@ def sweep(
     """Run many scenarios from a sweep spec: summary.csv, aggregate.json and figures."""
     from pumactl.app import sweep as sweep_mod
 
-    if executor not in ("process", "dask", "serial"):
-        raise _fail(f"--executor: must be process, dask or serial, got {executor!r}")
-    if resume and out is None:
-        raise _fail("--resume needs --out, the folder of the sweep to continue")
-    folder = out  # named in an OS error before the folder is chosen
-    try:
+    _check_resumable_options(executor, resume, out, "sweep")
+    with _resumable("sweep", spec, "runs", out) as target:
         plan = sweep_mod.load(_config_path(spec))
-        folder = out if out is not None else sweep_mod.default_folder(Path("results"), plan)
+        target[0] = out if out is not None else sweep_mod.default_folder(Path("results"), plan)
         _compile_notice()
         with _progress(enabled=not no_progress) as (on_start, on_done):
-            outcome = sweep_mod.run_sweep(plan, folder, resume=resume, executor=executor,
+            outcome = sweep_mod.run_sweep(plan, target[0], resume=resume, executor=executor,
                                           workers=workers, scheduler=scheduler,
                                           plots=not no_plots, on_start=on_start,
                                           on_done=on_done)
-    except (PumactlError, OSError) as err:
-        raise _fail(_problem(err, folder)) from None
-    except KeyboardInterrupt:
-        typer.echo(f"interrupted: finished runs are kept in {folder}; continue with "
-                   f"pumactl sweep {spec} --out {folder} --resume", err=True)
-        raise typer.Exit(EXIT_INTERRUPTED) from None
     typer.echo(f"{outcome.total} runs ({outcome.skipped} reused from an earlier run of this "
                f"sweep); summary: {outcome.folder / 'summary.csv'}")
     if outcome.violations:
@@ -247,11 +265,7 @@ def tune(
     from pumactl.app import sweep as sweep_mod
     from pumactl.app import tune as tune_mod
 
-    if executor not in ("process", "dask", "serial"):
-        raise _fail(f"--executor: must be process, dask or serial, got {executor!r}")
-    if resume and out is None:
-        raise _fail("--resume needs --out, the folder of the search to continue")
-    folder = out  # named in an OS error before the folder is chosen
+    _check_resumable_options(executor, resume, out, "search")
 
     def progress(generation: int, replayed: int, best: float) -> None:
         how = "replayed from the checkpoint" if generation < replayed else "evaluated"
@@ -259,21 +273,16 @@ def tune(
                 else "best objective")
         typer.echo(f"generation {generation}: {how}; {what} so far {best:.6g}", err=True)
 
-    try:
+    with _resumable("tune", spec, "generations", out) as target:
         if scheduler:
             sweep_mod.check_scheduler(scheduler)
         plan = tune_mod.load(_config_path(spec))
-        folder = out if out is not None else tune_mod.default_folder(Path("results"), plan)
+        target[0] = out if out is not None else tune_mod.default_folder(Path("results"), plan)
         _compile_notice()
-        outcome = tune_mod.run_tune(plan, folder, resume=resume, executor=executor,
+        outcome = tune_mod.run_tune(plan, target[0], resume=resume, executor=executor,
                                     workers=workers, scheduler=scheduler, plots=not no_plots,
                                     on_generation=progress)
-    except (PumactlError, OSError) as err:
-        raise _fail(_problem(err, folder)) from None
-    except KeyboardInterrupt:
-        typer.echo(f"interrupted: finished generations are kept in {folder}; continue with "
-                   f"pumactl tune {spec} --out {folder} --resume", err=True)
-        raise typer.Exit(EXIT_INTERRUPTED) from None
+    folder = target[0]
     if outcome.best_score is None:
         typer.echo(f"no feasible candidate in {outcome.evaluations} evaluations; see "
                    f"{folder / 'TUNE.md'}")
