@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pumactl import spec as config
+from pumactl import spec
 from pumactl.batch import runner
 
 
@@ -30,10 +30,10 @@ def main() -> None:
     args = parser.parse_args()
     rows = []
     for path in args.configs:
-        data = config.read_yaml(Path(path))
-        fixed = config.from_dict(data, path)
+        data = spec.read_yaml(Path(path))
+        fixed = spec.from_dict(data, path)
         data.setdefault("sim", {})["integrator"] = "solve_ivp"
-        reference = config.from_dict(data, path)
+        reference = spec.from_dict(data, path)
         a, ta = timed(fixed)
         b, tb = timed(reference)
         rows.append({

@@ -19,14 +19,14 @@ from pathlib import Path
 import numpy as np
 
 from pumactl import control as controllers
-from pumactl import spec as config
+from pumactl import spec
 from pumactl.plant import Puma560
 
 FPGA = Path(__file__).resolve().parents[1] / "configs" / "fpga.yaml"
 
 
 def per_step_us(overrides: list[str], n: int, steps: int, engine: str | None = None) -> float:
-    sc = config.load(FPGA, overrides)
+    sc = spec.load(FPGA, overrides)
     ctrl = controllers.make(sc.controller, Puma560(), sections=sc.extensions)
     if engine is not None:  # the integer model's engine: "compiled" or "numpy"
         ctrl.datapath.engine = engine

@@ -15,12 +15,12 @@ import time
 import numpy as np
 
 from pumactl import control as controllers
-from pumactl import spec as config
 from pumactl.plant import Puma560
+from pumactl.spec import from_dict
 
 
 def per_step_us(n: int, steps: int, compiled: bool) -> tuple[float, dict]:
-    spec = config.from_dict({"controller": {"type": "fuzzy_smc"}}).controller
+    spec = from_dict({"controller": {"type": "fuzzy_smc"}}).controller
     ctrl = controllers.make(spec, Puma560())
     ctrl.compiled = compiled
     ctrl.reset(n)

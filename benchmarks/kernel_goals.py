@@ -35,26 +35,29 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def scenarios(controller: str, n: int, tuning: bool = False, duration: float = 10.0):
-    from pumactl import spec as config
+    from pumactl import spec
 
-    base = config.read_yaml(ROOT / "configs" / "step_noise.yaml")
+    base = spec.read_yaml(ROOT / "configs" / "step_noise.yaml")
     if controller == "fuzzy_smc":
-        base["controller"] = config.read_yaml(ROOT / "configs" / "fuzzy_smc.yaml")["controller"]
+        base["controller"] = spec.read_yaml(ROOT / "configs" / "fuzzy_smc.yaml")["controller"]
     if tuning:
         base["controller"] = {**base["controller"], "tuning": {"enabled": True, "rate": 10}}
     base["sim"] = {"duration": duration}
-    return [config.from_dict({**base, "seed": i}) for i in range(n)]
+    return [spec.from_dict({**base, "seed": i}) for i in range(n)]
 
 
-def sim_time(batch, record: bool = True) -> tuple[float, float, int]:
+def sim_time(batch, keep_series: bool = True) -> tuple[float, float, int]:
     """(simulate() wall, build + simulate + metrics wall, run-steps) of one batch."""
     from pumactl.batch import runner
 
     start = time.perf_counter()
     try:
-        out = runner.run_batch(batch, record=record)
-    except TypeError:  # a tree from before streaming metrics (for before/after tables)
-        out = runner.run_batch(batch)
+        out = runner.run_batch(batch, keep_series=keep_series)
+    except TypeError:  # an older tree: before the series were named so, or before streaming
+        try:
+            out = runner.run_batch(batch, record=keep_series)
+        except TypeError:
+            out = runner.run_batch(batch)
     total = time.perf_counter() - start
     steps = (round(batch[0].sim.duration * batch[0].controller.rate)) * len(batch)
     return out.sim_wall_time, total, steps
@@ -79,7 +82,7 @@ def main() -> None:
         "fz_batch": scenarios("fuzzy_smc", args.runs),
     }
     for batch in cases.values():  # load (or compile) every kernel specialisation first
-        sim_time(batch[:2], record=False)
+        sim_time(batch[:2], keep_series=False)
         sim_time(batch[:1])
     rows: dict[str, list[float]] = {}
 
@@ -94,13 +97,13 @@ def main() -> None:
         blt, fzt = sim_time(cases["bl_tuned"])[0], sim_time(cases["fz_tuned"])[0]
         add("tuning.boundary_layer_tuned_over_untuned", blt / bl)
         add("tuning.fuzzy_smc_tuned_over_untuned", fzt / fz)
-        sim_b, total_b, steps = sim_time(cases["bl_batch"], record=False)
-        sim_f, _, _ = sim_time(cases["fz_batch"], record=False)
+        sim_b, total_b, steps = sim_time(cases["bl_batch"], keep_series=False)
+        sim_f, _, _ = sim_time(cases["fz_batch"], keep_series=False)
         add("batch.boundary_layer_M_run_steps_per_s", steps / sim_b / 1e6)
         add("batch.fuzzy_smc_M_run_steps_per_s", steps / sim_f / 1e6)
         add("batch.fuzzy_over_boundary_layer_throughput", sim_b / sim_f)
         add("end_to_end.simulate_over_total_no_series", sim_b / total_b)
-        sim_r, total_r, _ = sim_time(cases["bl_batch"], record=True)
+        sim_r, total_r, _ = sim_time(cases["bl_batch"], keep_series=True)
         add("end_to_end.simulate_over_total_all_series", sim_r / total_r)
     print(json.dumps({"repeat": args.repeat, "batch_runs": args.runs,
                       **{name: stats(xs) for name, xs in rows.items()}}, indent=2))

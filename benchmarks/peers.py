@@ -62,12 +62,12 @@ def peer_seconds_per_simulated_second(horizon: float) -> tuple[float, int]:
 
 
 def pumactl_seconds_per_simulated_second() -> float:
-    from pumactl import spec as config
+    from pumactl import spec
     from pumactl.batch import runner
 
-    base = config.read_yaml(ROOT / "configs" / "step.yaml")
-    runner.run_scenario(config.from_dict({**base, "sim": {"duration": 0.01}}))  # load kernel
-    scenario = config.from_dict({**base, "sim": {"duration": 10.0}})
+    base = spec.read_yaml(ROOT / "configs" / "step.yaml")
+    runner.run_scenario(spec.from_dict({**base, "sim": {"duration": 0.01}}))  # load kernel
+    scenario = spec.from_dict({**base, "sim": {"duration": 10.0}})
     start = time.perf_counter()
     runner.run_scenario(scenario)
     return (time.perf_counter() - start) / 10.0

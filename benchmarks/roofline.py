@@ -122,21 +122,21 @@ def machine_rates() -> dict:
 
 
 def kernel_ns_per_run_step() -> dict:
-    from pumactl import spec as config
+    from pumactl import spec
     from pumactl.batch import runner
     from pumactl.sim import kernel
-    from pumactl.sim.measure import plan
+    from pumactl.sim.measure import metric_setup
 
-    base = config.read_yaml(ROOT / "configs" / "step_noise.yaml")
-    batch = [config.from_dict({**base, "seed": i}) for i in range(64)]
+    base = spec.read_yaml(ROOT / "configs" / "step_noise.yaml")
+    batch = [spec.from_dict({**base, "seed": i}) for i in range(64)]
     setup = runner.build_batch(batch)
-    mp = plan(np.arange(10001) / 1000.0, batch[0].metrics, setup.step, len(batch))
+    mp = metric_setup(np.arange(10001) / 1000.0, batch[0].metrics, setup.step, len(batch))
     out = {}
     for name, metrics in (("metrics_streamed", mp), ("no_metrics", None)):
         def run(metrics=metrics):
             kernel.simulate_compiled(setup.plant, setup.controller, setup.reference,
                                      setup.disturbance, setup.settings, setup.q0, setup.qd0,
-                                     None, threads=1, record=False, metrics=metrics)
+                                     None, threads=1, keep_series=False, metrics=metrics)
         out[name] = best_of(run, repeat=3) / (64 * 10000) * 1e9
     return out
 

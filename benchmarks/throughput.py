@@ -33,11 +33,11 @@ CHUNK = 1000  # larger batches run in chunks of this many, as a sweep would
 
 
 def scenarios(n: int, duration: float, engine: str = "auto"):
-    from pumactl import spec as config
+    from pumactl import spec
 
-    base = config.read_yaml(Path("configs/step_noise.yaml"))
+    base = spec.read_yaml(Path("configs/step_noise.yaml"))
     base["sim"] = {"duration": duration, "engine": engine}
-    return [config.from_dict({**base, "seed": i}) for i in range(n)]
+    return [spec.from_dict({**base, "seed": i}) for i in range(n)]
 
 
 def measure(case: str, engine: str) -> dict:
@@ -65,7 +65,7 @@ def measure(case: str, engine: str) -> dict:
         batch = scenarios(1000, 10.0, engine)
         baseline = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         start = time.perf_counter()
-        out = runner.run_batch(batch, record=False)
+        out = runner.run_batch(batch, keep_series=False)
         total = time.perf_counter() - start
         steps = 10000 * len(batch)
         return {"case": "batch of 1000, no series kept", "engine": engine, "runs": 1000,

@@ -35,12 +35,12 @@ def run_cosim(config: str | Path, overrides: list[str], periods: int, folder: Pa
     from cocotb_tools.check_results import get_results
     from cocotb_tools.runner import get_runner
 
-    from pumactl import spec as config_mod
+    from pumactl import spec
 
     folder = Path(folder).resolve()
     folder.mkdir(parents=True, exist_ok=True)
     overrides = [*overrides, "controller.arithmetic=fixed"]
-    scenario = config_mod.load(config, overrides)
+    scenario = spec.load(config, overrides)
     convert(Design.from_scenario(scenario, str(config)), folder, "VHDL")
     from hdl_gen import tools
 

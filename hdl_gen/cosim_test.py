@@ -20,12 +20,12 @@ from hdl_gen.model import INPUTS
 async def closed_loop(dut):
     """Run simulate() with the DUT as the controller; compare with the integer model."""
     from pumactl import control as controllers
-    from pumactl import spec as config
+    from pumactl import spec
     from pumactl.batch import runner
     from pumactl.sim import simulate
 
     req = request()
-    scenario = config.load(req["config"], req["set"])
+    scenario = spec.load(req["config"], req["set"])
     rate = scenario.controller.rate
     scenario = dataclasses.replace(
         scenario, sim=dataclasses.replace(scenario.sim, duration=(req["periods"] - 1) / rate))

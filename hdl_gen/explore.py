@@ -73,9 +73,8 @@ def default_points(quick: bool) -> list[Point]:
 
 def accuracy(config: str, datapath: str, word_length: int, duration: float | None) -> dict:
     """Closed-loop RMS of float and fixed point on both scenarios (or why it is infeasible)."""
-    from pumactl import spec as config_mod
     from pumactl.batch import runner
-    from pumactl.spec import PumactlError
+    from pumactl.spec import PumactlError, load
 
     out: dict = {"datapath": datapath, "word_length": word_length}
     base = [*DATAPATHS[datapath], f"hdl.word_length={word_length}",
@@ -85,7 +84,7 @@ def accuracy(config: str, datapath: str, word_length: int, duration: float | Non
     for scenario, extra in SCENARIOS.items():
         for arithmetic in ("float", "fixed"):
             try:
-                sc = config_mod.load(config, [*base, *extra,
+                sc = load(config, [*base, *extra,
                                               f"controller.arithmetic={arithmetic}"])
             except PumactlError as err:
                 return {**out, "feasible": False, "reason": err.problem}
@@ -108,11 +107,10 @@ def hardware(config: str, point: Point, keep: Path | None) -> dict:
     """Yosys counts and the timing estimate of one design (or why it is infeasible)."""
     from hdl_gen.export import Design
     from hdl_gen.report import design_figures
-    from pumactl import spec as config_mod
-    from pumactl.spec import PumactlError
+    from pumactl.spec import PumactlError, load
 
     try:
-        design = Design.from_scenario(config_mod.load(config, point.overrides()))
+        design = Design.from_scenario(load(config, point.overrides()))
     except PumactlError as err:
         return {"feasible": False, "reason": err.problem}
     folder = Path(tempfile.mkdtemp(prefix="explore-"))

@@ -29,7 +29,7 @@ from hdl_gen import ghdl, vectors
 from hdl_gen.fixed import FixedSpec, from_scenario
 from hdl_gen.top import ENTITY, INTERFACE
 from hdl_gen.verify import instantiate, ports
-from pumactl.io import files
+from pumactl.io import files, jobs
 from pumactl.spec import Scenario, config_hash, resolved_dict
 
 
@@ -104,7 +104,7 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
         Run the testbench in GHDL when it is installed.
     """
     design = Design.from_scenario(scenario, source)
-    out = files.claim_folder(Path(out))  # an export never deletes a user's folder
+    out = jobs.claim(Path(out))  # an export never deletes a user's folder
     with files.staged_folder(out) as tmp:
         progress("converting to VHDL and Verilog (MyHDL)")
         report = convert(design, tmp, "VHDL")

@@ -158,7 +158,7 @@ class IntegerDatapath:
                  engine: str = "numpy") -> None:
         self.spec = spec
         self.gains = {k: np.asarray(v, dtype=np.int64) for k, v in (gains or spec.gains).items()}
-        self.engine = engine  # "numpy" (the reference) or "compiled" (generated numba code)
+        self.engine = engine  # "numpy" (the reference) or "numba" (the generated compiled code)
         self._compiled = None
         self.reset(n)
         # One recorded pass proves the widths (every intermediate within int64);
@@ -187,7 +187,7 @@ class IntegerDatapath:
 
     def sample(self, inputs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """One control sample on input codes (N, 3); returns the output codes (tau, s)."""
-        if self.engine == "compiled" and self.extremes is None and self.compiled():
+        if self.engine == "numba" and self.extremes is None and self.compiled():
             return self._compiled.sample(inputs)
         shaped = {k: np.broadcast_to(np.asarray(inputs[k], dtype=np.int64), (self.n, 3))
                   for k in INPUTS}
@@ -218,7 +218,7 @@ class FixedPointController:
         self.rate = spec.rate
         self.tuner = tuner
         # the generated numba code (bit-identical to the numpy reference, tested)
-        self.datapath = IntegerDatapath(spec, 1, gains, engine="compiled")
+        self.datapath = IntegerDatapath(spec, 1, gains, engine="numba")
         self._q_prev: np.ndarray | None = None
 
     def reset(self, n: int) -> None:
@@ -232,7 +232,7 @@ class FixedPointController:
         """The compiled model's input path (None while extremes are recorded, or without
         numba): quantisation constants per input, and the hit counts as views."""
         dp = self.datapath
-        if dp.engine != "compiled" or dp.extremes is not None:
+        if dp.engine != "numba" or dp.extremes is not None:
             return None
         compiled = dp.compiled()
         if not compiled:
@@ -284,6 +284,11 @@ class FixedPointController:
             out = self.datapath.sample(self.quantize_inputs(q, qd, q_d, qd_d, qdd_d))
         f = self.spec.formats
         return ControlOutput(f["tau"].to_float(out["tau"]), f["s"].to_float(out["s"]))
+
+    def kernel_law(self) -> None:
+        """The integer datapath has no compiled float law: the Python loop runs it, with the
+        generated datapath compiled inside each step."""
+        return None
 
     def saturation_counts(self) -> dict[str, np.ndarray]:
         """Clamping events so far, per signal label: (N, 3) counts (joints separate)."""

@@ -50,5 +50,30 @@ def make_fixed(specs, *, model, tuner, sections):
     return FixedPointController(fixed[0], codes, tuner=tuner)
 
 
+def describe(scenario: Scenario, path, keys: set) -> list[str]:
+    """``pumactl validate``'s line for an FPGA config: its datapath's formats must exist,
+    as ``export-vhdl`` needs them."""
+    if "hdl" not in keys:
+        return []
+    c = scenario.controller
+    if not (isinstance(c, FuzzySmcSpec) and c.model_free):
+        return ["hdl: present, but the controller is not the model-free fuzzy SMC of the "
+                "FPGA design"]
+    from hdl_gen.fixed import from_scenario
+
+    fixed = from_scenario(scenario, str(path))
+    h = scenario.hdl
+    return [f"FPGA datapath: ok ({len(fixed.formats)} signal formats, {h.word_length}-bit "
+            f"words, {h.architecture}, pipeline {h.pipeline}, {h.gains} gains, estimators "
+            f"{', '.join(fixed.estimators) or 'none'})"]
+
+
+def commands(app) -> None:
+    """The FPGA commands, added to the ``pumactl`` CLI (:mod:`hdl_gen.cli`)."""
+    from hdl_gen.cli import register
+
+    register(app)
+
+
 PLUGIN = Plugin(name="hdl_gen", sections={"hdl": HdlSpec}, arithmetics={"fixed": make_fixed},
-                checks=(check_fixed,))
+                checks=(check_fixed,), describe=describe, commands=commands)

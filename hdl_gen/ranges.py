@@ -25,10 +25,9 @@ import yaml
 
 from hdl_gen.fixed import DATA_SIGNALS, from_scenario
 from pumactl.batch import plan as sweep_plan
-from pumactl.batch.runner import build_batch
-from pumactl.io import files
+from pumactl.batch.runner import run_batch
+from pumactl.io import files, jobs
 from pumactl.io.tables import write_dict_rows
-from pumactl.sim import simulate
 from pumactl.spec import schema
 
 RANGE_KEYS = ("q", "qd", "s", "tau", "qdd", "qdd_raw", "adapt")
@@ -48,35 +47,29 @@ def _signal_of(spec, fmt) -> str | None:
     return next((name for name, f in spec.formats.items() if f is fmt), None)
 
 
-def closed_loop(scenarios, *, record: bool, progress=print) -> dict:
+def closed_loop(scenarios, *, extremes: bool, progress=print) -> dict:
     """Run scenarios (batched by their batch key) in the integer model.
 
-    Returns ``extremes`` (label -> (signal, largest |value|)), ``saturations``
-    (label -> clamps over all runs and steps), ``rms`` (per run, rad) and ``steps``.
+    ``extremes`` also records every datapath signal's largest magnitude before it is
+    rounded and clamped. Returns ``extremes`` (label -> (signal, largest |value|)),
+    ``saturations`` (label -> clamps over all runs and control periods), ``rms`` (per
+    run, rad) and ``steps`` (run-steps).
     """
-    groups = defaultdict(list)
-    for sc in scenarios:
-        groups[schema.batch_key(sc)].append(sc)
+    def start_recording(setup) -> None:
+        setup.controller.datapath.extremes = {}
+
     extremes: dict[str, tuple[str, float]] = {}
     saturations: dict[str, int] = defaultdict(int)
     rms, steps = [], 0
-    for group in groups.values():
-        from pumactl.analysis.metrics import compute
-
-        setup = build_batch(group)
-        ctrl = setup.controller
-        spec = ctrl.spec
-        if record:
-            ctrl.datapath.extremes = {}
-        result = simulate(setup.plant, ctrl, setup.reference, setup.disturbance,
-                          setup.settings, setup.q0, setup.qd0, setup.torque_limit)
-        metrics = compute(result, setup.scenarios[0].metrics, setup.step)
-        rms += [float(x) for x in metrics.rms_error]
-        steps += len(result.t) * len(group)
+    for group in _batches(scenarios):
+        outcome = run_batch(group, before=start_recording if extremes else None)
+        ctrl = outcome.setup.controller
+        rms += [float(x) for x in outcome.metrics.rms_error]
+        steps += len(outcome.result.t) * len(group)
         for label, counts in ctrl.saturation_counts().items():
             saturations[label] += int(np.sum(counts))
         for label, (fmt, top) in (ctrl.datapath.extremes or {}).items():
-            name = _signal_of(spec, fmt)
+            name = _signal_of(ctrl.spec, fmt)
             if name is not None and (label not in extremes or top > extremes[label][1]):
                 extremes[label] = (name, top)
         progress(f"  {len(group)} runs in the integer model")
@@ -84,16 +77,17 @@ def closed_loop(scenarios, *, record: bool, progress=print) -> dict:
             "steps": steps}
 
 
-def float_rms(scenarios) -> list[float]:
-    from pumactl.batch.runner import run_batch
-
+def _batches(scenarios) -> list[list]:
+    """The scenarios grouped by their batch key, in order of first appearance."""
     groups = defaultdict(list)
     for sc in scenarios:
         groups[schema.batch_key(sc)].append(sc)
-    out = []
-    for group in groups.values():
-        out += [float(x) for x in run_batch(group).metrics.rms_error]
-    return out
+    return list(groups.values())
+
+
+def float_rms(scenarios) -> list[float]:
+    return [float(x) for group in _batches(scenarios)
+            for x in run_batch(group).metrics.rms_error]
 
 
 def demands(extremes: dict, rate: float) -> dict[str, tuple[float, str]]:
@@ -143,7 +137,7 @@ def run(config: Path, sweep: Path, out: Path, *, margin: float = 1.25,
     spec = from_scenario(first, str(config))
     configured = {k: getattr(first.hdl.ranges, k) for k in RANGE_KEYS}
     progress(f"recording the datapath's extremes over {len(scenarios)} runs ({sweep})")
-    before = closed_loop(scenarios, record=True, progress=progress)
+    before = closed_loop(scenarios, extremes=True, progress=progress)
     need = demands(before["extremes"], spec.rate)
     proposal = propose(need, configured, universe_floors(first.controller), margin)
     progress("the same runs with the proposed ranges")
@@ -152,7 +146,7 @@ def run(config: Path, sweep: Path, out: Path, *, margin: float = 1.25,
                                  max_samples=max_samples, base=config)
     after_scen = [r.scenario for r in after_plan.runs]
     after_spec = from_scenario(after_scen[0], str(config))
-    after = closed_loop(after_scen, record=False, progress=progress)
+    after = closed_loop(after_scen, extremes=False, progress=progress)
     ref = float_rms([r.scenario for r in sweep_plan.load(
         sweep, extra_set={**ranges_set, "controller.arithmetic": "float"},
         max_samples=max_samples, base=config).runs])
@@ -169,7 +163,7 @@ def run(config: Path, sweep: Path, out: Path, *, margin: float = 1.25,
                           for name, f in after_spec.formats.items()},
               "extremes": {label: {"signal": s, "max_abs": v}
                            for label, (s, v) in sorted(before["extremes"].items())}}
-    out = files.claim_folder(Path(out))
+    out = jobs.claim(Path(out))
     with files.staged_folder(out) as tmp:
         (tmp / "ranges.yaml").write_text(ranges_yaml(result), encoding="utf-8")
         (tmp / "ranges.md").write_text(markdown(result), encoding="utf-8")

@@ -178,12 +178,12 @@ def smc_only_row(folder: Path) -> dict:
     import shutil
 
     from hdl_gen.export import Design
-    from pumactl import spec as config
+    from pumactl import spec
 
-    resolved = folder / "config.resolved.yaml"
+    resolved = folder / "spec.resolved.yaml"
     if not resolved.is_file():
-        return {"ran": False, "reason": "no config.resolved.yaml in the folder: export again"}
-    scenario = config.load(resolved, ["controller.estimators=[]"])
+        return {"ran": False, "reason": "no spec.resolved.yaml in the folder: export again"}
+    scenario = spec.load(resolved, ["controller.estimators=[]"])
     sub = folder / "smc_only"
     shutil.rmtree(sub, ignore_errors=True)
     sub.mkdir()
@@ -298,12 +298,13 @@ def markdown(report: dict) -> str:
 
 
 def terminal_table(report: dict) -> str:
+    """The report for the terminal: the fit line first, then the paper's figures."""
     s = report["synthesis"]
     if not s["ran"]:
         return f"{fit_line(report)}\nsynthesis not produced: {s['reason']}"
     rows = paper_rows(report)
     width = max(len(r[0]) for r in rows)
-    out = [f"{'figure':<{width}}  {'ours (XA3S1600E)':<30}  {'paper':<10}  meets"]
+    out = [fit_line(report), f"{'figure':<{width}}  {'ours (XA3S1600E)':<30}  {'paper':<10}  meets"]
     out += [f"{r:<{width}}  {o:<30}  {p:<10}  {'yes' if m else 'no'}" for r, o, p, m in rows]
     if not report["timing"]["ran"]:
         out.append(f"timing not produced: {report['timing']['reason']}")

@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pumactl import spec as config
+from pumactl import spec
 from pumactl.batch import runner
 
 from .conftest import CONFIGS
 
 
-def variants(n_seconds: float = 2.0) -> list[config.Scenario]:
-    base = config.read_yaml(CONFIGS / "step_noise.yaml")
+def variants(n_seconds: float = 2.0) -> list[spec.Scenario]:
+    base = spec.read_yaml(CONFIGS / "step_noise.yaml")
     base["sim"] = {"duration": n_seconds}
     changes = [
         {},
@@ -32,7 +32,7 @@ def variants(n_seconds: float = 2.0) -> list[config.Scenario]:
                 data[key] = {**data.get(key, {}), **value}
             else:
                 data[key] = value
-        out.append(config.from_dict(data))
+        out.append(spec.from_dict(data))
     return out
 
 
@@ -52,8 +52,8 @@ def test_every_batch_member_equals_the_same_scenario_alone():
 
 
 def test_a_diverging_member_does_not_stop_the_others():
-    good = config.from_dict({"sim": {"duration": 2.0}, "controller": {"type": "smc"}})
-    wild = config.from_dict({"sim": {"duration": 2.0},
+    good = spec.from_dict({"sim": {"duration": 2.0}, "controller": {"type": "smc"}})
+    wild = spec.from_dict({"sim": {"duration": 2.0},
                              "controller": {"type": "smc", "K": 1.0e6}})
     # The same law at 1 kHz, but K = 1e6 N m: the first kick exceeds the qd bound
     out = runner.run_batch([good, wild, good])
@@ -66,8 +66,8 @@ def test_a_diverging_member_does_not_stop_the_others():
 
 def test_members_must_share_the_loop_structure():
     with pytest.raises(ValueError, match="share"):
-        runner.build_batch([config.from_dict({}),
-                            config.from_dict({"controller": {"rate": 500}})])
+        runner.build_batch([spec.from_dict({}),
+                            spec.from_dict({"controller": {"rate": 500}})])
 
 
 @pytest.mark.parametrize("engine", ["auto", "numpy"])  # auto: the kernel, or the compiled plant
@@ -77,11 +77,11 @@ def test_a_runs_bits_do_not_depend_on_its_batch(engine, controller):
     and at another place in the batch (what makes a resumed sweep byte-identical)."""
     scenarios = []
     for s in variants(1.0):
-        data = config.resolved_dict(s)
+        data = spec.resolved_dict(s)
         data["sim"]["engine"] = engine
         if controller:
             data["controller"] = {**controller, "model": data["controller"]["model"]}
-        scenarios.append(config.from_dict(data))
+        scenarios.append(spec.from_dict(data))
     batch = runner.run_batch(scenarios)
     shuffled = runner.run_batch(scenarios[::-1])
     n = len(scenarios)

@@ -10,7 +10,7 @@ import yaml
 from hypothesis import given
 from hypothesis import strategies as st
 
-from pumactl import spec as config
+from pumactl import spec
 from pumactl.batch import limits
 from pumactl.spec import BoundaryLayerSpec, Scenario, StepSpec
 from pumactl.spec.errors import ConfigError
@@ -22,7 +22,7 @@ from .conftest import CONFIGS
 def load_text(tmp_path, text: str, overrides=()) -> Scenario:
     path = tmp_path / "s.yaml"
     path.write_text(text)
-    return config.load(path, overrides)
+    return spec.load(path, overrides)
 
 
 def error_of(tmp_path, text: str, overrides=()) -> ConfigError:
@@ -108,7 +108,7 @@ def test_malformed_yaml_and_missing_file(tmp_path):
     err = error_of(tmp_path, "- 1\n- 2\n")
     assert "expected a mapping of keys at the top" in err.problem
     with pytest.raises(ConfigError, match="no such file"):
-        config.load(tmp_path / "missing.yaml")
+        spec.load(tmp_path / "missing.yaml")
 
 
 def test_overrides_are_parsed_as_yaml(tmp_path):
@@ -133,8 +133,8 @@ def test_bad_overrides(tmp_path):
 
 def test_resolved_config_round_trips(tmp_path):
     s = load_text(tmp_path, (CONFIGS / "step_noise.yaml").read_text())
-    text = yaml.safe_dump(config.resolved_dict(s), sort_keys=False)
-    assert config.from_dict(yaml.safe_load(text)) == s
+    text = yaml.safe_dump(spec.resolved_dict(s), sort_keys=False)
+    assert spec.from_dict(yaml.safe_load(text)) == s
     assert "\n  lambda:" in text and "lambda_:" not in text
 
 
@@ -162,7 +162,7 @@ def test_gain_validation_property(value):
     valid = (not isinstance(value, list) or len(value) == 3) and all(
         math.isfinite(v) and v > 0 for v in values)
     try:
-        s = config.from_dict({"controller": {"K": value}}, "prop.yaml")
+        s = spec.from_dict({"controller": {"K": value}}, "prop.yaml")
     except ConfigError as err:
         assert not valid
         assert err.key.startswith("controller.K")
@@ -174,9 +174,9 @@ def test_gain_validation_property(value):
 @given(st.dictionaries(st.text(min_size=1, max_size=8), st.integers(), max_size=3))
 def test_unknown_top_level_keys_are_rejected(extra):
     known = {"name", "seed", "plant", "trajectory", "disturbance", "controller", "sim",
-             "metrics", "output", *config.registry.sections()}  # + the plugin sections
+             "metrics", "output", *spec.registry.sections()}  # + the plugin sections
     unknown = set(extra) - known
     if not unknown:
         return
     with pytest.raises(ConfigError, match="unknown key"):
-        config.from_dict({k: v for k, v in extra.items() if k in unknown}, "prop.yaml")
+        spec.from_dict({k: v for k, v in extra.items() if k in unknown}, "prop.yaml")

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from pumactl import control as controllers
-from pumactl import spec as config
 from pumactl.plant import Puma560
+from pumactl.spec import from_dict
 
 Q = np.array([[0.2, -0.4, 0.9]])
 QD = np.array([[0.5, -0.3, 0.2]])
@@ -15,7 +15,7 @@ REF = (np.array([0.3, -0.5, 1.0]), np.array([0.1, 0.0, -0.1]), np.array([0.0, 0.
 
 
 def make(spec: dict):
-    return controllers.make(config.from_dict({"controller": spec}).controller, Puma560())
+    return controllers.make(from_dict({"controller": spec}).controller, Puma560())
 
 
 def slotine_li_terms(plant, lam):

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pumactl import spec as config
 from pumactl.sim import disturbances
 from pumactl.sim.loop import sample_times
+from pumactl.spec import from_dict
 
 
 def noise(spec: dict, duration: float = 100.0, seeds=(0,), rate: float = 1000.0):
-    scenario = config.from_dict({"disturbance": {"type": "band_limited_noise", **spec},
+    scenario = from_dict({"disturbance": {"type": "band_limited_noise", **spec},
                                  "sim": {"duration": duration, "max_memory_mb": 1e5},
                                  "controller": {"rate": rate}})
     t = sample_times(duration, rate)
@@ -64,7 +64,7 @@ def test_seeded_and_independent_per_run():
 
 
 def test_no_disturbance_is_zero():
-    s = config.from_dict({})
+    s = from_dict({})
     t = sample_times(1.0, 1000.0)
     d = disturbances.make([s.disturbance], t, [0], np.ones((1, 3)))
     assert d.inject == "none" and not d.at_samples().any()

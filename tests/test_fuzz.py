@@ -27,7 +27,7 @@ from .conftest import CONFIGS
 EXAMPLES = int(os.environ.get("PUMACTL_FUZZ_EXAMPLES", "40"))
 KEYS = sorted({row[0] for row in describe_schema(spec.Scenario)})
 SECTIONS = sorted({k.split(".")[0] for k in KEYS})
-SWEEP_KEYS = ["name", "set", "grid", "zip", "monte_carlo", "keep_timeseries", "bounds",
+SWEEP_KEYS = ["name", "set", "grid", "zip", "monte_carlo", "keep_series", "bounds",
               "batch_size", "max_runs"]
 
 scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6),
@@ -126,7 +126,7 @@ sweep_docs = st.fixed_dictionaries(
         "monte_carlo": st.fixed_dictionaries({}, optional={
             "samples": st.integers(-2, 3), "seed": st.integers(-5, 5),
             "plant": st.booleans(), "noise": st.booleans(), "plant_fraction": scalars}),
-        "keep_timeseries": st.one_of(st.sampled_from(["none", "all", "x"]),
+        "keep_series": st.one_of(st.sampled_from(["none", "all", "x"]),
                                      st.lists(st.integers(-2, 5), max_size=3)),
         "bounds": st.dictionaries(st.sampled_from(["rms_error", "tv_rate", "nope"]), scalars,
                                   max_size=2),

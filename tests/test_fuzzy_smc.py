@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 from pumactl import control as controllers
-from pumactl import spec as config
 from pumactl.batch import runner
 from pumactl.plant import Puma560
 from pumactl.sim import kernel
+from pumactl.spec import from_dict
 
 
 def make(spec: dict, n: int):
-    ctrl = controllers.make(config.from_dict({"controller": {"type": "fuzzy_smc",
+    ctrl = controllers.make(from_dict({"controller": {"type": "fuzzy_smc",
                                                              **spec}}).controller, Puma560())
     ctrl.reset(n)
     return ctrl
@@ -64,7 +64,7 @@ def test_rule_count_per_joint():
 
 
 def scenario(**controller):
-    return config.from_dict({
+    return from_dict({
         "plant": {"uncertainty": {"mode": "corner", "corner": "upper"}},
         "controller": {"type": "fuzzy_smc", "model_free": True, **controller},
         "sim": {"duration": 6.0}})
@@ -90,7 +90,7 @@ def test_lyapunov_function_is_non_increasing_when_the_ideal_parameters_are_known
     grow (eqs. 96-103: Vdot = -s^T K_D s - s^T W sat(s/phi) <= 0). Sampled at
     10 kHz, the discrete V may only rise by a rounding-sized amount."""
     gamma = np.array([40.0, 60.0, 80.0])
-    s = config.from_dict({
+    s = from_dict({
         "controller": {"type": "fuzzy_smc", "Gamma": gamma.tolist(), "rate": 10000,
                        "model": {"mode": "plant"}},
         "plant": {"uncertainty": {"mode": "uniform", "seed": 4}},
@@ -113,7 +113,7 @@ def test_lyapunov_function_is_non_increasing_when_the_ideal_parameters_are_known
 
 def test_lambda_tuning_is_clamped_and_recorded(tmp_path):
     for kind in ("boundary_layer", "fuzzy_smc"):
-        s = config.from_dict({"controller": {"type": kind, "tuning": {
+        s = from_dict({"controller": {"type": kind, "tuning": {
             "enabled": True, "rate": 50, "lambda_min": [2, 4, 4], "lambda_max": [4, 8, 8]}},
             "sim": {"duration": 3.0}})
         out = runner.run_scenario(s)

@@ -67,7 +67,7 @@ def test_a_huge_file_is_refused_before_it_is_parsed(tmp_path):
     (f"grid: {{controller.K: [{THOUSAND}], controller.phi: [{THOUSAND}]}}",
      ["max_runs: the spec expands to 1,000,000 runs"]),
     ("monte_carlo: {samples: 1000000000000}", ["1,000,000,000,000 runs"]),
-    ("keep_timeseries: [0, 5]", ["keep_timeseries: run indices [5] are outside 0..0"]),
+    ("keep_series: [0, 5]", ["keep_series: run indices [5] are outside 0..0"]),
     ("monte_carlo: {samples: 2, q0: {low: [1, 0, 0], high: [0, 0, 0]}}",
      ["monte_carlo.q0.low: is above high on joint(s) [1]"]),
     ("monte_carlo: {plant: true, plant_fraction: 5}", ["monte_carlo.plant_fraction"]),
@@ -138,7 +138,7 @@ def test_resume_refuses_a_different_or_foreign_folder(tmp_path):
     out = tmp_path / "out"
     assert _sweep(_sweep_spec(tmp_path), out).returncode == 0
     before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
-    changed = _sweep_spec(tmp_path, "keep_timeseries: all\n")
+    changed = _sweep_spec(tmp_path, "keep_series: all\n")
     one_line_exit_2(_sweep(changed, out, "--resume"), "holds a different sweep")
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
     foreign = tmp_path / "mine"
@@ -150,7 +150,7 @@ def test_resume_refuses_a_different_or_foreign_folder(tmp_path):
 
 
 def test_resume_reruns_broken_records_and_missing_time_series(tmp_path):
-    spec_path = _sweep_spec(tmp_path, "keep_timeseries: all\n")
+    spec_path = _sweep_spec(tmp_path, "keep_series: all\n")
     straight, out = tmp_path / "straight", tmp_path / "out"
     assert _sweep(spec_path, straight).returncode == 0
     assert _sweep(spec_path, out).returncode == 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pumactl import spec as config
+from pumactl import spec
 from pumactl.batch import runner
 from tests.conftest import CONFIGS
 
@@ -20,7 +20,7 @@ def test_fixed_point_tracks_like_float(scenario):
     extra = NOISE if scenario == "step_noise" else []
     rms = {}
     for arithmetic in ("float", "fixed"):
-        sc = config.load(CONFIGS / "fpga.yaml", [*extra, f"controller.arithmetic={arithmetic}"])
+        sc = spec.load(CONFIGS / "fpga.yaml", [*extra, f"controller.arithmetic={arithmetic}"])
         out = runner.run_scenario(sc)
         assert out.metrics.status[0] == "ok"
         rms[arithmetic] = float(out.metrics.rms_error[0])
@@ -32,7 +32,7 @@ def test_fixed_point_tracks_like_float(scenario):
 
 
 def test_fixed_point_batch_equals_single_runs():
-    scs = [config.load(CONFIGS / "fpga.yaml", ["controller.arithmetic=fixed", "sim.duration=0.5",
+    scs = [spec.load(CONFIGS / "fpga.yaml", ["controller.arithmetic=fixed", "sim.duration=0.5",
                                                f"controller.KD={kd}"]) for kd in (20, 30)]
     batch = runner.run_batch(scs)
     for i, sc in enumerate(scs):

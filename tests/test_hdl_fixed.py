@@ -14,8 +14,8 @@ from hdl_gen.datapath import Narrowing
 from hdl_gen.fixed import QFormat, from_scenario
 from hdl_gen.model import Fx, IntegerDatapath, NumpyOps, Registers
 from pumactl import control as controllers
-from pumactl import spec as config
 from pumactl.plant import Puma560
+from pumactl.spec import from_dict, load, read_yaml
 from pumactl.spec.errors import ConfigError
 from tests.conftest import CONFIGS
 
@@ -23,7 +23,7 @@ FPGA = CONFIGS / "fpga.yaml"
 
 
 def spec_for(*overrides):
-    return from_scenario(config.load(FPGA, list(overrides)))
+    return from_scenario(load(FPGA, list(overrides)))
 
 
 def test_formats_come_from_the_configured_ranges():
@@ -50,7 +50,7 @@ def test_widths_override_one_signal():
 
 def test_a_word_length_too_small_is_rejected_with_the_bits_needed():
     with pytest.raises(ConfigError) as err:
-        config.load(FPGA, ["controller.arithmetic=fixed", "hdl.word_length=10",
+        load(FPGA, ["controller.arithmetic=fixed", "hdl.word_length=10",
                            "hdl.ranges.tau=256.0", "hdl.ranges.qdd_raw=1024.0"])
     message = str(err.value)
     # 256 N m with 4 fraction bits is the code 4096: 13 bits and a sign
@@ -61,12 +61,12 @@ def test_a_word_length_too_small_is_rejected_with_the_bits_needed():
 
 def test_a_gain_above_its_register_is_rejected():
     with pytest.raises(ConfigError, match=r"hdl.gain_ranges.lambda.*reaches 100"):
-        config.load(FPGA, ["controller.arithmetic=fixed", "controller.lambda=100"])
+        load(FPGA, ["controller.arithmetic=fixed", "controller.lambda=100"])
 
 
 def test_fixed_needs_the_model_free_law():
     with pytest.raises(ConfigError, match="model_free"):
-        config.load(FPGA, ["controller.arithmetic=fixed", "controller.model_free=false"])
+        load(FPGA, ["controller.arithmetic=fixed", "controller.model_free=false"])
 
 
 @given(st.floats(-1e3, 1e3, allow_nan=False), st.integers(4, 31), st.integers(-4, 20))
@@ -146,7 +146,7 @@ def test_the_compiled_model_is_the_numpy_model_bit_for_bit(overrides):
     inputs = make_inputs(spec, 10_000, seed=11)
     n = 10  # ten runs side by side: the batch axis too
     ref = IntegerDatapath(spec, n)
-    fast = IntegerDatapath(spec, n, engine="compiled")
+    fast = IntegerDatapath(spec, n, engine="numba")
     for k in range(0, 10_000, n):
         step = {name: inputs[name][k:k + n] for name in inputs}
         a, b = ref.sample(step), fast.sample(step)
@@ -171,9 +171,9 @@ def test_the_controllers_compiled_input_path_is_the_reference(overrides):
 
     if compiled_model.numba is None:
         pytest.skip("numba not installed")
-    scenario = config.load(FPGA, ["controller.arithmetic=fixed", *overrides])
+    scenario = load(FPGA, ["controller.arithmetic=fixed", *overrides])
     ctrls = {}
-    for engine in ("compiled", "numpy"):
+    for engine in ("numba", "numpy"):
         ctrl = controllers.make(scenario.controller, Puma560(), sections=scenario.extensions)
         ctrl.datapath.engine = engine
         ctrl.reset(4)
@@ -187,7 +187,7 @@ def test_the_controllers_compiled_input_path_is_the_reference(overrides):
             q[0, 1], qd[2, 0] = np.inf, np.nan
         outs = [c.step(k / 1000, q, qd, q_d, qd_d, qdd_d) for c in ctrls.values()]
         assert np.array_equal(outs[0].tau, outs[1].tau) and np.array_equal(outs[0].s, outs[1].s)
-    fast, ref = ctrls["compiled"], ctrls["numpy"]
+    fast, ref = ctrls["numba"], ctrls["numpy"]
     assert fast.datapath._compiled and fast._hits.sum() > 0  # it ran, and inputs clamped
     a, b = fast.saturation_counts(), ref.saturation_counts()
     assert a.keys() == b.keys()
@@ -203,19 +203,19 @@ def test_the_compiled_model_closes_the_loop_as_the_numpy_model_does():
     from pumactl.batch import runner
     from pumactl.sim.loop import simulate
 
-    scenario = config.load(FPGA, ["controller.arithmetic=fixed", "sim.duration=0.4"])
-    scenario = replace(scenario, disturbance=config.from_dict(
-        config.read_yaml(CONFIGS / "step_noise.yaml")).disturbance)
+    scenario = load(FPGA, ["controller.arithmetic=fixed", "sim.duration=0.4"])
+    scenario = replace(scenario, disturbance=from_dict(
+        read_yaml(CONFIGS / "step_noise.yaml")).disturbance)
     results, counts = {}, {}
-    for engine in ("compiled", "numpy"):
+    for engine in ("numba", "numpy"):
         setup = runner.build_batch([scenario, replace(scenario, seed=3)])
         setup.controller.datapath.engine = engine
         results[engine] = simulate(setup.plant, setup.controller, setup.reference,
                                    setup.disturbance, setup.settings, setup.q0, setup.qd0,
                                    setup.torque_limit)
         counts[engine] = setup.controller.saturation_counts()
-    a, b = results["compiled"], results["numpy"]
+    a, b = results["numba"], results["numpy"]
     assert np.array_equal(a.tau, b.tau) and np.array_equal(a.q, b.q)
-    assert counts["compiled"].keys() == counts["numpy"].keys()
+    assert counts["numba"].keys() == counts["numpy"].keys()
     for label, count in counts["numpy"].items():
-        assert np.array_equal(np.asarray(counts["compiled"][label]), np.asarray(count)), label
+        assert np.array_equal(np.asarray(counts["numba"][label]), np.asarray(count)), label

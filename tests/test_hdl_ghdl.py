@@ -12,7 +12,7 @@ from hdl_gen import ghdl
 from hdl_gen.cosim import run_cosim
 from hdl_gen.export import ENTITY, Design, convert, export
 from hdl_gen.vectors import expected, make_inputs, read_vector_file, write_vector_file
-from pumactl import spec as config
+from pumactl.spec import load
 from tests.conftest import CONFIGS, require_ghdl
 
 FPGA = CONFIGS / "fpga.yaml"
@@ -24,7 +24,7 @@ pytestmark = [pytest.mark.ghdl, pytest.mark.slow]
 def exported(tmp_path_factory):
     require_ghdl()
     folder = tmp_path_factory.mktemp("export") / "fpga"
-    manifest = export(config.load(FPGA), folder, n_vectors=10_000, seed=11,
+    manifest = export(load(FPGA), folder, n_vectors=10_000, seed=11,
                       progress=lambda _t: None)
     return folder, manifest
 
@@ -53,7 +53,7 @@ def test_a_broken_gain_or_width_fails_the_check(tmp_path):
     """On the SMC-only datapath (quick to convert): the check that passes with the right
     design fails when one gain or one format is off."""
     require_ghdl()
-    design = Design.from_scenario(config.load(FPGA, ["controller.estimators=[]"]))
+    design = Design.from_scenario(load(FPGA, ["controller.estimators=[]"]))
     inputs = make_inputs(design.spec, 300, seed=4)
     tau = expected(design.spec, inputs)["tau"]
     good = _check(tmp_path / "good", design, inputs, tau)
@@ -82,11 +82,11 @@ def test_closed_loop_cosimulation_is_bit_identical(tmp_path):
 
 def test_export_without_ghdl_still_writes_the_folder(tmp_path, monkeypatch):
     monkeypatch.setattr(ghdl, "ghdl_path", lambda: None)
-    manifest = export(config.load(FPGA, ["controller.estimators=[]"]), tmp_path / "x",
+    manifest = export(load(FPGA, ["controller.estimators=[]"]), tmp_path / "x",
                       n_vectors=20, progress=lambda _t: None)
     assert manifest["checks"]["ghdl"] == {"ran": False, "reason": ghdl.INSTALL_HINT}
     assert (tmp_path / "x" / f"{ENTITY}.vhd").exists()
-    spec = Design.from_scenario(config.load(FPGA, ["controller.estimators=[]"])).spec
+    spec = Design.from_scenario(load(FPGA, ["controller.estimators=[]"])).spec
     inputs, tau = read_vector_file(tmp_path / "x" / "vectors.txt")
     assert np.array_equal(tau, expected(spec, inputs)["tau"])
     assert make_inputs(spec, 20)["q"].shape == (20, 3)

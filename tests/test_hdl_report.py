@@ -9,7 +9,7 @@ import pytest
 from hdl_gen import explore, report, synth, timing
 from hdl_gen.export import export
 from hdl_gen.report import mult18_equivalents
-from pumactl import spec as config
+from pumactl import spec
 from tests.conftest import CONFIGS
 
 pytestmark = pytest.mark.slow  # Yosys synthesis
@@ -26,7 +26,7 @@ def test_report_numbers_are_the_yosys_stat(tmp_path):
     if synth.yosys_command() is None:
         pytest.fail(f"Yosys missing: {synth.YOSYS_HINT}")
     folder = tmp_path / "smc"
-    sc = config.load(CONFIGS / "fpga.yaml", ["controller.estimators=[]",
+    sc = spec.load(CONFIGS / "fpga.yaml", ["controller.estimators=[]",
                                              "hdl.architecture=shared", "hdl.gains=constant"])
     export(sc, folder, n_vectors=10, check=False, progress=lambda _t: None)
     rep = report.build(folder, run_ecp5=False, progress=lambda _t: None)
@@ -51,7 +51,7 @@ def test_report_numbers_are_the_yosys_stat(tmp_path):
 @pytest.mark.yosys
 def test_full_controller_report_has_the_like_for_like_smc_row(tmp_path):
     folder = tmp_path / "f1"
-    sc = config.load(CONFIGS / "fpga.yaml", ["controller.estimators=[F1]", "hdl.word_length=14",
+    sc = spec.load(CONFIGS / "fpga.yaml", ["controller.estimators=[F1]", "hdl.word_length=14",
                                              "hdl.gain_word_length=14", "hdl.gains=constant",
                                              "hdl.architecture=shared"])
     export(sc, folder, n_vectors=5, check=False, progress=lambda _t: None)
@@ -68,7 +68,7 @@ def test_full_controller_report_has_the_like_for_like_smc_row(tmp_path):
 
 def test_report_without_yosys_says_how_to_enable_it(tmp_path, monkeypatch):
     folder = tmp_path / "x"
-    export(config.load(CONFIGS / "fpga.yaml", ["controller.estimators=[]"]), folder,
+    export(spec.load(CONFIGS / "fpga.yaml", ["controller.estimators=[]"]), folder,
            n_vectors=5, check=False, progress=lambda _t: None)
     monkeypatch.setattr(synth, "yosys_command", lambda: None)
     rep = report.build(folder, progress=lambda _t: None)

@@ -8,14 +8,14 @@ import pytest
 from hdl_gen.fixed import from_scenario
 from hdl_gen.vectors import expected, make_inputs
 from hdl_gen.verify import simulate_rtl
-from pumactl import spec as config
+from pumactl.spec import load
 from tests.conftest import CONFIGS
 
 pytestmark = pytest.mark.slow  # MyHDL simulates in pure Python: minutes
 
 
 def spec_for(*overrides):
-    return from_scenario(config.load(CONFIGS / "fpga.yaml", list(overrides)))
+    return from_scenario(load(CONFIGS / "fpga.yaml", list(overrides)))
 
 
 def test_the_full_controller_matches_the_model_on_10000_vectors():

@@ -12,8 +12,7 @@ import pytest
 from hdl_gen import devices, graph, ranges, serial, synth, timing
 from hdl_gen.fixed import from_scenario
 from hdl_gen.vectors import expected, make_inputs
-from pumactl import spec as config
-from pumactl.spec import ConfigError
+from pumactl.spec import ConfigError, load
 from tests.conftest import CONFIGS, require_ghdl
 
 FPGA = CONFIGS / "fpga.yaml"
@@ -21,7 +20,7 @@ BUDGETS = (1, 2, 4, 8, 16)
 
 
 def spec_for(*overrides):
-    return from_scenario(config.load(FPGA, list(overrides)))
+    return from_scenario(load(FPGA, list(overrides)))
 
 
 @pytest.fixture(scope="module")
@@ -101,8 +100,8 @@ def test_devices_are_data_with_their_budgets():
     assert fits["LUTs"]["fits"] and not fits["MULT18X18"]["fits"]
     assert all(dev.sources.values())
     with pytest.raises(ConfigError, match=r"hdl.device: unknown device 'xc9'.*xa3s1600e"):
-        config.load(FPGA, ["hdl.device=xc9"])
-    assert config.load(FPGA, ["hdl.device=xc3s500e"]).hdl.device == "xc3s500e"
+        load(FPGA, ["hdl.device=xc9"])
+    assert load(FPGA, ["hdl.device=xc3s500e"]).hdl.device == "xc3s500e"
 
 
 def test_the_fit_verdict_is_the_reports_first_line():
@@ -222,7 +221,7 @@ def test_serial_on_one_multiplier_in_ghdl(tmp_path):
     from hdl_gen.export import export
 
     require_ghdl()
-    manifest = export(config.load(FPGA, ["hdl.multipliers=1"]), tmp_path / "one",
+    manifest = export(load(FPGA, ["hdl.multipliers=1"]), tmp_path / "one",
                       n_vectors=10_000, seed=11, progress=lambda _t: None)
     g = manifest["checks"]["ghdl"]
     assert g["ran"] and g["vectors"] == 10_000 and g["mismatches"] == 0
@@ -253,7 +252,7 @@ def test_the_default_export_fits_the_papers_chip(tmp_path):
     if synth.yosys_command() is None:
         pytest.fail(f"Yosys missing: {synth.YOSYS_HINT}")
     folder = tmp_path / "fpga"
-    export(config.load(FPGA), folder, n_vectors=10, check=False, progress=lambda _t: None)
+    export(load(FPGA), folder, n_vectors=10, check=False, progress=lambda _t: None)
     rep = report.build(folder, run_ecp5=False, progress=lambda _t: None)
     d = rep["device"]
     assert d["fits"] is True and d["device"]["name"] == "XA3S1600E"
@@ -284,7 +283,7 @@ def test_the_committed_ranges_came_from_hdl_ranges(tmp_path):
 
     result = ranges.run(FPGA, shipped.path("sweeps/hdl_ranges.yaml"), tmp_path / "r",
                         progress=lambda _t: None)
-    committed = config.load(FPGA).hdl.ranges
+    committed = load(FPGA).hdl.ranges
     assert result["proposed"] == {k: getattr(committed, k) for k in ranges.RANGE_KEYS}
     by_design = {"sat"} | {f"{n}.d" for n in ("q", "F1", "F2", "F3")}
     assert not {k for k, v in result["saturations_proposed"].items() if v} - by_design

@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from pumactl import spec as config
+from pumactl import spec
 from pumactl.batch import limits, runner
 from pumactl.plant import compiled as plant_compiled
 from pumactl.sim import kernel
@@ -58,15 +58,15 @@ def test_every_law_with_options(controller):
             "plant": {"viscous": 1.0, "coulomb": 0.5, "torque_limit": [80, 150, 40],
                       "uncertainty": {"mode": "corner"}},
             "trajectory": {"type": "quintic", "duration": 0.8}}
-    a, b = both_engines([config.from_dict(data)])
+    a, b = both_engines([spec.from_dict(data)])
     assert_same(a, b)
 
 
 def test_position_noise_and_divergence():
-    quiet = config.from_dict({"sim": {"duration": 1.0},
+    quiet = spec.from_dict({"sim": {"duration": 1.0},
                               "disturbance": {"type": "band_limited_noise", "inject": "position",
                                               "relative_amplitude": 0.01}})
-    wild = config.from_dict({"sim": {"duration": 1.0},
+    wild = spec.from_dict({"sim": {"duration": 1.0},
                              "disturbance": {"type": "band_limited_noise", "inject": "position",
                                              "relative_amplitude": 0.01},
                              "controller": {"K": 1.0e7}})
@@ -76,12 +76,12 @@ def test_position_noise_and_divergence():
 
 
 def test_unsupported_laws_fall_back_and_numba_is_refused_for_them():
-    s = config.from_dict({"sim": {"duration": 0.1, "integrator": "solve_ivp"}})
+    s = spec.from_dict({"sim": {"duration": 0.1, "integrator": "solve_ivp"}})
     assert runner.run_scenario(s).result.status[0] == "ok"  # auto: numpy
     for bad in ({"sim": {"engine": "numba", "integrator": "solve_ivp"}},
                 {"sim": {"engine": "numba"},
                  "controller": {"type": "fuzzy_smc", "fuzzy": {"membership": "gaussian"}}}):
-        scenario = config.from_dict(bad)  # valid data; the engine is checked before a run
+        scenario = spec.from_dict(bad)  # valid data; the engine is checked before a run
         with pytest.raises(ConfigError, match="sim.engine: numba was asked for, but"):
             limits.check(scenario, "<test>")
         with pytest.raises(PumactlError, match="sim.engine: numba was asked for"):
@@ -89,7 +89,7 @@ def test_unsupported_laws_fall_back_and_numba_is_refused_for_them():
 
 
 def test_without_numba_auto_uses_the_numpy_loop(monkeypatch):
-    s = config.from_dict({"sim": {"duration": 0.2}})
+    s = spec.from_dict({"sim": {"duration": 0.2}})
     with_kernel = runner.run_scenario(s)
     monkeypatch.setattr(plant_compiled, "numba", None)  # what engine.select asks
     assert not kernel.available()
@@ -107,9 +107,9 @@ def test_python_loop_with_the_compiled_plant_step(controller):
     data = {"controller": controller, "sim": {"duration": 1.0, "substeps": 2},
             "plant": {"viscous": 0.5, "uncertainty": {"mode": "corner"}},
             "disturbance": {"type": "band_limited_noise"}}
-    auto = runner.run_scenario(config.from_dict(data)).result
+    auto = runner.run_scenario(spec.from_dict(data)).result
     data["sim"]["engine"] = "numpy"
-    pure = runner.run_scenario(config.from_dict(data)).result
+    pure = runner.run_scenario(spec.from_dict(data)).result
     assert_same(auto, pure)
     for name, values in pure.extras.items():
         np.testing.assert_allclose(auto.extras[name], values, rtol=0, atol=1e-9, err_msg=name)
@@ -131,7 +131,7 @@ FUZZY_VARIANTS = [
 def fuzzy_scenario(change, duration=1.5, **extra):
     controller = {"type": "fuzzy_smc", "lambda": [3, 6, 6], "KD": 30, "W": 30, "phi": 0.1,
                   "Gamma": 50, "theta_max": 200, **change}
-    return config.from_dict({"controller": controller, "sim": {"duration": duration},
+    return spec.from_dict({"controller": controller, "sim": {"duration": duration},
                              "plant": {"uncertainty": {"mode": "corner"}, "viscous": 0.5},
                              "disturbance": {"type": "band_limited_noise"}, **extra})
 
@@ -173,7 +173,7 @@ def test_lambda_tuning_of_the_fixed_laws_in_the_kernel(kind):
     data = {"controller": {"type": kind, "tuning": {"enabled": True, "rate": 100,
                                                      "lambda_min": [1, 2, 2]}},
             "sim": {"duration": 1.0}, "disturbance": {"type": "band_limited_noise"}}
-    a, b = both_engines([config.from_dict(data)])
+    a, b = both_engines([spec.from_dict(data)])
     assert_same(a, b)
     assert_same_extras(a, b)
     assert not np.allclose(b.extras["lambda"][-1, 0], b.extras["lambda"][0, 0])  # it moved

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pumactl import spec as config
+from pumactl import spec
 from pumactl.batch import runner
 from pumactl.sim.loop import simulate
 
@@ -13,10 +13,10 @@ from .conftest import CONFIGS
 
 
 def run(path=None, **sections):
-    data = config.read_yaml(CONFIGS / path) if path else {}
+    data = spec.read_yaml(CONFIGS / path) if path else {}
     for key, value in sections.items():
         data.setdefault(key, {}).update(value)
-    return runner.run_scenario(config.from_dict(data))
+    return runner.run_scenario(spec.from_dict(data))
 
 
 @pytest.mark.slow  # solve_ivp at rtol 1e-10
@@ -66,14 +66,14 @@ def test_same_seed_same_result_and_another_seed_differs():
     a = run("step_noise.yaml", sim={"duration": 1.0})
     b = run("step_noise.yaml", sim={"duration": 1.0})
     np.testing.assert_array_equal(a.result.q, b.result.q)
-    c = runner.run_scenario(config.from_dict({**config.read_yaml(CONFIGS / "step_noise.yaml"),
+    c = runner.run_scenario(spec.from_dict({**spec.read_yaml(CONFIGS / "step_noise.yaml"),
                                               "seed": 1, "sim": {"duration": 1.0}}))
     assert not np.array_equal(a.result.q, c.result.q)
 
 
 def test_batch_members_equal_single_runs():
     # Three copies of a run with per-member initial positions in one batch
-    setup = runner.build(config.from_dict({"sim": {"duration": 0.5}}))
+    setup = runner.build(spec.from_dict({"sim": {"duration": 0.5}}))
     q0 = np.array([[0.0, 0.0, 0.0], [0.2, -0.1, 0.3], [0.5, 0.5, -0.5]])
     from pumactl.sim.disturbances import Disturbance
     dist = Disturbance("none", np.zeros((1, 3, 3)), setup.disturbance.index, np.zeros((3, 3)))

@@ -8,7 +8,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from pumactl import spec as config
+from pumactl import spec
 from pumactl.analysis.metrics import compute, compute_reference
 from pumactl.batch import runner
 from pumactl.sim import kernel
@@ -37,9 +37,9 @@ def assert_metrics_close(streamed, reference, rtol=1e-12):
 def scenarios_with_every_case():
     """Varied members, a divergence, a sine (no step metrics), a joint that does not move."""
     out = variants(2.0)
-    wild = config.resolved_dict(out[0])
+    wild = spec.resolved_dict(out[0])
     wild["controller"]["K"] = 1.0e7
-    return [*out, config.from_dict(wild)]
+    return [*out, spec.from_dict(wild)]
 
 
 @pytest.mark.parametrize("change", [
@@ -48,7 +48,7 @@ def scenarios_with_every_case():
     {"metrics": {"transient": 5.0}},  # no sample after the transient: NaN chattering metrics
 ])
 def test_streamed_metrics_equal_the_numpy_reference(change):
-    scenarios = [config.from_dict({**config.resolved_dict(s), **change}) if change else s
+    scenarios = [spec.from_dict({**spec.resolved_dict(s), **change}) if change else s
                  for s in scenarios_with_every_case()]
     out = runner.run_batch(scenarios)
     assert "diverged" in out.result.status
@@ -58,9 +58,9 @@ def test_streamed_metrics_equal_the_numpy_reference(change):
 
 
 def test_a_sine_and_a_still_joint():
-    sine = config.from_dict({"trajectory": {"type": "sine", "amplitude": [0.3, 0.2, 0.1]},
+    sine = spec.from_dict({"trajectory": {"type": "sine", "amplitude": [0.3, 0.2, 0.1]},
                              "sim": {"duration": 1.0}})
-    still = config.from_dict({"trajectory": {"final": [1.0, 0.0, 1.0]}, "sim": {"duration": 1.0}})
+    still = spec.from_dict({"trajectory": {"final": [1.0, 0.0, 1.0]}, "sim": {"duration": 1.0}})
     for s in (sine, still):
         out = runner.run_scenario(s)
         assert_metrics_close(out.metrics, compute_reference(out.result, s.metrics,
@@ -71,7 +71,7 @@ def test_the_hf_torque_rms_is_todays_value():
     """The choice: the loop keeps the torque for t >= transient (the window the spectrum
     needs, HF_BLOCK runs at a time) and takes the same Hann spectrum as before; held to
     the reference over the whole recorded series, on the chattering classical SMC."""
-    s = config.from_dict({"controller": {"type": "smc"}, "sim": {"duration": 3.0},
+    s = spec.from_dict({"controller": {"type": "smc"}, "sim": {"duration": 3.0},
                           "disturbance": {"type": "band_limited_noise"}})
     out = runner.run_scenario(s)
     ref = compute_reference(out.result, s.metrics, out.setup.step).joints["hf_torque_rms"]
@@ -84,8 +84,8 @@ def test_every_path_gives_the_same_bits():
     records: one arithmetic. A member's bits do not depend on its batch either."""
     scenarios = scenarios_with_every_case()
     recorded = runner.run_batch(scenarios)
-    streamed_only = runner.run_batch(scenarios, record=False)
-    assert not streamed_only.result.recorded
+    streamed_only = runner.run_batch(scenarios, keep_series=False)
+    assert not streamed_only.result.has_series
     no_accumulators = type(recorded.result)(**{**recorded.result.__dict__, "measured": None})
     post_pass = compute(no_accumulators, scenarios[0].metrics, recorded.setup.step)
     for other in (streamed_only.metrics, post_pass):
@@ -93,7 +93,7 @@ def test_every_path_gives_the_same_bits():
         for name, values in recorded.metrics.joints.items():
             np.testing.assert_array_equal(other.joints[name], values, err_msg=name)
     for i in (0, 3, len(scenarios) - 1):
-        alone = runner.run_batch([scenarios[i]], record=False)
+        alone = runner.run_batch([scenarios[i]], keep_series=False)
         for name, values in recorded.metrics.joints.items():
             np.testing.assert_array_equal(alone.metrics.joints[name][0], values[i],
                                           err_msg=name)
@@ -103,13 +103,13 @@ def test_a_batch_without_series_allocates_no_per_sample_array():
     """1,000 runs x 10 s at 1 kHz: one (T, N, 3) float array is 229 MiB. The batch's
     whole peak of traced allocations (setup, noise, the torque windows of the HF
     metric, its spectra) stays under a fifth of that, and under the issue's 300 MiB."""
-    base = config.read_yaml(CONFIGS / "step_noise.yaml")
-    scenarios = [config.from_dict({**base, "seed": i}) for i in range(1000)]
-    runner.run_batch(scenarios[:2], record=False)  # load the kernel outside the trace
+    base = spec.read_yaml(CONFIGS / "step_noise.yaml")
+    scenarios = [spec.from_dict({**base, "seed": i}) for i in range(1000)]
+    runner.run_batch(scenarios[:2], keep_series=False)  # load the kernel outside the trace
     per_sample = 10001 * 1000 * 3 * 8
     tracemalloc.start()
     try:
-        out = runner.run_batch(scenarios, record=False)
+        out = runner.run_batch(scenarios, keep_series=False)
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()

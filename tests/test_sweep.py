@@ -66,7 +66,7 @@ def test_expansion_counts_values_and_ids(tmp_path):
     ("zip: {controller.K: [1, 2], controller.phi: [0.1]}", "same length"),
     ("monte_carlo: {samples: 0}", "monte_carlo.samples: must be at least 1"),
     ("bounds: {rmse: 1}", "unknown metric"),
-    ("keep_timeseries: some", "keep_timeseries"),
+    ("keep_series: some", "keep_series"),
 ])
 def test_bad_sweep_specs(tmp_path, text, fragment):
     with pytest.raises(ConfigError) as info:

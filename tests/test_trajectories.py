@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pumactl import spec as config
 from pumactl.sim import trajectories
+from pumactl.spec import from_dict
 
 
 def make(spec: dict) -> trajectories.Trajectory:
-    return trajectories.make(config.from_dict({"trajectory": spec}).trajectory)
+    return trajectories.make(from_dict({"trajectory": spec}).trajectory)
 
 
 @pytest.mark.parametrize("spec", [

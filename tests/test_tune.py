@@ -96,18 +96,6 @@ def test_the_front_keeps_only_non_dominated_distinct_points():
     assert obj.non_dominated(v).tolist() == [True, True, False, True, False, False, False]
 
 
-def test_paired_statistics():
-    a, b = np.array([1.0, 2.0, 3.0, np.nan]), np.array([2.0, 2.5, 5.0, 1.0])
-    p = obj.paired(a, b)
-    assert (p.n, p.wins) == (3, 3)
-    d = np.array([-1.0, -0.5, -2.0])
-    assert p.difference == pytest.approx(d.mean())
-    assert p.standard_error == pytest.approx(d.std(ddof=1) / math.sqrt(3))
-    assert p.verdict == "better, by more than two standard errors"
-    same = obj.paired(np.array([1.0, 2.0, 3.0]) * (1 - 1e-15), np.array([1.0, 2.0, 3.0]))
-    assert same.wins == 3 and same.verdict.startswith("the same")
-
-
 # --- the space -------------------------------------------------------------------------
 def test_the_unit_box_maps_to_the_bounds_linear_and_log():
     space = search.Space(("a", "b"), (
@@ -222,7 +210,8 @@ def test_the_outputs_and_best_yaml_runs_as_it_is(tmp_path):
     assert best["plant"]["uncertainty"]["mode"] == "nominal"  # the base's plant, not a draw
     # the held-out pairs are the per-sample scores in held_out.csv
     held = np.genfromtxt(folder / "held_out.csv", delimiter=",", names=True)
-    pr = out.held_out.pairs["objective"]
+    pr = out.held_out.objective
+    assert [r.quantity for r in out.held_out.rows][:1] == ["objective"]
     assert pr.difference == pytest.approx(np.mean(held["tuned_objective"]
                                                   - held["baseline_objective"]))
 

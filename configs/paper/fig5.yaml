@@ -12,4 +12,4 @@ grid:
     - {type: boundary_layer, tuning: {enabled: true}}
     - {type: pd_gravity}
     - {type: computed_torque}
-keep_timeseries: all
+keep_series: all

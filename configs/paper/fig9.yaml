@@ -7,4 +7,4 @@ grid:
     - {type: smc}
     - {type: boundary_layer}
     - {type: fuzzy_smc}
-keep_timeseries: all
+keep_series: all

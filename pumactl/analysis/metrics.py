@@ -79,7 +79,7 @@ def compute(result: SimResult, spec: MetricsSpec,
     """
     if result.measured is None and not compiled_available():
         return compute_reference(result, spec, step)
-    mp = streaming.plan(result.t, spec, step, result.batch_size)
+    mp = streaming.metric_setup(result.t, spec, step, result.batch_size)
     if result.measured is not None:
         acc, hf = result.measured
     else:

@@ -1,4 +1,4 @@
-"""Scoring candidates: metric terms per sample, risk measures, constraints, fronts, pairs.
+"""Scoring candidates: metric terms per sample, risk measures, constraints, fronts, the best.
 
 Everything here is a pure function of run records (the metric dicts a simulation
 returns), so a search's scores are a function of its samples alone. Used by
@@ -16,14 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pumactl.analysis.compare import Comparison, paired
 from pumactl.analysis.metrics import flatten
 
 # What the optimiser sees for an infeasible candidate: above any feasible score, and
 # ordered by how far it is from feasible (a ranking optimiser then walks back in).
 PENALTY = 1e30
-# A paired difference this small relative to the means is floating-point rounding, not
-# a difference between controllers, however small its standard error.
-ROUNDING = 1e-9
 
 
 def flat_metrics(record: dict) -> dict[str, float]:
@@ -159,53 +157,6 @@ def non_dominated(values: np.ndarray) -> np.ndarray:
     return mask
 
 
-@dataclass(frozen=True)
-class Paired:
-    """Paired comparison of two controllers on the same samples (``a - b``).
-
-    Attributes
-    ----------
-    mean_a, mean_b : the means of each
-    difference : mean of ``a - b`` over the pairs (negative: ``a`` is better)
-    standard_error : of that mean, ``std(a - b, ddof=1) / sqrt(n)``
-    wins : pairs where ``a < b``
-    n : pairs with both values finite
-    """
-
-    mean_a: float
-    mean_b: float
-    difference: float
-    standard_error: float
-    wins: int
-    n: int
-
-    @property
-    def verdict(self) -> str:
-        if self.n < 2:
-            return "too few pairs to tell"
-        if abs(self.difference) <= ROUNDING * max(abs(self.mean_a), abs(self.mean_b)):
-            # the same gains reached through the search's unit box differ in the last bits
-            return "the same (the difference is at rounding level)"
-        if self.difference < -2 * self.standard_error:
-            return "better, by more than two standard errors"
-        if self.difference > 2 * self.standard_error:
-            return "worse, by more than two standard errors"
-        return "not distinguishable (within two standard errors)"
-
-
-def paired(a: np.ndarray, b: np.ndarray) -> Paired:
-    """Pairs of per-sample scores ``a``, ``b`` (S,); pairs with a NaN are left out."""
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    keep = np.isfinite(a) & np.isfinite(b)
-    a, b = a[keep], b[keep]
-    n = len(a)
-    if n == 0:
-        return Paired(math.nan, math.nan, math.nan, math.nan, 0, 0)
-    d = a - b
-    se = float(d.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan
-    return Paired(float(a.mean()), float(b.mean()), float(d.mean()), se, int((d < 0).sum()), n)
-
-
 def per_run(records: list[dict], metric: Callable[[dict[str, float]], float]) -> np.ndarray:
     """``metric`` of each record's flat metrics (S,); NaN for a diverged run."""
     return np.array([math.nan if r["status"] == "diverged" else metric(flat_metrics(r))
@@ -221,3 +172,92 @@ def per_sample(records: list[dict], terms: dict[str, float] | list[str],
     if isinstance(terms, dict):
         return x @ np.array([terms[n] for n in names], dtype=float)
     return x
+
+
+def best_of(points: list[tuple[np.ndarray, Score]], multi: bool
+            ) -> tuple[np.ndarray | None, Score | None]:
+    """The best of a search's evaluations ``(candidate, score)``, or ``(None, None)``.
+
+    One objective: the feasible evaluation with the smallest objective (the first, on
+    a tie). Several: the point of the front nearest the ideal point, each objective
+    scaled to [0, 1] over the front (a compromise; the front lists the rest).
+    """
+    feasible = [(u, s) for u, s in points if s.feasible]
+    if not feasible:
+        return None, None
+    if not multi:
+        k = int(np.argmin([s.objectives[0] for _, s in feasible]))
+        return feasible[k]
+    values = np.array([s.objectives for _, s in feasible])
+    front = np.flatnonzero(non_dominated(values))
+    v = values[front]
+    span = np.where(v.max(0) > v.min(0), v.max(0) - v.min(0), 1.0)
+    k = front[int(np.argmin(np.linalg.norm((v - v.min(0)) / span, axis=1)))]
+    return feasible[k]
+
+
+@dataclass(frozen=True)
+class HeldOutRow:
+    """One compared quantity of a held-out check: its name, whether it is an objective
+    (the search's score) or a metric term or constraint, and the paired comparison
+    tuned - baseline over the held-out draws."""
+
+    quantity: str
+    objective: bool
+    comparison: Comparison
+
+
+@dataclass(frozen=True)
+class HeldOut:
+    """A held-out check: the tuned and the baseline gains on the same fresh draws.
+
+    Attributes
+    ----------
+    tuned, baseline : ndarray, shape (H,) or (H, m)
+        Each draw's objective (or m objectives); NaN where the run diverged.
+    tuned_score, baseline_score : Score
+        Aggregated as the search aggregates.
+    rows : tuple of HeldOutRow
+        The objective (or each objective), then each term, then each constraint metric.
+    """
+
+    tuned: np.ndarray
+    baseline: np.ndarray
+    tuned_score: Score
+    baseline_score: Score
+    rows: tuple[HeldOutRow, ...]
+
+    @property
+    def objective(self) -> Comparison:
+        """The first objective's comparison."""
+        return next(r.comparison for r in self.rows if r.objective)
+
+
+def held_out(tuned: list[dict], baseline: list[dict], terms: dict[str, float] | list[str],
+             how: str | dict, joints: str, constraints: dict[str, float]) -> HeldOut:
+    """Compare the tuned and the baseline run records of the same H draws, pair by pair.
+
+    ``terms``, ``how``, ``joints`` and ``constraints`` are the search's objective (see
+    :func:`score`); a constraint metric is compared as its bound reads it, the largest
+    ``|value|`` over the joints.
+    """
+    multi = not isinstance(terms, dict)
+    a, b = per_sample(tuned, terms, joints), per_sample(baseline, terms, joints)
+    names = list(terms)
+    rows = []
+    if multi:
+        rows += [HeldOutRow(f"objective {n}", True, paired(a[:, k], b[:, k]))
+                 for k, n in enumerate(names)]
+    else:
+        rows.append(HeldOutRow("objective", True, paired(a, b)))
+        for n in names:
+            rows.append(HeldOutRow(n, False, paired(
+                per_run(tuned, lambda f, n=n: term(f, n, joints)),
+                per_run(baseline, lambda f, n=n: term(f, n, joints)))))
+    for n in constraints:
+        if n not in names:
+            rows.append(HeldOutRow(n, False, paired(
+                per_run(tuned, lambda f, n=n: largest_magnitude(f, n)),
+                per_run(baseline, lambda f, n=n: largest_magnitude(f, n)))))
+    return HeldOut(a, b, score(tuned, terms, how, joints, constraints),
+                   score(baseline, terms, how, joints, constraints), tuple(rows))

@@ -6,9 +6,11 @@ Exit codes: 0 success; 2 bad input (one line on stderr, nothing written);
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import time
+import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -17,11 +19,8 @@ from typing import Annotated
 import typer
 
 import pumactl
-from pumactl.spec.errors import PumactlError
-
-EXIT_BAD_INPUT = 2
-EXIT_DIVERGED = 3   # run: the simulation diverged; sweep: a run diverged or broke a bound
-EXIT_INTERRUPTED = 130
+from pumactl.spec.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, PumactlError, reason
+from pumactl.spec.errors import EXIT_FAILED as EXIT_DIVERGED  # run: diverged; sweep: a bound
 
 app = typer.Typer(
     name="pumactl",
@@ -37,29 +36,7 @@ def _fail(message: str, code: int = EXIT_BAD_INPUT) -> typer.Exit:
     return typer.Exit(code)
 
 
-def _problem(err: Exception, where: Path | None = None) -> str:
-    """One line for a user-fixable error: our own, or the OS refusing a file (a full
-    disk, a read-only folder, a path that vanished), named by the file, else by the
-    command's output folder ``where``."""
-    if isinstance(err, OSError):
-        name = err.filename or where or "the output folder"
-        return f"{name}: {err.strerror or err}"
-    return str(err)
-
-
-def _output_folder(out: Path | None, kind: str, name: str = "") -> Path:
-    """``--out``, or results/<kind>/<UTC time>[-name]; refuse a folder with content.
-
-    Raises
-    ------
-    PumactlError
-        If the folder exists and is not empty (nothing is overwritten or deleted).
-    """
-    from pumactl.io import files
-
-    if out is not None:
-        return files.claim_folder(out)
-    return files.default_folder(Path("results"), kind, name)
+_problem = reason
 
 
 def _config_path(config: Path) -> Path:
@@ -137,16 +114,16 @@ def run(
 ) -> None:
     """Simulate a scenario and write a run folder with metrics, time series and figures."""
     started = time.perf_counter()
-    from pumactl import spec as config_mod
     from pumactl.app import report
     from pumactl.batch import limits, runner
     from pumactl.io import files
     from pumactl.io import runs as io
+    from pumactl.spec import load
 
     outcome = None
     try:
         config = _config_path(config)
-        scenario = config_mod.load(config, set_ or [])
+        scenario = load(config, set_ or [])
         limits.check(scenario, str(config))
         root = out if out is not None else Path(scenario.output.dir)
         files.prepare_root(root)
@@ -155,12 +132,12 @@ def run(
         folder = io.write_run(outcome, root, command=io.command_line(),
                               wall_time=lambda: time.perf_counter() - started,
                               plots=scenario.output.plots and not no_plots,
-                              timeseries=scenario.output.timeseries)
+                              keep_series=scenario.output.series)
     except (PumactlError, OSError) as err:
         # the folder could not be written; if the run had diverged, say that too (exit 3)
-        if outcome is not None and outcome.result.status[0] == "diverged":
-            raise _fail(f"{_problem(err)}; and the run had {report.status_line(outcome)[8:]}",
-                        EXIT_DIVERGED) from None
+        diverged = report.divergence(outcome) if outcome is not None else None
+        if diverged:
+            raise _fail(f"{_problem(err)}; and the run had {diverged}", EXIT_DIVERGED) from None
         raise _fail(_problem(err)) from None
     except KeyboardInterrupt:
         typer.echo("interrupted: nothing was written (a run folder appears only when "
@@ -292,9 +269,10 @@ def tune(
     typer.echo("best: " + ", ".join(f"{k} = {show_value(v)}" for k, v in outcome.best.items()))
     held = outcome.held_out
     if held is not None:
-        for name, pr in held.pairs.items():
-            if name.startswith("objective"):
-                typer.echo(f"held out ({pr.n} samples), {name}: tuned {pr.mean_a:.4g}, "
+        for row in held.rows:
+            if row.objective:
+                pr = row.comparison
+                typer.echo(f"held out ({pr.n} samples), {row.quantity}: tuned {pr.mean_a:.4g}, "
                            f"{plan.spec.held_out.baseline_label} {pr.mean_b:.4g}, difference "
                            f"{pr.difference:.3g} ± {pr.standard_error:.2g}, {pr.wins} wins of "
                            f"{pr.n}")
@@ -326,7 +304,9 @@ def reproduce(
         if tuned is not None:
             tuned = _config_path(tuned)
             rep.tuned_sweep(tuned)  # a bad --tuned fails here, before any folder or run
-        folder = _output_folder(out, "reproduce")
+        from pumactl.io import jobs
+
+        folder = jobs.output_folder(out, "reproduce")
         folder.mkdir(parents=True, exist_ok=True)
         experiments = rep.run_all(folder, quick=quick, executor=executor, workers=workers,
                                   tuned=tuned, progress=lambda text: typer.echo(text, err=True))
@@ -337,174 +317,6 @@ def reproduce(
         typer.echo("interrupted", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
     typer.echo(f"report: {report}")
-
-
-DEFAULT_FPGA_CONFIG = "fpga.yaml"  # a shipped config (pumactl.spec.shipped)
-
-
-def _fpga_config(config: Path | None) -> Path:
-    from pumactl.spec import shipped
-
-    return shipped.path(DEFAULT_FPGA_CONFIG) if config is None else _config_path(config)
-
-
-@app.command("export-vhdl")
-def export_vhdl(
-    config: Annotated[Path | None, typer.Argument(
-        help="Scenario YAML with the controller and its hdl section (default: "
-        "configs/fpga.yaml).", show_default=False, metavar="[CONFIG]")] = None,
-    out: Annotated[Path | None, typer.Option(
-        "--out", help="Export folder (default: results/fpga/<name>-<time>).")] = None,
-    set_: SetOpt = None,
-    vectors: Annotated[int, typer.Option("--vectors", min=1, max=1_000_000,
-                                         help="Test vectors for the testbench.")] = 2000,
-    no_check: Annotated[bool, typer.Option("--no-check",
-                                           help="Do not run the testbench in GHDL.")] = False,
-    no_synth: Annotated[bool, typer.Option("--no-synth",
-                                           help="Skip the Yosys synthesis report.")] = False,
-) -> None:
-    """Export the controller as VHDL and Verilog with a self-checking testbench."""
-    from pumactl import spec as config_mod
-
-    path = _fpga_config(config)
-    try:
-        scenario = config_mod.load(path, set_ or [])
-        from hdl_gen.export import export
-
-        folder = _output_folder(out, "fpga", scenario.name)
-        folder.parent.mkdir(parents=True, exist_ok=True)
-        manifest = export(scenario, folder, source=str(path), n_vectors=vectors,
-                          check=not no_check, progress=lambda t: typer.echo(t, err=True))
-    except (PumactlError, OSError) as err:
-        raise _fail(_problem(err)) from None
-    try:
-        _report(folder, not no_synth)
-    except (PumactlError, OSError) as err:
-        raise _fail(f"the export in {folder} is complete, but its report is not: "
-                    f"{_problem(err)}") from None
-    typer.echo((folder / "operators.md").read_text())
-    g = manifest["checks"].get("ghdl")
-    if g and g.get("ran"):
-        verdict = "bit-exact" if g["passed"] else f"{g['mismatches']} MISMATCHES"
-        typer.echo(f"GHDL: {g['vectors']} vectors, {verdict} with the integer model")
-    elif g:
-        typer.echo(f"not checked in GHDL: {g['reason']}")
-    typer.echo(f"export folder: {folder}")
-    if g and g.get("ran") and not g["passed"]:
-        raise typer.Exit(EXIT_DIVERGED)
-
-
-def _report(folder: Path, run_synthesis: bool) -> None:
-    from hdl_gen import report as hdl_report
-
-    rep = hdl_report.build(folder, run_synthesis=run_synthesis,
-                           progress=lambda t: typer.echo(t, err=True))
-    table = hdl_report.terminal_table(rep)
-    if not table.startswith(hdl_report.fit_line(rep)):
-        typer.echo(hdl_report.fit_line(rep))  # the first line says whether it fits
-    typer.echo(table)
-    typer.echo(f"report: {folder / 'report.md'}")
-
-
-@app.command("hdl-report")
-def hdl_report_cmd(
-    folder: Annotated[Path, typer.Argument(help="An export-vhdl folder.", show_default=False,
-                                           metavar="DIR")],
-    no_synth: Annotated[bool, typer.Option("--no-synth", help="Skip Yosys.")] = False,
-) -> None:
-    """(Re)build report.json and report.md of an existing export folder."""
-    if not (folder / "manifest.json").is_file():
-        raise _fail(f"{folder}: not an export folder (no manifest.json)")
-    try:
-        _report(folder, not no_synth)
-    except (PumactlError, OSError) as err:
-        raise _fail(_problem(err)) from None
-
-
-@app.command("hdl-explore")
-def hdl_explore(
-    config: Annotated[Path | None, typer.Argument(
-        help="Scenario YAML (default: configs/fpga.yaml).", show_default=False,
-        metavar="[CONFIG]")] = None,
-    out: Annotated[Path | None, typer.Option(
-        "--out", help="Output folder (default: results/explore/<time>).")] = None,
-    quick: Annotated[bool, typer.Option(
-        "--quick", help="Two designs and 2 s runs: a smoke test.")] = False,
-    budget: Annotated[float, typer.Option(
-        "--budget", min=0.0, max=1.0,
-        help="Error budget: tracking RMS within this fraction of float.")] = 0.05,
-    workers: Annotated[int, typer.Option("--workers", min=1, help="Worker processes.")] = 2,
-) -> None:
-    """Explore word length, architecture, pipelining and gains: accuracy against area and speed."""
-    from pumactl import spec as config_mod
-
-    path = _fpga_config(config)
-    folder = out  # named in an OS error before the folder is chosen
-    try:
-        folder = _output_folder(out, "explore")
-        from hdl_gen.fixed import from_scenario
-
-        # bad input before any folder exists: the FPGA datapath must be derivable
-        from_scenario(config_mod.load(path), str(path))
-        from hdl_gen import explore
-
-        result = explore.run(str(path), folder, quick=quick, budget=budget, workers=workers,
-                             progress=lambda t: typer.echo(t, err=True))
-    except (PumactlError, OSError) as err:
-        raise _fail(_problem(err, folder)) from None
-    except KeyboardInterrupt:
-        typer.echo("interrupted", err=True)
-        raise typer.Exit(EXIT_INTERRUPTED) from None
-    typer.echo((folder / "explore.md").read_text())
-    typer.echo(f"explore folder: {folder}")
-    if not any(result["recommendation"].values()):
-        raise typer.Exit(EXIT_DIVERGED)
-
-
-@app.command("hdl-ranges")
-def hdl_ranges(
-    config: Annotated[Path | None, typer.Argument(
-        help="FPGA scenario (default: configs/fpga.yaml).", show_default=False,
-        metavar="[CONFIG]")] = None,
-    sweep: Annotated[Path | None, typer.Option(
-        "--sweep", help="Monte Carlo sweep applied to CONFIG (its base is replaced by "
-        "CONFIG; default: configs/sweeps/hdl_ranges.yaml).")] = None,
-    margin: Annotated[float, typer.Option(
-        "--margin", min=1.0, max=100.0, help="Proposed range = margin x largest seen.")] = 1.25,
-    samples: Annotated[int | None, typer.Option(
-        "--samples", min=1, help="Cap the sweep's Monte Carlo samples.")] = None,
-    out: Annotated[Path | None, typer.Option(
-        "--out", help="Output folder (default: results/hdl-ranges/<time>).")] = None,
-) -> None:
-    """Propose hdl.ranges from the closed loop over a Monte Carlo sweep, with the word
-    lengths they imply and the saturations they would have had."""
-    from pumactl import spec as config_mod
-    from pumactl.spec import shipped
-
-    path = _fpga_config(config)
-    sweep_path = shipped.path("sweeps/hdl_ranges.yaml") if sweep is None else \
-        _config_path(sweep)
-    folder = out
-    try:
-        from hdl_gen.fixed import from_scenario
-
-        from_scenario(config_mod.load(path), str(path))  # bad input before any folder
-        from pumactl.batch import plan
-
-        plan.load(sweep_path, base=path, max_samples=1)
-        folder = _output_folder(out, "hdl-ranges")
-        from hdl_gen import ranges
-
-        ranges.run(path, sweep_path, folder, margin=margin, max_samples=samples,
-                   progress=lambda t: typer.echo(t, err=True))
-    except (PumactlError, OSError) as err:
-        raise _fail(_problem(err, folder)) from None
-    except KeyboardInterrupt:
-        typer.echo("interrupted", err=True)
-        raise typer.Exit(EXIT_INTERRUPTED) from None
-    typer.echo((folder / "ranges.md").read_text())
-    typer.echo((folder / "ranges.yaml").read_text())
-    typer.echo(f"hdl-ranges folder: {folder}")
 
 
 @app.command()
@@ -545,11 +357,11 @@ def configs_copy(
                                          metavar="DIR")],
 ) -> None:
     """Copy every shipped config into DIR, keeping the folders (sweeps find their bases)."""
-    from pumactl.io import files
+    from pumactl.io import files, jobs
     from pumactl.spec import shipped
 
     try:
-        files.claim_folder(dest, hint="choose a new folder")
+        jobs.claim(dest, hint="choose a new folder")
         copied = files.copy_files(shipped.root(), shipped.names(), dest)
     except (PumactlError, OSError) as err:
         raise _fail(_problem(err)) from None
@@ -597,6 +409,65 @@ class _progress:
             self.bar.__exit__(*exc)
 
 
+class _PluginCommands:
+    """What a plugin's ``commands(app)`` is given: ``command(name)`` as on a Typer app,
+    each command wrapped in the core's conventions (a ``PumactlError`` or an OS error
+    is the one line with exit 2; Ctrl-C is exit 130)."""
+
+    def __init__(self, target: typer.Typer) -> None:
+        self.target = target
+
+    def command(self, name: str, **kwargs):
+        def decorate(fn):
+            @functools.wraps(fn)
+            def wrapped(*args, **kw):
+                try:
+                    return fn(*args, **kw)
+                except (PumactlError, OSError) as err:
+                    raise _fail(reason(err)) from None
+                except KeyboardInterrupt:
+                    typer.echo("interrupted", err=True)
+                    raise typer.Exit(EXIT_INTERRUPTED) from None
+            return self.target.command(name, **kwargs)(wrapped)
+        return decorate
+
+
+def _add_plugin_commands() -> None:
+    """Each plugin's commands (the FPGA side's export-vhdl, hdl-report, hdl-explore and
+    hdl-ranges), found through the registry: this package imports none of them."""
+    from pumactl.spec import registry
+
+    for plugin in registry.plugins():
+        if plugin.commands is not None:
+            plugin.commands(_PluginCommands(app))
+
+
+_add_plugin_commands()
+
+
+def _missing_command_hint(message: str) -> str:
+    """A missing command, when a plugin did not load: say which and why, in the same line."""
+    from pumactl.spec import registry
+
+    failed = registry.failures() if "No such command" in message else []
+    if not failed:
+        return ""
+    return (f"; {'; '.join(failed)}, so its commands are missing (reinstall pumactl: "
+            "pip install pumactl)")
+
+
+_show_warning = warnings.showwarning
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """pumactl's own warnings (a deprecated key, a plugin that did not load) as one
+    ``warning:`` line on stderr; any other warning as Python shows it."""
+    if category.__module__.startswith("pumactl."):
+        typer.echo(f"warning: {message}", err=True)
+    else:
+        _show_warning(message, category, filename, lineno, file, line)
+
+
 def _terminate_as_interrupt(signum, frame) -> None:
     """SIGTERM (a scheduler, ``kill``) is handled as Ctrl-C: what is finished is kept."""
     raise KeyboardInterrupt
@@ -607,6 +478,7 @@ def main() -> None:
     import signal
 
     signal.signal(signal.SIGTERM, _terminate_as_interrupt)
+    warnings.showwarning = _one_line_warning
     try:
         # not standalone: a usage error comes back to us, to print as the one line
         # every other bad input gets (Typer would draw a box over several lines)
@@ -617,6 +489,8 @@ def main() -> None:
     except typer.exceptions.TyperException as err:
         message = err.format_message() if hasattr(err, "format_message") else str(err)
         command = f" {err.ctx.command_path}" if getattr(err, "ctx", None) else ""
-        typer.echo(f"error:{command}: {' '.join(message.split())} (see --help)", err=True)
+        typer.echo(f"error:{command}: {' '.join(message.split())} (see --help)"
+                   f"{_missing_command_hint(message)}", err=True)
         sys.exit(getattr(err, "exit_code", EXIT_BAD_INPUT))
+
     sys.exit(code if isinstance(code, int) else 0)

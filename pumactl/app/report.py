@@ -23,10 +23,15 @@ def metrics_table(metrics: dict) -> str:
     return "\n".join(lines)
 
 
-def status_line(outcome: RunOutcome, run: int = 0) -> str:
+def divergence(outcome: RunOutcome, run: int = 0) -> str | None:
+    """Where and when run ``run`` diverged, in words; None if it did not."""
     r = outcome.result
-    if r.status[run] == "diverged":
-        return (f"status: diverged at t = {r.diverged_time[run]:.4g} s on joint "
-                f"{r.diverged_joint[run]} (|q| > {outcome.setup.settings.max_abs_q:g} rad, "
-                f"|qd| > {outcome.setup.settings.max_abs_qd:g} rad/s, or not finite)")
-    return "status: ok"
+    if r.status[run] != "diverged":
+        return None
+    return (f"diverged at t = {r.diverged_time[run]:.4g} s on joint "
+            f"{r.diverged_joint[run]} (|q| > {outcome.setup.settings.max_abs_q:g} rad, "
+            f"|qd| > {outcome.setup.settings.max_abs_qd:g} rad/s, or not finite)")
+
+
+def status_line(outcome: RunOutcome, run: int = 0) -> str:
+    return f"status: {divergence(outcome, run) or 'ok'}"

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from pumactl.analysis.compare import Comparison, Verdict, paired
 from pumactl.app import sweep, tune
 from pumactl.batch.aggregate import flatten
 from pumactl.io.files import save_figure, write_text
@@ -243,11 +244,36 @@ def per_controller(exp: Experiment, out: Path, csv_name: str,
     return lines
 
 
-def _claim(exp: Experiment) -> list[str]:
-    """Does the adaptive fuzzy SMC reject the disturbance better than boundary-layer SMC?
+@dataclass(frozen=True)
+class Claim:
+    """The paper's claim that a variant rejects the disturbance better than boundary-layer
+    SMC, tested on one variant: steady-state RMS error (norm over the joints) paired per
+    noise seed, and the mean torque total variation (N m/s) of each."""
 
-    Runs of the same Monte Carlo sample share the noise seed, so the comparison
-    is paired: the difference per seed, its mean and standard error.
+    variant: str
+    error: Comparison       # variant - boundary layer, rad
+    tv_variant: float
+    tv_boundary_layer: float
+
+    @property
+    def verdict(self) -> str:
+        """The claim's status in words: holds, does not hold, or is not confirmed."""
+        v = self.error.verdict
+        if v is Verdict.BETTER:
+            return "holds: the improvement is larger than two standard errors"
+        if v is Verdict.WORSE:
+            return "does not hold: this variant is worse, by more than two standard errors"
+        if v is Verdict.SAME:
+            return "is not confirmed: the two give the same error, up to rounding"
+        return "is not confirmed: the difference is within two standard errors of zero"
+
+
+def claims(exp: Experiment) -> list[Claim]:
+    """Does each adaptive fuzzy SMC variant reject the disturbance better than
+    boundary-layer SMC?
+
+    Runs of the same Monte Carlo draw share the noise seed, so the comparison is
+    paired (:func:`pumactl.analysis.compare.paired`).
     """
     groups = _groups(exp)
     base = {r["sample"]: r for r in groups.get("boundary_layer", [])}
@@ -260,34 +286,33 @@ def _claim(exp: Experiment) -> list[str]:
     def tv(rec: dict) -> float:
         return float(sum(flatten(rec)[f"tv_rate_{j}"] for j in (1, 2, 3)))
 
-    lines = []
+    out = []
     for name, recs in groups.items():
         if name == "boundary_layer":
             continue
-        pairs = [(ss_norm(r), ss_norm(base[r["sample"]])) for r in recs if r["sample"] in base]
-        if len(pairs) < 2:
+        recs = [r for r in recs if r["sample"] in base]
+        if len(recs) < 2:
             continue
-        ours, ref = np.array(pairs).T
-        diff = ours - ref
-        se = diff.std(ddof=1) / np.sqrt(len(diff))
-        wins = int((diff < 0).sum())
-        if diff.mean() < -2 * se:
-            verdict = "holds: the improvement is larger than two standard errors"
-        elif diff.mean() > 2 * se:
-            verdict = "does not hold: this variant is worse, by more than two standard errors"
-        else:
-            verdict = ("is not confirmed: the difference is within two standard errors "
-                       "of zero")
-        tv_ours = np.mean([tv(r) for r in recs])
-        tv_ref = np.mean([tv(r) for r in base.values()])
+        error = paired(np.array([ss_norm(r) for r in recs]),
+                       np.array([ss_norm(base[r["sample"]]) for r in recs]))
+        out.append(Claim(name, error, float(np.mean([tv(r) for r in recs])),
+                         float(np.mean([tv(r) for r in base.values()]))))
+    return out
+
+
+def claim_lines(found: list[Claim]) -> list[str]:
+    """The claims as the report's bullet points, every number from the comparison."""
+    lines = []
+    for c in found:
+        e = c.error
         lines.append(
-            f"- **{name}** against boundary-layer SMC, paired over {len(diff)} noise seeds: "
+            f"- **{c.variant}** against boundary-layer SMC, paired over {e.n} noise seeds: "
             f"steady-state RMS error (norm over the joints, last 10 % of the run) "
-            f"{_fmt(ours.mean())} against {_fmt(ref.mean())} rad; difference "
-            f"{_fmt(diff.mean(), 2)} ± {_fmt(se, 2)} rad (mean ± standard error), better on "
-            f"{wins} of {len(diff)} seeds. Torque total variation {_fmt(tv_ours)} against "
-            f"{_fmt(tv_ref)} N m/s. The paper's claim (better disturbance rejection) "
-            f"{verdict}.")
+            f"{_fmt(e.mean_a)} against {_fmt(e.mean_b)} rad; difference "
+            f"{_fmt(e.difference, 2)} ± {_fmt(e.standard_error, 2)} rad (mean ± standard "
+            f"error), better on {e.wins} of {e.n} seeds. Torque total variation "
+            f"{_fmt(c.tv_variant)} against {_fmt(c.tv_boundary_layer)} N m/s. The paper's "
+            f"claim (better disturbance rejection) {c.verdict}.")
     return lines
 
 
@@ -312,12 +337,9 @@ def claims_table(exp: dict[str, Experiment]) -> list[str]:
         rows.append(f"| with the disturbance, SMC shows slight oscillations | boundary-layer "
                     f"SMC, last-10 % RMS error (norm over joints) {_fmt(np.mean(bl))} rad | "
                     "Fig. 7; noise read as sd = 0.4 x 37.2 N m on the torque (docs/model.md) |")
-    verdicts = _claim(exp["fig7"])
-    for line in verdicts:
-        name = line.split("**")[1]
-        verdict = line.split("The paper's claim (better disturbance rejection) ")[-1].rstrip(".")
-        rows.append(f"| the adaptive fuzzy SMC rejects the disturbance better | {name}: "
-                    f"{verdict} | paired over the noise seeds; details below Fig. 7 |")
+    for c in claims(exp["fig7"]):
+        rows.append(f"| the adaptive fuzzy SMC rejects the disturbance better | {c.variant}: "
+                    f"{c.verdict} | paired over the noise seeds; details below Fig. 7 |")
     return rows
 
 
@@ -463,7 +485,7 @@ def write_report(experiments: list[Experiment], out: Path, *, quick: bool) -> Pa
         "",
         *per_controller(exp["fig7"], out, "fig7.csv", noisy),
         "",
-        *_claim(exp["fig7"]),
+        *claim_lines(claims(exp["fig7"])),
         "",
         images(fig7),
         "",

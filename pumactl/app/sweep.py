@@ -15,7 +15,7 @@ import yaml
 from pumactl.batch import aggregate
 from pumactl.batch.execute import execute
 from pumactl.batch.plan import Run, SweepPlan, load
-from pumactl.io import files
+from pumactl.io import jobs
 from pumactl.io.store import RunStore, write_sweep_tables
 from pumactl.spec import PumactlError, config_hash
 from pumactl.spec.schema import to_plain
@@ -32,12 +32,14 @@ class SweepOutcome:
     figures: list[Path]
 
 
+RESOLVED = "sweep.resolved.yaml"
+KIND = jobs.Kind(name="sweep", results="sweeps", work="sweep", resolved=RESOLVED,
+                 changed="its spec, base scenario or runs", made=("runs", "timeseries"))
+
+
 def default_folder(root: Path, plan: SweepPlan) -> Path:
     """``root/sweeps/<UTC time>-<safe name>``, never an existing folder."""
-    return files.default_folder(root, "sweeps", plan.spec.name)
-
-
-RESOLVED = "sweep.resolved.yaml"
+    return KIND.default_folder(root, plan.spec.name)
 
 
 def plan_hash(plan: SweepPlan) -> str:
@@ -46,12 +48,13 @@ def plan_hash(plan: SweepPlan) -> str:
     return config_hash({"spec": to_plain(plan.spec), "runs": [r.run_id for r in plan.runs]})
 
 
-def prepare(plan: SweepPlan, folder: Path, *, resume: bool) -> tuple[RunStore, list[Run]]:
+def prepare(plan: SweepPlan, folder: Path, *, resume: bool
+            ) -> tuple[jobs.Job, RunStore, list[Run]]:
     """Create (or reopen, with ``resume``) the sweep folder; return the runs still to do.
 
     ``resume`` trusts nothing: the folder must hold a sweep of this very plan (the
-    hash on the first line of ``sweep.resolved.yaml``), and a run counts as done only
-    if its record is whole (:meth:`RunStore.finished`).
+    plan stamp of ``sweep.resolved.yaml``, :mod:`pumactl.io.jobs`), and a run counts
+    as done only if its record is whole (:meth:`RunStore.finished`).
 
     Raises
     ------
@@ -59,21 +62,16 @@ def prepare(plan: SweepPlan, folder: Path, *, resume: bool) -> tuple[RunStore, l
         A folder with content without ``resume``; with it, a missing, foreign or
         different sweep folder.
     """
+    job = jobs.open_job(folder, KIND, plan_hash(plan),
+                        yaml.safe_dump(to_plain(plan.spec), sort_keys=False), resume=resume)
     store = RunStore(folder)
-    digest = plan_hash(plan)
-    if not resume:
-        files.claim_folder(folder, hint="use --resume to continue that sweep, or another --out")
-    else:
-        _check_resumable(folder, digest)
     try:
         store.create()
-        if not resume:
-            files.write_plan(folder / RESOLVED, digest,
-                             yaml.safe_dump(to_plain(plan.spec), sort_keys=False))
     except OSError as err:
+        job.abandon()
         raise PumactlError(f"{folder}: cannot create the sweep folder: {err.strerror}") from None
-    done = store.finished({r.run_id: plan.keeps_timeseries(r) for r in plan.runs})
-    return store, [r for r in plan.runs if r.run_id not in done]
+    done = store.finished({r.run_id: plan.keeps_series(r) for r in plan.runs})
+    return job, store, [r for r in plan.runs if r.run_id not in done]
 
 
 def check_scheduler(address: str, timeout: float = 5.0) -> None:
@@ -90,16 +88,6 @@ def check_scheduler(address: str, timeout: float = 5.0) -> None:
     except OSError as err:
         raise PumactlError(f"--scheduler: cannot reach the Dask scheduler at {address} "
                            f"({err.strerror or err}); nothing was written") from None
-
-
-def _remove_empty_sweep(folder: Path, *, keep_root: bool) -> None:
-    """Remove what :func:`prepare` made in a new folder that holds no finished run."""
-    files.remove_unfinished(folder, ("runs", "timeseries", RESOLVED), keep_root=keep_root)
-
-
-def _check_resumable(folder: Path, digest: str) -> None:
-    files.check_resumable(folder, RESOLVED, digest, what="sweep", kind="sweep",
-                          changed="its spec, base scenario or runs")
 
 
 def run_sweep(
@@ -122,17 +110,16 @@ def run_sweep(
     """
     if scheduler:
         check_scheduler(scheduler)
-    existed = folder.exists()
-    store, pending = prepare(plan, folder, resume=resume)
+    job, store, pending = prepare(plan, folder, resume=resume)
     on_start(len(plan.runs), len(pending))
     try:
         if pending:
-            execute(pending, batch_size=plan.spec.batch_size, keep=plan.keeps_timeseries,
+            execute(pending, batch_size=plan.spec.batch_size, keep_series=plan.keeps_series,
                     save=store.save, executor=executor, workers=workers,
                     scheduler=scheduler, on_done=on_done)
     except BaseException:
-        if not resume and not any(store.runs.glob("*.json")):
-            _remove_empty_sweep(folder, keep_root=existed)
+        if not any(store.runs.glob("*.json")):
+            job.abandon()
         raise
     records = [store.load(r.run_id) for r in plan.runs]
     for rec, run in zip(records, plan.runs, strict=True):

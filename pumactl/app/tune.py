@@ -22,7 +22,6 @@ as a search that was never interrupted.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Callable
@@ -36,8 +35,17 @@ from pumactl.analysis import objective as obj
 from pumactl.app.tune_report import report, show_value
 from pumactl.batch import optimizers, search
 from pumactl.batch.executors import Session
-from pumactl.io import files
-from pumactl.io.tables import write_csv
+from pumactl.io import files, jobs
+from pumactl.io.tune_files import (
+    CHECKPOINT,
+    Generation,
+    evaluations,
+    read_checkpoint,
+    write_checkpoint,
+    write_front,
+    write_held_out,
+    write_history,
+)
 from pumactl.spec import PumactlError, resolved_dict
 from pumactl.spec.schema import to_plain
 
@@ -45,51 +53,13 @@ __all__ = ["TuneOutcome", "default_folder", "load", "run_tune"]
 
 load = search.load
 RESOLVED = "tune.resolved.yaml"
-CHECKPOINT = "checkpoint.jsonl"
+KIND = jobs.Kind(name="tune", results="tune", work="search", resolved=RESOLVED,
+                 changed="its spec, base scenario or samples", made=("history.csv",))
 
 
 def default_folder(root: Path, plan: search.TunePlan) -> Path:
     """``root/tune/<UTC time>-<safe name>``, never an existing folder."""
-    return files.default_folder(root, "tune", plan.spec.name)
-
-
-@dataclass
-class Generation:
-    """One finished generation: its unit-box candidates (P, d) and each one's score."""
-
-    index: int
-    u: np.ndarray
-    scores: list[obj.Score]
-
-    @property
-    def told(self) -> np.ndarray:
-        """What the optimiser is told (P, m): the objectives, or the penalty."""
-        return np.array([s.optimiser_values() for s in self.scores])
-
-    def to_json(self) -> str:
-        return json.dumps({
-            "generation": self.index, "u": self.u.tolist(),
-            "scores": [{"objectives": s.objectives.tolist(), "terms": s.terms,
-                        "violation": s.violation, "diverged": s.diverged}
-                       for s in self.scores]})
-
-    @staticmethod
-    def from_json(line: str) -> Generation:
-        d = json.loads(line)
-        scores = [obj.Score(np.array(s["objectives"], dtype=float), s["terms"],
-                            s["violation"], s["diverged"]) for s in d["scores"]]
-        return Generation(d["generation"], np.array(d["u"], dtype=float), scores)
-
-
-@dataclass(frozen=True)
-class HeldOut:
-    """The held-out check: per-sample scores of the tuned and the baseline gains."""
-
-    tuned: np.ndarray        # (H,) or (H, m) per sample; NaN where diverged
-    baseline: np.ndarray
-    tuned_score: obj.Score   # aggregated as the search aggregates
-    baseline_score: obj.Score
-    pairs: dict[str, obj.Paired]  # the objective (or each objective), then each term
+    return KIND.default_folder(root, plan.spec.name)
 
 
 @dataclass
@@ -101,7 +71,7 @@ class TuneOutcome:
     resumed: int                      # generations answered from the checkpoint
     best: dict                        # the best candidate's scenario overrides
     best_score: obj.Score | None
-    held_out: HeldOut | None
+    held_out: obj.HeldOut | None
     seconds: float
     front: int | None = None          # several objectives: non-dominated evaluations
     files: list[Path] = field(default_factory=list)
@@ -151,10 +121,9 @@ class _Search:
         return generation
 
     def _save(self, generation: Generation) -> None:
-        lines = [g.to_json() for g in self.generations] + [generation.to_json()]
-        files.write_text(self.folder / CHECKPOINT, "\n".join(lines) + "\n")
-        write_history(self.folder / "history.csv", self.plan,
-                      [*self.generations, generation])
+        finished = [*self.generations, generation]
+        write_checkpoint(self.folder, finished)
+        write_history(self.folder / "history.csv", self.plan, finished)
 
 
 def _best_value(generations: list[Generation]) -> float:
@@ -162,71 +131,20 @@ def _best_value(generations: list[Generation]) -> float:
     return float(min(values)) if values else math.nan
 
 
-def history_rows(plan: search.TunePlan, generations: list[Generation]
-                 ) -> tuple[list[str], list[list]]:
-    """``history.csv``: one row per evaluation, in the order the search made them."""
-    spec = plan.spec
-    names = list(spec.objective.names)
-    extra = [c for c in spec.constraints if c not in names]
-    objective_cols = ([f"objective_{n}" for n in names] if spec.objective.multi
-                      else ["objective"])
-    header = ["evaluation", "generation", "candidate", *plan.space.columns, "feasible",
-              "violation", "diverged", *objective_cols, *names, *extra]
-    rows, k = [], 0
-    for g in generations:
-        for c, (u, s) in enumerate(zip(g.u, g.scores, strict=True)):
-            rows.append([k, g.index, c, *plan.space.decode(u), s.feasible, s.violation, s.diverged,
-                         *s.objectives, *(s.terms[n] for n in names),
-                         *(s.terms[n] for n in extra)])
-            k += 1
-    return header, [[_cell(v) for v in row] for row in rows]
-
-
-def write_history(path: Path, plan: search.TunePlan, generations: list[Generation]) -> None:
-    header, rows = history_rows(plan, generations)
-    write_csv(path, header, rows)
-
-
-def _cell(x) -> str:
-    if isinstance(x, bool | np.bool_):
-        return "true" if x else "false"
-    if isinstance(x, float | np.floating):
-        return "" if math.isnan(x) else format(float(x), ".12g")
-    return str(x)
-
-
-def prepare(plan: search.TunePlan, folder: Path, *, resume: bool) -> list[Generation]:
+def prepare(plan: search.TunePlan, folder: Path, *, resume: bool
+            ) -> tuple[jobs.Job, list[Generation]]:
     """Create (or reopen, with ``resume``) the tune folder; return the finished generations.
 
     Raises
     ------
     PumactlError
-        A folder with content without ``resume``; with it, a missing folder, or one
-        that holds another search (its spec, base scenario or samples changed).
+        A folder with content without ``resume``; with it, a missing folder, one that
+        holds another search (its spec, base scenario or samples changed), or a
+        damaged checkpoint.
     """
-    if not resume:
-        files.claim_folder(folder, hint="use --resume to continue that search, or another "
-                                        "--out")
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            files.write_plan(folder / RESOLVED, plan.digest,
-                             yaml.safe_dump(to_plain(plan.spec), sort_keys=False))
-        except OSError as err:
-            raise PumactlError(f"{folder}: cannot create the tune folder: {err.strerror}"
-                               ) from None
-        return []
-    files.check_resumable(folder, RESOLVED, plan.digest, what="search", kind="tune",
-                          changed="its spec, base scenario or samples")
-    done = []
-    path = folder / CHECKPOINT
-    if path.exists():
-        for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
-            try:
-                done.append(Generation.from_json(line))
-            except (ValueError, KeyError, TypeError):
-                raise PumactlError(f"{path}: line {n} is not a finished generation; the "
-                                   "checkpoint is damaged") from None
-    return done
+    job = jobs.open_job(folder, KIND, plan.digest,
+                        yaml.safe_dump(to_plain(plan.spec), sort_keys=False), resume=resume)
+    return job, (read_checkpoint(folder) if resume else [])
 
 
 def run_tune(plan: search.TunePlan, folder: Path, *, resume: bool = False,
@@ -242,8 +160,7 @@ def run_tune(plan: search.TunePlan, folder: Path, *, resume: bool = False,
     folder behind; one with finished generations keeps them for ``--resume``.
     """
     start = time.perf_counter()
-    existed = folder.exists()
-    done = prepare(plan, folder, resume=resume)
+    job, done = prepare(plan, folder, resume=resume)
     spec = plan.spec
     n_objectives = len(spec.objective.names) if spec.objective.multi else 1
     try:
@@ -254,12 +171,13 @@ def run_tune(plan: search.TunePlan, folder: Path, *, resume: bool = False,
             if len(generations) < len(done):
                 raise PumactlError(f"{folder}: the checkpoint holds more generations than "
                                    "this search makes; resume with the spec that ran it")
-            best_u, best_score = choose_best(plan, generations)
+            best_u, best_score = obj.best_of([(u, s) for _, u, s in evaluations(generations)],
+                                             spec.objective.multi)
             best = plan.space.values(best_u) if best_u is not None else {}
             held = (check_held_out(plan, best, session) if best_u is not None else None)
     except BaseException:
-        if not resume and not (folder / CHECKPOINT).exists():
-            _remove_empty(folder, keep_root=existed)
+        if not (folder / CHECKPOINT).exists():
+            job.abandon()
         raise
     write_history(folder / "history.csv", plan, generations)
     outcome = TuneOutcome(folder, len(generations), sum(len(g.scores) for g in generations),
@@ -269,17 +187,18 @@ def run_tune(plan: search.TunePlan, folder: Path, *, resume: bool = False,
     if best_u is not None:
         outcome.files.append(write_best(plan, best, best_score, folder / "best.yaml"))
     if held is not None:
-        outcome.files.append(write_held_out(plan, held, folder / "held_out.csv"))
+        outcome.files.append(write_held_out(folder / "held_out.csv", plan, held))
     if spec.objective.multi:
         values, front = _front(generations)
         outcome.front = int(front.sum())
-        outcome.files.append(write_front(plan, generations, values, front,
-                                         folder / "pareto.csv"))
+        outcome.files.append(write_front(folder / "pareto.csv", plan, generations, values,
+                                         front))
     if plots:
         from pumactl.io import tune_figures  # matplotlib is slow to import
 
         outcome.files.append(tune_figures.convergence(
-            _evaluations(generations), folder / "convergence.png", spec.objective.multi))
+            [(g, s) for g, _, s in evaluations(generations)], folder / "convergence.png",
+            spec.objective.multi))
         if spec.objective.multi:
             outcome.files.append(tune_figures.pareto(values, front, list(spec.objective.names),
                                                      folder / "pareto.png"))
@@ -289,67 +208,22 @@ def run_tune(plan: search.TunePlan, folder: Path, *, resume: bool = False,
     return outcome
 
 
-def _remove_empty(folder: Path, *, keep_root: bool) -> None:
-    """Remove what :func:`prepare` made in a new folder that holds no finished generation."""
-    files.remove_unfinished(folder, (RESOLVED, "history.csv"), keep_root=keep_root)
-
-
-def _evaluations(generations: list[Generation]) -> list[tuple[int, obj.Score]]:
-    return [(g.index, s) for g in generations for s in g.scores]
-
-
 def _front(generations: list[Generation]) -> tuple[np.ndarray, np.ndarray]:
-    values = np.array([s.objectives for _, s in _evaluations(generations)])
+    values = np.array([s.objectives for _, _, s in evaluations(generations)])
     return values, obj.non_dominated(values)
 
 
-def choose_best(plan: search.TunePlan, generations: list[Generation]
-                ) -> tuple[np.ndarray | None, obj.Score | None]:
-    """The feasible evaluation with the smallest objective (the first, on a tie). For
-    several objectives: the point of the front nearest the ideal point, each objective
-    scaled to [0, 1] over the front (a compromise; ``pareto.csv`` lists the rest)."""
-    points = [(u, s) for g in generations for u, s in zip(g.u, g.scores, strict=True)]
-    feasible = [(u, s) for u, s in points if s.feasible]
-    if not feasible:
-        return None, None
-    if not plan.spec.objective.multi:
-        k = int(np.argmin([s.objectives[0] for _, s in feasible]))
-        return feasible[k]
-    values = np.array([s.objectives for _, s in feasible])
-    front = np.flatnonzero(obj.non_dominated(values))
-    v = values[front]
-    span = np.where(v.max(0) > v.min(0), v.max(0) - v.min(0), 1.0)
-    k = front[int(np.argmin(np.linalg.norm((v - v.min(0)) / span, axis=1)))]
-    return feasible[k]
-
-
-def check_held_out(plan: search.TunePlan, best: dict, session: Session) -> HeldOut:
-    """The tuned and the baseline gains on the held-out samples, paired per sample."""
+def check_held_out(plan: search.TunePlan, best: dict, session: Session) -> obj.HeldOut:
+    """The tuned and the baseline gains on the held-out draws, compared pair by pair."""
     spec = plan.spec
-    baseline = spec.held_out.baseline
     tuned_runs = plan.runs([best], plan.held_out, label="held-out tuned ")
-    base_runs = plan.runs([{}], plan.held_out, label="held-out baseline ", extra=baseline)
+    base_runs = plan.runs([{}], plan.held_out, label="held-out baseline ",
+                          extra=spec.held_out.baseline)
     records = search.evaluate(plan, [*tuned_runs, *base_runs], session)
     h = len(plan.held_out)
-    tuned, base = records[:h], records[h:]
     o = spec.objective
-    a, b = obj.per_sample(tuned, o.terms, o.joints), obj.per_sample(base, o.terms, o.joints)
-    pairs = {}
-    if o.multi:
-        for k, name in enumerate(o.names):
-            pairs[f"objective {name}"] = obj.paired(a[:, k], b[:, k])
-    else:
-        pairs["objective"] = obj.paired(a, b)
-    for name in o.names if not o.multi else ():  # (several: each term is an objective row)
-        pairs[name] = obj.paired(obj.per_run(tuned, lambda f, n=name: obj.term(f, n, o.joints)),
-                                 obj.per_run(base, lambda f, n=name: obj.term(f, n, o.joints)))
-    for name in spec.constraints:  # read as the bound reads it: the largest |value|
-        if name not in o.names:
-            pairs[name] = obj.paired(
-                obj.per_run(tuned, lambda f, n=name: obj.largest_magnitude(f, n)),
-                obj.per_run(base, lambda f, n=name: obj.largest_magnitude(f, n)))
-    score = lambda recs: obj.score(recs, o.terms, o.aggregate, o.joints, spec.constraints)  # noqa: E731
-    return HeldOut(a, b, score(tuned), score(base), pairs)
+    return obj.held_out(records[:h], records[h:], o.terms, o.aggregate, o.joints,
+                        spec.constraints)
 
 
 def write_best(plan: search.TunePlan, best: dict, score: obj.Score, path: Path) -> Path:
@@ -367,31 +241,3 @@ def write_best(plan: search.TunePlan, best: dict, score: obj.Score, path: Path) 
               "check is in TUNE.md\n")
     files.write_text(path, header + yaml.safe_dump(data, sort_keys=False))
     return path
-
-
-def write_held_out(plan: search.TunePlan, held: HeldOut, path: Path) -> Path:
-    o = plan.spec.objective
-    names = list(o.names) if o.multi else ["objective"]
-    a = held.tuned.reshape(len(held.tuned), -1)
-    b = held.baseline.reshape(len(held.baseline), -1)
-    header = ["sample"] + [f"tuned_{n}" for n in names] + [f"baseline_{n}" for n in names]
-    rows = [[i, *(_cell(float(x)) for x in a[i]), *(_cell(float(x)) for x in b[i])]
-            for i in range(len(a))]
-    write_csv(path, header, rows)
-    return path
-
-
-def write_front(plan: search.TunePlan, generations: list[Generation], values: np.ndarray,
-                front: np.ndarray, path: Path) -> Path:
-    """``pareto.csv``: the non-dominated feasible evaluations (``front``, a mask over every
-    evaluation's ``values``), by the first objective."""
-    points = [(g.index, c, u) for g in generations for c, u in enumerate(g.u)]
-    names = list(plan.spec.objective.names)
-    rows = []
-    for k in sorted(np.flatnonzero(front), key=lambda k: values[k][0]):
-        g, c, u = points[k]
-        rows.append([g, c, *(_cell(x) for x in plan.space.decode(u)),
-                     *(_cell(float(x)) for x in values[k])])
-    write_csv(path, ["generation", "candidate", *plan.space.columns, *names], rows)
-    return path
-

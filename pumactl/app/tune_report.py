@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+from pumactl.analysis.compare import Comparison, Verdict
 from pumactl.spec import lookup
 
 if TYPE_CHECKING:  # the types only; importing the module would be a cycle
@@ -18,6 +19,16 @@ if TYPE_CHECKING:  # the types only; importing the module would be a cycle
 
 def _g(x: float, digits: int = 4) -> str:
     return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}g}"
+
+
+def verdict_text(c: Comparison) -> str:
+    """A comparison's verdict in the held-out table's words."""
+    if c.too_few:
+        return "too few pairs to tell"
+    return {Verdict.BETTER: "better, by more than two standard errors",
+            Verdict.WORSE: "worse, by more than two standard errors",
+            Verdict.SAME: "the same (the difference is at rounding level)",
+            Verdict.UNDECIDED: "not distinguishable (within two standard errors)"}[c.verdict]
 
 
 def show_value(v, digits: int = 4) -> str:
@@ -115,18 +126,19 @@ def report(plan: TunePlan, outcome: TuneOutcome) -> str:
             "pairs and counted below the table.", "",
             f"| quantity | tuned | {label} | difference | wins | verdict |",
             "| --- | --- | --- | --- | --- | --- |"]
-        for name, pr in held.pairs.items():
-            lines.append(f"| {name if name.startswith('objective') else '`' + name + '`'} | "
+        for row in held.rows:
+            pr = row.comparison
+            lines.append(f"| {row.quantity if row.objective else '`' + row.quantity + '`'} | "
                          f"{_g(pr.mean_a)} | {_g(pr.mean_b)} | {_g(pr.difference, 3)} ± "
                          f"{_g(pr.standard_error, 2)} | {pr.wins} of {pr.n} | "
-                         f"tuned is {pr.verdict} |")
+                         f"tuned is {verdict_text(pr)} |")
         t, b = held.tuned_score, held.baseline_score
         lines += ["", f"Aggregated as the search aggregates ({_objective_text(plan)}): tuned "
                   + _score_text(t, o) + f"; {label} " + _score_text(b, o) + ".",
                   f"Diverged held-out samples: tuned {t.diverged}, {label} {b.diverged}.", ""]
         if not o.multi:
-            pr = held.pairs["objective"]
-            if pr.verdict.startswith("the same"):
+            pr = held.objective
+            if pr.verdict is Verdict.SAME:
                 lines.append(f"**The tuned gains score the same as {label} on the held-out "
                              "samples** (the search kept gains equal to the baseline's, up to "
                              "rounding).")

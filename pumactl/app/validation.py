@@ -1,9 +1,9 @@
 """``pumactl validate``: any config the project ships, checked without running anything.
 
-A scenario is loaded and checked as ``run`` would (schema, memory, engine); an
-FPGA config (a model-free fuzzy SMC with an ``hdl`` section) also derives its
-fixed-point formats; a sweep spec is expanded and every run validated. Nothing
-is written.
+A scenario is loaded and checked as ``run`` would (schema, memory, engine), and
+each plugin describes its own sections (the FPGA plugin derives the fixed-point
+formats of an ``hdl`` section); a sweep spec is expanded and every run
+validated. Nothing is written.
 """
 
 from __future__ import annotations
@@ -14,8 +14,7 @@ from pumactl import spec
 from pumactl.batch import limits
 from pumactl.batch.execute import chunks
 from pumactl.batch.executors import default_workers
-from pumactl.spec import FuzzySmcSpec, Scenario, SweepSpec, TuneSpec
-from pumactl.spec.schema import extension_sections
+from pumactl.spec import Scenario, SweepSpec, TuneSpec, registry
 
 # Keys that only a sweep spec has: a document with one of them is a sweep spec.
 _SWEEP_ONLY = ({f for f in SweepSpec.__dataclass_fields__}
@@ -58,23 +57,10 @@ def validate(path: Path, overrides: list[str]) -> list[str]:
     lines = [f"{path}: ok ({scenario.controller.type}, {scenario.trajectory.type}, "
              f"{scenario.disturbance.type}, {scenario.sim.duration:g} s at "
              f"{scenario.controller.rate:g} Hz)"]
-    if "hdl" in data and "hdl" in extension_sections(Scenario):
-        lines.append(_fpga_line(scenario, path))
+    for plugin in registry.plugins():
+        if plugin.describe is not None:
+            lines += plugin.describe(scenario, path, set(data))
     return lines
-
-
-def _fpga_line(scenario: Scenario, path: Path) -> str:
-    """The FPGA datapath of an export config: its formats must exist (as export-vhdl needs)."""
-    from hdl_gen.fixed import from_scenario
-
-    c = scenario.controller
-    if not (isinstance(c, FuzzySmcSpec) and c.model_free):
-        return "hdl: present, but the controller is not the model-free fuzzy SMC of the FPGA design"
-    fixed = from_scenario(scenario, str(path))
-    h = scenario.hdl
-    return (f"FPGA datapath: ok ({len(fixed.formats)} signal formats, {h.word_length}-bit words, "
-            f"{h.architecture}, pipeline {h.pipeline}, {h.gains} gains, estimators "
-            f"{', '.join(fixed.estimators) or 'none'})")
 
 
 def _validate_sweep(path: Path, overrides: list[str]) -> list[str]:
@@ -87,7 +73,7 @@ def _validate_sweep(path: Path, overrides: list[str]) -> list[str]:
     series = max(limits.timeseries_mib(r.scenario) for r in plan.runs)
     peak = max(limits.run_peak_mib(r.scenario) for r in plan.runs)
     largest = max(len(p) for p in parts)
-    kept = sum(plan.keeps_timeseries(r) for r in plan.runs)
+    kept = sum(plan.keeps_series(r) for r in plan.runs)
     return [f"{path}: ok, sweep '{plan.spec.name}': {len(plan.runs)} runs",
             f"  {len(parts)} batches on {workers} workers (batch_size {plan.spec.batch_size}, "
             f"largest {largest} runs)",

@@ -22,10 +22,10 @@ from pumactl.spec import Scenario
 Result = tuple[dict, "tuple[np.ndarray, tuple[str, ...]] | None"]  # record, (table, extras)
 
 
-def run_chunk(scenarios: Sequence[Scenario], keep: Sequence[bool],
+def run_chunk(scenarios: Sequence[Scenario], keep_series: Sequence[bool],
               threads: int = 0) -> list[Result]:
     """Simulate one batch; return each run's record and (if kept) its time series."""
-    outcome = runner.run_batch(scenarios, threads=threads, record=any(keep))
+    outcome = runner.run_batch(scenarios, threads=threads, keep_series=any(keep_series))
     r = outcome.result
     out = []
     for i in range(len(scenarios)):
@@ -35,7 +35,7 @@ def run_chunk(scenarios: Sequence[Scenario], keep: Sequence[bool],
             "metrics": outcome.metrics.for_run(i),
             "plant_params": _row(outcome.setup.plant.params.values, i),
         }
-        table = r.timeseries(i) if keep[i] else None
+        table = r.timeseries(i) if keep_series[i] else None
         out.append((record, None if table is None else (table, tuple(r.extras))))
     return out
 
@@ -45,15 +45,15 @@ def _row(values: np.ndarray, i: int) -> list[float]:
 
 
 def chunks(runs: Sequence[Run], batch_size: int, workers: int,
-           keep: Callable[[Run], bool] | None = None) -> list[list[Run]]:
-    """Group runs by batch key and by ``keep`` (whether their series are kept), then cut
+           keep_series: Callable[[Run], bool] | None = None) -> list[list[Run]]:
+    """Group runs by batch key and by ``keep_series`` (whether their series are kept), then cut
     groups so that every worker has work and no recording batch needs more than its
     members' ``sim.max_memory_mb`` (the measured peak model of
     :mod:`pumactl.batch.limits`: a long run goes in small batches, not out of memory).
     A batch that keeps no series streams its metrics (no per-sample array)."""
     groups: dict[tuple, list[Run]] = {}
     for run in runs:  # kept and unkept runs apart: a batch records all or none
-        key = (runner.batch_key(run.scenario), keep(run) if keep else True)
+        key = (runner.batch_key(run.scenario), keep_series(run) if keep_series else True)
         groups.setdefault(key, []).append(run)
     out = []
     for (_, kept), members in groups.items():
@@ -69,7 +69,7 @@ def execute(
     *,
     batch_size: int,
     save: Callable[[dict, tuple | None], None],
-    keep: Callable[[Run], bool] = lambda run: False,
+    keep_series: Callable[[Run], bool] = lambda run: False,
     executor: str = "process",
     workers: int | None = None,
     scheduler: str | None = None,
@@ -78,7 +78,7 @@ def execute(
 ) -> None:
     """Run ``pending`` and hand each run's record to ``save`` as its chunk finishes.
 
-    The tasks sent to workers are ``(scenarios, keep, threads)``, plain picklable data.
+    The tasks sent to workers are ``(scenarios, keep_series, threads)``, plain picklable data.
 
     Parameters
     ----------
@@ -87,8 +87,8 @@ def execute(
     save : callable
         ``save(record, series)`` with a run's record and, when kept, its time series
         ``(table, extras)`` (the run store of :mod:`pumactl.io.store` writes them).
-    keep : callable
-        Whether a run's time series are kept (a sweep's ``keeps_timeseries``); default none.
+    keep_series : callable
+        Whether a run's time series are kept (a sweep's ``keeps_series``); default none.
     executor : {"serial", "process", "dask"}
         See :func:`pumactl.batch.executors.run_calls`.
     workers : int, optional
@@ -106,10 +106,11 @@ def execute(
     workers = workers or default_workers()
     if scheduler:
         executor = "dask"
-    parts = chunks(pending, batch_size, workers if executor != "serial" else 1, keep=keep)
+    parts = chunks(pending, batch_size, workers if executor != "serial" else 1,
+                   keep_series=keep_series)
     # In-process, the kernel's threads use every core; in a pool, the workers do.
     threads = 0 if executor == "serial" else 1
-    calls = [(run_chunk, ([r.scenario for r in part], [keep(r) for r in part], threads))
+    calls = [(run_chunk, ([r.scenario for r in part], [keep_series(r) for r in part], threads))
              for part in parts]
     rounds = (session.run(calls) if session is not None else
               run_calls(calls, executor=executor, workers=workers, scheduler=scheduler))

@@ -19,10 +19,18 @@ from typing import Any
 
 import numpy as np
 
-from pumactl import spec as config
 from pumactl.batch import limits
 from pumactl.batch.runner import batch_key
-from pumactl.spec import ConfigError, MonteCarloSpec, Scenario, SweepSpec, config_hash
+from pumactl.spec import (
+    ConfigError,
+    MonteCarloSpec,
+    Scenario,
+    SweepSpec,
+    apply_override,
+    config_hash,
+    from_dict,
+    read_yaml,
+)
 from pumactl.spec.schema import build
 
 
@@ -49,9 +57,9 @@ class SweepPlan:
     def controller_swept(self) -> bool:
         return any(k in ("controller", "controller.type") for k in self.swept_keys)
 
-    def keeps_timeseries(self, run: Run) -> bool:
+    def keeps_series(self, run: Run) -> bool:
         """Whether the run's full time series are written (by default only metrics are)."""
-        keep = self.spec.keep_timeseries
+        keep = self.spec.keep_series
         if keep == "all" or (keep != "none" and run.index in keep):
             return True
         # When the controller is swept, the first sample of each group is kept
@@ -80,7 +88,7 @@ def load(path: str | Path, *, extra_set: dict[str, Any] | None = None,
         whose overrides make an invalid scenario, the run's index and values.
     """
     path = Path(path)
-    raw = config.read_yaml(path)
+    raw = read_yaml(path)
     if extra_set:
         raw["set"] = {**(raw.get("set") or {}), **extra_set}
     if max_samples is not None:
@@ -92,13 +100,13 @@ def load(path: str | Path, *, extra_set: dict[str, Any] | None = None,
         raise ConfigError(str(path), "base", "a sweep needs a base scenario file")
     base_path = Path(base) if base is not None else (path.parent / spec.base)
     try:
-        base_data = config.read_yaml(base_path)
+        base_data = read_yaml(base_path)
     except ConfigError as err:
         if err.key:  # a problem inside the base file: its own message names it
             raise
         raise ConfigError(str(path), "base", f"{base_path}: {err.problem}") from None
     for key, value in spec.set.items():
-        config.apply_override(base_data, key, value, f"{path} (set {key})")
+        apply_override(base_data, key, value, f"{path} (set {key})")
 
     grid_keys = list(spec.grid)
     zip_keys = list(spec.zip)
@@ -110,11 +118,11 @@ def load(path: str | Path, *, extra_set: dict[str, Any] | None = None,
         raise ConfigError(str(path), "max_runs", f"the spec expands to {count:,} runs (grid "
                           f"{sizes} x zip {zip_rows_n} x samples {mc.samples}), over "
                           f"max_runs = {spec.max_runs:,}; raise max_runs to run it")
-    keep = spec.keep_timeseries
+    keep = spec.keep_series
     if isinstance(keep, list):
         bad = [i for i in keep if not 0 <= i < count]
         if bad:
-            raise ConfigError(str(path), "keep_timeseries", f"run indices {bad} are outside "
+            raise ConfigError(str(path), "keep_series", f"run indices {bad} are outside "
                               f"0..{count - 1} ({count} runs)")
     grid_points = list(itertools.product(*spec.grid.values())) or [()]
     zip_rows = list(zip(*spec.zip.values(), strict=True)) or [()]
@@ -129,13 +137,13 @@ def load(path: str | Path, *, extra_set: dict[str, Any] | None = None,
             for sample in range(mc.samples):
                 data = json.loads(json.dumps(base_data))  # a deep copy of plain data
                 for key, value in values.items():
-                    config.apply_override(data, key, value, f"{path} (grid {key})")
+                    apply_override(data, key, value, f"{path} (grid {key})")
                 draws = monte_carlo_draws(mc, sample)
                 for key, value in draws.items():
-                    config.apply_override(data, key, value, f"{path} (monte_carlo)")
+                    apply_override(data, key, value, f"{path} (monte_carlo)")
                 index = len(runs)
                 source = f"{path} (run {index}: {_describe(values)})"
-                scenario = config.from_dict(data, source)
+                scenario = from_dict(data, source)
                 limits.check_memory(scenario, source)
                 key = batch_key(scenario)
                 if key not in checked:  # the engine depends only on what a batch shares

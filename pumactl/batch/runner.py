@@ -10,7 +10,7 @@ vectorised loop. Members of a batch must share what the loop itself is made of
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,7 +22,7 @@ from pumactl.plant.params import Puma560Params, corner, scaled, uniform_in_box
 from pumactl.plant.puma560 import Puma560
 from pumactl.sim import SimResult, disturbances, sample_times, simulate, trajectories
 from pumactl.sim.disturbances import Disturbance
-from pumactl.sim.measure import plan
+from pumactl.sim.measure import metric_setup
 from pumactl.sim.seeds import STREAM_MODEL, STREAM_PLANT, rng
 from pumactl.sim.trajectories import Reference
 from pumactl.spec import Scenario, SimSpec, Uncertainty, schema
@@ -160,22 +160,28 @@ class RunOutcome:
 
 
 def run_batch(scenarios: Sequence[Scenario], *, threads: int = 0,
-              record: bool = True) -> RunOutcome:
+              keep_series: bool = True,
+              before: Callable[[RunSetup], None] | None = None) -> RunOutcome:
     """Simulate scenarios that share a batch key in one vectorised loop, and measure them.
 
     ``threads`` bounds the compiled kernel's threads (0: one per core); a worker
     of a process pool passes 1, so that the pool does not oversubscribe the cores.
-    ``record=False`` keeps no time series: the compiled loop then streams the metrics
-    and allocates no per-sample array (``outcome.result.recorded`` is False).
+    ``keep_series=False`` keeps no time series: the compiled loop then streams the
+    metrics and allocates no per-period array (``outcome.result.has_series`` is False).
+    ``before(setup)`` is called once the batch is built, before it runs: it may
+    prepare the controller (``hdl-ranges`` starts recording the datapath's extremes),
+    and reads it back from ``outcome.setup`` afterwards.
     """
     setup = build_batch(scenarios)
+    if before is not None:
+        before(setup)
     spec = setup.scenarios[0].metrics
-    mp = plan(sample_times(setup.settings.duration, setup.controller.rate), spec, setup.step,
-              len(setup.scenarios))
+    mp = metric_setup(sample_times(setup.settings.duration, setup.controller.rate), spec,
+                      setup.step, len(setup.scenarios))
     start = time.perf_counter()
     result = simulate(setup.plant, setup.controller, setup.reference, setup.disturbance,
                       setup.settings, setup.q0, setup.qd0, setup.torque_limit,
-                      threads=threads, record=record, metrics=mp)
+                      threads=threads, keep_series=keep_series, metrics=mp)
     wall = time.perf_counter() - start
     metrics = compute(result, spec, setup.step)
     return RunOutcome(setup, result, metrics, wall)

@@ -20,12 +20,22 @@ from typing import Any
 
 import numpy as np
 
-from pumactl import spec as config
 from pumactl.batch import limits
 from pumactl.batch.execute import execute
 from pumactl.batch.executors import Session
 from pumactl.batch.plan import Run, monte_carlo_draws
-from pumactl.spec import ConfigError, MonteCarloSpec, Scenario, SweepSpec, config_hash
+from pumactl.spec import (
+    ConfigError,
+    MonteCarloSpec,
+    Scenario,
+    SweepSpec,
+    apply_override,
+    config_hash,
+    from_dict,
+    lookup,
+    read_yaml,
+    resolved_dict,
+)
 from pumactl.spec.schema import build, to_plain
 from pumactl.spec.tune import ParameterSpec, TuneSpec
 
@@ -122,8 +132,8 @@ class TunePlan:
                  extra: dict[str, Any] | None = None) -> Scenario:
         data = json.loads(json.dumps(self.base_data))  # a deep copy of plain data
         for key, value in {**(extra or {}), **values, **draws}.items():
-            config.apply_override(data, key, value, source)
-        return config.from_dict(data, source)
+            apply_override(data, key, value, source)
+        return from_dict(data, source)
 
     def runs(self, candidates: Sequence[dict[str, Any]], samples: Sequence[dict],
              label: str = "candidate", extra: dict[str, Any] | None = None) -> list[Run]:
@@ -149,7 +159,7 @@ def load(path: str | Path) -> TunePlan:
         Naming the tune file (or the base file), the key and the problem.
     """
     path = Path(path)
-    raw = config.read_yaml(path)
+    raw = read_yaml(path)
     spec: TuneSpec = build(TuneSpec, raw, str(path))
     if not spec.base:
         raise ConfigError(str(path), "base", "a tune spec needs a base scenario (or sweep) file")
@@ -165,14 +175,14 @@ def load(path: str | Path) -> TunePlan:
         scenario_path = base_path.parent / sweep.base
         data = _read_base(path, scenario_path)
         for key, value in sweep.set.items():
-            config.apply_override(data, key, value, f"{base_path} (set {key})")
+            apply_override(data, key, value, f"{base_path} (set {key})")
         if "monte_carlo" not in raw:
             mc = sweep.monte_carlo
     else:
         data = base_raw
     for key, value in spec.set.items():
-        config.apply_override(data, key, value, f"{path} (set {key})")
-    base = config.from_dict(json.loads(json.dumps(data)), f"{path} (base {spec.base})")
+        apply_override(data, key, value, f"{path} (set {key})")
+    base = from_dict(json.loads(json.dumps(data)), f"{path} (base {spec.base})")
     if spec.held_out.seed == mc.seed:  # checked here: the axes may be a sweep base's
         raise ConfigError(str(path), "held_out.seed", f"equals monte_carlo.seed ({mc.seed}"
                           f"{', from the sweep base' if mc is not spec.monte_carlo else ''})"
@@ -183,16 +193,16 @@ def load(path: str | Path) -> TunePlan:
                           q0=mc.q0)
     samples = tuple(monte_carlo_draws(mc, s) for s in range(mc.samples))
     held_out = tuple(monte_carlo_draws(held, s) for s in range(held.samples))
-    resolved = config.resolved_dict(base)
+    resolved = resolved_dict(base)
     plan = TunePlan(spec, path, data, space, samples, held_out,
-                    space.unit({k: config.lookup(resolved, k) for k in spec.parameters}), mc)
+                    space.unit({k: lookup(resolved, k) for k in spec.parameters}), mc)
     _check(plan, mc)
     return plan
 
 
 def _read_base(path: Path, base_path: Path) -> dict:
     try:
-        return config.read_yaml(base_path)
+        return read_yaml(base_path)
     except ConfigError as err:
         if err.key:  # a problem inside the base file: its own message names it
             raise

@@ -1,6 +1,6 @@
 """The controller protocol, and the sampled-controller base that all laws share.
 
-A controller is called once per sample period with the *measured* state and
+A controller is called once per control period with the *measured* state and
 the reference at that instant, and returns the torque that the zero-order hold
 applies until the next sample, together with its sliding variable ``s``.
 All arrays have a leading batch axis: joint vectors are (N, 3).
@@ -43,16 +43,32 @@ class KernelLaw(NamedTuple):
 
 
 class Controller(Protocol):
-    """What :func:`pumactl.sim.simulate` needs from a controller."""
+    """Every hook the loop (:func:`pumactl.sim.simulate`), the engine choice and the run
+    writers (:mod:`pumactl.io.runs`) call on a controller; nothing else is reached for.
 
-    rate: float  # sample rate, Hz
+    :class:`SampledController` implements each for the float laws; a plugin's
+    controller (the FPGA side's integer datapath) implements the same protocol.
+    """
+
+    rate: float  # control rate: one control period is 1 / rate s
 
     def reset(self, n: int) -> None:
-        """Clear internal state before a run of batch size ``n``."""
+        """Clear internal state before a run of ``n`` batch members."""
 
     def step(self, t: float, q: np.ndarray, qd: np.ndarray, q_d: np.ndarray,
              qd_d: np.ndarray, qdd_d: np.ndarray) -> ControlOutput:
         """Torque for measured ``q``, ``qd`` (N, 3) and reference (3,) or (N, 3) at time ``t``."""
+
+    def signals(self) -> dict[str, np.ndarray]:
+        """The controller's own signals of the last step, name -> (N, 3), kept in the series
+        (lambda, F, ...); empty for none."""
+
+    def kernel_law(self) -> KernelLaw | None:
+        """The compiled law that equals this controller's, or None: the Python loop runs it."""
+
+    def saturation_counts(self) -> dict[str, np.ndarray]:
+        """Clamping events so far, per signal, (N, 3) counts; empty for a float law (the run
+        record lists them as ``fixed_point_saturations``)."""
 
 
 class SampledController:
@@ -100,6 +116,10 @@ class SampledController:
         """The compiled law that equals this controller's ``law``, or None (the default:
         the Python loop runs it). See :func:`pumactl.sim.engine.select`."""
         return None
+
+    def saturation_counts(self) -> dict[str, np.ndarray]:
+        """A float law clamps nothing."""
+        return {}
 
     def _tuner_compiles(self) -> bool:
         """Whether the kernel's tuning is this controller's: none, or a LambdaTuner

@@ -2,8 +2,8 @@
 
 - A folder name built from user input (a scenario or sweep name) goes through
   :func:`safe_name`.
-- A folder is claimed with :func:`claim_folder`: an existing folder with content
-  is refused, never deleted or overwritten.
+- A command's output folder is claimed through :mod:`pumactl.io.jobs`: an existing
+  folder with content is refused, never deleted or overwritten.
 - Files are written with :func:`write_text` / :func:`write_with`: to a hidden
   temporary name beside the target, then renamed, so a reader sees the old file
   or the whole new one, never a part.
@@ -25,55 +25,15 @@ from pathlib import Path
 
 from pumactl.spec.errors import PumactlError
 
-PLAN_HASH = "# plan_hash: "  # the first line of a resumable folder's resolved spec
 
-
-def write_plan(path: Path, digest: str, text: str) -> None:
-    """A resumable folder's resolved spec ``text``, with its plan hash on the first line."""
-    write_text(path, f"{PLAN_HASH}{digest}\n" + text)
-
-
-def check_resumable(folder: Path, name: str, digest: str, *, what: str, kind: str,
-                    changed: str) -> None:
-    """Refuse to resume into ``folder`` unless its ``name`` file carries plan hash ``digest``.
-
-    ``what`` names the work ("sweep", "search"), ``kind`` the folder ("sweep", "tune"),
-    ``changed`` what a different hash means ("its spec, base scenario or runs").
-
-    Raises
-    ------
-    PumactlError
-        A missing folder, a folder that is not one of ours, or one of another plan.
-    """
-    if not folder.is_dir():
-        raise PumactlError(f"{folder}: no {what} to resume there")
-    try:
-        first = (folder / name).read_text(encoding="utf-8").partition("\n")[0]
-    except (OSError, UnicodeDecodeError):
-        first = ""
-    if not first.startswith(PLAN_HASH):
-        raise PumactlError(f"{folder}: not a pumactl {kind} folder (no {name} with a plan "
-                           "hash); nothing there was touched")
-    if first[len(PLAN_HASH):].strip() != digest:
-        raise PumactlError(f"{folder}: holds a different {what} ({changed} changed since); "
-                           f"resume it with the spec it ran, or use a new --out")
-
-
-def remove_unfinished(folder: Path, names: tuple[str, ...], *, keep_root: bool) -> None:
-    """Remove ``names`` (files or folders) that a command made in ``folder`` before it
-    failed with nothing worth keeping, then ``folder`` itself unless ``keep_root`` (it
-    existed before) or something else is in it now."""
+def remove_paths(folder: Path, names: tuple[str, ...]) -> None:
+    """Remove ``folder/name`` for each of ``names``, a file or a whole folder, if there."""
     for name in names:
         path = folder / name
         if path.is_dir():
             shutil.rmtree(path, ignore_errors=True)
         else:
             path.unlink(missing_ok=True)
-    if not keep_root:
-        try:
-            folder.rmdir()
-        except OSError:
-            pass  # something else is in it now: not ours to remove
 
 
 def utc_stamp() -> str:
@@ -94,27 +54,6 @@ def safe_name(name: str) -> str:
 
 def is_empty_or_missing(folder: Path) -> bool:
     return not folder.exists() or (folder.is_dir() and not any(folder.iterdir()))
-
-
-def claim_folder(folder: Path, *, hint: str = "choose another --out") -> Path:
-    """Refuse ``folder`` if it holds anything; nothing of a user's is ever deleted.
-
-    Raises
-    ------
-    PumactlError
-        If the folder exists and is not empty, or is a file.
-    """
-    if folder.exists() and not folder.is_dir():
-        raise PumactlError(f"{folder}: exists and is not a folder; {hint}")
-    if not is_empty_or_missing(folder):
-        raise PumactlError(f"{folder}: the folder exists and is not empty; {hint}")
-    return folder
-
-
-def default_folder(root: Path, kind: str, name: str = "") -> Path:
-    """``root/kind/<UTC time>[-name]``, with ``-2``, ``-3`` ... when that exists."""
-    base = utc_stamp() + (f"-{safe_name(name)}" if name else "")
-    return free_name(root / kind, base)
 
 
 def free_name(parent: Path, base: str) -> Path:
@@ -165,7 +104,7 @@ def staged_folder(final: Path, expect: tuple[str, ...] = ()) -> Iterator[Path]:
     (checked, so that a folder deleted mid-write, then partly recreated by a later
     write, is never presented as complete); else remove it.
 
-    ``final`` must not exist yet (see :func:`claim_folder`, :func:`free_name`); an
+    ``final`` must not exist yet (see :func:`pumactl.io.jobs.claim`, :func:`free_name`); an
     empty folder there is replaced.
 
     Raises

@@ -71,10 +71,10 @@ def run_record(outcome: RunOutcome, command: list[str], wall_time: float, run: i
         "disturbance": {"inject": dist.inject, "sigma": dist.sigma[run].tolist(),
                         "unit": {"torque": "N m", "position": "rad"}.get(dist.inject)},
     }
-    counts = getattr(setup.controller, "saturation_counts", None)
-    if counts is not None:  # arithmetic: fixed: clamping events per signal, joints 1..3
+    counts = setup.controller.saturation_counts()
+    if counts:  # arithmetic: fixed: clamping events per signal, joints 1..3
         record["fixed_point_saturations"] = {
-            k: v[run].tolist() for k, v in sorted(counts().items()) if v[run].any()}
+            k: v[run].tolist() for k, v in sorted(counts.items()) if v[run].any()}
     return record
 
 
@@ -85,7 +85,7 @@ def write_run(
     command: list[str],
     wall_time: Callable[[], float],
     plots: bool,
-    timeseries: bool = True,
+    keep_series: bool = True,
 ) -> Path:
     """Write the run folder for run 0 of ``outcome`` under ``root``; return its path.
 
@@ -98,14 +98,14 @@ def write_run(
     final = free_name(root, f"{utc_stamp()}-{safe_name(outcome.scenario.name)}")
     try:
         expect = ("config.resolved.yaml", "metrics.json", "run.json",
-                  *(("timeseries.csv",) if timeseries else ()))
+                  *(("timeseries.csv",) if keep_series else ()))
         with staged_folder(final, expect) as tmp:
             (tmp / "config.resolved.yaml").write_text(
                 yaml.safe_dump(resolved_dict(outcome.scenario), sort_keys=False),
                 encoding="utf-8")
             (tmp / "metrics.json").write_text(
                 json.dumps(outcome.metrics.for_run(0), indent=2) + "\n", encoding="utf-8")
-            if timeseries:
+            if keep_series:
                 write_timeseries(tmp / "timeseries.csv", outcome.result.timeseries(0),
                                  tuple(outcome.result.extras))
             if plots:

@@ -4,10 +4,13 @@ A controller says whether the kernel can run its law (``kernel_law()``, see
 :class:`pumactl.control.base.KernelLaw`); this module adds what the loop needs
 besides the law (RK4, numba installed) and the user's ``sim.engine``:
 
-- ``"kernel"``: the whole loop in :mod:`pumactl.sim.kernel`;
-- ``"python"``: :func:`pumactl.sim.loop.simulate`'s loop, the controller in Python
-  and the plant's RK4 period compiled (``plant_compiled``) unless
+- the whole loop compiled in numba (:mod:`pumactl.sim.kernel`, "the kernel");
+- :func:`pumactl.sim.loop.simulate`'s loop, the controller in numpy and the
+  plant's RK4 control period compiled in numba (``plant_compiled``), unless
   ``sim.engine: numpy`` asks for the pure numpy reference.
+
+One vocabulary (docs/architecture.md): an *engine* is ``numba`` (compiled) or
+``numpy`` (the reference); ``sim.engine: auto`` takes numba wherever it can.
 """
 
 from __future__ import annotations
@@ -22,8 +25,8 @@ from pumactl.spec.errors import FieldError
 class Engine:
     """How one loop runs."""
 
-    loop: str              # "kernel" or "python"
-    plant_compiled: bool   # the Python loop's RK4 step runs in numba
+    kernel: bool           # the whole loop runs compiled (numba), in pumactl.sim.kernel
+    plant_compiled: bool   # else: the numpy loop's RK4 step runs in numba
 
 
 def select(controller, settings) -> Engine:
@@ -35,11 +38,11 @@ def select(controller, settings) -> Engine:
         ``sim.engine: numba`` for a loop the kernel cannot run, saying why.
     """
     numba = plant_compiled.available()
-    law = controller.kernel_law() if hasattr(controller, "kernel_law") else None
+    law = controller.kernel_law()
     if settings.engine == "numpy":
-        return Engine("python", False)
+        return Engine(kernel=False, plant_compiled=False)
     if numba and settings.integrator == "rk4" and law is not None:
-        return Engine("kernel", True)
+        return Engine(kernel=True, plant_compiled=True)
     if settings.engine == "numba":
         if not numba:
             why = "numba is not installed (pip install numba)"
@@ -51,4 +54,4 @@ def select(controller, settings) -> Engine:
                    "float fuzzy_smc laws with triangular sets, lambda tuning included)")
         raise FieldError("sim.engine", f"numba was asked for, but {why}; use engine auto "
                          "or numpy")
-    return Engine("python", numba and settings.integrator == "rk4")
+    return Engine(kernel=False, plant_compiled=numba and settings.integrator == "rk4")

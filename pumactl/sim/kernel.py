@@ -28,7 +28,7 @@ import numpy as np
 from pumactl.control.compiled import LAWS, PARAMETERS
 from pumactl.plant.compiled import available, numba, sparse
 from pumactl.sim import measure as measure_
-from pumactl.sim.measure import MetricPlan
+from pumactl.sim.measure import MetricSetup
 from pumactl.sim.result import SimResult, sample_times
 
 if numba is not None:
@@ -230,11 +230,11 @@ def _kernel_parameters(law, controller, n: int) -> dict:
 
 
 def simulate_compiled(plant, controller, reference, disturbance, settings, q0, qd0,
-                      torque_limit, threads: int = 0, *, record: bool = True,
-                      metrics: MetricPlan | None = None):
+                      torque_limit, threads: int = 0, *, keep_series: bool = True,
+                      metrics: MetricSetup | None = None):
     """Run the loop in the kernel; the arguments and result are those of ``simulate``
-    (``threads``: kernel threads over the batch, 0 for one per core; ``record``: write
-    the time series; ``metrics``: accumulate the metrics while running)."""
+    (``threads``: kernel threads over the batch, 0 for one per core; ``keep_series``:
+    write the time series; ``metrics``: accumulate the metrics while running)."""
     law = controller.kernel_law()
     t = sample_times(settings.duration, controller.rate)
     T = len(t)
@@ -251,7 +251,7 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
     signals = law.signals
     slots = np.array([signals.index(x) if x in signals else -1
                       for x in ("F", "theta_norm", "lambda")], dtype=np.int64)
-    shape = (n, T, 3) if record else (1, 1, 3)
+    shape = (n, T, 3) if keep_series else (1, 1, 3)
     rec = [np.empty(shape) for _ in range(4)]  # the kernel writes every entry
     rec_x = np.empty((len(signals),) + shape)
     diverged_time = np.full(n, np.nan)
@@ -277,7 +277,7 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
             ref(reference.q), ref(reference.qd), ref(reference.qdd),
             np.ascontiguousarray(disturbance.levels), disturbance.index.astype(np.int64),
             INJECT[disturbance.inject], limit, torque_limit is not None,
-            float(settings.max_abs_q), float(settings.max_abs_qd), q0, qd0, record, *rec,
+            float(settings.max_abs_q), float(settings.max_abs_qd), q0, qd0, keep_series, *rec,
             rec_x, slots, measure, *m_args)
     threads = max(1, min(threads or os.cpu_count() or 1, n))
     # Runs go in blocks of HF_BLOCK that the threads take as they come free (a noisy
@@ -309,7 +309,7 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
                 future.result()
     status = np.where(np.isnan(diverged_time), "ok", "diverged")
     measured = (acc, hf) if measure else None
-    if not record:
+    if not keep_series:
         return SimResult(t, None, None, reference.q, reference.qd, None, None, None,
                          disturbance.inject, status, diverged_time, diverged_joint.astype(int),
                          valid.astype(int), {}, measured)

@@ -20,7 +20,7 @@ from pumactl.plant import compiled as plant_compiled
 from pumactl.plant.puma560 import Puma560
 from pumactl.sim import engine
 from pumactl.sim.disturbances import Disturbance
-from pumactl.sim.measure import MetricPlan
+from pumactl.sim.measure import MetricSetup
 from pumactl.sim.result import SimResult, sample_times
 from pumactl.sim.trajectories import Reference
 from pumactl.spec.errors import FieldError, PumactlError
@@ -38,8 +38,8 @@ def simulate(
     torque_limit: np.ndarray | None = None,
     *,
     threads: int = 0,
-    record: bool = True,
-    metrics: MetricPlan | None = None,
+    keep_series: bool = True,
+    metrics: MetricSetup | None = None,
 ) -> SimResult:
     """Run the closed loop for a batch.
 
@@ -60,10 +60,10 @@ def simulate(
         Actuator limit on |tau| (N m).
     threads : int
         Compiled-kernel threads over the batch; 0: one per core.
-    record : bool
-        Keep the time series. False lets the compiled loop allocate no per-sample
-        array (the Python loop records regardless: it needs them).
-    metrics : MetricPlan, optional
+    keep_series : bool
+        Keep the time series. False lets the compiled loop allocate no per-period
+        array (the Python loop keeps them regardless: it needs them).
+    metrics : MetricSetup, optional
         Have the compiled loop accumulate the metrics while it runs
         (``SimResult.measured``); :func:`pumactl.analysis.metrics.compute` takes them
         from there, or from the records of a loop that did not.
@@ -82,12 +82,12 @@ def simulate(
         how = engine.select(controller, settings)
     except FieldError as err:
         raise PumactlError(f"{err.key}: {err.problem}") from None
-    if how.loop == "kernel":
+    if how.kernel:
         from pumactl.sim import kernel
 
         return kernel.simulate_compiled(plant, controller, reference, disturbance,
                                         settings, q0, qd0, torque_limit, threads,
-                                        record=record, metrics=metrics)
+                                        keep_series=keep_series, metrics=metrics)
     rate = controller.rate
     t = sample_times(settings.duration, rate)
     T = len(t)
@@ -107,7 +107,7 @@ def simulate(
     diverged_time = np.full(n, np.nan)
     diverged_joint = np.zeros(n, dtype=int)
     valid = np.full(n, T)
-    if how.plant_compiled:  # the controller stays in Python; the plant's RK4 step compiled
+    if how.plant_compiled:  # the controller stays in numpy; the plant's RK4 step compiled
         advance = plant_compiled.rk4_stepper(plant, 1.0 / rate, settings.substeps)
     elif settings.integrator == "rk4":
         advance = rk4_advance(plant, 1.0 / rate, settings.substeps)

@@ -41,7 +41,7 @@ HF_SPECTRA = 8
 
 
 @dataclass(frozen=True)
-class MetricPlan:
+class MetricSetup:
     """What the accumulator needs besides the samples, for a batch of N runs.
 
     Attributes
@@ -73,8 +73,8 @@ class MetricPlan:
         return self.moving is not None
 
 
-def plan(t: np.ndarray, spec, step, n: int) -> MetricPlan:
-    """The :class:`MetricPlan` of a batch of ``n`` runs sampled at ``t`` (a
+def metric_setup(t: np.ndarray, spec, step, n: int) -> MetricSetup:
+    """The :class:`MetricSetup` of a batch of ``n`` runs sampled at ``t`` (a
     :class:`~pumactl.spec.MetricsSpec`; ``step`` = (start, final, t0) or None)."""
     duration = t[-1] - t[0]
     k_tail = int(np.argmax(t >= t[0] + 0.9 * duration))
@@ -82,13 +82,13 @@ def plan(t: np.ndarray, spec, step, n: int) -> MetricPlan:
     k_after = int(np.argmax(after)) if after.any() else len(t)
     if step is None:
         zeros = np.zeros((n, 3))
-        return MetricPlan(t, k_tail, k_after, zeros, np.ones((n, 3)), None, np.zeros(n),
+        return MetricSetup(t, k_tail, k_after, zeros, np.ones((n, 3)), None, np.zeros(n),
                           spec.settling_band, spec.s_deadband, spec.cutoff)
     start, final, t0 = (np.asarray(x, dtype=float) for x in step)
     start = np.ascontiguousarray(np.broadcast_to(start, (n, 3)))
     delta = np.broadcast_to(final, (n, 3)) - start
     moving = np.abs(delta) > 0
-    return MetricPlan(t, k_tail, k_after, start,
+    return MetricSetup(t, k_tail, k_after, start,
                       np.ascontiguousarray(np.where(moving, delta, 1.0)), moving,
                       np.ascontiguousarray(np.broadcast_to(t0, (n,))), spec.settling_band,
                       spec.s_deadband, spec.cutoff)
@@ -170,7 +170,7 @@ if numba is not None:
 
 
 def accumulate_records(q: np.ndarray, q_d: np.ndarray, tau: np.ndarray, s: np.ndarray,
-                       mp: MetricPlan) -> np.ndarray:
+                       mp: MetricSetup) -> np.ndarray:
     """The accumulators (N, 3, SLOTS) of recorded series (T, N, 3) (``q_d`` (T, 3) or
     (T, N, 3)): :func:`accumulate` over every sample, as the compiled loop does."""
     n = q.shape[1]
@@ -206,7 +206,7 @@ def hf_torque_rms(window: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
     return np.sqrt(power)
 
 
-def finish(acc: np.ndarray, hf: np.ndarray, mp: MetricPlan) -> tuple[np.ndarray, dict]:
+def finish(acc: np.ndarray, hf: np.ndarray, mp: MetricSetup) -> tuple[np.ndarray, dict]:
     """The metrics from accumulators (N, 3, SLOTS) and the HF torque RMS (N, 3):
     (overall RMS error (N,), per-joint metrics name -> (N, 3)), as
     :data:`pumactl.spec.metrics.DEFINITIONS` defines them."""
@@ -240,7 +240,7 @@ def finish(acc: np.ndarray, hf: np.ndarray, mp: MetricPlan) -> tuple[np.ndarray,
 STEP_METRICS = ("overshoot", "rise_time", "settling_time")
 
 
-def _step_metrics(acc: np.ndarray, mp: MetricPlan) -> dict[str, np.ndarray]:
+def _step_metrics(acc: np.ndarray, mp: MetricSetup) -> dict[str, np.ndarray]:
     n = acc.shape[0]
     out = {name: np.full((n, 3), np.nan) for name in STEP_METRICS}
     if not mp.has_step or not mp.moving.any():

@@ -39,7 +39,7 @@ class SimResult:
         (:mod:`pumactl.sim.measure`); None when it was not asked to, or the Python
         loop ran.
 
-    A loop asked not to record (``simulate(record=False)``) leaves ``q``, ``qd``,
+    A loop asked to keep no series (``simulate(keep_series=False)``) leaves ``q``, ``qd``,
     ``tau``, ``s``, ``disturbance`` as None: then only ``measured``, the status and
     the divergence are there, and no per-sample array was ever allocated.
     """
@@ -65,8 +65,8 @@ class SimResult:
         return self.status.shape[0]
 
     @property
-    def recorded(self) -> bool:
-        """Whether the time series are here (see ``simulate(record=...)``)."""
+    def has_series(self) -> bool:
+        """Whether the time series are here (see ``simulate(keep_series=...)``)."""
         return self.q is not None
 
     def divergence(self, run: int) -> dict | None:

@@ -7,6 +7,23 @@ key path and adds the file, and the CLI prints :class:`ConfigError` as it is.
 
 from __future__ import annotations
 
+from pathlib import Path
+
+# The exit codes every command shares (the README's "Exit codes").
+EXIT_BAD_INPUT = 2     # one line on stderr naming the file, the key and the problem
+EXIT_FAILED = 3        # a run diverged, a sweep broke a bound, a check failed
+EXIT_INTERRUPTED = 130  # Ctrl-C or SIGTERM
+
+
+def reason(err: Exception, where: Path | str | None = None) -> str:
+    """One line for a user-fixable error: our own, or the OS refusing a file (a full
+    disk, a read-only folder, a path that vanished), named by the file, else by
+    ``where`` (the command's output folder)."""
+    if isinstance(err, OSError):
+        name = err.filename or where or "the output folder"
+        return f"{name}: {err.strerror or err}"
+    return str(err)
+
 
 class PumactlError(Exception):
     """An error the user can fix; the CLI prints it on one line, exit code 2."""

@@ -6,7 +6,12 @@ declares an entry point in the group ``pumactl.plugins`` that names a
 
 - the extra scenario sections (``hdl``), each a schema dataclass with defaults;
 - the controllers of a non-float ``controller.arithmetic`` (``fixed``);
-- cross-section checks that run after a scenario is built.
+- cross-section checks that run after a scenario is built;
+- the lines ``pumactl validate`` prints for the plugin's sections;
+- its command-line commands (``export-vhdl``, ...), which the CLI adds to its own.
+
+A plugin that fails to load is left out and remembered (:func:`failures`), so the
+core's own commands keep working and the CLI can say why the plugin's are missing.
 
 This is how pytest and amaranth load their plugins. Tests and scripts can also
 :func:`register` a plugin object in-process.
@@ -21,6 +26,10 @@ from importlib.metadata import entry_points
 from typing import Any
 
 GROUP = "pumactl.plugins"
+
+
+class PluginWarning(UserWarning):
+    """An installed plugin did not load (the core goes on without it)."""
 
 
 @dataclass(frozen=True)
@@ -44,16 +53,27 @@ class Plugin:
     checks : sequence of callable
         ``check(scenario)``, run after a scenario is built; raises
         :class:`~pumactl.spec.errors.FieldError` naming the key.
+    describe : callable or None
+        ``describe(scenario, path, keys)`` -> the lines ``pumactl validate`` prints for
+        a scenario file whose top-level keys are ``keys`` (empty when none of the
+        plugin's sections is there).
+    commands : callable or None
+        ``commands(app)`` adds the plugin's commands to the CLI's Typer ``app``. A
+        command reports bad input by raising :class:`~pumactl.spec.errors.PumactlError`
+        (or an ``OSError``); the CLI prints it as its one line with exit 2.
     """
 
     name: str
     sections: Mapping[str, type] = field(default_factory=dict)
     arithmetics: Mapping[str, Callable[..., Any]] = field(default_factory=dict)
     checks: tuple[Callable[[Any], None], ...] = ()
+    describe: Callable[[Any, Any, set], list[str]] | None = None
+    commands: Callable[[Any], None] | None = None
 
 
 _registered: list[Plugin] = []
 _loaded: list[Plugin] | None = None
+_failed: list[str] = []
 
 
 def register(plugin: Plugin) -> None:
@@ -68,17 +88,25 @@ def plugins() -> list[Plugin]:
     global _loaded
     if _loaded is None:
         found = []
+        _failed.clear()
         for ep in sorted(entry_points(group=GROUP), key=lambda e: e.name):
             try:
                 plugin = ep.load()
             except Exception as err:  # noqa: BLE001 - a broken plugin must not break the core
-                warnings.warn(f"pumactl plugin {ep.name!r} ({ep.value}) failed to load and is "
-                              f"ignored: {type(err).__name__}: {err}", stacklevel=2)
+                why = f"plugin {ep.name!r} ({ep.value}) did not load: {type(err).__name__}: {err}"
+                _failed.append(why)
+                warnings.warn(f"pumactl {why}; it is ignored", PluginWarning, stacklevel=2)
                 continue
             found.append(plugin() if callable(plugin) and not isinstance(plugin, Plugin)
                          else plugin)
         _loaded = found + _registered
     return _loaded
+
+
+def failures() -> list[str]:
+    """Why each installed plugin that did not load failed, one line each."""
+    plugins()
+    return list(_failed)
 
 
 def sections() -> dict[str, type]:

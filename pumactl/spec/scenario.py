@@ -406,7 +406,8 @@ class MetricsSpec(Schema):
 class OutputSpec(Schema):
     dir: str = option("results", doc="output root for run folders")
     plots: bool = option(True, doc="write figures/*.png")
-    timeseries: bool = option(True, doc="write timeseries.csv")
+    series: bool = option(True, doc="write the time series, timeseries.csv",
+                          was="timeseries")
 
 
 @schema

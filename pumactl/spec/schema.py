@@ -23,6 +23,7 @@ import json
 import math
 import types
 import typing
+import warnings
 from collections.abc import Callable, Mapping
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
@@ -55,16 +56,18 @@ _BATCH = (SHARED, PER_RUN, PER_RUN_IF_SET)
 
 
 def option(default: Any, *, check: Check | None = None, doc: str = "",
-           batch: str = SHARED) -> Any:
+           batch: str = SHARED, was: str | None = None) -> Any:
     """A dataclass field with a default, an optional constraint and a one-line doc.
 
     ``batch`` says whether the field may differ within a batch (:func:`batch_key`).
     The default, ``"shared"``, is the safe one: a field nobody marked can only
     keep runs out of one batch, never put runs together that must not be.
+    ``was`` is the field's former YAML key: still read, with a
+    :class:`DeprecatedKey` warning that names the new one.
     """
     if batch not in _BATCH:
         raise ValueError(f"batch must be one of {_BATCH}, got {batch!r}")  # a schema bug
-    meta = {"check": check, "doc": doc, "batch": batch}
+    meta = {"check": check, "doc": doc, "batch": batch, "was": was}
     if isinstance(default, dict | list):
         def factory() -> Any:
             return type(default)(default)
@@ -172,6 +175,17 @@ def _dataclass_options(tp: Any) -> list[type]:
     return []
 
 
+class DeprecatedKey(UserWarning):
+    """A YAML key read under its former name: it still works; the message names the new
+    one. The CLI prints it as one ``warning:`` line."""
+
+    def __init__(self, old: str, new: str, where: str | None = None,
+                 new_path: str | None = None) -> None:
+        super().__init__(f"{where or old}: deprecated key, now {new_path or new} (the old name "
+                         "still works)")
+        self.old, self.new = old, new
+
+
 @pydantic_dataclass(frozen=True, config=_CONFIG)
 class Schema:
     """Base of every schema class: YAML spellings, unknown keys, plugin sections, and
@@ -188,10 +202,19 @@ class Schema:
             raise FieldError("", f"expected a mapping of keys, got {_describe(data)}")
         fields = {f.name: f for f in dataclasses.fields(cls) if f.init and f.name != "extensions"}
         aliases = {_yaml_key(f): name for name, f in fields.items()}
+        former = {f.metadata["was"]: name for name, f in fields.items()
+                  if f.metadata.get("was")}
         extensions = extension_sections(cls)
         out: dict[str, Any] = {}
         for key, value in data.items():
             if isinstance(key, str) and key in extensions and key not in aliases:
+                continue
+            if isinstance(key, str) and key in former and key not in aliases:
+                new = _yaml_key(fields[former[key]])
+                if new in data:
+                    raise FieldError(key, f"the former name of {new!r}; give only {new!r}")
+                warnings.warn(DeprecatedKey(key, new), stacklevel=2)
+                out[former[key]] = value
                 continue
             if not isinstance(key, str) or key not in aliases:
                 known = ", ".join(sorted([*aliases, *extensions]))
@@ -261,12 +284,44 @@ class _Invalid(Exception):
 
 
 def build(cls: type, data: Any, source: str) -> Any:
-    """Build schema class ``cls`` from YAML data, or raise ConfigError naming ``source``."""
-    try:
-        return _adapter(cls).validate_python({} if data is None else data)
-    except ValidationError as err:
-        key, problem = _first_problem(cls, err)
-        raise ConfigError(source, key, problem) from None
+    """Build schema class ``cls`` from YAML data, or raise ConfigError naming ``source``.
+
+    A key given under its former name is read, and warned of once per key as a
+    :class:`DeprecatedKey` that names ``source`` and the key's full path.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DeprecatedKey)
+        try:
+            built = _adapter(cls).validate_python({} if data is None else data)
+        except ValidationError as err:
+            key, problem = _first_problem(cls, err)
+            raise ConfigError(source, key, problem) from None
+    seen = set()
+    for w in caught:
+        if isinstance(w.message, DeprecatedKey):
+            old, new = w.message.old, w.message.new
+            where = _key_path(data, old) or old
+            if where not in seen:
+                seen.add(where)
+                prefix = where[: -len(old)]
+                warnings.warn(DeprecatedKey(old, new, f"{source}: {where}", prefix + new),
+                              stacklevel=2)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return built
+
+
+def _key_path(data: Any, key: str, path: str = "") -> str | None:
+    """The dotted path of the first mapping key ``key`` in ``data``, depth first."""
+    if isinstance(data, Mapping):
+        for k, v in data.items():
+            here = f"{path}.{k}" if path else str(k)
+            if k == key:
+                return here
+            found = _key_path(v, key, here)
+            if found:
+                return found
+    return None
 
 
 def _first_problem(cls: type, err: ValidationError) -> tuple[str, str]:
@@ -618,6 +673,9 @@ def _object_schema(cls: type) -> dict:
         if f.default is not dataclasses.MISSING:
             prop["default"] = to_plain(f.default)
         props[_yaml_key(f)] = prop
+        if f.metadata.get("was"):
+            props[f.metadata["was"]] = {**prop, "deprecated": True,
+                                        "description": f"former name of {_yaml_key(f)}"}
     for key, section_cls in extension_sections(cls).items():
         props[key] = _object_schema(section_cls)
     schema: dict[str, Any] = {"type": "object", "properties": props,

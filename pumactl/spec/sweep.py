@@ -54,8 +54,9 @@ class SweepSpec(Schema):
     grid: dict[str, list[Any]] = option({}, doc="key -> values; the cartesian product")
     zip: dict[str, list[Any]] = option({}, doc="key -> values of one length, taken together")
     monte_carlo: MonteCarloSpec = section(MonteCarloSpec)
-    keep_timeseries: str | list[int] = option(
-        "none", doc="none, all, or run indices whose full time series are kept")
+    keep_series: str | list[int] = option(
+        "none", doc="none, all, or run indices whose full time series are kept",
+        was="keep_timeseries")
     bounds: dict[str, float] = option(
         {}, check=_metric_names,
         doc="metric -> largest allowed |value| (any joint); a run beyond fails the sweep")
@@ -70,7 +71,7 @@ class SweepSpec(Schema):
         for key, values in {**self.grid, **self.zip}.items():
             if not values:
                 raise FieldError("grid", f"{key} has no values")
-        if isinstance(self.keep_timeseries, str) and self.keep_timeseries not in ("none", "all"):
-            raise FieldError("keep_timeseries", "must be 'none', 'all' or a list of run indices")
+        if isinstance(self.keep_series, str) and self.keep_series not in ("none", "all"):
+            raise FieldError("keep_series", "must be 'none', 'all' or a list of run indices")
 
 

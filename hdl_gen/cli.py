@@ -1,0 +1,189 @@
+"""The FPGA commands of the ``pumactl`` CLI: ``export-vhdl``, ``hdl-report``,
+``hdl-explore`` and ``hdl-ranges``.
+
+The core's CLI adds them through the plugin registry (:data:`hdl_gen.plugin.PLUGIN`'s
+``commands``); it never imports this package. The commands follow the core's
+conventions: bad input is a :class:`~pumactl.spec.errors.PumactlError` (or the OS
+refusing a file), which the core prints as its one line with exit 2; a failed check
+exits 3; the heavy modules are imported inside each command, so ``pumactl --help``
+stays fast.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from pumactl.spec.errors import EXIT_FAILED, PumactlError, reason
+
+DEFAULT_CONFIG = "fpga.yaml"  # a shipped config (pumactl.spec.shipped)
+
+SetOpt = Annotated[list[str] | None, typer.Option(
+    "--set", help="Override a key, e.g. --set hdl.word_length=20 (value read as YAML).",
+    metavar="KEY=VALUE")]
+
+
+def _say(text: str) -> None:
+    typer.echo(text, err=True)
+
+
+def _config(config: Path | None) -> Path:
+    """CONFIG as given, or the shipped config of that name; the FPGA default if absent."""
+    from pumactl.spec import shipped
+
+    return shipped.path(DEFAULT_CONFIG) if config is None else shipped.resolve(config)
+
+
+def _naming(folder: Path | None, body: Callable[[], None]) -> None:
+    """Run ``body``; an OS error without a file name is named by the command's ``folder``."""
+    try:
+        body()
+    except OSError as err:
+        if err.filename or folder is None:
+            raise
+        raise PumactlError(f"{folder}: {err.strerror or err}") from None
+
+
+def export_vhdl(
+    config: Annotated[Path | None, typer.Argument(
+        help="Scenario YAML with the controller and its hdl section (default: "
+        "configs/fpga.yaml).", show_default=False, metavar="[CONFIG]")] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Export folder (default: results/fpga/<time>-<name>).")] = None,
+    set_: SetOpt = None,
+    vectors: Annotated[int, typer.Option("--vectors", min=1, max=1_000_000,
+                                         help="Test vectors for the testbench.")] = 2000,
+    no_check: Annotated[bool, typer.Option("--no-check",
+                                           help="Do not run the testbench in GHDL.")] = False,
+    no_synth: Annotated[bool, typer.Option("--no-synth",
+                                           help="Skip the Yosys synthesis report.")] = False,
+) -> None:
+    """Export the controller as VHDL and Verilog with a self-checking testbench."""
+    from hdl_gen.export import export
+    from pumactl import spec
+    from pumactl.io import jobs
+
+    path = _config(config)
+    scenario = spec.load(path, set_ or [])
+    folder = jobs.output_folder(out, "fpga", scenario.name)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    manifest = export(scenario, folder, source=str(path), n_vectors=vectors,
+                      check=not no_check, progress=_say)
+    try:
+        _report(folder, not no_synth)
+    except (PumactlError, OSError) as err:
+        raise PumactlError(f"the export in {folder} is complete, but its report is not: "
+                           f"{reason(err)}") from None
+    typer.echo((folder / "operators.md").read_text())
+    g = manifest["checks"].get("ghdl")
+    if g and g.get("ran"):
+        verdict = "bit-exact" if g["passed"] else f"{g['mismatches']} MISMATCHES"
+        typer.echo(f"GHDL: {g['vectors']} vectors, {verdict} with the integer model")
+    elif g:
+        typer.echo(f"not checked in GHDL: {g['reason']}")
+    typer.echo(f"export folder: {folder}")
+    if g and g.get("ran") and not g["passed"]:
+        raise typer.Exit(EXIT_FAILED)
+
+
+def _report(folder: Path, run_synthesis: bool) -> None:
+    from hdl_gen import report as hdl_report
+
+    rep = hdl_report.build(folder, run_synthesis=run_synthesis, progress=_say)
+    typer.echo(hdl_report.terminal_table(rep))
+    typer.echo(f"report: {folder / 'report.md'}")
+
+
+def hdl_report(
+    folder: Annotated[Path, typer.Argument(help="An export-vhdl folder.", show_default=False,
+                                           metavar="DIR")],
+    no_synth: Annotated[bool, typer.Option("--no-synth", help="Skip Yosys.")] = False,
+) -> None:
+    """(Re)build report.json and report.md of an existing export folder."""
+    if not (folder / "manifest.json").is_file():
+        raise PumactlError(f"{folder}: not an export folder (no manifest.json)")
+    _report(folder, not no_synth)
+
+
+def hdl_explore(
+    config: Annotated[Path | None, typer.Argument(
+        help="Scenario YAML (default: configs/fpga.yaml).", show_default=False,
+        metavar="[CONFIG]")] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Output folder (default: results/explore/<time>).")] = None,
+    quick: Annotated[bool, typer.Option(
+        "--quick", help="Two designs and 2 s runs: a smoke test.")] = False,
+    budget: Annotated[float, typer.Option(
+        "--budget", min=0.0, max=1.0,
+        help="Error budget: tracking RMS within this fraction of float.")] = 0.05,
+    workers: Annotated[int, typer.Option("--workers", min=1, help="Worker processes.")] = 2,
+) -> None:
+    """Explore word length, architecture, pipelining and gains: accuracy against area and speed."""
+    from pumactl import spec
+    from pumactl.io import jobs
+
+    path = _config(config)
+    result: dict = {}
+
+    def body() -> None:
+        from hdl_gen import explore
+        from hdl_gen.fixed import from_scenario
+
+        # bad input before any folder exists: the FPGA datapath must be derivable
+        from_scenario(spec.load(path), str(path))
+        result.update(explore.run(str(path), folder, quick=quick, budget=budget,
+                                  workers=workers, progress=_say))
+
+    folder = jobs.output_folder(out, "explore")
+    _naming(folder, body)
+    typer.echo((folder / "explore.md").read_text())
+    typer.echo(f"explore folder: {folder}")
+    if not any(result["recommendation"].values()):
+        raise typer.Exit(EXIT_FAILED)
+
+
+def hdl_ranges(
+    config: Annotated[Path | None, typer.Argument(
+        help="FPGA scenario (default: configs/fpga.yaml).", show_default=False,
+        metavar="[CONFIG]")] = None,
+    sweep: Annotated[Path | None, typer.Option(
+        "--sweep", help="Monte Carlo sweep applied to CONFIG (its base is replaced by "
+        "CONFIG; default: configs/sweeps/hdl_ranges.yaml).")] = None,
+    margin: Annotated[float, typer.Option(
+        "--margin", min=1.0, max=100.0, help="Proposed range = margin x largest seen.")] = 1.25,
+    samples: Annotated[int | None, typer.Option(
+        "--samples", min=1, help="Cap the sweep's Monte Carlo draws.")] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Output folder (default: results/hdl-ranges/<time>).")] = None,
+) -> None:
+    """Propose hdl.ranges from the closed loop over a Monte Carlo sweep, with the word
+    lengths they imply and the saturations they would have had."""
+    from hdl_gen import ranges
+    from hdl_gen.fixed import from_scenario
+    from pumactl import spec
+    from pumactl.batch import plan
+    from pumactl.io import jobs
+    from pumactl.spec import shipped
+
+    path = _config(config)
+    sweep_path = shipped.path("sweeps/hdl_ranges.yaml") if sweep is None else \
+        shipped.resolve(sweep)
+    from_scenario(spec.load(path), str(path))  # bad input before any folder
+    plan.load(sweep_path, base=path, max_samples=1)
+    folder = jobs.output_folder(out, "hdl-ranges")
+    _naming(folder, lambda: ranges.run(path, sweep_path, folder, margin=margin,
+                                       max_samples=samples, progress=_say))
+    typer.echo((folder / "ranges.md").read_text())
+    typer.echo((folder / "ranges.yaml").read_text())
+    typer.echo(f"hdl-ranges folder: {folder}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add the FPGA commands to the ``pumactl`` Typer ``app`` (the plugin's ``commands``)."""
+    app.command("export-vhdl")(export_vhdl)
+    app.command("hdl-report")(hdl_report)
+    app.command("hdl-explore")(hdl_explore)
+    app.command("hdl-ranges")(hdl_ranges)

@@ -1,0 +1,147 @@
+"""The files of a tune folder: the checkpoint (its format, exact), and the CSV tables.
+
+- ``checkpoint.jsonl``: one line per finished generation, its unit-box candidates
+  and each one's score; JSON floats round-trip exactly, so ``--resume`` replays a
+  generation bit for bit;
+- ``history.csv``: every evaluation (parameters, feasibility, aggregated metrics,
+  objective) in the order the search made them;
+- ``held_out.csv``: the held-out check's per-draw objectives;
+- ``pareto.csv``: the non-dominated feasible evaluations of a search of several
+  objectives.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from pumactl.analysis.objective import HeldOut, Score
+from pumactl.io.files import write_text
+from pumactl.io.tables import write_csv
+from pumactl.spec import PumactlError
+
+if TYPE_CHECKING:  # the type only: the search plan is built in pumactl.batch
+    from pumactl.batch.search import TunePlan
+
+CHECKPOINT = "checkpoint.jsonl"
+
+
+@dataclass
+class Generation:
+    """One finished generation: its unit-box candidates ``u`` (P, d) and each one's score."""
+
+    index: int
+    u: np.ndarray
+    scores: list[Score]
+
+    @property
+    def told(self) -> np.ndarray:
+        """What the optimiser is told (P, m): the objectives, or the penalty."""
+        return np.array([s.optimiser_values() for s in self.scores])
+
+    def to_json(self) -> str:
+        return json.dumps({
+            "generation": self.index, "u": self.u.tolist(),
+            "scores": [{"objectives": s.objectives.tolist(), "terms": s.terms,
+                        "violation": s.violation, "diverged": s.diverged}
+                       for s in self.scores]})
+
+    @staticmethod
+    def from_json(line: str) -> Generation:
+        d = json.loads(line)
+        scores = [Score(np.array(s["objectives"], dtype=float), s["terms"],
+                        s["violation"], s["diverged"]) for s in d["scores"]]
+        return Generation(d["generation"], np.array(d["u"], dtype=float), scores)
+
+
+def write_checkpoint(folder: Path, generations: list[Generation]) -> None:
+    """Rewrite ``checkpoint.jsonl`` with every finished generation, atomically."""
+    write_text(folder / CHECKPOINT, "".join(g.to_json() + "\n" for g in generations))
+
+
+def read_checkpoint(folder: Path) -> list[Generation]:
+    """The finished generations of ``folder/checkpoint.jsonl`` (none if it is absent).
+
+    Raises
+    ------
+    PumactlError
+        A line that is not a finished generation (the checkpoint is damaged).
+    """
+    path = folder / CHECKPOINT
+    if not path.exists():
+        return []
+    done = []
+    for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        try:
+            done.append(Generation.from_json(line))
+        except (ValueError, KeyError, TypeError):
+            raise PumactlError(f"{path}: line {n} is not a finished generation; the "
+                               "checkpoint is damaged") from None
+    return done
+
+
+def evaluations(generations: list[Generation]) -> list[tuple[int, np.ndarray, Score]]:
+    """Every evaluation, in search order: ``(generation, candidate u, score)``."""
+    return [(g.index, u, s) for g in generations
+            for u, s in zip(g.u, g.scores, strict=True)]
+
+
+def cell(x) -> str:
+    """A CSV cell: ``true``/``false``, 12 significant digits, empty for NaN."""
+    if isinstance(x, bool | np.bool_):
+        return "true" if x else "false"
+    if isinstance(x, float | np.floating):
+        return "" if math.isnan(x) else format(float(x), ".12g")
+    return str(x)
+
+
+def write_history(path: Path, plan: TunePlan, generations: list[Generation]) -> None:
+    """``history.csv``: one row per evaluation, in the order the search made them."""
+    spec = plan.spec
+    names = list(spec.objective.names)
+    extra = [c for c in spec.constraints if c not in names]
+    objective_cols = ([f"objective_{n}" for n in names] if spec.objective.multi
+                      else ["objective"])
+    header = ["evaluation", "generation", "candidate", *plan.space.columns, "feasible",
+              "violation", "diverged", *objective_cols, *names, *extra]
+    rows, k = [], 0
+    for g in generations:
+        for c, (u, s) in enumerate(zip(g.u, g.scores, strict=True)):
+            rows.append([k, g.index, c, *plan.space.decode(u), s.feasible, s.violation, s.diverged,
+                         *s.objectives, *(s.terms[n] for n in names),
+                         *(s.terms[n] for n in extra)])
+            k += 1
+    write_csv(path, header, [[cell(v) for v in row] for row in rows])
+
+
+def write_held_out(path: Path, plan: TunePlan, held: HeldOut) -> Path:
+    """``held_out.csv``: each held-out draw's objective(s), tuned and baseline."""
+    o = plan.spec.objective
+    names = list(o.names) if o.multi else ["objective"]
+    a = held.tuned.reshape(len(held.tuned), -1)
+    b = held.baseline.reshape(len(held.baseline), -1)
+    header = ["sample"] + [f"tuned_{n}" for n in names] + [f"baseline_{n}" for n in names]
+    rows = [[i, *(cell(float(x)) for x in a[i]), *(cell(float(x)) for x in b[i])]
+            for i in range(len(a))]
+    write_csv(path, header, rows)
+    return path
+
+
+def write_front(path: Path, plan: TunePlan, generations: list[Generation], values: np.ndarray,
+                front: np.ndarray) -> Path:
+    """``pareto.csv``: the non-dominated feasible evaluations (``front``, a mask over every
+    evaluation's ``values``), by the first objective."""
+    points = [(g.index, c, u) for g in generations for c, u in enumerate(g.u)]
+    names = list(plan.spec.objective.names)
+    rows = []
+    for k in sorted(np.flatnonzero(front), key=lambda k: values[k][0]):
+        g, c, u = points[k]
+        rows.append([g, c, *(cell(x) for x in plan.space.decode(u)),
+                     *(cell(float(x)) for x in values[k])])
+    write_csv(path, ["generation", "candidate", *plan.space.columns, *names], rows)
+    return path
