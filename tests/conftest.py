@@ -1,7 +1,23 @@
-"""Shared fixtures and helpers for the test suite."""
+"""Shared fixtures and helpers for the test suite.
+
+Two ways to run the command line, with one interface (a ``CompletedProcess``:
+``returncode``, ``stdout``, ``stderr``):
+
+- ``cli(*args)`` runs ``pumactl ARGS`` in this process, through the same ``main()`` as
+  the console script: for bad input, messages and exit codes (no interpreter start-up);
+- ``pumactl(*args)`` starts a real process, with a timeout: for what only a process
+  shows (signals, the installed entry point, a fresh import, a plugin hidden from it).
+"""
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
+import signal
+import subprocess
+import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +27,53 @@ from pumactl.plant import Puma560
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
+TIMEOUT = 300  # s: a CLI process that takes longer is stuck, not slow
+
+
+def run_pumactl(*args, cwd=ROOT, timeout: float = TIMEOUT, env=None,
+                **popen) -> subprocess.CompletedProcess:
+    """``python -m pumactl ARGS`` as a process; ``TimeoutExpired`` after ``timeout`` s."""
+    return subprocess.run([sys.executable, "-m", "pumactl", *map(str, args)], cwd=cwd,
+                          capture_output=True, text=True, timeout=timeout, check=False,
+                          env=env, **popen)
+
+
+def run_in_process(*args, cwd=ROOT) -> subprocess.CompletedProcess:
+    """``pumactl ARGS`` in this process, through the console script's ``main()``."""
+    from pumactl.app import cli
+
+    out, err = io.StringIO(), io.StringIO()
+    argv, here = sys.argv, Path.cwd()
+    term, show = signal.getsignal(signal.SIGTERM), warnings.showwarning
+    sys.argv = ["pumactl", *map(str, args)]
+    code = 0
+    try:
+        os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), \
+                warnings.catch_warnings():
+            warnings.simplefilter("default")
+            cli.main()
+    except SystemExit as exit_:
+        code = exit_.code if isinstance(exit_.code, int) else (0 if exit_.code is None else 1)
+    finally:
+        sys.argv = argv
+        os.chdir(here)
+        signal.signal(signal.SIGTERM, term)
+        warnings.showwarning = show
+    return subprocess.CompletedProcess(["pumactl", *map(str, args)], code, out.getvalue(),
+                                       err.getvalue())
+
+
+@pytest.fixture
+def pumactl():
+    """``pumactl(*args, cwd=ROOT, timeout=300)``: the CLI as a real process."""
+    return run_pumactl
+
+
+@pytest.fixture
+def cli():
+    """``cli(*args, cwd=ROOT)``: the CLI in this process (bad input, messages, exit codes)."""
+    return run_in_process
 
 
 @pytest.fixture

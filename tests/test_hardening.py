@@ -15,12 +15,7 @@ import pytest
 from pumactl import spec
 from pumactl.spec.yamlio import MAX_FILE_BYTES
 
-from .conftest import CONFIGS, ROOT
-
-
-def pumactl(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "pumactl", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=120, check=False)
+from .conftest import CONFIGS, ROOT, run_in_process
 
 
 def one_line_exit_2(res, *fragments):
@@ -48,19 +43,19 @@ BOMB = "\n".join([f"{c}: &{c} [{', '.join(['*' + p] * 10)}]"
     ("plant: {uncertainty: {mode: uniform, fraction: 100}}\n",
      ["plant.uncertainty.fraction: must be below 1.98", "I9"]),
 ])
-def test_bad_documents_are_one_line_and_write_nothing(tmp_path, text, fragments):
+def test_bad_documents_are_one_line_and_write_nothing(cli, tmp_path, text, fragments):
     path = tmp_path / "bad.yaml"
     path.write_text(text)
     out = tmp_path / "out"
     for command in (["validate", path], ["run", path, "--out", out]):
-        one_line_exit_2(pumactl(*command), str(path), *fragments)
+        one_line_exit_2(cli(*command), str(path), *fragments)
     assert not out.exists()
 
 
-def test_a_huge_file_is_refused_before_it_is_parsed(tmp_path):
+def test_a_huge_file_is_refused_before_it_is_parsed(cli, tmp_path):
     path = tmp_path / "huge.yaml"
     path.write_text("#" * (MAX_FILE_BYTES + 1))
-    one_line_exit_2(pumactl("validate", path), "MiB; a config file is at most 10 MiB")
+    one_line_exit_2(cli("validate", path), "MiB; a config file is at most 10 MiB")
 
 
 @pytest.mark.parametrize(("body", "fragments"), [
@@ -73,12 +68,12 @@ def test_a_huge_file_is_refused_before_it_is_parsed(tmp_path):
     ("monte_carlo: {plant: true, plant_fraction: 5}", ["monte_carlo.plant_fraction"]),
     ("monte_carlo: {seed: -1}", ["monte_carlo.seed: must be zero or positive"]),
 ])
-def test_sweeps_are_bounded_before_anything_runs(tmp_path, body, fragments):
+def test_sweeps_are_bounded_before_anything_runs(cli, tmp_path, body, fragments):
     path = tmp_path / "sweep.yaml"
     path.write_text(f"base: {CONFIGS / 'step.yaml'}\n{body}\n")
     out = tmp_path / "out"
-    one_line_exit_2(pumactl("validate", path), *fragments)
-    one_line_exit_2(pumactl("sweep", path, "--out", out, "--no-progress"), *fragments)
+    one_line_exit_2(cli("validate", path), *fragments)
+    one_line_exit_2(cli("sweep", path, "--out", out, "--no-progress"), *fragments)
     assert not out.exists()
 
 
@@ -86,31 +81,31 @@ def test_sweeps_are_bounded_before_anything_runs(tmp_path, body, fragments):
     ["sweep", CONFIGS / "sweeps" / "ci.yaml", "--no-progress"],
     ["reproduce", "--quick"],
 ])
-def test_out_pointing_at_a_file_is_one_line(tmp_path, command):
+def test_out_pointing_at_a_file_is_one_line(cli, tmp_path, command):
     target = tmp_path / "a-file"
     target.write_text("mine")
-    one_line_exit_2(pumactl(*command, "--out", target), "exists and is not a folder")
+    one_line_exit_2(cli(*command, "--out", target), "exists and is not a folder")
     assert target.read_text() == "mine"
 
 
-def test_hdl_report_on_a_bad_manifest_is_one_line(tmp_path):
+def test_hdl_report_on_a_bad_manifest_is_one_line(cli, tmp_path):
     (tmp_path / "manifest.json").write_text("{bad")
-    one_line_exit_2(pumactl("hdl-report", tmp_path, "--no-synth"), "not a readable export")
+    one_line_exit_2(cli("hdl-report", tmp_path, "--no-synth"), "not a readable export")
     (tmp_path / "manifest.json").write_text('{"a": 1}')
-    one_line_exit_2(pumactl("hdl-report", tmp_path, "--no-synth"), "missing config_hash")
+    one_line_exit_2(cli("hdl-report", tmp_path, "--no-synth"), "missing config_hash")
 
 
-def test_hdl_explore_on_a_non_fpga_config_writes_nothing(tmp_path):
+def test_hdl_explore_on_a_non_fpga_config_writes_nothing(cli, tmp_path):
     out = tmp_path / "explore"
-    one_line_exit_2(pumactl("hdl-explore", CONFIGS / "step.yaml", "--out", out, "--quick"),
+    one_line_exit_2(cli("hdl-explore", CONFIGS / "step.yaml", "--out", out, "--quick"),
                     "controller.type: the FPGA design is the model-free fuzzy SMC")
     assert not out.exists()
 
 
-def test_a_long_name_is_shortened_not_fatal(tmp_path):
+def test_a_long_name_is_shortened_not_fatal(cli, tmp_path):
     path = tmp_path / "long.yaml"
     path.write_text(f"name: {'x' * 300}\nsim: {{duration: 0.05}}\n")
-    res = pumactl("run", path, "--out", tmp_path / "out", "--no-plots")
+    res = cli("run", path, "--out", tmp_path / "out", "--no-plots")
     assert res.returncode == 0, res.stderr
     (folder,) = (tmp_path / "out").iterdir()
     assert len(folder.name) < 130
@@ -130,7 +125,7 @@ def _sweep_spec(tmp_path, extra: str = "") -> object:
 
 
 def _sweep(spec_path, out, *extra):
-    return pumactl("sweep", spec_path, "--out", out, "--executor", "serial", "--no-plots",
+    return run_in_process("sweep", spec_path, "--out", out, "--executor", "serial", "--no-plots",
                    "--no-progress", *extra)
 
 
@@ -231,6 +226,7 @@ def _kill_and_resume(tmp_path, trial: int, sig: int) -> str:
     return stage
 
 
+@pytest.mark.slow  # a sweep process and its pool, killed, then resumed
 def test_sigterm_mid_sweep_stops_workers_and_resume_completes(tmp_path):
     import signal
 
@@ -246,7 +242,7 @@ def test_sigkill_at_random_points_then_resume_is_byte_identical(tmp_path):
     assert sum(s.startswith("partial") for s in stages) >= 10, stages
 
 
-def test_batches_are_cut_to_the_memory_budget(tmp_path):
+def test_batches_are_cut_to_the_memory_budget(cli, tmp_path):
     # issue 11: 8 runs of 60 s at 50 kHz passed validate, then died as one batch
     from pumactl.batch import limits
     from pumactl.batch.execute import chunks
@@ -262,11 +258,11 @@ def test_batches_are_cut_to_the_memory_budget(tmp_path):
     parts = chunks(plan.runs, batch_size=64, workers=1)
     assert sum(len(p) for p in parts) == 8
     assert all(len(p) * peak <= budget for p in parts) and len(parts) == 8
-    res = pumactl("validate", path)
+    res = cli("validate", path)
     assert res.returncode == 0 and "largest 1 runs" in res.stdout
     path.write_text(f"base: {CONFIGS / 'step.yaml'}\nset: {{sim.duration: 600, "
                     "controller.rate: 50000}\n")
-    one_line_exit_2(pumactl("validate", path), "MiB at its peak", "sim.max_memory_mb")
+    one_line_exit_2(cli("validate", path), "MiB at its peak", "sim.max_memory_mb")
 
 
 @pytest.mark.parametrize(("args", "fragment"), [
@@ -277,8 +273,8 @@ def test_batches_are_cut_to_the_memory_budget(tmp_path):
     (["run", CONFIGS / "step.yaml", "--bogus"], "No such option: --bogus"),
     (["sweep", CONFIGS / "sweeps" / "ci.yaml", "--workers", "0"], "Invalid value for '--workers'"),
 ])
-def test_usage_errors_are_one_line_too(args, fragment):
-    one_line_exit_2(pumactl(*args), fragment)
+def test_usage_errors_are_one_line_too(cli, args, fragment):
+    one_line_exit_2(cli(*args), fragment)
 
 
 def test_a_run_whose_output_root_vanishes_is_not_presented_complete(tmp_path, monkeypatch):
@@ -317,9 +313,9 @@ def _no_debris(root) -> None:
 
 
 @pytest.mark.parametrize("kib", [8, 64, 150])  # the whole sweep needs about 176 KiB
-def test_a_sweep_on_a_full_disk_is_one_line_and_leaves_only_whole_files(small_disk, kib):
+def test_a_sweep_on_a_full_disk_is_one_line_and_leaves_only_whole_files(cli, small_disk, kib):
     disk = small_disk(kib)
-    res = pumactl("sweep", CONFIGS / "sweeps" / "ci.yaml", "--out", disk / "sweep",
+    res = cli("sweep", CONFIGS / "sweeps" / "ci.yaml", "--out", disk / "sweep",
                   "--executor", "serial", "--no-progress")
     one_line_exit_2(res, "No space left on device")
     _no_debris(disk)
@@ -329,9 +325,9 @@ def test_a_sweep_on_a_full_disk_is_one_line_and_leaves_only_whole_files(small_di
     ["run", CONFIGS / "step.yaml", "--set", "sim.duration=2"],
     ["reproduce", "--quick", "--executor", "serial"],
 ])
-def test_run_and_reproduce_on_a_full_disk(small_disk, command):
+def test_run_and_reproduce_on_a_full_disk(cli, small_disk, command):
     disk = small_disk(48)
-    res = pumactl(*command, "--out", disk / "out")
+    res = cli(*command, "--out", disk / "out")
     errors = [line for line in res.stderr.splitlines() if line.startswith("error: ")]
     assert res.returncode == 2 and len(errors) == 1, res.stderr  # reproduce also reports progress
     assert "No space left on device" in errors[0] and "Traceback" not in res.stderr
@@ -346,19 +342,19 @@ def test_run_and_reproduce_on_a_full_disk(small_disk, command):
     ["reproduce", "--quick"],
     ["configs", "copy"],
 ])
-def test_a_read_only_output_root_is_one_line(small_disk, command):
+def test_a_read_only_output_root_is_one_line(cli, small_disk, command):
     disk = small_disk(64, read_only=True)
     target = ["--out", disk / "out"] if command[0] != "configs" else [disk / "out"]
-    res = pumactl(*command, *target)
+    res = cli(*command, *target)
     one_line_exit_2(res)
     assert any(w in res.stderr for w in ("Read-only file system", "not writable")), res.stderr
 
 
-def test_an_unreachable_scheduler_fails_at_once_and_writes_nothing(tmp_path):
+def test_an_unreachable_scheduler_fails_at_once_and_writes_nothing(cli, tmp_path):
     import time
 
     start = time.monotonic()
-    res = pumactl("sweep", CONFIGS / "sweeps" / "ci.yaml", "--scheduler", "tcp://127.0.0.1:9",
+    res = cli("sweep", CONFIGS / "sweeps" / "ci.yaml", "--scheduler", "tcp://127.0.0.1:9",
                   "--out", tmp_path / "out", "--no-progress")
     one_line_exit_2(res, "cannot reach the Dask scheduler")
     assert time.monotonic() - start < 15 and not (tmp_path / "out").exists()
@@ -388,9 +384,9 @@ def test_sigint_to_the_main_process_alone_stops_the_sweep_quickly(tmp_path):
 
 
 @pytest.mark.slow  # a MyHDL conversion
-def test_export_on_a_full_disk_leaves_no_folder(small_disk):
+def test_export_on_a_full_disk_leaves_no_folder(cli, small_disk):
     disk = small_disk(96)
-    res = pumactl("export-vhdl", "--out", disk / "fpga", "--set", "controller.estimators=[]",
+    res = cli("export-vhdl", "--out", disk / "fpga", "--set", "controller.estimators=[]",
                   "--vectors", "50", "--no-synth", "--no-check")
     errors = [line for line in res.stderr.splitlines() if line.startswith("error: ")]
     assert res.returncode == 2 and len(errors) == 1, res.stderr
@@ -399,11 +395,11 @@ def test_export_on_a_full_disk_leaves_no_folder(small_disk):
     _no_debris(disk)
 
 
-def test_a_diverged_run_that_cannot_be_written_exits_3(small_disk):
+def test_a_diverged_run_that_cannot_be_written_exits_3(cli, small_disk):
     disk = small_disk(8)
     path = disk.parent / "wild.yaml"
     path.write_text("controller: {type: smc, K: 1.0e6}\nsim: {duration: 0.5}\n")
-    res = pumactl("run", path, "--out", disk / "out", "--no-plots")
+    res = cli("run", path, "--out", disk / "out", "--no-plots")
     assert res.returncode == 3, res.stderr
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "No space left on device" in lines[0] and "diverged at t" in lines[0]

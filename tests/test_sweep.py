@@ -138,6 +138,7 @@ def test_existing_folder_needs_resume(tmp_path):
     assert again.skipped == again.total == 1
 
 
+@pytest.mark.slow  # three sweep processes, one interrupted
 def test_interrupt_then_resume_matches_an_uninterrupted_sweep(tmp_path):
     # the numpy engine keeps each run slow enough (~0.15 s) to interrupt mid-sweep
     spec = write_spec(tmp_path, "set: {sim.duration: 1.0, sim.engine: numpy}\nbatch_size: 1\n"

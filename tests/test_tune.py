@@ -17,7 +17,6 @@ from pumactl.spec import ConfigError
 from pumactl.spec.tune import OptimizerSpec, ParameterSpec
 
 from .conftest import CONFIGS
-from .test_cli import pumactl
 
 SMALL = {
     "name": "small",
@@ -187,7 +186,7 @@ def test_resume_after_an_interrupt_gives_the_same_history(tmp_path, method):
     assert len(rows) == 1 + 3 * 6
 
 
-def test_the_outputs_and_best_yaml_runs_as_it_is(tmp_path):
+def test_the_outputs_and_best_yaml_runs_as_it_is(cli, tmp_path):
     plan = tune.load(write_spec(tmp_path))
     out = tune.run_tune(plan, tmp_path / "t")
     folder = tmp_path / "t"
@@ -203,7 +202,7 @@ def test_the_outputs_and_best_yaml_runs_as_it_is(tmp_path):
     best_row = min(feasible, key=lambda r: float(r[col["objective"]]))
     assert float(best_row[col["controller.K"]]) == pytest.approx(out.best["controller.K"],
                                                                 rel=1e-11)
-    res = pumactl("run", folder / "best.yaml", "--out", tmp_path / "run", "--no-plots")
+    res = cli("run", folder / "best.yaml", "--out", tmp_path / "run", "--no-plots")
     assert res.returncode == 0, res.stderr
     best = yaml.safe_load((folder / "best.yaml").read_text())
     assert best["controller"]["K"] == [out.best["controller.K"]] * 3
@@ -272,9 +271,9 @@ def test_a_tune_spec_may_take_a_sweep_as_its_base(tmp_path):
     ({"parameters__seed": {"low": 0, "high": 100}}, "parameters.seed: is set by every Monte "
                                                     "Carlo sample (seed)"),
 ])
-def test_bad_tune_specs_get_one_line_errors_and_write_nothing(tmp_path, changes, fragment):
+def test_bad_tune_specs_get_one_line_errors_and_write_nothing(cli, tmp_path, changes, fragment):
     spec = write_spec(tmp_path, **changes)
-    res = pumactl("tune", spec, "--out", tmp_path / "out")
+    res = cli("tune", spec, "--out", tmp_path / "out")
     assert res.returncode == 2, res.stdout + res.stderr
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"error: {spec}"), lines
@@ -283,21 +282,21 @@ def test_bad_tune_specs_get_one_line_errors_and_write_nothing(tmp_path, changes,
     assert not (tmp_path / "out").exists()
 
 
-def test_resume_refuses_another_search_and_a_used_folder_is_refused(tmp_path):
+def test_resume_refuses_another_search_and_a_used_folder_is_refused(cli, tmp_path):
     spec = write_spec(tmp_path, optimizer__generations=1)
-    assert pumactl("tune", spec, "--out", tmp_path / "t", "--no-plots").returncode == 0
-    again = pumactl("tune", spec, "--out", tmp_path / "t")
+    assert cli("tune", spec, "--out", tmp_path / "t", "--no-plots").returncode == 0
+    again = cli("tune", spec, "--out", tmp_path / "t")
     assert again.returncode == 2 and "--resume" in again.stderr
     other = write_spec(tmp_path, "other.yaml", optimizer__seed=5, optimizer__generations=1)
-    res = pumactl("tune", other, "--out", tmp_path / "t", "--resume")
+    res = cli("tune", other, "--out", tmp_path / "t", "--resume")
     assert res.returncode == 2 and "holds a different search" in res.stderr
     checkpoint = tmp_path / "t" / "checkpoint.jsonl"
     checkpoint.write_text(checkpoint.read_text() + "{not json\n")
-    res = pumactl("tune", spec, "--out", tmp_path / "t", "--resume")
+    res = cli("tune", spec, "--out", tmp_path / "t", "--resume")
     assert res.returncode == 2 and "line 2 is not a finished generation" in res.stderr
-    res = pumactl("tune", spec, "--out", tmp_path / "nothing", "--resume")
+    res = cli("tune", spec, "--out", tmp_path / "nothing", "--resume")
     assert res.returncode == 2 and "no search to resume" in res.stderr
-    res = pumactl("tune", spec, "--resume")
+    res = cli("tune", spec, "--resume")
     assert res.returncode == 2 and "--resume needs --out" in res.stderr
 
 
@@ -332,8 +331,8 @@ def test_the_ci_spec_is_small():
     assert runs * plan.base_data["sim"]["duration"] <= 2000  # run-seconds: well under 60 s
 
 
-def test_validate_reads_a_tune_spec():
-    res = pumactl("validate", CONFIGS / "tune" / "boundary_layer.yaml")
+def test_validate_reads_a_tune_spec(cli):
+    res = cli("validate", CONFIGS / "tune" / "boundary_layer.yaml")
     assert res.returncode == 0, res.stderr
     assert "6 dimensions" in res.stdout and "4,864 runs of 10 s" in res.stdout
 
@@ -345,7 +344,7 @@ def test_a_budget_in_evaluations_rounds_up_to_whole_generations(tmp_path):
 
 
 @pytest.mark.slow  # three searches in subprocesses
-def test_sigint_mid_search_then_resume_gives_the_uninterrupted_history(tmp_path):
+def test_sigint_mid_search_then_resume_gives_the_uninterrupted_history(cli, tmp_path):
     import signal
     import subprocess
     import sys
@@ -354,7 +353,7 @@ def test_sigint_mid_search_then_resume_gives_the_uninterrupted_history(tmp_path)
     from .conftest import ROOT
 
     spec = write_spec(tmp_path, optimizer__generations=6, set={"sim.duration": 2.0})
-    assert pumactl("tune", spec, "--out", tmp_path / "straight", "--no-plots").returncode == 0
+    assert cli("tune", spec, "--out", tmp_path / "straight", "--no-plots").returncode == 0
     proc = subprocess.Popen([sys.executable, "-m", "pumactl", "tune", str(spec), "--out",
                              str(tmp_path / "cut"), "--no-plots"], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -369,7 +368,7 @@ def test_sigint_mid_search_then_resume_gives_the_uninterrupted_history(tmp_path)
     finished = checkpoint.read_text().count("\n")
     assert proc.returncode == 130 and "--resume" in err, err
     assert 2 <= finished < 6, "the search ended before the interrupt: make it longer"
-    res = pumactl("tune", spec, "--out", tmp_path / "cut", "--resume", "--no-plots")
+    res = cli("tune", spec, "--out", tmp_path / "cut", "--resume", "--no-plots")
     assert res.returncode == 0, res.stderr
     assert "replayed from the checkpoint" in res.stderr
     for name in ("history.csv", "checkpoint.jsonl", "best.yaml"):
@@ -377,11 +376,11 @@ def test_sigint_mid_search_then_resume_gives_the_uninterrupted_history(tmp_path)
                            shallow=False), name
 
 
-def test_a_search_where_every_candidate_diverges_says_so(tmp_path):
+def test_a_search_where_every_candidate_diverges_says_so(cli, tmp_path):
     spec = write_spec(tmp_path, parameters={"controller.A": {"low": 1e5, "high": 1e7,
                                                              "scale": "log"}},
                       optimizer__generations=1)
-    res = pumactl("tune", spec, "--out", tmp_path / "t", "--no-plots")
+    res = cli("tune", spec, "--out", tmp_path / "t", "--no-plots")
     assert res.returncode == 3, res.stderr
     assert "no feasible candidate in 6 evaluations" in res.stdout
     assert "No feasible candidate was found" in (tmp_path / "t" / "TUNE.md").read_text()

@@ -432,17 +432,22 @@ class _PluginCommands:
         return decorate
 
 
-def _add_plugin_commands() -> None:
-    """Each plugin's commands (the FPGA side's export-vhdl, hdl-report, hdl-explore and
-    hdl-ranges), found through the registry: this package imports none of them."""
+_plugins_added = False
+
+
+def add_plugin_commands() -> None:
+    """Add each plugin's commands (the FPGA side's export-vhdl, hdl-report, hdl-explore
+    and hdl-ranges), found through the registry: this package imports none of them.
+    Once per process; :func:`main` calls it."""
+    global _plugins_added
+    if _plugins_added:
+        return
+    _plugins_added = True
     from pumactl.spec import registry
 
     for plugin in registry.plugins():
         if plugin.commands is not None:
             plugin.commands(_PluginCommands(app))
-
-
-_add_plugin_commands()
 
 
 def _missing_command_hint(message: str) -> str:
@@ -479,6 +484,7 @@ def main() -> None:
 
     signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     warnings.showwarning = _one_line_warning
+    add_plugin_commands()
     try:
         # not standalone: a usage error comes back to us, to print as the one line
         # every other bad input gets (Typer would draw a box over several lines)
