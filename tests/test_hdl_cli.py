@@ -12,6 +12,7 @@ from tests.conftest import CONFIGS, require_ghdl
 
 
 @pytest.mark.slow  # MyHDL conversion and GHDL
+@pytest.mark.ghdl
 def test_export_vhdl_writes_the_folder(cli, tmp_path):
     out = tmp_path / "fpga"
     proc = cli("export-vhdl", str(CONFIGS / "fpga.yaml"), "--out", str(out),
@@ -26,6 +27,7 @@ def test_export_vhdl_writes_the_folder(cli, tmp_path):
 
 
 @pytest.mark.slow  # MyHDL conversion and GHDL
+@pytest.mark.ghdl
 def test_export_with_a_relative_out_is_checked_in_ghdl(cli, tmp_path):
     # The default config and a relative --out, from an unrelated folder: the GHDL check
     # runs inside the staged folder and must not lose its relative work directory.

@@ -450,6 +450,18 @@ def add_plugin_commands() -> None:
             plugin.commands(_PluginCommands(app))
 
 
+def _core_command(args: list[str]) -> bool:
+    """Whether ``args`` name one of this module's commands (or ``--version``): then the
+    plugins' commands are not needed, and loading the plugins (pydantic, the plugin's
+    own imports) is not paid for by ``pumactl --version`` or ``pumactl configs``."""
+    if not args:
+        return False
+    if args[0] == "--version":
+        return True
+    names = {c.name or c.callback.__name__ for c in app.registered_commands}
+    return args[0] in names | {g.name for g in app.registered_groups}
+
+
 def _missing_command_hint(message: str) -> str:
     """A missing command, when a plugin did not load: say which and why, in the same line."""
     from pumactl.spec import registry
@@ -484,7 +496,8 @@ def main() -> None:
 
     signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     warnings.showwarning = _one_line_warning
-    add_plugin_commands()
+    if not _core_command(sys.argv[1:]):
+        add_plugin_commands()  # a plugin's command, --help, or a name to look up
     try:
         # not standalone: a usage error comes back to us, to print as the one line
         # every other bad input gets (Typer would draw a box over several lines)
