@@ -36,6 +36,7 @@ from pumactl.control.base import (
 )
 from pumactl.control.fuzzy import Partition, active_sets, evaluate, firing_strengths
 from pumactl.control.tuning import LambdaTuner
+from pumactl.plant.compiled import kernel_array
 
 ESTIMATORS = ("F1", "F2", "F3")  # inputs (q, qd), (q, qdd_r), (q, qdd)
 _SLOPE = np.array([-1.0, 1.0])   # (1 - t, t) = t * _SLOPE + _OFFSET
@@ -210,10 +211,10 @@ class FuzzyEstimatorSMC(SampledController):
         """
         if self._sparse and self.compiled and compiled_laws.numba is not None:
             F = np.empty_like(s)
+            a = kernel_array  # one argument type, one compilation
             compiled_laws.fuzzy_estimate(
-                self.theta, np.ascontiguousarray(q), np.ascontiguousarray(x),
-                np.ascontiguousarray(s), *self._q_grid, self._x_grid[0][:, 0],
-                self._x_grid[1][:, 0], self._nx, self._gain_dt_n, self._decay_n,
+                self.theta, a(q), a(x), a(s), *map(a, self._q_grid), a(self._x_grid[0][:, 0]),
+                a(self._x_grid[1][:, 0]), self._nx, a(self._gain_dt_n), a(self._decay_n),
                 self.theta_max, self.adapt, F)
             return F
         if self._sparse:

@@ -187,6 +187,19 @@ if numba is not None:
             v_out[i] = vi
 
 
+def kernel_array(x):
+    """``x`` as compiled code should receive it: a writable, C-contiguous array (copied only
+    when it is not one already), anything else unchanged.
+
+    numba compiles one specialisation per argument type, and a read-only array (a
+    broadcast, a cached constant) is a different type from a writable one: without
+    this, the same loop compiled 16 times over the test suite, each time for seconds.
+    """
+    if isinstance(x, np.ndarray) and not (x.flags.writeable and x.flags.c_contiguous):
+        return np.array(x, order="C")
+    return x
+
+
 def rk4_stepper(plant, period: float, substeps: int):
     """``pumactl.sim.loop.rk4_advance`` for the numpy loop, with the plant step compiled.
 
@@ -201,9 +214,9 @@ def rk4_stepper(plant, period: float, substeps: int):
     def advance(t0, q, v, tau):
         q_out = np.empty_like(q)
         v_out = np.empty_like(v)
-        rk4_batch(np.ascontiguousarray(q), np.ascontiguousarray(v),
-                  np.ascontiguousarray(np.broadcast_to(tau, q.shape)), int(substeps), h,
-                  pk, pj, pw, visc, coul, float(plant.coulomb_velocity),
+        rk4_batch(kernel_array(q), kernel_array(v),
+                  kernel_array(np.broadcast_to(tau, q.shape)), int(substeps), h,
+                  *map(kernel_array, (pk, pj, pw, visc, coul)), float(plant.coulomb_velocity),
                   bool(plant.has_friction), q_out, v_out)
         return q_out, v_out
 

@@ -26,7 +26,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from pumactl.control.compiled import LAWS, PARAMETERS
-from pumactl.plant.compiled import available, numba, sparse
+from pumactl.plant.compiled import available, kernel_array, numba, sparse
 from pumactl.sim import measure as measure_
 from pumactl.sim.measure import MetricSetup
 from pumactl.sim.result import SimResult, sample_times
@@ -279,6 +279,7 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
             INJECT[disturbance.inject], limit, torque_limit is not None,
             float(settings.max_abs_q), float(settings.max_abs_qd), q0, qd0, keep_series, *rec,
             rec_x, slots, measure, *m_args)
+    args = tuple(kernel_array(a) for a in args)  # one type per argument: one compilation
     threads = max(1, min(threads or os.cpu_count() or 1, n))
     # Runs go in blocks of HF_BLOCK that the threads take as they come free (a noisy
     # core does not hold the other up). A block holds its runs' torque windows for the

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pumactl.plant.compiled import numba
+from pumactl.plant.compiled import kernel_array, numba
 
 if numba is not None:
     from numba import njit
@@ -176,10 +176,10 @@ def accumulate_records(q: np.ndarray, q_d: np.ndarray, tau: np.ndarray, s: np.nd
     n = q.shape[1]
     acc = start_accumulators(n)
     q_d = q_d[:, None, :] if q_d.ndim == 2 else q_d
-    _accumulate_records(mp.t, np.ascontiguousarray(q), np.ascontiguousarray(q_d),
-                        np.ascontiguousarray(tau), np.ascontiguousarray(s), mp.k_tail,
-                        mp.k_after, mp.start, mp.denominator, mp.has_step, mp.band,
-                        mp.deadband, acc)
+    a = kernel_array  # one argument type, one compilation
+    _accumulate_records(a(mp.t), a(q), a(q_d), a(tau), a(s), mp.k_tail, mp.k_after,
+                        a(mp.start), a(mp.denominator), mp.has_step, mp.band, mp.deadband,
+                        acc)
     return acc
 
 
