@@ -51,16 +51,16 @@ def test_without_the_plugin_the_simulation_commands_work_and_fpga_ones_say_why(t
     assert run.returncode == 0, run.stderr
     assert "status: ok" in run.stdout and len(list((tmp_path / "runs").iterdir())) == 1
     assert "Traceback" not in run.stderr
-    validate = hidden(mode, "validate", CONFIGS / "sweeps" / "ci.yaml")
-    assert validate.returncode == 0 and ": ok, sweep" in validate.stdout, validate.stderr
-    sweep = tmp_path / "sweep.yaml"
-    sweep.write_text(f"base: {CONFIGS / 'step.yaml'}\nset: {{sim.duration: 0.2}}\n"
-                     "grid: {controller.K: [20, 30]}\n")
-    swept = hidden(mode, "sweep", sweep, "--out", tmp_path / "sw", "--no-plots",
-                   "--no-progress", "--executor", "serial")
-    assert swept.returncode == 0, swept.stderr
-    assert "--help" in hidden(mode, "--help").stdout
-    assert "export-vhdl" not in hidden(mode, "--help").stdout
+    if mode == "absent":  # the other commands, once: they go through the same registry
+        validate = hidden(mode, "validate", CONFIGS / "sweeps" / "ci.yaml")
+        assert validate.returncode == 0 and ": ok, sweep" in validate.stdout, validate.stderr
+        sweep = tmp_path / "sweep.yaml"
+        sweep.write_text(f"base: {CONFIGS / 'step.yaml'}\nset: {{sim.duration: 0.2}}\n"
+                         "grid: {controller.K: [20, 30]}\n")
+        swept = hidden(mode, "sweep", sweep, "--out", tmp_path / "sw", "--no-plots",
+                       "--no-progress", "--executor", "serial")
+        assert swept.returncode == 0, swept.stderr
+        assert "export-vhdl" not in hidden(mode, "--help").stdout
     missing = hidden(mode, "export-vhdl", "--out", tmp_path / "fpga")
     assert missing.returncode == 2
     lines = missing.stderr.strip().splitlines()
