@@ -17,9 +17,11 @@ from typing import Annotated
 
 import typer
 
+from hdl_gen import tools
 from pumactl.spec.errors import EXIT_FAILED, PumactlError, reason
 
 DEFAULT_CONFIG = "fpga.yaml"  # a shipped config (pumactl.spec.shipped)
+SYNTHESIS_TOOLS = ("yosys", "nextpnr-ecp5")  # the report's synthesis and place and route
 
 SetOpt = Annotated[list[str] | None, typer.Option(
     "--set", help="Override a key, e.g. --set hdl.word_length=20 (value read as YAML).",
@@ -68,6 +70,8 @@ def export_vhdl(
 
     path = _config(config)
     scenario = spec.load(path, set_ or [])
+    if not no_synth:  # a missing Yosys or nextpnr is refused before anything is written
+        tools.require(SYNTHESIS_TOOLS, "--no-synth")
     folder = jobs.output_folder(out, "fpga", scenario.name)
     folder.parent.mkdir(parents=True, exist_ok=True)
     manifest = export(scenario, folder, source=str(path), n_vectors=vectors,
@@ -90,11 +94,18 @@ def export_vhdl(
 
 
 def _report(folder: Path, run_synthesis: bool) -> None:
+    """Build and print the report; a synthesis that was asked for and did not run (the
+    tool failed) is exit 3, never a report that says "fits: unknown" with exit 0."""
     from hdl_gen import report as hdl_report
 
     rep = hdl_report.build(folder, run_synthesis=run_synthesis, progress=_say)
     typer.echo(hdl_report.terminal_table(rep))
     typer.echo(f"report: {folder / 'report.md'}")
+    s = rep["synthesis"]
+    if run_synthesis and not s["ran"]:
+        typer.echo(f"error: the synthesis report was not produced: {s['reason']} (skip it "
+                   "with --no-synth)", err=True)
+        raise typer.Exit(EXIT_FAILED)
 
 
 def hdl_report(
@@ -105,6 +116,8 @@ def hdl_report(
     """(Re)build report.json and report.md of an existing export folder."""
     if not (folder / "manifest.json").is_file():
         raise PumactlError(f"{folder}: not an export folder (no manifest.json)")
+    if not no_synth:
+        tools.require(SYNTHESIS_TOOLS, "--no-synth")
     _report(folder, not no_synth)
 
 

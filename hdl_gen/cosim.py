@@ -107,6 +107,15 @@ class HardwareController:
     def signals(self) -> dict:
         return {}
 
+    def kernel_law(self) -> None:
+        """The torques come from the simulator, one control period at a time: the Python
+        loop runs it."""
+        return None
+
+    def saturation_counts(self) -> dict:
+        """The integer model's clamping events on the same codes."""
+        return self.model.saturation_counts()
+
 
 def request() -> dict:
     return json.loads(os.environ[ENV])

@@ -113,7 +113,9 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
         inputs = vectors.make_inputs(design.spec, n_vectors, seed)
         expected = vectors.expected(design.spec, inputs)
         vectors.write_vector_file(tmp / "vectors.txt", inputs, expected["tau"])
-        (tmp / f"tb_{ENTITY}.vhd").write_text(ghdl.testbench_vhdl(design.spec, ENTITY))
+        (tmp / f"tb_{ENTITY}.vhd").write_text(ghdl.testbench_vhdl(
+            design.spec, ENTITY, latency=report["latency_cycles"],
+            interval=report["initiation_interval_cycles"]))
         (tmp / "operators.md").write_text(operator_table(report))
         checks = {}
         if check:
@@ -125,7 +127,11 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
                 result = ghdl.run_testbench(tmp, ENTITY, ["pck_myhdl_011.vhd", f"{ENTITY}.vhd"],
                                             f"tb_{ENTITY}.vhd")
                 checks["ghdl"] = {"ran": result.ran, "vectors": result.vectors,
-                                  "mismatches": result.mismatches, "latency": result.latency,
+                                  "mismatches": result.mismatches,
+                                  "latency": [result.latency, result.latency_max],
+                                  "initiation_interval": [result.interval,
+                                                          result.interval_max],
+                                  "timing_errors": result.timing_errors,
                                   "passed": result.passed, "reason": result.reason}
                 shutil.rmtree(tmp / "ghdl-work", ignore_errors=True)
         manifest = {
@@ -141,6 +147,9 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
             "hardware_multipliers": report.get("hardware_multipliers"),
             "schedule": report.get("schedule"),
             "device": scenario.hdl.device,
+            "route": {"target": scenario.hdl.route.target,
+                      "clock_mhz": scenario.hdl.route.clock_mhz,
+                      "seeds": scenario.hdl.route.seeds},
             "control_rate_hz": float(scenario.controller.rate),
             "vectors": {"count": n_vectors, "seed": seed,
                         "saturations": expected["saturations"]},

@@ -1,14 +1,26 @@
 """The self-checking VHDL testbench, and running it in GHDL.
 
 The testbench reads ``vectors.txt`` (one control sample per line: 15 input
-codes, then the 3 expected torque codes; see :mod:`hdl_gen.vectors`), applies
-each sample from reset with the start/ready/valid handshake, compares the
-torques bit for bit, and ends with one line::
+codes, then the 3 expected torque codes; see :mod:`hdl_gen.vectors`) and applies
+the samples back to back through the start/ready/valid handshake, ``start`` held
+high from the moment a sample's inputs are applied, so each sample is accepted on
+the first edge the design allows. On **every** vector it
 
-    RESULT vectors=<n> mismatches=<m> latency=<cycles>
+- compares the three torques bit for bit, a metavalue (``U``, ``X``, ``Z``, ``W``,
+  ``-``) counting as a mismatch, never read as 0;
+- measures the latency (rising edges from the accepting edge to ``valid``) and,
+  from the second vector on, the initiation interval (edges between two accepting
+  edges), and counts each that differs from the schedule's figure.
 
-then ``std.env.finish`` (exit code 0) when m = 0, or a failure assertion
-(exit code 1) otherwise. We judge by that line, not only by the exit code.
+It ends with one line::
+
+    RESULT vectors=<n> mismatches=<m> latency=<min> latency_max=<max>
+      interval=<min> interval_max=<max> timing_errors=<t>
+
+then ``std.env.finish`` (exit code 0) when m = t = 0, or a failure assertion
+(exit code 1) otherwise. We judge by that line, not only by the exit code. GHDL
+runs it with ``--ieee-asserts=disable-at-0``: numeric_std's warnings stay on after
+the first instant, so a metavalue reaching ``to_integer`` is also reported.
 """
 
 from __future__ import annotations
@@ -26,8 +38,10 @@ INSTALL_HINT = ("install GHDL (Debian/Ubuntu: apt-get install -y ghdl ghdl-llvm)
                 "again")
 
 
-def testbench_vhdl(spec: FixedSpec, entity: str, vector_file: str = "vectors.txt") -> str:
-    """VHDL-2008 testbench source for ``entity``."""
+def testbench_vhdl(spec: FixedSpec, entity: str, vector_file: str = "vectors.txt", *,
+                   latency: int, interval: int) -> str:
+    """VHDL-2008 testbench source for ``entity``, whose schedule gives ``latency`` cycles
+    from the accepting edge to ``valid`` and a new sample every ``interval`` cycles."""
     data_ports = [f"{n}_{j}" for n in INPUTS for j in range(3)]
     width = {f"{n}_{j}": spec.formats[INPUT_FORMATS[n]].width for n in INPUTS for j in range(3)}
     tau_w = spec.formats["tau"].width
@@ -41,7 +55,13 @@ def testbench_vhdl(spec: FixedSpec, entity: str, vector_file: str = "vectors.txt
     reads = "\n".join(f"      read(l, v); {p} <= to_signed(v, {width[p]});" for p in data_ports)
     checks = "\n".join(
         f"      read(l, v);\n"
-        f"      if to_integer(tau_{j}) /= v then\n"
+        f"      if is_x(tau_{j}) then\n"
+        f"        mismatches := mismatches + 1;\n"
+        f"        if mismatches <= 10 then\n"
+        f"          report \"vector \" & integer'image(n) & \" tau_{j}: a metavalue, \" &\n"
+        f"            to_string(std_logic_vector(tau_{j})) & \", expected \" & integer'image(v);\n"
+        f"        end if;\n"
+        f"      elsif to_integer(tau_{j}) /= v then\n"
         f"        mismatches := mismatches + 1;\n"
         f"        if mismatches <= 10 then\n"
         f"          report \"vector \" & integer'image(n) & \" tau_{j}: got \" &\n"
@@ -86,12 +106,21 @@ begin
 
   stimulus: process
     file f: text open read_mode is "{vector_file}";
+    constant LATENCY: integer := {latency};    -- the schedule's figures
+    constant INTERVAL: integer := {interval};
+    constant PATIENCE: integer := 100 * (LATENCY + INTERVAL) + 10000;  -- edges: a hung design
     variable l: line;
     variable v: integer;
     variable n: integer := 0;
     variable mismatches: integer := 0;
-    variable cycles: integer := 0;
-    variable latency: integer := -1;
+    variable timing_errors: integer := 0;
+    variable edge: integer := 0;       -- rising edges since reset was released
+    variable accepted: integer := -1;  -- the edge that accepted the previous sample
+    variable lat, gap: integer;
+    variable lat_min: integer := integer'high;
+    variable lat_max: integer := -1;
+    variable gap_min: integer := integer'high;
+    variable gap_max: integer := -1;
   begin
     reset <= '1';
     wait until rising_edge(clk);
@@ -101,29 +130,55 @@ begin
     while not endfile(f) loop
       readline(f, l);
 {reads}
-      wait until falling_edge(clk);
-      while ready /= '1' loop
-        wait until falling_edge(clk);
+      start <= '1';  -- held until accepted: the earliest edge the design allows
+      loop  -- ready as the design saw it at this edge (it settles a delta later)
+        wait until rising_edge(clk);
+        edge := edge + 1;
+        exit when ready = '1';
+        assert edge < PATIENCE report "ready never rose" severity failure;
       end loop;
-      start <= '1';
-      wait until rising_edge(clk);
+      if accepted >= 0 then
+        gap := edge - accepted;
+        gap_min := minimum(gap_min, gap);
+        gap_max := maximum(gap_max, gap);
+        if gap /= INTERVAL then
+          timing_errors := timing_errors + 1;
+          if timing_errors <= 10 then
+            report "vector " & integer'image(n) & ": accepted " & integer'image(gap) &
+              " cycles after the previous one, the schedule says " & integer'image(INTERVAL);
+          end if;
+        end if;
+      end if;
+      accepted := edge;
       wait until falling_edge(clk);
       start <= '0';
-      cycles := 0;
-      while valid /= '1' loop  -- cycles: rising edges after the start edge until valid
+      lat := 0;
+      while valid /= '1' loop  -- rising edges after the accepting edge until valid
         wait until falling_edge(clk);
-        cycles := cycles + 1;
+        lat := lat + 1;
+        edge := edge + 1;
+        assert lat < PATIENCE report "valid never rose" severity failure;
       end loop;
-      if latency < 0 then
-        latency := cycles;
+      lat_min := minimum(lat_min, lat);
+      lat_max := maximum(lat_max, lat);
+      if lat /= LATENCY then
+        timing_errors := timing_errors + 1;
+        if timing_errors <= 10 then
+          report "vector " & integer'image(n) & ": valid " & integer'image(lat) &
+            " cycles after the accepting edge, the schedule says " & integer'image(LATENCY);
+        end if;
       end if;
 {checks}
       n := n + 1;
     end loop;
     report "RESULT vectors=" & integer'image(n) & " mismatches=" & integer'image(mismatches)
-      & " latency=" & integer'image(latency);
+      & " latency=" & integer'image(lat_min) & " latency_max=" & integer'image(lat_max)
+      & " interval=" & integer'image(gap_min) & " interval_max=" & integer'image(gap_max)
+      & " timing_errors=" & integer'image(timing_errors);
     done <= true;
     assert mismatches = 0 report "torques differ from the integer model" severity failure;
+    assert timing_errors = 0 report "latency or interval differs from the schedule"
+      severity failure;
     std.env.finish;
   end process;
 end architecture;
@@ -136,14 +191,19 @@ class GhdlResult:
 
     ran: bool
     vectors: int = 0
-    mismatches: int = -1
-    latency: int = -1
+    mismatches: int = -1        # torques that differ, metavalues included
+    latency: int = -1           # the smallest latency measured (cycles)
+    latency_max: int = -1
+    interval: int = -1          # the smallest initiation interval measured (cycles)
+    interval_max: int = -1      # (-1 with a single vector: no interval)
+    timing_errors: int = -1     # vectors whose latency or interval is not the schedule's
     log: str = ""
     reason: str = ""
 
     @property
     def passed(self) -> bool:
-        return self.ran and self.mismatches == 0 and self.vectors > 0
+        return (self.ran and self.mismatches == 0 and self.timing_errors == 0
+                and self.vectors > 0)
 
 
 def ghdl_path() -> str | None:
@@ -167,7 +227,7 @@ def run_testbench(folder: Path, entity: str, sources: list[str], testbench: str,
     work.mkdir(exist_ok=True)
     common = ["--std=08", f"--workdir={work}"]
     steps = [[ghdl, "-a", *common, *sources, testbench], [ghdl, "-e", *common, f"tb_{entity}"],
-             [ghdl, "-r", *common, f"tb_{entity}", "--ieee-asserts=disable"]]
+             [ghdl, "-r", *common, f"tb_{entity}", "--ieee-asserts=disable-at-0"]]
     log = []
     for cmd in steps:
         proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=timeout)
@@ -175,7 +235,10 @@ def run_testbench(folder: Path, entity: str, sources: list[str], testbench: str,
         if proc.returncode != 0 and cmd[1] != "-r":
             return GhdlResult(False, log="".join(log), reason=f"ghdl {cmd[1]} failed")
     text = "".join(log)
-    m = re.search(r"RESULT vectors=(\d+) mismatches=(\d+) latency=(-?\d+)", text)
+    m = re.search(r"RESULT vectors=(\d+) mismatches=(\d+) latency=(-?\d+) latency_max=(-?\d+)"
+                  r" interval=(-?\d+) interval_max=(-?\d+) timing_errors=(\d+)", text)
     if not m:
         return GhdlResult(False, log=text, reason="the testbench printed no RESULT line")
-    return GhdlResult(True, int(m.group(1)), int(m.group(2)), int(m.group(3)), text)
+    n, bad, lat, lat_max, gap, gap_max, timing = (int(g) for g in m.groups())
+    return GhdlResult(True, n, bad, lat, lat_max, gap if gap_max >= 0 else -1, gap_max,
+                      timing, text)

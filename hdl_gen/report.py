@@ -12,7 +12,7 @@ import json
 import math
 from pathlib import Path
 
-from hdl_gen import devices, synth, timing
+from hdl_gen import devices, route, synth, timing
 from hdl_gen.top import ENTITY
 from pumactl.io import files
 from pumactl.spec import PumactlError
@@ -63,9 +63,13 @@ def read_manifest(folder: Path) -> dict:
     return manifest
 
 
-def build(folder: Path, *, run_synthesis: bool = True, run_ecp5: bool = True,
+def build(folder: Path, *, run_synthesis: bool = True, run_route: bool = True,
           progress=print) -> dict:
-    """Write ``report.json`` and ``report.md`` in an export folder; return the report."""
+    """Write ``report.json`` and ``report.md`` in an export folder; return the report.
+
+    ``run_route`` places and routes the design on the manifest's real device
+    (``hdl.route``, :mod:`hdl_gen.route`) once per seed; the report leads with it.
+    """
     folder = Path(folder)
     manifest = read_manifest(folder)
     report = {"config_hash": manifest["config_hash"], "analytic": analytic(manifest)}
@@ -78,7 +82,8 @@ def build(folder: Path, *, run_synthesis: bool = True, run_ecp5: bool = True,
         report["synthesis"] = synth.synthesize(folder, ENTITY)
     else:
         report["synthesis"] = {"ran": False, "reason": "skipped (--no-synth)"}
-    report["timing"] = timing_section(folder, report, run_ecp5, progress)
+    report["route"] = route_section(folder, manifest, report, run_route, progress)
+    report["timing"] = timing_section(folder, report)
     report["device"] = device_section(manifest, report)
     if run_synthesis and manifest["formats"]["estimators"]:
         progress("synthesising the SMC-only datapath too, for the like-for-like paper row")
@@ -88,21 +93,45 @@ def build(folder: Path, *, run_synthesis: bool = True, run_ecp5: bool = True,
     return report
 
 
-def timing_section(folder: Path, report: dict, run_ecp5: bool, progress) -> dict:
-    """The Spartan-3E estimate from the netlist, the ECP5 post-route Fmax, the
-    computation time (latency cycles / Fmax)."""
+ROUTE_DEFAULT = {"target": "lfe5u-85f", "clock_mhz": 50.0, "seeds": 5}  # an older manifest
+
+
+def route_section(folder: Path, manifest: dict, report: dict, run_route: bool,
+                  progress) -> dict:
+    """Place and route on the real device, once per seed (:func:`hdl_gen.route.route`); the
+    latency in us and the control period's margin at the constraint clock, and at the
+    slowest seed's Fmax."""
+    if not run_route:
+        return {"ran": False, "reason": "skipped"}
+    if not report["synthesis"]["ran"]:
+        return {"ran": False, "reason": f"needs the synthesis: {report['synthesis']['reason']}"}
+    spec = {**ROUTE_DEFAULT, **manifest.get("route", {})}
+    out = route.route(folder, ENTITY, route.TARGETS[spec["target"]], spec["clock_mhz"],
+                      spec["seeds"], progress=progress)
+    if out["ran"]:
+        for seed in out["seeds"]:  # the logic / routing split of its critical path
+            log = folder / f"route-{spec['target']}-seed{seed['seed']}.log"
+            seed.update(timing.critical_path_split(log.read_text() if log.exists() else ""))
+        latency = report["analytic"]["latency_cycles"]
+        rate = manifest.get("control_rate_hz")
+        at_clock = latency / spec["clock_mhz"]
+        out["latency_us"] = {"at_the_constraint": at_clock,
+                             "at_the_slowest_seed": latency / out["fmax_mhz"]["min"]}
+        if rate:
+            out["control_period_us"] = 1e6 / rate
+            out["margin_us"] = 1e6 / rate - at_clock
+    return out
+
+
+def timing_section(folder: Path, report: dict) -> dict:
+    """The Spartan-3E *estimate* from the netlist and the computation time (latency
+    cycles / estimated Fmax)."""
     if not report["synthesis"]["ran"]:
         return {"ran": False, "reason": f"needs the synthesis: {report['synthesis']['reason']}"}
     est = timing.estimate_file(folder, ENTITY)
     latency = report["analytic"]["latency_cycles"]
-    out = {"ran": True, "spartan3e_estimate": est,
-           "computation_time_us": latency / est["fmax_mhz"]}
-    if run_ecp5:
-        progress("placing and routing on ECP5 (nextpnr) for the open-flow check")
-        out["ecp5"] = timing.ecp5_fmax(folder, ENTITY, synth.yosys_command())
-    else:
-        out["ecp5"] = {"ran": False, "reason": "skipped"}
-    return out
+    return {"ran": True, "spartan3e_estimate": est,
+            "computation_time_us": latency / est["fmax_mhz"]}
 
 
 def device_section(manifest: dict, report: dict) -> dict:
@@ -180,9 +209,9 @@ def smc_only_row(folder: Path) -> dict:
     from hdl_gen.export import Design
     from pumactl import spec
 
-    resolved = folder / "spec.resolved.yaml"
+    resolved = folder / "config.resolved.yaml"
     if not resolved.is_file():
-        return {"ran": False, "reason": "no spec.resolved.yaml in the folder: export again"}
+        return {"ran": False, "reason": "no config.resolved.yaml in the folder: export again"}
     scenario = spec.load(resolved, ["controller.estimators=[]"])
     sub = folder / "smc_only"
     shutil.rmtree(sub, ignore_errors=True)
@@ -237,7 +266,9 @@ def paper_rows(report: dict) -> list[tuple[str, str, str, bool]]:
 
 def markdown(report: dict) -> str:
     a = report["analytic"]
-    lines = [f"# Resource report: {fit_line(report)}", "",
+    r = report.get("route", {"ran": False, "reason": "not in this report"})
+    lines = [f"# Resource report: {route.line(r)}", "", f"Spartan-3E: {fit_line(report)}", "",
+             *route_markdown(r),
              (f"Design: serial on {a['hardware_multipliers']} multiplier(s), gains "
               f"{a['gains']}; " if a.get("hardware_multipliers") else
               f"Design: {a['architecture']}, pipeline {a['pipeline']}, gains {a['gains']}; ")
@@ -274,19 +305,11 @@ def markdown(report: dict) -> str:
                   f"path: {', '.join(f'{k} x{v}' for k, v in e['cells_on_path'].items())}.",
                   *(["  Band over the routing share: "
                      + ", ".join(f"{k}: {v:.1f} MHz" for k, v in e["fmax_band_mhz"].items())
-                     + " (0.5 is the central value; the ECP5 line below gives the measured "
-                     "routing share of the same design's post-route critical path)."]
+                     + " (0.5 is the central value; the place and route section above "
+                     "gives the measured routing share of a real device's critical paths)."]
                     if "fmax_band_mhz" in e else []),
                   f"- **Computation time**: {t['computation_time_us']:.3f} us "
                   f"({a['latency_cycles']} cycles at the estimated Fmax)."]
-        g = t["ecp5"]
-        split = (f" Its critical path is {g['critical_logic_ns']:.2f} ns logic and "
-                 f"{g['critical_routing_ns']:.2f} ns routing: a routing share of "
-                 f"{g['routing_share']:.2f}." if g.get("routing_share") is not None else "")
-        lines.append(f"- **ECP5 post-route (nextpnr, {g.get('device')})**: "
-                     f"{g['fmax_mhz']:.1f} MHz, a real figure for another device, as an "
-                     f"order-of-magnitude check of the estimate.{split}" if g["ran"]
-                     else f"- ECP5 check not produced: {g['reason']}.")
         if e.get("delay_sources"):
             lines += ["", "### Delay model (Spartan-3E, speed grade -4)", "",
                       "| symbol | ns | what | source | confirmed |", "|---|---|---|---|---|"]
@@ -297,19 +320,47 @@ def markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def route_markdown(r: dict) -> list[str]:
+    """The place and route section: per seed, and the command that reproduces each."""
+    if not r.get("ran"):
+        return []
+    lines = ["## Place and route (measured)", "",
+             f"{r['part']} ({r['family']}), clock constraint {r['clock_mhz']:g} MHz, nextpnr "
+             f"once per placer seed. Synthesis: `{r['synth_command']}`.", "",
+             "| seed | Fmax (MHz) | slack (ns) | met | routing share of the critical path | "
+             + " | ".join(r["resources"]) + " |",
+             "|---|---|---|---|---|" + "---|" * len(r["resources"])]
+    for x in r["seeds"]:
+        share = f"{x['routing_share']:.2f}" if "routing_share" in x else "-"
+        lines.append(f"| {x['seed']} | {x['fmax_mhz']:.2f} | {x['slack_ns']:.2f} | "
+                     f"{'yes' if x['met'] else '**no**'} | {share} | "
+                     + " | ".join(f"{v['used']} of {v['available']}"
+                                  for v in x["resources"].values()) + " |")
+    lat = r["latency_us"]
+    lines += ["", f"Latency {lat['at_the_constraint']:.3f} us at the constraint clock "
+              f"({lat['at_the_slowest_seed']:.3f} us at the slowest seed's Fmax)"
+              + (f"; {r['margin_us']:.1f} us of the {r['control_period_us']:.0f} us control "
+                 "period to spare." if "margin_us" in r else "."), "",
+              "Each seed again: " + "; ".join(f"`{x['command']}`" for x in r["seeds"][:1])
+              + " (the other seeds change `--seed`).", ""]
+    return lines
+
+
 def terminal_table(report: dict) -> str:
-    """The report for the terminal: the fit line first, then the paper's figures."""
+    """The report for the terminal: the routed device's line first, the Spartan-3E fit
+    line, then the paper's figures."""
     s = report["synthesis"]
+    head = route.line(report.get("route", {"ran": False, "reason": "not in this report"}))
     if not s["ran"]:
-        return f"{fit_line(report)}\nsynthesis not produced: {s['reason']}"
+        return f"{head}\n{fit_line(report)}\nsynthesis not produced: {s['reason']}"
     rows = paper_rows(report)
     width = max(len(r[0]) for r in rows)
-    out = [fit_line(report), f"{'figure':<{width}}  {'ours (XA3S1600E)':<30}  {'paper':<10}  meets"]
+    out = [head, fit_line(report),
+           f"{'figure':<{width}}  {'ours (XA3S1600E, est.)':<30}  {'paper':<10}  meets"]
     out += [f"{r:<{width}}  {o:<30}  {p:<10}  {'yes' if m else 'no'}" for r, o, p, m in rows]
     if not report["timing"]["ran"]:
         out.append(f"timing not produced: {report['timing']['reason']}")
-    elif report["timing"]["ecp5"]["ran"]:
-        out.append(f"ECP5 post-route check: {report['timing']['ecp5']['fmax_mhz']:.1f} MHz")
+
     o = report.get("smc_only")
     if o and o["ran"]:
         su = o["summary"]

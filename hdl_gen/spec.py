@@ -52,6 +52,23 @@ def _widths(value: Any) -> str | None:
     return f"word lengths must be whole numbers from 2 to 31, got {bad}" if bad else None
 
 
+def _route_target(name: str) -> str | None:
+    from hdl_gen.route import TARGETS
+
+    return None if name in TARGETS else f"unknown target {name!r}; known: {', '.join(TARGETS)}"
+
+
+@schema
+class RouteSpec(Schema):
+    """Place and route on a real device (``hdl_gen/route.py``): the report's measured
+    figures."""
+
+    target: str = option("lfe5u-85f", check=_route_target,
+                         doc="device placed and routed by the open toolchain (hdl_gen/route.py)")
+    clock_mhz: float = option(50.0, check=positive, doc="the clock constraint, MHz")
+    seeds: int = option(5, check=at_least(1), doc="placer seeds, 1..seeds: min, median, max")
+
+
 @schema
 class HdlSpec(Schema):
     """Fixed-point formats and architecture of the exported controller (``hdl_gen``)."""
@@ -80,6 +97,7 @@ class HdlSpec(Schema):
         "runtime", doc="gain registers behind a write port, or constants baked in")
     ranges: HdlRanges = section(HdlRanges)
     gain_ranges: HdlGainRanges = section(HdlGainRanges)
+    route: RouteSpec = section(RouteSpec)
 
     def __post_init__(self) -> None:
         for key, bits in (("word_length", self.word_length),

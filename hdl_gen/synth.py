@@ -62,7 +62,11 @@ def synthesize(folder: Path, top: str, timeout: float = 1800.0) -> dict:
         return {"ran": False, "reason": f"yosys failed (exit {proc.returncode}); see "
                 f"{folder / 'yosys.log'}"}
     cells = cells_from_stat(json.loads(stat.read_text()), top)
-    return {"ran": True, "tool": Path(cmd[0]).name, "cells": cells, "summary": summarize(cells)}
+    netlist = folder / "netlist.json"
+    inverters = (lut_inverters(json.loads(netlist.read_text()), top) if netlist.exists()
+                 else cells.get("INV", 0))
+    return {"ran": True, "tool": Path(cmd[0]).name, "cells": cells,
+            "summary": summarize(cells, inverters)}
 
 
 def cells_from_stat(stat: dict, top: str) -> dict[str, int]:
@@ -87,10 +91,33 @@ def cells_from_log(text: str) -> dict[str, int]:
     return counts
 
 
-def summarize(cells: dict[str, int]) -> dict[str, int]:
-    """The figures the report compares: LUTs by size, flip-flops, multipliers, carry, BRAM."""
+def lut_inverters(netlist: dict, top: str) -> int:
+    """The ``INV`` cells of module ``top`` that each take a LUT of their own on a Spartan-3E.
+
+    An inverter that drives a carry chain's ``MUXCY.S`` or ``XORCY.LI`` sits where the
+    slice has only its F/G LUT in front of the carry logic: the inverter *is* that LUT.
+    An inverter that feeds only other LUTs is absorbed into them and costs none.
+    """
+    module = next(m for k, m in netlist["modules"].items() if k.lstrip("\\") == top)
+    cells = module["cells"]
+    into_carry = set()
+    for cell in cells.values():
+        for pin in {"MUXCY": ("S",), "XORCY": ("LI",)}.get(cell["type"], ()):
+            into_carry.update(b for b in cell["connections"].get(pin, []) if isinstance(b, int))
+    return sum(1 for cell in cells.values() if cell["type"] == "INV"
+               and any(b in into_carry for b in cell["connections"].get("O", [])))
+
+
+def summarize(cells: dict[str, int], inverters: int | None = None) -> dict[str, int]:
+    """The figures the report compares: LUTs by size, flip-flops, multipliers, carry, BRAM.
+
+    ``LUTs`` counts the LUT cells and the ``inverters`` that take a LUT each
+    (:func:`lut_inverters`; by default every ``INV``, the bound when the netlist is
+    not at hand).
+    """
     lut = {f"LUT{i}": cells.get(f"LUT{i}", 0) for i in range(1, 5)}
-    return {**lut, "LUTs": sum(lut.values()),
+    inv = cells.get("INV", 0) if inverters is None else inverters
+    return {**lut, "INV (a LUT each)": inv, "LUTs": sum(lut.values()) + inv,
             "flip-flops": sum(v for k, v in cells.items() if k.startswith("FD")),
             "MULT18X18": sum(v for k, v in cells.items() if k.startswith("MULT18X18")),
             "carry (MUXCY + XORCY)": cells.get("MUXCY", 0) + cells.get("XORCY", 0),

@@ -67,6 +67,13 @@ def handshake(clk, reset, load, done, busy, valid):
     return control
 
 
+def initiation_interval(latency: int) -> int:
+    """Cycles between two accepted samples with ``start`` held high: :func:`handshake`
+    clears ``busy`` on the edge where ``valid`` rises, so ``ready`` (not busy) is high
+    from the next cycle and the next sample is accepted one edge later."""
+    return latency + 1
+
+
 @block
 def gain_register(clk, reset, we, addr, data, q, address: int, code: int):
     @always(clk.posedge)
@@ -264,7 +271,7 @@ def _report(spec, architecture, pipeline, gains, datapaths, last, input_bits, ga
         "architecture": architecture, "pipeline": pipeline, "gains": gains,
         "blocks": blocks, "multiplies": multiplies,
         "stages": last, "latency_cycles": latency,
-        "initiation_interval_cycles": latency,
+        "initiation_interval_cycles": initiation_interval(latency),
         "joint_interval_cycles": 1 if architecture == "shared" else 0,
         "register_bits": {"inputs": input_bits, "gains": gain_bits, "outputs": output_bits,
                           "datapath": sum(o.register_bits for o in datapaths)},
@@ -288,7 +295,8 @@ def _serial_report(spec, gains, sched, sb, input_bits, gain_bits, output_bits) -
                      "multiplier_utilisation": sum(sched.multiplies_per_cycle())
                      / (sched.length * sched.multipliers)},
         "stages": sched.length, "latency_cycles": latency,
-        "initiation_interval_cycles": latency, "joint_interval_cycles": sched.length,
+        "initiation_interval_cycles": initiation_interval(latency),
+        "joint_interval_cycles": sched.length,
         "register_bits": {"inputs": input_bits, "gains": gain_bits, "outputs": output_bits,
                           "datapath": sb.register_bits},
         "max_intermediate_bits": g.max_intermediate_bits,

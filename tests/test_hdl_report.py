@@ -29,17 +29,20 @@ def test_report_numbers_are_the_yosys_stat(tmp_path):
     sc = spec.load(CONFIGS / "fpga.yaml", ["controller.estimators=[]",
                                              "hdl.architecture=shared", "hdl.gains=constant"])
     export(sc, folder, n_vectors=10, check=False, progress=lambda _t: None)
-    rep = report.build(folder, run_ecp5=False, progress=lambda _t: None)
+    rep = report.build(folder, run_route=False, progress=lambda _t: None)
     stat = json.loads((folder / "stat.json").read_text())
     cells = synth.cells_from_stat(stat, "pumactl_controller")
     s = rep["synthesis"]["summary"]
-    assert s["LUTs"] == sum(cells.get(f"LUT{i}", 0) for i in range(1, 5)) > 0
+    netlist = json.loads((folder / "netlist.json").read_text())
+    inverters = synth.lut_inverters(netlist, "pumactl_controller")
+    assert s["INV (a LUT each)"] == inverters <= cells.get("INV", 0)
+    assert s["LUTs"] == sum(cells.get(f"LUT{i}", 0) for i in range(1, 5)) + inverters > 0
     assert s["flip-flops"] == sum(v for k, v in cells.items() if k.startswith("FD")) > 0
     assert s["MULT18X18"] == cells["MULT18X18"] == 4  # the 4 multiplies, one joint at a time
     # the same numbers as the hierarchy totals Yosys printed in its log
     logged = synth.cells_from_log((folder / "yosys.log").read_text())
     assert logged == cells
-    assert s["LUTs"] == sum(logged.get(f"LUT{i}", 0) for i in range(1, 5))
+    assert s["LUTs"] == sum(logged.get(f"LUT{i}", 0) for i in range(1, 5)) + inverters
     t = rep["timing"]
     assert t["ran"] and t["spartan3e_estimate"]["fmax_mhz"] > 0
     assert t["computation_time_us"] == pytest.approx(
@@ -55,7 +58,7 @@ def test_full_controller_report_has_the_like_for_like_smc_row(tmp_path):
                                              "hdl.gain_word_length=14", "hdl.gains=constant",
                                              "hdl.architecture=shared"])
     export(sc, folder, n_vectors=5, check=False, progress=lambda _t: None)
-    rep = report.build(folder, run_ecp5=False, progress=lambda _t: None)
+    rep = report.build(folder, run_route=False, progress=lambda _t: None)
     smc = rep["smc_only"]
     assert smc["ran"] and smc["summary"]["MULT18X18"] == 4
     logged = synth.cells_from_log((folder / "smc_only" / "yosys.log").read_text())

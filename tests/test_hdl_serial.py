@@ -124,8 +124,8 @@ def test_every_delay_has_its_source_and_status():
     assert {r["symbol"] for r in rows} == set(timing.DELAYS_S3E_4)
     for r in rows:
         assert r["source"] and r["ns"] > 0
-        if r["symbol"] in ("T_BCKO", "T_BDCK"):  # block RAM: the DS099 table we could read
-            assert r["confirmed"] and "Table 56" in r["source"] and "p. 92" in r["source"]
+        if r["symbol"].startswith("T_B"):  # block RAM: DS312's own table, which we could read
+            assert r["confirmed"] and "Table 103" in r["source"] and "p. 139" in r["source"]
         else:  # the DS312 SLICE / multiplier tables are not in the stored copies
             assert not r["confirmed"] and "unconfirmed" in r["source"]
     log = ("Info: Critical path report for clock 'clk' (posedge -> posedge):\n"
@@ -253,7 +253,7 @@ def test_the_default_export_fits_the_papers_chip(tmp_path):
         pytest.fail(f"Yosys missing: {synth.YOSYS_HINT}")
     folder = tmp_path / "fpga"
     export(load(FPGA), folder, n_vectors=10, check=False, progress=lambda _t: None)
-    rep = report.build(folder, run_ecp5=False, progress=lambda _t: None)
+    rep = report.build(folder, run_route=False, progress=lambda _t: None)
     d = rep["device"]
     assert d["fits"] is True and d["device"]["name"] == "XA3S1600E"
     s = rep["synthesis"]["summary"]
@@ -270,7 +270,9 @@ def test_the_default_export_fits_the_papers_chip(tmp_path):
                     "tee -q -o stat.json stat -json"], cwd=other, check=True, timeout=1800)
     cells = synth.cells_from_stat(json.loads((other / "stat.json").read_text()),
                                   "pumactl_controller")
-    assert sum(cells.get(f"LUT{i}", 0) for i in range(1, 5)) == s["LUTs"]
+    # the LUT cells, plus the inverters in front of a carry chain, a LUT each
+    assert sum(cells.get(f"LUT{i}", 0) for i in range(1, 5)) + s["INV (a LUT each)"] == s["LUTs"]
+    assert s["INV (a LUT each)"] <= cells.get("INV", 0)
     assert cells["MULT18X18"] == s["MULT18X18"]
 
 
