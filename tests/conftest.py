@@ -30,6 +30,13 @@ CONFIGS = ROOT / "configs"
 TIMEOUT = 300  # s: a CLI process that takes longer is stuck, not slow
 
 
+def sigint_default() -> None:
+    """``preexec_fn`` for a child the test will send SIGINT: its own disposition, not the
+    one inherited (a shell starts background jobs, ``nohup`` and some CI runners start
+    everything, with SIGINT ignored; Python then installs no KeyboardInterrupt handler)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def run_pumactl(*args, cwd=ROOT, timeout: float = TIMEOUT, env=None,
                 **popen) -> subprocess.CompletedProcess:
     """``python -m pumactl ARGS`` as a process; ``TimeoutExpired`` after ``timeout`` s."""

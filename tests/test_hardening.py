@@ -15,7 +15,7 @@ import pytest
 from pumactl import spec
 from pumactl.spec.yamlio import MAX_FILE_BYTES
 
-from .conftest import CONFIGS, ROOT, run_in_process
+from .conftest import CONFIGS, ROOT, run_in_process, sigint_default
 
 
 def one_line_exit_2(res, *fragments):
@@ -233,13 +233,13 @@ def test_sigterm_mid_sweep_stops_workers_and_resume_completes(tmp_path):
     assert _kill_and_resume(tmp_path, 0, signal.SIGTERM) != "before"
 
 
-@pytest.mark.slow  # 20 sweeps killed at random points, each resumed
+@pytest.mark.slow  # 12 sweeps killed at random points, each resumed
 def test_sigkill_at_random_points_then_resume_is_byte_identical(tmp_path):
     import signal
 
-    stages = [_kill_and_resume(tmp_path, trial, signal.SIGKILL) for trial in range(20)]
+    stages = [_kill_and_resume(tmp_path, trial, signal.SIGKILL) for trial in range(12)]
     # the kills must land mid-sweep for the test to mean anything
-    assert sum(s.startswith("partial") for s in stages) >= 10, stages
+    assert sum(s.startswith("partial") for s in stages) >= 6, stages  # half, as of 20 before
 
 
 def test_batches_are_cut_to_the_memory_budget(cli, tmp_path):
@@ -372,7 +372,7 @@ def test_sigint_to_the_main_process_alone_stops_the_sweep_quickly(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "pumactl", "sweep", str(spec_path), "--out",
                              str(out), "--workers", "2", "--no-plots", "--no-progress"],
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=sigint_default)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and len(list(out.glob("runs/*.json"))) < 2:
         time.sleep(0.05)

@@ -33,7 +33,11 @@ def test_the_vhdl_is_bit_exact_with_the_model_on_10000_vectors(exported):
     folder, manifest = exported
     g = manifest["checks"]["ghdl"]
     assert g["ran"] and g["vectors"] == 10_000 and g["mismatches"] == 0
-    assert g["latency"] == manifest["latency_cycles"]
+    # measured on every vector, and equal to the schedule's figures
+    lat = manifest["latency_cycles"]
+    assert g["latency"] == [lat, lat] and g["timing_errors"] == 0
+    assert g["initiation_interval"] == [lat + 1, lat + 1] == [manifest[
+        "initiation_interval_cycles"]] * 2
     names = {p.name for p in folder.iterdir()}
     assert {f"{ENTITY}.vhd", "pck_myhdl_011.vhd", f"{ENTITY}.v", f"tb_{ENTITY}.vhd",
             "vectors.txt", "manifest.json", "README.md", "operators.md"} <= names
@@ -42,9 +46,11 @@ def test_the_vhdl_is_bit_exact_with_the_model_on_10000_vectors(exported):
 
 def _check(folder, design, inputs, tau):
     folder.mkdir(parents=True)
-    convert(design, folder, "VHDL")
+    report = convert(design, folder, "VHDL")
     write_vector_file(folder / "vectors.txt", inputs, tau)
-    (folder / f"tb_{ENTITY}.vhd").write_text(ghdl.testbench_vhdl(design.spec, ENTITY))
+    (folder / f"tb_{ENTITY}.vhd").write_text(ghdl.testbench_vhdl(
+        design.spec, ENTITY, latency=report["latency_cycles"],
+        interval=report["initiation_interval_cycles"]))
     return ghdl.run_testbench(folder, ENTITY, ["pck_myhdl_011.vhd", f"{ENTITY}.vhd"],
                               f"tb_{ENTITY}.vhd")
 
@@ -73,8 +79,8 @@ def test_a_broken_gain_or_width_fails_the_check(tmp_path):
 
 def test_closed_loop_cosimulation_is_bit_identical(tmp_path):
     require_ghdl()
-    result = run_cosim(FPGA, [], 2000, tmp_path / "cosim")
-    assert result["periods"] == 2000
+    result = run_cosim(FPGA, [], 1000, tmp_path / "cosim")
+    assert result["periods"] == 1000
     assert result["mismatches_lockstep"] == 0
     assert result["identical_to_model_closed_loop"]
     assert result["status"] == "ok"

@@ -62,7 +62,9 @@ def test_full_controller_report_has_the_like_for_like_smc_row(tmp_path):
     smc = rep["smc_only"]
     assert smc["ran"] and smc["summary"]["MULT18X18"] == 4
     logged = synth.cells_from_log((folder / "smc_only" / "yosys.log").read_text())
-    assert smc["summary"]["LUTs"] == sum(logged.get(f"LUT{i}", 0) for i in range(1, 5))
+    # the LUT cells of the log, and the inverters that take a LUT in front of a carry chain
+    assert smc["summary"]["LUTs"] == (sum(logged.get(f"LUT{i}", 0) for i in range(1, 5))
+                                      + smc["summary"]["INV (a LUT each)"])
     rows = report.comparison_rows(rep)
     assert [r[0] for r in rows] == ["paper (XA3S1600E)", "this design (with the fuzzy estimators)",
                                     "its SMC-only datapath (like for like)"]
@@ -121,7 +123,9 @@ def test_quick_exploration_writes_its_outputs(tmp_path):
         # each row's Yosys figures are those of the log kept beside it
         logged = synth.cells_from_log(
             (tmp_path / "designs" / r["name"] / "yosys.log").read_text())
-        assert r["luts"] == sum(logged.get(f"LUT{i}", 0) for i in range(1, 5))
+        assert r["luts"] >= sum(logged.get(f"LUT{i}", 0) for i in range(1, 5))
+        assert r["luts"] <= sum(logged.get(f"LUT{i}", 0) for i in range(1, 5)) + logged.get(
+            "INV", 0)  # with the inverters that take a LUT
         assert r["mult18"] == logged["MULT18X18"]
         assert abs(r["step_rms_rel"]) < 0.05
     assert result["recommendation"]["smc"] is not None

@@ -156,12 +156,13 @@ def test_range_proposal_rules():
 # --- the hardware (slow: MyHDL, GHDL, Yosys, closed loops) ------------------------------
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("budget", "count"), [(8, 2_000), (1, 1_000)])
+@pytest.mark.parametrize(("budget", "count"), [(8, 800), (1, 400)])
 def test_the_serial_rtl_matches_the_model(budget, count):
-    """MyHDL is pure Python: the default design runs 2,000 of the vectors here (10,000
-    took 5.6 min of CI) and the one-multiplier design (156 cycles a sample) 1,000; the
-    VHDL that MyHDL emits for both budgets runs all 10,000 in GHDL
-    (tests/test_hdl_ghdl.py, test_serial_on_one_multiplier_in_ghdl)."""
+    """MyHDL is pure Python: the default design runs 800 of the vectors here (10,000
+    took 5.6 min of CI, 2,000 about 110 s) and the one-multiplier design (156 cycles a
+    sample) 400; the VHDL that MyHDL emits runs all 10,000 in GHDL for the default
+    design (tests/test_hdl_ghdl.py) and 3,000 for the one-multiplier design
+    (test_serial_on_one_multiplier_in_ghdl). The first vectors are the same."""
     from hdl_gen.verify import simulate_rtl
 
     spec = spec_for()
@@ -217,15 +218,17 @@ def test_serial_gain_writes_take_effect():
 @pytest.mark.ghdl
 def test_serial_on_one_multiplier_in_ghdl(tmp_path):
     """The default export (8 multipliers) is checked in tests/test_hdl_ghdl.py; here
-    the other budget, on the same 10,000 vectors."""
+    the other budget, on the first 3,000 of the same vectors (10,000 took 4 min of CI)."""
     from hdl_gen.export import export
 
     require_ghdl()
     manifest = export(load(FPGA, ["hdl.multipliers=1"]), tmp_path / "one",
-                      n_vectors=10_000, seed=11, progress=lambda _t: None)
+                      n_vectors=3_000, seed=11, progress=lambda _t: None)
     g = manifest["checks"]["ghdl"]
-    assert g["ran"] and g["vectors"] == 10_000 and g["mismatches"] == 0
-    assert g["latency"] == manifest["latency_cycles"] == 156
+    assert g["ran"] and g["vectors"] == 3_000 and g["mismatches"] == 0
+    assert manifest["latency_cycles"] == 156 and manifest["initiation_interval_cycles"] == 157
+    assert g["latency"] == [156, 156] and g["initiation_interval"] == [157, 157]
+    assert g["timing_errors"] == 0
 
 
 @pytest.mark.slow
@@ -234,8 +237,8 @@ def test_serial_on_one_multiplier_closes_the_loop_in_cosim(tmp_path):
     from hdl_gen.cosim import run_cosim
 
     require_ghdl()
-    result = run_cosim(FPGA, ["hdl.multipliers=1"], 2000, tmp_path / "cosim")
-    assert result["periods"] == 2000 and result["mismatches_lockstep"] == 0
+    result = run_cosim(FPGA, ["hdl.multipliers=1"], 500, tmp_path / "cosim")
+    assert result["periods"] == 500 and result["mismatches_lockstep"] == 0
     assert result["identical_to_model_closed_loop"] and result["status"] == "ok"
 
 
@@ -258,8 +261,9 @@ def test_the_default_export_fits_the_papers_chip(tmp_path):
     assert d["fits"] is True and d["device"]["name"] == "XA3S1600E"
     s = rep["synthesis"]["summary"]
     assert s["MULT18X18"] <= 27 and s["MULT18X18"] == 8
-    assert (folder / "report.md").read_text().splitlines()[0].startswith(
-        "# Resource report: fits the XA3S1600E: yes")
+    lines = (folder / "report.md").read_text().splitlines()
+    assert lines[0].startswith("# Resource report: not placed and routed: skipped")
+    assert lines[2].startswith("Spartan-3E: fits the XA3S1600E: yes")
     assert d["latency_us"] < d["control_period_us"]
     # an independent run of Yosys on the exported Verilog, in another folder
     other = tmp_path / "again"

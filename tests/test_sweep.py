@@ -14,7 +14,7 @@ from pumactl.app import sweep
 from pumactl.batch.plan import run_id
 from pumactl.spec.errors import ConfigError, PumactlError
 
-from .conftest import CONFIGS, ROOT
+from .conftest import CONFIGS, ROOT, sigint_default
 
 
 def write_spec(tmp_path, text: str, name: str = "sweep.yaml"):
@@ -147,7 +147,7 @@ def test_interrupt_then_resume_matches_an_uninterrupted_sweep(tmp_path):
     cmd = [sys.executable, "-m", "pumactl", "sweep", str(spec), "--out", str(out),
            "--executor", "serial", "--no-progress", "--no-plots"]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=sigint_default)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         runs = out / "runs"

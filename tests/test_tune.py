@@ -16,7 +16,7 @@ from pumactl.batch import optimizers, search
 from pumactl.spec import ConfigError
 from pumactl.spec.tune import OptimizerSpec, ParameterSpec
 
-from .conftest import CONFIGS
+from .conftest import CONFIGS, sigint_default
 
 SMALL = {
     "name": "small",
@@ -356,7 +356,8 @@ def test_sigint_mid_search_then_resume_gives_the_uninterrupted_history(cli, tmp_
     assert cli("tune", spec, "--out", tmp_path / "straight", "--no-plots").returncode == 0
     proc = subprocess.Popen([sys.executable, "-m", "pumactl", "tune", str(spec), "--out",
                              str(tmp_path / "cut"), "--no-plots"], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=sigint_default)
     checkpoint = tmp_path / "cut" / "checkpoint.jsonl"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
