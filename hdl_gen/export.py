@@ -182,7 +182,7 @@ Architecture **{design.architecture}**, pipeline **{design.pipeline}**, gains
 - `{ENTITY}.vhd` and `pck_myhdl_011.vhd`: the design in VHDL (analyse the package first).
 - `{ENTITY}.v`: the same design in Verilog, for synthesis flows that read Verilog.
 - `tb_{ENTITY}.vhd` and `vectors.txt`: a self-checking testbench; each line of the vectors
-  is one control sample (15 input codes, 3 expected torque codes from the integer model),
+  is one control period (15 input codes, 3 expected torque codes from the integer model),
   applied in order from reset.
 - `manifest.json`: formats, gains, latency, operator counts, saturation counts of the vectors.
 - `operators.md`: multipliers, adders, muxes and register bits per block.

@@ -1,6 +1,6 @@
 """The self-checking VHDL testbench, and running it in GHDL.
 
-The testbench reads ``vectors.txt`` (one control sample per line: 15 input
+The testbench reads ``vectors.txt`` (one control period per line: 15 input
 codes, then the 3 expected torque codes; see :mod:`hdl_gen.vectors`) and applies
 the samples back to back through the start/ready/valid handshake, ``start`` held
 high from the moment a sample's inputs are applied, so each sample is accepted on

@@ -144,7 +144,7 @@ class NumpyOps(Ops):
 
 
 class IntegerDatapath:
-    """The datapath with its registers: one call per control sample.
+    """The datapath with its registers: one call per control period.
 
     Parameters
     ----------
@@ -186,7 +186,7 @@ class IntegerDatapath:
         return self._compiled
 
     def sample(self, inputs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """One control sample on input codes (N, 3); returns the output codes (tau, s)."""
+        """One control period on input codes (N, 3); returns the output codes (tau, s)."""
         if self.engine == "numba" and self.extremes is None and self.compiled():
             return self._compiled.sample(inputs)
         shaped = {k: np.broadcast_to(np.asarray(inputs[k], dtype=np.int64), (self.n, 3))

@@ -136,3 +136,10 @@ def small_disk(tmp_path):
     yield make
     for mnt in mounted:
         subprocess.run(["umount", "-l", str(mnt)], capture_output=True, check=False)
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """The slow tests first: with two workers stealing work, a long HDL simulation that
+    starts last keeps one core busy alone at the end; started first, the short tests
+    fill in around it."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)

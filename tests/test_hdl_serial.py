@@ -124,7 +124,7 @@ def test_every_delay_has_its_source_and_status():
     assert {r["symbol"] for r in rows} == set(timing.DELAYS_S3E_4)
     for r in rows:
         assert r["source"] and r["ns"] > 0
-        if r["symbol"].startswith("T_B"):  # block RAM: DS312's own table, which we could read
+        if r["symbol"] in ("T_BCKO", "T_BACK", "T_BDCK", "T_BECK", "T_BWCK"):  # block RAM: DS312
             assert r["confirmed"] and "Table 103" in r["source"] and "p. 139" in r["source"]
         else:  # the DS312 SLICE / multiplier tables are not in the stored copies
             assert not r["confirmed"] and "unconfirmed" in r["source"]

@@ -9,7 +9,7 @@ run's metrics are the same bits whatever engine or batch ran it).
 :func:`compute_reference` is the numpy statement of every definition over the
 whole series; tests hold the streaming metrics to it.
 ``e = q - q_d`` uses the true joint position.
-Integrals are left Riemann sums over the controller samples (the torque is held
+Integrals are left Riemann sums over the control periods (the torque is held
 over each period, so for torque terms the sum is exact). Samples after a
 divergence are NaN, so the metrics of a diverged run are NaN where they need them.
 """

@@ -69,7 +69,7 @@ def metrics_reference() -> str:
         "by hand.",
         "",
         "`e = q - q_d`, with q the true joint position. Integrals are left Riemann",
-        "sums over the controller samples. Per-joint metrics are written to",
+        "sums over the control periods. Per-joint metrics are written to",
         "`metrics.json` under `joints` as 3-element lists (null where undefined:",
         "step metrics of a joint that does not move, or any metric a divergence",
         "left without data).",

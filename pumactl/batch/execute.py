@@ -50,7 +50,7 @@ def chunks(runs: Sequence[Run], batch_size: int, workers: int,
     groups so that every worker has work and no recording batch needs more than its
     members' ``sim.max_memory_mb`` (the measured peak model of
     :mod:`pumactl.batch.limits`: a long run goes in small batches, not out of memory).
-    A batch that keeps no series streams its metrics (no per-sample array)."""
+    A batch that keeps no series streams its metrics (no per-period array)."""
     groups: dict[tuple, list[Run]] = {}
     for run in runs:  # kept and unkept runs apart: a batch records all or none
         key = (runner.batch_key(run.scenario), keep_series(run) if keep_series else True)

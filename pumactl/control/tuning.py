@@ -19,7 +19,7 @@ import numpy as np
 
 
 class LambdaTuner:
-    """Per-joint multiplicative update of lambda, every ``every`` controller samples.
+    """Per-joint multiplicative update of lambda, every ``every`` control periods.
 
     Parameters
     ----------
@@ -49,7 +49,7 @@ class LambdaTuner:
         self._count = 0
 
     def update(self, e: np.ndarray, edot: np.ndarray) -> np.ndarray:
-        """Advance one controller sample; return lambda (N, 3) to use at this sample."""
+        """Advance one control period; return lambda (N, 3) to use in it."""
         if self._count % self.every == 0:
             if self._edot_prev is not None:
                 r_v = np.abs(edot) / np.maximum(np.abs(self._edot_prev), self.eps)

@@ -167,7 +167,7 @@ if numba is not None:
     @njit(cache=True, nogil=True, error_model="numpy")
     def rk4_batch(q, v, tau, substeps, hstep, pk, pj, pw, visc, coul, cvel, friction,
                   q_out, v_out):
-        """One sample period of the plant for every member: the compiled counterpart
+        """One control period of the plant for every member: the compiled counterpart
         of ``pumactl.sim.loop.rk4_advance``, for the laws that stay in the Python loop."""
         phi = np.empty(16)
         out = np.empty(39)

@@ -43,7 +43,7 @@ class Disturbance:
     levels : ndarray, shape (L, N, 3)
         The held values; level ``index[k]`` applies over controller period k.
     index : ndarray of int, shape (T,)
-        Level index for every controller sample.
+        Level index for every control period.
     sigma : ndarray, shape (N, 3)
         Standard deviation per run and joint (N m or rad); zero where disabled.
     """
@@ -54,7 +54,7 @@ class Disturbance:
     sigma: np.ndarray
 
     def at_samples(self) -> np.ndarray:
-        """The disturbance at every controller sample, shape (T, N, 3)."""
+        """The disturbance at every control period, shape (T, N, 3)."""
         return self.levels[self.index]
 
 

@@ -4,7 +4,7 @@ At every sample ``t_k = k / rate`` the controller reads the measured state and
 returns a torque that is held until ``t_{k+1}``. Between samples the plant is
 integrated with ``substeps`` fixed RK4 steps, or, as the accuracy reference,
 with scipy's ``solve_ivp`` restarted at every sample. Since the noise switches
-only on controller samples, no integrator step ever crosses a discontinuity.
+only at control periods, no integrator step ever crosses a discontinuity.
 
 All state arrays carry a leading batch axis (N runs); one run is N = 1. A run
 whose state leaves the bounds (or stops being finite) is marked ``diverged``
@@ -166,7 +166,7 @@ def _mark_diverged(newly, q, v, bounds, t_next, k_next, diverged_time, diverged_
 
 
 def rk4_advance(plant: Puma560, period: float, substeps: int):
-    """Advance (q, v) over one sample period with ``substeps`` classical RK4 steps."""
+    """Advance (q, v) over one control period with ``substeps`` classical RK4 steps."""
     h = period / substeps
     h2, h6 = h / 2, h / 6
     acc = plant.accel2

@@ -1,4 +1,4 @@
-"""What a simulation returns: the recorded signals at the controller samples."""
+"""What a simulation returns: the recorded series, one row per control period."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ RECORDED_SIGNALS = ("q_d", "q", "qd", "e", "s", "tau", "disturbance")
 
 @dataclass(frozen=True)
 class SimResult:
-    """Recorded signals at the controller samples.
+    """The series, one row per control period.
 
     Arrays are time-major, shape (T, N, 3): ``x[k]`` is the batch at ``t[k]``.
     Torque ``tau[k]`` is the (limited) controller output held over
@@ -41,7 +41,7 @@ class SimResult:
 
     A loop asked to keep no series (``simulate(keep_series=False)``) leaves ``q``, ``qd``,
     ``tau``, ``s``, ``disturbance`` as None: then only ``measured``, the status and
-    the divergence are there, and no per-sample array was ever allocated.
+    the divergence are there, and no per-period array was ever allocated.
     """
 
     t: np.ndarray

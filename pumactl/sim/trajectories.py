@@ -1,7 +1,7 @@
 """Joint-space reference trajectories: q_d, qd_d and qdd_d on a time grid.
 
 Each trajectory is evaluated for a whole time grid at once, so the simulator
-precomputes the reference at every controller sample before the loop.
+precomputes the reference at every control period before the loop.
 """
 
 from __future__ import annotations

@@ -198,9 +198,10 @@ DisturbanceSpec = tagged(NoDisturbance, BandLimitedNoiseSpec)
 # --- controllers ----------------------------------------------------------------------------
 @schema
 class _SampledControllerSpec(Schema):
-    """Keys every controller has: its sample rate, velocity source and model."""
+    """Keys every controller has: its control rate, velocity source and model."""
 
-    rate: float = option(1000.0, check=positive, doc="controller sample rate, Hz")
+    rate: float = option(1000.0, check=positive,
+                         doc="control rate, Hz: one control period is 1 / rate s")
     velocity: Literal["measured", "difference"] = option(
         "measured", doc="qd from the encoder velocity, or a backward difference of q")
     model: Uncertainty = section(Uncertainty, batch=PER_RUN)
@@ -451,7 +452,7 @@ class Scenario(Schema):
         if isinstance(d, BandLimitedNoiseSpec):
             ratio = d.sample_time / period
             if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-                # The noise must switch on controller samples only, so that no
+                # The noise must switch at control periods only, so that no
                 # integrator step crosses a discontinuity of the torque.
                 raise FieldError(
                     "disturbance.sample_time", f"{d.sample_time:g} s is not a whole multiple "
