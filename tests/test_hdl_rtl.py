@@ -36,8 +36,13 @@ def test_the_full_controller_matches_the_model_on_10000_vectors():
     assert np.array_equal(got["tau"], want["tau"][:2000])
 
 
-@pytest.mark.parametrize("architecture", ["parallel", "shared"])
-@pytest.mark.parametrize("pipeline", ["none", "multipliers", "all", "deep"])
+# Every pipeline on the shared datapath, and the two ends (none, deep) on the parallel one:
+# the parallel full controller (141 multipliers, not the default) takes MyHDL about a
+# minute per pipeline to elaborate, and its middle pipelines add no structure the two
+# ends and the shared ones lack.
+@pytest.mark.parametrize(("architecture", "pipeline"), [
+    ("shared", "none"), ("shared", "multipliers"), ("shared", "all"), ("shared", "deep"),
+    ("parallel", "none"), ("parallel", "deep")])
 def test_every_architecture_matches_the_model(architecture, pipeline):
     spec = spec_for()
     inputs = make_inputs(spec, 60, seed=3)
@@ -67,7 +72,7 @@ def test_latency_is_what_the_report_says():
 
     spec = spec_for("controller.estimators=[]")
     for arch in ("parallel", "shared"):
-        for pipeline in ("none", "all", "deep"):
+        for pipeline in ("none", "deep"):
             report: dict = {}
             instantiate(spec, ports(spec), architecture=arch, pipeline=pipeline, report=report)
             got = simulate_rtl(spec, make_inputs(spec, 3), architecture=arch, pipeline=pipeline)

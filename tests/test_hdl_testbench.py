@@ -12,7 +12,7 @@ from hdl_gen.model import INPUT_FORMATS, INPUTS
 from pumactl.spec import load
 from tests.conftest import CONFIGS, require_ghdl
 
-pytestmark = pytest.mark.ghdl
+pytestmark = [pytest.mark.ghdl, pytest.mark.slow]  # GHDL analyses and runs a testbench each
 LAT = 5  # the stand-in's latency; its interval is LAT + 1, as the controller's handshake
 
 

@@ -36,9 +36,6 @@ def _fail(message: str, code: int = EXIT_BAD_INPUT) -> typer.Exit:
     return typer.Exit(code)
 
 
-_problem = reason
-
-
 def _config_path(config: Path) -> Path:
     """CONFIG as given, or the shipped config of that name (``configs/fpga.yaml`` works
     from any folder once pumactl is installed)."""
@@ -66,7 +63,7 @@ def _resumable(command: str, spec: Path, kept: str, out: Path | None
     try:
         yield target
     except (PumactlError, OSError) as err:
-        raise _fail(_problem(err, target[0])) from None
+        raise _fail(reason(err, target[0])) from None
     except KeyboardInterrupt:
         typer.echo(f"interrupted: finished {kept} are kept in {target[0]}; continue with "
                    f"pumactl {command} {spec} --out {target[0]} --resume", err=True)
@@ -137,8 +134,8 @@ def run(
         # the folder could not be written; if the run had diverged, say that too (exit 3)
         diverged = report.divergence(outcome) if outcome is not None else None
         if diverged:
-            raise _fail(f"{_problem(err)}; and the run had {diverged}", EXIT_DIVERGED) from None
-        raise _fail(_problem(err)) from None
+            raise _fail(f"{reason(err)}; and the run had {diverged}", EXIT_DIVERGED) from None
+        raise _fail(reason(err)) from None
     except KeyboardInterrupt:
         typer.echo("interrupted: nothing was written (a run folder appears only when "
                    "complete)", err=True)
@@ -170,7 +167,7 @@ def validate(config: Annotated[Path, typer.Argument(
     try:
         lines = validation.validate(_config_path(config), set_ or [])
     except (PumactlError, OSError) as err:
-        raise _fail(_problem(err)) from None
+        raise _fail(reason(err)) from None
     for line in lines:
         typer.echo(line)
 
@@ -312,7 +309,7 @@ def reproduce(
                                   tuned=tuned, progress=lambda text: typer.echo(text, err=True))
         report = rep.write_report(experiments, folder, quick=quick)
     except (PumactlError, OSError) as err:
-        raise _fail(_problem(err, folder)) from None
+        raise _fail(reason(err, folder)) from None
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
@@ -330,7 +327,7 @@ def schema(
     try:
         typer.echo(json.dumps(json_schema(kind), indent=1))
     except (PumactlError, OSError) as err:
-        raise _fail(_problem(err)) from None
+        raise _fail(reason(err)) from None
 
 
 configs_app = typer.Typer(help="The shipped configs: list them, or copy them out to edit.",
@@ -364,7 +361,7 @@ def configs_copy(
         jobs.claim(dest, hint="choose a new folder")
         copied = files.copy_files(shipped.root(), shipped.names(), dest)
     except (PumactlError, OSError) as err:
-        raise _fail(_problem(err)) from None
+        raise _fail(reason(err)) from None
     typer.echo(f"{len(copied)} configs copied to {dest}")
 
 
