@@ -130,10 +130,16 @@ def test_spec_is_the_single_source_for_the_report():
     assert changed.describe()["signals"]["tau"]["width"] == 20
 
 
-@pytest.mark.parametrize("overrides", [[], ["controller.estimators=[]"],
-                                       ["controller.velocity=difference",
-                                        "controller.estimators=[F1, F3]"],
-                                       ["hdl.widths={theta: 24}", "hdl.word_length=20"]])
+# The default design in the fast loop; the variants, each a few seconds of numba compiling
+# the code generated for it, in the whole suite.
+_VARIANT = pytest.mark.slow
+
+
+@pytest.mark.parametrize("overrides", [
+    [], pytest.param(["controller.estimators=[]"], marks=_VARIANT),
+    pytest.param(["controller.velocity=difference", "controller.estimators=[F1, F3]"],
+                 marks=_VARIANT),
+    pytest.param(["hdl.widths={theta: 24}", "hdl.word_length=20"], marks=_VARIANT)])
 def test_the_compiled_model_is_the_numpy_model_bit_for_bit(overrides):
     """The numba code generated from the op graph against the numpy reference: every
     torque, s, register and clamp count, over the adversarial vector set."""
