@@ -93,9 +93,6 @@ def build(folder: Path, *, run_synthesis: bool = True, run_route: bool = True,
     return report
 
 
-ROUTE_DEFAULT = {"target": "lfe5u-85f", "clock_mhz": 50.0, "seeds": 5}  # an older manifest
-
-
 def route_section(folder: Path, manifest: dict, report: dict, run_route: bool,
                   progress) -> dict:
     """Place and route on the real device, once per seed (:func:`hdl_gen.route.route`); the
@@ -105,7 +102,11 @@ def route_section(folder: Path, manifest: dict, report: dict, run_route: bool,
         return {"ran": False, "reason": "skipped"}
     if not report["synthesis"]["ran"]:
         return {"ran": False, "reason": f"needs the synthesis: {report['synthesis']['reason']}"}
-    spec = {**ROUTE_DEFAULT, **manifest.get("route", {})}
+    from hdl_gen.spec import RouteSpec
+
+    default = RouteSpec()  # a manifest written before hdl.route existed
+    spec = {"target": default.target, "clock_mhz": default.clock_mhz, "seeds": default.seeds,
+            **manifest.get("route", {})}
     out = route.route(folder, ENTITY, route.TARGETS[spec["target"]], spec["clock_mhz"],
                       spec["seeds"], progress=progress)
     if out["ran"]:
