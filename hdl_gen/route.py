@@ -148,25 +148,22 @@ def read_report(report: dict, target: Target, clock_mhz: float) -> dict:
 
 
 def summarize(runs: list[dict], target: Target, clock_mhz: float, synth_command: str) -> dict:
-    """Min, median and max over the seeds, and how many met the constraint."""
-    def spread(key: str) -> dict:
-        values = [r[key] for r in runs]
-        return {"min": min(values), "median": statistics.median(values), "max": max(values)}
-
+    """Min, median and max over the seeds, and how many met the constraint (placement may
+    pack a resource differently per seed, so its use is a spread too)."""
     first = runs[0]["resources"]
     return {"ran": True, "target": target.name, "part": target.part, "family": target.family,
-            "clock_mhz": clock_mhz, "seeds": runs, "fmax_mhz": spread("fmax_mhz"),
-            "slack_ns": spread("slack_ns"), "met": sum(r["met"] for r in runs),
-            "all_met": all(r["met"] for r in runs),
-            "resources": {k: {"used": spread_of(runs, k), "available": v["available"]}
-                          for k, v in first.items()},
+            "clock_mhz": clock_mhz, "seeds": runs,
+            "fmax_mhz": spread([r["fmax_mhz"] for r in runs]),
+            "slack_ns": spread([r["slack_ns"] for r in runs]),
+            "met": sum(r["met"] for r in runs), "all_met": all(r["met"] for r in runs),
+            "resources": {k: {"used": spread([r["resources"][k]["used"] for r in runs]),
+                              "available": v["available"]} for k, v in first.items()},
             "synth_command": synth_command, "source": target.source}
 
 
-def spread_of(runs: list[dict], key: str) -> dict:
-    """A resource's use over the seeds (placement may pack differently): min, median, max."""
-    used = [r["resources"][key]["used"] for r in runs]
-    return {"min": min(used), "median": statistics.median(used), "max": max(used)}
+def spread(values: list[float]) -> dict:
+    """``{"min", "median", "max"}`` of ``values``."""
+    return {"min": min(values), "median": statistics.median(values), "max": max(values)}
 
 
 def line(result: dict) -> str:

@@ -453,17 +453,22 @@ def _core_command(args: list[str]) -> bool:
     own imports) is not paid for by ``pumactl --version`` or ``pumactl configs``."""
     if not args:
         return False
-    if args[0] == "--version":
-        return True
-    names = {c.name or c.callback.__name__ for c in app.registered_commands}
-    return args[0] in names | {g.name for g in app.registered_groups}
+    return args[0] == "--version" or args[0] in _command_names()
 
 
-def _missing_command_hint(message: str) -> str:
-    """A missing command, when a plugin did not load: say which and why, in the same line."""
+def _command_names() -> set[str]:
+    """The commands and command groups registered on ``app`` so far."""
+    return ({c.name or c.callback.__name__ for c in app.registered_commands}
+            | {g.name for g in app.registered_groups})
+
+
+def _missing_command_hint(args: list[str]) -> str:
+    """A command that is not there, when a plugin did not load: say which plugin and why,
+    in the same line (the plugins have been asked for their commands by then)."""
     from pumactl.spec import registry
 
-    failed = registry.failures() if "No such command" in message else []
+    asked = args[0] if args and not args[0].startswith("-") else None
+    failed = registry.failures() if asked and asked not in _command_names() else []
     if not failed:
         return ""
     return (f"; {'; '.join(failed)}, so its commands are missing (reinstall pumactl: "
@@ -506,7 +511,7 @@ def main() -> None:
         message = err.format_message() if hasattr(err, "format_message") else str(err)
         command = f" {err.ctx.command_path}" if getattr(err, "ctx", None) else ""
         typer.echo(f"error:{command}: {' '.join(message.split())} (see --help)"
-                   f"{_missing_command_hint(message)}", err=True)
+                   f"{_missing_command_hint(sys.argv[1:])}", err=True)
         sys.exit(getattr(err, "exit_code", EXIT_BAD_INPUT))
 
     sys.exit(code if isinstance(code, int) else 0)

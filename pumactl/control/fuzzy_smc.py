@@ -175,6 +175,9 @@ class FuzzyEstimatorSMC(SampledController):
         self._sigma_decay = 1.0 - self.sigma * self._gain_dt[..., None, :, None]
         self._gain_dt_n = np.ascontiguousarray(np.broadcast_to(self._gain_dt, (n, 3)))
         self._decay_n = 1.0 - self.sigma * self._gain_dt_n
+        # the compiled estimator's grid columns, contiguous once here, not at every step
+        self._x_low = kernel_array(self._x_grid[0][:, 0])
+        self._x_inv = kernel_array(self._x_grid[1][:, 0])
 
     def _acceleration(self, qd: np.ndarray) -> np.ndarray:
         if self._qd_prev is not None:
@@ -213,9 +216,8 @@ class FuzzyEstimatorSMC(SampledController):
             F = np.empty_like(s)
             a = kernel_array  # one argument type, one compilation
             compiled_laws.fuzzy_estimate(
-                self.theta, a(q), a(x), a(s), *map(a, self._q_grid), a(self._x_grid[0][:, 0]),
-                a(self._x_grid[1][:, 0]), self._nx, a(self._gain_dt_n), a(self._decay_n),
-                self.theta_max, self.adapt, F)
+                self.theta, a(q), a(x), a(s), *self._q_grid, self._x_low, self._x_inv,
+                self._nx, self._gain_dt_n, self._decay_n, self.theta_max, self.adapt, F)
             return F
         if self._sparse:
             return self._estimate_sparse(q, x, s)
