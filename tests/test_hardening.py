@@ -206,7 +206,13 @@ def _kill_and_resume(tmp_path, trial: int, sig: int) -> str:
                               timeout=300, check=False).returncode == 0
     proc = subprocess.Popen([*cmd, "--out", str(out)], cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
-    time.sleep(random.Random(trial).uniform(1.0, 5.0))
+    # wait for the sweep to have begun (its folder stamped), not for a clock: under load
+    # the interpreter alone can take seconds to start; then kill at a random point
+    begun = time.monotonic() + 120
+    while time.monotonic() < begun and proc.poll() is None and \
+            not (out / "sweep.resolved.yaml").exists():
+        time.sleep(0.05)
+    time.sleep(random.Random(trial).uniform(0.5, 4.0))
     kids = _children(proc.pid)
     proc.send_signal(sig)
     proc.wait(timeout=30)
