@@ -106,6 +106,11 @@ def _report(folder: Path, run_synthesis: bool) -> None:
         typer.echo(f"error: the synthesis report was not produced: {s['reason']} (skip it "
                    "with --no-synth)", err=True)
         raise typer.Exit(EXIT_FAILED)
+    p = rep["proofs"]
+    if run_synthesis and not (p["ran"] and p["proven"]):
+        typer.echo(f"error: the control properties are not proven: "
+                   f"{hdl_report.proof_line(p)}", err=True)
+        raise typer.Exit(EXIT_FAILED)
 
 
 def hdl_report(

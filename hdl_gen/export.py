@@ -25,7 +25,7 @@ from pathlib import Path
 
 import yaml
 
-from hdl_gen import ghdl, vectors
+from hdl_gen import ghdl, proof, vectors
 from hdl_gen.fixed import FixedSpec, from_scenario
 from hdl_gen.top import ENTITY, INTERFACE
 from hdl_gen.verify import instantiate, ports
@@ -56,13 +56,17 @@ class Design:
 
 def convert(design: Design, folder: Path, hdl: str) -> dict:
     """Convert the design to ``hdl`` ("VHDL" or "Verilog") in ``folder``; return the
-    elaboration report (operator counts, stages, latency, register bits)."""
+    elaboration report (operator counts, stages, latency, register bits) and, under
+    ``probes``, the emitted names of the control signals :mod:`hdl_gen.proof` reads."""
     report: dict = {}
-    dut = instantiate(design.spec, ports(design.spec), report=report, **design.options())
-    with warnings.catch_warnings():
+    probes: dict = {}
+    dut = instantiate(design.spec, ports(design.spec), report=report, probes=probes,
+                      **design.options())
+    with warnings.catch_warnings(), proof.names_at_conversion(probes) as names:
         warnings.simplefilter("ignore")  # MyHDL warns about every unread port bit
         kwargs = {"testbench": False} if hdl == "Verilog" else {}
         dut.convert(hdl=hdl, path=str(folder), name=ENTITY, **kwargs)
+    report["probes"] = names
     return report
 
 
@@ -108,7 +112,7 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
     with files.staged_folder(out) as tmp:
         progress("converting to VHDL and Verilog (MyHDL)")
         report = convert(design, tmp, "VHDL")
-        convert(design, tmp, "Verilog")
+        probes = convert(design, tmp, "Verilog")["probes"]  # proofs read the Verilog
         progress(f"writing {n_vectors} test vectors from the integer model")
         inputs = vectors.make_inputs(design.spec, n_vectors, seed)
         expected = vectors.expected(design.spec, inputs)
@@ -154,6 +158,7 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
             "vectors": {"count": n_vectors, "seed": seed,
                         "saturations": expected["saturations"]},
             "checks": checks,
+            "probes": probes,
         }
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
         (tmp / "config.resolved.yaml").write_text(

@@ -12,7 +12,7 @@ import json
 import math
 from pathlib import Path
 
-from hdl_gen import devices, route, synth, timing
+from hdl_gen import devices, proof, route, synth, timing
 from hdl_gen.top import ENTITY
 from pumactl.io import files
 from pumactl.spec import PumactlError
@@ -82,6 +82,7 @@ def build(folder: Path, *, run_synthesis: bool = True, run_route: bool = True,
         report["synthesis"] = synth.synthesize(folder, ENTITY)
     else:
         report["synthesis"] = {"ran": False, "reason": "skipped (--no-synth)"}
+    report["proofs"] = proof_section(folder, manifest, run_synthesis, progress)
     report["route"] = route_section(folder, manifest, report, run_route, progress)
     report["timing"] = timing_section(folder, report)
     report["device"] = device_section(manifest, report)
@@ -91,6 +92,34 @@ def build(folder: Path, *, run_synthesis: bool = True, run_route: bool = True,
     files.write_text(folder / "report.json", json.dumps(report, indent=2) + "\n")
     files.write_text(folder / "report.md", markdown(report))
     return report
+
+
+def proof_section(folder: Path, manifest: dict, run: bool, progress) -> dict:
+    """The four control properties of :mod:`hdl_gen.proof`, proven on the exported
+    Verilog by Yosys' temporal induction (with synthesis: both need Yosys)."""
+    if not run:
+        return {"ran": False, "reason": "skipped (--no-synth)"}
+    if not manifest.get("probes"):
+        return {"ran": False, "reason": "the manifest names no probes: export again"}
+    progress("proving latency, interval, gain stability and the sequencer's states "
+             "(Yosys sat -tempinduct)")
+    result = proof.prove(folder, ENTITY, manifest["probes"], manifest["latency_cycles"],
+                         ["tau_0", "tau_1", "tau_2"])
+    return {**result.as_dict(), "latency_cycles": manifest["latency_cycles"],
+            "initiation_interval_cycles": manifest["initiation_interval_cycles"]}
+
+
+def proof_line(p: dict) -> str:
+    """One line: what was proven, or why not."""
+    if not p.get("ran"):
+        return f"proofs not run: {p.get('reason', 'not in this report')}"
+    names = ", ".join(p["properties"])
+    if p["proven"]:
+        return (f"proven for every input and gain write ({names}): latency "
+                f"{p['latency_cycles']} cycles, interval {p['initiation_interval_cycles']} "
+                f"cycles (Yosys sat -tempinduct, induction length {p['induction_length']})")
+    where = f" at time step {p['failed_step']}" if p.get("failed_step") else ""
+    return f"PROOF FAILED ({names}): {p['reason']}{where}; see {proof.LOG_FILE}"
 
 
 def route_section(folder: Path, manifest: dict, report: dict, run_route: bool,
@@ -270,6 +299,9 @@ def markdown(report: dict) -> str:
     r = report.get("route", {"ran": False, "reason": "not in this report"})
     lines = [f"# Resource report: {route.line(r)}", "", f"Spartan-3E: {fit_line(report)}", "",
              *route_markdown(r),
+             "## Control properties (proven)", "",
+             f"{proof_line(report.get('proofs', {}))}.", "",
+             *[f"- **{k}**: {v}" for k, v in proof.PROPERTIES.items()], "",
              (f"Design: serial on {a['hardware_multipliers']} multiplier(s), gains "
               f"{a['gains']}; " if a.get("hardware_multipliers") else
               f"Design: {a['architecture']}, pipeline {a['pipeline']}, gains {a['gains']}; ")
@@ -352,6 +384,7 @@ def terminal_table(report: dict) -> str:
     line, then the paper's figures."""
     s = report["synthesis"]
     head = route.line(report.get("route", {"ran": False, "reason": "not in this report"}))
+    head += "\n" + proof_line(report.get("proofs", {}))
     if not s["ran"]:
         return f"{head}\n{fit_line(report)}\nsynthesis not produced: {s['reason']}"
     rows = paper_rows(report)

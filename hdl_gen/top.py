@@ -36,7 +36,8 @@ qdd_d_j              in  reference acceleration (format qdd)
 tau_j                out torque (format tau)
 gain_we, gain_addr, gain_data   in  gain write port (runtime gains only): when gain_we = 1
                        at a rising edge, gain register gain_addr = 4 * gain + joint takes
-                       gain_data; write only while ready = 1
+                       gain_data. The datapath reads a copy taken when a sample is
+                       accepted: a write during a sample lands after it
 """
 
 
@@ -75,13 +76,23 @@ def initiation_interval(latency: int) -> int:
 
 
 @block
-def gain_register(clk, reset, we, addr, data, q, address: int, code: int):
+def gain_register(clk, reset, we, addr, data, load, q, used, address: int, code: int):
+    """One runtime gain: ``q`` takes every write, ``used`` (what the datapath reads) takes
+    ``q`` when a sample is accepted, so a write lands before or after a sample, never
+    during it. A write on the accepting edge itself lands before that sample, as it did
+    when the datapath read ``q``."""
     @always(clk.posedge)
     def reg():
         if reset:
             q.next = code
-        elif we and addr == address:
-            q.next = data
+            used.next = code
+        else:
+            if we and addr == address:
+                q.next = data
+                if load:
+                    used.next = data
+            elif load:
+                used.next = q
 
     return reg
 
@@ -96,10 +107,15 @@ def controller(clk, reset, start, ready, valid,
                q_0, q_1, q_2, q_d_0, q_d_1, q_d_2, qd_0, qd_1, qd_2, qd_d_0, qd_d_1, qd_d_2,
                qdd_d_0, qdd_d_1, qdd_d_2, tau_0, tau_1, tau_2, gain_we, gain_addr, gain_data,
                spec: FixedSpec, architecture: str = "parallel", pipeline: str = "multipliers",
-               gains: str = "runtime", multipliers: int = 8, report: dict | None = None):
+               gains: str = "runtime", multipliers: int = 8, report: dict | None = None,
+               probes: dict | None = None):
     """The 3-joint controller; ``report`` (a dict) receives the counts and the latency.
 
-    ``multipliers`` is the budget of the serial architecture (ignored by the others)."""
+    ``multipliers`` is the budget of the serial architecture (ignored by the others).
+    ``probes`` (a dict), when given, receives the internal control signals the proofs
+    read (:mod:`hdl_gen.proof`): ``busy``, ``clearing``, ``clear_addr``, ``gains`` (the
+    copies the datapath reads) and, in the serial architecture, ``running``, ``cyc``
+    and ``jid``."""
     ports = {"q": [q_0, q_1, q_2], "q_d": [q_d_0, q_d_1, q_d_2], "qd": [qd_0, qd_1, qd_2],
              "qd_d": [qd_d_0, qd_d_1, qd_d_2], "qdd_d": [qdd_d_0, qdd_d_1, qdd_d_2]}
     insts = []
@@ -117,6 +133,9 @@ def controller(clk, reset, start, ready, valid,
                                                             else 3)
     clearing = Signal(bool(clear_depth > 0))
     clear_addr = Signal(intbv(0, min=0, max=max(clear_depth, 2)))
+    if probes is not None:
+        probes.update(busy=busy, clearing=clearing, clear_addr=clear_addr,
+                      clear_depth=clear_depth)
     if clear_depth:
         last_word = clear_depth - 1
 
@@ -155,11 +174,14 @@ def controller(clk, reset, start, ready, valid,
             gain_src[name] = codes
             continue
         regs = [p.signed(spec.gain_formats[name].width) for _ in range(3)]
+        used = [p.signed(spec.gain_formats[name].width) for _ in range(3)]
         for j in range(3):
-            insts.append(gain_register(clk, reset, gain_we, gain_addr, gain_data, regs[j],
-                                        4 * gi + j, codes[j]))
-        gain_bits += sum(len(r) for r in regs)
-        gain_src[name] = regs
+            insts.append(gain_register(clk, reset, gain_we, gain_addr, gain_data, load,
+                                       regs[j], used[j], 4 * gi + j, codes[j]))
+        gain_bits += sum(len(r) + len(u) for r, u in zip(regs, used, strict=True))
+        gain_src[name] = used
+        if probes is not None:
+            probes.setdefault("gains", []).extend(used)
 
     proven = graph.proven_labels(spec, gains)  # narrowings that need no clamp
     if architecture == "serial":
@@ -168,6 +190,9 @@ def controller(clk, reset, start, ready, valid,
                                   clear_addr, proven)
         sb.build()
         sb.outputs([tau_0, tau_1, tau_2])
+        if probes is not None:
+            probes.update(running=sb.running, cyc=sb.cyc, jid=sb.jid,
+                          pass_cycles=sched.length, passes=serial.JOINTS)
 
         insts += [accept, handshake(clk, reset, load, sb.done, busy, valid), realize(sb.insts)]
         if report is not None:
@@ -220,6 +245,12 @@ def controller(clk, reset, start, ready, valid,
         ops.finish()
     last = max(ops.outputs["tau"].stage for ops in datapaths)
     taus = [tau_0, tau_1, tau_2]
+    if probes is not None:  # the valid pipeline (and, shared, the joint beside it)
+        ops = datapaths[0]
+        probes["stage_valid"] = [ops.valid_at(k) for k in range(last + 1)]
+        if architecture == "shared":
+            probes["stage_jid"] = [ops.jid_at(k) for k in range(last + 1)]
+        probes["window"] = 3 if architecture == "shared" else 1
     if architecture == "parallel":
         outs = [ops.at(ops.outputs["tau"], last) for ops in datapaths]
         v_last = datapaths[0].valid_at(last)

@@ -1,0 +1,131 @@
+"""The control properties proven on the emitted Verilog (hdl_gen.proof), and a design one
+cycle off failing them."""
+
+from __future__ import annotations
+
+import pytest
+from myhdl import always, block
+
+from hdl_gen import proof, top
+from hdl_gen.export import Design, convert
+from hdl_gen.top import ENTITY
+from pumactl.spec import load
+from tests.conftest import CONFIGS
+
+pytestmark = [pytest.mark.yosys, pytest.mark.slow]  # MyHDL conversion and Yosys: seconds each
+
+TAUS = ["tau_0", "tau_1", "tau_2"]
+
+
+def design(*overrides) -> Design:
+    return Design.from_scenario(load(CONFIGS / "fpga.yaml", list(overrides)))
+
+
+def prove(tmp_path, d: Design, **kwargs) -> tuple[proof.ProofResult, dict]:
+    report = convert(d, tmp_path, "Verilog")
+    return proof.prove(tmp_path, ENTITY, report["probes"], report["latency_cycles"], TAUS,
+                       **kwargs), report
+
+
+def test_the_default_design_is_proven_and_its_probes_are_in_the_verilog(tmp_path):
+    result, report = prove(tmp_path, design())
+    assert result.ran and result.proven, result
+    assert result.induction_length == 1  # the invariant is inductive in one step
+    text = (tmp_path / f"{ENTITY}.v").read_text()
+    probes = report["probes"]
+    for key in ("busy", "clearing", "clear_addr", "running", "cyc", "jid"):
+        assert f" {probes[key][0]};" in text  # a declared register of the module
+    assert len(probes["gains"]) == 15  # five gains, three joints: the copies the datapath reads
+    assert probes["clear_depth"] > 0 and probes["passes"] == 3
+
+
+@pytest.mark.parametrize("architecture", ["parallel", "shared"])
+def test_the_pipelined_architectures_are_proven(tmp_path, architecture):
+    result, _ = prove(tmp_path, design("controller.estimators=[]",
+                                       f"hdl.architecture={architecture}"))
+    assert result.ran and result.proven, result
+
+
+@block
+def late_handshake(clk, reset, load, done, busy, valid):
+    """The mutant: valid (and ready) one cycle late, as an extra register would make them."""
+    from myhdl import Signal
+    late = Signal(bool(0))
+
+    @always(clk.posedge)
+    def control():
+        if reset:
+            busy.next = 0
+            valid.next = 0
+            late.next = 0
+        else:
+            late.next = done
+            valid.next = late
+            if load:
+                busy.next = 1
+            elif late:
+                busy.next = 0
+
+    return control
+
+
+def test_a_design_one_cycle_late_fails(tmp_path, monkeypatch):
+    monkeypatch.setattr(top, "handshake", late_handshake)
+    result, _ = prove(tmp_path, design("controller.estimators=[]"))  # serial, no RAMs
+    assert result.ran and not result.proven
+
+
+def test_the_late_design_has_a_counterexample_one_latency_after_reset(tmp_path, monkeypatch):
+    monkeypatch.setattr(top, "handshake", late_handshake)
+    # no clearing sweep, 4 cycles of latency: a short counterexample, found in seconds
+    d = design("controller.estimators=[]", "hdl.architecture=parallel")
+    report = convert(d, tmp_path, "Verilog")
+    latency = report["latency_cycles"]
+    result = proof.prove(tmp_path, ENTITY, report["probes"], latency, TAUS,
+                         bmc_depth=latency + 3)
+    assert result.ran and not result.proven and result.reason == "a counterexample exists"
+    # reset (step 1), a start accepted at the edge ending step 2, valid due L edges later
+    assert result.failed_step == latency + 3
+    assert "latency" in result.properties
+
+
+def test_a_claimed_latency_one_cycle_short_fails(tmp_path):
+    d = design("controller.estimators=[]")
+    report = convert(d, tmp_path, "Verilog")
+    result = proof.prove(tmp_path, ENTITY, report["probes"], report["latency_cycles"] - 1,
+                         TAUS)
+    assert result.ran and not result.proven
+
+
+@block
+def direct_gain_register(clk, reset, we, addr, data, load, q, used, address, code):
+    """The mutant: the datapath reads the written register itself, as it once did."""
+    @always(clk.posedge)
+    def reg():
+        if reset:
+            q.next = code
+            used.next = code
+        elif we and addr == address:
+            q.next = data
+            used.next = data
+
+    return reg
+
+
+def test_a_gain_write_during_a_sample_would_change_it_without_the_copies(tmp_path,
+                                                                          monkeypatch):
+    """The datapath's gain copies are what the proof holds still; with the datapath reading
+    the written registers directly, the gains property fails."""
+    monkeypatch.setattr(top, "gain_register", direct_gain_register)
+    d = design("controller.estimators=[]", "hdl.architecture=parallel")
+    report = convert(d, tmp_path, "Verilog")
+    result = proof.prove(tmp_path, ENTITY, report["probes"], report["latency_cycles"], TAUS,
+                         bmc_depth=report["latency_cycles"] + 3)
+    assert result.ran and not result.proven and result.properties == ("gains",), result
+
+
+def test_the_log_reader_needs_both_the_text_and_the_exit_status():
+    ok = "Trying induction with length 1 **\nInduction step proven: SUCCESS!\n"
+    assert proof.read_log(ok, 0).proven
+    assert not proof.read_log(ok, 1).proven
+    assert not proof.read_log("ERROR: No SAT model available for cell x\n", 1).ran
