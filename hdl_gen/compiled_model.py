@@ -5,7 +5,9 @@ straight-line program of integer ops; :func:`source` writes that program as a
 Python function over int64 arrays (a loop over the batch and the joints, one
 statement per op, with the narrowing of :mod:`hdl_gen.model`: products and
 aligned sums exact, round half up, clamp and count the clamp), and
-:func:`compile_sample` compiles it with numba. So the compiled model is not a
+:func:`compile_sample` compiles it with numba, through a disk cache
+(:mod:`hdl_gen.codecache`) so that only the first process pays for it. So the
+compiled model is not a
 second description of the datapath: it is generated from the same one, and
 tests hold it to the numpy model (:class:`hdl_gen.model.IntegerDatapath`, the
 reference) bit for bit.
@@ -14,9 +16,11 @@ reference) bit for bit.
 from __future__ import annotations
 
 import functools
+import sys
 
 import numpy as np
 
+from hdl_gen import codecache
 from hdl_gen.graph import GraphOps, record
 
 try:  # numba is a pumactl dependency; without it the numpy model runs
@@ -121,11 +125,20 @@ def source(g: GraphOps) -> tuple[str, dict]:
     return "\n".join(lines) + "\n", layout
 
 
+def _say(line: str) -> None:
+    """The compile notice, from the main process only (a sweep's workers stay quiet)."""
+    import multiprocessing
+
+    if multiprocessing.parent_process() is None:
+        print(line, file=sys.stderr, flush=True)
+
+
 @functools.lru_cache(maxsize=32)
 def _compile(text: str):
-    scope: dict = {}
-    exec(compile(text, "<hdl_gen.compiled_model>", "exec"), scope)  # noqa: S102 - our own code
-    return numba.njit(nogil=True)(scope["sample"])
+    """The generated function compiled, through the disk cache (:mod:`hdl_gen.codecache`)."""
+    fn, _cached = codecache.load(text, "sample", "@numba.njit(cache=True, nogil=True)",
+                                 notice=_say)
+    return fn
 
 
 def compile_sample(spec) -> tuple:

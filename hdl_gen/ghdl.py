@@ -230,7 +230,8 @@ def run_testbench(folder: Path, entity: str, sources: list[str], testbench: str,
              [ghdl, "-r", *common, f"tb_{entity}", "--ieee-asserts=disable-at-0"]]
     log = []
     for cmd in steps:
-        proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=timeout)
+        proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True,
+                              errors="replace", timeout=timeout)
         log.append(proc.stdout + proc.stderr)
         if proc.returncode != 0 and cmd[1] != "-r":
             return GhdlResult(False, log="".join(log), reason=f"ghdl {cmd[1]} failed")

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hdl_gen import tools
+from pumactl.io import files
 
 
 @dataclass(frozen=True)
@@ -101,8 +102,11 @@ def route(folder: Path, top: str, target: Target, clock_mhz: float, seeds: int,
     script = f"read_verilog {top}.v; {target.synth} -top {top} -json {netlist}"
     synth_cmd = [*yosys.command, "-q", "-l", f"route-{target.name}-yosys.log", "-p", script]
     progress(f"synthesising for the {target.part} ({target.synth})")
+    # the report reads only what this run writes: an earlier run's files go first
+    files.remove_paths(folder, (netlist, *(p.name for p in
+                                           folder.glob(f"route-{target.name}-seed*.json"))))
     proc = subprocess.run(synth_cmd, cwd=folder, capture_output=True, text=True,
-                          timeout=timeout, check=False)
+                          errors="replace", timeout=timeout, check=False)
     if proc.returncode != 0 or not (folder / netlist).exists():
         return {"ran": False, "reason": f"{target.synth} failed (exit {proc.returncode}); see "
                 f"{folder / f'route-{target.name}-yosys.log'}"}
@@ -115,13 +119,20 @@ def route(folder: Path, top: str, target: Target, clock_mhz: float, seeds: int,
                "--seed", str(seed), "--timing-allow-fail", "--report", report,
                "--log", f"route-{target.name}-seed{seed}.log", "--quiet"]
         proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True,
-                              timeout=timeout, check=False)
+                              errors="replace", timeout=timeout, check=False)
         path = folder / report
+        log = folder / f"route-{target.name}-seed{seed}.log"
         if proc.returncode != 0 or not path.exists():
             return {"ran": False, "reason": f"{target.tool} failed on seed {seed} (exit "
-                    f"{proc.returncode}); see {folder / f'route-{target.name}-seed{seed}.log'}"}
-        runs.append({"seed": seed, **read_report(json.loads(path.read_text()), target,
-                                                 clock_mhz),
+                    f"{proc.returncode}{'' if path.exists() else ', no report written'}); "
+                    f"see {log}"}
+        try:
+            figures = read_report(json.loads(path.read_text(errors="replace")), target,
+                                  clock_mhz)
+        except (ValueError, KeyError, TypeError):
+            return {"ran": False, "reason": f"{target.tool} wrote a report that is not "
+                    f"nextpnr's JSON on seed {seed}: {path}"}
+        runs.append({"seed": seed, **figures,
                      "command": command_line(cmd[:cmd.index("--log")])})
     return summarize(runs, target, clock_mhz, command_line([*yosys.command, "-p", script]))
 

@@ -107,6 +107,7 @@ def find(name: str) -> Tool:
         command = [path]
     try:
         out = subprocess.run([*command, "--version"], capture_output=True, text=True,
+                             errors="replace",
                              timeout=300, check=False)
     except (OSError, subprocess.SubprocessError) as err:
         return Tool(name, None, reason=f"{command[0]} --version failed: {err}")

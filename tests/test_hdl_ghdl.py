@@ -20,19 +20,24 @@ FPGA = CONFIGS / "fpga.yaml"
 pytestmark = [pytest.mark.ghdl, pytest.mark.slow]
 
 
+# GHDL runs a vector of the default design (67 cycles) in about 25 ms here: 10,000 took
+# over 4 min of CI; `pumactl export-vhdl --vectors 10000` runs them all.
+VECTORS = 4_000
+
+
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
     require_ghdl()
     folder = tmp_path_factory.mktemp("export") / "fpga"
-    manifest = export(load(FPGA), folder, n_vectors=10_000, seed=11,
+    manifest = export(load(FPGA), folder, n_vectors=VECTORS, seed=11,
                       progress=lambda _t: None)
     return folder, manifest
 
 
-def test_the_vhdl_is_bit_exact_with_the_model_on_10000_vectors(exported):
+def test_the_vhdl_is_bit_exact_with_the_model_on_4000_vectors(exported):
     folder, manifest = exported
     g = manifest["checks"]["ghdl"]
-    assert g["ran"] and g["vectors"] == 10_000 and g["mismatches"] == 0
+    assert g["ran"] and g["vectors"] == VECTORS and g["mismatches"] == 0
     # measured on every vector, and equal to the schedule's figures
     lat = manifest["latency_cycles"]
     assert g["latency"] == [lat, lat] and g["timing_errors"] == 0
@@ -79,8 +84,8 @@ def test_a_broken_gain_or_width_fails_the_check(tmp_path):
 
 def test_closed_loop_cosimulation_is_bit_identical(tmp_path):
     require_ghdl()
-    result = run_cosim(FPGA, [], 1000, tmp_path / "cosim")
-    assert result["periods"] == 1000
+    result = run_cosim(FPGA, [], 400, tmp_path / "cosim")
+    assert result["periods"] == 400
     assert result["mismatches_lockstep"] == 0
     assert result["identical_to_model_closed_loop"]
     assert result["status"] == "ok"

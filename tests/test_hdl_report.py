@@ -51,26 +51,6 @@ def test_report_numbers_are_the_yosys_stat(tmp_path):
     assert json.loads((folder / "report.json").read_text())["synthesis"]["ran"]
 
 
-@pytest.mark.yosys
-def test_full_controller_report_has_the_like_for_like_smc_row(tmp_path):
-    folder = tmp_path / "f1"
-    sc = spec.load(CONFIGS / "fpga.yaml", ["controller.estimators=[F1]", "hdl.word_length=14",
-                                             "hdl.gain_word_length=14", "hdl.gains=constant",
-                                             "hdl.architecture=shared"])
-    export(sc, folder, n_vectors=5, check=False, progress=lambda _t: None)
-    rep = report.build(folder, run_route=False, progress=lambda _t: None)
-    smc = rep["smc_only"]
-    assert smc["ran"] and smc["summary"]["MULT18X18"] == 4
-    logged = synth.cells_from_log((folder / "smc_only" / "yosys.log").read_text())
-    # the LUT cells of the log, and the inverters that take a LUT in front of a carry chain
-    assert smc["summary"]["LUTs"] == (sum(logged.get(f"LUT{i}", 0) for i in range(1, 5))
-                                      + smc["summary"]["INV (a LUT each)"])
-    rows = report.comparison_rows(rep)
-    assert [r[0] for r in rows] == ["paper (XA3S1600E)", "this design (with the fuzzy estimators)",
-                                    "its SMC-only datapath (like for like)"]
-    assert "like for like" in (folder / "report.md").read_text()
-
-
 def test_report_without_yosys_says_how_to_enable_it(tmp_path, monkeypatch):
     folder = tmp_path / "x"
     export(spec.load(CONFIGS / "fpga.yaml", ["controller.estimators=[]"]), folder,

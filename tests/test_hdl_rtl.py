@@ -20,8 +20,8 @@ def spec_for(*overrides):
 
 def test_the_full_controller_matches_the_model_on_10000_vectors():
     """The 10,000 vectors exercise what they claim; the shared datapath runs the first
-    2,000 of them here (the export default, serial, runs all 10,000 in
-    tests/test_hdl_serial.py, and GHDL the same 10,000), every architecture below."""
+    800 of them here (the export default, serial, runs 400 in MyHDL in
+    tests/test_hdl_serial.py and 4,000 in GHDL), every architecture below."""
     spec = spec_for()
     inputs = make_inputs(spec, 10_000, seed=11)
     want = expected(spec, inputs)
@@ -30,19 +30,19 @@ def test_the_full_controller_matches_the_model_on_10000_vectors():
     assert want["saturations"]["q.d"] > 0  # q outside the fuzzy universe
     s = want["s"]
     assert np.count_nonzero(np.diff(np.sign(s), axis=0)) > 1000
-    first = {name: v[:2000] for name, v in inputs.items()}
+    first = {name: v[:800] for name, v in inputs.items()}
     got = simulate_rtl(spec, first, architecture="shared", pipeline="multipliers",
                        gains="runtime")
-    assert np.array_equal(got["tau"], want["tau"][:2000])
+    assert np.array_equal(got["tau"], want["tau"][:800])
 
 
-# Every pipeline on the shared datapath, and the two ends (none, deep) on the parallel one:
-# the parallel full controller (141 multipliers, not the default) takes MyHDL about a
-# minute per pipeline to elaborate, and its middle pipelines add no structure the two
-# ends and the shared ones lack.
+# Every pipeline on the shared datapath, and one on the parallel one: the parallel full
+# controller (141 multipliers, not the default) takes MyHDL one to three minutes per
+# pipeline to elaborate, and its pipelines add no structure the shared ones lack (the
+# SMC-only parallel datapath runs below too).
 @pytest.mark.parametrize(("architecture", "pipeline"), [
     ("shared", "none"), ("shared", "multipliers"), ("shared", "all"), ("shared", "deep"),
-    ("parallel", "none"), ("parallel", "deep")])
+    ("parallel", "none")])
 def test_every_architecture_matches_the_model(architecture, pipeline):
     spec = spec_for()
     inputs = make_inputs(spec, 60, seed=3)

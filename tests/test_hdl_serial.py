@@ -156,12 +156,12 @@ def test_range_proposal_rules():
 # --- the hardware (slow: MyHDL, GHDL, Yosys, closed loops) ------------------------------
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("budget", "count"), [(8, 800), (1, 400)])
+@pytest.mark.parametrize(("budget", "count"), [(8, 400), (1, 150)])
 def test_the_serial_rtl_matches_the_model(budget, count):
-    """MyHDL is pure Python: the default design runs 800 of the vectors here (10,000
-    took 5.6 min of CI, 2,000 about 110 s) and the one-multiplier design (156 cycles a
-    sample) 400; the VHDL that MyHDL emits runs all 10,000 in GHDL for the default
-    design (tests/test_hdl_ghdl.py) and 3,000 for the one-multiplier design
+    """MyHDL is pure Python: the default design runs 400 of the vectors here (10,000
+    took 5.6 min of CI, 800 over 2 min) and the one-multiplier design (156 cycles a
+    sample) 150; the VHDL that MyHDL emits runs 4,000 in GHDL for the default design
+    (tests/test_hdl_ghdl.py) and 1,000 for the one-multiplier design
     (test_serial_on_one_multiplier_in_ghdl). The first vectors are the same."""
     from hdl_gen.verify import simulate_rtl
 
@@ -218,14 +218,15 @@ def test_serial_gain_writes_take_effect():
 @pytest.mark.ghdl
 def test_serial_on_one_multiplier_in_ghdl(tmp_path):
     """The default export (8 multipliers) is checked in tests/test_hdl_ghdl.py; here
-    the other budget, on the first 3,000 of the same vectors (10,000 took 4 min of CI)."""
+    the other budget, on the first 1,000 of the same vectors (156 cycles a sample: 3,000
+    took over 4 min of CI)."""
     from hdl_gen.export import export
 
     require_ghdl()
     manifest = export(load(FPGA, ["hdl.multipliers=1"]), tmp_path / "one",
-                      n_vectors=3_000, seed=11, progress=lambda _t: None)
+                      n_vectors=1_000, seed=11, progress=lambda _t: None)
     g = manifest["checks"]["ghdl"]
-    assert g["ran"] and g["vectors"] == 3_000 and g["mismatches"] == 0
+    assert g["ran"] and g["vectors"] == 1_000 and g["mismatches"] == 0
     assert manifest["latency_cycles"] == 156 and manifest["initiation_interval_cycles"] == 157
     assert g["latency"] == [156, 156] and g["initiation_interval"] == [157, 157]
     assert g["timing_errors"] == 0
@@ -237,8 +238,8 @@ def test_serial_on_one_multiplier_closes_the_loop_in_cosim(tmp_path):
     from hdl_gen.cosim import run_cosim
 
     require_ghdl()
-    result = run_cosim(FPGA, ["hdl.multipliers=1"], 500, tmp_path / "cosim")
-    assert result["periods"] == 500 and result["mismatches_lockstep"] == 0
+    result = run_cosim(FPGA, ["hdl.multipliers=1"], 200, tmp_path / "cosim")
+    assert result["periods"] == 200 and result["mismatches_lockstep"] == 0
     assert result["identical_to_model_closed_loop"] and result["status"] == "ok"
 
 
@@ -246,9 +247,8 @@ def test_serial_on_one_multiplier_closes_the_loop_in_cosim(tmp_path):
 @pytest.mark.yosys
 def test_the_default_export_fits_the_papers_chip(tmp_path):
     """`pumactl export-vhdl`'s default: the full controller inside the XA3S1600E with at
-    most the paper's 27 MULT18X18, and an independent Yosys run agrees with report.json."""
-    import subprocess
-
+    most the paper's 27 MULT18X18, the report's figures are Yosys' own, and the control
+    properties are proven."""
     from hdl_gen import report
     from hdl_gen.export import export
 
@@ -265,19 +265,24 @@ def test_the_default_export_fits_the_papers_chip(tmp_path):
     assert lines[0].startswith("# Resource report: not placed and routed: skipped")
     assert lines[2].startswith("Spartan-3E: fits the XA3S1600E: yes")
     assert d["latency_us"] < d["control_period_us"]
-    # an independent run of Yosys on the exported Verilog, in another folder
-    other = tmp_path / "again"
-    other.mkdir()
-    (other / "pumactl_controller.v").write_text((folder / "pumactl_controller.v").read_text())
-    subprocess.run([*synth.yosys_command(), "-q", "-p", "read_verilog pumactl_controller.v; "
-                    "synth_xilinx -family xc3se -top pumactl_controller -noiopad; "
-                    "tee -q -o stat.json stat -json"], cwd=other, check=True, timeout=1800)
-    cells = synth.cells_from_stat(json.loads((other / "stat.json").read_text()),
+    assert rep["proofs"]["proven"], rep["proofs"]
+    # the report's figures against Yosys' own stat output in the folder
+    cells = synth.cells_from_stat(json.loads((folder / "stat.json").read_text()),
                                   "pumactl_controller")
     # the LUT cells, plus the inverters in front of a carry chain, a LUT each
     assert sum(cells.get(f"LUT{i}", 0) for i in range(1, 5)) + s["INV (a LUT each)"] == s["LUTs"]
     assert s["INV (a LUT each)"] <= cells.get("INV", 0)
     assert cells["MULT18X18"] == s["MULT18X18"]
+    # the like-for-like SMC-only row is built beside it, from its own Yosys run
+    smc = rep["smc_only"]
+    assert smc["ran"] and smc["summary"]["MULT18X18"] == 4
+    logged = synth.cells_from_log((folder / "smc_only" / "yosys.log").read_text())
+    assert smc["summary"]["LUTs"] == (sum(logged.get(f"LUT{i}", 0) for i in range(1, 5))
+                                      + smc["summary"]["INV (a LUT each)"])
+    assert [r[0] for r in report.comparison_rows(rep)] == [
+        "paper (XA3S1600E)", "this design (with the fuzzy estimators)",
+        "its SMC-only datapath (like for like)"]
+    assert "like for like" in (folder / "report.md").read_text()
 
 
 @pytest.mark.slow

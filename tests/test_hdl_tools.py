@@ -74,3 +74,41 @@ def test_export_without_yosys_is_one_line_naming_it_and_no_synth(cli, tmp_path, 
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "yosys" in lines[0] and "--no-synth" in lines[0], lines
     assert "PUMACTL_YOSYS" in lines[0] and not out.exists()
+
+
+def test_a_tool_that_writes_nothing_never_presents_an_earlier_runs_files(tmp_path,
+                                                                         monkeypatch):
+    """Yosys 'succeeding' without output (a stand-in that prints its version and exits 0)
+    is a failure naming it; the stat.json and netlist.json left by an earlier run in
+    the folder are removed, not read as this run's."""
+    import json
+
+    from hdl_gen import synth
+
+    fake = _fake(tmp_path, "yosys", "Yosys 0.55 (git sha1 1234)")
+    folder = tmp_path / "export"
+    folder.mkdir()
+    (folder / "pumactl_controller.v").write_text("module pumactl_controller; endmodule\n")
+    stale = {"modules": {"\\pumactl_controller": {"num_cells_by_type": {"LUT4": 3543}}}}
+    (folder / "stat.json").write_text(json.dumps(stale))
+    (folder / "netlist.json").write_text("{}")
+    monkeypatch.setenv("PUMACTL_YOSYS", str(fake))
+    result = synth.synthesize(folder, "pumactl_controller")
+    assert not result["ran"]
+    assert "yosys failed (exit 0, but wrote no stat.json and netlist.json)" in result["reason"]
+    assert not (folder / "stat.json").exists()
+
+
+def test_a_malformed_stat_is_a_reason_not_a_traceback(tmp_path, monkeypatch):
+    from hdl_gen import synth
+
+    script = tmp_path / "yosys"
+    script.write_text("#!/bin/sh\ncase \"$1\" in --version) echo 'Yosys 0.55';; *) "
+                      "printf '{not json' > stat.json; printf '\\377' > netlist.json; "
+                      "printf '\\377\\376 not utf-8\\n';; esac\n")
+    script.chmod(0o755)
+    monkeypatch.setenv("PUMACTL_YOSYS", str(script))
+    folder = tmp_path / "export"
+    folder.mkdir()
+    result = synth.synthesize(folder, "pumactl_controller")
+    assert not result["ran"] and "not JSON" in result["reason"]

@@ -300,6 +300,36 @@ def test_resume_refuses_another_search_and_a_used_folder_is_refused(cli, tmp_pat
     assert res.returncode == 2 and "--resume needs --out" in res.stderr
 
 
+def test_an_edited_or_torn_last_generation_is_refused_before_it_is_trusted(cli, tmp_path):
+    """A score of the last line set to 0.0001, or its scores cut short: --resume refuses,
+    with the line, and best.yaml is not rewritten from it."""
+    import json
+
+    spec = write_spec(tmp_path, optimizer__generations=2)
+    assert cli("tune", spec, "--out", tmp_path / "t", "--no-plots").returncode == 0
+    checkpoint = tmp_path / "t" / "checkpoint.jsonl"
+    lines = checkpoint.read_text().splitlines()
+    best = (tmp_path / "t" / "best.yaml").read_bytes()
+    last = json.loads(lines[-1])
+    last["scores"][0]["objectives"][0] = 0.0001
+    checkpoint.write_text("\n".join([*lines[:-1], json.dumps(last)]) + "\n")
+    res = cli("tune", spec, "--out", tmp_path / "t", "--resume")
+    assert res.returncode == 2, res.stderr
+    assert f"line {len(lines)} is not a finished generation (its checksum does not match" \
+        in res.stderr
+    assert (tmp_path / "t" / "best.yaml").read_bytes() == best
+    short = json.loads(lines[-1])
+    short["scores"] = short["scores"][:3]
+    short.pop("sha256")
+    from pumactl.io.tune_files import _checksum
+
+    short["sha256"] = _checksum(short)  # a consistent checksum, but 3 scores for 8 candidates
+    checkpoint.write_text("\n".join([*lines[:-1], json.dumps(short)]) + "\n")
+    res = cli("tune", spec, "--out", tmp_path / "t", "--resume")
+    assert res.returncode == 2 and "3 scores for" in res.stderr, res.stderr
+    assert "Traceback" not in res.stderr
+
+
 def test_an_interrupted_new_search_without_a_generation_leaves_no_folder(tmp_path):
     plan = tune.load(write_spec(tmp_path))
 

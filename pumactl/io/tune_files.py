@@ -1,8 +1,9 @@
 """The files of a tune folder: the checkpoint (its format, exact), and the CSV tables.
 
 - ``checkpoint.jsonl``: one line per finished generation, its unit-box candidates
-  and each one's score; JSON floats round-trip exactly, so ``--resume`` replays a
-  generation bit for bit;
+  and each one's score, and a SHA-256 of both; JSON floats round-trip exactly, so
+  ``--resume`` replays a generation bit for bit, and a line whose checksum does not
+  match (edited, or torn) is refused before it is trusted;
 - ``history.csv``: every evaluation (parameters, feasibility, aggregated metrics,
   objective) in the order the search made them;
 - ``held_out.csv``: the held-out check's per-draw objectives;
@@ -12,6 +13,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from dataclasses import dataclass
@@ -44,19 +46,40 @@ class Generation:
         """What the optimiser is told (P, m): the objectives, or the penalty."""
         return np.array([s.optimiser_values() for s in self.scores])
 
+    def _content(self) -> dict:
+        return {"generation": self.index, "u": self.u.tolist(),
+                "scores": [{"objectives": s.objectives.tolist(), "terms": s.terms,
+                            "violation": s.violation, "diverged": s.diverged}
+                           for s in self.scores]}
+
     def to_json(self) -> str:
-        return json.dumps({
-            "generation": self.index, "u": self.u.tolist(),
-            "scores": [{"objectives": s.objectives.tolist(), "terms": s.terms,
-                        "violation": s.violation, "diverged": s.diverged}
-                       for s in self.scores]})
+        content = self._content()
+        return json.dumps({**content, "sha256": _checksum(content)})
 
     @staticmethod
     def from_json(line: str) -> Generation:
+        """The generation of one checkpoint line.
+
+        Raises ValueError when the line's checksum is missing or does not match its
+        content, or its scores do not pair with its candidates."""
         d = json.loads(line)
+        stated = d.pop("sha256", None)
+        if stated is None:
+            raise ValueError("it has no checksum")
+        if stated != _checksum(d):
+            raise ValueError("its checksum does not match its candidates and scores")
         scores = [Score(np.array(s["objectives"], dtype=float), s["terms"],
                         s["violation"], s["diverged"]) for s in d["scores"]]
-        return Generation(d["generation"], np.array(d["u"], dtype=float), scores)
+        u = np.array(d["u"], dtype=float)
+        if u.ndim != 2 or len(scores) != len(u):
+            raise ValueError(f"it has {len(scores)} scores for {len(u)} candidates")
+        return Generation(d["generation"], u, scores)
+
+
+def _checksum(content: dict) -> str:
+    """SHA-256 of a generation's content in a canonical JSON form."""
+    text = json.dumps(content, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def write_checkpoint(folder: Path, generations: list[Generation]) -> None:
@@ -79,8 +102,10 @@ def read_checkpoint(folder: Path) -> list[Generation]:
     for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
         try:
             done.append(Generation.from_json(line))
-        except (ValueError, KeyError, TypeError):
-            raise PumactlError(f"{path}: line {n} is not a finished generation; the "
+        except (ValueError, KeyError, TypeError, AttributeError) as err:
+            why = f" ({err})" if isinstance(err, ValueError) and \
+                not isinstance(err, json.JSONDecodeError) else ""
+            raise PumactlError(f"{path}: line {n} is not a finished generation{why}; the "
                                "checkpoint is damaged") from None
     return done
 
