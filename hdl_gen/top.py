@@ -37,7 +37,8 @@ tau_j                out torque (format tau)
 gain_we, gain_addr, gain_data   in  gain write port (runtime gains only): when gain_we = 1
                        at a rising edge, gain register gain_addr = 4 * gain + joint takes
                        gain_data. The datapath reads a copy taken when a sample is
-                       accepted: a write during a sample lands after it
+                       accepted: a write during a sample, or on its accepting edge,
+                       lands after it
 """
 
 
@@ -79,8 +80,8 @@ def initiation_interval(latency: int) -> int:
 def gain_register(clk, reset, we, addr, data, load, q, used, address: int, code: int):
     """One runtime gain: ``q`` takes every write, ``used`` (what the datapath reads) takes
     ``q`` when a sample is accepted, so a write lands before or after a sample, never
-    during it. A write on the accepting edge itself lands before that sample, as it did
-    when the datapath read ``q``."""
+    during it (a write on the accepting edge itself lands after that sample). ``used``
+    is a plain clock-enabled copy: no multiplexer, so no LUT per bit."""
     @always(clk.posedge)
     def reg():
         if reset:
@@ -89,9 +90,7 @@ def gain_register(clk, reset, we, addr, data, load, q, used, address: int, code:
         else:
             if we and addr == address:
                 q.next = data
-                if load:
-                    used.next = data
-            elif load:
+            if load:
                 used.next = q
 
     return reg
