@@ -138,8 +138,18 @@ def small_disk(tmp_path):
         subprocess.run(["umount", "-l", str(mnt)], capture_output=True, check=False)
 
 
+# The longest tests (a minute or more each in CI), started before every other slow one.
+LONGEST = ("test_the_default_export_fits_the_papers_chip", "test_the_vhdl_is_bit_exact",
+           "test_serial_on_one_multiplier_in_ghdl", "test_sigkill_at_random_points",
+           "cosim", "closed_loop_cosimulation")
+
+
 def pytest_collection_modifyitems(config, items) -> None:
-    """The slow tests first: with two workers stealing work, a long HDL simulation that
-    starts last keeps one core busy alone at the end; started first, the short tests
-    fill in around it."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+    """The slow tests first, the longest of them before the rest: with two workers
+    stealing work, a long HDL run that starts last keeps one core busy alone at the
+    end; started first, the short tests fill in around it."""
+    def order(item) -> tuple[bool, bool]:
+        slow = item.get_closest_marker("slow") is not None
+        return (not slow, not any(name in item.name for name in LONGEST))
+
+    items.sort(key=order)

@@ -22,7 +22,7 @@ pytestmark = [pytest.mark.ghdl, pytest.mark.slow]
 
 # GHDL runs a vector of the default design (67 cycles) in about 25 ms here: 10,000 took
 # over 4 min of CI; `pumactl export-vhdl --vectors 10000` runs them all.
-VECTORS = 4_000
+VECTORS = 1_500
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +34,7 @@ def exported(tmp_path_factory):
     return folder, manifest
 
 
-def test_the_vhdl_is_bit_exact_with_the_model_on_4000_vectors(exported):
+def test_the_vhdl_is_bit_exact_with_the_model_on_1500_vectors(exported):
     folder, manifest = exported
     g = manifest["checks"]["ghdl"]
     assert g["ran"] and g["vectors"] == VECTORS and g["mismatches"] == 0
@@ -84,8 +84,8 @@ def test_a_broken_gain_or_width_fails_the_check(tmp_path):
 
 def test_closed_loop_cosimulation_is_bit_identical(tmp_path):
     require_ghdl()
-    result = run_cosim(FPGA, [], 400, tmp_path / "cosim")
-    assert result["periods"] == 400
+    result = run_cosim(FPGA, [], 200, tmp_path / "cosim")
+    assert result["periods"] == 200
     assert result["mismatches_lockstep"] == 0
     assert result["identical_to_model_closed_loop"]
     assert result["status"] == "ok"

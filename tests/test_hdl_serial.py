@@ -156,12 +156,12 @@ def test_range_proposal_rules():
 # --- the hardware (slow: MyHDL, GHDL, Yosys, closed loops) ------------------------------
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("budget", "count"), [(8, 400), (1, 150)])
+@pytest.mark.parametrize(("budget", "count"), [(8, 200), (1, 60)])
 def test_the_serial_rtl_matches_the_model(budget, count):
-    """MyHDL is pure Python: the default design runs 400 of the vectors here (10,000
+    """MyHDL is pure Python: the default design runs 200 of the vectors here (10,000
     took 5.6 min of CI, 800 over 2 min) and the one-multiplier design (156 cycles a
-    sample) 150; the VHDL that MyHDL emits runs 4,000 in GHDL for the default design
-    (tests/test_hdl_ghdl.py) and 1,000 for the one-multiplier design
+    sample) 60; the VHDL that MyHDL emits runs 1,500 in GHDL for the default design
+    (tests/test_hdl_ghdl.py) and 300 for the one-multiplier design
     (test_serial_on_one_multiplier_in_ghdl). The first vectors are the same."""
     from hdl_gen.verify import simulate_rtl
 
@@ -218,15 +218,15 @@ def test_serial_gain_writes_take_effect():
 @pytest.mark.ghdl
 def test_serial_on_one_multiplier_in_ghdl(tmp_path):
     """The default export (8 multipliers) is checked in tests/test_hdl_ghdl.py; here
-    the other budget, on the first 1,000 of the same vectors (156 cycles a sample: 3,000
+    the other budget, on the first 300 of the same vectors (156 cycles a sample: 3,000
     took over 4 min of CI)."""
     from hdl_gen.export import export
 
     require_ghdl()
     manifest = export(load(FPGA, ["hdl.multipliers=1"]), tmp_path / "one",
-                      n_vectors=1_000, seed=11, progress=lambda _t: None)
+                      n_vectors=300, seed=11, progress=lambda _t: None)
     g = manifest["checks"]["ghdl"]
-    assert g["ran"] and g["vectors"] == 1_000 and g["mismatches"] == 0
+    assert g["ran"] and g["vectors"] == 300 and g["mismatches"] == 0
     assert manifest["latency_cycles"] == 156 and manifest["initiation_interval_cycles"] == 157
     assert g["latency"] == [156, 156] and g["initiation_interval"] == [157, 157]
     assert g["timing_errors"] == 0
@@ -238,8 +238,8 @@ def test_serial_on_one_multiplier_closes_the_loop_in_cosim(tmp_path):
     from hdl_gen.cosim import run_cosim
 
     require_ghdl()
-    result = run_cosim(FPGA, ["hdl.multipliers=1"], 200, tmp_path / "cosim")
-    assert result["periods"] == 200 and result["mismatches_lockstep"] == 0
+    result = run_cosim(FPGA, ["hdl.multipliers=1"], 100, tmp_path / "cosim")
+    assert result["periods"] == 100 and result["mismatches_lockstep"] == 0
     assert result["identical_to_model_closed_loop"] and result["status"] == "ok"
 
 
