@@ -221,6 +221,8 @@ def _kill_and_resume(tmp_path, trial: int, sig: int) -> str:
         time.sleep(0.1)
     assert not [k for k in kids if _alive(k)], f"orphans 5 s after the kill (trial {trial})"
     if not (out / "sweep.resolved.yaml").exists():  # killed before the folder was made
+        print(f"trial {trial}: killed before the folder was made; the sweep said:",
+              proc.stderr.read() if proc.stderr else "")
         return "before"
     done = len(list((out / "runs").glob("*.json")))
     stage = "after" if (out / "summary.csv").exists() else f"partial {done}"

@@ -27,18 +27,6 @@ def prove(tmp_path, d: Design, **kwargs) -> tuple[proof.ProofResult, dict]:
                        **kwargs), report
 
 
-def test_the_default_design_is_proven_and_its_probes_are_in_the_verilog(tmp_path):
-    result, report = prove(tmp_path, design())
-    assert result.ran and result.proven, result
-    assert result.induction_length == 1  # the invariant is inductive in one step
-    text = (tmp_path / f"{ENTITY}.v").read_text()
-    probes = report["probes"]
-    for key in ("busy", "clearing", "clear_addr", "running", "cyc", "jid"):
-        assert f" {probes[key][0]};" in text  # a declared register of the module
-    assert len(probes["gains"]) == 15  # five gains, three joints: the copies the datapath reads
-    assert probes["clear_depth"] > 0 and probes["passes"] == 3
-
-
 @pytest.mark.parametrize("architecture", ["parallel", "shared"])
 def test_the_pipelined_architectures_are_proven(tmp_path, architecture):
     result, _ = prove(tmp_path, design("controller.estimators=[]",

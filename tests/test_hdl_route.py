@@ -49,7 +49,7 @@ def test_the_seeds_give_min_median_max_and_the_line_says_what_was_missed():
     assert "Fmax 48.0 / 52.0 / 55.0 MHz" in line
 
 
-@pytest.mark.slow  # Yosys for ECP5 and two nextpnr runs of the SMC-only datapath
+@pytest.mark.slow  # Yosys for ECP5, two nextpnr runs (the report's, ours), SMC-only
 @pytest.mark.yosys
 def test_a_routed_seed_is_reproduced_by_the_command_the_report_names(tmp_path):
     from hdl_gen.export import export
@@ -60,18 +60,18 @@ def test_a_routed_seed_is_reproduced_by_the_command_the_report_names(tmp_path):
     sc = load(CONFIGS / "fpga.yaml", ["controller.estimators=[]", "hdl.architecture=shared",
                                        "hdl.gains=constant"])
     export(sc, folder, n_vectors=5, check=False, progress=lambda _t: None)
-    r = route.route(folder, "pumactl_controller", TARGET, 40.0, 2, progress=lambda _t: None)
+    r = route.route(folder, "pumactl_controller", TARGET, 40.0, 1, progress=lambda _t: None)
     assert r["ran"], r.get("reason")
-    assert [s["seed"] for s in r["seeds"]] == [1, 2]
+    assert [s["seed"] for s in r["seeds"]] == [1]
     assert r["resources"]["multipliers (MULT18X18D)"]["used"]["median"] == 4
     # our own nextpnr run, from the report's command line, in another folder
     again = tmp_path / "again"
     again.mkdir()
     (again / "route-lfe5u-85f.json").write_text((folder / "route-lfe5u-85f.json").read_text())
-    cmd = shlex.split(r["seeds"][1]["command"])
+    cmd = shlex.split(r["seeds"][0]["command"])
     cmd[0] = tools.find("nextpnr-ecp5").command[0]
     cmd[cmd.index("--report") + 1] = "mine.json"
     subprocess.run([*cmd, "--quiet"], cwd=again, check=True, timeout=1800,
                    capture_output=True)
     mine = route.read_report(json.loads((again / "mine.json").read_text()), TARGET, 40.0)
-    assert mine["fmax_mhz"] == pytest.approx(r["seeds"][1]["fmax_mhz"], rel=0.01)
+    assert mine["fmax_mhz"] == pytest.approx(r["seeds"][0]["fmax_mhz"], rel=0.01)

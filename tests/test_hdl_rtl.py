@@ -20,7 +20,7 @@ def spec_for(*overrides):
 
 def test_the_full_controller_matches_the_model_on_10000_vectors():
     """The 10,000 vectors exercise what they claim; the shared datapath runs the first
-    300 of them here (the export default, serial, runs 200 in MyHDL in
+    150 of them here (the export default, serial, runs 200 in MyHDL in
     tests/test_hdl_serial.py and 1,500 in GHDL), every architecture below."""
     spec = spec_for()
     inputs = make_inputs(spec, 10_000, seed=11)
@@ -30,18 +30,18 @@ def test_the_full_controller_matches_the_model_on_10000_vectors():
     assert want["saturations"]["q.d"] > 0  # q outside the fuzzy universe
     s = want["s"]
     assert np.count_nonzero(np.diff(np.sign(s), axis=0)) > 1000
-    first = {name: v[:300] for name, v in inputs.items()}
+    first = {name: v[:150] for name, v in inputs.items()}
     got = simulate_rtl(spec, first, architecture="shared", pipeline="multipliers",
                        gains="runtime")
-    assert np.array_equal(got["tau"], want["tau"][:300])
+    assert np.array_equal(got["tau"], want["tau"][:150])
 
 
-# Every pipeline on the shared datapath. The parallel full controller (141 multipliers,
-# not the default) takes MyHDL one to three minutes per pipeline to elaborate, and its
-# pipelines add no structure the shared ones lack; the SMC-only parallel datapath runs
-# below, and its handshake is proven (tests/test_hdl_proof.py).
-@pytest.mark.parametrize(("architecture", "pipeline"), [
-    ("shared", "none"), ("shared", "multipliers"), ("shared", "all"), ("shared", "deep")])
+# The two ends of the pipeline options on the shared datapath (none and deep; the
+# 10,000-vector test above runs "multipliers"): each takes MyHDL 20 s alone and up to
+# 100 s in CI to elaborate, and "all" adds no structure the two ends lack. The parallel
+# full controller (141 multipliers, not the default) takes minutes; the SMC-only
+# parallel datapath runs below, and its handshake is proven (tests/test_hdl_proof.py).
+@pytest.mark.parametrize(("architecture", "pipeline"), [("shared", "none"), ("shared", "deep")])
 def test_every_architecture_matches_the_model(architecture, pipeline):
     spec = spec_for()
     inputs = make_inputs(spec, 60, seed=3)

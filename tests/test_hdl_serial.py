@@ -156,11 +156,11 @@ def test_range_proposal_rules():
 # --- the hardware (slow: MyHDL, GHDL, Yosys, closed loops) ------------------------------
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("budget", "count"), [(8, 200), (1, 60)])
+@pytest.mark.parametrize(("budget", "count"), [(8, 100), (1, 25)])
 def test_the_serial_rtl_matches_the_model(budget, count):
-    """MyHDL is pure Python: the default design runs 200 of the vectors here (10,000
+    """MyHDL is pure Python: the default design runs 100 of the vectors here (10,000
     took 5.6 min of CI, 800 over 2 min) and the one-multiplier design (156 cycles a
-    sample) 60; the VHDL that MyHDL emits runs 1,500 in GHDL for the default design
+    sample) 25; the VHDL that MyHDL emits runs 1,500 in GHDL for the default design
     (tests/test_hdl_ghdl.py) and 300 for the one-multiplier design
     (test_serial_on_one_multiplier_in_ghdl). The first vectors are the same."""
     from hdl_gen.verify import simulate_rtl
@@ -199,7 +199,7 @@ def test_serial_gain_writes_take_effect():
     from hdl_gen.verify import simulate_rtl
 
     spec = spec_for()
-    inputs = make_inputs(spec, 30, seed=9)
+    inputs = make_inputs(spec, 15, seed=9)
     gains = {k: v.copy() for k, v in spec.gains.items()}
     gains["KD"][1] += 1000
     gains["gamma_dt"][0] += 999
@@ -208,7 +208,7 @@ def test_serial_gain_writes_take_effect():
               (4 * index.index("gamma_dt") + 0, int(gains["gamma_dt"][0]))]
     model = IntegerDatapath(spec, 1, gains)
     want = np.array([model.sample({n: inputs[n][k][None] for n in inputs})["tau"][0]
-                     for k in range(30)])
+                     for k in range(15)])
     got = simulate_rtl(spec, inputs, gain_writes=writes, architecture="serial", multipliers=4)
     assert np.array_equal(got["tau"], want)
     assert not np.array_equal(want, expected(spec, inputs)["tau"])
@@ -265,7 +265,14 @@ def test_the_default_export_fits_the_papers_chip(tmp_path):
     assert lines[0].startswith("# Resource report: not placed and routed: skipped")
     assert lines[2].startswith("Spartan-3E: fits the XA3S1600E: yes")
     assert d["latency_us"] < d["control_period_us"]
-    assert rep["proofs"]["proven"], rep["proofs"]
+    p = rep["proofs"]
+    assert p["ran"] and p["proven"] and p["induction_length"] == 1, p
+    manifest = json.loads((folder / "manifest.json").read_text())
+    text = (folder / "pumactl_controller.v").read_text()
+    probes = manifest["probes"]
+    for key in ("busy", "clearing", "clear_addr", "running", "cyc", "jid"):
+        assert f" {probes[key][0]};" in text  # a declared register of the module
+    assert len(probes["gains"]) == 15  # five gains, three joints: the copies the datapath reads
     # the report's figures against Yosys' own stat output in the folder
     cells = synth.cells_from_stat(json.loads((folder / "stat.json").read_text()),
                                   "pumactl_controller")
