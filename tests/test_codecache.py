@@ -41,6 +41,7 @@ def child(tmp_path, source: str, name: str = "twice") -> subprocess.CompletedPro
                           env=env, capture_output=True, text=True, timeout=300, check=True)
 
 
+@pytest.mark.slow  # four interpreters, each compiling or loading
 def test_a_second_process_pays_no_compilation(tmp_path):
     first = child(tmp_path, SOURCE.format(k=1)).stdout.splitlines()
     second = child(tmp_path, SOURCE.format(k=1)).stdout.splitlines()
@@ -62,6 +63,7 @@ def test_the_folder_follows_the_override_or_the_platform(monkeypatch, tmp_path):
         __import__("pathlib").Path(platformdirs.user_cache_dir("pumactl")) / "generated"
 
 
+@pytest.mark.slow  # five interpreters
 def test_a_truncated_module_or_a_broken_numba_entry_is_rebuilt(tmp_path):
     source = SOURCE.format(k=3)
     child(tmp_path, source)

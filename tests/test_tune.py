@@ -300,6 +300,7 @@ def test_resume_refuses_another_search_and_a_used_folder_is_refused(cli, tmp_pat
     assert res.returncode == 2 and "--resume needs --out" in res.stderr
 
 
+@pytest.mark.slow  # a search, then two refused resumes
 def test_an_edited_or_torn_last_generation_is_refused_before_it_is_trusted(cli, tmp_path):
     """A score of the last line set to 0.0001, or its scores cut short: --resume refuses,
     with the line, and best.yaml is not rewritten from it."""
