@@ -247,10 +247,15 @@ def prove(folder: Path, top: str, probes: dict, latency: int, outputs: list[str]
     verilog = (folder / f"{top}.v").read_text()
     (folder / CHECKED_FILE).write_text(checked_source(verilog, probes, latency))
     (folder / "proof.ys").write_text(script(CHECKED_FILE, top, outputs, max_steps, bmc_depth))
-    proc = subprocess.run([*cmd, "-q", "-l", LOG_FILE, "-s", "proof.ys"], cwd=folder,
-                          capture_output=True, text=True, errors="replace", timeout=timeout)
-    log = (folder / LOG_FILE).read_text(errors="replace") if (folder / LOG_FILE).exists() \
-        else ""
+    log_path = folder / LOG_FILE
+    log_path.unlink(missing_ok=True)  # an earlier run's log is never read as this one's
+    try:
+        proc = subprocess.run([*cmd, "-q", "-l", LOG_FILE, "-s", "proof.ys"], cwd=folder,
+                              capture_output=True, text=True, errors="replace",
+                              timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return ProofResult(ran=False, reason=f"yosys did not finish the proof in {timeout:g} s")
+    log = log_path.read_text(errors="replace") if log_path.exists() else ""
     return read_log(log, proc.returncode)
 
 

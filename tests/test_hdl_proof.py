@@ -117,3 +117,21 @@ def test_the_log_reader_needs_both_the_text_and_the_exit_status():
     assert proof.read_log(ok, 0).proven
     assert not proof.read_log(ok, 1).proven
     assert not proof.read_log("ERROR: No SAT model available for cell x\n", 1).ran
+
+
+def test_a_yosys_that_writes_no_log_never_reads_an_earlier_proof(tmp_path, monkeypatch):
+    from hdl_gen import tools
+
+    fake = tmp_path / "yosys"
+    fake.write_text("#!/bin/sh\necho 'Yosys 0.55'\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("PUMACTL_YOSYS", str(fake))
+    tools.find.cache_clear()
+    (tmp_path / f"{ENTITY}.v").write_text(f"module {ENTITY}; endmodule\n")
+    (tmp_path / proof.LOG_FILE).write_text("Induction step proven: SUCCESS!\n")  # stale
+    probes = {"busy": ["busy", 1], "clearing": ["clearing", 1], "clear_addr": ["ca", 1]}
+    try:
+        result = proof.prove(tmp_path, ENTITY, probes, 4, TAUS)
+    finally:
+        tools.find.cache_clear()
+    assert not result.ran and not result.proven
