@@ -25,7 +25,7 @@ from pathlib import Path
 
 from hdl_gen import synth
 from pumactl.batch.executors import Failed, run_calls
-from pumactl.io import files
+from pumactl.io import files, jobs
 from pumactl.io.tables import write_dict_rows
 
 # The paper's disturbance on top of the config's step (configs/step_noise.yaml)
@@ -136,8 +136,15 @@ def hardware(config: str, point: Point, keep: Path | None) -> dict:
 
 def run(config: str, out: Path, *, quick: bool = False, budget: float = 0.05,
         workers: int = 2, points: list[Point] | None = None, progress=print) -> dict:
-    """Explore, write the outputs in ``out``, return {"rows", "recommendation", ...}."""
-    out = Path(out)
+    """Explore, write the outputs in ``out`` (new or empty; claimed for the run, so no
+    other process writes there meanwhile), return {"rows", "recommendation", ...}."""
+    with jobs.claimed(Path(out)) as folder:
+        return _run(config, folder, quick=quick, budget=budget, workers=workers,
+                    points=points, progress=progress)
+
+
+def _run(config: str, out: Path, *, quick: bool, budget: float, workers: int,
+         points: list[Point] | None, progress) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     points = points or default_points(quick)
     duration = 2.0 if quick else None

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import yaml
 
-from hdl_gen import ghdl, proof, vectors
+from hdl_gen import ghdl, proof, tools, vectors
 from hdl_gen.fixed import FixedSpec, from_scenario
 from hdl_gen.top import ENTITY, INTERFACE
 from hdl_gen.verify import instantiate, ports
@@ -108,8 +108,8 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
         Run the testbench in GHDL when it is installed.
     """
     design = Design.from_scenario(scenario, source)
-    out = jobs.claim(Path(out))  # an export never deletes a user's folder
-    with files.staged_folder(out) as tmp:
+    # claimed (an export never deletes a user's folder, nor shares one with another process)
+    with jobs.claimed(Path(out)) as out, files.staged_folder(out) as tmp:
         progress("converting to VHDL and Verilog (MyHDL)")
         report = convert(design, tmp, "VHDL")
         probes = convert(design, tmp, "Verilog")["probes"]  # proofs read the Verilog
@@ -123,9 +123,10 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
         (tmp / "operators.md").write_text(operator_table(report))
         checks = {}
         if check:
-            if ghdl.ghdl_path() is None:
-                checks["ghdl"] = {"ran": False, "reason": ghdl.INSTALL_HINT}
-                progress(f"not checked in GHDL: GHDL is not installed; {ghdl.INSTALL_HINT}")
+            found = tools.find("ghdl")
+            if not found.found:  # the reason names a PUMACTL_GHDL override that failed
+                checks["ghdl"] = {"ran": False, "reason": found.reason}
+                progress(f"not checked in GHDL: {found.reason}")
             else:
                 progress("checking the VHDL against the vectors in GHDL")
                 result = ghdl.run_testbench(tmp, ENTITY, ["pck_myhdl_011.vhd", f"{ENTITY}.vhd"],

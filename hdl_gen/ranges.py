@@ -163,8 +163,8 @@ def run(config: Path, sweep: Path, out: Path, *, margin: float = 1.25,
                           for name, f in after_spec.formats.items()},
               "extremes": {label: {"signal": s, "max_abs": v}
                            for label, (s, v) in sorted(before["extremes"].items())}}
-    out = jobs.claim(Path(out))
-    with files.staged_folder(out) as tmp:
+    # claimed (an export never deletes a user's folder, nor shares one with another process)
+    with jobs.claimed(Path(out)) as out, files.staged_folder(out) as tmp:
         (tmp / "ranges.yaml").write_text(ranges_yaml(result), encoding="utf-8")
         (tmp / "ranges.md").write_text(markdown(result), encoding="utf-8")
         write_dict_rows(tmp / "extremes.csv", [{"label": k, **v}

@@ -67,10 +67,14 @@ def prepare(plan: SweepPlan, folder: Path, *, resume: bool
     store = RunStore(folder)
     try:
         store.create()
+        done = store.finished({r.run_id: plan.keeps_series(r) for r in plan.runs})
     except OSError as err:
         job.abandon()
+        job.release()
         raise PumactlError(f"{folder}: cannot create the sweep folder: {err.strerror}") from None
-    done = store.finished({r.run_id: plan.keeps_series(r) for r in plan.runs})
+    except BaseException:
+        job.release()
+        raise
     return job, store, [r for r in plan.runs if r.run_id not in done]
 
 
@@ -111,6 +115,19 @@ def run_sweep(
     if scheduler:
         check_scheduler(scheduler)
     job, store, pending = prepare(plan, folder, resume=resume)
+    try:
+        return _run_and_aggregate(plan, folder, job, store, pending, executor=executor,
+                                  workers=workers, scheduler=scheduler, plots=plots,
+                                  on_start=on_start, on_done=on_done)
+    finally:
+        job.release()
+
+
+def _run_and_aggregate(plan: SweepPlan, folder: Path, job: jobs.Job, store: RunStore,
+                       pending: list[Run], *, executor: str, workers: int | None,
+                       scheduler: str | None, plots: bool,
+                       on_start: Callable[[int, int], None],
+                       on_done: Callable[[int], None]) -> SweepOutcome:
     on_start(len(plan.runs), len(pending))
     try:
         if pending:

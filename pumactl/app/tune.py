@@ -75,6 +75,7 @@ class TuneOutcome:
     seconds: float
     front: int | None = None          # several objectives: non-dominated evaluations
     files: list[Path] = field(default_factory=list)
+    scores: list[obj.Score] = field(default_factory=list)  # every evaluation's, in order
 
 
 class _Search:
@@ -144,7 +145,11 @@ def prepare(plan: search.TunePlan, folder: Path, *, resume: bool
     """
     job = jobs.open_job(folder, KIND, plan.digest,
                         yaml.safe_dump(to_plain(plan.spec), sort_keys=False), resume=resume)
-    return job, (read_checkpoint(folder) if resume else [])
+    try:
+        return job, (read_checkpoint(folder) if resume else [])
+    except BaseException:
+        job.release()
+        raise
 
 
 def run_tune(plan: search.TunePlan, folder: Path, *, resume: bool = False,
@@ -161,6 +166,18 @@ def run_tune(plan: search.TunePlan, folder: Path, *, resume: bool = False,
     """
     start = time.perf_counter()
     job, done = prepare(plan, folder, resume=resume)
+    try:
+        return _search_and_write(plan, folder, job, done, start, executor=executor,
+                                 workers=workers, scheduler=scheduler, plots=plots,
+                                 on_generation=on_generation)
+    finally:
+        job.release()
+
+
+def _search_and_write(plan: search.TunePlan, folder: Path, job: jobs.Job,
+                      done: list[Generation], start: float, *, executor: str,
+                      workers: int | None, scheduler: str | None, plots: bool,
+                      on_generation: Callable[[int, int, float], None]) -> TuneOutcome:
     spec = plan.spec
     n_objectives = len(spec.objective.names) if spec.objective.multi else 1
     try:
@@ -182,7 +199,7 @@ def run_tune(plan: search.TunePlan, folder: Path, *, resume: bool = False,
     write_history(folder / "history.csv", plan, generations)
     outcome = TuneOutcome(folder, len(generations), sum(len(g.scores) for g in generations),
                           searcher.runs, min(len(done), len(generations)), best, best_score,
-                          held, 0.0)
+                          held, 0.0, scores=[sc for _, _, sc in evaluations(generations)])
     outcome.files.append(folder / "history.csv")
     if best_u is not None:
         outcome.files.append(write_best(plan, best, best_score, folder / "best.yaml"))

@@ -18,6 +18,7 @@ import datetime as _dt
 import os
 import re
 import shutil
+import stat
 import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -56,14 +57,29 @@ def is_empty_or_missing(folder: Path) -> bool:
     return not folder.exists() or (folder.is_dir() and not any(folder.iterdir()))
 
 
-def free_name(parent: Path, base: str) -> Path:
-    """``parent/base``, or ``parent/base-2``, ``-3`` ... : the first that does not exist."""
-    candidate = parent / base
-    i = 2
-    while candidate.exists():
-        candidate = parent / f"{base}-{i}"
-        i += 1
-    return candidate
+def read_regular_text(path: Path) -> str:
+    """The UTF-8 text of ``path``, read only if it is a regular file: a FIFO planted in a
+    folder being resumed would block the read forever, a device might never end.
+
+    Raises
+    ------
+    PumactlError
+        ``path`` is not a regular file.
+    OSError, UnicodeDecodeError
+        It cannot be opened or is not UTF-8.
+    """
+    # O_NONBLOCK: opening a FIFO for reading would otherwise wait for a writer
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise PumactlError(f"{path}: is not a regular file (a FIFO, device or folder); "
+                               "nothing was read from it")
+        os.set_blocking(fd, True)
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            data = fh.read()
+    finally:
+        os.close(fd)
+    return data.decode("utf-8")
 
 
 def prepare_root(root: Path) -> None:
@@ -104,8 +120,9 @@ def staged_folder(final: Path, expect: tuple[str, ...] = ()) -> Iterator[Path]:
     (checked, so that a folder deleted mid-write, then partly recreated by a later
     write, is never presented as complete); else remove it.
 
-    ``final`` must not exist yet (see :func:`pumactl.io.jobs.claim`, :func:`free_name`); an
-    empty folder there is replaced.
+    ``final`` must not exist yet and should be claimed by this process (see
+    :func:`pumactl.io.jobs.claim`, :func:`~pumactl.io.jobs.claim_new`); an empty folder
+    there is replaced.
 
     Raises
     ------

@@ -7,6 +7,9 @@ through this module:
 - :func:`default_folder` names a new folder ``root/<kind>/<UTC time>[-name]``;
 - :func:`claim` refuses a folder that holds anything (nothing of a user's is ever
   deleted or overwritten);
+- every folder a command works on is *claimed* for the command's life
+  (:mod:`pumactl.io.lock`): a second process is refused in one line naming the
+  first one's PID, and a same-second default name moves on to the next free suffix;
 - a resumable job (sweep, tune) is opened with :func:`open_job`: a new one writes
   its resolved spec with the plan hash on the first line (the *plan stamp*);
   ``resume`` checks that stamp, so a folder is only ever continued by the plan
@@ -17,12 +20,16 @@ through this module:
 
 from __future__ import annotations
 
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+from pumactl.io import lock
 from pumactl.io.files import (
-    free_name,
     is_empty_or_missing,
+    read_regular_text,
     remove_paths,
     safe_name,
     utc_stamp,
@@ -34,24 +41,70 @@ PLAN_HASH = "# plan_hash: "  # the first line of a resumable folder's resolved s
 
 
 def default_folder(root: Path, kind: str, name: str = "") -> Path:
-    """``root/kind/<UTC time>[-name]``, with ``-2``, ``-3`` ... when that exists."""
+    """``root/kind/<UTC time>[-name]``, with ``-2``, ``-3`` ... when that exists or another
+    process has claimed it; the folder returned is claimed by this process."""
     base = utc_stamp() + (f"-{safe_name(name)}" if name else "")
-    return free_name(root / kind, base)
+    return claim_new(root / kind, base)
 
 
-def claim(folder: Path, *, hint: str = "choose another --out") -> Path:
-    """Refuse ``folder`` if it holds anything; nothing of a user's is ever deleted.
+def claim_new(parent: Path, base: str) -> Path:
+    """``parent/base``, or ``parent/base-2``, ``-3`` ...: the first that neither exists
+    nor is claimed by another process, claimed for this one."""
+    i = 1
+    while True:
+        candidate = parent / (base if i == 1 else f"{base}-{i}")
+        i += 1
+        if candidate.exists() or candidate.is_symlink() or not lock.try_acquire(candidate):
+            continue
+        if candidate.exists():  # its maker finished between our two looks
+            lock.release(candidate)
+            continue
+        return candidate
 
-    Raises
-    ------
-    PumactlError
-        If the folder exists and is not empty, or is not a folder.
-    """
+
+def _check_free(folder: Path, hint: str) -> None:
+    if folder.is_symlink() and not folder.exists():
+        raise PumactlError(f"{folder}: is a dangling symbolic link (to "
+                           f"{os.readlink(folder)}); {hint}")
     if folder.exists() and not folder.is_dir():
         raise PumactlError(f"{folder}: exists and is not a folder; {hint}")
     if not is_empty_or_missing(folder):
         raise PumactlError(f"{folder}: the folder exists and is not empty; {hint}")
+
+
+def claim(folder: Path, *, hint: str = "choose another --out") -> Path:
+    """Claim ``folder`` for this process (:mod:`pumactl.io.lock`) and refuse it if it
+    holds anything; nothing of a user's is ever deleted.
+
+    Raises
+    ------
+    PumactlError
+        If the folder exists and is not empty, or is not a folder, or is a dangling
+        link; :class:`~pumactl.io.lock.FolderInUse` if another process holds it.
+    """
+    _check_free(folder, hint)  # the common refusal, before any lock file is made
+    lock.acquire(folder)
+    try:
+        _check_free(folder, hint)  # again, now that no other process can change it
+    except PumactlError:
+        lock.release(folder)
+        raise
     return folder
+
+
+def release(folder: Path) -> None:
+    """End this process's claim of ``folder`` (taken by :func:`claim` and friends)."""
+    lock.release(folder)
+
+
+@contextmanager
+def claimed(folder: Path, *, hint: str = "choose another --out") -> Iterator[Path]:
+    """:func:`claim` ``folder`` for the block, then :func:`release` it."""
+    claim(folder, hint=hint)
+    try:
+        yield folder
+    finally:
+        release(folder)
 
 
 def output_folder(out: Path | None, kind: str, name: str = "",
@@ -113,8 +166,13 @@ class Job:
     resumed: bool
     existed: bool
 
+    def release(self) -> None:
+        """End this process's claim of the folder (the job is over)."""
+        lock.release(self.folder)
+
     def abandon(self) -> None:
-        """Remove what a new job made, when it ends with nothing worth keeping."""
+        """Remove what a new job made, when it ends with nothing worth keeping (the claim
+        is kept until :meth:`release`, so nobody else starts in a folder being emptied)."""
         if self.resumed:
             return
         remove_paths(self.folder, (self.kind.resolved, *self.kind.made))
@@ -140,7 +198,13 @@ def open_job(folder: Path, kind: Kind, digest: str, resolved_text: str, *,
         is not of this kind, or one of another plan. An OS error creating it.
     """
     if resume:
-        check_stamp(folder, kind, digest)
+        check_stamp(folder, kind, digest)  # refuse a foreign folder before locking
+        lock.acquire(folder)  # a second resumer is refused, naming the first one's PID
+        try:
+            check_stamp(folder, kind, digest)
+        except PumactlError:
+            lock.release(folder)
+            raise
         return Job(folder, kind, resumed=True, existed=True)
     claim(folder, hint=f"use --resume to continue that {kind.work}, or another --out")
     existed = folder.exists()
@@ -148,6 +212,7 @@ def open_job(folder: Path, kind: Kind, digest: str, resolved_text: str, *,
         folder.mkdir(parents=True, exist_ok=True)
         write_text(folder / kind.resolved, f"{PLAN_HASH}{digest}\n" + resolved_text)
     except OSError as err:
+        lock.release(folder)
         raise PumactlError(f"{folder}: cannot create the {kind.work} folder: "
                            f"{err.strerror}") from None
     return Job(folder, kind, resumed=False, existed=existed)
@@ -164,7 +229,7 @@ def check_stamp(folder: Path, kind: Kind, digest: str) -> None:
     if not folder.is_dir():
         raise PumactlError(f"{folder}: no {kind.work} to resume there")
     try:
-        first = (folder / kind.resolved).read_text(encoding="utf-8").partition("\n")[0]
+        first = read_regular_text(folder / kind.resolved).partition("\n")[0]
     except (OSError, UnicodeDecodeError):
         first = ""
     if not first.startswith(PLAN_HASH):

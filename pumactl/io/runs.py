@@ -20,7 +20,8 @@ import yaml
 
 import pumactl
 from pumactl.batch.runner import RunOutcome
-from pumactl.io.files import free_name, prepare_root, safe_name, staged_folder, utc_stamp
+from pumactl.io import jobs
+from pumactl.io.files import prepare_root, safe_name, staged_folder, utc_stamp
 from pumactl.io.tables import write_array
 from pumactl.sim import timeseries_header
 from pumactl.spec import PumactlError, resolved_dict
@@ -95,7 +96,8 @@ def write_run(
         If the output root cannot be created or written.
     """
     prepare_root(root)
-    final = free_name(root, f"{utc_stamp()}-{safe_name(outcome.scenario.name)}")
+    # claimed, so two runs started in the same second get -2 rather than one name
+    final = jobs.claim_new(root, f"{utc_stamp()}-{safe_name(outcome.scenario.name)}")
     try:
         expect = ("config.resolved.yaml", "metrics.json", "run.json",
                   *(("timeseries.csv",) if keep_series else ()))
@@ -116,6 +118,8 @@ def write_run(
                 encoding="utf-8")
     except OSError as err:
         raise PumactlError(f"{root}: cannot write the run folder: {err}") from None
+    finally:
+        jobs.release(final)
     return final
 
 

@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pumactl.io.files import write_text
+from pumactl.io.files import read_regular_text, write_text
 from pumactl.io.runs import write_timeseries
+from pumactl.spec import PumactlError
 
 
 class RunStore:
@@ -37,9 +38,9 @@ class RunStore:
         for rid, keeps in wanted.items():
             path = self.runs / f"{rid}.json"
             try:
-                record = json.loads(path.read_text(encoding="utf-8"))
-            except (OSError, UnicodeDecodeError, ValueError):
-                continue  # missing, truncated, empty or foreign
+                record = json.loads(read_regular_text(path))
+            except (OSError, UnicodeDecodeError, ValueError, PumactlError):
+                continue  # missing, truncated, empty, foreign, or a FIFO: run it again
             if not (isinstance(record, dict) and record.get("run_id") == rid
                     and "status" in record and isinstance(record.get("metrics"), dict)):
                 continue
@@ -57,7 +58,7 @@ class RunStore:
         write_text(self.runs / f"{rid}.json", json.dumps(record, indent=1) + "\n")
 
     def load(self, run_id: str) -> dict:
-        return json.loads((self.runs / f"{run_id}.json").read_text(encoding="utf-8"))
+        return json.loads(read_regular_text(self.runs / f"{run_id}.json"))
 
 
 def write_sweep_tables(folder: Path, header: list[str], rows: list[list[str]],

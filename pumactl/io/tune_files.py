@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pumactl.analysis.objective import HeldOut, Score
-from pumactl.io.files import write_text
+from pumactl.io.files import read_regular_text, write_text
 from pumactl.io.tables import write_csv
 from pumactl.spec import PumactlError
 
@@ -99,7 +99,11 @@ def read_checkpoint(folder: Path) -> list[Generation]:
     if not path.exists():
         return []
     done = []
-    for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+    try:
+        text = read_regular_text(path)
+    except UnicodeDecodeError:
+        raise PumactlError(f"{path}: is not UTF-8 text; the checkpoint is damaged") from None
+    for n, line in enumerate(text.splitlines(), start=1):
         try:
             done.append(Generation.from_json(line))
         except (ValueError, KeyError, TypeError, AttributeError) as err:
