@@ -18,7 +18,7 @@ from typing import Annotated
 import typer
 
 from hdl_gen import tools
-from pumactl.spec.errors import EXIT_FAILED, PumactlError, reason
+from pumactl.spec.errors import EXIT_FAILED, EXIT_INTERRUPTED, PumactlError, reason
 
 DEFAULT_CONFIG = "fpga.yaml"  # a shipped config (pumactl.spec.shipped)
 SYNTHESIS_TOOLS = ("yosys", "nextpnr-ecp5")  # the report's synthesis and place and route
@@ -26,6 +26,10 @@ SYNTHESIS_TOOLS = ("yosys", "nextpnr-ecp5")  # the report's synthesis and place 
 SetOpt = Annotated[list[str] | None, typer.Option(
     "--set", help="Override a key, e.g. --set hdl.word_length=20 (value read as YAML).",
     metavar="KEY=VALUE")]
+TimeoutOpt = Annotated[float | None, typer.Option(
+    "--tool-timeout", min=0.001, metavar="SECONDS",
+    help="Limit of each tool run (GHDL, Yosys, nextpnr); default PUMACTL_TOOL_TIMEOUT, "
+         "else 3600 s.")]
 
 
 def _say(text: str) -> None:
@@ -62,25 +66,36 @@ def export_vhdl(
                                            help="Do not run the testbench in GHDL.")] = False,
     no_synth: Annotated[bool, typer.Option("--no-synth",
                                            help="Skip the Yosys synthesis report.")] = False,
+    tool_timeout: TimeoutOpt = None,
 ) -> None:
     """Export the controller as VHDL and Verilog with a self-checking testbench."""
     from hdl_gen.export import export
     from pumactl import spec
     from pumactl.io import jobs
 
+    tools.set_time_limit(tool_timeout)
+    tools.time_limit()  # a bad PUMACTL_TOOL_TIMEOUT is refused before anything is written
     path = _config(config)
     scenario = spec.load(path, set_ or [])
     if not no_synth:  # a missing Yosys or nextpnr is refused before anything is written
         tools.require(SYNTHESIS_TOOLS, "--no-synth")
     folder = jobs.output_folder(out, "fpga", scenario.name)
     folder.parent.mkdir(parents=True, exist_ok=True)
-    manifest = export(scenario, folder, source=str(path), n_vectors=vectors,
-                      check=not no_check, progress=_say)
+    try:
+        manifest = export(scenario, folder, source=str(path), n_vectors=vectors,
+                          check=not no_check, progress=_say)
+    except KeyboardInterrupt:
+        _say("interrupted: nothing was written (an export folder appears only when complete)")
+        raise typer.Exit(EXIT_INTERRUPTED) from None
     try:
         _report(folder, not no_synth)
     except (PumactlError, OSError) as err:
         raise PumactlError(f"the export in {folder} is complete, but its report is not: "
                            f"{reason(err)}") from None
+    except KeyboardInterrupt:
+        _say(f"interrupted: the export in {folder} is complete, but its report is not; "
+             f"build it with pumactl hdl-report {folder}")
+        raise typer.Exit(EXIT_INTERRUPTED) from None
     typer.echo((folder / "operators.md").read_text())
     g = manifest["checks"].get("ghdl")
     if g and g.get("ran"):
@@ -117,12 +132,18 @@ def hdl_report(
     folder: Annotated[Path, typer.Argument(help="An export-vhdl folder.", show_default=False,
                                            metavar="DIR")],
     no_synth: Annotated[bool, typer.Option("--no-synth", help="Skip Yosys.")] = False,
+    tool_timeout: TimeoutOpt = None,
 ) -> None:
     """(Re)build report.json and report.md of an existing export folder."""
+    tools.set_time_limit(tool_timeout)
+    tools.time_limit()
     if not (folder / "manifest.json").is_file():
         raise PumactlError(f"{folder}: not an export folder (no manifest.json)")
     if not no_synth:
         tools.require(SYNTHESIS_TOOLS, "--no-synth")
+    from pumactl.io import lock
+
+    lock.acquire(folder)  # two reports rebuilt at once would mix their tools' output
     _report(folder, not no_synth)
 
 

@@ -26,16 +26,12 @@ the first instant, so a metavalue reaching ``to_integer`` is also reported.
 from __future__ import annotations
 
 import re
-import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
 from hdl_gen import tools
 from hdl_gen.fixed import FixedSpec
 from hdl_gen.model import INPUT_FORMATS, INPUTS
-
-INSTALL_HINT = ("install GHDL (Debian/Ubuntu: apt-get install -y ghdl ghdl-llvm) and run "
-                "again")
 
 
 def testbench_vhdl(spec: FixedSpec, entity: str, vector_file: str = "vectors.txt", *,
@@ -206,22 +202,17 @@ class GhdlResult:
                 and self.vectors > 0)
 
 
-def ghdl_path() -> str | None:
-    """The GHDL command (``PUMACTL_GHDL`` or the PATH; see :mod:`hdl_gen.tools`), or None."""
-    tool = tools.find("ghdl")
-    return tool.command[0] if tool.found else None
-
-
 def run_testbench(folder: Path, entity: str, sources: list[str], testbench: str,
-                  timeout: float = 3600.0) -> GhdlResult:
+                  timeout: float | None = None) -> GhdlResult:
     """Analyse ``sources`` (the package first) and the testbench, elaborate, run.
 
     The package file is analysed with the design every time: MyHDL rewrites it
     on every conversion, and GHDL refuses a stale analysis.
     """
-    ghdl = ghdl_path()
-    if ghdl is None:
-        return GhdlResult(False, reason=f"GHDL not found: {INSTALL_HINT}")
+    found = tools.find("ghdl")
+    if not found.found:
+        return GhdlResult(False, reason=f"GHDL not found: {found.reason}")
+    ghdl = found.command[0]
     folder = Path(folder).resolve()  # GHDL runs in folder: a relative --workdir would nest
     work = folder / "ghdl-work"
     work.mkdir(exist_ok=True)
@@ -230,8 +221,7 @@ def run_testbench(folder: Path, entity: str, sources: list[str], testbench: str,
              [ghdl, "-r", *common, f"tb_{entity}", "--ieee-asserts=disable-at-0"]]
     log = []
     for cmd in steps:
-        proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True,
-                              errors="replace", timeout=timeout)
+        proc = tools.run("ghdl", cmd, folder, timeout=timeout)
         log.append(proc.stdout + proc.stderr)
         if proc.returncode != 0 and cmd[1] != "-r":
             return GhdlResult(False, log="".join(log), reason=f"ghdl {cmd[1]} failed")

@@ -35,7 +35,6 @@ strengthening. A failed proof names the time step of Yosys' counterexample.
 from __future__ import annotations
 
 import re
-import subprocess
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -43,7 +42,10 @@ from pathlib import Path
 
 from myhdl._Signal import _Signal
 
-from hdl_gen import tools
+from hdl_gen import (
+    myhdl_frames,  # noqa: F401  (a lighter caller lookup for MyHDL)
+    tools,
+)
 
 PROPERTIES = {
     "latency": "valid rises exactly L edges after the accepting edge, and only then",
@@ -231,7 +233,7 @@ def script(source: str, top: str, outputs: list[str], max_steps: int,
 
 def prove(folder: Path, top: str, probes: dict, latency: int, outputs: list[str], *,
           max_steps: int = 4, bmc_depth: int | None = None,
-          timeout: float = 600.0) -> ProofResult:
+          timeout: float | None = None) -> ProofResult:
     """Prove the four :data:`PROPERTIES` on ``folder/<top>.v``; write the checked source,
     the script and Yosys' log beside it.
 
@@ -240,21 +242,18 @@ def prove(folder: Path, top: str, probes: dict, latency: int, outputs: list[str]
     instead searches ``bmc_depth`` steps from reset for a counterexample (a bounded check,
     not a proof: what a failed proof's design does wrong, and when).
     """
-    cmd = tools.find("yosys").command
-    if cmd is None:
-        return ProofResult(ran=False, reason="Yosys not found")
+    found = tools.find("yosys")
+    if not found.found:
+        return ProofResult(ran=False, reason=f"Yosys not found: {found.reason}")
+    cmd = found.command
     folder = Path(folder)
     verilog = (folder / f"{top}.v").read_text()
     (folder / CHECKED_FILE).write_text(checked_source(verilog, probes, latency))
     (folder / "proof.ys").write_text(script(CHECKED_FILE, top, outputs, max_steps, bmc_depth))
     log_path = folder / LOG_FILE
     log_path.unlink(missing_ok=True)  # an earlier run's log is never read as this one's
-    try:
-        proc = subprocess.run([*cmd, "-q", "-l", LOG_FILE, "-s", "proof.ys"], cwd=folder,
-                              capture_output=True, text=True, errors="replace",
-                              timeout=timeout)
-    except subprocess.TimeoutExpired:
-        return ProofResult(ran=False, reason=f"yosys did not finish the proof in {timeout:g} s")
+    proc = tools.run("yosys", [*cmd, "-q", "-l", LOG_FILE, "-s", "proof.ys"], folder,
+                     timeout=timeout)
     log = log_path.read_text(errors="replace") if log_path.exists() else ""
     return read_log(log, proc.returncode)
 

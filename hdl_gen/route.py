@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import json
 import statistics
-import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -84,7 +83,7 @@ def command_line(cmd: list[str]) -> str:
 
 
 def route(folder: Path, top: str, target: Target, clock_mhz: float, seeds: int,
-          timeout: float = 1800.0, progress=print) -> dict:
+          timeout: float | None = None, progress=print) -> dict:
     """Synthesise ``folder/<top>.v`` for ``target`` and route it once per seed 1..``seeds``.
 
     Returns ``{"ran": True, "target": ..., "clock_mhz": ..., "seeds": [per seed],
@@ -105,8 +104,7 @@ def route(folder: Path, top: str, target: Target, clock_mhz: float, seeds: int,
     # the report reads only what this run writes: an earlier run's files go first
     files.remove_paths(folder, (netlist, *(p.name for p in
                                            folder.glob(f"route-{target.name}-seed*.json"))))
-    proc = subprocess.run(synth_cmd, cwd=folder, capture_output=True, text=True,
-                          errors="replace", timeout=timeout, check=False)
+    proc = tools.run("yosys", synth_cmd, folder, timeout=timeout)
     if proc.returncode != 0 or not (folder / netlist).exists():
         return {"ran": False, "reason": f"{target.synth} failed (exit {proc.returncode}); see "
                 f"{folder / f'route-{target.name}-yosys.log'}"}
@@ -118,8 +116,7 @@ def route(folder: Path, top: str, target: Target, clock_mhz: float, seeds: int,
         cmd = [*pnr.command, *target.args, "--json", netlist, "--freq", f"{clock_mhz:g}",
                "--seed", str(seed), "--timing-allow-fail", "--report", report,
                "--log", f"route-{target.name}-seed{seed}.log", "--quiet"]
-        proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True,
-                              errors="replace", timeout=timeout, check=False)
+        proc = tools.run(target.tool, cmd, folder, timeout=timeout)
         path = folder / report
         log = folder / f"route-{target.name}-seed{seed}.log"
         if proc.returncode != 0 or not path.exists():

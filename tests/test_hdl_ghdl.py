@@ -92,10 +92,18 @@ def test_closed_loop_cosimulation_is_bit_identical(tmp_path):
 
 
 def test_export_without_ghdl_still_writes_the_folder(tmp_path, monkeypatch):
-    monkeypatch.setattr(ghdl, "ghdl_path", lambda: None)
-    manifest = export(load(FPGA, ["controller.estimators=[]"]), tmp_path / "x",
-                      n_vectors=20, progress=lambda _t: None)
-    assert manifest["checks"]["ghdl"] == {"ran": False, "reason": ghdl.INSTALL_HINT}
+    from hdl_gen import tools
+
+    # a PUMACTL_GHDL override that names no command: the reason names the override
+    monkeypatch.setenv("PUMACTL_GHDL", "/nonexistent/ghdl")
+    tools.find.cache_clear()
+    try:
+        manifest = export(load(FPGA, ["controller.estimators=[]"]), tmp_path / "x",
+                          n_vectors=20, progress=lambda _t: None)
+    finally:
+        tools.find.cache_clear()
+    assert manifest["checks"]["ghdl"] == {
+        "ran": False, "reason": "PUMACTL_GHDL='/nonexistent/ghdl' is not a command"}
     assert (tmp_path / "x" / f"{ENTITY}.vhd").exists()
     spec = Design.from_scenario(load(FPGA, ["controller.estimators=[]"])).spec
     inputs, tau = read_vector_file(tmp_path / "x" / "vectors.txt")

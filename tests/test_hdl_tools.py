@@ -112,3 +112,93 @@ def test_a_malformed_stat_is_a_reason_not_a_traceback(tmp_path, monkeypatch):
     folder.mkdir()
     result = synth.synthesize(folder, "pumactl_controller")
     assert not result["ran"] and "not JSON" in result["reason"]
+
+
+def _hanging_tool(tmp_path, name: str = "yosys"):
+    """A stand-in that answers --version and otherwise starts a child and waits forever,
+    writing the child's PID where the test can see it."""
+    script = tmp_path / name
+    script.write_text("#!/bin/sh\ncase \"$1\" in --version) echo 'Yosys 0.55';; *)\n"
+                      f"  sleep 600 & echo $! > {tmp_path}/child.pid; wait;; esac\n")
+    script.chmod(0o755)
+    return script
+
+
+def _gone(pid: int, within: float = 5.0) -> bool:
+    """Whether process ``pid`` has ended (or is a zombie) within ``within`` s."""
+    import time
+    from pathlib import Path
+
+    deadline = time.monotonic() + within
+    while True:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            return True
+        if state == "Z":
+            return True
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
+
+
+def test_a_tool_that_does_not_answer_its_version_is_not_found_in_seconds(tmp_path,
+                                                                        monkeypatch):
+    import time
+
+    script = tmp_path / "ghdl"
+    script.write_text("#!/bin/sh\nsleep 600\n")
+    script.chmod(0o755)
+    monkeypatch.setenv("PUMACTL_GHDL", str(script))
+    monkeypatch.setattr(tools, "VERSION_TIMEOUT", 0.5)
+    start = time.monotonic()
+    tool = tools.find("ghdl")
+    assert time.monotonic() - start < 5
+    assert not tool.found and "did not answer in 0.5 s (set by PUMACTL_GHDL)" in tool.reason
+
+
+@pytest.mark.slow  # an export (MyHDL conversion) first
+def test_a_hanging_tool_is_stopped_with_its_children_in_one_line(cli, tmp_path, monkeypatch):
+    """A synthesis that never ends: --tool-timeout stops it and the child it started,
+    and the command says so in one line with exit 2."""
+    folder = tmp_path / "export"
+    assert cli("export-vhdl", "--out", folder, "--set", "controller.estimators=[]",
+               "--vectors", "5", "--no-check", "--no-synth").returncode == 0
+    monkeypatch.setenv("PUMACTL_YOSYS", str(_hanging_tool(tmp_path)))
+    res = cli("hdl-report", folder, "--tool-timeout", "1")
+    assert res.returncode == 2, res.stderr
+    lines = [line for line in res.stderr.splitlines() if line.startswith("error")]
+    assert len(lines) == 1 and "yosys did not finish in 1 s" in lines[0], res.stderr
+    assert "--tool-timeout" in lines[0] and "Traceback" not in res.stderr
+    assert _gone(int((tmp_path / "child.pid").read_text()))
+
+
+def test_an_interrupt_stops_the_tools_process_group(tmp_path, monkeypatch):
+    import signal
+    import threading
+
+    child_pid = tmp_path / "child.pid"
+    script = _hanging_tool(tmp_path)
+
+    def interrupt_when_started():
+        while not child_pid.exists():
+            threading.Event().wait(0.02)
+        # to the main thread, blocked in the tool's wait, as Ctrl-C (or SIGTERM) would be
+        signal.pthread_kill(main, signal.SIGINT)
+
+    main = threading.main_thread().ident
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        threading.Thread(target=interrupt_when_started, daemon=True).start()
+        with pytest.raises(KeyboardInterrupt):
+            tools.run("yosys", [str(script), "synth"], tmp_path, timeout=60)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert _gone(int(child_pid.read_text()))
+
+
+def test_a_bad_tool_timeout_in_the_environment_is_one_line(cli, tmp_path, monkeypatch):
+    monkeypatch.setenv("PUMACTL_TOOL_TIMEOUT", "soon")
+    res = cli("export-vhdl", "--out", tmp_path / "x", "--no-check")
+    assert res.returncode == 2 and "PUMACTL_TOOL_TIMEOUT='soon'" in res.stderr, res.stderr
+    assert not (tmp_path / "x").exists()
