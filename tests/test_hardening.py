@@ -188,10 +188,14 @@ def _alive(pid: int) -> bool:
     return state != "Z"  # a zombie has ended; only its parent's bookkeeping is left
 
 
-def _kill_and_resume(tmp_path, trial: int, sig: int) -> str:
+def _kill_and_resume(tmp_path, trial: int, sig: int, *, wait_for_a_run: bool = False) -> str:
     """Kill a sweep at a random moment, check no process outlives it, resume it, and
-    compare with an uninterrupted sweep; return how far it had got."""
+    compare with an uninterrupted sweep; return how far it had got.
+
+    ``wait_for_a_run`` kills only once a first run is saved (an interrupted sweep with
+    nothing saved removes its new folder, so there would be nothing to resume)."""
     import random
+    import signal
     import time
 
     spec_path = tmp_path / "sweep.yaml"
@@ -209,10 +213,11 @@ def _kill_and_resume(tmp_path, trial: int, sig: int) -> str:
     # wait for the sweep to have begun (its folder stamped), not for a clock: under load
     # the interpreter alone can take seconds to start; then kill at a random point
     begun = time.monotonic() + 120
-    while time.monotonic() < begun and proc.poll() is None and \
-            not (out / "sweep.resolved.yaml").exists():
+    marker = "runs/*.json" if wait_for_a_run else "sweep.resolved.yaml"
+    while time.monotonic() < begun and proc.poll() is None and not any(out.glob(marker)):
         time.sleep(0.05)
-    time.sleep(random.Random(trial).uniform(0.5, 4.0))
+    time.sleep(random.Random(trial).uniform(0.0, 1.0) if wait_for_a_run
+               else random.Random(trial).uniform(0.5, 4.0))
     kids = _children(proc.pid)
     proc.send_signal(sig)
     proc.wait(timeout=30)
@@ -220,9 +225,11 @@ def _kill_and_resume(tmp_path, trial: int, sig: int) -> str:
     while time.monotonic() < deadline and any(_alive(k) for k in kids):
         time.sleep(0.1)
     assert not [k for k in kids if _alive(k)], f"orphans 5 s after the kill (trial {trial})"
-    if not (out / "sweep.resolved.yaml").exists():  # killed before the folder was made
-        print(f"trial {trial}: killed before the folder was made; the sweep said:",
-              proc.stderr.read() if proc.stderr else "")
+    said = proc.stderr.read() if proc.stderr else ""
+    if not (out / "sweep.resolved.yaml").exists():  # killed before a run was saved
+        print(f"trial {trial}: killed before a run was saved; the sweep said:", said)
+        if sig != signal.SIGKILL:  # a caught signal must not claim runs were kept
+            assert "nothing was written" in said, said
         return "before"
     done = len(list((out / "runs").glob("*.json")))
     stage = "after" if (out / "summary.csv").exists() else f"partial {done}"
@@ -238,7 +245,7 @@ def _kill_and_resume(tmp_path, trial: int, sig: int) -> str:
 def test_sigterm_mid_sweep_stops_workers_and_resume_completes(tmp_path):
     import signal
 
-    assert _kill_and_resume(tmp_path, 0, signal.SIGTERM) != "before"
+    assert _kill_and_resume(tmp_path, 0, signal.SIGTERM, wait_for_a_run=True) != "before"
 
 
 @pytest.mark.slow  # 4 sweeps killed at random points, each resumed
@@ -412,3 +419,88 @@ def test_a_diverged_run_that_cannot_be_written_exits_3(cli, small_disk):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "No space left on device" in lines[0] and "diverged at t" in lines[0]
     _no_debris(disk)
+
+
+# --- FIFOs in a folder being resumed ------------------------------------------------------
+@pytest.fixture
+def alarm():
+    """Fail, rather than hang, if a read blocks: SIGALRM after ``seconds``."""
+    import signal
+
+    def hung(*_):
+        raise TimeoutError("blocked on a read")
+
+    previous = signal.signal(signal.SIGALRM, hung)
+    yield lambda seconds: signal.alarm(seconds)
+    signal.alarm(0)
+    signal.signal(signal.SIGALRM, previous)
+
+
+def test_a_fifo_is_never_read(tmp_path, alarm):
+    import os
+
+    from pumactl.io.files import read_regular_text
+
+    os.mkfifo(tmp_path / "f")
+    alarm(10)
+    with pytest.raises(spec.PumactlError, match="is not a regular file"):
+        read_regular_text(tmp_path / "f")
+
+
+def test_fifos_in_a_sweep_being_resumed(cli, tmp_path, alarm):
+    import os
+
+    spec_path = tmp_path / "s.yaml"
+    spec_path.write_text(f"base: {CONFIGS / 'step.yaml'}\n"
+                         "set: {sim.duration: 0.2, sim.engine: numpy}\n"
+                         "monte_carlo: {samples: 3, seed: 1, noise: true}\n")
+    out = tmp_path / "out"
+    args = ("sweep", spec_path, "--out", out, "--no-plots", "--no-progress",
+            "--executor", "serial")
+    assert cli(*args).returncode == 0
+    record = sorted((out / "runs").glob("*.json"))[0]
+    record.unlink()
+    os.mkfifo(record)  # a run record that is a FIFO: not finished, so run again
+    alarm(120)
+    res = cli(*args, "--resume")
+    assert res.returncode == 0 and "(2 reused" in res.stdout, res.stderr
+    assert record.is_file()
+    (out / "sweep.resolved.yaml").unlink()
+    os.mkfifo(out / "sweep.resolved.yaml")
+    res = cli(*args, "--resume")
+    assert res.returncode == 2 and "is not a regular file" in res.stderr, res.stderr
+
+
+def test_a_fifo_checkpoint_is_refused(cli, tmp_path, alarm):
+    import os
+
+    from .test_tune import write_spec
+
+    spec_path = write_spec(tmp_path)
+    out = tmp_path / "t"
+    assert cli("tune", spec_path, "--out", out, "--no-plots").returncode == 0
+    (out / "checkpoint.jsonl").unlink()
+    os.mkfifo(out / "checkpoint.jsonl")
+    alarm(60)
+    res = cli("tune", spec_path, "--out", out, "--no-plots", "--resume")
+    assert res.returncode == 2 and "checkpoint.jsonl: is not a regular file" in res.stderr, \
+        res.stderr
+
+
+def test_configs_copy_on_a_full_disk_writes_nothing(cli, small_disk):
+    disk = small_disk(16)  # the shipped configs take about 30 KB
+    res = cli("configs", "copy", disk / "mine")
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "cannot copy" in lines[0] and ".yaml" in lines[0], lines
+    assert "No space left on device" in lines[0] and "nothing was written" in lines[0]
+    assert not (disk / "mine").exists() and not list(disk.iterdir()), list(disk.iterdir())
+
+
+def test_configs_copy_refuses_the_installed_package(cli):
+    from pumactl.spec import shipped
+
+    target = shipped.root() / "copied"
+    res = cli("configs", "copy", target)
+    assert res.returncode == 2 and "inside the installed package" in res.stderr, res.stderr
+    assert not target.exists()

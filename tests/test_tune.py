@@ -411,12 +411,52 @@ def test_sigint_mid_search_then_resume_gives_the_uninterrupted_history(cli, tmp_
 def test_a_search_where_every_candidate_diverges_says_so(cli, tmp_path):
     spec = write_spec(tmp_path, parameters={"controller.A": {"low": 1e5, "high": 1e7,
                                                              "scale": "log"}},
-                      optimizer__generations=1)
+                      optimizer__generations=1, optimizer__method="de")
     res = cli("tune", spec, "--out", tmp_path / "t", "--no-plots")
     assert res.returncode == 3, res.stderr
     assert "no feasible candidate in 6 evaluations" in res.stdout
-    assert "No feasible candidate was found" in (tmp_path / "t" / "TUNE.md").read_text()
+    text = (tmp_path / "t" / "TUNE.md").read_text()
+    assert "No feasible candidate was found** in 6 evaluations: 6 had a sample that " \
+           "diverged." in text
+    assert "widen the box or relax the constraints; raise the budget" in text
     header, *rows = (tmp_path / "t" / "history.csv").read_text().splitlines()
     col = header.split(",").index("diverged")
     assert len(rows) == 6 and all(r.split(",")[col] == "2" for r in rows)
     assert not (tmp_path / "t" / "best.yaml").exists()
+
+
+def test_ctrl_c_before_the_first_generation_says_nothing_was_written(cli, tmp_path,
+                                                                     monkeypatch):
+    # the folder of a new search is removed then; the message must not offer a resume
+    def stop(*_a, **_k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(search, "evaluate", stop)
+    res = cli("tune", write_spec(tmp_path), "--out", tmp_path / "t", "--no-plots")
+    assert res.returncode == 130, res.stderr
+    assert "nothing was written" in res.stderr and "--resume" not in res.stderr
+    assert not (tmp_path / "t").exists()
+
+
+@pytest.mark.parametrize(("changes", "message"), [
+    ({"parameters": {"controller.K": {"low": 3, "high": 300}}},
+     "optimizer.method: CMA-ES needs 2 or more dimensions and this spec searches 1"),
+    ({"optimizer__method": "de", "optimizer__population": 4},
+     "optimizer.population: de needs 5 or more candidates per generation"),
+    ({"optimizer__seed": 2**32}, "optimizer.seed: must be at most 4,294,967,294"),
+    ({"optimizer__population": 10**9, "max_runs": 10**12},
+     "optimizer.population: at most 10,000 candidates per generation"),
+])
+def test_validate_refuses_what_the_optimiser_would_fail_on(cli, tmp_path, changes, message):
+    spec = write_spec(tmp_path, **changes)
+    for command in ("validate", "tune"):
+        res = cli(command, spec, *(("--out", tmp_path / "t") if command == "tune" else ()))
+        assert res.returncode == 2 and message in res.stderr, (command, res.stderr)
+        assert len(res.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "t").exists()
+
+
+def test_auto_picks_de_for_one_dimension(tmp_path):
+    spec = write_spec(tmp_path, parameters={"controller.K": {"low": 3, "high": 300}},
+                      optimizer__method="auto")
+    assert tune.load(spec).spec.method == "de"

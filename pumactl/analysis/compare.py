@@ -100,6 +100,12 @@ def paired(a: np.ndarray, b: np.ndarray) -> Comparison:
     if n == 0:
         return Comparison(math.nan, math.nan, math.nan, math.nan, 0, 0, left_out)
     d = a - b
-    se = float(d.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan
+    # scaled, so that values near the float limit (a weight of 1e308) do not overflow the
+    # squares into an infinite, or a zero, spread
+    scale = float(np.max(np.abs(d))) if n else 0.0
+    if n > 1 and math.isfinite(scale) and scale > 0:
+        se = float((d / scale).std(ddof=1) * scale / math.sqrt(n))
+    else:
+        se = float(d.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan
     return Comparison(float(a.mean()), float(b.mean()), float(d.mean()), se,
                       int((d < 0).sum()), n, left_out)

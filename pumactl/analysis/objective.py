@@ -129,7 +129,8 @@ def score(records: list[dict], terms: dict[str, float] | list[str], how: str | d
                                           how)
     if isinstance(terms, dict):
         weights = np.array([terms[n] for n in names], dtype=float)
-        objectives = np.array([aggregate(per_term @ weights, how)])
+        with np.errstate(over="ignore", invalid="ignore"):  # a huge weight: inf, not a warning
+            objectives = np.array([aggregate(per_term @ weights, how)])
     else:
         objectives = np.array([summary[n] for n in names])
     if violation > 0:

@@ -65,8 +65,13 @@ def _resumable(command: str, spec: Path, kept: str, out: Path | None
     except (PumactlError, OSError) as err:
         raise _fail(reason(err, target[0])) from None
     except KeyboardInterrupt:
-        typer.echo(f"interrupted: finished {kept} are kept in {target[0]}; continue with "
-                   f"pumactl {command} {spec} --out {target[0]} --resume", err=True)
+        if target[0] is None or not target[0].exists():
+            # stopped before its first result was saved: the new folder was removed
+            typer.echo(f"interrupted before any {kept[:-1]} finished: nothing was written",
+                       err=True)
+        else:
+            typer.echo(f"interrupted: finished {kept} are kept in {target[0]}; continue "
+                       f"with pumactl {command} {spec} --out {target[0]} --resume", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
 
 
@@ -354,15 +359,13 @@ def configs_copy(
                                          metavar="DIR")],
 ) -> None:
     """Copy every shipped config into DIR, keeping the folders (sweeps find their bases)."""
-    from pumactl.io import files, jobs
-    from pumactl.spec import shipped
+    from pumactl.io.shipped_copy import copy_shipped
 
     try:
-        jobs.claim(dest, hint="choose a new folder")
-        copied = files.copy_files(shipped.root(), shipped.names(), dest)
+        names = copy_shipped(dest)
     except (PumactlError, OSError) as err:
         raise _fail(reason(err)) from None
-    typer.echo(f"{len(copied)} configs copied to {dest}")
+    typer.echo(f"{len(names)} configs copied to {dest}")
 
 
 class _progress:
@@ -500,6 +503,8 @@ def main() -> None:
     warnings.showwarning = _one_line_warning
     if not _core_command(sys.argv[1:]):
         add_plugin_commands()  # a plugin's command, --help, or a name to look up
+    from pumactl.io import lock
+
     try:
         # not standalone: a usage error comes back to us, to print as the one line
         # every other bad input gets (Typer would draw a box over several lines)
@@ -513,5 +518,7 @@ def main() -> None:
         typer.echo(f"error:{command}: {' '.join(message.split())} (see --help)"
                    f"{_missing_command_hint(sys.argv[1:])}", err=True)
         sys.exit(getattr(err, "exit_code", EXIT_BAD_INPUT))
+    finally:
+        lock.release_all()  # every output folder this command claimed is free again
 
     sys.exit(code if isinstance(code, int) else 0)

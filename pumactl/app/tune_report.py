@@ -92,8 +92,7 @@ def report(plan: TunePlan, outcome: TuneOutcome) -> str:
         "",
     ]
     if outcome.best_score is None:
-        lines += ["**No feasible candidate was found**: every evaluation diverged or broke a "
-                  "constraint. Widen the box, relax the constraints or raise the budget.", ""]
+        lines += [_no_feasible_text(plan, outcome), ""]
         return "\n".join(lines)
     base = plan.base_data
     baseline = spec.held_out.baseline
@@ -138,19 +137,7 @@ def report(plan: TunePlan, outcome: TuneOutcome) -> str:
                   f"Diverged held-out samples: tuned {t.diverged}, {label} {b.diverged}.", ""]
         if not o.multi:
             pr = held.objective
-            if pr.verdict is Verdict.SAME:
-                lines.append(f"**The tuned gains score the same as {label} on the held-out "
-                             "samples** (the search kept gains equal to the baseline's, up to "
-                             "rounding).")
-            elif pr.n and pr.difference < 0:
-                lines.append(f"**The tuned gains beat {label} on the held-out samples** by "
-                             f"{_g(-pr.difference, 3)} ({_g(-100 * pr.difference / pr.mean_b, 3)}"
-                             f" % of {label}'s mean objective), {pr.wins} wins of {pr.n}.")
-            elif pr.n:
-                lines.append(f"**The tuned gains do not beat {label} on the held-out samples**: "
-                             f"worse by {_g(pr.difference, 3)} on average, {pr.wins} wins of "
-                             f"{pr.n}.")
-            lines.append("")
+            lines += [_conclusion(held.objective, label), ""]
     figures = ["![convergence](convergence.png)"]
     if o.multi:
         lines += ["## Pareto front", "",
@@ -161,6 +148,58 @@ def report(plan: TunePlan, outcome: TuneOutcome) -> str:
               "Every evaluation is in `history.csv`; `held_out.csv` has the per-sample scores.",
               ""]
     return "\n".join(lines)
+
+
+def _conclusion(pr: Comparison, label: str) -> str:
+    """The held-out check's one-line conclusion, the same as the table's verdict."""
+    if pr.too_few:
+        return (f"**Too few held-out pairs to tell the tuned gains from {label}** "
+                f"({pr.n} pairs).")
+    if pr.verdict is Verdict.SAME:
+        return (f"**The tuned gains score the same as {label} on the held-out samples** (the "
+                "search kept gains equal to the baseline's, up to rounding).")
+    if pr.verdict is Verdict.BETTER:
+        share = (f" ({_g(-100 * pr.difference / pr.mean_b, 3)} % of {label}'s mean objective)"
+                 if pr.mean_b and math.isfinite(pr.mean_b) else "")
+        return (f"**The tuned gains beat {label} on the held-out samples** by "
+                f"{_g(-pr.difference, 3)}{share}, {pr.wins} wins of {pr.n}.")
+    if pr.verdict is Verdict.WORSE:
+        return (f"**The tuned gains do not beat {label} on the held-out samples**: worse by "
+                f"{_g(pr.difference, 3)} on average, {pr.wins} wins of {pr.n}.")
+    return (f"**The tuned gains cannot be told from {label} on the held-out samples**: the "
+            f"difference, {_g(pr.difference, 3)} ± {_g(pr.standard_error, 2)}, is within two "
+            f"standard errors ({pr.wins} wins of {pr.n}).")
+
+
+def _no_feasible_text(plan: TunePlan, outcome: TuneOutcome) -> str:
+    """Why no candidate was feasible, counted from the scores, and what would help."""
+    scores = outcome.scores
+    names = plan.spec.objective.names
+    diverged = sum(s.diverged > 0 for s in scores)
+    undefined = sum(s.diverged == 0 and any(not math.isfinite(s.terms.get(n, math.nan))
+                                            for n in names) for s in scores)
+    broke = len(scores) - diverged - undefined
+    why = [f"{n} {what}" for n, what in (
+        (diverged, "had a sample that diverged"),
+        (undefined, "left an objective term undefined on a sample (NaN: a steady-state "
+                    "metric needs a run longer than its transient window)"),
+        (broke, "broke a constraint")) if n]
+    text = (f"**No feasible candidate was found** in {len(scores)} evaluations: "
+            + "; ".join(why) + ".")
+    budget = plan.spec.optimizer.budget
+    if outcome.generations < budget:
+        text += (f" {plan.spec.method} stopped after {outcome.generations} of {budget} "
+                 "generations by its own stopping rule (the candidates all scored the same "
+                 "penalty, so there was no direction to follow); a larger budget would not "
+                 "help.")
+    advice = []
+    if undefined:
+        advice.append("lengthen sim.duration or choose metrics defined on these runs")
+    if diverged or broke:
+        advice.append("widen the box or relax the constraints")
+    if outcome.generations >= budget:
+        advice.append("raise the budget")
+    return text + (" To find one: " + "; ".join(advice) + "." if advice else "")
 
 
 def _score_text(s, o) -> str:

@@ -27,9 +27,22 @@ _TUNE_ONLY = ({f for f in TuneSpec.__dataclass_fields__}
               - {f for f in Scenario.__dataclass_fields__})
 
 
+_ALL_KEYS = ({f for f in TuneSpec.__dataclass_fields__} | _SWEEP_ONLY
+             | {f for f in Scenario.__dataclass_fields__})
+
+
 def is_tune(data: dict) -> bool:
-    """Whether a YAML mapping is a tune spec (it has a key only tune specs have)."""
-    return bool(_TUNE_ONLY & set(data))
+    """Whether a YAML mapping is a tune spec: it has a key only tune specs have, or an
+    unknown key that is a misspelling of one (``parameterz``), so that the error
+    then lists the tune keys, not the sweep keys."""
+    import difflib
+
+    keys = {k for k in data if isinstance(k, str)}
+    if _TUNE_ONLY & keys:
+        return True
+    unknown = keys - _ALL_KEYS
+    return any(difflib.get_close_matches(k, sorted(_TUNE_ONLY), n=1, cutoff=0.8)
+               for k in unknown)
 
 
 def is_sweep(data: dict) -> bool:

@@ -25,6 +25,24 @@ def reason(err: Exception, where: Path | str | None = None) -> str:
     return str(err)
 
 
+SHOWN_CHARACTERS = 80  # of a key or an override echoed in a message
+
+
+def shown(text: str, limit: int = SHOWN_CHARACTERS) -> str:
+    """``text`` as a message may echo it: control, format (right-to-left overrides,
+    zero-width) and separator characters escaped as ``\\uXXXX``, and cut to ``limit``
+    characters with the full length said, so that a hostile key can neither forge
+    nor flood the one-line message."""
+    import unicodedata
+
+    out = "".join(f"\\u{ord(c):04x}" if unicodedata.category(c) in ("Cc", "Cf", "Cs", "Co",
+                                                                    "Cn", "Zl", "Zp")
+                  else c for c in text)
+    if len(out) > limit:
+        return f"{out[:limit]}... ({len(text):,} characters)"
+    return out
+
+
 class PumactlError(Exception):
     """An error the user can fix; the CLI prints it on one line, exit code 2."""
 
@@ -65,5 +83,5 @@ class ConfigError(PumactlError):
 
     def __init__(self, source: str, key: str, problem: str) -> None:
         self.source, self.key, self.problem = source, key, problem
-        where = f"{source}: {key}" if key else source
+        where = f"{source}: {shown(key)}" if key else source
         super().__init__(f"{where}: {problem}")

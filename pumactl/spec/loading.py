@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pumactl.spec.errors import ConfigError
+from pumactl.spec.errors import ConfigError, shown
 from pumactl.spec.scenario import Scenario
 from pumactl.spec.schema import build, to_plain
 from pumactl.spec.yamlio import apply_override, parse_override, read_yaml
@@ -28,7 +28,7 @@ def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scena
     applied: dict[str, str] = {}
     for text in overrides:
         key, value = parse_override(text, str(path))
-        apply_override(data, key, value, f"{path} (--set {text})")
+        apply_override(data, key, value, f"{path} (--set {shown(text)})")
         applied[key] = text
     try:
         scenario = from_dict(data, str(path))
@@ -41,7 +41,7 @@ def _blame_override(err: ConfigError, path: Path, applied: dict[str, str]) -> Co
     """Name the ``--set`` that produced a bad value, if one did."""
     for key, text in applied.items():
         if err.key == key or err.key.startswith(key + ".") or err.key.startswith(key + "["):
-            return ConfigError(f"{path} (--set {text})", err.key, err.problem)
+            return ConfigError(f"{path} (--set {shown(text)})", err.key, err.problem)
     return err
 
 

@@ -126,12 +126,17 @@ class ObjectiveSpec(Schema):
         return isinstance(self.terms, list)
 
 
+DE_MIN_POPULATION = 5      # SciPy's differential_evolution refuses fewer
+MAX_POPULATION = 10_000    # cma spins in its set-up on a population of 10**9
+MAX_SEED = 2**32 - 2       # cma seeds NumPy with seed + 1 (0 would mean "the clock")
+
+
 @schema
 class OptimizerSpec(Schema):
     method: Literal["auto", "cmaes", "de", "nsga2"] = option(
-        "auto", doc="cmaes (the cma package), de (SciPy's differential evolution), nsga2 "
-                    "(pymoo; several objectives), or auto: cmaes for one objective, nsga2 "
-                    "for several")
+        "auto", doc="cmaes (the cma package; 2 or more dimensions), de (SciPy's "
+                    "differential evolution), nsga2 (pymoo; several objectives), or auto: "
+                    "nsga2 for several objectives, else cmaes, or de for one dimension")
     population: int = option(12, check=at_least(4), doc="candidates per generation")
     generations: int = option(10, check=at_least(1),
                               doc="generations, the initial one included (the budget)")
@@ -204,6 +209,25 @@ class TuneSpec(Schema):
         if not multi and method == "nsga2":
             raise FieldError("objective.terms", "nsga2 needs several objectives: a list of "
                              "metrics without weights")
+        self._check_optimizer_limits()
+
+    def _check_optimizer_limits(self) -> None:
+        """What the optimiser libraries themselves refuse, refused here instead, so that
+        ``validate`` says it and no search fails after generation 0."""
+        o, d = self.optimizer, self.dimensions
+        if self.method == "cmaes" and d < 2:
+            raise FieldError("optimizer.method", f"CMA-ES needs 2 or more dimensions and "
+                             f"this spec searches {d} ({', '.join(self.parameters)}); use "
+                             "method: de (or auto, which picks de for one dimension)")
+        if self.method == "de" and o.population < DE_MIN_POPULATION:
+            raise FieldError("optimizer.population", f"de needs {DE_MIN_POPULATION} or more "
+                             f"candidates per generation (SciPy's minimum), got {o.population}")
+        if o.population > MAX_POPULATION:
+            raise FieldError("optimizer.population", f"at most {MAX_POPULATION:,} candidates "
+                             f"per generation, got {o.population:,}")
+        if o.seed > MAX_SEED:
+            raise FieldError("optimizer.seed", f"must be at most {MAX_SEED:,} (cma and pymoo "
+                             f"seed NumPy's 32-bit generator), got {o.seed:,}")
 
     @property
     def dimensions(self) -> int:
@@ -214,4 +238,6 @@ class TuneSpec(Schema):
         """The optimiser that runs: ``optimizer.method``, with ``auto`` resolved."""
         if self.optimizer.method != "auto":
             return self.optimizer.method
-        return "nsga2" if self.objective.multi else "cmaes"
+        if self.objective.multi:
+            return "nsga2"
+        return "cmaes" if self.dimensions >= 2 else "de"  # CMA-ES needs 2 dimensions

@@ -14,7 +14,7 @@ from typing import Any
 
 import yaml
 
-from pumactl.spec.errors import ConfigError
+from pumactl.spec.errors import ConfigError, shown
 
 # What one document may cost before anything is validated: a scenario or sweep file
 # is a few KiB; these bounds refuse a file that would take minutes or gigabytes.
@@ -100,14 +100,16 @@ def parse_override(text: str, source: str = "--set") -> tuple[str, Any]:
     """``"controller.K=300"`` -> ``("controller.K", 300)``; the value is read as YAML."""
     key, sep, raw = text.partition("=")
     key = key.strip()
+    where = f"{source} (--set {shown(text)})"
     if not sep or not key:
-        raise ConfigError(f"{source} (--set {text})", "",
-                          "expected KEY=VALUE, e.g. controller.K=300")
+        raise ConfigError(where, "", "expected KEY=VALUE, e.g. controller.K=300")
+    if any(not part.strip() for part in key.split(".")):
+        raise ConfigError(where, "", f"the key {shown(key)!r} has an empty part between "
+                          "its dots; expected a dotted key such as controller.K")
     try:
         value = yaml_load(raw) if raw.strip() else None
     except yaml.YAMLError as err:
-        raise ConfigError(f"{source} (--set {text})", key,
-                          f"value is not valid YAML: {_yaml_problem(err)}") from None
+        raise ConfigError(where, key, f"value is not valid YAML: {_yaml_problem(err)}") from None
     return key, value
 
 
