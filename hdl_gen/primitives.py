@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from myhdl import Signal, always, always_comb, block, intbv
 
+from hdl_gen import myhdl_frames  # noqa: F401  (a lighter caller lookup for MyHDL)
+
 
 def signed(bits: int) -> Signal:
     """A signed signal of ``bits`` bits, reset value 0."""

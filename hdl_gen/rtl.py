@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from myhdl import Signal, intbv
 
+from hdl_gen import myhdl_frames  # noqa: F401  (a lighter caller lookup for MyHDL)
 from hdl_gen import primitives as p
 from hdl_gen.datapath import CORNERS, Ops
 from hdl_gen.fixed import FixedSpec, QFormat

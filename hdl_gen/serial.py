@@ -27,6 +27,7 @@ from collections import defaultdict
 
 from myhdl import Signal, always, always_comb, block, intbv
 
+from hdl_gen import myhdl_frames  # noqa: F401  (a lighter caller lookup for MyHDL)
 from hdl_gen import primitives as p
 from hdl_gen.graph import GVal, Node, Schedule, _mul_signature
 

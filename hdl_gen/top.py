@@ -11,7 +11,11 @@ from __future__ import annotations
 
 from myhdl import Signal, always, always_comb, block, intbv
 
-from hdl_gen import graph, serial
+from hdl_gen import (
+    graph,
+    myhdl_frames,  # noqa: F401  (a lighter caller lookup for MyHDL)
+    serial,
+)
 from hdl_gen import primitives as p
 from hdl_gen.datapath import joint_datapath
 from hdl_gen.fixed import GAINS, FixedSpec

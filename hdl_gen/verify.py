@@ -14,8 +14,11 @@ from myhdl import (
     intbv,
 )
 
+from hdl_gen import (
+    myhdl_frames,  # noqa: F401  (a lighter caller lookup for MyHDL)
+    top,
+)
 from hdl_gen import primitives as p
-from hdl_gen import top
 from hdl_gen.fixed import FixedSpec
 from hdl_gen.model import INPUT_FORMATS, INPUTS
 
