@@ -152,3 +152,117 @@ def test_sweep_takes_any_spec(tmp_path, doc):
 @pytest.mark.parametrize("kind", ["scenario", "sweep", "bogus"])
 def test_schema_any_kind(tmp_path, kind):
     check(["schema", kind], tmp_path)
+
+
+# --- tune specs ----------------------------------------------------------------------------
+SEARCHABLE = ["controller.K", "controller.phi", "controller.lambda", "controller.KD",
+              "controller.rate", "sim.dt", "plant.payload", "nope.key"]
+METRICS = ["ss_rms_error", "tv_rate", "rms_error", "peak_torque", "nope"]
+boxes = st.fixed_dictionaries(
+    {"low": st.one_of(scalars, st.lists(scalars, max_size=4)),
+     "high": st.one_of(scalars, st.lists(scalars, max_size=4))},
+    optional={"scale": st.sampled_from(["log", "linear", "x"]), "per_joint": st.booleans()})
+tune_docs = st.fixed_dictionaries(
+    {"base": st.just(str(CONFIGS / "step.yaml")),
+     "parameters": st.dictionaries(st.sampled_from(SEARCHABLE), boxes, max_size=3)},
+    optional={
+        "name": st.text(max_size=12),
+        "objective": st.fixed_dictionaries({}, optional={
+            "terms": st.one_of(st.dictionaries(st.sampled_from(METRICS), scalars, max_size=2),
+                               st.lists(st.sampled_from(METRICS), max_size=3), scalars),
+            "aggregate": st.one_of(st.sampled_from(["mean", "worst", "x"]),
+                                   st.fixed_dictionaries({"cvar": scalars}))}),
+        "constraints": st.dictionaries(st.sampled_from(METRICS), scalars, max_size=2),
+        "monte_carlo": st.fixed_dictionaries({}, optional={
+            "samples": st.integers(-1, 2), "seed": st.integers(-2, 3),
+            "noise": st.booleans(), "plant": st.booleans()}),
+        "optimizer": st.fixed_dictionaries({}, optional={
+            "method": st.sampled_from(["auto", "cmaes", "de", "nsga2", "x"]),
+            "population": st.integers(-1, 6), "generations": st.integers(-1, 2),
+            "evaluations": st.integers(-1, 8),
+            "seed": st.one_of(st.integers(-1, 3), st.just(2**32 - 2), st.just(2**32),
+                              st.just(2**70)),
+            "sigma0": scalars}),
+        "held_out": st.fixed_dictionaries({}, optional={
+            "samples": st.integers(-1, 3), "seed": st.integers(-1, 1001)}),
+        "max_runs": st.integers(-1, 200),
+        "misspelt": scalars})
+
+
+@FUZZ
+@given(doc=tune_docs)
+def test_tune_takes_any_spec(tmp_path, doc):
+    doc["set"] = {"sim.duration": 0.05}  # short runs, whatever else the spec says
+    path = tmp_path / "tune.yaml"
+    path.write_text(spec.yamlio.yaml.safe_dump(doc), encoding="utf-8")
+    root = tmp_path / "tunes"
+    root.mkdir(exist_ok=True)
+    out = root / f"t{len(list(root.iterdir()))}"
+    check(["validate", str(path)], root)
+    check(["tune", str(path), "--out", str(out), "--no-plots"], root)
+
+
+# --- tool overrides ------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def export_folder(tmp_path_factory):
+    """A small export (SMC only, no checks, no synthesis) for hdl-report to rebuild."""
+    folder = tmp_path_factory.mktemp("fuzz-export") / "x"
+    code, err = invoke(["export-vhdl", "--out", str(folder), "--set",
+                        "controller.estimators=[]", "--vectors", "5", "--no-check",
+                        "--no-synth"])
+    assert code == 0, err
+    return folder
+
+
+tool_outputs = st.one_of(st.binary(max_size=40), st.sampled_from([
+    b"Yosys 0.55", b"nextpnr-ecp5 -- Next Generation Place and Route (Version 0.8)",
+    b"GHDL 4.1.0", b"Yosys 0.1", b"\xff\xfe", b""]))
+tool_actions = st.sampled_from(["nothing", "garbage-files", "empty-files", "sleep", "child"])
+
+
+def _tool_script(folder: Path, name: str, version: bytes, action: str, code: int) -> Path:
+    """A stand-in tool: prints ``version`` for --version; otherwise does ``action`` in its
+    working folder and exits ``code``."""
+    (folder / f"{name}.version").write_bytes(version)
+    work = {"nothing": "",
+            "garbage-files": "printf '{\\377' > stat.json; printf 'x' > netlist.json; "
+                             "for f in route-*.json; do :; done; printf '\\377' > proof.log",
+            "empty-files": ": > stat.json; : > netlist.json",
+            "sleep": "sleep 30",
+            "child": "sleep 30 & printf 'started\\n'"}[action]
+    script = folder / name
+    script.write_text(f"#!/bin/sh\ncase \"$1\" in --version) cat {folder}/{name}.version;;\n"
+                      f"*) {work}; exit {code};; esac\n")
+    script.chmod(0o755)
+    return script
+
+
+overrides = st.fixed_dictionaries({
+    "kind": st.sampled_from(["script", "script", "text", "empty"]),
+    "text": st.text(max_size=30), "version": tool_outputs, "action": tool_actions,
+    "code": st.integers(0, 3)})
+
+
+@FUZZ
+@given(yosys=overrides, nextpnr=overrides, ghdl=overrides)
+def test_hdl_report_takes_any_tool_override(tmp_path, export_folder, monkeypatch, yosys,
+                                            nextpnr, ghdl):
+    """Every tool is a stand-in (a script that misbehaves, random text, or disabled), so
+    no real tool runs; whatever they do, hdl-report exits 0, 2 or 3 without a traceback."""
+    from hdl_gen import tools
+
+    for env, o in (("PUMACTL_YOSYS", yosys), ("PUMACTL_NEXTPNR", nextpnr),
+                   ("PUMACTL_GHDL", ghdl)):
+        if o["kind"] == "script":
+            value = str(_tool_script(tmp_path, env.lower(), o["version"], o["action"],
+                                     o["code"]))
+        else:
+            value = o["text"].replace("\x00", "") if o["kind"] == "text" else ""
+        monkeypatch.setenv(env, value)
+    tools.find.cache_clear()
+    try:
+        code, err = invoke(["hdl-report", str(export_folder), "--tool-timeout", "2"])
+    finally:
+        tools.find.cache_clear()
+    assert code in (0, 2, 3), (code, yosys, nextpnr, ghdl, err)
+    assert "Traceback" not in err, err
