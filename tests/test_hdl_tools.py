@@ -202,3 +202,33 @@ def test_a_bad_tool_timeout_in_the_environment_is_one_line(cli, tmp_path, monkey
     res = cli("export-vhdl", "--out", tmp_path / "x", "--no-check")
     assert res.returncode == 2 and "PUMACTL_TOOL_TIMEOUT='soon'" in res.stderr, res.stderr
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow  # an export in a process, then SIGTERM while its synthesis runs
+def test_sigterm_during_an_export_leaves_no_process_behind(tmp_path):
+    """SIGTERM while a tool runs: exit 130, one line saying what is kept, and 5 s later no
+    process of the command's is alive (the tool and the child it started included)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from .conftest import ROOT
+    from .test_hardening import _children
+
+    env = {**os.environ, "PUMACTL_YOSYS": str(_hanging_tool(tmp_path))}
+    proc = subprocess.Popen([sys.executable, "-m", "pumactl", "export-vhdl", "--out",
+                             str(tmp_path / "x"), "--set", "controller.estimators=[]",
+                             "--vectors", "5", "--no-check"], cwd=ROOT, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    while not (tmp_path / "child.pid").exists() and time.monotonic() < deadline:
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.05)
+    kids = _children(proc.pid) | {int((tmp_path / "child.pid").read_text())}
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted: the export in" in err and "pumactl hdl-report" in err, err
+    assert all(_gone(k) for k in kids), [k for k in kids if not _gone(k, 0)]
