@@ -29,9 +29,10 @@ hdl:
   pipeline: multipliers    # parallel / shared only: none | multipliers | all | deep
   gains: runtime           # runtime (write port) | constant
   device: xa3s1600e        # the paper's chip: the report checks the design fits it
-  # Proposed by `pumactl hdl-ranges` (1.25 x the largest magnitude over the 16
+  # Proposed by `pumactl hdl-ranges` (1.25 x the largest magnitude over the 256
   # closed-loop runs of configs/sweeps/hdl_ranges.yaml: 40 % noise, plant
-  # constants in their tolerance box, random initial positions); the sweep's
-  # runs had no clamp in the datapath with these ranges other than sat(s/phi)
-  # and the inputs' clipping to the fuzzy universes, which clamp by design.
-  ranges: {q: 3.2, qd: 6.78, s: 8.25, tau: 285.0, qdd: 168.0, qdd_raw: 251.0, adapt: 0.413}
+  # constants in their tolerance box, random initial positions), and a fixed point
+  # of it (run again with these, it proposes these); the sweep's runs had no clamp
+  # in the datapath with these ranges other than sat(s/phi) and the inputs'
+  # clipping to the fuzzy universes, which clamp by design.
+  ranges: {q: 3.2, qd: 7.08, s: 8.25, tau: 285.0, qdd: 191.0, qdd_raw: 289.0, adapt: 0.413}

@@ -27,6 +27,7 @@ import importlib.util
 import os
 import sys
 import tempfile
+import threading
 from collections.abc import Callable
 from pathlib import Path
 
@@ -124,6 +125,15 @@ def load(source: str, name: str, decorator: str,
     -------
     (function, cached): ``cached`` is False when this call will compile.
     """
+    with _LOCK:  # one import at a time: a half-executed module is in sys.modules
+        return _load(source, name, decorator, notice)
+
+
+_LOCK = threading.Lock()
+
+
+def _load(source: str, name: str, decorator: str,
+          notice: Callable[[str], None] | None) -> tuple[Callable, bool]:
     text = HEADER + source.replace(f"def {name}(", f"{decorator}\ndef {name}(", 1)
     entry = f"gen_{key(text)}"
     try:

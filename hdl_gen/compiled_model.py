@@ -29,8 +29,13 @@ except ImportError:  # pragma: no cover
     numba = None
 
 
-def _narrow_lines(var: str, n, label_index: int) -> list[str]:
+def _narrow_lines(var: str, n, label_index: int, scale: float | None = None) -> list[str]:
+    """A narrowing's statements; with ``scale`` (the value of one unit of ``var``, as
+    ``NumpyOps._narrow`` scales it), also the largest |value| before it, for hdl-ranges."""
     out = []
+    if scale is not None:
+        out += ["if ext_on:", f"    e = abs({var}) * {scale!r}",
+                f"    if e > ext[{label_index}, i]:", f"        ext[{label_index}, i] = e"]
     if n.shift > 0:
         out.append(f"{var} = ({var} + {1 << (n.shift - 1)}) >> {n.shift}")
     elif n.shift < 0:
@@ -41,10 +46,11 @@ def _narrow_lines(var: str, n, label_index: int) -> list[str]:
     return out
 
 
-def source(g: GraphOps) -> tuple[str, dict]:
+def source(g: GraphOps, member: bool = False) -> tuple[str, dict]:
     """The generated function's source and its layout (argument order, labels, states).
 
-    The function is ``sample(inputs, gains, states, thetas, tau, s, sat)``:
+    The function is ``sample(inputs, gains, states, thetas, tau, s, sat)`` (with
+    ``member``: ``sample_member(..., i)``, batch member ``i`` only):
     ``inputs`` (5, N, 3) in :data:`hdl_gen.model.INPUTS` order, ``gains`` (G, N, 3),
     ``states`` (S, N, 3) read and written in place, ``thetas`` (B, N, 3, rules)
     likewise, outputs ``tau`` and ``s`` (N, 3), ``sat`` (L, N, 3) clamp counts.
@@ -72,16 +78,17 @@ def source(g: GraphOps) -> tuple[str, dict]:
             body.append(f"{v} = gains[{gains.index(n.label)}, i, j]")
         elif k == "state":
             body.append(f"{v} = states[{states.index(n.label)}, i, j]")
-        elif k == "mul":
+        elif k in ("mul", "add"):
             a, b = (name[(x.node.id, x.port)] for x in n.args)
-            body.append(f"{v} = {a} * {b}")
-            body += _narrow_lines(v, n.params["narrowing"], labels.index(n.label))
-        elif k == "add":
-            a, b = (name[(x.node.id, x.port)] for x in n.args)
-            op = "-" if n.params["subtract"] else "+"
-            body.append(f"{v} = ({a} << {n.params['shift_a']}) {op} ({b} << "
-                        f"{n.params['shift_b']})")
-            body += _narrow_lines(v, n.params["narrowing"], labels.index(n.label))
+            if k == "mul":
+                body.append(f"{v} = {a} * {b}")
+            else:
+                op = "-" if n.params["subtract"] else "+"
+                body.append(f"{v} = ({a} << {n.params['shift_a']}) {op} ({b} << "
+                            f"{n.params['shift_b']})")
+            nar = n.params["narrowing"]
+            scale = 2.0 ** -(n.fmt.frac + nar.shift) if member else None
+            body += _narrow_lines(v, nar, labels.index(n.label), scale)
         elif k == "split":
             u = name[(n.args[0].node.id, n.args[0].port)]
             frac, top = n.params["frac"], n.params["count"] - 2
@@ -117,11 +124,20 @@ def source(g: GraphOps) -> tuple[str, dict]:
                         f"({ix} + {c1})] = {val}")
         elif e.kind == "output":
             body.append(f"{e.name}[i, j] = {val}")
-    lines = ["def sample(inputs, gains, states, thetas, tau, s, sat):",
-             "    for i in range(inputs.shape[1]):",
-             "        for j in range(3):"]
-    lines += ["            " + b for b in body]
-    layout = {"gains": gains, "states": states, "banks": banks, "labels": labels}
+    # the format of each label's last narrowing (NumpyOps keeps the last one it saw)
+    formats = {n.label: n.fmt for n in g.nodes if n.kind in ("mul", "add")}
+    layout = {"gains": gains, "states": states, "banks": banks, "labels": labels,
+              "formats": [formats[label] for label in labels]}
+    if member:  # one batch member, ``i`` given: the closed loop's kernel calls this
+        lines = ["def sample_member(inputs, gains, states, thetas, tau, s, sat, ext, ext_on, "
+                 "i):",
+                 "    for j in range(3):"]
+        lines += ["        " + b for b in body]
+    else:
+        lines = ["def sample(inputs, gains, states, thetas, tau, s, sat):",
+                 "    for i in range(inputs.shape[1]):",
+                 "        for j in range(3):"]
+        lines += ["            " + b for b in body]
     return "\n".join(lines) + "\n", layout
 
 

@@ -237,6 +237,13 @@ class FixedPointController:
         compiled = dp.compiled()
         if not compiled:
             return None
+        self._bind_hits()
+        return compiled
+
+    def _bind_hits(self) -> None:
+        """The input hit counters (5, N, 3), bound as views into ``input_saturations``
+        (once per reset)."""
+        dp = self.datapath
         if getattr(self, "_hits_for", None) is not dp.registers:
             fmts = [self.spec.formats[INPUT_FORMATS[name]] for name in INPUTS]
             self._q_consts = (np.array([2.0**f.frac for f in fmts]),
@@ -249,7 +256,6 @@ class FixedPointController:
                     self._hits[k] = self.input_saturations[key]
                 self.input_saturations[key] = self._hits[k]
             self._hits_for = dp.registers
-        return compiled
 
     def quantize_inputs(self, q, qd, q_d, qd_d, qdd_d) -> dict[str, np.ndarray]:
         n = self.datapath.n
@@ -286,9 +292,38 @@ class FixedPointController:
         return ControlOutput(f["tau"].to_float(out["tau"]), f["s"].to_float(out["s"]))
 
     def kernel_law(self) -> None:
-        """The integer datapath has no compiled float law: the Python loop runs it, with the
-        generated datapath compiled inside each step."""
+        """The integer datapath has no compiled float law; it brings its own compiled
+        loop instead (:meth:`compiled_loop`)."""
         return None
+
+    def compiled_loop(self):
+        """The whole closed loop compiled with this design's generated datapath
+        (:mod:`hdl_gen.compiled_loop`, a :class:`pumactl.sim.kernel.OwnLoop`), or None
+        (no numba, or the numpy reference engine: the Python loop then runs the
+        step). It records the range extremes too when ``datapath.extremes`` is set.
+        Compiles on first use, not here."""
+        from hdl_gen import compiled_model
+
+        dp = self.datapath
+        if compiled_model.numba is None or dp.engine != "numba":
+            return None
+        from hdl_gen import compiled_loop
+        from pumactl.sim.kernel import OwnLoop
+
+        compiled: list = []
+
+        def prepare(n: int) -> tuple:
+            # compiled here, before the kernel's threads start: never in two at once
+            if not compiled:
+                compiled.append(compiled_loop.compile_loop(self.spec)[0])
+            self.reset(n)
+            return compiled_loop.law_arguments(self, n)
+
+        def loop(*args):
+            compiled[0](*args)
+
+        return OwnLoop(loop, prepare, ("theta_norm",) if self.spec.estimators else (),
+                       lambda: compiled_loop.store_extremes(self))
 
     def saturation_counts(self) -> dict[str, np.ndarray]:
         """Clamping events so far, per signal label: (N, 3) counts (joints separate)."""

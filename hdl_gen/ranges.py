@@ -58,7 +58,9 @@ def closed_loop(scenarios, *, extremes: bool, progress=print) -> dict:
     def start_recording(setup) -> None:
         setup.controller.datapath.extremes = {}
 
-    extremes: dict[str, tuple[str, float]] = {}
+    # (the flag and the record must not share a name: an empty record is falsy, and for
+    # a while that silently turned the recording off)
+    seen: dict[str, tuple[str, float]] = {}
     saturations: dict[str, int] = defaultdict(int)
     rms, steps = [], 0
     for group in _batches(scenarios):
@@ -70,10 +72,12 @@ def closed_loop(scenarios, *, extremes: bool, progress=print) -> dict:
             saturations[label] += int(np.sum(counts))
         for label, (fmt, top) in (ctrl.datapath.extremes or {}).items():
             name = _signal_of(ctrl.spec, fmt)
-            if name is not None and (label not in extremes or top > extremes[label][1]):
-                extremes[label] = (name, top)
+            if name is not None and (label not in seen or top > seen[label][1]):
+                seen[label] = (name, top)
         progress(f"  {len(group)} runs in the integer model")
-    return {"extremes": extremes, "saturations": dict(saturations), "rms": rms,
+    if extremes and not seen:
+        raise RuntimeError("hdl-ranges recorded no datapath extremes")  # a bug, not input
+    return {"extremes": seen, "saturations": dict(saturations), "rms": rms,
             "steps": steps}
 
 

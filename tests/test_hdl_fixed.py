@@ -15,7 +15,7 @@ from hdl_gen.fixed import QFormat, from_scenario
 from hdl_gen.model import Fx, IntegerDatapath, NumpyOps, Registers
 from pumactl import control as controllers
 from pumactl.plant import Puma560
-from pumactl.spec import from_dict, load, read_yaml
+from pumactl.spec import load
 from pumactl.spec.errors import ConfigError
 from tests.conftest import CONFIGS
 
@@ -201,27 +201,51 @@ def test_the_controllers_compiled_input_path_is_the_reference(overrides):
         assert np.array_equal(np.asarray(a[label]), np.asarray(count)), label
 
 
-def test_the_compiled_model_closes_the_loop_as_the_numpy_model_does():
-    """The closed loop (plant, noise, the fixed-point controller), once on each engine
-    of the integer model: the same torques, bit for bit, and the same clamp counts."""
+@pytest.mark.slow  # compiles three designs' loops (cached after the first process)
+@pytest.mark.parametrize("overrides", [
+    [],                                                        # the default design
+    ["controller.tuning.enabled=true", "controller.tuning.rate=100",
+     "controller.velocity=difference", "controller.estimators=[F1]"],
+    ["disturbance.inject=position", "disturbance.relative_amplitude=0.002",
+     "plant.uncertainty.mode=uniform", "plant.uncertainty.fraction=1.0"],
+])
+def test_the_compiled_loop_closes_the_loop_as_the_numpy_model_does(overrides):
+    """The whole closed loop compiled with the generated datapath (hdl_gen.compiled_loop)
+    against the Python loop around the numpy integer model, the reference: the same
+    torques, s, states and theta norms, bit for bit, the same clamp counts and the same
+    range extremes (hdl-ranges), for a batch of two and for one run alone. The variants
+    cover lambda tuning written through the gain register, the velocity difference,
+    and noise on the position."""
     from dataclasses import replace
 
     from pumactl.batch import runner
+    from pumactl.sim import engine as engine_mod
     from pumactl.sim.loop import simulate
 
-    scenario = load(FPGA, ["controller.arithmetic=fixed", "sim.duration=0.4"])
-    scenario = replace(scenario, disturbance=from_dict(
-        read_yaml(CONFIGS / "step_noise.yaml")).disturbance)
-    results, counts = {}, {}
-    for engine in ("numba", "numpy"):
-        setup = runner.build_batch([scenario, replace(scenario, seed=3)])
-        setup.controller.datapath.engine = engine
-        results[engine] = simulate(setup.plant, setup.controller, setup.reference,
-                                   setup.disturbance, setup.settings, setup.q0, setup.qd0,
-                                   setup.torque_limit)
-        counts[engine] = setup.controller.saturation_counts()
-    a, b = results["numba"], results["numpy"]
-    assert np.array_equal(a.tau, b.tau) and np.array_equal(a.q, b.q)
-    assert counts["numba"].keys() == counts["numpy"].keys()
-    for label, count in counts["numpy"].items():
-        assert np.array_equal(np.asarray(counts["numba"][label]), np.asarray(count)), label
+    scenario = load(FPGA, ["controller.arithmetic=fixed", "sim.duration=0.4",
+                           "disturbance={type: band_limited_noise, sample_time: 0.1, "
+                           "relative_amplitude: 0.4}", *overrides])
+    for batch in ([scenario, replace(scenario, seed=3)], [replace(scenario, seed=5)]):
+        results, counts, extremes = {}, {}, {}
+        for engine in ("numba", "numpy"):
+            setup = runner.build_batch(batch)
+            setup.controller.datapath.engine = engine
+            setup.controller.datapath.extremes = {}  # what hdl-ranges records
+            assert (engine_mod.own_loop(setup.controller) is not None) == (engine == "numba")
+            results[engine] = simulate(setup.plant, setup.controller, setup.reference,
+                                       setup.disturbance, setup.settings, setup.q0,
+                                       setup.qd0, setup.torque_limit)
+            counts[engine] = setup.controller.saturation_counts()
+            extremes[engine] = setup.controller.datapath.extremes
+        a, b = results["numba"], results["numpy"]
+        assert extremes["numba"] == extremes["numpy"] and len(extremes["numpy"]) > 20
+        for name in ("q", "qd", "tau", "s"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        assert a.extras.keys() == b.extras.keys()
+        for name in a.extras:  # a signal for the figures: summed in another order
+            np.testing.assert_allclose(a.extras[name], b.extras[name], rtol=1e-12)
+        assert counts["numba"].keys() == counts["numpy"].keys()
+        for label, count in counts["numpy"].items():
+            assert np.array_equal(np.asarray(counts["numba"][label]), np.asarray(count)), \
+                label
+        assert sum(int(np.sum(c)) for c in counts["numpy"].values()) > 0  # clamps happened

@@ -286,12 +286,16 @@ def test_the_default_export_fits_the_papers_chip(tmp_path):
 @pytest.mark.slow
 def test_the_committed_ranges_came_from_hdl_ranges(tmp_path):
     """configs/fpga.yaml's hdl.ranges is what `pumactl hdl-ranges` proposes for it from
-    its default sweep (the proposal reproduces itself), with no clamp but the ones by
-    design."""
+    its default sweep of 256 runs (the proposal reproduces itself), with no clamp but
+    the ones by design. The integer closed loop runs compiled, extremes included."""
     from pumactl.spec import shipped
 
     result = ranges.run(FPGA, shipped.path("sweeps/hdl_ranges.yaml"), tmp_path / "r",
                         progress=lambda _t: None)
+    assert result["runs"] == 256
+    # every range was measured (a recording that silently stopped once made the proposal
+    # the configured ranges, a fixed point of nothing)
+    assert set(result["demand"]) == set(ranges.RANGE_KEYS), result["demand"]
     committed = load(FPGA).hdl.ranges
     assert result["proposed"] == {k: getattr(committed, k) for k in ranges.RANGE_KEYS}
     by_design = {"sat"} | {f"{n}.d" for n in ("q", "F1", "F2", "F3")}

@@ -9,7 +9,7 @@ set:
   disturbance: {type: band_limited_noise, sample_time: 0.1, relative_amplitude: 0.4,
                 reading: sigma, amplitude: 37.2, inject: torque}
 monte_carlo:
-  samples: 16
+  samples: 256
   seed: 7
   plant: true
   noise: true

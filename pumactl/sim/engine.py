@@ -29,6 +29,13 @@ class Engine:
     plant_compiled: bool   # else: the numpy loop's RK4 step runs in numba
 
 
+def own_loop(controller):
+    """The controller's own compiled loop (:class:`pumactl.sim.kernel.OwnLoop`), if it
+    brings one (``compiled_loop()``, optional on a controller), else None."""
+    method = getattr(controller, "compiled_loop", None)
+    return method() if method is not None else None
+
+
 def select(controller, settings) -> Engine:
     """The engine for ``controller`` under ``settings`` (a :class:`SimSpec`).
 
@@ -41,7 +48,7 @@ def select(controller, settings) -> Engine:
     law = controller.kernel_law()
     if settings.engine == "numpy":
         return Engine(kernel=False, plant_compiled=False)
-    if numba and settings.integrator == "rk4" and law is not None:
+    if numba and settings.integrator == "rk4" and (law is not None or own_loop(controller)):
         return Engine(kernel=True, plant_compiled=True)
     if settings.engine == "numba":
         if not numba:

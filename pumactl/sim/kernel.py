@@ -21,7 +21,9 @@ processes load it in a fraction of a second.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -40,7 +42,7 @@ if numba is not None:
 
 INJECT = {"none": 0, "torque": 1, "position": 2}
 
-__all__ = ["INJECT", "available", "is_compiled_on_disk", "simulate_compiled"]
+__all__ = ["INJECT", "OwnLoop", "available", "is_compiled_on_disk", "simulate_compiled"]
 
 
 def is_compiled_on_disk() -> bool:
@@ -198,6 +200,23 @@ if numba is not None:
                     break
 
 
+@dataclass(frozen=True)
+class OwnLoop:
+    """A controller's own compiled loop, for a law the kernel's dispatch does not hold
+    (the FPGA plugin's bit-true integer datapath, generated per design).
+
+    ``loop`` takes the kernel loop's arguments with the law's block (``mk`` ...
+    ``n_rules``) replaced by ``prepare(n)``'s tuple; it records ``signals`` (a subset
+    of ``F``, ``theta_norm``, ``lambda``) in the kernel's slots; ``finish()`` hands
+    what the loop accumulated back to the controller.
+    """
+
+    loop: Callable
+    prepare: Callable[[int], tuple]
+    signals: tuple[str, ...] = ()
+    finish: Callable[[], None] | None = None  # called once the batch has run
+
+
 def _per_member(x, n: int) -> np.ndarray:
     """A scalar, (3,) or (N, 3) value as a contiguous (N, 3) float array."""
     return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n, 3)))
@@ -231,11 +250,14 @@ def _kernel_parameters(law, controller, n: int) -> dict:
 
 def simulate_compiled(plant, controller, reference, disturbance, settings, q0, qd0,
                       torque_limit, threads: int = 0, *, keep_series: bool = True,
-                      metrics: MetricSetup | None = None):
+                      metrics: MetricSetup | None = None, own=None):
     """Run the loop in the kernel; the arguments and result are those of ``simulate``
     (``threads``: kernel threads over the batch, 0 for one per core; ``keep_series``:
-    write the time series; ``metrics``: accumulate the metrics while running)."""
-    law = controller.kernel_law()
+    write the time series; ``metrics``: accumulate the metrics while running).
+
+    ``own``: a controller's own compiled loop (:class:`OwnLoop`) instead of the kernel's
+    law dispatch; the sampling, plant, records, metrics and divergence are this
+    function's either way."""
     t = sample_times(settings.duration, controller.rate)
     T = len(t)
     q0 = np.ascontiguousarray(np.array(q0, dtype=float, ndmin=2))
@@ -245,10 +267,17 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
     def ref(x) -> np.ndarray:
         return np.ascontiguousarray(x if x.ndim == 3 else x[:, None, :])
 
-    kp = _kernel_parameters(law, controller, n)
+    if own is None:
+        law = controller.kernel_law()
+        kp = _kernel_parameters(law, controller, n)
+        mk, mj, mw = sparse(controller.model.coefficients)
+        loop = _loop
+        law_args = (mk, mj, mw, LAWS[law.law], *kp["gains"],
+                    controller.velocity == "difference", *kp["tuning"], *kp["fuzzy"])
+        signals = law.signals
+    else:
+        loop, law_args, signals = own.loop, own.prepare(n), own.signals
     pk, pj, pw = sparse(plant.coefficients)
-    mk, mj, mw = sparse(controller.model.coefficients)
-    signals = law.signals
     slots = np.array([signals.index(x) if x in signals else -1
                       for x in ("F", "theta_norm", "lambda")], dtype=np.int64)
     shape = (n, T, 3) if keep_series else (1, 1, 3)
@@ -272,8 +301,7 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
     args = (t, float(controller.rate), int(settings.substeps), pk, pj, pw,
             _per_member(plant.viscous, n), _per_member(plant.coulomb, n),
             float(plant.coulomb_velocity),
-            bool(plant.has_friction), mk, mj, mw, LAWS[law.law], *kp["gains"],
-            controller.velocity == "difference", *kp["tuning"], *kp["fuzzy"],
+            bool(plant.has_friction), *law_args,
             ref(reference.q), ref(reference.qd), ref(reference.qdd),
             np.ascontiguousarray(disturbance.levels), disturbance.index.astype(np.int64),
             INJECT[disturbance.inject], limit, torque_limit is not None,
@@ -294,7 +322,7 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
 
     def run_block(lo: int, hi: int) -> None:
         hf_win = np.empty((hi - lo, 3, max(window, 1)) if measure else (1, 3, 1))
-        _loop(*args, hf_win, lo, *tail, lo, hi)
+        loop(*args, hf_win, lo, *tail, lo, hi)
         for a in range(lo, hi, measure_.HF_SPECTRA) if measure else ():
             b = min(hi, a + measure_.HF_SPECTRA)
             hf[a:b] = measure_.hf_torque_rms(hf_win[a - lo:b - lo, :, :window], dt,
@@ -308,6 +336,8 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
         with ThreadPoolExecutor(max_workers=threads) as pool:
             for future in [pool.submit(run_block, lo, hi) for lo, hi in blocks]:
                 future.result()
+    if own is not None and own.finish is not None:
+        own.finish()
     status = np.where(np.isnan(diverged_time), "ok", "diverged")
     measured = (acc, hf) if measure else None
     if not keep_series:

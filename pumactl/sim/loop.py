@@ -87,7 +87,8 @@ def simulate(
 
         return kernel.simulate_compiled(plant, controller, reference, disturbance,
                                         settings, q0, qd0, torque_limit, threads,
-                                        keep_series=keep_series, metrics=metrics)
+                                        keep_series=keep_series, metrics=metrics,
+                                        own=engine.own_loop(controller))
     rate = controller.rate
     t = sample_times(settings.duration, rate)
     T = len(t)
