@@ -130,6 +130,9 @@ def load(source: str, name: str, decorator: str,
 
 
 _LOCK = threading.Lock()
+# the compile notice's words for the generated functions (measured here, 2026-12-17)
+WHAT = {"sample": "datapath", "fixed_loop": "closed loop"}
+SECONDS = {"sample": 10, "fixed_loop": 25}
 
 
 def _load(source: str, name: str, decorator: str,
@@ -152,6 +155,6 @@ def _load(source: str, name: str, decorator: str,
     else:
         cached = _numba_cache_ok(fn)
     if not cached and notice is not None:
-        notice("compiling the fixed-point datapath (first run of this design only, "
-               "about 10 s)...")
+        notice(f"compiling the fixed-point {WHAT.get(name, 'datapath')} (first run of this design "
+               f"only, about {SECONDS.get(name, 10)} s)...")
     return fn, cached

@@ -223,14 +223,17 @@ def law_arguments(controller, n: int) -> tuple:
     controller's ``saturation_counts()`` and registers read what the loop did), and the
     extremes' accumulators (``controller._extremes``, read back by
     :func:`store_extremes`)."""
+    from hdl_gen.compiled_model import CompiledDatapath
     from hdl_gen.model import INPUT_FORMATS, INPUTS
 
     spec = controller.spec
     dp = controller.datapath
-    compiled = dp.compiled()
+    lay = controller._loop_layout
+    # the register stacks, bound into the datapath's registers and counters; the
+    # per-sample function itself is not needed (nor compiled) for the loop
+    compiled = CompiledDatapath(dp, None, lay)
     compiled._bind()
     controller._bind_hits()  # the input hit counters (5, N, 3)
-    lay = compiled.layout
     gains = np.zeros((len(lay["gains"]), n, 3), np.int64)
     for k, name in enumerate(lay["gains"]):
         gains[k] = dp.gains[name]
@@ -268,7 +271,7 @@ def store_extremes(controller) -> None:
     if getattr(controller, "_extremes", None) is None:
         return
     ext, ext_in = controller._extremes
-    dp, lay = controller.datapath, controller.datapath.compiled().layout
+    dp, lay = controller.datapath, controller._loop_layout
     for k, label in enumerate(lay["labels"]):
         _fold(dp.extremes, label, lay["formats"][k], float(ext[k].max()))
     for k, name in enumerate(INPUTS):

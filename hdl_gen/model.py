@@ -315,7 +315,8 @@ class FixedPointController:
         def prepare(n: int) -> tuple:
             # compiled here, before the kernel's threads start: never in two at once
             if not compiled:
-                compiled.append(compiled_loop.compile_loop(self.spec)[0])
+                fn, self._loop_layout = compiled_loop.compile_loop(self.spec)
+                compiled.append(fn)
             self.reset(n)
             return compiled_loop.law_arguments(self, n)
 

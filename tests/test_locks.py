@@ -189,8 +189,11 @@ def test_a_same_second_default_name_moves_to_the_next_suffix(tmp_path):
         holder.wait(timeout=30)
 
 
-def test_a_dangling_link_as_out_is_named_as_such(tmp_path, cli):
+@pytest.mark.parametrize("command", ["sweep", "run"])
+def test_a_dangling_link_as_out_is_named_as_such(tmp_path, cli, command):
     link = tmp_path / "out"
     link.symlink_to(tmp_path / "nowhere")
-    res = cli("sweep", _sweep_spec(tmp_path, 4), "--out", link, "--no-progress")
+    args = (_sweep_spec(tmp_path, 4), "--no-progress") if command == "sweep" else \
+        (CONFIGS / "step.yaml", "--no-plots")
+    res = cli(command, *args, "--out", link)
     assert res.returncode == 2 and "dangling symbolic link" in res.stderr, res.stderr

@@ -84,6 +84,9 @@ def read_regular_text(path: Path) -> str:
 
 def prepare_root(root: Path) -> None:
     """Create the output root (before a long simulation, so a bad path fails at once)."""
+    if root.is_symlink() and not root.exists():
+        raise PumactlError(f"{root}: is a dangling symbolic link (to {os.readlink(root)}); "
+                           "choose another --out")
     try:
         root.mkdir(parents=True, exist_ok=True)
     except OSError as err:

@@ -65,7 +65,7 @@ def claim_new(parent: Path, base: str) -> Path:
 def _check_free(folder: Path, hint: str) -> None:
     if folder.is_symlink() and not folder.exists():
         raise PumactlError(f"{folder}: is a dangling symbolic link (to "
-                           f"{os.readlink(folder)}); {hint}")
+                           f"{os.readlink(folder)}); choose another --out")
     if folder.exists() and not folder.is_dir():
         raise PumactlError(f"{folder}: exists and is not a folder; {hint}")
     if not is_empty_or_missing(folder):
