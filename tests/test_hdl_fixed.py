@@ -201,12 +201,12 @@ def test_the_controllers_compiled_input_path_is_the_reference(overrides):
         assert np.array_equal(np.asarray(a[label]), np.asarray(count)), label
 
 
-@pytest.mark.slow  # compiles three designs' loops (cached after the first process)
+@pytest.mark.slow  # compiles two designs' loops (cached after the first process)
 @pytest.mark.parametrize("overrides", [
     [],                                                        # the default design
     ["controller.tuning.enabled=true", "controller.tuning.rate=100",
-     "controller.velocity=difference", "controller.estimators=[F1]"],
-    ["disturbance.inject=position", "disturbance.relative_amplitude=0.002",
+     "controller.velocity=difference", "controller.estimators=[F1]",
+     "disturbance.inject=position", "disturbance.relative_amplitude=0.002",
      "plant.uncertainty.mode=uniform", "plant.uncertainty.fraction=1.0"],
 ])
 def test_the_compiled_loop_closes_the_loop_as_the_numpy_model_does(overrides):
