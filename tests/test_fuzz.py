@@ -243,6 +243,7 @@ overrides = st.fixed_dictionaries({
     "code": st.integers(0, 3)})
 
 
+@pytest.mark.slow  # an export first, then a report rebuilt per example
 @FUZZ
 @given(yosys=overrides, nextpnr=overrides, ghdl=overrides)
 def test_hdl_report_takes_any_tool_override(tmp_path, export_folder, monkeypatch, yosys,

@@ -248,13 +248,16 @@ def test_sigterm_mid_sweep_stops_workers_and_resume_completes(tmp_path):
     assert _kill_and_resume(tmp_path, 0, signal.SIGTERM, wait_for_a_run=True) != "before"
 
 
-@pytest.mark.slow  # 4 sweeps killed at random points, each resumed
+@pytest.mark.slow  # 3 sweeps killed at random points, each resumed
 def test_sigkill_at_random_points_then_resume_is_byte_identical(tmp_path):
     import signal
 
-    stages = [_kill_and_resume(tmp_path, trial, signal.SIGKILL) for trial in range(4)]
-    # the kills must land mid-sweep for the test to mean anything
-    assert sum(s.startswith("partial") for s in stages) >= 2, stages  # half of them
+    # the first kill at any moment from the folder's creation on (it may come before a
+    # run is saved); the others at a random moment once a run is saved, so that they
+    # land mid-sweep whatever the machine's speed
+    stages = [_kill_and_resume(tmp_path, trial, signal.SIGKILL, wait_for_a_run=trial > 0)
+              for trial in range(3)]
+    assert sum(s.startswith("partial") for s in stages) >= 2, stages
 
 
 def test_batches_are_cut_to_the_memory_budget(cli, tmp_path):

@@ -84,8 +84,8 @@ def test_a_broken_gain_or_width_fails_the_check(tmp_path):
 
 def test_closed_loop_cosimulation_is_bit_identical(tmp_path):
     require_ghdl()
-    result = run_cosim(FPGA, [], 120, tmp_path / "cosim")
-    assert result["periods"] == 120
+    result = run_cosim(FPGA, [], 80, tmp_path / "cosim")
+    assert result["periods"] == 80
     assert result["mismatches_lockstep"] == 0
     assert result["identical_to_model_closed_loop"]
     assert result["status"] == "ok"

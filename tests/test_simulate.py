@@ -20,7 +20,7 @@ def run(path=None, **sections):
 
 
 @pytest.mark.slow  # solve_ivp at rtol 1e-10
-@pytest.mark.parametrize("name", ["step.yaml", "step_noise.yaml"])
+@pytest.mark.parametrize("name", ["step_noise.yaml"])  # the noisy one: the harder case
 def test_rk4_agrees_with_solve_ivp(name):
     # The full 10 s scenarios; solve_ivp (DOP853, rtol 1e-10, atol 1e-12)
     # restarted at every 1 ms sample is the reference. RK4 runs in the

@@ -99,6 +99,7 @@ def test_every_path_gives_the_same_bits():
                                           err_msg=name)
 
 
+@pytest.mark.slow  # a large batch, traced for its allocations
 def test_a_batch_without_series_allocates_no_per_sample_array():
     """1,000 runs x 10 s at 1 kHz: one (T, N, 3) float array is 229 MiB. The batch's
     whole peak of traced allocations (setup, noise, the torque windows of the HF
