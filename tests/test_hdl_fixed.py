@@ -226,7 +226,7 @@ def test_the_compiled_loop_closes_the_loop_as_the_numpy_model_does(overrides):
                            "disturbance={type: band_limited_noise, sample_time: 0.1, "
                            "relative_amplitude: 0.4}", *overrides])
     for batch in ([scenario, replace(scenario, seed=3)], [replace(scenario, seed=5)]):
-        results, counts, extremes = {}, {}, {}
+        results, counts, extremes, registers = {}, {}, {}, {}
         for engine in ("numba", "numpy"):
             setup = runner.build_batch(batch)
             setup.controller.datapath.engine = engine
@@ -237,8 +237,14 @@ def test_the_compiled_loop_closes_the_loop_as_the_numpy_model_does(overrides):
                                        setup.qd0, setup.torque_limit)
             counts[engine] = setup.controller.saturation_counts()
             extremes[engine] = setup.controller.datapath.extremes
+            regs = setup.controller.datapath.registers  # the datapath's state at the end
+            registers[engine] = {**{f"theta {k}": np.array(v) for k, v in regs.theta.items()},
+                                 **{k: np.array(v) for k, v in regs.state.items()}}
         a, b = results["numba"], results["numpy"]
         assert extremes["numba"] == extremes["numpy"] and len(extremes["numpy"]) > 20
+        assert registers["numba"].keys() == registers["numpy"].keys()
+        for name, value in registers["numpy"].items():
+            assert np.array_equal(registers["numba"][name], value), name
         for name in ("q", "qd", "tau", "s"):
             assert np.array_equal(getattr(a, name), getattr(b, name)), name
         assert a.extras.keys() == b.extras.keys()
