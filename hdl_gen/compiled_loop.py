@@ -4,9 +4,12 @@
 numba kernel. The fixed-point controller's law is generated per design (the
 datapath's op graph, :mod:`hdl_gen.compiled_model`), so its loop is generated too:
 one module, cached on disk (:mod:`hdl_gen.codecache`), that holds the per-member
-datapath and a loop with the kernel's own argument layout. The kernel then does
-everything else as it does for a float law (threads over the batch, records,
-metrics, divergence) through :class:`pumactl.sim.kernel.OwnLoop`.
+datapath and a loop with the kernel's own argument layout. The kernel runs it as it
+runs a float law (threads over the batch, the records and metrics it allocates)
+through :class:`pumactl.sim.kernel.OwnLoop`, and the loop takes its per-period steps
+from the kernel's own compiled pieces (``record_period``, ``measure_period``,
+``first_out_of_bounds``, ``mark_diverged``), the plant's ``rk4_period`` and the input
+quantisation of :mod:`hdl_gen.compiled_model` (``quantize_code``).
 
 Per control period and member, exactly what the Python loop does around
 :meth:`hdl_gen.model.FixedPointController.step`:
@@ -27,6 +30,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -38,9 +42,11 @@ from hdl_gen.graph import record
 # The loop around the datapath. Its arguments follow pumactl.sim.kernel._loop's, with
 # that loop's law block replaced by this controller's (velocity_difference ... s_lsb).
 LOOP = '''
+from hdl_gen.compiled_model import quantize_code
 from pumactl.control.compiled import tune_step
-from pumactl.plant.compiled import rk4_period
-from pumactl.sim.measure import accumulate
+from pumactl.plant.compiled import rk4_period, rk4_scratch
+from pumactl.sim.kernel import (first_out_of_bounds, mark_diverged, measure_period,
+                                record_period)
 
 
 def fixed_loop(t, rate, substeps, pk, pj, pw, visc, coul, cvel, friction,
@@ -53,16 +59,10 @@ def fixed_loop(t, rate, substeps, pk, pj, pw, visc, coul, cvel, friction,
                hf_win, hf_lo, diverged_time, diverged_joint, valid, first, last):
     T = t.shape[0]
     hstep = 1.0 / rate / substeps
-    nan3 = np.full(3, np.nan)
     for i in range(first, last):
         pwi = pw[0] if pw.shape[0] == 1 else pw[i]
         ri = np.int64(0) if rq.shape[1] == 1 else i
-        phi = np.empty(16)
-        out = np.empty(39)
-        hb = np.empty(3)
-        rhs = np.empty(3)
-        st = np.empty((4, 2, 3))
-        stage_acc = np.empty((4, 3))
+        phi, out, hb, rhs, st, stage_acc = rk4_scratch()
         q = q0[i].copy()
         v = qd0[i].copy()
         q_prev = np.zeros(3)
@@ -90,10 +90,8 @@ def fixed_loop(t, rate, substeps, pk, pj, pw, visc, coul, cvel, friction,
                 tune_step(k, tune_every, tune_consts, qm, vm, rq, rqd, ri, lam, lam_min,
                           lam_max, i, edot_prev, tune_state)
                 for j in range(3):  # written through the gain register, as quantize()
-                    c = np.floor(lam[i, j] * lam_q[0] + 0.5)
-                    if c != c:
-                        c = 0.0
-                    gains[lam_row, i, j] = np.int64(min(max(c, lam_q[1]), lam_q[2]))
+                    gains[lam_row, i, j] = quantize_code(lam[i, j], lam_q[0], lam_q[1],
+                                                         lam_q[2])[0]
             for j in range(3):
                 real[0, j] = qm[j]
                 real[1, j] = rq[k, ri, j]
@@ -104,13 +102,10 @@ def fixed_loop(t, rate, substeps, pk, pj, pw, visc, coul, cvel, friction,
                 for j in range(3):
                     if ext_on and abs(real[m, j]) > ext_in[m, i]:
                         ext_in[m, i] = abs(real[m, j])
-                    x = np.floor(real[m, j] * q_consts[0, m] + 0.5)
-                    if x != x:
-                        x = 0.0
-                    c = min(max(x, q_consts[1, m]), q_consts[2, m])
-                    if c != x:
+                    codes[m, i, j], hit = quantize_code(real[m, j], q_consts[0, m],
+                                                        q_consts[1, m], q_consts[2, m])
+                    if hit:
                         hits[m, i, j] += 1
-                    codes[m, i, j] = np.int64(c)
             sample_member(codes, gains, states, thetas, tau_c, s_c, sat, ext, ext_on, i)
             for j in range(3):
                 tau[j] = tau_c[i, j] * tau_lsb
@@ -119,11 +114,7 @@ def fixed_loop(t, rate, substeps, pk, pj, pw, visc, coul, cvel, friction,
                 for j in range(3):
                     tau[j] = min(limit[i, j], max(-limit[i, j], tau[j]))
             if record:
-                for j in range(3):
-                    rec_q[i, k, j] = q[j]
-                    rec_v[i, k, j] = v[j]
-                    rec_tau[i, k, j] = tau[j]
-                    rec_s[i, k, j] = s[j]
+                record_period(i, k, q, v, tau, s, rec_q, rec_v, rec_tau, rec_s)
                 if x_slots[1] >= 0:
                     for j in range(3):
                         sq = 0.0
@@ -133,63 +124,33 @@ def fixed_loop(t, rate, substeps, pk, pj, pw, visc, coul, cvel, friction,
                                 sq += th * th
                         rec_x[x_slots[1], i, k, j] = np.sqrt(sq)
             if measure:
-                for j in range(3):
-                    e_true[j] = q[j] - rq[k, ri, j]
-                accumulate(acc[i], k, T, t[k], e_true, q, tau, s, k_tail, k_after,
-                           m_start[i], m_den[i], has_step, band, deadband)
-                if k >= k_after:
-                    for j in range(3):
-                        hf_win[i - hf_lo, j, k - k_after] = tau[j]
+                measure_period(i, k, T, t, q, tau, s, rq, ri, e_true, acc, k_tail, k_after,
+                               m_start, m_den, has_step, band, deadband, hf_win, hf_lo)
             if k == T - 1:
                 break
             for j in range(3):
                 applied[j] = tau[j] + lev[j] if inject == 1 else tau[j]
             rk4_period(q, v, applied, substeps, hstep, pk, pj, pwi, visc[i], coul[i],
                        cvel, friction, phi, out, hb, rhs, st, stage_acc)
-            bad = -1
-            for j in range(3):
-                if bad < 0 and not (abs(q[j]) <= max_q):
-                    bad = j
-            for j in range(3):
-                if bad < 0 and not (abs(v[j]) <= max_qd):
-                    bad = j
+            bad = first_out_of_bounds(q, v, max_q, max_qd)
             if bad >= 0:
-                diverged_time[i] = t[k + 1]
-                diverged_joint[i] = bad + 1
-                valid[i] = k + 1
-                for kk2 in range(k + 1, T):  # nothing is recorded past a divergence
-                    if record:
-                        for j in range(3):
-                            rec_q[i, kk2, j] = np.nan
-                            rec_v[i, kk2, j] = np.nan
-                            rec_tau[i, kk2, j] = np.nan
-                            rec_s[i, kk2, j] = np.nan
-                        for x in range(rec_x.shape[0]):
-                            for j in range(3):
-                                rec_x[x, i, kk2, j] = np.nan
-                    if measure:
-                        accumulate(acc[i], kk2, T, t[kk2], nan3, nan3, nan3, nan3,
-                                   k_tail, k_after, m_start[i], m_den[i], has_step,
-                                   band, deadband)
-                        if kk2 >= k_after:
-                            for j in range(3):
-                                hf_win[i - hf_lo, j, kk2 - k_after] = np.nan
+                mark_diverged(i, k, bad, T, t, diverged_time, diverged_joint, valid, record,
+                              rec_q, rec_v, rec_tau, rec_s, rec_x, measure, acc, k_tail,
+                              k_after, m_start, m_den, has_step, band, deadband, hf_win, hf_lo)
                 break
 '''
 
-# The compiled pumactl code the generated loop calls: numba's cache of the generated
-# module does not see a change there, so the entry's name carries its hash.
-_DEPENDS = ("plant/compiled.py", "control/compiled.py", "sim/measure.py")
+# The compiled code the generated loop calls: numba's cache of the generated module
+# does not see a change there, so the entry's name carries its hash.
+_DEPENDS = ("pumactl.plant.compiled", "pumactl.control.compiled", "pumactl.sim.measure",
+            "pumactl.sim.kernel", "hdl_gen.compiled_model")
 
 
 @functools.cache
 def _depends_hash() -> str:
-    import pumactl
-
-    root = Path(pumactl.__file__).parent
     digest = hashlib.sha256()
     for name in _DEPENDS:
-        digest.update((root / name).read_bytes())
+        digest.update(Path(importlib.util.find_spec(name).origin).read_bytes())
     return digest.hexdigest()[:16]
 
 

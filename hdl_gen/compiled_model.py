@@ -239,15 +239,21 @@ class CompiledDatapath:
 
 if numba is not None:
 
+    @numba.njit(cache=True, nogil=True, inline="always")  # per input and period
+    def quantize_code(x, scale, lo, hi):
+        """``Fx.quantize`` of one value: (the int64 code, whether it saturated); round half
+        up, NaN to 0, clamp to [lo, hi] (integers as floats)."""
+        v = np.floor(x * scale + 0.5)
+        if v != v:
+            v = 0.0
+        c = min(max(v, lo), hi)
+        return np.int64(c), c != v
+
     @numba.njit(cache=True, nogil=True)
     def _quantize(x, scale, lo, hi, codes, hits):
         for k in range(x.shape[0]):
             for i in range(x.shape[1]):
                 for j in range(3):
-                    v = np.floor(x[k, i, j] * scale[k] + 0.5)
-                    if v != v:
-                        v = 0.0
-                    c = min(max(v, lo[k]), hi[k])
-                    if c != v:
+                    codes[k, i, j], hit = quantize_code(x[k, i, j], scale[k], lo[k], hi[k])
+                    if hit:
                         hits[k, i, j] += 1
-                    codes[k, i, j] = np.int64(c)

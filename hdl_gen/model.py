@@ -296,6 +296,9 @@ class FixedPointController:
         loop instead (:meth:`compiled_loop`)."""
         return None
 
+    _own_loop = None   # the OwnLoop, built once
+    _loop_fn = None    # its compiled function, loaded on first use
+
     def compiled_loop(self):
         """The whole closed loop compiled with this design's generated datapath
         (:mod:`hdl_gen.compiled_loop`, a :class:`pumactl.sim.kernel.OwnLoop`), or None
@@ -304,27 +307,28 @@ class FixedPointController:
         Compiles on first use, not here."""
         from hdl_gen import compiled_model
 
-        dp = self.datapath
-        if compiled_model.numba is None or dp.engine != "numba":
+        if compiled_model.numba is None or self.datapath.engine != "numba":
             return None
+        if self._own_loop is None:
+            from hdl_gen import compiled_loop
+            from pumactl.sim.kernel import OwnLoop
+
+            self._own_loop = OwnLoop(
+                self._run_loop, self._prepare_loop,
+                ("theta_norm",) if self.spec.estimators else (),
+                lambda: compiled_loop.store_extremes(self))
+        return self._own_loop
+
+    def _prepare_loop(self, n: int) -> tuple:
         from hdl_gen import compiled_loop
-        from pumactl.sim.kernel import OwnLoop
 
-        compiled: list = []
+        if self._loop_fn is None:  # here, before the kernel's threads start: never twice
+            self._loop_fn, self._loop_layout = compiled_loop.compile_loop(self.spec)
+        self.reset(n)
+        return compiled_loop.law_arguments(self, n)
 
-        def prepare(n: int) -> tuple:
-            # compiled here, before the kernel's threads start: never in two at once
-            if not compiled:
-                fn, self._loop_layout = compiled_loop.compile_loop(self.spec)
-                compiled.append(fn)
-            self.reset(n)
-            return compiled_loop.law_arguments(self, n)
-
-        def loop(*args):
-            compiled[0](*args)
-
-        return OwnLoop(loop, prepare, ("theta_norm",) if self.spec.estimators else (),
-                       lambda: compiled_loop.store_extremes(self))
+    def _run_loop(self, *args) -> None:
+        self._loop_fn(*args)
 
     def saturation_counts(self) -> dict[str, np.ndarray]:
         """Clamping events so far, per signal label: (N, 3) counts (joints separate)."""

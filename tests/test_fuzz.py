@@ -98,6 +98,18 @@ def check(args: list[str], root: Path) -> None:
         assert snapshot(root) == before, args
 
 
+def validate_then(tmp_path: Path, doc: dict, command: str, *flags: str) -> None:
+    """Write the spec ``doc``, then :func:`check` ``validate`` on it and ``command`` into
+    a new folder of this example's output root."""
+    path = tmp_path / f"{command}.yaml"
+    path.write_text(spec.yamlio.yaml.safe_dump(doc), encoding="utf-8")
+    root = tmp_path / f"{command}-out"
+    root.mkdir(exist_ok=True)
+    out = root / f"{len(list(root.iterdir()))}"
+    check(["validate", str(path)], root)
+    check([command, str(path), "--out", str(out), *flags], root)
+
+
 FUZZ = settings(max_examples=EXAMPLES, deadline=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture,
                                        HealthCheck.too_slow])
@@ -139,14 +151,8 @@ def test_sweep_takes_any_spec(tmp_path, doc):
     doc.setdefault("set", {})
     if isinstance(doc["set"], dict):
         doc["set"] = {**doc["set"], "sim.duration": 0.02}
-    path = tmp_path / "sweep.yaml"
-    path.write_text(spec.yamlio.yaml.safe_dump(doc), encoding="utf-8")
-    root = tmp_path / "sweeps"
-    root.mkdir(exist_ok=True)
-    out = root / f"s{len(list(root.iterdir()))}"
-    check(["validate", str(path)], root)
-    check(["sweep", str(path), "--out", str(out), "--executor", "serial", "--no-plots",
-           "--no-progress"], root)
+    validate_then(tmp_path, doc, "sweep", "--executor", "serial", "--no-plots",
+                  "--no-progress")
 
 
 @pytest.mark.parametrize("kind", ["scenario", "sweep", "bogus"])
@@ -193,13 +199,7 @@ tune_docs = st.fixed_dictionaries(
 @given(doc=tune_docs)
 def test_tune_takes_any_spec(tmp_path, doc):
     doc["set"] = {"sim.duration": 0.05}  # short runs, whatever else the spec says
-    path = tmp_path / "tune.yaml"
-    path.write_text(spec.yamlio.yaml.safe_dump(doc), encoding="utf-8")
-    root = tmp_path / "tunes"
-    root.mkdir(exist_ok=True)
-    out = root / f"t{len(list(root.iterdir()))}"
-    check(["validate", str(path)], root)
-    check(["tune", str(path), "--out", str(out), "--no-plots"], root)
+    validate_then(tmp_path, doc, "tune", "--no-plots")
 
 
 # --- tool overrides ------------------------------------------------------------------------

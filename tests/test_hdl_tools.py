@@ -127,19 +127,15 @@ def _hanging_tool(tmp_path, name: str = "yosys"):
 def _gone(pid: int, within: float = 5.0) -> bool:
     """Whether process ``pid`` has ended (or is a zombie) within ``within`` s."""
     import time
-    from pathlib import Path
+
+    from .test_hardening import _alive
 
     deadline = time.monotonic() + within
-    while True:
-        try:
-            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-        except OSError:
-            return True
-        if state == "Z":
-            return True
+    while _alive(pid):
         if time.monotonic() > deadline:
             return False
         time.sleep(0.05)
+    return True
 
 
 def test_a_tool_that_does_not_answer_its_version_is_not_found_in_seconds(tmp_path,

@@ -145,9 +145,4 @@ def _drop(path: Path) -> None:
     os.close(held.fd)
 
 
-def holds(folder: Path) -> bool:
-    """Whether this process holds a claim on ``folder``."""
-    return lock_path(folder) in _held
-
-
 atexit.register(release_all)

@@ -165,16 +165,18 @@ if numba is not None:
                 v[j] = v[j] + h6 * (a[0, j] + 2.0 * (a[1, j] + a[2, j]) + a[3, j])
 
     @njit(cache=True, nogil=True, error_model="numpy")
+    def rk4_scratch():
+        """The scratch arrays :func:`rk4_period` takes after ``friction``: ``phi``,
+        ``out``, ``hb``, ``rhs``, ``st``, ``a`` (allocated once per member, reused)."""
+        return (np.empty(16), np.empty(39), np.empty(3), np.empty(3), np.empty((4, 2, 3)),
+                np.empty((4, 3)))
+
+    @njit(cache=True, nogil=True, error_model="numpy")
     def rk4_batch(q, v, tau, substeps, hstep, pk, pj, pw, visc, coul, cvel, friction,
                   q_out, v_out):
         """One control period of the plant for every member: the compiled counterpart
         of ``pumactl.sim.loop.rk4_advance``, for the laws that stay in the Python loop."""
-        phi = np.empty(16)
-        out = np.empty(39)
-        hb = np.empty(3)
-        rhs = np.empty(3)
-        st = np.empty((4, 2, 3))
-        a = np.empty((4, 3))
+        phi, out, hb, rhs, st, a = rk4_scratch()
         for i in range(q.shape[0]):
             qi = q[i].copy()
             vi = v[i].copy()

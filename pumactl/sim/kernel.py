@@ -62,6 +62,71 @@ def is_compiled_on_disk() -> bool:
 
 
 if numba is not None:
+    # The steps every compiled loop takes around its law, shared with the loops that
+    # controllers bring (pumactl.sim.kernel.OwnLoop, e.g. hdl_gen.compiled_loop).
+
+    # inline: they run every period, and a call across compiled functions is not free
+    @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+    def record_period(i, k, q, v, tau, s, rec_q, rec_v, rec_tau, rec_s):
+        """Write member ``i``'s sample ``k`` into the records, member-major (N, T, 3)
+        for locality."""
+        for j in range(3):
+            rec_q[i, k, j] = q[j]
+            rec_v[i, k, j] = v[j]
+            rec_tau[i, k, j] = tau[j]
+            rec_s[i, k, j] = s[j]
+
+    @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+    def measure_period(i, k, T, t, q, tau, s, rq, ri, e_true, acc, k_tail, k_after, m_start,
+                       m_den, has_step, band, deadband, hf_win, hf_lo):
+        """Fold member ``i``'s sample ``k`` into its metric accumulators, and keep the
+        post-transient torque for the HF metric (rows ``i - hf_lo`` of ``hf_win``)."""
+        for j in range(3):
+            e_true[j] = q[j] - rq[k, ri, j]
+        accumulate(acc[i], k, T, t[k], e_true, q, tau, s, k_tail, k_after, m_start[i],
+                   m_den[i], has_step, band, deadband)
+        if k >= k_after:
+            for j in range(3):
+                hf_win[i - hf_lo, j, k - k_after] = tau[j]
+
+    @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+    def first_out_of_bounds(q, v, max_q, max_qd):
+        """The first offending of q1..q3, qd1..qd3 (0..2), or -1 if within the bounds (a
+        NaN is out of them)."""
+        for j in range(3):
+            if not (abs(q[j]) <= max_q):
+                return j
+        for j in range(3):
+            if not (abs(v[j]) <= max_qd):
+                return j
+        return -1
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def mark_diverged(i, k, bad, T, t, diverged_time, diverged_joint, valid, record, rec_q,
+                      rec_v, rec_tau, rec_s, rec_x, measure, acc, k_tail, k_after, m_start,
+                      m_den, has_step, band, deadband, hf_win, hf_lo):
+        """Member ``i`` left its bounds (joint ``bad``) in the period that ends at
+        ``t[k + 1]``: mark it diverged there, and make every later sample NaN in the
+        records and the metrics (as the reference loop records them)."""
+        diverged_time[i] = t[k + 1]
+        diverged_joint[i] = bad + 1
+        valid[i] = k + 1
+        nan3 = np.full(3, np.nan)
+        for kk in range(k + 1, T):  # nothing is recorded past a divergence
+            if record:
+                record_period(i, kk, nan3, nan3, nan3, nan3, rec_q, rec_v, rec_tau, rec_s)
+                for x in range(rec_x.shape[0]):
+                    for j in range(3):
+                        rec_x[x, i, kk, j] = np.nan
+            if measure:  # the metrics see NaN samples, as the reference does
+                accumulate(acc[i], kk, T, t[kk], nan3, nan3, nan3, nan3, k_tail, k_after,
+                           m_start[i], m_den[i], has_step, band, deadband)
+                if kk >= k_after:
+                    for j in range(3):
+                        hf_win[i - hf_lo, j, kk - k_after] = np.nan
+
+
+if numba is not None:
 
     @njit(cache=True, nogil=True, error_model="numpy")
     def _loop(t, rate, substeps, pk, pj, pw, visc, coul, cvel, friction, mk, mj, mw,
@@ -82,7 +147,6 @@ if numba is not None:
         T = t.shape[0]
         hstep = 1.0 / rate / substeps
         n_est = fz_int[0]
-        nan3 = np.full(3, np.nan)
         for i in range(first, last):
             pwi = pw[0] if pw.shape[0] == 1 else pw[i]
             mwi = mw[0] if mw.shape[0] == 1 else mw[i]
@@ -136,11 +200,7 @@ if numba is not None:
                     for j in range(3):
                         tau[j] = min(limit[i, j], max(-limit[i, j], tau[j]))
                 if record:
-                    for j in range(3):  # records are member-major, (N, T, 3), for locality
-                        rec_q[i, k, j] = q[j]
-                        rec_v[i, k, j] = v[j]
-                        rec_tau[i, k, j] = tau[j]
-                        rec_s[i, k, j] = s[j]
+                    record_period(i, k, q, v, tau, s, rec_q, rec_v, rec_tau, rec_s)
                     if x_slots[0] >= 0:
                         for j in range(3):
                             rec_x[x_slots[0], i, k, j] = F[j]
@@ -155,48 +215,20 @@ if numba is not None:
                         for j in range(3):
                             rec_x[x_slots[2], i, k, j] = lam[i, j]
                 if measure:
-                    for j in range(3):
-                        e_true[j] = q[j] - rq[k, ri, j]
-                    accumulate(acc[i], k, T, t[k], e_true, q, tau, s, k_tail, k_after,
-                               m_start[i], m_den[i], has_step, band, deadband)
-                    if k >= k_after:
-                        for j in range(3):
-                            hf_win[i - hf_lo, j, k - k_after] = tau[j]
+                    measure_period(i, k, T, t, q, tau, s, rq, ri, e_true, acc, k_tail, k_after,
+                                   m_start, m_den, has_step, band, deadband, hf_win, hf_lo)
                 if k == T - 1:
                     break
                 for j in range(3):
                     applied[j] = tau[j] + lev[j] if inject == 1 else tau[j]
                 rk4_period(q, v, applied, substeps, hstep, pk, pj, pwi, visc[i], coul[i],
                             cvel, friction, phi, out, hb, buf3[11], st, stage_acc)
-                # --- divergence: the first offending of q1..q3, qd1..qd3 ------------
-                bad = -1
-                for j in range(3):
-                    if bad < 0 and not (abs(q[j]) <= max_q):
-                        bad = j
-                for j in range(3):
-                    if bad < 0 and not (abs(v[j]) <= max_qd):
-                        bad = j
+                bad = first_out_of_bounds(q, v, max_q, max_qd)
                 if bad >= 0:
-                    diverged_time[i] = t[k + 1]
-                    diverged_joint[i] = bad + 1
-                    valid[i] = k + 1
-                    for kk2 in range(k + 1, T):  # nothing is recorded past a divergence
-                        if record:
-                            for j in range(3):
-                                rec_q[i, kk2, j] = np.nan
-                                rec_v[i, kk2, j] = np.nan
-                                rec_tau[i, kk2, j] = np.nan
-                                rec_s[i, kk2, j] = np.nan
-                            for x in range(rec_x.shape[0]):
-                                for j in range(3):
-                                    rec_x[x, i, kk2, j] = np.nan
-                        if measure:  # the metrics see NaN samples, as the reference does
-                            accumulate(acc[i], kk2, T, t[kk2], nan3, nan3, nan3, nan3,
-                                       k_tail, k_after, m_start[i], m_den[i], has_step,
-                                       band, deadband)
-                            if kk2 >= k_after:
-                                for j in range(3):
-                                    hf_win[i - hf_lo, j, kk2 - k_after] = np.nan
+                    mark_diverged(i, k, bad, T, t, diverged_time, diverged_joint, valid,
+                                  record, rec_q, rec_v, rec_tau, rec_s, rec_x, measure, acc,
+                                  k_tail, k_after, m_start, m_den, has_step, band, deadband,
+                                  hf_win, hf_lo)
                     break
 
 
