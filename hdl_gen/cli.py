@@ -69,12 +69,19 @@ def export_vhdl(
     tool_timeout: TimeoutOpt = None,
 ) -> None:
     """Export the controller as VHDL and Verilog with a self-checking testbench."""
+    # the limit is scoped to this command, and a bad PUMACTL_TOOL_TIMEOUT is refused on
+    # entry, before anything is written
+    with tools.time_limit_of(tool_timeout):
+        _export_vhdl(config, out, set_, vectors, no_check, no_synth)
+
+
+def _export_vhdl(config: Path | None, out: Path | None, set_: list[str] | None,
+                 vectors: int, no_check: bool, no_synth: bool) -> None:
+    """The body of :func:`export_vhdl`, within its tool time limit."""
     from hdl_gen.export import export
     from pumactl import spec
     from pumactl.io import jobs
 
-    tools.set_time_limit(tool_timeout)
-    tools.time_limit()  # a bad PUMACTL_TOOL_TIMEOUT is refused before anything is written
     path = _config(config)
     scenario = spec.load(path, set_ or [])
     if not no_synth:  # a missing Yosys or nextpnr is refused before anything is written
@@ -135,16 +142,15 @@ def hdl_report(
     tool_timeout: TimeoutOpt = None,
 ) -> None:
     """(Re)build report.json and report.md of an existing export folder."""
-    tools.set_time_limit(tool_timeout)
-    tools.time_limit()
-    if not (folder / "manifest.json").is_file():
-        raise PumactlError(f"{folder}: not an export folder (no manifest.json)")
-    if not no_synth:
-        tools.require(SYNTHESIS_TOOLS, "--no-synth")
     from pumactl.io import lock
 
-    lock.acquire(folder)  # two reports rebuilt at once would mix their tools' output
-    _report(folder, not no_synth)
+    with tools.time_limit_of(tool_timeout):
+        if not (folder / "manifest.json").is_file():
+            raise PumactlError(f"{folder}: not an export folder (no manifest.json)")
+        if not no_synth:
+            tools.require(SYNTHESIS_TOOLS, "--no-synth")
+        lock.acquire(folder)  # two reports rebuilt at once would mix their tools' output
+        _report(folder, not no_synth)
 
 
 def hdl_explore(

@@ -23,6 +23,7 @@ group is stopped, the tool's own children too, so nothing is left running.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import re
@@ -32,6 +33,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,9 +49,25 @@ class ToolTimeout(PumactlError):
     """A tool overran its time limit (its processes were stopped)."""
 
 
-def set_time_limit(seconds: float | None) -> None:
-    """The limit of every later tool run (``--tool-timeout``); None: the default."""
+@contextlib.contextmanager
+def time_limit_of(seconds: float | None) -> Iterator[None]:
+    """Within the block, every tool run is limited to ``seconds`` (``--tool-timeout``;
+    None: the default). The limit before is restored on leaving, so one command's
+    limit never carries into the next one run in the same process.
+
+    Raises
+    ------
+    PumactlError
+        On entry, when ``PUMACTL_TOOL_TIMEOUT`` is consulted and is not a positive
+        number of seconds (before anything is written).
+    """
+    before = _limit[0]
     _limit[0] = seconds
+    try:
+        time_limit()
+        yield
+    finally:
+        _limit[0] = before
 
 
 def time_limit() -> float:

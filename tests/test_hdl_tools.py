@@ -193,6 +193,16 @@ def test_an_interrupt_stops_the_tools_process_group(tmp_path, monkeypatch):
     assert _gone(int(child_pid.read_text()))
 
 
+def test_a_commands_tool_timeout_does_not_carry_into_the_next_command(cli, tmp_path,
+                                                                     monkeypatch):
+    """--tool-timeout holds for its own command only: a later command in the same process
+    (a library user's, or the next test's) is back to the default limit."""
+    monkeypatch.delenv("PUMACTL_TOOL_TIMEOUT", raising=False)
+    res = cli("hdl-report", tmp_path / "not-an-export", "--tool-timeout", "1")
+    assert res.returncode == 2 and "not an export folder" in res.stderr, res.stderr
+    assert tools.time_limit() == tools.DEFAULT_TIMEOUT
+
+
 def test_a_bad_tool_timeout_in_the_environment_is_one_line(cli, tmp_path, monkeypatch):
     monkeypatch.setenv("PUMACTL_TOOL_TIMEOUT", "soon")
     res = cli("export-vhdl", "--out", tmp_path / "x", "--no-check")
