@@ -1,5 +1,5 @@
 """The FPGA commands of the ``pumactl`` CLI: ``export-vhdl``, ``hdl-report``,
-``hdl-explore`` and ``hdl-ranges``.
+``hdl-explore``, ``hdl-ranges`` and ``hil``.
 
 The core's CLI adds them through the plugin registry (:data:`hdl_gen.plugin.PLUGIN`'s
 ``commands``); it never imports this package. The commands follow the core's
@@ -226,9 +226,82 @@ def hdl_ranges(
     typer.echo(f"hdl-ranges folder: {folder}")
 
 
+def hil(
+    config: Annotated[Path | None, typer.Argument(
+        help="FPGA scenario whose design the board runs (default: configs/fpga.yaml).",
+        show_default=False, metavar="[CONFIG]")] = None,
+    port: Annotated[str, typer.Option(
+        "--port", help="The board's serial port, e.g. /dev/ttyUSB0.", show_default=False)] = "",
+    baud: Annotated[int, typer.Option("--baud", min=1200, help="UART baud rate (the "
+                                      "board entry's).")] = 1_000_000,
+    timeout: Annotated[float, typer.Option("--timeout", min=0.001, max=60.0, help="Seconds "
+                                           "to wait for one reply before retrying.")] = 0.5,
+    retries: Annotated[int, typer.Option("--retries", min=0, max=100, help="Retries of one "
+                                         "request before the board counts as lost.")] = 5,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Output root (default: the scenario's output.dir, 'results').")] = None,
+    set_: SetOpt = None,
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the figures.")] = False,
+) -> None:
+    """Close the loop with the controller on a flashed board and the plant on this host,
+    one frame per control period; write a run folder as `pumactl run` does."""
+    import json
+    import sys
+    import time
+
+    from hdl_gen import hil as hil_mod
+    from pumactl import spec
+    from pumactl.io import files
+    from pumactl.io import runs as io
+
+    started = time.perf_counter()
+    if not port:
+        raise PumactlError("--port: name the board's serial port, e.g. --port /dev/ttyUSB0")
+    path = _config(config)
+    scenario = spec.load(path, [*(set_ or []), "controller.arithmetic=fixed"])
+    root = out if out is not None else Path(scenario.output.dir)
+    files.prepare_root(root)
+    try:
+        import serial
+    except ImportError:
+        raise PumactlError("pyserial is not installed; pip install pyserial") from None
+    try:
+        device = serial.Serial(port, baudrate=baud, timeout=min(timeout, 0.05))
+    except (serial.SerialException, OSError, ValueError) as err:
+        raise PumactlError(f"--port {port}: cannot open it: {err}") from None
+    link = hil_mod.Link(device, timeout=timeout, retries=retries)
+    try:
+        try:
+            outcome, _board = hil_mod.run(scenario, link)
+        except hil_mod.BoardLost as err:
+            raise PumactlError(f"--port {port}: {reason(err)}; nothing was written") from None
+        except (serial.SerialException, OSError) as err:
+            raise PumactlError(f"--port {port}: the port failed mid-run ({err}); "
+                               "nothing was written") from None
+        except KeyboardInterrupt:
+            _say("interrupted: nothing was written (a run folder appears only when complete)")
+            raise typer.Exit(EXIT_INTERRUPTED) from None
+    finally:
+        device.close()
+    folder = io.write_run(outcome, root, command=["pumactl", *sys.argv[1:]],
+                          wall_time=lambda: time.perf_counter() - started,
+                          plots=scenario.output.plots and not no_plots,
+                          keep_series=scenario.output.series)
+    summary = {"port": port, "baud": baud, **link.stats.summary()}
+    files.write_text(folder / "hil.json", json.dumps(summary, indent=2) + "\n")
+    rt = summary["round_trip_ms"]
+    typer.echo(f"frames {summary['frames']}, retries {summary['retries']} (timeouts "
+               f"{summary['timeouts']}, bad replies {summary['reply_crc_errors']}, requests "
+               f"the board saw corrupted {summary['request_crc_errors']}); round trip "
+               f"median {rt['median']:.2f} ms, max {rt['max']:.2f} ms")
+    typer.echo(f"status: {outcome.metrics.for_run(0)['status']}")
+    typer.echo(f"run folder: {folder}")
+
+
 def register(app: typer.Typer) -> None:
     """Add the FPGA commands to the ``pumactl`` Typer ``app`` (the plugin's ``commands``)."""
     app.command("export-vhdl")(export_vhdl)
     app.command("hdl-report")(hdl_report)
     app.command("hdl-explore")(hdl_explore)
     app.command("hdl-ranges")(hdl_ranges)
+    app.command("hil")(hil)

@@ -9,14 +9,13 @@ import numpy as np
 import pytest
 
 from hdl_gen import ghdl
-from hdl_gen.cosim import run_cosim
 from hdl_gen.export import ENTITY, Design, convert, export
 from hdl_gen.vectors import expected, make_inputs, read_vector_file, write_vector_file
 from pumactl.spec import load
 from tests.conftest import CONFIGS, require_ghdl
 
 FPGA = CONFIGS / "fpga.yaml"
-# GHDL on 10,000 vectors and the cocotb closed loop
+# GHDL on the vectors (the cocotb closed loop through the board top: test_board.py)
 pytestmark = [pytest.mark.ghdl, pytest.mark.slow]
 
 
@@ -80,15 +79,6 @@ def test_a_broken_gain_or_width_fails_the_check(tmp_path):
     broken = dataclasses.replace(design, spec=dataclasses.replace(design.spec, formats=narrower))
     bad = _check(tmp_path / "width", broken, inputs, tau)
     assert bad.ran and bad.mismatches > 0
-
-
-def test_closed_loop_cosimulation_is_bit_identical(tmp_path):
-    require_ghdl()
-    result = run_cosim(FPGA, [], 80, tmp_path / "cosim")
-    assert result["periods"] == 80
-    assert result["mismatches_lockstep"] == 0
-    assert result["identical_to_model_closed_loop"]
-    assert result["status"] == "ok"
 
 
 def test_export_without_ghdl_still_writes_the_folder(tmp_path, monkeypatch):

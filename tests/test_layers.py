@@ -183,7 +183,8 @@ def test_every_imported_package_is_declared():
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     declared = {d.split(">")[0].split("[")[0].split("=")[0].strip().lower().replace("-", "_")
                 for d in meta["dependencies"]}
-    aliases = {"yaml": "pyyaml", "pydantic_core": "pydantic"}  # pydantic_core comes with it
+    # import name -> distribution (pydantic_core comes with pydantic)
+    aliases = {"yaml": "pyyaml", "pydantic_core": "pydantic", "serial": "pyserial"}
     std = set(sys.stdlib_module_names)
     # extras: dask (the dask executor), dev (cocotb for the cosimulation, test tools)
     optional = {"distributed", "dask", "cocotb", "cocotb_tools", "jsonschema", "hypothesis",

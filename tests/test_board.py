@@ -1,0 +1,168 @@
+"""The board top (UART, frame decoder, register map) and the host side of `pumactl hil`."""
+
+from __future__ import annotations
+
+import os
+import tty
+
+import numpy as np
+import pytest
+from myhdl import Signal, StopSimulation, block, delay, instance, intbv
+
+from hdl_gen import board, regmap
+from hdl_gen.fixed import from_scenario
+from hdl_gen.model import INPUTS, IntegerDatapath
+from pumactl.spec import load
+from tests.conftest import CONFIGS, ROOT, require_ghdl
+
+FPGA = CONFIGS / "fpga.yaml"
+SMC = ["controller.estimators=[]"]   # the SMC-only core elaborates in a second
+
+
+def test_the_committed_register_page_is_generated_from_the_map():
+    scenario = load(FPGA)
+    page = regmap.markdown(from_scenario(scenario), scenario.hdl.gains)
+    assert (ROOT / "docs" / "fpga-registers.md").read_text() == page, \
+        "regenerate it: python -m hdl_gen.regmap > docs/fpga-registers.md"
+
+
+def test_crc8_is_the_standard_crc8_and_frames_carry_it():
+    assert regmap.crc8(b"123456789") == 0xF4   # the CRC-8 (poly 0x07) check value
+    f = regmap.frame(regmap.SYNC_REQUEST, regmap.SAMPLE, 7, 0, [-1, 5])
+    assert f[0] == regmap.SYNC_REQUEST and f[4] == 2 and regmap.crc8(f[1:-1]) == f[-1]
+    assert regmap.word_value(f[5:8]) == -1 and regmap.word_value(f[8:11]) == 5
+
+
+def _uart_exchange(spec, options, requests, divisor=4):
+    """Run the board top in MyHDL; send each request (bytes), collect the reply bytes."""
+    clk, button = Signal(bool(0)), Signal(bool(1))
+    rx, tx, led = Signal(bool(1)), Signal(bool(1)), Signal(intbv(0)[board.LEDS:])
+    replies: list[int] = []
+
+    @block
+    def bench():
+        dut = board.board_top(clk, button, rx, tx, led, spec=spec, divisor=divisor,
+                              heartbeat_bits=8, core_options=options)
+
+        @instance
+        def clock():
+            while True:
+                yield delay(5)
+                clk.next = not clk
+
+        @instance
+        def host():
+            for _ in range(100):
+                yield clk.posedge
+            for request in requests:
+                for byte in request:
+                    for level in [0, *((byte >> k) & 1 for k in range(8)), 1]:
+                        rx.next = level
+                        for _ in range(divisor):
+                            yield clk.posedge
+                for _ in range(60 * 10 * divisor):   # the reply, and the sample before it
+                    yield clk.posedge
+            raise StopSimulation
+
+        @instance
+        def device():
+            while True:
+                yield tx.negedge
+                for _ in range(divisor // 2):
+                    yield clk.posedge
+                byte = 0
+                for k in range(8):
+                    for _ in range(divisor):
+                        yield clk.posedge
+                    byte |= int(tx) << k
+                for _ in range(divisor):
+                    yield clk.posedge
+                replies.append(byte)
+
+        return dut, clock, host, device
+
+    bench().run_sim()
+    return bytes(replies)
+
+
+def _split(replies: bytes) -> list[tuple[int, int, list[int]]]:
+    """(cmd, seq, words) of each reply frame, its CRC checked."""
+    frames, k = [], 0
+    while k < len(replies):
+        assert replies[k] == regmap.SYNC_REPLY
+        cmd, seq, _addr, count = replies[k + 1:k + 5]
+        end = k + 5 + 3 * count
+        assert regmap.crc8(replies[k + 1:end]) == replies[end]
+        frames.append((cmd, seq, [regmap.word_value(replies[i:i + 3])
+                                  for i in range(k + 5, end, 3)]))
+        k = end + 1
+    return frames
+
+
+def test_the_board_top_samples_as_the_model_and_a_corrupted_or_repeated_frame_runs_nothing():
+    scenario = load(FPGA, SMC)
+    spec = from_scenario(scenario)
+    options = {"architecture": "serial", "pipeline": "multipliers", "gains": "runtime",
+               "multipliers": 8}
+    rng = np.random.default_rng(3)
+    codes = {name: rng.integers(-2000, 2000, (1, 3)) for name in INPUTS}
+    words = [int(codes[name][0, j]) for name in INPUTS for j in range(3)]
+    good = regmap.frame(regmap.SYNC_REQUEST, regmap.SAMPLE, 1, regmap.INPUT_BASE, words)
+    corrupted = bytearray(good)
+    corrupted[20] ^= 0x10
+    ident = regmap.frame(regmap.SYNC_REQUEST, regmap.READ, 0, regmap.OUTPUT_BASE, count=5)
+    frames = _split(_uart_exchange(spec, options, [ident, bytes(corrupted), good, good]))
+    assert [f[0] for f in frames] == [regmap.READ, regmap.ERR_CRC, regmap.SAMPLE,
+                                      regmap.SAMPLE]
+    assert frames[0][2][-1] == regmap.IDENT
+    expected = IntegerDatapath(spec, 1).sample(codes)["tau"][0]
+    assert frames[2][2][:3] == expected.tolist()
+    status = regmap.status_fields(frames[2][2][3] & 0xFFFFFF)
+    assert status == {"samples": 1, "frame_errors": 1, "tau_saturations": 0}
+    # the same seq again (a host retry after a lost reply): answered, not run again
+    assert frames[3][2] == frames[2][2]
+
+
+def test_hil_against_a_silent_port_stops_in_one_line_and_writes_nothing(cli, tmp_path):
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    try:
+        res = cli("hil", "--port", os.ttyname(slave), "--timeout", "0.05", "--retries", "1",
+                  "--out", tmp_path / "runs")
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert res.returncode == 2, res.stderr
+    lines = [line for line in res.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "no valid reply from the board" in lines[0]
+    assert "nothing was written" in lines[0] and "Traceback" not in res.stderr
+    assert not any((tmp_path / "runs").iterdir())
+
+
+def test_hil_with_a_port_that_does_not_exist_is_one_line(cli, tmp_path):
+    res = cli("hil", "--port", str(tmp_path / "ttyNONE"), "--out", tmp_path / "runs")
+    assert res.returncode == 2
+    assert "--port" in res.stderr and "cannot open it" in res.stderr
+    assert "Traceback" not in res.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.ghdl
+def test_the_board_top_closes_the_loop_through_its_uart_for_200_periods(tmp_path):
+    """GHDL runs the board top's VHDL; `pumactl hil`'s own host code drives it over a pty;
+    one request byte and one reply byte are corrupted on the wire and retried."""
+    require_ghdl()
+    from hdl_gen.board_cosim import run_board_cosim
+
+    # request byte 100: a data byte of the second SAMPLE (after the 6-byte READ of the
+    # id); reply byte 300: a data byte of a later SAMPLE's reply (18 bytes each)
+    result = run_board_cosim(FPGA, [], 200, tmp_path / "board", corrupt_request_byte=100,
+                             corrupt_reply_byte=300)
+    assert result["periods"] == 200 and result["identical_to_model_closed_loop"]
+    assert result["corrupted"] == {"request": True, "reply": True}
+    link = result["link"]
+    assert link["request_crc_errors"] == 1 and link["reply_crc_errors"] == 1
+    assert link["retries"] == 2 and link["timeouts"] == 0
+    assert result["status"]["frame_errors"] == 1
+    assert result["status"]["samples"] == 200 % 256   # no period was run twice
+    assert result["run_status"] == "ok"
