@@ -67,21 +67,27 @@ def export_vhdl(
     no_synth: Annotated[bool, typer.Option("--no-synth",
                                            help="Skip the Yosys synthesis report.")] = False,
     tool_timeout: TimeoutOpt = None,
+    board: Annotated[str | None, typer.Option(
+        "--board", help="Also build the board top's bitstream (.bit, .svf) for this board, "
+        "e.g. ulx3s-85f (hdl_gen/boards.py).", show_default=False)] = None,
 ) -> None:
     """Export the controller as VHDL and Verilog with a self-checking testbench."""
     # the limit is scoped to this command, and a bad PUMACTL_TOOL_TIMEOUT is refused on
     # entry, before anything is written
     with tools.time_limit_of(tool_timeout):
-        _export_vhdl(config, out, set_, vectors, no_check, no_synth)
+        _export_vhdl(config, out, set_, vectors, no_check, no_synth, board)
 
 
 def _export_vhdl(config: Path | None, out: Path | None, set_: list[str] | None,
-                 vectors: int, no_check: bool, no_synth: bool) -> None:
+                 vectors: int, no_check: bool, no_synth: bool, board: str | None) -> None:
     """The body of :func:`export_vhdl`, within its tool time limit."""
+    from hdl_gen import boards
     from hdl_gen.export import export
     from pumactl import spec
     from pumactl.io import jobs
 
+    if board is not None:
+        boards.board(board)  # an unknown board is refused before anything is written
     path = _config(config)
     scenario = spec.load(path, set_ or [])
     if not no_synth:  # a missing Yosys or nextpnr is refused before anything is written
@@ -103,6 +109,8 @@ def _export_vhdl(config: Path | None, out: Path | None, set_: list[str] | None,
         _say(f"interrupted: the export in {folder} is complete, but its report is not; "
              f"build it with pumactl hdl-report {folder}")
         raise typer.Exit(EXIT_INTERRUPTED) from None
+    if board is not None:
+        _bitstream(scenario, folder, board)
     typer.echo((folder / "operators.md").read_text())
     g = manifest["checks"].get("ghdl")
     if g and g.get("ran"):
@@ -113,6 +121,26 @@ def _export_vhdl(config: Path | None, out: Path | None, set_: list[str] | None,
     typer.echo(f"export folder: {folder}")
     if g and g.get("ran") and not g["passed"]:
         raise typer.Exit(EXIT_FAILED)
+
+
+def _bitstream(scenario, folder: Path, board: str) -> None:
+    """Build the board's bitstream beside the export and print its figures."""
+    from hdl_gen import bitstream
+
+    try:
+        b = bitstream.build(scenario, folder, board, progress=_say)
+    except (PumactlError, OSError) as err:
+        raise PumactlError(f"the export in {folder} is complete, but its bitstream is not: "
+                           f"{reason(err)}") from None
+    except KeyboardInterrupt:
+        _say(f"interrupted: the export in {folder} is complete, but its bitstream is not")
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    r = b["resources"]
+    typer.echo(f"bitstream for the {b['title']}: {folder / b['bitstream']} (and "
+               f"{b['svf']}); routed at the board's {b['clock_mhz']:g} MHz: met, Fmax "
+               f"{b['fmax_mhz']:.1f} MHz (seed {b['seed']}); LUTs {r['LUTs']['used']}, "
+               f"registers {r['registers']['used']}; UART {b['baud']} baud; flash with: "
+               f"{b['flash']}")
 
 
 def _report(folder: Path, run_synthesis: bool) -> None:

@@ -111,16 +111,26 @@ def test_the_board_top_samples_as_the_model_and_a_corrupted_or_repeated_frame_ru
     corrupted = bytearray(good)
     corrupted[20] ^= 0x10
     ident = regmap.frame(regmap.SYNC_REQUEST, regmap.READ, 0, regmap.OUTPUT_BASE, count=5)
-    frames = _split(_uart_exchange(spec, options, [ident, bytes(corrupted), good, good]))
+    # new lambda codes through the gain registers, at the map's addresses
+    lam = {r.name: r.address for r in regmap.register_map(spec)}
+    lambdas = [int(c) * 2 for c in spec.gains["lambda"]]
+    gains = regmap.frame(regmap.SYNC_REQUEST, regmap.WRITE, 2, lam["lambda_0"], lambdas)
+    after = regmap.frame(regmap.SYNC_REQUEST, regmap.SAMPLE, 3, regmap.INPUT_BASE, words)
+    frames = _split(_uart_exchange(spec, options, [ident, bytes(corrupted), good, good,
+                                                   gains, after]))
     assert [f[0] for f in frames] == [regmap.READ, regmap.ERR_CRC, regmap.SAMPLE,
-                                      regmap.SAMPLE]
+                                      regmap.SAMPLE, regmap.WRITE, regmap.SAMPLE]
     assert frames[0][2][-1] == regmap.IDENT
-    expected = IntegerDatapath(spec, 1).sample(codes)["tau"][0]
+    model = IntegerDatapath(spec, 1)
+    expected = model.sample(codes)["tau"][0]
     assert frames[2][2][:3] == expected.tolist()
     status = regmap.status_fields(frames[2][2][3] & 0xFFFFFF)
     assert status == {"samples": 1, "frame_errors": 1, "tau_saturations": 0}
     # the same seq again (a host retry after a lost reply): answered, not run again
     assert frames[3][2] == frames[2][2]
+    model.gains["lambda"] = np.array(lambdas, dtype=np.int64)
+    assert frames[5][2][:3] == model.sample(codes)["tau"][0].tolist()
+    assert frames[5][2][:3] != frames[2][2][:3]
 
 
 def test_hil_against_a_silent_port_stops_in_one_line_and_writes_nothing(cli, tmp_path):
@@ -139,6 +149,54 @@ def test_hil_against_a_silent_port_stops_in_one_line_and_writes_nothing(cli, tmp
     assert not any((tmp_path / "runs").iterdir())
 
 
+def test_hil_against_a_port_that_answers_garbage_stops_in_one_line(cli, tmp_path):
+    """Random bytes (reply syncs among them) for every request: never a valid reply."""
+    import threading
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    stop = threading.Event()
+
+    def babble():
+        rng = np.random.default_rng(0)
+        while not stop.is_set():
+            noise = rng.integers(0, 256, 64, dtype=np.uint8)
+            noise[::7] = regmap.SYNC_REPLY
+            os.write(master, noise.tobytes())
+            stop.wait(0.005)
+
+    thread = threading.Thread(target=babble, daemon=True)
+    thread.start()
+    try:
+        res = cli("hil", "--port", os.ttyname(slave), "--timeout", "0.1", "--retries", "2",
+                  "--out", tmp_path / "runs")
+    finally:
+        stop.set()
+        thread.join()
+        os.close(master)
+        os.close(slave)
+    assert res.returncode == 2, res.stderr
+    lines = [line for line in res.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "no valid reply from the board" in lines[0], lines
+    assert "nothing was written" in lines[0] and not any((tmp_path / "runs").iterdir())
+
+
+def test_the_host_takes_its_addresses_from_the_map():
+    from hdl_gen import hil
+
+    regs = {r.name: r for r in regmap.register_map(from_scenario(load(FPGA)))}
+    assert [regs[f"{n}_{j}"].address for n in INPUTS for j in range(3)] == \
+        list(range(regmap.INPUT_BASE, regmap.INPUT_BASE + 15))
+    assert [regs[n].address for n in regmap.OUTPUT_BLOCK] == \
+        list(range(regmap.OUTPUT_BASE, regmap.OUTPUT_BASE + len(regmap.OUTPUT_BLOCK)))
+
+    class Model:  # what BoardController reads of a FixedPointController
+        spec, rate, tuner = from_scenario(load(FPGA)), 1000.0, None
+
+    board_controller = hil.BoardController(Model(), link=None)
+    assert board_controller._lambda_addr == regs["lambda_0"].address
+
+
 def test_hil_with_a_port_that_does_not_exist_is_one_line(cli, tmp_path):
     res = cli("hil", "--port", str(tmp_path / "ttyNONE"), "--out", tmp_path / "runs")
     assert res.returncode == 2
@@ -149,20 +207,61 @@ def test_hil_with_a_port_that_does_not_exist_is_one_line(cli, tmp_path):
 @pytest.mark.slow
 @pytest.mark.ghdl
 def test_the_board_top_closes_the_loop_through_its_uart_for_200_periods(tmp_path):
-    """GHDL runs the board top's VHDL; `pumactl hil`'s own host code drives it over a pty;
-    one request byte and one reply byte are corrupted on the wire and retried."""
+    """GHDL runs the board top's VHDL; `pumactl hil`'s own host code drives it over a pty,
+    lambda tuned online (written through the gain registers); one request byte and one
+    reply byte are corrupted on the wire and retried."""
     require_ghdl()
     from hdl_gen.board_cosim import run_board_cosim
 
     # request byte 100: a data byte of the second SAMPLE (after the 6-byte READ of the
     # id); reply byte 300: a data byte of a later SAMPLE's reply (18 bytes each)
-    result = run_board_cosim(FPGA, [], 200, tmp_path / "board", corrupt_request_byte=100,
+    result = run_board_cosim(FPGA, ["controller.tuning.enabled=true"], 200,
+                             tmp_path / "board", corrupt_request_byte=100,
                              corrupt_reply_byte=300)
     assert result["periods"] == 200 and result["identical_to_model_closed_loop"]
     assert result["corrupted"] == {"request": True, "reply": True}
     link = result["link"]
+    assert link["frames"] > 201   # the id, 200 samples, and lambda writes between them
     assert link["request_crc_errors"] == 1 and link["reply_crc_errors"] == 1
     assert link["retries"] == 2 and link["timeouts"] == 0
     assert result["status"]["frame_errors"] == 1
     assert result["status"]["samples"] == 200 % 256   # no period was run twice
     assert result["run_status"] == "ok"
+
+
+@pytest.mark.slow
+@pytest.mark.yosys
+def test_export_for_a_board_writes_a_bitstream_that_round_trips(cli, tmp_path):
+    """export-vhdl --board: the board top routed at the board's clock and packed; the
+    bitstream unpacks (ecpunpack) to a configuration that packs to the same bits. (The
+    SMC-only core keeps it short; docs/fpga.md gives the default design's figures.)"""
+    import json
+    import shutil
+    import subprocess
+
+    folder = tmp_path / "export"
+    res = cli("export-vhdl", "--out", folder, "--no-check", "--no-synth", "--vectors", "5",
+              "--set", SMC[0], "--board", "ulx3s-85f")
+    assert res.returncode == 0, res.stderr
+    figures = json.loads((folder / "bitstream.json").read_text())
+    assert figures["met"] and figures["fmax_mhz"] >= 25.0 and figures["clock_mhz"] == 25.0
+    assert figures["flash"] == "openFPGALoader -b ulx3s ulx3s-85f.bit"
+    bit = folder / "ulx3s-85f.bit"
+    assert bit.stat().st_size > 100_000 and (folder / "ulx3s-85f.svf").is_file()
+    unpack, pack = shutil.which("yowasp-ecpunpack"), shutil.which("yowasp-ecppack")
+    assert unpack and pack
+    # YoWASP tools see the folder they run in: relative names
+    subprocess.run([unpack, bit.name, "unpacked.config"], cwd=folder, check=True,
+                   capture_output=True)
+    text = (folder / "unpacked.config").read_text()
+    assert ".device LFE5U-85F" in text
+    subprocess.run([pack, "--input", "unpacked.config", "--bit", "again.bit"], cwd=folder,
+                   check=True, capture_output=True)
+    assert (folder / "again.bit").read_bytes() == bit.read_bytes()
+    assert "bitstream for the Radiona ULX3S" in res.stdout
+
+
+def test_an_unknown_board_is_refused_before_anything_is_written(cli, tmp_path):
+    res = cli("export-vhdl", "--out", tmp_path / "x", "--board", "nope")
+    assert res.returncode == 2 and "--board 'nope': not a known board" in res.stderr
+    assert "ulx3s-85f" in res.stderr and not (tmp_path / "x").exists()
