@@ -4,7 +4,10 @@ Writes a sweep spec of N samples (default 10,000) of the step_noise scenario,
 10 s at 1 kHz, plant constants uniform within the published tolerances and a
 noise seed per sample; runs `pumactl sweep` on it with the default process
 pool; samples the resident memory of the whole process tree (parent and
-workers) every 0.1 s from /proc. Prints JSON.
+workers) every 0.1 s from /proc. Also times, in this process, the expansion the
+parent does before any worker starts (``plan.load``: every run validated, hashed and
+keyed), as the sweep builds it and, side by side, with every run built in full (the
+earlier way). Prints JSON.
 
     python benchmarks/monte_carlo.py --samples 10000
 """
@@ -57,26 +60,55 @@ def main() -> None:
     args = parser.parse_args()
     runs = [one_sweep(args) for _ in range(args.repeat)]
     walls = [r["wall_s"] for r in runs]
+    expansion = expansion_times(args, statistics.median(walls))
     print(json.dumps({**runs[-1], "controller": args.controller, "repeat": args.repeat,
                       "wall_s": {"median": statistics.median(walls), "min": min(walls),
                                  "max": max(walls)},
                       "run_steps_per_s": round(args.samples * round(args.duration * 1000)
                                                / statistics.median(walls)),
                       "peak_tree_rss_mib": max(r["peak_tree_rss_mib"] for r in runs),
-                      "runs_per_s": round(args.samples / statistics.median(walls), 1)},
+                      "runs_per_s": round(args.samples / statistics.median(walls), 1),
+                      "parent_expansion": expansion},
                      indent=2))
+
+
+def write_spec(folder: Path, args) -> Path:
+    spec = folder / "mc.yaml"
+    controller = ""
+    if args.controller == "fuzzy_smc":
+        controller = f", controller: {json.dumps(fuzzy_controller())}"
+    spec.write_text(
+        f"name: mc{args.samples}\nbase: {ROOT / 'configs' / 'step_noise.yaml'}\n"
+        f"set: {{sim.duration: {args.duration}{controller}}}\n"
+        f"monte_carlo: {{samples: {args.samples}, seed: 1, plant: true, noise: true}}\n")
+    return spec
+
+
+def expansion_times(args, sweep_wall: float) -> dict:
+    """The parent's expansion of the same spec (median of 3), as the sweep does it and
+    with every run built in full, and its share of the sweep's wall time."""
+    sys.path.insert(0, str(ROOT))
+    from pumactl.batch import plan
+
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        spec = write_spec(Path(tmp), args)
+        plan.load(spec, max_samples=5)   # imports and first-use caches, outside the timing
+        for name, fast in (("as_the_sweep_does", True), ("every_run_in_full", False)):
+            times = []
+            for _ in range(3):
+                start = time.perf_counter()
+                plan.load(spec, fast=fast)
+                times.append(time.perf_counter() - start)
+            t = statistics.median(times)
+            out[name] = {"s": round(t, 3), "ms_per_run": round(1e3 * t / args.samples, 4),
+                         "share_of_sweep_wall": round(t / sweep_wall, 4)}
+    return out
 
 
 def one_sweep(args) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
-        spec = Path(tmp) / "mc.yaml"
-        controller = ""
-        if args.controller == "fuzzy_smc":
-            controller = f", controller: {json.dumps(fuzzy_controller())}"
-        spec.write_text(
-            f"name: mc{args.samples}\nbase: {ROOT / 'configs' / 'step_noise.yaml'}\n"
-            f"set: {{sim.duration: {args.duration}{controller}}}\n"
-            f"monte_carlo: {{samples: {args.samples}, seed: 1, plant: true, noise: true}}\n")
+        spec = write_spec(Path(tmp), args)
         cmd = [sys.executable, "-m", "pumactl", "sweep", str(spec), "--out",
                str(Path(tmp) / "out"), "--no-progress", "--no-plots"]
         if args.workers:

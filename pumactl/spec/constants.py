@@ -12,6 +12,8 @@ plant (:mod:`pumactl.plant.params`) builds its parameter arrays from this table.
 
 from __future__ import annotations
 
+import functools
+
 # name: (nominal, published +/- tolerance)
 AKB_CONSTANTS: dict[str, tuple[float, float]] = {
     # Table 1, inertial constants (kg m^2). The paper's table prints I8 as "I_g".
@@ -57,6 +59,7 @@ AKB_CONSTANTS: dict[str, tuple[float, float]] = {
 PARAMETER_NAMES: tuple[str, ...] = tuple(AKB_CONSTANTS)
 
 
+@functools.cache  # a property of the table: computed once (a check runs it per sample)
 def max_box_fraction() -> tuple[float, str]:
     """The largest fraction of the published tolerance box that keeps the sign of every
     constant the published box keeps signed, and the constant that sets it.
