@@ -86,11 +86,27 @@ def build(scenario, folder: Path, board_name: str, seed: int = 1, progress=print
                            route.command_line(pack_cmd)]}
     (folder / "bitstream.json").write_text(json.dumps(result, indent=2) + "\n",
                                            encoding="utf-8")
+    _add_to_report(folder, result)
     if not figures["met"]:
         raise PumactlError(f"the board top misses the {b.name}'s {b.clock_mhz:g} MHz clock "
                            f"(Fmax {figures['fmax_mhz']:.1f} MHz); see "
                            f"{folder / 'board-route.log'}")
     return result
+
+
+def _add_to_report(folder: Path, result: dict) -> None:
+    """The bitstream's section in the export's report (report.json and report.md), when
+    the export has one."""
+    from hdl_gen import report as hdl_report
+    from pumactl.io import files
+
+    path = folder / "report.json"
+    if not path.is_file():
+        return
+    report = json.loads(path.read_text())
+    report["bitstream"] = result
+    files.write_text(path, json.dumps(report, indent=2) + "\n")
+    files.write_text(folder / "report.md", hdl_report.markdown(report))
 
 
 def _ran(proc, what: str, log: Path | None) -> None:

@@ -32,6 +32,7 @@ import functools
 import hashlib
 import importlib.util
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -39,8 +40,8 @@ from hdl_gen import codecache
 from hdl_gen.compiled_model import _say, numba, source
 from hdl_gen.graph import record
 
-# The loop around the datapath. Its arguments follow pumactl.sim.kernel._loop's, with
-# that loop's law block replaced by this controller's (velocity_difference ... s_lsb).
+# The loop around the datapath. Its arguments are pumactl.sim.kernel._loop's bundles,
+# with that loop's LawArrays replaced by this controller's FixedLawArrays.
 LOOP = '''
 from hdl_gen.compiled_model import quantize_code
 from pumactl.control.compiled import tune_step
@@ -49,14 +50,17 @@ from pumactl.sim.kernel import (first_out_of_bounds, mark_diverged, measure_peri
                                 record_period)
 
 
-def fixed_loop(t, rate, substeps, pk, pj, pw, visc, coul, cvel, friction,
-               velocity_difference, tune, tune_every, tune_consts, lam, lam_min, lam_max,
-               lam_row, lam_q, q_consts, hits, codes, gains, states, thetas, sat, tau_c,
-               s_c, tau_lsb, s_lsb, theta_lsb, ext_on, ext, ext_in,
-               rq, rqd, rqdd, levels, level_index, inject, limit, has_limit,
-               max_q, max_qd, q0, qd0, record, rec_q, rec_v, rec_tau, rec_s, rec_x, x_slots,
-               measure, acc, k_tail, k_after, m_start, m_den, has_step, band, deadband,
-               hf_win, hf_lo, diverged_time, diverged_joint, valid, first, last):
+def fixed_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metrics,
+               outcome, hf_win, hf_lo, first, last):
+    pk, pj, pw, visc, coul, cvel, friction = plant
+    (velocity_difference, tune, tune_every, tune_consts, lam, lam_min, lam_max, lam_row,
+     lam_q, q_consts, hits, codes, gains, states, thetas, sat, tau_c, s_c, tau_lsb, s_lsb,
+     theta_lsb, ext_on, ext, ext_in) = law_arrays
+    rq, rqd, rqdd, levels, level_index, inject, limit, has_limit = drive
+    max_q, max_qd, q0, qd0 = start
+    record, rec_q, rec_v, rec_tau, rec_s, rec_x, x_slots = records
+    measure, acc, k_tail, k_after, m_start, m_den, has_step, band, deadband = metrics
+    diverged_time, diverged_joint, valid = outcome
     T = t.shape[0]
     hstep = 1.0 / rate / substeps
     for i in range(first, last):
@@ -178,7 +182,37 @@ def compile_loop(spec):
     return _compile(text), layout
 
 
-def law_arguments(controller, n: int) -> tuple:
+class FixedLawArrays(NamedTuple):
+    """The fixed-point law's bundle of ``fixed_loop`` (in place of the kernel's
+    :class:`~pumactl.sim.kernel.LawArrays`)."""
+
+    velocity_difference: bool
+    tune: bool
+    tune_every: int
+    tune_consts: np.ndarray
+    lam: np.ndarray          # (N, 3) float lambda, the tuner's working copy
+    lam_min: np.ndarray
+    lam_max: np.ndarray
+    lam_row: int             # lambda's row in gains
+    lam_q: np.ndarray        # lambda's quantisation constants
+    q_consts: np.ndarray     # (3, 5) the inputs' quantisation constants
+    hits: np.ndarray         # (5, N, 3) input clamp counts
+    codes: np.ndarray        # (5, N, 3) input codes (scratch)
+    gains: np.ndarray        # (G, N, 3) gain codes
+    states: np.ndarray
+    thetas: np.ndarray
+    sat: np.ndarray
+    tau_c: np.ndarray
+    s_c: np.ndarray
+    tau_lsb: float
+    s_lsb: float
+    theta_lsb: float
+    ext_on: bool             # record the range extremes (hdl-ranges)
+    ext: np.ndarray
+    ext_in: np.ndarray
+
+
+def law_arguments(controller, n: int) -> FixedLawArrays:
     """The loop's law block for a reset :class:`~hdl_gen.model.FixedPointController` of
     ``n`` members: its registers, clamp and hit counters (bound in place, so that the
     controller's ``saturation_counts()`` and registers read what the loop did), and the
@@ -217,11 +251,12 @@ def law_arguments(controller, n: int) -> tuple:
     recording = dp.extremes is not None
     ext, ext_in = np.zeros((max(len(lay["labels"]), 1), n)), np.zeros((5, n))
     controller._extremes = (ext, ext_in) if recording else None
-    return (spec.velocity == "difference", *tuning, lam_row, lam_q, q_consts,
-            controller._hits, np.zeros((5, n, 3), np.int64), gains, compiled._states,
-            compiled._thetas, compiled._sat, np.zeros((n, 3), np.int64),
-            np.zeros((n, 3), np.int64), spec.formats["tau"].lsb, spec.formats["s"].lsb,
-            spec.formats["theta"].lsb, recording, ext, ext_in)
+    return FixedLawArrays(
+        spec.velocity == "difference", *tuning, lam_row, lam_q, q_consts, controller._hits,
+        np.zeros((5, n, 3), np.int64), gains, compiled._states, compiled._thetas,
+        compiled._sat, np.zeros((n, 3), np.int64), np.zeros((n, 3), np.int64),
+        spec.formats["tau"].lsb, spec.formats["s"].lsb, spec.formats["theta"].lsb,
+        recording, ext, ext_in)
 
 
 def store_extremes(controller) -> None:

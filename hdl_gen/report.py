@@ -298,7 +298,7 @@ def markdown(report: dict) -> str:
     a = report["analytic"]
     r = report.get("route", {"ran": False, "reason": "not in this report"})
     lines = [f"# Resource report: {route.line(r)}", "", f"Spartan-3E: {fit_line(report)}", "",
-             *route_markdown(r),
+             *route_markdown(r), *bitstream_markdown(report.get("bitstream")),
              "## Control properties (proven)", "",
              f"{proof_line(report.get('proofs', {}))}.", "",
              *[f"- **{k}**: {v}" for k, v in proof.PROPERTIES.items()], "",
@@ -351,6 +351,21 @@ def markdown(report: dict) -> str:
     else:
         lines.append(f"Not produced: {t['reason']}.")
     return "\n".join(lines) + "\n"
+
+
+def bitstream_markdown(b: dict | None) -> list[str]:
+    """The board bitstream's section (written by ``export-vhdl --board``), if built."""
+    if not b:
+        return []
+    res = b["resources"]
+    return ["## Board bitstream (measured)", "",
+            f"{b['title']} ({b['part']}): the board top (UART at {b['baud']} baud, "
+            f"{b['divisor']} clock cycles a bit) around this design, routed at the board's "
+            f"{b['clock_mhz']:g} MHz: {'met' if b['met'] else '**not met**'}, Fmax "
+            f"{b['fmax_mhz']:.2f} MHz, slack {b['slack_ns']:.2f} ns (seed {b['seed']}); "
+            + ", ".join(f"{k} {v['used']} of {v['available']}" for k, v in res.items())
+            + f". Files: `{b['bitstream']}`, `{b['svf']}`. Flash: `{b['flash']}`.", "",
+            "Built by: " + "; ".join(f"`{c}`" for c in b["commands"]), ""]
 
 
 def route_markdown(r: dict) -> list[str]:

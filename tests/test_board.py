@@ -259,6 +259,7 @@ def test_export_for_a_board_writes_a_bitstream_that_round_trips(cli, tmp_path):
                    check=True, capture_output=True)
     assert (folder / "again.bit").read_bytes() == bit.read_bytes()
     assert "bitstream for the Radiona ULX3S" in res.stdout
+    assert "## Board bitstream (measured)" in (folder / "report.md").read_text()
 
 
 def test_an_unknown_board_is_refused_before_anything_is_written(cli, tmp_path):

@@ -44,6 +44,9 @@ _SENTINEL = "\x00pumactl-template-{}\x00"
 
 
 def _dump(plain: Any) -> str:
+    """The canonical JSON of ``plain``, as :func:`pumactl.spec.config_hash` writes it."""
+    if type(plain) is int:   # most drawn values (seeds): json.dumps gives str(int)
+        return str(plain)
     return json.dumps(plain, sort_keys=True, separators=(",", ":"))
 
 
@@ -210,6 +213,7 @@ def _leaf_adapter(tp: Any) -> TypeAdapter:
 
 _RUN_ID = "_pumactl_run_id"
 _CACHED = (_RUN_ID, sch._KEY_ATTRIBUTE)
+_CHECKS: dict[type, dict[str, Callable]] = {}   # class -> field name -> its check
 
 
 def _replace(obj: Any, changes: dict[str, Any]) -> Any:
@@ -217,17 +221,23 @@ def _replace(obj: Any, changes: dict[str, Any]) -> Any:
     fields are validated already: the other fields are the template's own validated
     values, so the changed fields' checks and the class's ``__post_init__`` run again,
     not pydantic's validation of every field (most of a sample's cost)."""
-    fields = type(obj).__dataclass_fields__
+    cls = type(obj)
+    checks = _CHECKS.get(cls)
+    if checks is None:
+        checks = _CHECKS[cls] = {name: f.metadata["check"] for name, f in
+                                 cls.__dataclass_fields__.items() if f.metadata.get("check")}
     for name, value in changes.items():   # the field's own check, as a full build runs it
-        check = fields[name].metadata.get("check")
+        check = checks.get(name)
         problem = check(value) if check is not None else None
         if problem:
             raise sch.FieldError(name, problem)
-    new = object.__new__(type(obj))
-    state = {k: v for k, v in obj.__dict__.items() if k not in _CACHED}
+    new = object.__new__(cls)
+    state = new.__dict__
+    state.update(obj.__dict__)
+    for key in _CACHED:
+        state.pop(key, None)
     state.update(changes)
-    new.__dict__.update(state)
-    post = getattr(type(obj), "__post_init__", None)
+    post = getattr(cls, "__post_init__", None)
     if post is not None:
         post(new)
     return new

@@ -24,6 +24,7 @@ import os
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -129,21 +130,26 @@ if numba is not None:
 if numba is not None:
 
     @njit(cache=True, nogil=True, error_model="numpy")
-    def _loop(t, rate, substeps, pk, pj, pw, visc, coul, cvel, friction, mk, mj, mw,
-              law, lam, K, A, inv_phi, Kp, Kd, gain_dt, decay, velocity_difference,
-              tune, tune_every, tune_consts, lam_min, lam_max,
-              fz_int, fz_real, fz_x, n_rules,
-              rq, rqd, rqdd, levels, level_index, inject, limit, has_limit,
-              max_q, max_qd, q0, qd0, record, rec_q, rec_v, rec_tau, rec_s, rec_x, x_slots,
-              measure, acc, k_tail, k_after, m_start, m_den, has_step, band, deadband,
-              hf_win, hf_lo, diverged_time, diverged_joint, valid, first, last):
+    def _loop(t, rate, substeps, plant, law_arrays, drive, start, records, metrics, outcome,
+              hf_win, hf_lo, first, last):
         """Members first..last-1; threads run disjoint ranges (the GIL is released).
 
+        The bundles are :class:`PlantArrays`, :class:`LawArrays`, :class:`Drive`,
+        :class:`Start`, :class:`Records`, :class:`MetricState` and :class:`Outcome`.
         ``lam`` is the batch's working copy of lambda (the tuner rewrites its rows);
         ``record`` says whether to write the series (else they are (1, 1, 3) dummies);
         ``measure`` whether to fold every sample into ``acc`` (N, 3, SLOTS) and keep the
         post-transient torque in ``hf_win`` (rows ``i - hf_lo``).
         """
+        pk, pj, pw, visc, coul, cvel, friction = plant
+        (mk, mj, mw, law, lam, K, A, inv_phi, Kp, Kd, gain_dt, decay, velocity_difference,
+         tune, tune_every, tune_consts, lam_min, lam_max, fz_int, fz_real, fz_x,
+         n_rules) = law_arrays
+        rq, rqd, rqdd, levels, level_index, inject, limit, has_limit = drive
+        max_q, max_qd, q0, qd0 = start
+        record, rec_q, rec_v, rec_tau, rec_s, rec_x, x_slots = records
+        measure, acc, k_tail, k_after, m_start, m_den, has_step, band, deadband = metrics
+        diverged_time, diverged_joint, valid = outcome
         T = t.shape[0]
         hstep = 1.0 / rate / substeps
         n_est = fz_int[0]
@@ -232,15 +238,113 @@ if numba is not None:
                     break
 
 
+# The loop's arguments, in typed bundles (named fields: a new one cannot shift the others).
+# numba takes them as named tuples; the loop unpacks them on entry, so they cost nothing.
+class PlantArrays(NamedTuple):
+    """The plant: sparse dynamics (``sparse(coefficients)``), friction per member."""
+
+    pk: np.ndarray
+    pj: np.ndarray
+    pw: np.ndarray
+    visc: np.ndarray         # (N, 3) viscous friction
+    coul: np.ndarray         # (N, 3) Coulomb friction
+    cvel: float              # the Coulomb term's smoothing velocity, rad/s
+    friction: bool
+
+
+class LawArrays(NamedTuple):
+    """The kernel's own law (``pumactl.control.compiled``): its model, gains, tuner and
+    fuzzy estimator bank (unused parts as small dummies)."""
+
+    mk: np.ndarray
+    mj: np.ndarray
+    mw: np.ndarray
+    law: int                 # LAWS[...]
+    lam: np.ndarray          # (N, 3) the working copy the tuner rewrites
+    K: np.ndarray
+    A: np.ndarray
+    inv_phi: np.ndarray
+    Kp: np.ndarray
+    Kd: np.ndarray
+    gain_dt: np.ndarray
+    decay: np.ndarray
+    velocity_difference: bool
+    tune: bool
+    tune_every: int
+    tune_consts: np.ndarray
+    lam_min: np.ndarray
+    lam_max: np.ndarray
+    fz_int: np.ndarray
+    fz_real: np.ndarray
+    fz_x: np.ndarray
+    n_rules: int
+
+
+class Drive(NamedTuple):
+    """What drives the loop: the reference (T, N or 1, 3), the disturbance, the limit."""
+
+    rq: np.ndarray
+    rqd: np.ndarray
+    rqdd: np.ndarray
+    levels: np.ndarray
+    level_index: np.ndarray
+    inject: int              # INJECT[...]
+    limit: np.ndarray        # (N, 3) torque limit, N m
+    has_limit: bool
+
+
+class Start(NamedTuple):
+    """Where the members start and the bounds that mark a divergence."""
+
+    max_q: float
+    max_qd: float
+    q0: np.ndarray
+    qd0: np.ndarray
+
+
+class Records(NamedTuple):
+    """The series the loop writes (``record``), or (1, 1, 3) dummies."""
+
+    record: bool
+    rec_q: np.ndarray
+    rec_v: np.ndarray
+    rec_tau: np.ndarray
+    rec_s: np.ndarray
+    rec_x: np.ndarray
+    x_slots: np.ndarray      # rows of F, theta_norm, lambda in rec_x, or -1
+
+
+class MetricState(NamedTuple):
+    """The streamed metrics (``measure``): accumulators and the settling set-up."""
+
+    measure: bool
+    acc: np.ndarray
+    k_tail: int
+    k_after: int
+    m_start: np.ndarray
+    m_den: np.ndarray
+    has_step: bool
+    band: float
+    deadband: float
+
+
+class Outcome(NamedTuple):
+    """Per member: when and at which joint it diverged, and its valid samples."""
+
+    diverged_time: np.ndarray
+    diverged_joint: np.ndarray
+    valid: np.ndarray
+
+
 @dataclass(frozen=True)
 class OwnLoop:
     """A controller's own compiled loop, for a law the kernel's dispatch does not hold
     (the FPGA plugin's bit-true integer datapath, generated per design).
 
-    ``loop`` takes the kernel loop's arguments with the law's block (``mk`` ...
-    ``n_rules``) replaced by ``prepare(n)``'s tuple; it records ``signals`` (a subset
-    of ``F``, ``theta_norm``, ``lambda``) in the kernel's slots; ``finish()`` hands
-    what the loop accumulated back to the controller.
+    ``loop`` takes the kernel loop's arguments with :class:`LawArrays` replaced by
+    ``prepare(n)``'s own bundle; it records ``signals`` (a subset of ``F``,
+    ``theta_norm``, ``lambda``) in the kernel's slots; ``finish()`` hands what the loop
+    accumulated back to the controller.
     """
 
     loop: Callable
@@ -304,8 +408,9 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
         kp = _kernel_parameters(law, controller, n)
         mk, mj, mw = sparse(controller.model.coefficients)
         loop = _loop
-        law_args = (mk, mj, mw, LAWS[law.law], *kp["gains"],
-                    controller.velocity == "difference", *kp["tuning"], *kp["fuzzy"])
+        law_args = LawArrays(mk, mj, mw, LAWS[law.law], *kp["gains"],
+                             controller.velocity == "difference", *kp["tuning"],
+                             *kp["fuzzy"])
         signals = law.signals
     else:
         loop, law_args, signals = own.loop, own.prepare(n), own.signals
@@ -315,9 +420,6 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
     shape = (n, T, 3) if keep_series else (1, 1, 3)
     rec = [np.empty(shape) for _ in range(4)]  # the kernel writes every entry
     rec_x = np.empty((len(signals),) + shape)
-    diverged_time = np.full(n, np.nan)
-    diverged_joint = np.zeros(n, dtype=np.int64)
-    valid = np.full(n, T, dtype=np.int64)
     limit = _per_member(torque_limit if torque_limit is not None else np.inf, n)
     measure = metrics is not None
     if measure:
@@ -330,16 +432,23 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
         acc = np.zeros((1, 3, measure_.SLOTS))
         m_args = (acc, T, T, np.zeros((1, 3)), np.ones((1, 3)), False, 0.0, 0.0)
         window = 0
-    args = (t, float(controller.rate), int(settings.substeps), pk, pj, pw,
-            _per_member(plant.viscous, n), _per_member(plant.coulomb, n),
-            float(plant.coulomb_velocity),
-            bool(plant.has_friction), *law_args,
-            ref(reference.q), ref(reference.qd), ref(reference.qdd),
-            np.ascontiguousarray(disturbance.levels), disturbance.index.astype(np.int64),
-            INJECT[disturbance.inject], limit, torque_limit is not None,
-            float(settings.max_abs_q), float(settings.max_abs_qd), q0, qd0, keep_series, *rec,
-            rec_x, slots, measure, *m_args)
-    args = tuple(kernel_array(a) for a in args)  # one type per argument: one compilation
+    diverged_time = np.full(n, np.nan)
+    diverged_joint = np.zeros(n, dtype=np.int64)
+    valid = np.full(n, T, dtype=np.int64)
+    bundles = (
+        PlantArrays(pk, pj, pw, _per_member(plant.viscous, n), _per_member(plant.coulomb, n),
+                    float(plant.coulomb_velocity), bool(plant.has_friction)),
+        law_args,
+        Drive(ref(reference.q), ref(reference.qd), ref(reference.qdd),
+              np.ascontiguousarray(disturbance.levels), disturbance.index.astype(np.int64),
+              INJECT[disturbance.inject], limit, torque_limit is not None),
+        Start(float(settings.max_abs_q), float(settings.max_abs_qd), q0, qd0),
+        Records(keep_series, *rec, rec_x, slots),
+        MetricState(measure, *m_args),
+        Outcome(diverged_time, diverged_joint, valid))
+    # one type per argument, so one compilation
+    args = (t, float(controller.rate), int(settings.substeps),
+            *(type(b)(*(kernel_array(a) for a in b)) for b in bundles))
     threads = max(1, min(threads or os.cpu_count() or 1, n))
     # Runs go in blocks of HF_BLOCK that the threads take as they come free (a noisy
     # core does not hold the other up). A block holds its runs' torque windows for the
@@ -350,11 +459,10 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
         fits = int(settings.max_memory_mb * 2**20 // max(6 * 3 * 8 * window * threads, 1))
         block = max(1, min(block, fits))
     dt = t[1] - t[0]
-    tail = (diverged_time, diverged_joint, valid)
 
     def run_block(lo: int, hi: int) -> None:
         hf_win = np.empty((hi - lo, 3, max(window, 1)) if measure else (1, 3, 1))
-        loop(*args, hf_win, lo, *tail, lo, hi)
+        loop(*args, hf_win, lo, lo, hi)
         for a in range(lo, hi, measure_.HF_SPECTRA) if measure else ():
             b = min(hi, a + measure_.HF_SPECTRA)
             hf[a:b] = measure_.hf_torque_rms(hf_win[a - lo:b - lo, :, :window], dt,
