@@ -266,3 +266,48 @@ def test_an_unknown_board_is_refused_before_anything_is_written(cli, tmp_path):
     res = cli("export-vhdl", "--out", tmp_path / "x", "--board", "nope")
     assert res.returncode == 2 and "--board 'nope': not a known board" in res.stderr
     assert "ulx3s-85f" in res.stderr and not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow  # `pumactl run` in fixed point compiles its loop (cached after)
+def test_hil_writes_the_run_folder_of_pumactl_run_with_the_boards_torques(cli, tmp_path):
+    """Against a board emulated by the integer model over a pty: the same run folder and
+    torques as `pumactl run ... arithmetic=fixed`, plus hil.json."""
+    import csv
+    import json
+
+    from tests.board_emulator import BoardEmulator
+
+    short = ["--set", "sim.duration=0.05", "--no-plots"]
+    spec = from_scenario(load(FPGA, ["controller.arithmetic=fixed"]))
+    with BoardEmulator(spec) as board:
+        res = cli("hil", "--port", board.port, "--out", tmp_path / "hil", *short)
+    assert res.returncode == 0, res.stderr
+    ref = cli("run", FPGA, "--out", tmp_path / "run", "--set", "controller.arithmetic=fixed",
+              *short)
+    assert ref.returncode == 0, ref.stderr
+    (hil_run,), (ref_run,) = (tmp_path / "hil").iterdir(), (tmp_path / "run").iterdir()
+    assert {p.name for p in ref_run.iterdir()} <= {p.name for p in hil_run.iterdir()}
+
+    def torques(folder):
+        with open(folder / "timeseries.csv") as fh:
+            rows = list(csv.DictReader(fh))
+        return [[row[k] for k in row if k.startswith("tau")] for row in rows]
+
+    assert torques(hil_run) == torques(ref_run) and len(torques(ref_run)) == 51
+    stats = json.loads((hil_run / "hil.json").read_text())
+    assert stats["frames"] == 52 and stats["retries"] == 0   # the id, then 51 samples
+    assert board.samples == 51
+    assert "frames 52, retries 0" in res.stdout
+
+
+def test_hil_stops_cleanly_when_the_board_is_lost_mid_run(cli, tmp_path):
+    from tests.board_emulator import BoardEmulator
+
+    spec = from_scenario(load(FPGA, ["controller.arithmetic=fixed"]))
+    with BoardEmulator(spec, stop_after=10) as board:
+        res = cli("hil", "--port", board.port, "--out", tmp_path / "hil", "--timeout", "0.1",
+                  "--retries", "1", "--set", "sim.duration=0.05", "--no-plots")
+    assert res.returncode == 2, res.stderr
+    lines = [line for line in res.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "no valid reply from the board to SAMPLE" in lines[0], lines
+    assert "nothing was written" in lines[0] and not any((tmp_path / "hil").iterdir())
