@@ -61,9 +61,8 @@ def run_board_cosim(config: str | Path, overrides: list[str], periods: int, fold
         If the cocotb test failed to run or failed.
     """
     from cocotb_tools.check_results import get_results
-    from cocotb_tools.runner import get_runner
 
-    from hdl_gen import tools
+    from hdl_gen.cosim import ghdl_runner
     from pumactl import spec
 
     folder = Path(folder).resolve()
@@ -71,15 +70,7 @@ def run_board_cosim(config: str | Path, overrides: list[str], periods: int, fold
     overrides = [*overrides, "controller.arithmetic=fixed"]
     scenario = spec.load(config, overrides)
     convert_board(scenario, folder, "VHDL", COSIM_DIVISOR, heartbeat_bits=8)
-    ghdl = tools.find("ghdl")
-    if ghdl.found and Path(ghdl.command[0]).name == "ghdl-llvm":
-        os.environ.setdefault("GHDL_BACKEND", "llvm")
-    runner = get_runner("ghdl")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        runner.build(vhdl_sources=[folder / "pck_myhdl_011.vhd", folder / f"{BOARD_ENTITY}.vhd"],
-                     hdl_toplevel=BOARD_ENTITY, build_args=["--std=08"], build_dir=folder,
-                     always=True)
+    runner = ghdl_runner(folder, BOARD_ENTITY)
     out = folder / "board_cosim.json"
     if out.exists():
         out.unlink()

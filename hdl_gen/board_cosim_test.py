@@ -3,7 +3,6 @@ module)."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import time
@@ -107,16 +106,10 @@ async def board_closed_loop(dut):
     import serial
 
     from hdl_gen import hil
-    from pumactl import control as controllers
-    from pumactl import spec
-    from pumactl.batch import runner
-    from pumactl.sim import simulate
+    from hdl_gen.cosim import model_closed_loop, requested_scenario
 
     req = request()
-    scenario = spec.load(req["config"], req["set"])
-    rate = scenario.controller.rate
-    scenario = dataclasses.replace(
-        scenario, sim=dataclasses.replace(scenario.sim, duration=(req["periods"] - 1) / rate))
+    scenario = requested_scenario(req)
     master, slave = os.openpty()
     tty.setraw(slave)
     os.set_blocking(master, False)
@@ -147,15 +140,9 @@ async def board_closed_loop(dut):
     started = time.perf_counter()
     (outcome, board), link = await bridge(host)()
     wall = time.perf_counter() - started
-    hw_tau = np.array(board.tau_codes)
-    setup = runner.build(scenario)
-    fresh = controllers.make(scenario.controller, setup.model, sections=scenario.extensions)
-    alone = simulate(setup.plant, fresh, setup.reference, setup.disturbance, setup.settings,
-                     setup.q0, setup.qd0, setup.torque_limit)
-    tau_fmt = fresh.spec.formats["tau"]
-    model_codes = np.round(alone.tau[:, 0, :] / tau_fmt.lsb).astype(np.int64)
-    identical = bool(np.array_equal(model_codes, hw_tau)
-                     and np.array_equal(alone.q, outcome.result.q))
+    model_codes, model_q = model_closed_loop(scenario)
+    identical = bool(np.array_equal(model_codes, np.array(board.tau_codes))
+                     and np.array_equal(model_q, outcome.result.q))
     from hdl_gen import regmap as rm
 
     last_status = rm.status_fields(board.statuses[-1]) if board.statuses else {}

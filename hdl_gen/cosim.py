@@ -33,7 +33,6 @@ def run_cosim(config: str | Path, overrides: list[str], periods: int, folder: Pa
         If GHDL or cocotb is missing, or the cocotb test failed to run.
     """
     from cocotb_tools.check_results import get_results
-    from cocotb_tools.runner import get_runner
 
     from pumactl import spec
 
@@ -42,18 +41,7 @@ def run_cosim(config: str | Path, overrides: list[str], periods: int, folder: Pa
     overrides = [*overrides, "controller.arithmetic=fixed"]
     scenario = spec.load(config, overrides)
     convert(Design.from_scenario(scenario, str(config)), folder, "VHDL")
-    from hdl_gen import tools
-
-    ghdl = tools.find("ghdl")
-    if ghdl.found and Path(ghdl.command[0]).name == "ghdl-llvm":
-        # cocotb runs `ghdl`; Debian's wrapper picks the backend from GHDL_BACKEND
-        os.environ.setdefault("GHDL_BACKEND", "llvm")
-    runner = get_runner("ghdl")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        runner.build(vhdl_sources=[folder / "pck_myhdl_011.vhd", folder / f"{ENTITY}.vhd"],
-                     hdl_toplevel=ENTITY, build_args=["--std=08"], build_dir=folder,
-                     always=True)
+    runner = ghdl_runner(folder, ENTITY)
     out = folder / "cosim.json"
     if out.exists():
         out.unlink()
@@ -69,6 +57,54 @@ def run_cosim(config: str | Path, overrides: list[str], periods: int, folder: Pa
         raise RuntimeError(f"the cocotb closed-loop test failed ({failed} failed); "
                            f"see {folder}")
     return json.loads(out.read_text())
+
+
+def ghdl_runner(folder: Path, toplevel: str):
+    """cocotb's GHDL runner with ``toplevel`` built from ``folder``'s converted VHDL
+    (MyHDL's package first), the way every cosimulation here builds it."""
+    from cocotb_tools.runner import get_runner
+
+    from hdl_gen import tools
+
+    ghdl = tools.find("ghdl")
+    if ghdl.found and Path(ghdl.command[0]).name == "ghdl-llvm":
+        # cocotb runs `ghdl`; Debian's wrapper picks the backend from GHDL_BACKEND
+        os.environ.setdefault("GHDL_BACKEND", "llvm")
+    runner = get_runner("ghdl")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        runner.build(vhdl_sources=[folder / "pck_myhdl_011.vhd", folder / f"{toplevel}.vhd"],
+                     hdl_toplevel=toplevel, build_args=["--std=08"], build_dir=folder,
+                     always=True)
+    return runner
+
+
+def requested_scenario(req: dict):
+    """The cocotb request's scenario, its duration cut to ``req["periods"]`` periods."""
+    import dataclasses
+
+    from pumactl import spec
+
+    scenario = spec.load(req["config"], req["set"])
+    duration = (req["periods"] - 1) / scenario.controller.rate
+    return dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim,
+                                                                 duration=duration))
+
+
+def model_closed_loop(scenario):
+    """The integer model's own closed loop of ``scenario``, from a fresh controller: its
+    torque codes (T, 3) and positions (T, 1, 3), the reference every cosimulation is
+    held to."""
+    from pumactl import control as controllers
+    from pumactl.batch import runner
+    from pumactl.sim import simulate
+
+    setup = runner.build(scenario)
+    fresh = controllers.make(scenario.controller, setup.model, sections=scenario.extensions)
+    alone = simulate(setup.plant, fresh, setup.reference, setup.disturbance, setup.settings,
+                     setup.q0, setup.qd0, setup.torque_limit)
+    lsb = fresh.spec.formats["tau"].lsb
+    return np.round(alone.tau[:, 0, :] / lsb).astype(np.int64), alone.q
 
 
 class HardwareController:

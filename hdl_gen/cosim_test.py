@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import time
 
@@ -19,16 +18,12 @@ from hdl_gen.model import INPUTS
 @cocotb.test()
 async def closed_loop(dut):
     """Run simulate() with the DUT as the controller; compare with the integer model."""
-    from pumactl import control as controllers
-    from pumactl import spec
+    from hdl_gen.cosim import model_closed_loop, requested_scenario
     from pumactl.batch import runner
     from pumactl.sim import simulate
 
     req = request()
-    scenario = spec.load(req["config"], req["set"])
-    rate = scenario.controller.rate
-    scenario = dataclasses.replace(
-        scenario, sim=dataclasses.replace(scenario.sim, duration=(req["periods"] - 1) / rate))
+    scenario = requested_scenario(req)
     setup = runner.build(scenario)
     model = setup.controller
     cocotb.start_soon(Clock(dut.clk, 10, unit="ns").start())
@@ -65,14 +60,9 @@ async def closed_loop(dut):
                                     setup.settings, setup.q0, setup.qd0, setup.torque_limit)
     wall = time.perf_counter() - started
     hw_tau = np.array(hardware.hw_tau)
-    # The integer model's own closed loop, from a fresh controller: its torque codes
-    fresh = controllers.make(scenario.controller, setup.model, sections=scenario.extensions)
-    alone = simulate(setup.plant, fresh, setup.reference, setup.disturbance, setup.settings,
-                     setup.q0, setup.qd0, setup.torque_limit)
-    tau_fmt = model.spec.formats["tau"]
-    model_codes = np.round(alone.tau[:, 0, :] / tau_fmt.lsb).astype(np.int64)
+    model_codes, model_q = model_closed_loop(scenario)
     identical = bool(np.array_equal(model_codes, hw_tau)
-                     and np.array_equal(alone.q, result.q))
+                     and np.array_equal(model_q, result.q))
     err = result.q[:, 0, :] - np.asarray(setup.reference.q)
     out = {"periods": int(hardware.samples), "mismatches_lockstep": hardware.mismatches,
            "identical_to_model_closed_loop": identical,
