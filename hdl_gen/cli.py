@@ -274,7 +274,6 @@ def hil(
     """Close the loop with the controller on a flashed board and the plant on this host,
     one frame per control period; write a run folder as `pumactl run` does."""
     import json
-    import sys
     import time
 
     from hdl_gen import hil as hil_mod
@@ -311,7 +310,7 @@ def hil(
             raise typer.Exit(EXIT_INTERRUPTED) from None
     finally:
         device.close()
-    folder = io.write_run(outcome, root, command=["pumactl", *sys.argv[1:]],
+    folder = io.write_run(outcome, root, command=io.command_line(),
                           wall_time=lambda: time.perf_counter() - started,
                           plots=scenario.output.plots and not no_plots,
                           keep_series=scenario.output.series)

@@ -25,7 +25,7 @@ import numpy as np
 
 from hdl_gen import regmap as rm
 from hdl_gen.fixed import GAINS
-from hdl_gen.model import INPUTS
+from hdl_gen.model import INPUT_FORMATS, INPUTS
 from pumactl.spec import PumactlError
 
 DEFAULT_BAUD = 1_000_000
@@ -208,7 +208,7 @@ class BoardController:
         self.statuses.append(int(reply[3]) & 0xFFFFFF)
         f = self.spec.formats
         # s is not a port of the core: the host's s of the same quantised state
-        deq = {k: f[_fmt(k)].to_float(v) for k, v in codes.items()}
+        deq = {k: f[INPUT_FORMATS[k]].to_float(v) for k, v in codes.items()}
         s = (deq["qd"] - deq["qd_d"]) + self._lambda * (deq["q"] - deq["q_d"])
         return ControlOutput(f["tau"].to_float(tau[None]), s)
 
@@ -222,12 +222,6 @@ class BoardController:
     def saturation_counts(self) -> dict:
         """The host's input quantiser's clamps (the board counts torque saturations)."""
         return dict(self.model.input_saturations)
-
-
-def _fmt(name: str) -> str:
-    from hdl_gen.model import INPUT_FORMATS
-
-    return INPUT_FORMATS[name]
 
 
 def check_board(link: Link, spec, gains: str) -> dict:

@@ -23,7 +23,7 @@ import numpy as np
 
 from pumactl.batch import limits
 from pumactl.batch.runner import batch_key
-from pumactl.batch.template import SampleTemplate, cached_run_id
+from pumactl.batch.template import SampleTemplate, cached_run_id, full_build
 from pumactl.spec import (
     ConfigError,
     MonteCarloSpec,
@@ -31,7 +31,6 @@ from pumactl.spec import (
     SweepSpec,
     apply_override,
     config_hash,
-    from_dict,
     read_yaml,
 )
 from pumactl.spec.schema import build
@@ -171,15 +170,13 @@ def _expand(path: Path, spec: SweepSpec, base_data: dict, grid_keys: list[str],
                 draws = monte_carlo_draws(mc, sample)
                 index = len(runs)
                 source = f"{path} (run {index}: {_describe(values)})"
-                if samples is None or not fast:
-                    data = json.loads(json.dumps(group_data))
-                    for key, value in draws.items():
-                        apply_override(data, key, value, f"{path} (monte_carlo)")
-                    scenario = from_dict(data, source)
-                    if fast and mc.samples > 1:  # later samples: only their draws validated
-                        samples = SampleTemplate(group_data, scenario, draws)
-                else:
+                if samples is not None:
                     scenario = samples.make(draws, source)
+                else:
+                    scenario = full_build(group_data, draws, f"{path} (monte_carlo)", source)
+                    if fast and mc.samples > 1:  # later samples: only their draws validated
+                        samples = SampleTemplate(group_data, scenario, draws,
+                                                 f"{path} (monte_carlo)")
                 limits.check_memory(scenario, source)
                 key = batch_key(scenario)
                 if key not in checked:  # the engine depends only on what a batch shares

@@ -74,10 +74,13 @@ class SampleTemplate:
         The first sample, built in full from ``data`` with its draws applied.
     first_draws : dict
         The first sample's draws (dotted key -> raw value); every sample draws these keys.
+    where : str
+        What an override error names the draws by (the spec and ``monte_carlo``).
     """
 
-    def __init__(self, data: dict, first: Scenario, first_draws: dict[str, Any]) -> None:
-        self.data, self.first = data, first
+    def __init__(self, data: dict, first: Scenario, first_draws: dict[str, Any],
+                 where: str = "monte_carlo") -> None:
+        self.data, self.first, self.where = data, first, where
         self.keys = frozenset(first_draws)
         leaves = [_leaf(first, key) for key in sorted(self.keys)]
         self.ok = all(leaf is not None for leaf in leaves)
@@ -150,10 +153,16 @@ class SampleTemplate:
         return value
 
     def _full(self, draws: dict[str, Any], source: str) -> Scenario:
-        data = copy.deepcopy(self.data)
-        for key, value in draws.items():
-            apply_override(data, key, value, source)
-        return from_dict(data, source)
+        return full_build(self.data, draws, self.where, source)
+
+
+def full_build(data: dict, draws: dict[str, Any], where: str, source: str) -> Scenario:
+    """The scenario of ``data`` with ``draws`` applied, validated in full (``where`` names
+    the draws in an override's error, ``source`` the run in the scenario's)."""
+    data = copy.deepcopy(data)
+    for key, value in draws.items():
+        apply_override(data, key, value, where)
+    return from_dict(data, source)
 
 
 def _leaf(first: Scenario, key: str) -> _Leaf | None:
