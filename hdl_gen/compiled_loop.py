@@ -57,9 +57,10 @@ def fixed_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metr
      lam_q, q_consts, hits, codes, gains, states, thetas, sat, tau_c, s_c, tau_lsb, s_lsb,
      theta_lsb, ext_on, ext, ext_in) = law_arrays
     rq, rqd, rqdd, levels, level_index, inject, limit, has_limit = drive
-    q0, qd0 = start.q0, start.qd0
-    record, rec_x, x_slots = records.record, records.rec_x, records.x_slots
-    measure = metrics.measure
+    max_q, max_qd, q0, qd0 = start
+    record, rec_q, rec_v, rec_tau, rec_s, rec_x, x_slots = records
+    measure, acc, k_tail, k_after, m_start, m_den, has_step, band, deadband = metrics
+    diverged_time, diverged_joint, valid = outcome
     T = t.shape[0]
     hstep = 1.0 / rate / substeps
     for i in range(first, last):
@@ -117,7 +118,7 @@ def fixed_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metr
                 for j in range(3):
                     tau[j] = min(limit[i, j], max(-limit[i, j], tau[j]))
             if record:
-                record_period(i, k, q, v, tau, s, records)
+                record_period(i, k, q, v, tau, s, rec_q, rec_v, rec_tau, rec_s)
                 if x_slots[1] >= 0:
                     for j in range(3):
                         sq = 0.0
@@ -127,17 +128,19 @@ def fixed_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metr
                                 sq += th * th
                         rec_x[x_slots[1], i, k, j] = np.sqrt(sq)
             if measure:
-                measure_period(i, k, T, t, q, tau, s, rq, ri, e_true, metrics, hf_win,
-                               hf_lo)
+                measure_period(i, k, T, t, q, tau, s, rq, ri, e_true, acc, k_tail, k_after,
+                               m_start, m_den, has_step, band, deadband, hf_win, hf_lo)
             if k == T - 1:
                 break
             for j in range(3):
                 applied[j] = tau[j] + lev[j] if inject == 1 else tau[j]
             rk4_period(q, v, applied, substeps, hstep, pk, pj, pwi, visc[i], coul[i],
                        cvel, friction, phi, out, hb, rhs, st, stage_acc)
-            bad = first_out_of_bounds(q, v, start)
+            bad = first_out_of_bounds(q, v, max_q, max_qd)
             if bad >= 0:
-                mark_diverged(i, k, bad, T, t, outcome, records, metrics, hf_win, hf_lo)
+                mark_diverged(i, k, bad, T, t, diverged_time, diverged_joint, valid, record,
+                              rec_q, rec_v, rec_tau, rec_s, rec_x, measure, acc, k_tail,
+                              k_after, m_start, m_den, has_step, band, deadband, hf_win, hf_lo)
                 break
 '''
 

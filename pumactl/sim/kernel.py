@@ -68,64 +68,63 @@ if numba is not None:
 
     # inline: they run every period, and a call across compiled functions is not free
     @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-    def record_period(i, k, q, v, tau, s, records):
-        """Write member ``i``'s sample ``k`` into the :class:`Records`, member-major
-        (N, T, 3) for locality."""
+    def record_period(i, k, q, v, tau, s, rec_q, rec_v, rec_tau, rec_s):
+        """Write member ``i``'s sample ``k`` into the records, member-major (N, T, 3)
+        for locality."""
         for j in range(3):
-            records.rec_q[i, k, j] = q[j]
-            records.rec_v[i, k, j] = v[j]
-            records.rec_tau[i, k, j] = tau[j]
-            records.rec_s[i, k, j] = s[j]
+            rec_q[i, k, j] = q[j]
+            rec_v[i, k, j] = v[j]
+            rec_tau[i, k, j] = tau[j]
+            rec_s[i, k, j] = s[j]
 
     @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-    def measure_period(i, k, T, t, q, tau, s, rq, ri, e_true, metrics, hf_win, hf_lo):
-        """Fold member ``i``'s sample ``k`` into its accumulators (:class:`MetricState`),
-        and keep the post-transient torque for the HF metric (rows ``i - hf_lo`` of
-        ``hf_win``)."""
-        m = metrics
+    def measure_period(i, k, T, t, q, tau, s, rq, ri, e_true, acc, k_tail, k_after, m_start,
+                       m_den, has_step, band, deadband, hf_win, hf_lo):
+        """Fold member ``i``'s sample ``k`` into its metric accumulators, and keep the
+        post-transient torque for the HF metric (rows ``i - hf_lo`` of ``hf_win``)."""
         for j in range(3):
             e_true[j] = q[j] - rq[k, ri, j]
-        accumulate(m.acc[i], k, T, t[k], e_true, q, tau, s, m.k_tail, m.k_after, m.m_start[i],
-                   m.m_den[i], m.has_step, m.band, m.deadband)
-        if k >= m.k_after:
+        accumulate(acc[i], k, T, t[k], e_true, q, tau, s, k_tail, k_after, m_start[i],
+                   m_den[i], has_step, band, deadband)
+        if k >= k_after:
             for j in range(3):
-                hf_win[i - hf_lo, j, k - m.k_after] = tau[j]
+                hf_win[i - hf_lo, j, k - k_after] = tau[j]
 
     @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-    def first_out_of_bounds(q, v, start):
-        """The first offending of q1..q3, qd1..qd3 (0..2), or -1 if within the bounds of
-        :class:`Start` (a NaN is out of them)."""
+    def first_out_of_bounds(q, v, max_q, max_qd):
+        """The first offending of q1..q3, qd1..qd3 (0..2), or -1 if within the bounds (a
+        NaN is out of them)."""
         for j in range(3):
-            if not (abs(q[j]) <= start.max_q):
+            if not (abs(q[j]) <= max_q):
                 return j
         for j in range(3):
-            if not (abs(v[j]) <= start.max_qd):
+            if not (abs(v[j]) <= max_qd):
                 return j
         return -1
 
     @njit(cache=True, nogil=True, error_model="numpy")
-    def mark_diverged(i, k, bad, T, t, outcome, records, metrics, hf_win, hf_lo):
+    def mark_diverged(i, k, bad, T, t, diverged_time, diverged_joint, valid, record, rec_q,
+                      rec_v, rec_tau, rec_s, rec_x, measure, acc, k_tail, k_after, m_start,
+                      m_den, has_step, band, deadband, hf_win, hf_lo):
         """Member ``i`` left its bounds (joint ``bad``) in the period that ends at
-        ``t[k + 1]``: mark it diverged there (:class:`Outcome`), and make every later
-        sample NaN in the records and the metrics (as the reference loop records them)."""
-        outcome.diverged_time[i] = t[k + 1]
-        outcome.diverged_joint[i] = bad + 1
-        outcome.valid[i] = k + 1
+        ``t[k + 1]``: mark it diverged there, and make every later sample NaN in the
+        records and the metrics (as the reference loop records them)."""
+        diverged_time[i] = t[k + 1]
+        diverged_joint[i] = bad + 1
+        valid[i] = k + 1
         nan3 = np.full(3, np.nan)
-        rec_x, m = records.rec_x, metrics
         for kk in range(k + 1, T):  # nothing is recorded past a divergence
-            if records.record:
-                record_period(i, kk, nan3, nan3, nan3, nan3, records)
+            if record:
+                record_period(i, kk, nan3, nan3, nan3, nan3, rec_q, rec_v, rec_tau, rec_s)
                 for x in range(rec_x.shape[0]):
                     for j in range(3):
                         rec_x[x, i, kk, j] = np.nan
-            if m.measure:  # the metrics see NaN samples, as the reference does
-                accumulate(m.acc[i], kk, T, t[kk], nan3, nan3, nan3, nan3, m.k_tail,
-                           m.k_after, m.m_start[i], m.m_den[i], m.has_step, m.band,
-                           m.deadband)
-                if kk >= m.k_after:
+            if measure:  # the metrics see NaN samples, as the reference does
+                accumulate(acc[i], kk, T, t[kk], nan3, nan3, nan3, nan3, k_tail, k_after,
+                           m_start[i], m_den[i], has_step, band, deadband)
+                if kk >= k_after:
                     for j in range(3):
-                        hf_win[i - hf_lo, j, kk - m.k_after] = np.nan
+                        hf_win[i - hf_lo, j, kk - k_after] = np.nan
 
 
 if numba is not None:
@@ -147,9 +146,10 @@ if numba is not None:
          tune, tune_every, tune_consts, lam_min, lam_max, fz_int, fz_real, fz_x,
          n_rules) = law_arrays
         rq, rqd, rqdd, levels, level_index, inject, limit, has_limit = drive
-        q0, qd0 = start.q0, start.qd0
-        record, rec_x, x_slots = records.record, records.rec_x, records.x_slots
-        measure = metrics.measure
+        max_q, max_qd, q0, qd0 = start
+        record, rec_q, rec_v, rec_tau, rec_s, rec_x, x_slots = records
+        measure, acc, k_tail, k_after, m_start, m_den, has_step, band, deadband = metrics
+        diverged_time, diverged_joint, valid = outcome
         T = t.shape[0]
         hstep = 1.0 / rate / substeps
         n_est = fz_int[0]
@@ -206,7 +206,7 @@ if numba is not None:
                     for j in range(3):
                         tau[j] = min(limit[i, j], max(-limit[i, j], tau[j]))
                 if record:
-                    record_period(i, k, q, v, tau, s, records)
+                    record_period(i, k, q, v, tau, s, rec_q, rec_v, rec_tau, rec_s)
                     if x_slots[0] >= 0:
                         for j in range(3):
                             rec_x[x_slots[0], i, k, j] = F[j]
@@ -221,17 +221,20 @@ if numba is not None:
                         for j in range(3):
                             rec_x[x_slots[2], i, k, j] = lam[i, j]
                 if measure:
-                    measure_period(i, k, T, t, q, tau, s, rq, ri, e_true, metrics, hf_win,
-                                   hf_lo)
+                    measure_period(i, k, T, t, q, tau, s, rq, ri, e_true, acc, k_tail, k_after,
+                                   m_start, m_den, has_step, band, deadband, hf_win, hf_lo)
                 if k == T - 1:
                     break
                 for j in range(3):
                     applied[j] = tau[j] + lev[j] if inject == 1 else tau[j]
                 rk4_period(q, v, applied, substeps, hstep, pk, pj, pwi, visc[i], coul[i],
                             cvel, friction, phi, out, hb, buf3[11], st, stage_acc)
-                bad = first_out_of_bounds(q, v, start)
+                bad = first_out_of_bounds(q, v, max_q, max_qd)
                 if bad >= 0:
-                    mark_diverged(i, k, bad, T, t, outcome, records, metrics, hf_win, hf_lo)
+                    mark_diverged(i, k, bad, T, t, diverged_time, diverged_joint, valid,
+                                  record, rec_q, rec_v, rec_tau, rec_s, rec_x, measure, acc,
+                                  k_tail, k_after, m_start, m_den, has_step, band, deadband,
+                                  hf_win, hf_lo)
                     break
 
 
