@@ -4,7 +4,7 @@
 # full controller. The same file closes the loop in fixed point:
 #   pumactl run configs/fpga.yaml --set controller.arithmetic=fixed
 # The SMC-only datapath (the kind of design the paper's VHDL shows):
-#   --set 'controller.estimators=[]'
+#   --set 'controller.estimators=[]'; built to the paper's five figures: fpga_smc.yaml
 name: fpga
 seed: 0
 trajectory: {type: step, start: [0, 0, 0], final: [1, 1, 1]}

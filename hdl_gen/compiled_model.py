@@ -36,7 +36,9 @@ def _narrow_lines(var: str, n, label_index: int, scale: float | None = None) -> 
     if scale is not None:
         out += ["if ext_on:", f"    e = abs({var}) * {scale!r}",
                 f"    if e > ext[{label_index}, i]:", f"        ext[{label_index}, i] = e"]
-    if n.shift > 0:
+    if n.shift > 0 and n.floor:
+        out.append(f"{var} = {var} >> {n.shift}")
+    elif n.shift > 0:
         out.append(f"{var} = ({var} + {1 << (n.shift - 1)}) >> {n.shift}")
     elif n.shift < 0:
         out.append(f"{var} = {var} << {-n.shift}")

@@ -13,7 +13,8 @@ The integer model (:mod:`hdl_gen.model`) runs it on numpy int64 arrays; the
 RTL generator (:mod:`hdl_gen.rtl`) runs it on MyHDL signals and so builds the
 hardware. Both call the same :class:`Ops` primitives, whose arithmetic is fixed
 here: products and aligned sums are exact, then every narrowing rounds half
-up (``(x + 2**(k-1)) >> k``) and saturates to the destination's bounds.
+up (``(x + 2**(k-1)) >> k``; with ``hdl.rounding: floor``, ``x >> k``, a plain
+truncation with no adder) and saturates to the destination's bounds.
 Nothing wraps. The base class also counts operators per block and checks that
 every intermediate fits a signed int64 (the proof the issue asks for).
 """
@@ -33,11 +34,19 @@ CORNERS = ((0, 0), (0, 1), (1, 0), (1, 1))
 @dataclass(frozen=True)
 class Narrowing:
     """How a result in ``frac_in`` fraction bits becomes ``fmt``: shift right by
-    ``shift`` (rounding) or left by ``-shift`` (exact), then clamp to [lo, hi]."""
+    ``shift`` (rounding half up, or with ``floor`` truncating) or left by ``-shift``
+    (exact), then clamp to [lo, hi]."""
 
     shift: int
     lo: int
     hi: int
+    floor: bool = False
+
+    def drop(self, x):
+        """``x`` (an int or an int64 array) with ``shift`` fraction bits dropped."""
+        if self.shift > 0:
+            return x >> self.shift if self.floor else (x + (1 << (self.shift - 1))) >> self.shift
+        return x << -self.shift if self.shift < 0 else x
 
 
 class Ops:
@@ -54,6 +63,7 @@ class Ops:
         self.counts: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
         self.multiplies: list[dict] = []
         self.max_intermediate_bits = 0
+        self.floor = getattr(spec.hdl, "rounding", "half_up") == "floor"
 
     @contextmanager
     def block(self, name: str):
@@ -85,15 +95,17 @@ class Ops:
             self.multiplies.append({"block": self.block_name, "label": label,
                                     "a_bits": a.fmt.width, "b_bits": b.fmt.width,
                                     "constant": self._is_const(b) or self._is_const(a)})
-        return self._mul(a, b, Narrowing(frac - fmt.frac, fmt.lo_int, fmt.hi_int), fmt, label)
+        return self._mul(a, b, self._narrowing(frac, fmt), fmt, label)
 
     def add(self, a, b, fmt: QFormat, label: str, subtract: bool = False):
         frac = max(a.fmt.frac, b.fmt.frac)
         sa, sb = frac - a.fmt.frac, frac - b.fmt.frac
         self._intermediate(max(a.fmt.width + sa, b.fmt.width + sb) + 2, label)
         self._count("adders")
-        return self._add(a, b, sa, sb, subtract,
-                         Narrowing(frac - fmt.frac, fmt.lo_int, fmt.hi_int), fmt, label)
+        return self._add(a, b, sa, sb, subtract, self._narrowing(frac, fmt), fmt, label)
+
+    def _narrowing(self, frac: int, fmt: QFormat) -> Narrowing:
+        return Narrowing(frac - fmt.frac, fmt.lo_int, fmt.hi_int, self.floor)
 
     def sub(self, a, b, fmt: QFormat, label: str):
         return self.add(a, b, fmt, label, subtract=True)
@@ -164,11 +176,15 @@ def joint_datapath(ops: Ops) -> None:
     Inputs: ``q``, ``q_d`` (rad), ``qd``, ``qd_d`` (rad/s), ``qdd_d`` (rad/s^2).
     """
     spec, f = ops.spec, ops.spec.formats
+    # The SMC-only datapath works with the negated surface -s (every difference taken
+    # the other way round, at no cost): tau = -(K_D s + W sat(s/phi)) is then one sum,
+    # K_D (-s) + W sat(-s/phi), with no negation after it.
+    negated = not spec.estimators
     with ops.block("surface"):
         q, q_d = ops.input("q", f["q"]), ops.input("q_d", f["q"])
         qd_in, qd_d = ops.input("qd", f["qd"]), ops.input("qd_d", f["qd"])
         qdd_d = ops.input("qdd_d", f["qdd"])
-        e = ops.sub(q, q_d, f["e"], "e")
+        e = ops.sub(q_d, q, f["e"], "e") if negated else ops.sub(q, q_d, f["e"], "e")
         if spec.velocity == "difference":
             # Backward difference; the first sample after reset counts as rest,
             # as in the float controller.
@@ -182,18 +198,24 @@ def joint_datapath(ops: Ops) -> None:
             ops.update("primed", ops.const(1, QFormat(2, 0)))
         else:
             v = qd_in
-        edot = ops.sub(v, qd_d, f["qd"], "edot")
+        edot = ops.sub(qd_d, v, f["qd"], "edot") if negated else ops.sub(v, qd_d, f["qd"], "edot")
         lam = ops.gain("lambda")
         s = ops.add(edot, ops.mul(lam, e, f["s"], "lambda_e"), f["s"], "s")
-        ops.output("s", s)
+        if not negated:
+            ops.output("s", s)
+    if negated:
+        with ops.block("surface record"):  # for the records only: no port reads it
+            ops.output("s", ops.sub(ops.const(0, f["s"]), s, f["s"], "s_record"))
+        with ops.block("switching"):
+            sat = ops.mul(s, ops.gain("inv_phi"), f["sat"], "sat")
+            ops.output("tau", ops.add(ops.mul(ops.gain("KD"), s, f["tau"], "KD_s"),
+                                      ops.mul(ops.gain("W"), sat, f["tau"], "W_sat"),
+                                      f["tau"], "tau"))
+        return
     with ops.block("switching"):
         sat = ops.mul(s, ops.gain("inv_phi"), f["sat"], "sat")
         smc = ops.add(ops.mul(ops.gain("KD"), s, f["tau"], "KD_s"),
                       ops.mul(ops.gain("W"), sat, f["tau"], "W_sat"), f["tau"], "smc")
-    if not spec.estimators:
-        with ops.block("switching"):
-            ops.output("tau", ops.sub(ops.const(0, f["tau"]), smc, f["tau"], "tau"))
-        return
     with ops.block("estimator inputs"):
         iq, wq = fuzzy_input(ops, q, "q")
         seconds = {}

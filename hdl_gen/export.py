@@ -42,16 +42,18 @@ class Design:
     pipeline: str
     gains: str
     multipliers: int = 8
+    inputs: str = "registered"
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, source: str = "<scenario>") -> Design:
         h = scenario.hdl
         return cls(from_scenario(scenario, source), h.architecture, h.pipeline, h.gains,
-                   h.multipliers)
+                   h.multipliers, h.inputs)
 
     def options(self) -> dict:
         return {"architecture": self.architecture, "pipeline": self.pipeline,
-                "gains": self.gains, "multipliers": self.multipliers}
+                "gains": self.gains, "multipliers": self.multipliers,
+                "input_mode": self.inputs}
 
 
 def convert(design: Design, folder: Path, hdl: str) -> dict:

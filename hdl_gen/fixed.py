@@ -217,6 +217,16 @@ def from_controller(c, hdl: HdlSpec, source: str = "<scenario>") -> FixedSpec:
     if c.fuzzy.membership != "triangular":
         raise ConfigError(source, "controller.fuzzy.membership",
                           "the FPGA design needs triangular sets (two active per input)")
+    if hdl.inputs == "held":
+        why = ("architecture is " + hdl.architecture if hdl.architecture != "parallel"
+               else "the estimators keep rules" if c.estimators
+               else "velocity: difference keeps the last position" if c.velocity != "measured"
+               else "")
+        if why:
+            raise ConfigError(source, "hdl.inputs",
+                              f"held inputs need the parallel architecture and a datapath "
+                              f"without state (estimators: [], velocity: measured); here the "
+                              f"{why}")
     r = hdl.ranges
     bounds = {"q": r.q, "qd": r.qd, "qd/rate": r.qd / c.rate, "s": r.s, "1": 1.0,
               "tau": r.tau, "qdd": r.qdd, "qdd_raw/rate": r.qdd_raw / c.rate,

@@ -273,7 +273,7 @@ def _place_effects(graph: GraphOps, cycle: dict[int, int], ready) -> list[int]:
 
 def _mul_signature(node: Node) -> tuple:
     n = node.params["narrowing"]
-    return (n.shift, n.lo, n.hi, node.fmt.width)
+    return (n.shift, n.lo, n.hi, n.floor, node.fmt.width)
 
 
 # --- range proof: narrowings whose clamp can never act ----------------------------------
@@ -282,10 +282,6 @@ def _full(fmt: QFormat) -> tuple[int, int]:
     """Every code a ``fmt.width``-bit port or register can hold."""
     return -(1 << (fmt.width - 1)), (1 << (fmt.width - 1)) - 1
 
-
-def _round(x: int, shift: int) -> int:
-    """The datapath's narrowing shift: round half up right, or exact left."""
-    return (x + (1 << (shift - 1))) >> shift if shift > 0 else x << -shift
 
 
 def intervals(g: GraphOps, runtime_gains: bool = True) -> tuple[dict, set[str]]:
@@ -326,7 +322,7 @@ def intervals(g: GraphOps, runtime_gains: bool = True) -> tuple[dict, set[str]]:
                 sign = -1 if node.params["subtract"] else 1
                 ends = [(x << sa) + sign * (y << sb) for x in (alo, ahi) for y in (blo, bhi)]
             n = node.params["narrowing"]
-            lo, hi = _round(min(ends), n.shift), _round(max(ends), n.shift)
+            lo, hi = n.drop(min(ends)), n.drop(max(ends))  # both roundings are monotone
             proven[node.label] = proven.get(node.label, True) and n.lo <= lo and hi <= n.hi
             box[(node.id, "y")] = (max(lo, n.lo), min(hi, n.hi))
         elif k == "split":

@@ -73,10 +73,7 @@ class NumpyOps(Ops):
             top = float(np.max(np.abs(x))) * 2.0 ** -(fmt.frac + n.shift)
             old = self.extremes.get(label)
             self.extremes[label] = (fmt, top if old is None else max(old[1], top))
-        if n.shift > 0:
-            x = (x + (1 << (n.shift - 1))) >> n.shift
-        elif n.shift < 0:
-            x = x << -n.shift
+        x = n.drop(x)
         clipped = np.minimum(np.maximum(x, n.lo), n.hi)
         hits = clipped != x
         if label in self.saturations:

@@ -3,9 +3,10 @@
 Every arithmetic primitive computes its exact result into a signal wide enough
 for it, then narrows: a rounding right shift written as
 ``((x >> (k - 1)) + 1) >> 1`` (equal to ``(x + 2**(k-1)) >> k`` for integers,
-without a constant wider than VHDL's 32-bit integer), or an exact left shift,
-then a clamp to [lo, hi]. All signals are signed; all registers are clocked
-on the rising edge with a synchronous, active-high reset where they have one.
+without a constant wider than VHDL's 32-bit integer), or with ``floor`` a plain
+``x >> k`` (wiring, no adder), or an exact left shift, then a clamp to [lo, hi].
+All signals are signed; all registers are clocked on the rising edge with a
+synchronous, active-high reset where they have one.
 """
 
 from __future__ import annotations
@@ -25,8 +26,10 @@ def bits_of(sig) -> int:
 
 
 @block
-def narrow(x, y, shift: int, lo: int, hi: int, saturate: bool = True, wrap: bool = False):
-    """y = clamp(round(x / 2**shift), lo, hi); a negative shift is an exact left shift.
+def narrow(x, y, shift: int, lo: int, hi: int, saturate: bool = True, wrap: bool = False,
+           floor: bool = False):
+    """y = clamp(round(x / 2**shift), lo, hi); a negative shift is an exact left shift;
+    ``floor``: ``x >> shift`` instead of rounding half up.
 
     ``saturate=False``: the range proof (:func:`hdl_gen.graph.intervals`) showed the
     rounded value is always within [lo, hi], so there is no clamp logic (MyHDL's
@@ -37,7 +40,15 @@ def narrow(x, y, shift: int, lo: int, hi: int, saturate: bool = True, wrap: bool
     gens = []
     width = bits_of(y)
     full = hi == (1 << (width - 1)) - 1 and lo == -hi
-    if shift > 0:
+    if shift > 0 and floor:
+        rounded = signed(max(xb - shift, 2))
+
+        @always_comb
+        def truncate():
+            rounded.next = x >> shift
+
+        gens.append(truncate)
+    elif shift > 0:
         coarse = signed(max(xb - shift + 1, 2))    # x >> (shift - 1)
         rounded = signed(max(xb - shift + 1, 2))   # (coarse + 1) >> 1 fits as many bits
 
@@ -130,6 +141,34 @@ def round_saturate(coarse, rounded, y, lo: int, hi: int):
 
 
 @block
+def clamp_power_of_two(x, y, k: int):
+    """y = min(max(x, -2**k), 2**k) (the exact +-1 of sat and the memberships).
+
+    Also on bits, with no carry chain: x is in [-2**k, 2**k - 1] when its bits k and
+    above are all equal; otherwise its sign says which bound (an x of exactly 2**k
+    becomes 2**k either way)."""
+    xb = bits_of(x)
+    if xb <= k + 1:  # x already lies in [-2**k, 2**k - 1]
+        @always_comb
+        def fits():
+            y.next = x
+
+        return fits
+    sign, ones, lo, hi = xb - 1, (1 << (xb - k)) - 1, -(1 << k), 1 << k
+
+    @always_comb
+    def saturate():
+        if x[xb:k] == 0 or x[xb:k] == ones:
+            y.next = x
+        elif x[sign] == 0:
+            y.next = hi
+        else:
+            y.next = lo
+
+    return saturate
+
+
+@block
 def clamp(x, y, lo: int, hi: int):
     """y = min(max(x, lo), hi).
 
@@ -163,6 +202,8 @@ def clamp(x, y, lo: int, hi: int):
                     y.next = x
 
         return saturate
+    if lo == -hi and hi > 0 and hi & (hi - 1) == 0:
+        return clamp_power_of_two(x, y, hi.bit_length() - 1)
 
     @always_comb
     def compare():
@@ -177,7 +218,8 @@ def clamp(x, y, lo: int, hi: int):
 
 
 @block
-def multiply(a, b, y, shift: int, lo: int, hi: int, saturate: bool = True):
+def multiply(a, b, y, shift: int, lo: int, hi: int, saturate: bool = True,
+             floor: bool = False):
     """y = narrow(a * b); ``b`` may be a Python int (a constant operand)."""
     b_bits = bits_of(b) if isinstance(b, type(a)) else max(abs(b), 1).bit_length() + 1
     product = signed(bits_of(a) + b_bits)
@@ -186,11 +228,12 @@ def multiply(a, b, y, shift: int, lo: int, hi: int, saturate: bool = True):
     def mul():
         product.next = a * b
 
-    return mul, narrow(product, y, shift, lo, hi, saturate)
+    return mul, narrow(product, y, shift, lo, hi, saturate, floor=floor)
 
 
 @block
-def multiply_registered(clk, a, b, y, shift: int, lo: int, hi: int, saturate: bool = True):
+def multiply_registered(clk, a, b, y, shift: int, lo: int, hi: int, saturate: bool = True,
+                        floor: bool = False):
     """y = narrow(a * b) with a register on the raw product (the MULT18X18 output)."""
     b_bits = bits_of(b) if isinstance(b, type(a)) else max(abs(b), 1).bit_length() + 1
     product = signed(bits_of(a) + b_bits)
@@ -204,12 +247,12 @@ def multiply_registered(clk, a, b, y, shift: int, lo: int, hi: int, saturate: bo
     def hold():
         held.next = product
 
-    return mul, hold, narrow(held, y, shift, lo, hi, saturate)
+    return mul, hold, narrow(held, y, shift, lo, hi, saturate, floor=floor)
 
 
 @block
 def add(a, b, y, shift_a: int, shift_b: int, subtract: bool, shift: int, lo: int, hi: int,
-        reverse: bool = False, saturate: bool = True):
+        reverse: bool = False, saturate: bool = True, floor: bool = False):
     """y = narrow((a << shift_a) +- (b << shift_b)), or with ``reverse``
     narrow((b << shift_b) - (a << shift_a)); ``b`` may be a Python int."""
     constant = not isinstance(b, type(a))
@@ -241,7 +284,7 @@ def add(a, b, y, shift_a: int, shift_b: int, subtract: bool, shift: int, lo: int
         def arith():
             total.next = (a << shift_a) + (b << shift_b)
 
-    return arith, narrow(total, y, shift, lo, hi, saturate)
+    return arith, narrow(total, y, shift, lo, hi, saturate, floor=floor)
 
 
 @block

@@ -147,11 +147,17 @@ def clauses(probes: dict, latency: int) -> dict[str, list[tuple[str, str]]]:
                 (running, f"prf_age == {pass_start} + {cyc}"),
                 (f"!{running}", f"{cyc} == 0 && {jid} == 0")]
     window = int(probes.get("window", 1))
+    # held inputs: stage 0 is valid in the accepting cycle itself, stage k k - 1 edges on
+    offset = int(probes.get("stage_offset", 0))
     jids = probes.get("stage_jid", [])
     for k, (name, _width) in enumerate(probes.get("stage_valid", [])):
+        if k < offset:
+            seq.append(("!reset", f"{name} == prf_accept"))
+            continue
         # the valid pipeline: stage k holds a joint from k to k + window - 1 edges on
-        seq.append(("1", f"{name} == (prf_live && prf_age >= {k} && prf_age <= "
-                         f"{k + window - 1})"))
+        a = k - offset
+        seq.append(("1", f"{name} == (prf_live && prf_age >= {a} && prf_age <= "
+                         f"{a + window - 1})"))
         if jids:
             seq.append((name, f"{jids[k][0]} == prf_age - {k}"))
     return out

@@ -294,6 +294,28 @@ def paper_rows(report: dict) -> list[tuple[str, str, str, bool]]:
     return rows
 
 
+def routed_paper_rows(report: dict) -> list[tuple[str, str, bool]]:
+    """(figure, ours, meets) for the paper's five figures, post-route on the real device:
+    the largest resource use and the slowest seed's Fmax over the seeds."""
+    r = report.get("route", {})
+    if not r.get("ran"):
+        return []
+    res = r["resources"]
+
+    def used(key: str) -> int:
+        hit = next((v for k, v in res.items() if k.startswith(key)), None)
+        return int(hit["used"]["max"]) if hit else 0
+
+    luts, mult, regs = used("LUTs"), used("multipliers"), used("registers")
+    fmax, time = r["fmax_mhz"]["min"], r["latency_us"]["at_the_slowest_seed"]
+    meets = synth.meets_paper(luts, mult, regs, fmax, time)
+    return [("LUTs", f"{luts} LUT4", meets["LUTs"]),
+            ("MULT18X18", f"{mult} MULT18X18D", meets["MULT18X18"]),
+            ("registers (flip-flops)", str(regs), meets["registers"]),
+            ("max clock", f"{fmax:.1f} MHz", meets["Fmax"]),
+            ("computation time", f"{time:.3f} us", meets["computation time"])]
+
+
 def markdown(report: dict) -> str:
     a = report["analytic"]
     r = report.get("route", {"ran": False, "reason": "not in this report"})
@@ -323,6 +345,12 @@ def markdown(report: dict) -> str:
                   "| figure | ours | paper | meets |", "|---|---|---|---|"]
         lines += [f"| {r} | {o} | {p} | {'yes' if m else 'no'} |"
                   for r, o, p, m in paper_rows(report)]
+        routed = routed_paper_rows(report)
+        if routed:
+            lines += ["", f"Post-route on the {report['route']['part']} (the largest use and "
+                      "the slowest seed over the seeds): "
+                      + "; ".join(f"{f} {o} ({'meets' if m else 'misses'})"
+                                  for f, o, m in routed) + "."]
         lines += ["", "| design | LUTs | MULT18X18 | registers | max clock | computation time |",
                   "|---|---|---|---|---|---|"]
         lines += ["| " + " | ".join(r) + " |" for r in comparison_rows(report)]
@@ -364,7 +392,8 @@ def bitstream_markdown(b: dict | None) -> list[str]:
             f"{b['clock_mhz']:g} MHz: {'met' if b['met'] else '**not met**'}, Fmax "
             f"{b['fmax_mhz']:.2f} MHz, slack {b['slack_ns']:.2f} ns (seed {b['seed']}); "
             + ", ".join(f"{k} {v['used']} of {v['available']}" for k, v in res.items())
-            + f". Files: `{b['bitstream']}`, `{b['svf']}`. Flash: `{b['flash']}`.", "",
+            + f". Files: `{b['bitstream']}`" + (f", `{b['svf']}`" if b.get("svf") else "")
+            + f". Flash: `{b['flash']}`.", "",
             "Built by: " + "; ".join(f"`{c}`" for c in b["commands"]), ""]
 
 
@@ -376,16 +405,21 @@ def route_markdown(r: dict) -> list[str]:
              f"{r['part']} ({r['family']}), clock constraint {r['clock_mhz']:g} MHz, nextpnr "
              f"once per placer seed. Synthesis: `{r['synth_command']}`.", "",
              "| seed | Fmax (MHz) | slack (ns) | met | routing share of the critical path | "
-             + " | ".join(r["resources"]) + " |",
-             "|---|---|---|---|---|" + "---|" * len(r["resources"])]
+             "pin to register, register to pin (ns) | " + " | ".join(r["resources"]) + " |",
+             "|---|---|---|---|---|---|" + "---|" * len(r["resources"])]
     for x in r["seeds"]:
         share = f"{x['routing_share']:.2f}" if "routing_share" in x else "-"
+        pins = (f"{x['input_path_ns']:.2f}, {x.get('output_path_ns', 0.0):.2f}"
+                if "input_path_ns" in x else "-")
         lines.append(f"| {x['seed']} | {x['fmax_mhz']:.2f} | {x['slack_ns']:.2f} | "
-                     f"{'yes' if x['met'] else '**no**'} | {share} | "
+                     f"{'yes' if x['met'] else '**no**'} | {share} | {pins} | "
                      + " | ".join(f"{v['used']} of {v['available']}"
                                   for v in x["resources"].values()) + " |")
     lat = r["latency_us"]
-    lines += ["", f"Latency {lat['at_the_constraint']:.3f} us at the constraint clock "
+    lines += ["", "Fmax is the clock's register-to-register figure. The pin paths are outside "
+              "it: the bare core's ports are the device's pads here, with their buffers; in a "
+              "board top (`--board`) they are registers.", "",
+              f"Latency {lat['at_the_constraint']:.3f} us at the constraint clock "
               f"({lat['at_the_slowest_seed']:.3f} us at the slowest seed's Fmax)"
               + (f"; {r['margin_us']:.1f} us of the {r['control_period_us']:.0f} us control "
                  "period to spare." if "margin_us" in r else "."), "",
@@ -407,6 +441,11 @@ def terminal_table(report: dict) -> str:
     out = [head, fit_line(report),
            f"{'figure':<{width}}  {'ours (XA3S1600E, est.)':<30}  {'paper':<10}  meets"]
     out += [f"{r:<{width}}  {o:<30}  {p:<10}  {'yes' if m else 'no'}" for r, o, p, m in rows]
+    routed = routed_paper_rows(report)
+    if routed:
+        out.append(f"post-route ({report['route']['part']}, slowest seed) against the "
+                   f"paper: {sum(m for _f, _o, m in routed)} of 5 met ("
+                   + ", ".join(f"{f} {o}{'' if m else ' MISSED'}" for f, o, m in routed) + ")")
     if not report["timing"]["ran"]:
         out.append(f"timing not produced: {report['timing']['reason']}")
 

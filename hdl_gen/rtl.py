@@ -34,6 +34,7 @@ class Val:
     fmt: QFormat
     stage: int | None
     gain: str | None = None
+    comb: bool = False  # the output of an op without a register after it
 
 
 def _stage(*values) -> int:
@@ -54,13 +55,19 @@ class MyHDLOps(Ops):
     joints : int
         Joints served by this datapath: 1 (parallel) or 3 (shared).
     gains : name -> list of one Signal/int per joint served
-    pipeline : {"none", "multipliers", "all"}
+    pipeline : {"none", "multipliers", "all", "deep"}
+    stable : bool
+        Values stay put until the next sample (held inputs, no state): no delay
+        registers balance the paths.
     """
 
     def __init__(self, spec: FixedSpec, clk, reset, inputs, valid0, jid, joints: int,
                  gains, pipeline: str, clear=None, clear_addr=None,
-                 proven: frozenset = frozenset()) -> None:
+                 proven: frozenset = frozenset(), stable: bool = False) -> None:
         super().__init__(spec)
+        # stable: one sample in flight, held inputs, no state: a value, once computed,
+        # stays until the next sample, so a later stage reads it without delay registers
+        self.stable = stable
         self.proven = proven  # labels whose narrowing needs no clamp (the range proof)
         self.clk, self.reset = clk, reset
         self.clear, self.clear_addr = clear, clear_addr  # the memories' reset sweep
@@ -72,6 +79,7 @@ class MyHDLOps(Ops):
         self._chains: dict[int, list] = {}
         self._valid0 = valid0
         self._gain_mux: dict[tuple[str, int], object] = {}
+        self._operand_regs: dict[int, Val] = {}  # id(signal) -> its operand register
         # recorded while the datapath runs, instantiated by finish()
         self._state_reads: dict[str, tuple] = {}    # name -> (format, data, address)
         self._state_writes: dict[str, Val] = {}     # name -> new value
@@ -90,6 +98,10 @@ class MyHDLOps(Ops):
         if v.stage is None:
             if v.gain is not None and self.joints > 1:
                 return self._shared_gain(v, stage)
+            return v.sig
+        if self.stable:
+            if stage < v.stage:
+                raise AssertionError(f"value of stage {v.stage} needed at stage {stage}")
             return v.sig
         return self._delayed(v.sig, v.stage, stage)
 
@@ -130,7 +142,7 @@ class MyHDLOps(Ops):
         self._inst(*build(y))
         stage += inner_stages
         if not registered:
-            return Val(y, fmt, stage)
+            return Val(y, fmt, stage, comb=True)
         r = p.signed(fmt.width)
         self._inst(p.register, self.clk, y, r)
         self.register_bits += fmt.width
@@ -138,8 +150,22 @@ class MyHDLOps(Ops):
         return Val(r, fmt, stage + 1)
 
     def _reg_after(self, kind: str) -> bool:
-        return self.pipeline in ("all", "deep") or (self.pipeline == "multipliers"
+        return self.pipeline in ("all", "deep") or (self.pipeline in ("multipliers", "operands")
                                                     and kind == "mul")
+
+    def _operand_register(self, v: Val) -> Val:
+        """``operands`` pipeline: a multiplier operand that logic computed in its own
+        stage goes through a register first (where the MULT18X18SIO has its A and B
+        registers); one register per value, however many multipliers read it."""
+        if self.pipeline != "operands" or not v.comb:
+            return v
+        if id(v.sig) not in self._operand_regs:
+            r = p.signed(v.fmt.width)
+            self._inst(p.register, self.clk, v.sig, r)
+            self.register_bits += v.fmt.width
+            self._count("pipeline register bits", v.fmt.width)
+            self._operand_regs[id(v.sig)] = Val(r, v.fmt, v.stage + 1)
+        return self._operand_regs[id(v.sig)]
 
     # --- ops --------------------------------------------------------------------------------
     def _is_const(self, v) -> bool:
@@ -152,6 +178,7 @@ class MyHDLOps(Ops):
     def _mul(self, a, b, n, fmt, label):
         if self._is_const(a):
             a, b = b, a
+        a, b = self._operand_register(a), self._operand_register(b)
         st = _stage(a, b)
         x, y = self._operand(a, st), self._operand(b, st)
         if self.pipeline == "deep":  # a register on the raw product too
@@ -161,11 +188,12 @@ class MyHDLOps(Ops):
             self._count("pipeline register bits", held)
             return self._result(fmt, st, True, lambda out: (p.multiply_registered, self.clk,
                                                             x, y, out, n.shift, n.lo, n.hi,
-                                                            label not in self.proven),
+                                                            label not in self.proven,
+                                                            n.floor),
                                 inner_stages=1)
         return self._result(fmt, st, self._reg_after("mul"),
                             lambda out: (p.multiply, x, y, out, n.shift, n.lo, n.hi,
-                                         label not in self.proven))
+                                         label not in self.proven, n.floor))
 
     def _add(self, a, b, sa, sb, subtract, n, fmt, label):
         st = _stage(a, b)
@@ -176,9 +204,14 @@ class MyHDLOps(Ops):
                                 lambda out: _const_sub(c, x, sb, out, n,
                                                        label not in self.proven))
         x, y = self._operand(a, st), self._operand(b, st)
-        return self._result(fmt, st, self._reg_after("add"),
+        # held inputs, pipeline multipliers or operands: a difference of two input ports
+        # ends in a register, where the input registers would be, so no input path is
+        # longer than one subtraction
+        first = (self.stable and self.pipeline in ("multipliers", "operands")
+                 and all(v.stage == 0 and not v.comb for v in (a, b)))
+        return self._result(fmt, st, self._reg_after("add") or first,
                             lambda out: (p.add, x, y, out, sa, sb, subtract, n.shift, n.lo, n.hi,
-                                         False, label not in self.proven))
+                                         False, label not in self.proven, n.floor))
 
     def _split(self, u, count, t_fmt, label):
         st = _stage(u)
@@ -314,4 +347,4 @@ class MyHDLOps(Ops):
 
 def _const_sub(c: int, x, shift_x: int, out, n, saturate: bool = True):
     """out = narrow(c - (x << shift_x)) for an int c."""
-    return (p.add, x, c, out, shift_x, 0, True, n.shift, n.lo, n.hi, True, saturate)
+    return (p.add, x, c, out, shift_x, 0, True, n.shift, n.lo, n.hi, True, saturate, n.floor)

@@ -266,7 +266,7 @@ class SerialBuilder:
             if sig not in narrowed:
                 n = node.params["narrowing"]
                 y = p.signed(node.fmt.width)
-                self._inst(p.narrow, held, y, n.shift, n.lo, n.hi, saturate, True)
+                self._inst(p.narrow, held, y, n.shift, n.lo, n.hi, saturate, True, n.floor)
                 self.counts["narrowing variants"] += 1
                 narrowed[sig] = y
             self.result(node, "y", narrowed[sig], self.s.cycle[node.id] + 1)
@@ -281,10 +281,11 @@ class SerialBuilder:
             x0, x1 = args
             saturate = node.label not in self.proven
             if isinstance(x0, int):  # c - x
-                self._inst(p.add, x1, x0, y, sb, sa, True, n.shift, n.lo, n.hi, True, saturate)
+                self._inst(p.add, x1, x0, y, sb, sa, True, n.shift, n.lo, n.hi, True, saturate,
+                           n.floor)
             else:
                 self._inst(p.add, x0, x1, y, sa, sb, node.params["subtract"], n.shift,
-                           n.lo, n.hi, False, saturate)
+                           n.lo, n.hi, False, saturate, n.floor)
             self.counts["adders"] += 1
             self.result(node, "y", y, t)
         elif node.kind == "split":

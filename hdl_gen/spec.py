@@ -90,11 +90,19 @@ class HdlSpec(Schema):
     device: str = option("xa3s1600e", check=_device,
                          doc="target FPGA (hdl_gen/devices.py): the report checks the design "
                          "against its budgets")
-    pipeline: Literal["none", "multipliers", "all", "deep"] = option(
-        "multipliers", doc="registers after no operator, after every multiplier, after "
-        "every operator, or (deep) also on every raw product")
+    pipeline: Literal["none", "multipliers", "operands", "all", "deep"] = option(
+        "multipliers", doc="registers after no operator, after every multiplier, also on "
+        "every multiplier operand that logic computes (operands: the MULT18X18SIO's A, B "
+        "and P registers), after every operator, or (deep) also on every raw product")
     gains: Literal["runtime", "constant"] = option(
         "runtime", doc="gain registers behind a write port, or constants baked in")
+    inputs: Literal["registered", "held"] = option(
+        "registered", doc="input registers loaded by start, or none (held): the host holds "
+        "the inputs from start until valid (parallel architecture, a datapath without "
+        "state: no estimators, measured velocity)")
+    rounding: Literal["half_up", "floor"] = option(
+        "half_up", doc="how every narrowing drops fraction bits: round half up (an adder "
+        "per narrowing), or floor (a plain truncation, no logic)")
     ranges: HdlRanges = section(HdlRanges)
     gain_ranges: HdlGainRanges = section(HdlGainRanges)
     route: RouteSpec = section(RouteSpec)

@@ -30,7 +30,8 @@ reset      in   1      synchronous, active high: clears the state, loads the con
                        gains, and starts the sweep that writes 0 into the consequent RAMs
                        (one word per cycle; ready stays 0 until it ends)
 start      in   1      sampled when ready = 1: the inputs are registered and a control
-                       sample begins
+                       sample begins (hdl.inputs: held: there are no input registers,
+                       and the host holds the inputs from start until valid)
 ready      out  1      1 when a start is accepted (no sample in flight)
 valid      out  1      a one-cycle pulse when tau_0..2 hold the new torques (they stay
                        until the next sample's valid)
@@ -110,8 +111,8 @@ def controller(clk, reset, start, ready, valid,
                q_0, q_1, q_2, q_d_0, q_d_1, q_d_2, qd_0, qd_1, qd_2, qd_d_0, qd_d_1, qd_d_2,
                qdd_d_0, qdd_d_1, qdd_d_2, tau_0, tau_1, tau_2, gain_we, gain_addr, gain_data,
                spec: FixedSpec, architecture: str = "parallel", pipeline: str = "multipliers",
-               gains: str = "runtime", multipliers: int = 8, report: dict | None = None,
-               probes: dict | None = None):
+               gains: str = "runtime", multipliers: int = 8, input_mode: str = "registered",
+               report: dict | None = None, probes: dict | None = None):
     """The 3-joint controller; ``report`` (a dict) receives the counts and the latency.
 
     ``multipliers`` is the budget of the serial architecture (ignored by the others).
@@ -161,12 +162,17 @@ def controller(clk, reset, start, ready, valid,
         load.next = start and not busy and not clearing
         ready.next = not busy and not clearing
 
-    registers = {name: [p.signed(spec.formats[INPUT_FORMATS[name]].width) for _ in range(3)]
-                 for name in INPUTS}
-    for name in INPUTS:
-        for j in range(3):
-            insts.append(p.enable_register(clk, load, ports[name][j], registers[name][j]))
-    input_bits = sum(len(r) for regs in registers.values() for r in regs)
+    held = input_mode == "held"
+    if held:  # the host holds the ports from start until valid: they are the registers
+        registers = ports
+        input_bits = 0
+    else:
+        registers = {name: [p.signed(spec.formats[INPUT_FORMATS[name]].width)
+                            for _ in range(3)] for name in INPUTS}
+        for name in INPUTS:
+            for j in range(3):
+                insts.append(p.enable_register(clk, load, ports[name][j], registers[name][j]))
+        input_bits = sum(len(r) for regs in registers.values() for r in regs)
 
     # gain registers (runtime) or constants, per gain and joint
     gain_src: dict[str, list] = {}
@@ -206,18 +212,10 @@ def controller(clk, reset, start, ready, valid,
     valid0 = Signal(bool(0))
     datapaths: list[MyHDLOps] = []
     if architecture == "parallel":
-        @always(clk.posedge)
-        def issue():
-            if reset:
-                valid0.next = 0
-            else:
-                valid0.next = load
-
-        insts.append(issue)
         for j in range(3):
             ops = MyHDLOps(spec, clk, reset, {n: registers[n][j] for n in INPUTS}, valid0, 0,
                            1, {n: [gain_src[n][j]] for n in GAINS}, pipeline, clearing,
-                           clear_addr, proven)
+                           clear_addr, proven, stable=held)
             datapaths.append(ops)
     else:
         jid = Signal(intbv(0, min=0, max=4))
@@ -247,6 +245,12 @@ def controller(clk, reset, start, ready, valid,
         joint_datapath(ops)
         ops.finish()
     last = max(ops.outputs["tau"].stage for ops in datapaths)
+    # Held inputs are valid on the accepting edge itself, so the first pipeline
+    # registers take their sample on it: stage 0 is valid while `load` is. (Without a
+    # register in the datapath, the output register takes that place: one cycle.)
+    early = held and last >= 1
+    if architecture == "parallel":
+        insts.append(_issue_parallel(clk, reset, load, valid0, early))
     taus = [tau_0, tau_1, tau_2]
     if probes is not None:  # the valid pipeline (and, shared, the joint beside it)
         ops = datapaths[0]
@@ -254,6 +258,7 @@ def controller(clk, reset, start, ready, valid,
         if architecture == "shared":
             probes["stage_jid"] = [ops.jid_at(k) for k in range(last + 1)]
         probes["window"] = 3 if architecture == "shared" else 1
+        probes["stage_offset"] = 1 if early else 0
     if architecture == "parallel":
         outs = [ops.at(ops.outputs["tau"], last) for ops in datapaths]
         v_last = datapaths[0].valid_at(last)
@@ -285,12 +290,32 @@ def controller(clk, reset, start, ready, valid,
         insts.append(realize(ops.instances))
     if report is not None:
         report.update(_report(spec, architecture, pipeline, gains, datapaths, last,
-                              input_bits, gain_bits, sum(len(t) for t in taus)))
+                              input_bits, gain_bits, sum(len(t) for t in taus), early))
+        report["inputs"] = input_mode
     return insts
 
 
+@block
+def _issue_parallel(clk, reset, load, valid0, early: bool):
+    """valid0, the valid bit of stage 0: ``load`` itself (``early``, held inputs) or a
+    cycle after it (the input registers take the sample on the accepting edge)."""
+    if early:
+        @always_comb
+        def issue():
+            valid0.next = load
+    else:
+        @always(clk.posedge)
+        def issue():
+            if reset:
+                valid0.next = 0
+            else:
+                valid0.next = load
+
+    return issue
+
+
 def _report(spec, architecture, pipeline, gains, datapaths, last, input_bits, gain_bits,
-            output_bits) -> dict:
+            output_bits, early: bool = False) -> dict:
     blocks: dict[str, dict[str, int]] = {}
     multiplies = []
     for ops in datapaths:
@@ -300,7 +325,7 @@ def _report(spec, architecture, pipeline, gains, datapaths, last, input_bits, ga
                 target[kind] = target.get(kind, 0) + n
         multiplies += ops.multiplies
     extra = 2 if architecture == "shared" else 0
-    latency = last + 1 + extra
+    latency = last + (0 if early else 1) + extra
     return {
         "architecture": architecture, "pipeline": pipeline, "gains": gains,
         "blocks": blocks, "multiplies": multiplies,

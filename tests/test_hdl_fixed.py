@@ -94,6 +94,18 @@ def test_narrowing_is_exact_rounding_then_clamp(x, shift):
     assert isinstance(out, Fx)
 
 
+@given(st.integers(-(1 << 40), 1 << 40), st.integers(-8, 30))
+def test_floor_narrowing_truncates_then_clamps(x, shift):
+    """``hdl.rounding: floor``: the model's narrowing is floor(x / 2^shift), clamped."""
+    spec = spec_for("hdl.rounding=floor")
+    ops = NumpyOps(spec, Registers(spec, 1), {}, {}, {})
+    assert ops.floor
+    out = ops._narrow(np.array([[x, 0, 0]], dtype=np.int64),
+                      ops._narrowing(shift, QFormat(18, 0)), QFormat(18, 0), "t")
+    exact = Fraction(x) / Fraction(2) ** shift
+    assert int(out.value[0, 0]) == min(max(int(np.floor(exact)), -(2**17 - 1)), 2**17 - 1)
+
+
 def test_every_intermediate_fits_int64_and_31_bit_words_are_accepted():
     spec = spec_for("hdl.word_length=31", "hdl.gain_word_length=31")
     dp = IntegerDatapath(spec, 2)
@@ -139,7 +151,8 @@ _VARIANT = pytest.mark.slow
     [], pytest.param(["controller.estimators=[]"], marks=_VARIANT),
     pytest.param(["controller.velocity=difference", "controller.estimators=[F1, F3]"],
                  marks=_VARIANT),
-    pytest.param(["hdl.widths={theta: 24}", "hdl.word_length=20"], marks=_VARIANT)])
+    pytest.param(["hdl.widths={theta: 24}", "hdl.word_length=20"], marks=_VARIANT),
+    pytest.param(["hdl.rounding=floor", "controller.estimators=[F2]"], marks=_VARIANT)])
 def test_the_compiled_model_is_the_numpy_model_bit_for_bit(overrides):
     """The numba code generated from the op graph against the numpy reference: every
     torque, s, register and clamp count, over the adversarial vector set."""

@@ -57,6 +57,21 @@ def late_handshake(clk, reset, load, done, busy, valid):
     return control
 
 
+def test_the_held_input_smc_datapath_is_proven_and_its_late_mutant_fails(tmp_path,
+                                                                        monkeypatch):
+    """configs/fpga_smc.yaml: no input registers, stage 0 valid in the accepting cycle
+    (the proof's valid pipeline starts a cycle early); one cycle late, it fails."""
+    d = Design.from_scenario(load(CONFIGS / "fpga_smc.yaml"))
+    for name in ("held", "late"):
+        (tmp_path / name).mkdir()
+    result, report = prove(tmp_path / "held", d)
+    assert result.ran and result.proven, result
+    assert report["latency_cycles"] == 5 and report["probes"]["stage_offset"] == 1
+    monkeypatch.setattr(top, "handshake", late_handshake)
+    late, _ = prove(tmp_path / "late", d)
+    assert late.ran and not late.proven
+
+
 def test_a_design_one_cycle_late_fails(tmp_path, monkeypatch):
     monkeypatch.setattr(top, "handshake", late_handshake)
     result, _ = prove(tmp_path, design("controller.estimators=[]"))  # serial, no RAMs
