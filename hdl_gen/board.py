@@ -127,7 +127,7 @@ def _spans(regs: list[rm.Register], access: str) -> list[tuple[int, int]]:
 def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int,
               button_active_low: bool = True, heartbeat_bits: int = 24,
               core_options: dict | None = None, report: dict | None = None,
-              probes: dict | None = None):
+              probes: dict | None = None, led_active_low: bool = False):
     """The board top (ports: ``clk``, ``button``, ``uart_in``, ``uart_out``, ``led``).
 
     Parameters
@@ -146,6 +146,8 @@ def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int
         Receives the core's elaboration report.
     probes : dict, optional
         Receives the core's internal control signals (as :func:`hdl_gen.top.controller`).
+    led_active_low : bool
+        The LEDs light when their pin is low (the outputs are inverted).
     """
     options = dict(core_options or {})
     gains_mode = options.get("gains", "runtime")
@@ -465,9 +467,11 @@ def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int
             active.next = 0
         lit.next = concat(ready, error_seen, active, alive)
 
+    dark = (1 << LEDS) - 1 if led_active_low else 0  # a board whose LEDs light on 0
+
     @always_comb
     def leds():
-        led.next = lit
+        led.next = lit ^ dark
 
     insts += [lights, leds]
     return insts

@@ -26,7 +26,7 @@ COSIM_DIVISOR = 4          # clock cycles per UART bit in the cosimulation (the 
 
 
 def convert_board(scenario, folder: Path, hdl: str, divisor: int, heartbeat_bits: int = 24,
-                  button_active_low: bool = True) -> dict:
+                  button_active_low: bool = True, led_active_low: bool = False) -> dict:
     """Convert the board top of ``scenario`` to ``hdl`` in ``folder``; return the core's
     elaboration report."""
     from myhdl import Signal, intbv
@@ -40,7 +40,7 @@ def convert_board(scenario, folder: Path, hdl: str, divisor: int, heartbeat_bits
            Signal(intbv(0)[LEDS:])]
     top = board_top(*sig, spec=design.spec, divisor=divisor, heartbeat_bits=heartbeat_bits,
                     button_active_low=button_active_low, core_options=design.options(),
-                    report=report)
+                    report=report, led_active_low=led_active_low)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # MyHDL warns about every unread port bit
         kwargs = {"testbench": False} if hdl == "Verilog" else {}

@@ -68,8 +68,9 @@ def export_vhdl(
                                            help="Skip the Yosys synthesis report.")] = False,
     tool_timeout: TimeoutOpt = None,
     board: Annotated[str | None, typer.Option(
-        "--board", help="Also build the board top's bitstream (.bit, .svf) for this board, "
-        "e.g. ulx3s-85f (hdl_gen/boards.py).", show_default=False)] = None,
+        "--board", help="Also build the board top's bitstream (.bit and .svf, or .fs) for "
+        "this board, e.g. ulx3s-85f or tang-primer-20k (hdl_gen/boards.py).",
+        show_default=False)] = None,
 ) -> None:
     """Export the controller as VHDL and Verilog with a self-checking testbench."""
     # the limit is scoped to this command, and a bad PUMACTL_TOOL_TIMEOUT is refused on
@@ -136,8 +137,9 @@ def _bitstream(scenario, folder: Path, board: str) -> None:
         _say(f"interrupted: the export in {folder} is complete, but its bitstream is not")
         raise typer.Exit(EXIT_INTERRUPTED) from None
     r = b["resources"]
-    typer.echo(f"bitstream for the {b['title']}: {folder / b['bitstream']} (and "
-               f"{b['svf']}); routed at the board's {b['clock_mhz']:g} MHz: met, Fmax "
+    typer.echo(f"bitstream for the {b['title']}: {folder / b['bitstream']}"
+               + (f" (and {b['svf']})" if b.get("svf") else "")
+               + f"; routed at the board's {b['clock_mhz']:g} MHz: met, Fmax "
                f"{b['fmax_mhz']:.1f} MHz (seed {b['seed']}); LUTs {r['LUTs']['used']}, "
                f"registers {r['registers']['used']}; UART {b['baud']} baud; flash with: "
                f"{b['flash']}")

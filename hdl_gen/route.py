@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hdl_gen import tools
+from hdl_gen.boards import FAMILIES
 from pumactl.io import files
 
 
@@ -62,9 +63,7 @@ class Target:
     source: str
 
 
-ECP5_RESOURCES = {"LUTs": "TRELLIS_COMB", "registers": "TRELLIS_FF",
-                   "multipliers (MULT18X18D)": "MULT18X18D", "block RAM (DP16KD)": "DP16KD",
-                   "I/O": "TRELLIS_IO"}
+ECP5_RESOURCES = FAMILIES["ECP5"].resources
 TARGETS = {
     # The bare controller core has 270 input and 54 output pins: the 756-ball package is
     # the ECP5 part whose I/O holds it (the 381-ball packages have about 200).
@@ -151,8 +150,18 @@ def read_report(report: dict, target: Target, clock_mhz: float) -> dict:
     resources = {key: {"used": int(util.get(cell, {}).get("used", 0)),
                        "available": int(util.get(cell, {}).get("available", 0))}
                  for key, cell in target.resources.items()}
-    return {"fmax_mhz": fmax, "slack_ns": 1e3 / clock_mhz - 1e3 / fmax,
-            "met": fmax >= clock_mhz, "resources": resources}
+    out = {"fmax_mhz": fmax, "slack_ns": 1e3 / clock_mhz - 1e3 / fmax,
+           "met": fmax >= clock_mhz, "resources": resources}
+    # The ports' paths, outside the clock's Fmax: the bare core's pins are pads here
+    # (a board top feeds it from registers). With held inputs they are the paths from
+    # the host's registers into the first pipeline stage.
+    for path in report.get("critical_paths", []):
+        ns = sum(float(step.get("delay", 0.0)) for step in path.get("path", []))
+        if path.get("from") == "<async>":
+            out["input_path_ns"] = max(ns, out.get("input_path_ns", 0.0))
+        elif path.get("to") == "<async>":
+            out["output_path_ns"] = max(ns, out.get("output_path_ns", 0.0))
+    return out
 
 
 def summarize(runs: list[dict], target: Target, clock_mhz: float, synth_command: str) -> dict:

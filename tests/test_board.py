@@ -262,6 +262,39 @@ def test_export_for_a_board_writes_a_bitstream_that_round_trips(cli, tmp_path):
     assert "## Board bitstream (measured)" in (folder / "report.md").read_text()
 
 
+@pytest.mark.slow
+@pytest.mark.yosys
+def test_a_gowin_board_gets_its_bitstream_from_another_family_flow(cli, tmp_path):
+    """A second family, another packer and placer: the SMC datapath of
+    configs/fpga_smc.yaml in the board top on the Tang Primer 20K's GW2A, routed at its
+    27 MHz (nextpnr-himbaechel) and packed (gowin_pack); Apicula's unpacker reads the
+    bitstream back as a netlist with the board top's outputs."""
+    import json
+    import re
+    import shutil
+    import subprocess
+
+    folder = tmp_path / "export"
+    res = cli("export-vhdl", CONFIGS / "fpga_smc.yaml", "--out", folder, "--no-check",
+              "--no-synth", "--vectors", "5", "--board", "tang-primer-20k")
+    assert res.returncode == 0, res.stderr
+    figures = json.loads((folder / "bitstream.json").read_text())
+    assert figures["family"] == "GW2A" and figures["part"] == "GW2A-LV18PG256C8/I7"
+    assert figures["met"] and figures["fmax_mhz"] >= 27.0 and figures["divisor"] == 27
+    assert figures["resources"]["multipliers (MULT18X18)"]["used"] > 0
+    assert figures["flash"] == "openFPGALoader -b tangprimer20k tang-primer-20k.fs"
+    assert 'IO_LOC "button" T10;' in (folder / "tang-primer-20k.cst").read_text()
+    unpack = shutil.which("gowin_unpack")
+    assert unpack
+    subprocess.run([unpack, "-d", "GW2A-18", "-o", "unpacked.v", "tang-primer-20k.fs"],
+                   cwd=folder, check=True, capture_output=True, timeout=600)
+    netlist = (folder / "unpacked.v").read_text()
+    cells = re.findall(r"^\s*([A-Z][A-Z0-9_]*) \S+ \(", netlist, re.M)
+    assert cells.count("OBUF") >= 5  # uart_out and the four LEDs
+    assert cells.count("LUT4") > 500
+    assert "bitstream for the Sipeed Tang Primer 20K" in res.stdout
+
+
 def test_an_unknown_board_is_refused_before_anything_is_written(cli, tmp_path):
     res = cli("export-vhdl", "--out", tmp_path / "x", "--board", "nope")
     assert res.returncode == 2 and "--board 'nope': not a known board" in res.stderr
