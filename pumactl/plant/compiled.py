@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+from pumactl.plant.trig import sincos
+
 try:  # numba is a dependency, but the numpy engine works without it
     import numba
     from numba import njit
@@ -51,10 +53,11 @@ if numba is not None:
     @njit(cache=True, error_model="numpy", inline="always")
     def terms(q, kk, jj, w, phi, out):
         """out[0:9] = M (row-major), out[9:36] = Gamma_ijk for j <= k, out[36:39] = G."""
-        # sin and cos of q2 + q3 and 2 q2 + q3 by the addition theorems: 4 trig
-        # calls instead of 8 (agrees with direct evaluation to a few ulp)
-        s2, c2 = math.sin(q[1]), math.cos(q[1])
-        s3, c3 = math.sin(q[2]), math.cos(q[2])
+        # sin and cos of q2 + q3 and 2 q2 + q3 by the addition theorems: two
+        # sincos (one range reduction each, within 1 ulp of libm: trig.py) instead of
+        # 8 libm calls (agrees with direct evaluation to a few ulp)
+        s2, c2 = sincos(q[1])
+        s3, c3 = sincos(q[2])
         s23 = s2 * c3 + c2 * s3
         c23 = c2 * c3 - s2 * s3
         phi[0] = 1.0
