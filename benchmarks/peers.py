@@ -22,12 +22,33 @@ is the cost a user meets for the same experiment, not a like-for-like kernel
 comparison. Each side is timed ``--repeat`` times (median and range).
 
     python benchmarks/peers.py --repeat 5
+
+``--batch`` (the fast peers' table) instead times run-steps per second of a batch of
+``--runs`` runs of ``--seconds`` each, against pumactl's own batch, alternating the
+sides within each repetition:
+
+- **pumactl**: ``configs/step_noise.yaml`` (boundary-layer SMC with the model's M, C and
+  G, 40 % band-limited torque noise, RK4 at 1 kHz), one ``simulate()`` of the batch;
+- **MuJoCo ``Batch``** (its C++ thread pool, one thread per core): RK4 at 1 kHz, the
+  boundary layer closed in numpy across the batch every period, with MuJoCo's own bias
+  forces (C qd + G) for the model terms and the same kind of held noise;
+- **MuJoCo ``rollout``**, open loop (a precomputed torque sequence): the upper bound of
+  its stepping;
+- **Pinocchio** ``abaInParallel`` (its thread pool): RK4 by hand, one batched ABA per
+  stage, the law and the gravity (``rneaInParallel``) once per period.
+
+The peers' arm is `benchmarks/peer_arm.py` (one URDF read by both; what differs
+from pumactl's plant is said there). The peers' law skips M qdd_r, so they do less
+work per period than pumactl does. All three need the ``[peers]`` extra.
+
+    python benchmarks/peers.py --batch --repeat 5
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import time
 from pathlib import Path
@@ -73,6 +94,130 @@ def pumactl_seconds_per_simulated_second() -> float:
     return (time.perf_counter() - start) / 10.0
 
 
+STEP = 1e-3          # 1 kHz, as the law
+Q_D = np.array([1.0, 1.0, 1.0])
+LAM3, SIGMA, HOLD = LAMBDA[:3], 0.4 * 37.2, 100  # noise: sigma 14.88 N m, held 0.1 s
+
+
+def _law(q, qd, bias, noise):
+    """Boundary layer across the batch, (n, 3) arrays: the peer's bias forces for the
+    model terms, then -A s - K sat(s / phi), plus the held noise."""
+    s = qd + LAM3 * (q - Q_D)
+    return bias - A * s - K * np.clip(s / PHI, -1.0, 1.0) + noise
+
+
+def mujoco_batch(n: int, seconds: float) -> float:
+    """MuJoCo's Batch, closed loop in numpy every period: run-steps/s."""
+    import mujoco.batch
+    import peer_arm  # beside this script
+
+    model = peer_arm.mujoco_model(STEP)
+    batch = mujoco.batch.Batch(model, nsim=n, nthread=os.cpu_count() or 1)
+    q, qd, force = batch.bind("qpos"), batch.bind("qvel"), batch.bind("qfrc_applied")
+    bias = batch.bind("qfrc_bias")
+    rng = np.random.default_rng(0)
+    steps = round(seconds / STEP)
+    start = time.perf_counter()
+    for k in range(steps):
+        if k % HOLD == 0:
+            noise = rng.normal(0.0, SIGMA, (n, 3))
+        force[:] = _law(q, qd, bias, noise)
+        batch.step()
+    return n * steps / (time.perf_counter() - start)
+
+
+def mujoco_rollout(n: int, seconds: float) -> float:
+    """MuJoCo's rollout, open loop on its thread pool: run-steps/s."""
+    import mujoco
+    import peer_arm  # beside this script
+    from mujoco import rollout
+
+    model = peer_arm.mujoco_model(STEP)
+    threads = os.cpu_count() or 1
+    data = [mujoco.MjData(model) for _ in range(threads)]
+    steps = round(seconds / STEP)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.zeros((n, mujoco.mj_stateSize(model, spec)))
+    torque = np.random.default_rng(0).normal(0.0, SIGMA, (n, steps, model.nv))
+    with rollout.Rollout(nthread=threads) as pool:
+        start = time.perf_counter()
+        pool.rollout(model, data, state0, torque,
+                     control_spec=mujoco.mjtState.mjSTATE_QFRC_APPLIED)
+        wall = time.perf_counter() - start
+    return n * steps / wall
+
+
+def pinocchio_parallel(n: int, seconds: float) -> float:
+    """Pinocchio's abaInParallel, RK4 by hand, law and gravity each period: run-steps/s."""
+    import peer_arm  # beside this script
+    import pinocchio as pin
+
+    model = peer_arm.pinocchio_model()
+    threads = os.cpu_count() or 1
+    pool = pin.ModelPool(model, threads)
+    q, v = np.zeros((3, n), order="F"), np.zeros((3, n), order="F")
+    zero = np.zeros((3, n), order="F")
+    rng = np.random.default_rng(0)
+    steps = round(seconds / STEP)
+    h = STEP
+
+    def acc(qq, vv, tau):
+        return pin.abaInParallel(threads, pool, np.asfortranarray(qq),
+                                 np.asfortranarray(vv), tau)
+
+    start = time.perf_counter()
+    for k in range(steps):
+        if k % HOLD == 0:
+            noise = rng.normal(0.0, SIGMA, (n, 3))
+        gravity = pin.rneaInParallel(threads, pool, q, zero, zero)
+        tau = np.asfortranarray(_law(q.T, v.T, gravity.T, noise).T)
+        k1v, k1a = v, acc(q, v, tau)
+        k2v, k2a = v + 0.5 * h * k1a, acc(q + 0.5 * h * k1v, v + 0.5 * h * k1a, tau)
+        k3v, k3a = v + 0.5 * h * k2a, acc(q + 0.5 * h * k2v, v + 0.5 * h * k2a, tau)
+        k4v, k4a = v + h * k3a, acc(q + h * k3v, v + h * k3a, tau)
+        q = np.asfortranarray(q + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v))
+        v = np.asfortranarray(v + h / 6.0 * (k1a + 2 * k2a + 2 * k3a + k4a))
+    return n * steps / (time.perf_counter() - start)
+
+
+def pumactl_batch(n: int, seconds: float) -> float:
+    """pumactl's boundary layer with noise, a batch in one simulate(): run-steps/s."""
+    from kernel_goals import scenarios, sim_time  # beside this script
+
+    sim_time(scenarios("boundary_layer", 2, duration=0.01), keep_series=False)  # compile
+    wall, _total, steps = sim_time(scenarios("boundary_layer", n, duration=seconds),
+                                   keep_series=False)
+    return steps / wall
+
+
+def batch_table(runs: int, seconds: float, repeat: int) -> dict:
+    """Every fast peer beside pumactl, alternated within each repetition."""
+    import platform
+
+    cpu = platform.processor() or platform.machine()
+    try:  # the model name, where Linux gives it
+        cpu = next(line.split(":", 1)[1].strip() for line in
+                   Path("/proc/cpuinfo").read_text().splitlines()
+                   if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    sides = {"pumactl": pumactl_batch, "pinocchio_aba_in_parallel": pinocchio_parallel,
+             "mujoco_rollout_open_loop": mujoco_rollout, "mujoco_batch_closed_loop":
+             mujoco_batch}
+    rates: dict[str, list[float]] = {k: [] for k in sides}
+    for _ in range(repeat):
+        for name, fn in sides.items():
+            rates[name].append(fn(runs, seconds))
+    ours = rates["pumactl"]
+    return {
+        "runs": runs, "seconds_each": seconds, "repeat": repeat,
+        "cpu": cpu, "threads": os.cpu_count(),
+        "run_steps_per_s": {k: summary(v) for k, v in rates.items()},
+        "pumactl_over_peer": {k: summary([o / p for o, p in zip(ours, v, strict=True)])
+                              for k, v in rates.items() if k != "pumactl"},
+    }
+
+
 def summary(xs: list[float]) -> dict:
     return {"median": statistics.median(xs), "min": min(xs), "max": max(xs)}
 
@@ -83,7 +228,22 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--peer-seconds", type=float, default=0.2,
                         help="simulated horizon of the peer's runs (s)")
+    parser.add_argument("--batch", action="store_true",
+                        help="the fast peers' table: MuJoCo and Pinocchio, batched")
+    parser.add_argument("--runs", type=int, default=1000, help="--batch: runs in a batch")
+    parser.add_argument("--seconds", type=float, default=1.0,
+                        help="--batch: simulated seconds of each run")
     args = parser.parse_args()
+    if args.batch:
+        try:
+            import mujoco  # noqa: F401
+            import pinocchio  # noqa: F401
+        except ImportError:
+            print("benchmarks/peers.py --batch: MuJoCo or Pinocchio is not installed; "
+                  "pip install -e '.[peers]' to compare (skipped)")
+            return
+        print(json.dumps(batch_table(args.runs, args.seconds, args.repeat), indent=2))
+        return
     try:
         import roboticstoolbox  # noqa: F401
     except ImportError:
