@@ -249,8 +249,9 @@ def controller(clk, reset, start, ready, valid,
     # registers take their sample on it: stage 0 is valid while `load` is. (Without a
     # register in the datapath, the output register takes that place: one cycle.)
     early = held and last >= 1
-    if architecture == "parallel":
-        insts.append(_issue_parallel(clk, reset, load, valid0, early))
+    if architecture == "parallel":  # valid0, the valid bit of stage 0
+        insts.append(p.passthrough(load, valid0) if early
+                     else p.reset_register(clk, reset, load, valid0))
     taus = [tau_0, tau_1, tau_2]
     if probes is not None:  # the valid pipeline (and, shared, the joint beside it)
         ops = datapaths[0]
@@ -295,23 +296,6 @@ def controller(clk, reset, start, ready, valid,
     return insts
 
 
-@block
-def _issue_parallel(clk, reset, load, valid0, early: bool):
-    """valid0, the valid bit of stage 0: ``load`` itself (``early``, held inputs) or a
-    cycle after it (the input registers take the sample on the accepting edge)."""
-    if early:
-        @always_comb
-        def issue():
-            valid0.next = load
-    else:
-        @always(clk.posedge)
-        def issue():
-            if reset:
-                valid0.next = 0
-            else:
-                valid0.next = load
-
-    return issue
 
 
 def _report(spec, architecture, pipeline, gains, datapaths, last, input_bits, gain_bits,
