@@ -4,7 +4,7 @@
 straight-line program of integer ops; :func:`source` writes that program as a
 Python function over int64 arrays (a loop over the batch and the joints, one
 statement per op, with the narrowing of :mod:`hdl_gen.model`: products and
-aligned sums exact, round half up, clamp and count the clamp), and
+aligned sums exact, round half up or floor, clamp and count the clamp), and
 :func:`compile_sample` compiles it with numba, through a disk cache
 (:mod:`hdl_gen.codecache`) so that only the first process pays for it. So the
 compiled model is not a
