@@ -230,6 +230,21 @@ def test_the_board_top_closes_the_loop_through_its_uart_for_200_periods(tmp_path
 
 
 @pytest.mark.slow
+@pytest.mark.ghdl
+def test_the_held_input_smc_core_closes_the_loop_in_the_board_top(tmp_path):
+    """configs/fpga_smc.yaml (no input registers: the board's register file holds the
+    inputs for the sample) through the UART, bit-identical to the integer model's loop."""
+    require_ghdl()
+    from hdl_gen.board_cosim import run_board_cosim
+
+    result = run_board_cosim(CONFIGS / "fpga_smc.yaml", ["sim.duration=0.06"], 60,
+                             tmp_path / "board")
+    assert result["periods"] == 60 and result["identical_to_model_closed_loop"]
+    assert result["status"] == {"samples": 60, "frame_errors": 0, "tau_saturations": 0}
+    assert result["link"]["retries"] == 0 and result["run_status"] == "ok"
+
+
+@pytest.mark.slow
 @pytest.mark.yosys
 def test_export_for_a_board_writes_a_bitstream_that_round_trips(cli, tmp_path):
     """export-vhdl --board: the board top routed at the board's clock and packed; the
