@@ -200,7 +200,14 @@ def joint_datapath(ops: Ops) -> None:
             v = qd_in
         edot = ops.sub(qd_d, v, f["qd"], "edot") if negated else ops.sub(v, qd_d, f["qd"], "edot")
         lam = ops.gain("lambda")
-        s = ops.add(edot, ops.mul(lam, e, f["s"], "lambda_e"), f["s"], "s")
+        if negated:  # lambda e wide enough for any product: s alone clamps
+            le = spec.formats["s"]
+            extra = spec.gain_formats["lambda"].width + f["e"].width - le.width - (
+                spec.gain_formats["lambda"].frac + f["e"].frac - le.frac)
+            wide = QFormat(le.width + max(extra, 0), le.frac)
+            s = ops.add(edot, ops.mul(lam, e, wide, "lambda_e"), f["s"], "s")
+        else:
+            s = ops.add(edot, ops.mul(lam, e, f["s"], "lambda_e"), f["s"], "s")
         if not negated:
             ops.output("s", s)
     if negated:

@@ -155,17 +155,23 @@ def clamp_power_of_two(x, y, k: int):
 
         return fits
     sign, ones, lo, hi = xb - 1, (1 << (xb - k)) - 1, -(1 << k), 1 << k
+    width = bits_of(y)
+    fits = Signal(bool(0))
+
+    @always_comb
+    def test():
+        fits.next = x[xb:k] == 0 or x[xb:k] == ones
 
     @always_comb
     def saturate():
-        if x[xb:k] == 0 or x[xb:k] == ones:
-            y.next = x
+        if fits:  # x's low bits (a stale fits for a delta cycle must not stop a simulator)
+            y.next = x[width:].signed()
         elif x[sign] == 0:
             y.next = hi
         else:
             y.next = lo
 
-    return saturate
+    return test, saturate
 
 
 @block
@@ -228,7 +234,75 @@ def multiply(a, b, y, shift: int, lo: int, hi: int, saturate: bool = True,
     def mul():
         product.next = a * b
 
+    if saturate and shift > 0 and isinstance(b, int) and b != 0:
+        return mul, clamp_by_operand(a, b, product, y, shift, lo, hi, floor)
     return mul, narrow(product, y, shift, lo, hi, saturate, floor=floor)
+
+
+def _ceil_div(n: int, d: int) -> int:
+    return -((-n) // d)
+
+
+@block
+def clamp_by_operand(a, c: int, product, y, shift: int, lo: int, hi: int, floor: bool):
+    """y = clamp(narrow(a * c), lo, hi) for a constant c, the clamp decided from ``a``.
+
+    Whether the narrowed product passes a bound is a threshold on the operand alone:
+    with ``r = 2**(shift-1)`` (0 with ``floor``), ``(a c + r) >> shift > hi`` iff
+    ``a c >= (hi + 1) 2**shift - r``, and ``< lo`` iff ``a c < lo 2**shift - r``; for
+    an integer ``a`` and c > 0 those are ``a >= ceil(T / c)`` (c < 0: the other way
+    round). The comparators run beside the multiplier, so only the select follows it:
+    the same function as :func:`narrow`, one LUT level after the product."""
+    r = 0 if floor else 1 << (shift - 1)
+    t_hi, t_lo = ((hi + 1) << shift) - r, (lo << shift) - r
+    if c > 0:   # over: a c >= t_hi; under: a c < t_lo
+        a_over, a_under = _ceil_div(t_hi, c), _ceil_div(t_lo, c)   # a >= a_over; a < a_under
+    else:       # c < 0: over: a <= t_hi / c; under: a > t_lo / c
+        a_over, a_under = t_hi // c, t_lo // c                      # a <= a_over; a > a_under
+    over, under = Signal(bool(0)), Signal(bool(0))
+    rounded = signed(max(bits_of(product) - shift + (0 if floor else 1), 2))
+    insts = []
+    if floor:
+        @always_comb
+        def drop():
+            rounded.next = product >> shift
+    else:
+        coarse = signed(max(bits_of(product) - shift + 1, 2))
+
+        @always_comb
+        def drop():
+            coarse.next = product >> (shift - 1)
+
+        @always_comb
+        def round_up():
+            rounded.next = (coarse + 1) >> 1
+
+        insts.append(round_up)
+    if c > 0:
+        @always_comb
+        def decide():
+            over.next = a >= a_over
+            under.next = a < a_under
+    else:
+        @always_comb
+        def decide():
+            over.next = a <= a_over
+            under.next = a > a_under
+
+    width = bits_of(y)
+
+    @always_comb
+    def select():
+        # the product's low bits: in range whenever neither flag is set (a simulator may
+        # see a stale product beside fresh flags for a delta cycle; it must not stop)
+        if over:
+            y.next = hi
+        elif under:
+            y.next = lo
+        else:
+            y.next = rounded[width:].signed()
+
+    return [drop, decide, select, *insts]
 
 
 @block
