@@ -97,10 +97,18 @@ def low_bits(x, y):
 
 @block
 def passthrough(x, y):
-    """y = x (x proven within y's range)."""
-    @always_comb
-    def wire():
-        y.next = x
+    """y = x (x proven within y's range). A wider x gives its low bits: the same value
+    once it settles, and a simulator that sees it out of range for a delta cycle (a
+    stale operand upstream) does not stop."""
+    width = bits_of(y)
+    if bits_of(x) > width:
+        @always_comb
+        def wire():
+            y.next = x[width:].signed()
+    else:
+        @always_comb
+        def wire():
+            y.next = x
 
     return wire
 
