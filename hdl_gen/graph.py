@@ -285,6 +285,12 @@ def _full(fmt: QFormat) -> tuple[int, int]:
 
 
 def intervals(g: GraphOps, runtime_gains: bool = True) -> tuple[dict, set[str]]:
+    """The integer range of every value and the proven labels (see :func:`_analyse`)."""
+    box, proven, _exact = _analyse(g, runtime_gains)
+    return box, proven
+
+
+def _analyse(g: GraphOps, runtime_gains: bool = True) -> tuple[dict, set[str], dict]:
     """Interval arithmetic over the graph: the integer range of every value, and the labels
     of the narrowings whose result provably lies within its bounds (so the clamp never
     acts, for any input code, gain code and state).
@@ -294,10 +300,14 @@ def intervals(g: GraphOps, runtime_gains: bool = True) -> tuple[dict, set[str]]:
     within theta's bounds (theta is only ever written clamped, or 0). Each op's exact
     result interval is rounded like the hardware; if it lies in [lo, hi], its label is
     proven for this op. A label is proven when every op with that label is.
+
+    Returns the box, the proven labels, and per label the union of its ops' exact
+    (unnarrowed) result intervals.
     """
     spec = g.spec
     box: dict[tuple[int, str], tuple[int, int]] = {}
     proven: dict[str, bool] = {}
+    exact: dict[str, tuple[int, int]] = {}
 
     def get(v: GVal) -> tuple[int, int]:
         return box[(v.node.id, v.port)]
@@ -322,6 +332,8 @@ def intervals(g: GraphOps, runtime_gains: bool = True) -> tuple[dict, set[str]]:
                 sign = -1 if node.params["subtract"] else 1
                 ends = [(x << sa) + sign * (y << sb) for x in (alo, ahi) for y in (blo, bhi)]
             n = node.params["narrowing"]
+            elo, ehi = exact.get(node.label, (min(ends), max(ends)))
+            exact[node.label] = (min(elo, *ends), max(ehi, *ends))
             lo, hi = n.drop(min(ends)), n.drop(max(ends))  # both roundings are monotone
             proven[node.label] = proven.get(node.label, True) and n.lo <= lo and hi <= n.hi
             box[(node.id, "y")] = (max(lo, n.lo), min(hi, n.hi))
@@ -339,7 +351,13 @@ def intervals(g: GraphOps, runtime_gains: bool = True) -> tuple[dict, set[str]]:
         elif k == "select":
             (alo, ahi), (blo, bhi) = get(node.args[1]), get(node.args[2])
             box[(node.id, "y")] = (min(alo, blo), max(ahi, bhi))
-    return box, {label for label, ok in proven.items() if ok}
+    return box, {label for label, ok in proven.items() if ok}, exact
+
+
+def exact_ranges(spec: FixedSpec, gains: str = "runtime") -> dict[str, tuple[int, int]]:
+    """Per label, the integer range of its ops' exact results before narrowing: a clamp
+    need test only the bits this range leaves free (the rest are copies of the sign)."""
+    return _analyse(record(spec), runtime_gains=gains == "runtime")[2]
 
 
 def proven_labels(spec: FixedSpec, gains: str = "runtime") -> frozenset[str]:

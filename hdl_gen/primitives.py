@@ -25,11 +25,26 @@ def bits_of(sig) -> int:
     return len(sig)
 
 
+def range_bits(lo: int, hi: int) -> int:
+    """The bits of the narrowest signed word holding every integer in [lo, hi]."""
+    return max(2, (-lo - 1).bit_length() + 1 if lo < 0 else 1, hi.bit_length() + 1)
+
+
+def _tested_bits(sig, known: tuple[int, int] | None) -> int:
+    """How many of ``sig``'s low bits a clamp must test: all of them, or, when the range
+    proof bounds ``sig`` to ``known``, only those the bound leaves free (the bits above
+    are copies of the sign, and Yosys then prunes the carry chain that makes them)."""
+    return bits_of(sig) if known is None else min(bits_of(sig), range_bits(*known))
+
+
 @block
 def narrow(x, y, shift: int, lo: int, hi: int, saturate: bool = True, wrap: bool = False,
-           floor: bool = False):
+           floor: bool = False, known: tuple[int, int] | None = None):
     """y = clamp(round(x / 2**shift), lo, hi); a negative shift is an exact left shift;
     ``floor``: ``x >> shift`` instead of rounding half up.
+
+    ``known``: the range proof's bound on x (:func:`hdl_gen.graph.exact_ranges`); the
+    clamp then tests only the bits it leaves free. The function is the same.
 
     ``saturate=False``: the range proof (:func:`hdl_gen.graph.intervals`) showed the
     rounded value is always within [lo, hi], so there is no clamp logic (MyHDL's
@@ -62,7 +77,9 @@ def narrow(x, y, shift: int, lo: int, hi: int, saturate: bool = True, wrap: bool
 
         gens += [drop, round_up]
         if full and saturate:  # decide the saturation from `coarse`, beside the carry chain
-            gens.append(round_saturate(coarse, rounded, y, lo, hi))
+            coarse_known = None if known is None else tuple(v >> (shift - 1) for v in known)
+            gens.append(round_saturate(coarse, rounded, y, lo, hi,
+                                       _tested_bits(coarse, coarse_known)))
             return gens
     elif shift < 0:
         rounded = signed(xb - shift)
@@ -76,11 +93,24 @@ def narrow(x, y, shift: int, lo: int, hi: int, saturate: bool = True, wrap: bool
         rounded = x
 
     if saturate:
-        gens.append(clamp(rounded, y, lo, hi))
+        gens.append(clamp(rounded, y, lo, hi, _tested_bits(rounded, _narrowed(known, shift,
+                                                                               floor))))
     else:
         gens.append(low_bits(rounded, y) if wrap and bits_of(rounded) > width
                     else passthrough(rounded, y))
     return gens
+
+
+def _narrowed(known: tuple[int, int] | None, shift: int,
+              floor: bool) -> tuple[int, int] | None:
+    """The bound on the rounded value, from the bound on x (both roundings are monotone)."""
+    if known is None:
+        return None
+    if shift > 0 and floor:
+        return known[0] >> shift, known[1] >> shift
+    if shift > 0:
+        return (((known[0] >> (shift - 1)) + 1) >> 1, ((known[1] >> (shift - 1)) + 1) >> 1)
+    return known[0] << -shift, known[1] << -shift
 
 
 @block
@@ -114,18 +144,16 @@ def passthrough(x, y):
 
 
 @block
-def round_saturate(coarse, rounded, y, lo: int, hi: int):
+def round_saturate(coarse, rounded, y, lo: int, hi: int, tested: int | None = None):
     """y = clamp(rounded, lo, hi) for the symmetric bounds of a W-bit y, where
     rounded = (coarse + 1) >> 1; the overflow is read off ``coarse``:
     rounded > hi iff coarse >= 2**W - 1, rounded < lo iff coarse <= -2**W.
-    The select is ready when the rounding carry chain ends, not after it."""
-    width, cb = bits_of(y), bits_of(coarse)
+    The select is ready when the rounding carry chain ends, not after it.
+    ``tested``: coarse's bits above this are proven copies of its sign."""
+    width = bits_of(y)
+    cb = bits_of(coarse) if tested is None else tested
     if cb <= width:  # |coarse| < 2**(W-1): the rounded value always fits
-        @always_comb
-        def fits():
-            y.next = rounded
-
-        return fits
+        return passthrough(rounded, y)
     sign, top, low = cb - 1, cb, width          # bits [cb-1 .. W] and [W-1 .. 0]
     ones_top, ones_low = (1 << (top - low)) - 1, (1 << low) - 1
     over = Signal(bool(0))
@@ -142,26 +170,22 @@ def round_saturate(coarse, rounded, y, lo: int, hi: int):
             y.next = hi
         elif under:
             y.next = lo
-        else:
-            y.next = rounded
+        else:  # the low bits: a stale flag for a delta cycle must not stop a simulator
+            y.next = rounded[width:].signed()
 
     return detect, select_out
 
 
 @block
-def clamp_power_of_two(x, y, k: int):
+def clamp_power_of_two(x, y, k: int, tested: int | None = None):
     """y = min(max(x, -2**k), 2**k) (the exact +-1 of sat and the memberships).
 
     Also on bits, with no carry chain: x is in [-2**k, 2**k - 1] when its bits k and
     above are all equal; otherwise its sign says which bound (an x of exactly 2**k
-    becomes 2**k either way)."""
-    xb = bits_of(x)
+    becomes 2**k either way). ``tested``: x's bits above this are copies of its sign."""
+    xb = bits_of(x) if tested is None else tested
     if xb <= k + 1:  # x already lies in [-2**k, 2**k - 1]
-        @always_comb
-        def fits():
-            y.next = x
-
-        return fits
+        return passthrough(x, y)
     sign, ones, lo, hi = xb - 1, (1 << (xb - k)) - 1, -(1 << k), 1 << k
     width = bits_of(y)
     fits = Signal(bool(0))
@@ -183,21 +207,20 @@ def clamp_power_of_two(x, y, k: int):
 
 
 @block
-def clamp(x, y, lo: int, hi: int):
+def clamp(x, y, lo: int, hi: int, tested: int | None = None):
     """y = min(max(x, lo), hi).
 
     For the default symmetric bounds +-(2**(W-1) - 1) of a W-bit y, the test is
     on bits, not by comparison: x fits when its bits W-1 and above are all equal
     (and it is not -2**(W-1)). That needs no carry chain, which keeps the
-    narrowing small and fast; a narrower x needs no clamp at all."""
-    width, xb = bits_of(y), bits_of(x)
+    narrowing small and fast; a narrower x needs no clamp at all. ``tested``: the
+    range proof showed x's bits above this are copies of its sign, so they are not
+    tested (nor, once Yosys prunes them, computed)."""
+    width = bits_of(y)
+    xb = bits_of(x) if tested is None else tested
     full = hi == (1 << (width - 1)) - 1 and lo == -hi
     if full and xb < width:
-        @always_comb
-        def fits():
-            y.next = x
-
-        return fits
+        return passthrough(x, y)
     if full:
         sign, top, low = xb - 1, xb, width - 1   # bits [top-1 .. low] must agree
         ones = (1 << (top - low)) - 1
@@ -208,16 +231,16 @@ def clamp(x, y, lo: int, hi: int):
                 if x[top:low] != 0:
                     y.next = hi
                 else:
-                    y.next = x
+                    y.next = x[width:].signed()
             else:
                 if x[top:low] != ones or x[low:0] == 0:
                     y.next = lo
                 else:
-                    y.next = x
+                    y.next = x[width:].signed()
 
         return saturate
     if lo == -hi and hi > 0 and hi & (hi - 1) == 0:
-        return clamp_power_of_two(x, y, hi.bit_length() - 1)
+        return clamp_power_of_two(x, y, hi.bit_length() - 1, tested)
 
     @always_comb
     def compare():
@@ -233,8 +256,9 @@ def clamp(x, y, lo: int, hi: int):
 
 @block
 def multiply(a, b, y, shift: int, lo: int, hi: int, saturate: bool = True,
-             floor: bool = False):
-    """y = narrow(a * b); ``b`` may be a Python int (a constant operand)."""
+             floor: bool = False, known: tuple[int, int] | None = None):
+    """y = narrow(a * b); ``b`` may be a Python int (a constant operand); ``known``: the
+    range proof's bound on the product (see :func:`narrow`)."""
     b_bits = bits_of(b) if isinstance(b, type(a)) else max(abs(b), 1).bit_length() + 1
     product = signed(bits_of(a) + b_bits)
 
@@ -244,7 +268,7 @@ def multiply(a, b, y, shift: int, lo: int, hi: int, saturate: bool = True,
 
     if saturate and shift > 0 and isinstance(b, int) and b != 0:
         return mul, clamp_by_operand(a, b, product, y, shift, lo, hi, floor)
-    return mul, narrow(product, y, shift, lo, hi, saturate, floor=floor)
+    return mul, narrow(product, y, shift, lo, hi, saturate, floor=floor, known=known)
 
 
 def _ceil_div(n: int, d: int) -> int:
@@ -315,7 +339,7 @@ def clamp_by_operand(a, c: int, product, y, shift: int, lo: int, hi: int, floor:
 
 @block
 def multiply_registered(clk, a, b, y, shift: int, lo: int, hi: int, saturate: bool = True,
-                        floor: bool = False):
+                        floor: bool = False, known: tuple[int, int] | None = None):
     """y = narrow(a * b) with a register on the raw product (the MULT18X18 output)."""
     b_bits = bits_of(b) if isinstance(b, type(a)) else max(abs(b), 1).bit_length() + 1
     product = signed(bits_of(a) + b_bits)
@@ -329,14 +353,16 @@ def multiply_registered(clk, a, b, y, shift: int, lo: int, hi: int, saturate: bo
     def hold():
         held.next = product
 
-    return mul, hold, narrow(held, y, shift, lo, hi, saturate, floor=floor)
+    return mul, hold, narrow(held, y, shift, lo, hi, saturate, floor=floor, known=known)
 
 
 @block
 def add(a, b, y, shift_a: int, shift_b: int, subtract: bool, shift: int, lo: int, hi: int,
-        reverse: bool = False, saturate: bool = True, floor: bool = False):
+        reverse: bool = False, saturate: bool = True, floor: bool = False,
+        known: tuple[int, int] | None = None):
     """y = narrow((a << shift_a) +- (b << shift_b)), or with ``reverse``
-    narrow((b << shift_b) - (a << shift_a)); ``b`` may be a Python int."""
+    narrow((b << shift_b) - (a << shift_a)); ``b`` may be a Python int; ``known``: the
+    range proof's bound on the sum (see :func:`narrow`)."""
     constant = not isinstance(b, type(a))
     b_bits = max(abs(b), 1).bit_length() + 1 if constant else bits_of(b)
     total = signed(max(bits_of(a) + shift_a, b_bits + shift_b) + 1)
@@ -366,7 +392,7 @@ def add(a, b, y, shift_a: int, shift_b: int, subtract: bool, shift: int, lo: int
         def arith():
             total.next = (a << shift_a) + (b << shift_b)
 
-    return arith, narrow(total, y, shift, lo, hi, saturate, floor=floor)
+    return arith, narrow(total, y, shift, lo, hi, saturate, floor=floor, known=known)
 
 
 @block

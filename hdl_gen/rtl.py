@@ -63,12 +63,14 @@ class MyHDLOps(Ops):
 
     def __init__(self, spec: FixedSpec, clk, reset, inputs, valid0, jid, joints: int,
                  gains, pipeline: str, clear=None, clear_addr=None,
-                 proven: frozenset = frozenset(), stable: bool = False) -> None:
+                 proven: frozenset = frozenset(), stable: bool = False,
+                 exact: dict | None = None) -> None:
         super().__init__(spec)
         # stable: one sample in flight, held inputs, no state: a value, once computed,
         # stays until the next sample, so a later stage reads it without delay registers
         self.stable = stable
         self.proven = proven  # labels whose narrowing needs no clamp (the range proof)
+        self.exact = exact or {}  # label -> the range proof's bound on its exact result
         self.clk, self.reset = clk, reset
         self.clear, self.clear_addr = clear, clear_addr  # the memories' reset sweep
         self.clear_depth = 0
@@ -189,11 +191,12 @@ class MyHDLOps(Ops):
             return self._result(fmt, st, True, lambda out: (p.multiply_registered, self.clk,
                                                             x, y, out, n.shift, n.lo, n.hi,
                                                             label not in self.proven,
-                                                            n.floor),
+                                                            n.floor, self.exact.get(label)),
                                 inner_stages=1)
         return self._result(fmt, st, self._reg_after("mul"),
                             lambda out: (p.multiply, x, y, out, n.shift, n.lo, n.hi,
-                                         label not in self.proven, n.floor))
+                                         label not in self.proven, n.floor,
+                                         self.exact.get(label)))
 
     def _add(self, a, b, sa, sb, subtract, n, fmt, label):
         st = _stage(a, b)
@@ -202,7 +205,8 @@ class MyHDLOps(Ops):
             x, c = self.at(b, st), a.sig << sa
             return self._result(fmt, st, self._reg_after("add"),
                                 lambda out: _const_sub(c, x, sb, out, n,
-                                                       label not in self.proven))
+                                                       label not in self.proven,
+                                                       self.exact.get(label)))
         x, y = self._operand(a, st), self._operand(b, st)
         # held inputs, pipeline multipliers or operands: a difference of two input ports
         # ends in a register, where the input registers would be, so no input path is
@@ -211,7 +215,8 @@ class MyHDLOps(Ops):
                  and all(v.stage == 0 and not v.comb for v in (a, b)))
         return self._result(fmt, st, self._reg_after("add") or first,
                             lambda out: (p.add, x, y, out, sa, sb, subtract, n.shift, n.lo, n.hi,
-                                         False, label not in self.proven, n.floor))
+                                         False, label not in self.proven, n.floor,
+                                         self.exact.get(label)))
 
     def _split(self, u, count, t_fmt, label):
         st = _stage(u)
@@ -345,6 +350,7 @@ class MyHDLOps(Ops):
         self._count("consequent memory bits", 4 * depth * fmt.width)
 
 
-def _const_sub(c: int, x, shift_x: int, out, n, saturate: bool = True):
+def _const_sub(c: int, x, shift_x: int, out, n, saturate: bool = True, known=None):
     """out = narrow(c - (x << shift_x)) for an int c."""
-    return (p.add, x, c, out, shift_x, 0, True, n.shift, n.lo, n.hi, True, saturate, n.floor)
+    return (p.add, x, c, out, shift_x, 0, True, n.shift, n.lo, n.hi, True, saturate, n.floor,
+            known)

@@ -96,9 +96,11 @@ class SerialBuilder:
     """Collects the primitives of one serial design (see the module docstring)."""
 
     def __init__(self, sched: Schedule, clk, reset, load, inputs, gains, clearing,
-                 clear_addr, proven: frozenset = frozenset()) -> None:
+                 clear_addr, proven: frozenset = frozenset(),
+                 exact: dict | None = None) -> None:
         self.s, self.g = sched, sched.graph
         self.proven = proven  # labels whose narrowing needs no clamp (the range proof)
+        self.exact = exact or {}  # label -> the range proof's bound on its exact result
         self.spec = self.g.spec
         self.clk, self.reset = clk, reset
         self.insts: list = []
@@ -202,6 +204,13 @@ class SerialBuilder:
         else:
             self._value[(node.id, "y")] = p.signed(node.fmt.width)
 
+    def _known(self, users: list[Node]) -> tuple[int, int] | None:
+        """The range proof's bound on the exact result of every op in ``users``."""
+        ranges = [self.exact.get(node.label) for node in users]
+        if not ranges or None in ranges:
+            return None
+        return min(lo for lo, _ in ranges), max(hi for _, hi in ranges)
+
     def result(self, node: Node, port: str, d, t: int) -> None:
         """Drive the result register of ``node`` from ``d``, enabled in cycle t."""
         q = self._value[(node.id, port)]
@@ -259,17 +268,20 @@ class SerialBuilder:
         self.register_bits += len(held)
         self.counts["multipliers"] += 1
         self.counts["product register bits"] += len(held)
-        narrowed = {}
+        # one narrowing per variant, its clamp bounded by all its users' ranges (it is
+        # read only in its users' cycles, where the product is theirs)
+        groups: dict[tuple, list[Node]] = {}
         for node in nodes:
-            saturate = node.label not in self.proven
-            sig = (*_mul_signature(node), saturate)
-            if sig not in narrowed:
-                n = node.params["narrowing"]
-                y = p.signed(node.fmt.width)
-                self._inst(p.narrow, held, y, n.shift, n.lo, n.hi, saturate, True, n.floor)
-                self.counts["narrowing variants"] += 1
-                narrowed[sig] = y
-            self.result(node, "y", narrowed[sig], self.s.cycle[node.id] + 1)
+            groups.setdefault((*_mul_signature(node), node.label not in self.proven),
+                              []).append(node)
+        for sig, users in groups.items():
+            n, saturate = users[0].params["narrowing"], sig[-1]
+            y = p.signed(users[0].fmt.width)
+            self._inst(p.narrow, held, y, n.shift, n.lo, n.hi, saturate, True, n.floor,
+                       self._known(users))
+            self.counts["narrowing variants"] += 1
+            for node in users:
+                self.result(node, "y", y, self.s.cycle[node.id] + 1)
 
     def _dedicated(self, node: Node, t: int) -> None:
         """An op with its own hardware: its operands are result registers or sources."""
@@ -280,12 +292,13 @@ class SerialBuilder:
             y = p.signed(node.fmt.width)
             x0, x1 = args
             saturate = node.label not in self.proven
+            known = self._known([node])
             if isinstance(x0, int):  # c - x
                 self._inst(p.add, x1, x0, y, sb, sa, True, n.shift, n.lo, n.hi, True, saturate,
-                           n.floor)
+                           n.floor, known)
             else:
                 self._inst(p.add, x0, x1, y, sa, sb, node.params["subtract"], n.shift,
-                           n.lo, n.hi, False, saturate, n.floor)
+                           n.lo, n.hi, False, saturate, n.floor, known)
             self.counts["adders"] += 1
             self.result(node, "y", y, t)
         elif node.kind == "split":

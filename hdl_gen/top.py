@@ -193,10 +193,11 @@ def controller(clk, reset, start, ready, valid,
             probes.setdefault("gains", []).extend(used)
 
     proven = graph.proven_labels(spec, gains)  # narrowings that need no clamp
+    exact = graph.exact_ranges(spec, gains)    # and the bits the others must test
     if architecture == "serial":
         sched = graph.schedule(graph.record(spec), multipliers)
         sb = serial.SerialBuilder(sched, clk, reset, load, registers, gain_src, clearing,
-                                  clear_addr, proven)
+                                  clear_addr, proven, exact)
         sb.build()
         sb.outputs([tau_0, tau_1, tau_2])
         if probes is not None:
@@ -215,7 +216,7 @@ def controller(clk, reset, start, ready, valid,
         for j in range(3):
             ops = MyHDLOps(spec, clk, reset, {n: registers[n][j] for n in INPUTS}, valid0, 0,
                            1, {n: [gain_src[n][j]] for n in GAINS}, pipeline, clearing,
-                           clear_addr, proven, stable=held)
+                           clear_addr, proven, stable=held, exact=exact)
             datapaths.append(ops)
     else:
         jid = Signal(intbv(0, min=0, max=4))
@@ -239,7 +240,7 @@ def controller(clk, reset, start, ready, valid,
             stage0[name] = p.signed(len(registers[name][0]))
             insts.append(p.pick3(jid, *registers[name], stage0[name]))
         datapaths.append(MyHDLOps(spec, clk, reset, stage0, valid0, jid, 3, gain_src, pipeline,
-                                  clearing, clear_addr, proven))
+                                  clearing, clear_addr, proven, exact=exact))
 
     for ops in datapaths:
         joint_datapath(ops)

@@ -68,9 +68,8 @@ def test_the_paper_sized_smc_datapath_matches_the_model():
 @pytest.mark.yosys
 @pytest.mark.ghdl
 def test_the_paper_sized_smc_export_meets_the_five_figures_on_the_ecp5(tmp_path):
-    """Post-route on the ECP5, all five of the paper's figures; on the Spartan-3E estimate,
-    the four it claims (its Fmax estimate does not reach 63.29 MHz, and the README says
-    so)."""
+    """All five of the paper's figures, post-route on the ECP5 and on the Spartan-3E
+    estimate (its central value; the README gives its band)."""
     from hdl_gen import report as hdl_report
     from hdl_gen.export import export
 
@@ -96,4 +95,5 @@ def test_the_paper_sized_smc_export_meets_the_five_figures_on_the_ecp5(tmp_path)
     assert est["LUTs"]["used"] <= paper["LUTs"]
     assert est["flip-flops"]["used"] <= paper["registers"]
     assert est["MULT18X18"]["used"] <= paper["MULT18X18"]
+    assert report["timing"]["spartan3e_estimate"]["fmax_mhz"] >= paper["fmax_mhz"]
     assert report["timing"]["computation_time_us"] <= paper["computation_time_us"]
