@@ -206,3 +206,78 @@ def test_a_tuned_batch_equals_its_members_alone():
             np.testing.assert_array_equal(batch[engine].extras["lambda"][:, i],
                                           alone[engine].extras["lambda"][:, 0])
             np.testing.assert_array_equal(batch[engine].q[:, i], alone[engine].q[:, 0])
+
+
+# --- the plant in SIMD lanes (pumactl.plant.lanes) ---------------------------------------
+
+def _lane_states(rng, W):
+    """Angles where the reduction is hardest: near multiples of pi/2, large, beyond the
+    reduced range, and ordinary ones."""
+    q = rng.uniform(-4, 4, (3, W))
+    q[1, 0::4] = np.pi / 2 * rng.integers(-8, 9, q[1, 0::4].shape) + rng.uniform(-1e-9, 1e-9)
+    q[2, 1::4] = rng.uniform(-1e6, 1e6, q[2, 1::4].shape)
+    return q, rng.uniform(-3, 3, (3, W)), rng.uniform(-100, 100, (3, W))
+
+
+@pytest.mark.parametrize("friction", [False, True])
+@pytest.mark.parametrize("W", [None, 5])   # None: the host's width
+def test_the_laned_plant_is_the_scalar_plant_bit_for_bit(friction, W):
+    from pumactl.plant import lanes
+    from pumactl.plant.puma560 import Puma560
+
+    W = W or lanes.LANES
+    rng = np.random.default_rng(11)
+    pk, pj, pw = plant_compiled.sparse(Puma560().coefficients)
+    w = np.ascontiguousarray(pw[0][:, None] * rng.uniform(0.8, 1.2, (1, W)))  # per lane
+    visc, coul = rng.uniform(0, 2, (3, W)), rng.uniform(0, 1, (3, W))
+    q, v, tau = _lane_states(rng, W)
+    q[1, -1] = np.nan  # a NaN lane stays NaN and touches no other lane
+    ql, vl = q.copy(), v.copy()
+    lanes.rk4_period_lanes(ql, vl, np.ascontiguousarray(tau), 2, 5e-4, pk, pj, w,
+                           np.ascontiguousarray(visc), np.ascontiguousarray(coul), 0.01,
+                           friction, *lanes.lane_scratch(W))
+    scratch = plant_compiled.rk4_scratch()
+    for lane in range(W):
+        qs, vs = q[:, lane].copy(), v[:, lane].copy()
+        plant_compiled.rk4_period(qs, vs, tau[:, lane].copy(), 2, 5e-4, pk, pj,
+                                  np.ascontiguousarray(w[:, lane]), visc[:, lane].copy(),
+                                  coul[:, lane].copy(), 0.01, friction, *scratch)
+        np.testing.assert_array_equal(ql[:, lane], qs, err_msg=str(lane))
+        np.testing.assert_array_equal(vl[:, lane], vs, err_msg=str(lane))
+    assert np.isnan(ql[:, -1]).all() and np.isfinite(ql[:, :-1]).all()
+
+
+def _laned_batch(n, controller=None):
+    """n runs that differ in plant, noise and start: as many as fill the lanes and half
+    again, so that a block runs padded."""
+    out = []
+    for i in range(n):
+        data = {"seed": i, "sim": {"duration": 0.3, "q0": [0.01 * i, 0.0, -0.01 * i]},
+                "plant": {"uncertainty": {"mode": "uniform", "seed": i}},
+                "disturbance": {"type": "band_limited_noise"}}
+        if controller:
+            data["controller"] = controller
+        out.append(spec.from_dict(data))
+    return out
+
+
+@pytest.mark.parametrize("controller", [None, {"type": "fuzzy_smc", "lambda": [3, 6, 6],
+                                               "KD": 30, "W": 30, "phi": 0.1}])
+def test_a_laned_batch_is_its_runs_alone_and_the_numpy_loop(controller):
+    """A batch that runs in lanes (a full block and a padded one):
+    every run is the same bits alone (the scalar plant step) and reversed, and the numpy
+    loop to 1e-12."""
+    from pumactl.plant.lanes import LANES
+
+    n = LANES + LANES // 2 + 3
+    scenarios = _laned_batch(n, controller)
+    numpy_result, batch = both_engines(scenarios)
+    assert_same(numpy_result, batch)
+    reversed_ = both_engines(scenarios[::-1])[1]
+    for i in (0, 1, LANES - 1, LANES, n - 4, n - 1):
+        alone = both_engines([scenarios[i]])[1]
+        for name in ("q", "qd", "tau", "s"):
+            a = getattr(alone, name)[:, 0]
+            np.testing.assert_array_equal(getattr(batch, name)[:, i], a, err_msg=name)
+            np.testing.assert_array_equal(getattr(reversed_, name)[:, n - 1 - i], a,
+                                          err_msg=name)

@@ -30,6 +30,7 @@ import numpy as np
 
 from pumactl.control.compiled import LAWS, PARAMETERS
 from pumactl.plant.compiled import available, kernel_array, numba, sparse
+from pumactl.plant.lanes import LANES
 from pumactl.sim import measure as measure_
 from pumactl.sim.measure import MetricSetup
 from pumactl.sim.result import SimResult, sample_times
@@ -38,7 +39,8 @@ if numba is not None:
     from numba import njit
 
     from pumactl.control.compiled import fuzzy_law_step, law_step, tune_step
-    from pumactl.plant.compiled import rk4_period
+    from pumactl.plant.compiled import rk4_period, rk4_scratch
+    from pumactl.plant.lanes import lane_scratch, rk4_period_lanes
     from pumactl.sim.measure import accumulate
 
 INJECT = {"none": 0, "torque": 1, "position": 2}
@@ -131,7 +133,7 @@ if numba is not None:
 
     @njit(cache=True, nogil=True, error_model="numpy")
     def _loop(t, rate, substeps, plant, law_arrays, drive, start, records, metrics, outcome,
-              hf_win, hf_lo, first, last):
+              hf_win, hf_lo, first, last, lanes):
         """Members first..last-1; threads run disjoint ranges (the GIL is released).
 
         The bundles are :class:`PlantArrays`, :class:`LawArrays`, :class:`Drive`,
@@ -140,6 +142,12 @@ if numba is not None:
         ``record`` says whether to write the series (else they are (1, 1, 3) dummies);
         ``measure`` whether to fold every sample into ``acc`` (N, 3, SLOTS) and keep the
         post-transient torque in ``hf_win`` (rows ``i - hf_lo``).
+
+        Members go in blocks of ``lanes``: each period, the law runs member by member,
+        then the plant advances the block's lanes at once (:mod:`pumactl.plant.lanes`).
+        A block that the range leaves short is padded with copies of its first member,
+        whose results are discarded. ``lanes = 1`` takes the scalar plant step instead
+        (a range too short to fill half the lanes): the same arithmetic, so the same bits.
         """
         pk, pj, pw, visc, coul, cvel, friction = plant
         (mk, mj, mw, law, lam, K, A, inv_phi, Kp, Kd, gain_dt, decay, velocity_difference,
@@ -151,90 +159,154 @@ if numba is not None:
         measure, acc, k_tail, k_after, m_start, m_den, has_step, band, deadband = metrics
         diverged_time, diverged_joint, valid = outcome
         T = t.shape[0]
+        W = lanes
         hstep = 1.0 / rate / substeps
         n_est = fz_int[0]
-        for i in range(first, last):
-            pwi = pw[0] if pw.shape[0] == 1 else pw[i]
-            mwi = mw[0] if mw.shape[0] == 1 else mw[i]
-            ri = np.int64(0) if rq.shape[1] == 1 else i
-            phi = np.empty(16)
-            out = np.empty(39)
-            buf3 = np.empty((12, 3))
-            q = q0[i].copy()
-            v = qd0[i].copy()
-            q_prev = np.zeros(3)
-            qm = np.empty(3)
-            vm = np.empty(3)
-            tau = np.empty(3)
-            s = np.empty(3)
-            e_true = np.empty(3)
-            applied = np.empty(3)
-            st = np.empty((4, 2, 3))  # RK4 scratch: stage states, accelerations
-            stage_acc = np.empty((4, 3))
-            hb = np.empty(3)
-            edot_prev = np.zeros(3)    # the tuner's memory
-            tune_state = np.zeros(1, dtype=np.int64)
-            fzi = fz_int.copy()        # fzi[5]: this member has a previous velocity
-            fzi[5] = 0
-            th = np.zeros((max(n_est, 1), 3, max(n_rules, 1)))  # the consequents
-            xin = np.empty((max(n_est, 1), 3))
-            fz_state = np.zeros((3, 3))  # qdd, the last velocity, F
-            F = fz_state[2]
-            for k in range(T):
-                lev = levels[level_index[k], i]
+        nnz = pk.shape[0]
+        # the law's scratch, shared by the block's members in turn
+        phi = np.empty(16)
+        out = np.empty(39)
+        buf3 = np.empty((12, 3))
+        qm = np.empty(3)
+        vm = np.empty(3)
+        tau = np.empty(3)
+        s = np.empty(3)
+        e_true = np.empty(3)
+        qi = np.empty(3)
+        vi = np.empty(3)
+        xin = np.empty((max(n_est, 1), 3))
+        # the plant's lanes
+        ql = np.empty((3, W))
+        vl = np.empty((3, W))
+        applied = np.zeros((3, W))
+        wl = np.empty((nnz, W))
+        viscl = np.empty((3, W))
+        coull = np.empty((3, W))
+        lphi, lout, lst, la = lane_scratch(W)
+        sphi, sout, shb, srhs, sst, sa = rk4_scratch()
+        ai = np.empty(3)
+        # each lane's own law state
+        q_prev = np.empty((W, 3))
+        edot_prev = np.empty((W, 3))     # the tuner's memory
+        tune_state = np.empty((W, 1), dtype=np.int64)
+        fzi = np.empty((W, fz_int.shape[0]), dtype=np.int64)  # fzi[., 5]: a last velocity
+        th = np.empty((W, max(n_est, 1), 3, max(n_rules, 1)))  # the consequents
+        fz_state = np.empty((W, 3, 3))   # qdd, the last velocity, F
+        member = np.empty(W, dtype=np.int64)
+        active = np.empty(W, dtype=np.bool_)
+        for base in range(first, last, W):
+            for l in range(W):
+                i = base + l if base + l < last else base   # padding: a copy of the first
+                member[l] = i
+                active[l] = base + l < last
                 for j in range(3):
-                    qm[j] = q[j] + lev[j] if inject == 2 else q[j]
-                if velocity_difference:
+                    ql[j, l] = q0[i, j]
+                    vl[j, l] = qd0[i, j]
+                    viscl[j, l] = visc[i, j]
+                    coull[j, l] = coul[i, j]
+                    q_prev[l, j] = 0.0
+                    edot_prev[l, j] = 0.0
+                row = 0 if pw.shape[0] == 1 else i
+                for n in range(nnz):
+                    wl[n, l] = pw[row, n]
+                for j in range(3):
+                    applied[j, l] = 0.0
+                tune_state[l, 0] = 0
+                fzi[l] = fz_int
+                fzi[l, 5] = 0
+                th[l] = 0.0
+                fz_state[l] = 0.0
+            n_active = min(W, last - base)
+            for k in range(T):
+                for l in range(W):
+                    if not active[l]:
+                        continue
+                    i = member[l]
+                    mwi = mw[0] if mw.shape[0] == 1 else mw[i]
+                    ri = np.int64(0) if rq.shape[1] == 1 else i
+                    lev = levels[level_index[k], i]
                     for j in range(3):
-                        vm[j] = 0.0 if k == 0 else (qm[j] - q_prev[j]) * rate
-                        q_prev[j] = qm[j]
-                else:
+                        qi[j] = ql[j, l]
+                        vi[j] = vl[j, l]
+                        qm[j] = qi[j] + lev[j] if inject == 2 else qi[j]
+                    if velocity_difference:
+                        for j in range(3):
+                            vm[j] = 0.0 if k == 0 else (qm[j] - q_prev[l, j]) * rate
+                            q_prev[l, j] = qm[j]
+                    else:
+                        for j in range(3):
+                            vm[j] = vi[j]
+                    if tune:  # lambda tuning (eqs. 104-106) before the law reads lambda
+                        tune_step(k, tune_every, tune_consts, qm, vm, rq, rqd, ri, lam,
+                                  lam_min, lam_max, i, edot_prev[l], tune_state[l])
+                    # --- the control law: pumactl.control.compiled, as the class declared
+                    if law == 4:
+                        fuzzy_law_step(qm, vm, rq, rqd, rqdd, k, ri, lam, K, A, inv_phi,
+                                       gain_dt, decay, i, mk, mj, mwi, phi, out, buf3, fzi[l],
+                                       fz_real, fz_x, th[l], xin, fz_state[l], tau, s)
+                    else:
+                        law_step(law, qm, vm, rq, rqd, rqdd, k, ri, lam, K, A, inv_phi, Kp,
+                                 Kd, i, mk, mj, mwi, phi, out, buf3, tau, s)
+                    if has_limit:
+                        for j in range(3):
+                            tau[j] = min(limit[i, j], max(-limit[i, j], tau[j]))
+                    if record:
+                        record_period(i, k, qi, vi, tau, s, rec_q, rec_v, rec_tau, rec_s)
+                        if x_slots[0] >= 0:
+                            for j in range(3):
+                                rec_x[x_slots[0], i, k, j] = fz_state[l, 2, j]  # F
+                        if x_slots[1] >= 0:
+                            for j in range(3):
+                                sq = 0.0
+                                for m in range(n_est):
+                                    for r in range(n_rules):
+                                        sq += th[l, m, j, r] * th[l, m, j, r]
+                                rec_x[x_slots[1], i, k, j] = np.sqrt(sq)
+                        if x_slots[2] >= 0:
+                            for j in range(3):
+                                rec_x[x_slots[2], i, k, j] = lam[i, j]
+                    if measure:
+                        measure_period(i, k, T, t, qi, tau, s, rq, ri, e_true, acc, k_tail,
+                                       k_after, m_start, m_den, has_step, band, deadband,
+                                       hf_win, hf_lo)
                     for j in range(3):
-                        vm[j] = v[j]
-                if tune:  # lambda tuning (eqs. 104-106) before the law reads lambda
-                    tune_step(k, tune_every, tune_consts, qm, vm, rq, rqd, ri, lam, lam_min,
-                              lam_max, i, edot_prev, tune_state)
-                # --- the control law: pumactl.control.compiled, as the class declared
-                if law == 4:
-                    fuzzy_law_step(qm, vm, rq, rqd, rqdd, k, ri, lam, K, A, inv_phi, gain_dt,
-                                   decay, i, mk, mj, mwi, phi, out, buf3, fzi, fz_real, fz_x,
-                                   th, xin, fz_state, tau, s)
-                else:
-                    law_step(law, qm, vm, rq, rqd, rqdd, k, ri, lam, K, A, inv_phi, Kp, Kd,
-                             i, mk, mj, mwi, phi, out, buf3, tau, s)
-                if has_limit:
-                    for j in range(3):
-                        tau[j] = min(limit[i, j], max(-limit[i, j], tau[j]))
-                if record:
-                    record_period(i, k, q, v, tau, s, rec_q, rec_v, rec_tau, rec_s)
-                    if x_slots[0] >= 0:
-                        for j in range(3):
-                            rec_x[x_slots[0], i, k, j] = F[j]
-                    if x_slots[1] >= 0:
-                        for j in range(3):
-                            sq = 0.0
-                            for m in range(n_est):
-                                for r in range(n_rules):
-                                    sq += th[m, j, r] * th[m, j, r]
-                            rec_x[x_slots[1], i, k, j] = np.sqrt(sq)
-                    if x_slots[2] >= 0:
-                        for j in range(3):
-                            rec_x[x_slots[2], i, k, j] = lam[i, j]
-                if measure:
-                    measure_period(i, k, T, t, q, tau, s, rq, ri, e_true, acc, k_tail, k_after,
-                                   m_start, m_den, has_step, band, deadband, hf_win, hf_lo)
+                        applied[j, l] = tau[j] + lev[j] if inject == 1 else tau[j]
                 if k == T - 1:
                     break
-                for j in range(3):
-                    applied[j] = tau[j] + lev[j] if inject == 1 else tau[j]
-                rk4_period(q, v, applied, substeps, hstep, pk, pj, pwi, visc[i], coul[i],
-                            cvel, friction, phi, out, hb, buf3[11], st, stage_acc)
-                bad = first_out_of_bounds(q, v, max_q, max_qd)
-                if bad >= 0:
-                    mark_diverged(i, k, bad, T, t, diverged_time, diverged_joint, valid,
-                                  record, rec_q, rec_v, rec_tau, rec_s, rec_x, measure, acc,
-                                  k_tail, k_after, m_start, m_den, has_step, band, deadband,
-                                  hf_win, hf_lo)
+                if W == 1:  # one member: the scalar step (a lane of one is slower)
+                    i = member[0]
+                    for j in range(3):
+                        qi[j] = ql[j, 0]
+                        vi[j] = vl[j, 0]
+                        ai[j] = applied[j, 0]
+                    rk4_period(qi, vi, ai, substeps, hstep, pk, pj,
+                               pw[0] if pw.shape[0] == 1 else pw[i], visc[i], coul[i], cvel,
+                               friction, sphi, sout, shb, srhs, sst, sa)
+                    for j in range(3):
+                        ql[j, 0] = qi[j]
+                        vl[j, 0] = vi[j]
+                else:
+                    rk4_period_lanes(ql, vl, applied, substeps, hstep, pk, pj, wl, viscl,
+                                     coull, cvel, friction, lphi, lout, lst, la)
+                for l in range(W):
+                    if not active[l]:
+                        continue
+                    for j in range(3):
+                        qi[j] = ql[j, l]
+                        vi[j] = vl[j, l]
+                    bad = first_out_of_bounds(qi, vi, max_q, max_qd)
+                    if bad >= 0:
+                        mark_diverged(member[l], k, bad, T, t, diverged_time, diverged_joint,
+                                      valid, record, rec_q, rec_v, rec_tau, rec_s, rec_x,
+                                      measure, acc, k_tail, k_after, m_start, m_den, has_step,
+                                      band, deadband, hf_win, hf_lo)
+                        active[l] = False
+                        n_active -= 1
+                        for j in range(3):  # a quiet lane from here (its values are unused)
+                            ql[j, l] = 0.0
+                            vl[j, l] = 0.0
+                            applied[j, l] = 0.0
+                if n_active == 0:
                     break
 
 
@@ -454,7 +526,8 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
     # core does not hold the other up). A block holds its runs' torque windows for the
     # HF metric: fewer runs when their windows and the spectrum's temporaries (~6
     # windows) would pass sim.max_memory_mb over all threads.
-    block = measure_.HF_BLOCK
+    # A block is a whole number of lane groups where memory allows.
+    block = max(measure_.HF_BLOCK, LANES)
     if measure:
         fits = int(settings.max_memory_mb * 2**20 // max(6 * 3 * 8 * window * threads, 1))
         block = max(1, min(block, fits))
@@ -462,7 +535,10 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
 
     def run_block(lo: int, hi: int) -> None:
         hf_win = np.empty((hi - lo, 3, max(window, 1)) if measure else (1, 3, 1))
-        loop(*args, hf_win, lo, lo, hi)
+        if own is not None:
+            loop(*args, hf_win, lo, lo, hi)
+        else:  # lanes when the block fills at least half of them (else padding costs more)
+            loop(*args, hf_win, lo, lo, hi, LANES if 2 * (hi - lo) >= LANES else 1)
         for a in range(lo, hi, measure_.HF_SPECTRA) if measure else ():
             b = min(hi, a + measure_.HF_SPECTRA)
             hf[a:b] = measure_.hf_torque_rms(hf_win[a - lo:b - lo, :, :window], dt,

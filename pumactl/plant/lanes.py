@@ -1,0 +1,213 @@
+"""The PUMA 560's RK4 period for W runs at once, in SIMD lanes (structure of arrays).
+
+:func:`rk4_period_lanes` is :func:`pumactl.plant.compiled.rk4_period` with a lane
+axis last on every array: ``q`` is (3, W), the basis ``phi`` (16, W), the terms
+``out`` (39, W). Every loop over lanes holds only arithmetic and selects, so LLVM
+turns it into vector instructions (4 doubles per AVX2 register, 8 per AVX-512).
+
+**The same bits as one run alone.** Each lane performs exactly the operations of the
+scalar code, in the same order, and numba compiles without fast-math: no
+reassociation and no fused multiply-add, so a vector lane rounds as the scalar
+unit does. A run's result does not depend on its lane, its block or its batch
+(``tests/test_kernel.py`` holds the lane loop to the scalar one bit for bit).
+
+sin and cos: :func:`sincos_lanes` is :func:`pumactl.plant.trig.sincos` without its
+branches (the reduction and both kernels for every lane, the quadrant by select);
+a lane whose angle is beyond ``trig.REDUCED_RANGE`` or NaN is then redone by the
+scalar function, so the values are those of :func:`~pumactl.plant.trig.sincos`
+everywhere.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pumactl.plant import trig
+
+try:
+    import numba
+    from numba import njit
+except ImportError:  # pragma: no cover - the numpy engine needs none of this
+    numba = None
+
+
+# Lanes per block for each register width: UNROLL registers' worth, because LLVM's
+# vectoriser runs a lane loop 2 to 4 registers at a time (a loop shorter than that
+# takes its scalar path; see benchmarks/README.md for the widths measured).
+UNROLL = 8
+
+
+def host_lanes() -> tuple[int, str]:
+    """The lanes per block for this CPU, and why: ``UNROLL`` registers of 8 doubles with
+    AVX-512, of 4 with AVX2 (also the default: the bits do not depend on the width)."""
+    try:
+        from llvmlite import binding
+
+        features = binding.get_host_cpu_features()
+        if features.get("avx512f", False):
+            return 8 * UNROLL, f"AVX-512: {UNROLL} registers of 8 doubles"
+        if features.get("avx2", False):
+            return 4 * UNROLL, f"AVX2: {UNROLL} registers of 4 doubles"
+        return 4 * UNROLL, "no AVX2: the AVX2 width"
+    except Exception:  # noqa: BLE001 - a width is a performance choice, never an error
+        return 4 * UNROLL, "CPU features unknown: the AVX2 width"
+
+
+LANES, LANES_WHY = host_lanes()
+
+if numba is not None:
+    _R = trig.REDUCED_RANGE
+
+    @njit(cache=True, error_model="numpy", inline="always")
+    def sincos_lanes(x, s, c):
+        """s[l], c[l] = trig.sincos(x[l]) for every lane (x, s, c: (W,) rows)."""
+        W = x.shape[0]
+        for l in range(W):
+            xl = x[l] if abs(x[l]) <= _R else 0.0  # (a NaN too) redone below
+            fn = math.floor(xl * trig.INVPIO2 + 0.5)
+            n = np.int64(fn)
+            t = xl - fn * trig.PIO2_1
+            w = fn * trig.PIO2_2
+            r = t - w
+            w = fn * trig.PIO2_2T - ((t - r) - w)
+            y0 = r - w
+            y1 = (r - y0) - w
+            z = y0 * y0
+            v = z * y0
+            rs = trig.S2 + z * (trig.S3 + z * (trig.S4 + z * (trig.S5 + z * trig.S6)))
+            sk = y0 - ((z * (0.5 * y1 - v * rs) - y1) - v * trig.S1)
+            rc = z * (trig.C1 + z * (trig.C2 + z * (trig.C3 + z * (trig.C4 + z * (
+                trig.C5 + z * trig.C6)))))
+            hz = 0.5 * z
+            one_minus = 1.0 - hz
+            ck = one_minus + (((1.0 - one_minus) - hz) + (z * rc - y0 * y1))
+            quadrant = n & 3
+            odd = (quadrant & 1) == 1
+            a = ck if odd else sk
+            b = sk if odd else ck
+            s[l] = -a if quadrant >= 2 else a
+            c[l] = -b if (quadrant == 1 or quadrant == 2) else b
+        for l in range(W):  # rare: the scalar function's own libm branch
+            if not abs(x[l]) <= _R:
+                s[l], c[l] = trig.sincos(x[l])
+
+    @njit(cache=True, error_model="numpy", inline="always")
+    def terms_lanes(q, kk, jj, w, phi, out):
+        """out[:, l] = :func:`pumactl.plant.compiled.terms` of q[:, l]; ``w`` (nnz, W)."""
+        W = q.shape[1]
+        sincos_lanes(q[1], phi[1], phi[5])
+        sincos_lanes(q[2], phi[2], phi[6])
+        for l in range(W):
+            s2, c2, s3, c3 = phi[1, l], phi[5, l], phi[2, l], phi[6, l]
+            s23 = s2 * c3 + c2 * s3
+            c23 = c2 * c3 - s2 * s3
+            phi[0, l] = 1.0
+            phi[3, l] = s23
+            phi[4, l] = s2 * c23 + c2 * s23
+            phi[7, l] = c23
+            phi[8, l] = c2 * c23 - s2 * s23
+            phi[9, l] = phi[5, l] * phi[5, l]
+            phi[10, l] = phi[1, l] * phi[1, l]
+            phi[11, l] = phi[3, l] * phi[3, l]
+            phi[12, l] = phi[3, l] * phi[7, l]
+            phi[13, l] = phi[1, l] * phi[5, l]
+            phi[14, l] = phi[5, l] * phi[3, l]
+            phi[15, l] = phi[5, l] * phi[7, l]
+        for n in range(39):
+            for l in range(W):
+                out[n, l] = 0.0
+        # the scalar code's sums, term by term in the same order (0.0 + x is x)
+        for n in range(kk.shape[0]):
+            o, b = jj[n], kk[n]
+            for l in range(W):
+                out[o, l] += phi[b, l] * w[n, l]
+        for l in range(W):
+            out[3, l] = out[1, l]
+            out[6, l] = out[2, l]
+            out[7, l] = out[5, l]
+
+    @njit(cache=True, error_model="numpy", inline="always")
+    def _accel_lanes(q, v, tau, kk, jj, w, visc, coul, cvel, friction, phi, out, a):
+        """a[:, l] = the forward dynamics of lane l (``compiled._accel``, laned)."""
+        W = q.shape[1]
+        terms_lanes(q, kk, jj, w, phi, out)
+        for l in range(W):
+            v0, v1, v2 = v[0, l], v[1, l], v[2, l]
+            vv00, vv11, vv22 = v0 * v0, v1 * v1, v2 * v2
+            vv01, vv02, vv12 = 2.0 * v0 * v1, 2.0 * v0 * v2, 2.0 * v1 * v2
+            r0 = tau[0, l] - (out[9, l] * vv00 + out[13, l] * vv11 + out[17, l] * vv22
+                              + out[10, l] * vv01 + out[11, l] * vv02 + out[14, l] * vv12)
+            r1 = tau[1, l] - (out[18, l] * vv00 + out[22, l] * vv11 + out[26, l] * vv22
+                              + out[19, l] * vv01 + out[20, l] * vv02 + out[23, l] * vv12)
+            r2 = tau[2, l] - (out[27, l] * vv00 + out[31, l] * vv11 + out[35, l] * vv22
+                              + out[28, l] * vv01 + out[29, l] * vv02 + out[32, l] * vv12)
+            a[0, l] = r0 - out[36, l]
+            a[1, l] = r1 - out[37, l]
+            a[2, l] = r2 - out[38, l]
+        if friction:  # tanh has no vector form here: its own loop
+            for i in range(3):
+                for l in range(W):
+                    a[i, l] -= visc[i, l] * v[i, l] + coul[i, l] * math.tanh(v[i, l] / cvel)
+        for l in range(W):  # Cramer's rule, as compiled._solve3
+            m0, m1, m2 = out[0, l], out[1, l], out[2, l]
+            m3, m4, m5 = out[3, l], out[4, l], out[5, l]
+            m6, m7, m8 = out[6, l], out[7, l], out[8, l]
+            a00 = m4 * m8 - m5 * m7
+            a01 = m2 * m7 - m1 * m8
+            a02 = m1 * m5 - m2 * m4
+            a10 = m5 * m6 - m3 * m8
+            a11 = m0 * m8 - m2 * m6
+            a12 = m2 * m3 - m0 * m5
+            a20 = m3 * m7 - m4 * m6
+            a21 = m1 * m6 - m0 * m7
+            a22 = m0 * m4 - m1 * m3
+            inv = 1.0 / (m0 * a00 + m1 * a10 + m2 * a20)
+            b0, b1, b2 = a[0, l], a[1, l], a[2, l]
+            a[0, l] = (a00 * b0 + a01 * b1 + a02 * b2) * inv
+            a[1, l] = (a10 * b0 + a11 * b1 + a12 * b2) * inv
+            a[2, l] = (a20 * b0 + a21 * b1 + a22 * b2) * inv
+
+    @njit(cache=True, error_model="numpy")
+    def rk4_period_lanes(q, v, tau, substeps, hstep, kk, jj, w, visc, coul, cvel, friction,
+                         phi, out, st, a):
+        """Advance W lanes' (q, v) (3, W) in place over ``substeps`` RK4 steps, the stage
+        arithmetic of :func:`pumactl.plant.compiled.rk4_period`. ``tau``, ``visc``,
+        ``coul`` (3, W); ``w`` (nnz, W) the plant's weights per lane; scratch ``phi``
+        (16, W), ``out`` (39, W), ``st`` (4, 2, 3, W), ``a`` (4, 3, W)."""
+        W = q.shape[1]
+        h2 = hstep / 2.0
+        h6 = hstep / 6.0
+        for _ in range(substeps):
+            _accel_lanes(q, v, tau, kk, jj, w, visc, coul, cvel, friction, phi, out, a[0])
+            for j in range(3):
+                for l in range(W):
+                    st[1, 0, j, l] = q[j, l] + h2 * v[j, l]
+                    st[1, 1, j, l] = v[j, l] + h2 * a[0, j, l]
+            _accel_lanes(st[1, 0], st[1, 1], tau, kk, jj, w, visc, coul, cvel, friction, phi,
+                         out, a[1])
+            for j in range(3):
+                for l in range(W):
+                    st[2, 0, j, l] = q[j, l] + h2 * st[1, 1, j, l]
+                    st[2, 1, j, l] = v[j, l] + h2 * a[1, j, l]
+            _accel_lanes(st[2, 0], st[2, 1], tau, kk, jj, w, visc, coul, cvel, friction, phi,
+                         out, a[2])
+            for j in range(3):
+                for l in range(W):
+                    st[3, 0, j, l] = q[j, l] + hstep * st[2, 1, j, l]
+                    st[3, 1, j, l] = v[j, l] + hstep * a[2, j, l]
+            _accel_lanes(st[3, 0], st[3, 1], tau, kk, jj, w, visc, coul, cvel, friction, phi,
+                         out, a[3])
+            for j in range(3):
+                for l in range(W):
+                    q[j, l] = q[j, l] + h6 * (v[j, l] + 2.0 * (st[1, 1, j, l] + st[2, 1, j, l])
+                                              + st[3, 1, j, l])
+                    v[j, l] = v[j, l] + h6 * (a[0, j, l] + 2.0 * (a[1, j, l] + a[2, j, l])
+                                              + a[3, j, l])
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def lane_scratch(W):
+        """``phi``, ``out``, ``st``, ``a`` for :func:`rk4_period_lanes` on W lanes."""
+        return (np.empty((16, W)), np.empty((39, W)), np.empty((4, 2, 3, W)),
+                np.empty((4, 3, W)))
