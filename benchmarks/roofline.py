@@ -18,6 +18,12 @@ The floor of a run-step is ``flops / rate + trig / trig rate + divisions / divis
 rate``, at the scalar and at the SIMD flop rate; the kernel's fraction is floor over
 measured time.
 
+4. **The lane code's floor** (``pumactl/plant/lanes.py``: the plant's RK4 and the law's
+   model in SIMD lanes, the rest of the law per run): the lanes' flops, their sin and
+   cos now polynomial flops too (one reduction and two kernels per angle, counted from
+   ``pumactl/plant/trig.py``), and their divisions at the SIMD rates; the per-run law,
+   loop and metrics at the scalar rate.
+
     python benchmarks/roofline.py
 """
 
@@ -56,7 +62,16 @@ def operation_count() -> dict:
                   "metrics": metrics, "total": rk4 + law + loop + metrics},
         "trig_calls": {"rk4": 16, "law": 4, "total": 20},
         "divisions": {"rk4": 4, "metrics": 3, "total": 7},
+        # the lane code: sin and cos of q2 and q3 from one reduction each (trig.sincos:
+        # 24 flops of reduction, 8 + 11 + 7 of the two kernels, 4 selects), per terms
+        "lanes": {"sincos_flops": SINCOS_FLOPS, "sincos_per_run_step": 4 * 2 + 2,
+                  "simd_flops": rk4 + terms + 4 * 2 * SINCOS_FLOPS + 2 * SINCOS_FLOPS,
+                  "scalar_flops": law - terms + loop + metrics,
+                  "simd_divisions": 4, "scalar_divisions": 3},
     }
+
+
+SINCOS_FLOPS = 24 + 8 + 11 + 7 + 4
 
 
 @njit(cache=False)
@@ -91,6 +106,14 @@ def _trig(x):
 
 
 @njit(cache=False)
+def _array_divide(reps, x):
+    for _ in range(reps):  # the SIMD division loop the compiler writes
+        for i in range(x.shape[0]):
+            x[i] = 1.0 / x[i]
+    return x[0]
+
+
+@njit(cache=False)
 def _divide(x):
     acc = 0.0
     for i in range(x.shape[0]):
@@ -117,8 +140,10 @@ def machine_rates() -> dict:
     angles = np.random.default_rng(0).uniform(-3, 3, 4_000_000)
     trig = 2 * angles.size / best_of(_trig, angles)
     divide = angles.size / best_of(_divide, angles + 4.0)
+    simd_divide = x.size * reps / best_of(_array_divide, reps, x + 1.0)
     return {"scalar_gflops": scalar / 1e9, "simd_gflops": vector / 1e9,
-            "trig_per_s": trig, "divisions_per_s": divide}
+            "trig_per_s": trig, "divisions_per_s": divide,
+            "simd_divisions_per_s": simd_divide}
 
 
 def kernel_ns_per_run_step() -> dict:
@@ -147,9 +172,17 @@ def main() -> None:
     kernel = kernel_ns_per_run_step()
     flops, trig, div = ops["flops"]["total"], ops["trig_calls"]["total"], ops["divisions"]["total"]
     side = trig / rates["trig_per_s"] + div / rates["divisions_per_s"]
+    lanes = ops["lanes"]
     floors = {"scalar": (flops / (rates["scalar_gflops"] * 1e9) + side) * 1e9,
-              "simd": (flops / (rates["simd_gflops"] * 1e9) + side) * 1e9}
+              "simd": (flops / (rates["simd_gflops"] * 1e9) + side) * 1e9,
+              "lane_code": (lanes["simd_flops"] / (rates["simd_gflops"] * 1e9)
+                            + lanes["scalar_flops"] / (rates["scalar_gflops"] * 1e9)
+                            + lanes["simd_divisions"] / rates["simd_divisions_per_s"]
+                            + lanes["scalar_divisions"] / rates["divisions_per_s"]) * 1e9}
+    from pumactl.plant.lanes import LANES, LANES_WHY
+
     print(json.dumps({
+        "lanes": {"width": LANES, "why": LANES_WHY},
         "operations_per_run_step": ops,
         "machine_one_core": {k: round(v, 3) if v < 1e6 else round(v) for k, v in rates.items()},
         "floor_ns_per_run_step": {k: round(v, 1) for k, v in floors.items()},

@@ -29,14 +29,15 @@ if numba is not None:
     # spelled them out: no call and no array views per sample
     @njit(cache=True, error_model="numpy", inline="always")
     def law_step(law, qm, vm, rq, rqd, rqdd, k, r, lam, K, A, inv_phi, Kp, Kd, i,
-                 mk, mj, mw, phi, out, buf3, tau, s):
+                 mk, mj, mw, phi, out, buf3, tau, s, model_ready=False):
         """tau (3,) and s (3,) of member ``i`` at sample ``k``, for law id ``law``.
 
         ``qm``, ``vm`` are the measured state; ``rq[k, r]``, ``rqd[k, r]``, ``rqdd[k, r]``
         the reference at this sample; the gains are rows ``i`` of (N, 3) arrays;
         ``mk, mj, mw`` the controller model's sparse coefficients; ``phi``, ``out``,
         ``buf3`` scratch. Indices, not row views, are passed: a view per argument and
-        sample costs a measurable share of a 10 us run-step.
+        sample costs a measurable share of a 10 us run-step. ``model_ready``: ``out``
+        already holds the model's terms at ``qm`` (evaluated in lanes by the caller).
         """
         e = buf3[0]
         ed = buf3[1]
@@ -50,7 +51,8 @@ if numba is not None:
                 s[j] = ed[j] + lam[i, j] * e[j]
                 qdr[j] = rqd[k, r, j] - lam[i, j] * e[j]
                 qddr[j] = rqdd[k, r, j] - lam[i, j] * ed[j]
-            terms(qm, mk, mj, mw, phi, out)
+            if not model_ready:
+                terms(qm, mk, mj, mw, phi, out)
             cv = buf3[4]
             christoffel_apply(out, qdr, vm, cv)
             for j in range(3):
@@ -62,12 +64,14 @@ if numba is not None:
                           + out[3 * j + 2] * qddr[2] + cv[j] + out[36 + j]
                           - A[i, j] * s[j] - K[i, j] * sw)
         elif law == 2:  # pd plus gravity (PDGravity)
-            terms(qm, mk, mj, mw, phi, out)
+            if not model_ready:
+                terms(qm, mk, mj, mw, phi, out)
             for j in range(3):
                 tau[j] = out[36 + j] - Kp[i, j] * e[j] - Kd[i, j] * ed[j]
                 s[j] = ed[j] + (Kp[i, j] / Kd[i, j]) * e[j]
         else:  # computed torque (ComputedTorque)
-            terms(qm, mk, mj, mw, phi, out)
+            if not model_ready:
+                terms(qm, mk, mj, mw, phi, out)
             acc = buf3[2]
             cv = buf3[4]
             for j in range(3):
@@ -133,13 +137,14 @@ if numba is not None:
     @njit(cache=True, error_model="numpy", inline="always")
     def fuzzy_law_step(qm, vm, rq, rqd, rqdd, k, r, lam, K, A, inv_phi, gain_dt, decay, i,
                        mk, mj, mw, phi, out, buf3, fz_int, fz_real, fz_x, th, xin, fz_state,
-                       tau, s):
+                       tau, s, model_ready=False):
         """tau and s of the fuzzy-estimator SMC (``FuzzyEstimatorSMC.law``) for member ``i``.
 
         ``fz_int`` = (estimators E, q sets, x sets, model_free, adapt, has qd_prev, then
         the input code of each estimator); ``fz_real`` = (theta_max, accel_gain, q_low,
         1 / q spacing, rate); ``fz_x`` (2, E) the second inputs' universes (low,
-        1 / spacing). State, updated in place: ``th`` (E, 3, M) the consequents;
+        1 / spacing); ``model_ready`` as in :func:`law_step`. State, updated in place:
+        ``th`` (E, 3, M) the consequents;
         ``fz_state`` (3, 3) rows the filtered acceleration, the last velocity
         (``fz_int[5]`` says whether it exists) and the output F. ``xin`` (E, 3) scratch.
         Under 30 arguments, so that CPython passes them one by one and numba can inline
@@ -183,7 +188,8 @@ if numba is not None:
             sw = min(1.0, max(-1.0, s[j] * inv_phi[i, j]))
             tau[j] = F[j] - A[i, j] * s[j] - K[i, j] * sw
         if not fz_int[3]:
-            terms(qm, mk, mj, mw, phi, out)
+            if not model_ready:
+                terms(qm, mk, mj, mw, phi, out)
             cv = buf3[4]
             christoffel_apply(out, qdr, vm, cv)
             for j in range(3):

@@ -55,7 +55,9 @@ class RunStore:
         rid = record["run_id"]
         if series is not None:
             write_timeseries(self.timeseries / f"{rid}.csv", *series)  # atomic
-        write_text(self.runs / f"{rid}.json", json.dumps(record, indent=1) + "\n")
+        # one line, by json's C encoder (an indent takes its Python one: 1 ms a record,
+        # a third of the parent's work in a large sweep, on the workers' cores)
+        write_text(self.runs / f"{rid}.json", json.dumps(record, separators=(",", ":")) + "\n")
 
     def load(self, run_id: str) -> dict:
         return json.loads(read_regular_text(self.runs / f"{run_id}.json"))

@@ -40,7 +40,7 @@ if numba is not None:
 
     from pumactl.control.compiled import fuzzy_law_step, law_step, tune_step
     from pumactl.plant.compiled import rk4_period, rk4_scratch
-    from pumactl.plant.lanes import lane_scratch, rk4_period_lanes
+    from pumactl.plant.lanes import lane_scratch, rk4_period_lanes, terms_lanes
     from pumactl.sim.measure import accumulate
 
 INJECT = {"none": 0, "torque": 1, "position": 2}
@@ -183,6 +183,13 @@ if numba is not None:
         viscl = np.empty((3, W))
         coull = np.empty((3, W))
         lphi, lout, lst, la = lane_scratch(W)
+        # the law's model at the measured states, in lanes too (when it has one)
+        model = W > 1 and (law != 4 or not fz_int[3])
+        qml = np.zeros((3, W))
+        vml = np.zeros((3, W))
+        mwl = np.empty((mk.shape[0], W))
+        mphi = np.empty((16, W))
+        mout = np.empty((39, W))
         sphi, sout, shb, srhs, sst, sa = rk4_scratch()
         ai = np.empty(3)
         # each lane's own law state
@@ -209,6 +216,9 @@ if numba is not None:
                 row = 0 if pw.shape[0] == 1 else i
                 for n in range(nnz):
                     wl[n, l] = pw[row, n]
+                row = 0 if mw.shape[0] == 1 else i
+                for n in range(mk.shape[0]):
+                    mwl[n, l] = mw[row, n]
                 for j in range(3):
                     applied[j, l] = 0.0
                 tune_state[l, 0] = 0
@@ -218,6 +228,21 @@ if numba is not None:
                 fz_state[l] = 0.0
             n_active = min(W, last - base)
             for k in range(T):
+                for l in range(W):  # what the controller measures
+                    if not active[l]:
+                        continue
+                    lev = levels[level_index[k], member[l]]
+                    for j in range(3):
+                        qml[j, l] = ql[j, l] + lev[j] if inject == 2 else ql[j, l]
+                    if velocity_difference:
+                        for j in range(3):
+                            vml[j, l] = 0.0 if k == 0 else (qml[j, l] - q_prev[l, j]) * rate
+                            q_prev[l, j] = qml[j, l]
+                    else:
+                        for j in range(3):
+                            vml[j, l] = vl[j, l]
+                if model:
+                    terms_lanes(qml, mk, mj, mwl, mphi, mout)
                 for l in range(W):
                     if not active[l]:
                         continue
@@ -228,14 +253,11 @@ if numba is not None:
                     for j in range(3):
                         qi[j] = ql[j, l]
                         vi[j] = vl[j, l]
-                        qm[j] = qi[j] + lev[j] if inject == 2 else qi[j]
-                    if velocity_difference:
-                        for j in range(3):
-                            vm[j] = 0.0 if k == 0 else (qm[j] - q_prev[l, j]) * rate
-                            q_prev[l, j] = qm[j]
-                    else:
-                        for j in range(3):
-                            vm[j] = vi[j]
+                        qm[j] = qml[j, l]
+                        vm[j] = vml[j, l]
+                    if model:
+                        for n in range(39):
+                            out[n] = mout[n, l]
                     if tune:  # lambda tuning (eqs. 104-106) before the law reads lambda
                         tune_step(k, tune_every, tune_consts, qm, vm, rq, rqd, ri, lam,
                                   lam_min, lam_max, i, edot_prev[l], tune_state[l])
@@ -243,10 +265,10 @@ if numba is not None:
                     if law == 4:
                         fuzzy_law_step(qm, vm, rq, rqd, rqdd, k, ri, lam, K, A, inv_phi,
                                        gain_dt, decay, i, mk, mj, mwi, phi, out, buf3, fzi[l],
-                                       fz_real, fz_x, th[l], xin, fz_state[l], tau, s)
+                                       fz_real, fz_x, th[l], xin, fz_state[l], tau, s, model)
                     else:
                         law_step(law, qm, vm, rq, rqd, rqdd, k, ri, lam, K, A, inv_phi, Kp,
-                                 Kd, i, mk, mj, mwi, phi, out, buf3, tau, s)
+                                 Kd, i, mk, mj, mwi, phi, out, buf3, tau, s, model)
                     if has_limit:
                         for j in range(3):
                             tau[j] = min(limit[i, j], max(-limit[i, j], tau[j]))
