@@ -83,14 +83,15 @@ if numba is not None:
     def measure_period(i, k, T, t, q, tau, s, rq, ri, e_true, acc, k_tail, k_after, m_start,
                        m_den, has_step, band, deadband, hf_win, hf_lo):
         """Fold member ``i``'s sample ``k`` into its metric accumulators, and keep the
-        post-transient torque for the HF metric (rows ``i - hf_lo`` of ``hf_win``)."""
+        post-transient torque for the HF metric (column ``i - hf_lo`` of ``hf_win``, time
+        major: (window, runs, 3), so that a block's runs write one stream, not one each)."""
         for j in range(3):
             e_true[j] = q[j] - rq[k, ri, j]
         accumulate(acc[i], k, T, t[k], e_true, q, tau, s, k_tail, k_after, m_start[i],
                    m_den[i], has_step, band, deadband)
         if k >= k_after:
             for j in range(3):
-                hf_win[i - hf_lo, j, k - k_after] = tau[j]
+                hf_win[k - k_after, i - hf_lo, j] = tau[j]
 
     @njit(cache=True, nogil=True, error_model="numpy", inline="always")
     def first_out_of_bounds(q, v, max_q, max_qd):
@@ -126,7 +127,7 @@ if numba is not None:
                            m_start[i], m_den[i], has_step, band, deadband)
                 if kk >= k_after:
                     for j in range(3):
-                        hf_win[i - hf_lo, j, kk - k_after] = np.nan
+                        hf_win[kk - k_after, i - hf_lo, j] = np.nan
 
 
 if numba is not None:
@@ -141,7 +142,7 @@ if numba is not None:
         ``lam`` is the batch's working copy of lambda (the tuner rewrites its rows);
         ``record`` says whether to write the series (else they are (1, 1, 3) dummies);
         ``measure`` whether to fold every sample into ``acc`` (N, 3, SLOTS) and keep the
-        post-transient torque in ``hf_win`` (rows ``i - hf_lo``).
+        post-transient torque in ``hf_win`` (columns ``i - hf_lo``).
 
         Members go in blocks of ``lanes``: each period, the law runs member by member,
         then the plant advances the block's lanes at once (:mod:`pumactl.plant.lanes`).
@@ -556,15 +557,17 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
     dt = t[1] - t[0]
 
     def run_block(lo: int, hi: int) -> None:
-        hf_win = np.empty((hi - lo, 3, max(window, 1)) if measure else (1, 3, 1))
+        # time-major: 32 runs in lanes writing 96 separate rows each period ran out of
+        # prefetch streams and TLB entries (the metrics cost twice as much)
+        hf_win = np.empty((max(window, 1), hi - lo, 3) if measure else (1, 1, 3))
         if own is not None:
             loop(*args, hf_win, lo, lo, hi)
         else:  # lanes when the block fills at least half of them (else padding costs more)
             loop(*args, hf_win, lo, lo, hi, LANES if 2 * (hi - lo) >= LANES else 1)
         for a in range(lo, hi, measure_.HF_SPECTRA) if measure else ():
             b = min(hi, a + measure_.HF_SPECTRA)
-            hf[a:b] = measure_.hf_torque_rms(hf_win[a - lo:b - lo, :, :window], dt,
-                                             metrics.cutoff)
+            runs = np.ascontiguousarray(hf_win[:window, a - lo:b - lo].transpose(1, 2, 0))
+            hf[a:b] = measure_.hf_torque_rms(runs, dt, metrics.cutoff)
 
     blocks = [(lo, min(n, lo + block)) for lo in range(0, n, block)]
     if threads == 1:
