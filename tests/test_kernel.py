@@ -256,7 +256,10 @@ def _laned_batch(n, controller=None):
                 "plant": {"uncertainty": {"mode": "uniform", "seed": i}},
                 "disturbance": {"type": "band_limited_noise"}}
         if controller:
-            data["controller"] = controller
+            data["controller"] = dict(controller)
+        if i == 5:  # one run diverges mid-block
+            gain = "W" if controller else "K"  # the switching gain
+            data["controller"] = {**data.get("controller", {}), gain: 1.0e7}
         out.append(spec.from_dict(data))
     return out
 
@@ -264,17 +267,23 @@ def _laned_batch(n, controller=None):
 @pytest.mark.parametrize("controller", [None, {"type": "fuzzy_smc", "lambda": [3, 6, 6],
                                                "KD": 30, "W": 30, "phi": 0.1}])
 def test_a_laned_batch_is_its_runs_alone_and_the_numpy_loop(controller):
-    """A batch that runs in lanes (a full block and a padded one):
-    every run is the same bits alone (the scalar plant step) and reversed, and the numpy
-    loop to 1e-12."""
+    """A batch that runs in lanes (a full block and a padded one, one run diverging):
+    every run is the same bits alone (the scalar plant step) and reversed, series and
+    streamed metrics, and the numpy loop to 1e-12."""
     from pumactl.plant.lanes import LANES
 
     n = LANES + LANES // 2 + 3
     scenarios = _laned_batch(n, controller)
     numpy_result, batch = both_engines(scenarios)
     assert_same(numpy_result, batch)
+    assert batch.status[5] == "diverged" and (batch.status != "diverged").sum() == n - 1
     reversed_ = both_engines(scenarios[::-1])[1]
-    for i in (0, 1, LANES - 1, LANES, n - 4, n - 1):
+    streamed = runner.run_batch(scenarios, keep_series=False)
+    streamed_reversed = runner.run_batch(scenarios[::-1], keep_series=False)
+    for i in (0, 1, 5, LANES - 1, LANES, n - 4, n - 1):
+        mine = runner.run_scenario(scenarios[i]).metrics.for_run(0)
+        assert streamed.metrics.for_run(i) == mine, i
+        assert streamed_reversed.metrics.for_run(n - 1 - i) == mine, i
         alone = both_engines([scenarios[i]])[1]
         for name in ("q", "qd", "tau", "s"):
             a = getattr(alone, name)[:, 0]

@@ -41,7 +41,7 @@ if numba is not None:
     from pumactl.control.compiled import fuzzy_law_step, law_step, tune_step
     from pumactl.plant.compiled import rk4_period, rk4_scratch
     from pumactl.plant.lanes import lane_scratch, rk4_period_lanes, terms_lanes
-    from pumactl.sim.measure import accumulate
+    from pumactl.sim.measure import accumulate, accumulate_lanes
 
 INJECT = {"none": 0, "torque": 1, "position": 2}
 
@@ -92,6 +92,13 @@ if numba is not None:
         if k >= k_after:
             for j in range(3):
                 hf_win[k - k_after, i - hf_lo, j] = tau[j]
+
+    @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+    def flush_lane(lacc, l, acc_i):
+        """Lane ``l``'s accumulators (3, SLOTS, W) into its run's (3, SLOTS)."""
+        for j in range(3):
+            for slot in range(acc_i.shape[1]):
+                acc_i[j, slot] = lacc[j, slot, l]
 
     @njit(cache=True, nogil=True, error_model="numpy", inline="always")
     def first_out_of_bounds(q, v, max_q, max_qd):
@@ -202,6 +209,14 @@ if numba is not None:
         fz_state = np.empty((W, 3, 3))   # qdd, the last velocity, F
         member = np.empty(W, dtype=np.int64)
         active = np.empty(W, dtype=np.bool_)
+        # the streamed metrics in lanes too: accumulators (3, SLOTS, W), the samples
+        laned_metrics = measure and W > 1
+        lacc = np.zeros((3, acc.shape[2], W))
+        e_l = np.zeros((3, W))
+        tau_l = np.zeros((3, W))
+        s_l = np.zeros((3, W))
+        start_l = np.ones((3, W))
+        den_l = np.ones((3, W))
         for base in range(first, last, W):
             for l in range(W):
                 i = base + l if base + l < last else base   # padding: a copy of the first
@@ -222,6 +237,12 @@ if numba is not None:
                     mwl[n, l] = mw[row, n]
                 for j in range(3):
                     applied[j, l] = 0.0
+                if laned_metrics:
+                    for j in range(3):
+                        start_l[j, l] = m_start[i, j]
+                        den_l[j, l] = m_den[i, j]
+                        for slot in range(acc.shape[2]):
+                            lacc[j, slot, l] = acc[i, j, slot]
                 tune_state[l, 0] = 0
                 fzi[l] = fz_int
                 fzi[l, 5] = 0
@@ -288,12 +309,23 @@ if numba is not None:
                         if x_slots[2] >= 0:
                             for j in range(3):
                                 rec_x[x_slots[2], i, k, j] = lam[i, j]
-                    if measure:
+                    if laned_metrics:  # folded below, for the block at once
+                        for j in range(3):
+                            e_l[j, l] = qi[j] - rq[k, ri, j]
+                            tau_l[j, l] = tau[j]
+                            s_l[j, l] = s[j]
+                        if k >= k_after:
+                            for j in range(3):
+                                hf_win[k - k_after, i - hf_lo, j] = tau[j]
+                    elif measure:
                         measure_period(i, k, T, t, qi, tau, s, rq, ri, e_true, acc, k_tail,
                                        k_after, m_start, m_den, has_step, band, deadband,
                                        hf_win, hf_lo)
                     for j in range(3):
                         applied[j, l] = tau[j] + lev[j] if inject == 1 else tau[j]
+                if laned_metrics:
+                    accumulate_lanes(lacc, k, T, t[k], e_l, ql, tau_l, s_l, k_tail, k_after,
+                                     start_l, den_l, has_step, band, deadband)
                 if k == T - 1:
                     break
                 if W == 1:  # one member: the scalar step (a lane of one is slower)
@@ -319,6 +351,8 @@ if numba is not None:
                         vi[j] = vl[j, l]
                     bad = first_out_of_bounds(qi, vi, max_q, max_qd)
                     if bad >= 0:
+                        if laned_metrics:  # its sums so far, before the NaN samples
+                            flush_lane(lacc, l, acc[member[l]])
                         mark_diverged(member[l], k, bad, T, t, diverged_time, diverged_joint,
                                       valid, record, rec_q, rec_v, rec_tau, rec_s, rec_x,
                                       measure, acc, k_tail, k_after, m_start, m_den, has_step,
@@ -331,6 +365,10 @@ if numba is not None:
                             applied[j, l] = 0.0
                 if n_active == 0:
                     break
+            if laned_metrics:
+                for l in range(W):
+                    if active[l]:
+                        flush_lane(lacc, l, acc[member[l]])
 
 
 # The loop's arguments, in typed bundles (named fields: a new one cannot shift the others).

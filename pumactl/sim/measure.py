@@ -155,6 +155,67 @@ if numba is not None:
                     acc[j, LAST_SIGN] = sign
 
     @njit(cache=True, error_model="numpy")
+    def accumulate_lanes(acc, k, T, t_k, e, q, tau, s, k_tail, k_after, start, denominator,
+                         has_step, band, deadband):
+        """:func:`accumulate` for W runs at once: ``acc`` (3, SLOTS, W), the samples and
+        the step rows (3, W). Each lane takes :func:`accumulate`'s operations in its
+        order (a branch on a sample becomes a select), so its sums are the same bits; the
+        caller keeps a lane's accumulators only while the lane holds a live run."""
+        W = e.shape[1]
+        tail = k >= k_tail
+        last = k == T - 1
+        after = k >= k_after
+        kf = float(k)
+        for j in range(3):
+            a = acc[j]
+            for l in range(W):
+                ej = e[j, l]
+                abs_e = abs(ej)
+                e2 = ej * ej
+                a[SUM_E2, l] += e2
+                a[SUM_ABS_E, l] += abs_e
+                a[SUM_T_ABS_E, l] += t_k * abs_e
+            if tail:
+                for l in range(W):
+                    ej = e[j, l]
+                    a[SUM_E_TAIL, l] += ej
+                    a[SUM_E2_TAIL, l] += ej * ej
+            if last:
+                for l in range(W):
+                    a[E_FINAL, l] = e[j, l]
+            else:
+                for l in range(W):
+                    tj = tau[j, l]
+                    a[SUM_TAU2, l] += tj * tj
+                    peak = abs(tj)
+                    old = a[PEAK_TAU, l]
+                    a[PEAK_TAU, l] = old if peak <= old else peak  # a NaN sticks
+            if has_step:
+                for l in range(W):
+                    p = (q[j, l] - start[j, l]) / denominator[j, l]
+                    old = a[MAX_PROGRESS, l]
+                    a[MAX_PROGRESS, l] = p if p > old else old
+                    k10 = a[K10, l]
+                    a[K10, l] = kf if (k10 < 0 and p >= 0.1) else k10
+                    k90 = a[K90, l]
+                    a[K90, l] = kf if (k90 < 0 and p >= 0.9) else k90
+                    ko = a[K_OUTSIDE, l]
+                    a[K_OUTSIDE, l] = kf if abs(p - 1.0) > band else ko
+            if after:
+                if k > k_after:
+                    for l in range(W):
+                        a[TV, l] += abs(tau[j, l] - a[TAU_PREV, l])
+                for l in range(W):
+                    a[TAU_PREV, l] = tau[j, l]
+                    sj = s[j, l]
+                    sign = 1.0 if sj > 0 else -1.0
+                    last_sign = a[LAST_SIGN, l]
+                    counted = abs(sj) > deadband
+                    flip = counted and last_sign != 0.0 and sign != last_sign
+                    a[FLIPS, l] += 1.0 if flip else 0.0
+                    a[LAST_SIGN, l] = sign if counted else last_sign
+
+    @njit(cache=True, error_model="numpy")
     def _accumulate_records(t, q, q_d, tau, s, k_tail, k_after, start, denominator,
                             has_step, band, deadband, acc):
         T, n = q.shape[0], q.shape[1]
