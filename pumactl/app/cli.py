@@ -81,7 +81,7 @@ def _compile_notice() -> None:
 
     if not kernel.is_compiled_on_disk():
         typer.echo("compiling the simulation kernel (first run after install only, "
-                   "a few seconds)...", err=True)
+                   "about a minute)...", err=True)
 
 
 def _version(value: bool) -> None:

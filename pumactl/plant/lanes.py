@@ -60,7 +60,7 @@ LANES, LANES_WHY = host_lanes()
 if numba is not None:
     _R = trig.REDUCED_RANGE
 
-    @njit(cache=True, error_model="numpy", inline="always")
+    @njit(cache=True, error_model="numpy")
     def sincos_lanes(x, s, c):
         """s[l], c[l] = trig.sincos(x[l]) for every lane (x, s, c: (W,) rows)."""
         W = x.shape[0]
@@ -93,7 +93,7 @@ if numba is not None:
             if not abs(x[l]) <= _R:
                 s[l], c[l] = trig.sincos(x[l])
 
-    @njit(cache=True, error_model="numpy", inline="always")
+    @njit(cache=True, error_model="numpy")
     def terms_lanes(q, kk, jj, w, phi, out):
         """out[:, l] = :func:`pumactl.plant.compiled.terms` of q[:, l]; ``w`` (nnz, W)."""
         W = q.shape[1]
@@ -128,7 +128,7 @@ if numba is not None:
             out[6, l] = out[2, l]
             out[7, l] = out[5, l]
 
-    @njit(cache=True, error_model="numpy", inline="always")
+    @njit(cache=True, error_model="numpy")
     def _accel_lanes(q, v, tau, kk, jj, w, visc, coul, cvel, friction, phi, out, a):
         """a[:, l] = the forward dynamics of lane l (``compiled._accel``, laned)."""
         W = q.shape[1]

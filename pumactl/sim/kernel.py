@@ -49,7 +49,8 @@ __all__ = ["INJECT", "OwnLoop", "available", "is_compiled_on_disk", "simulate_co
 
 
 def is_compiled_on_disk() -> bool:
-    """Whether the kernel's numba cache exists (else the next run compiles it, ~5 s).
+    """Whether the kernel's numba cache exists (else the next run compiles it: about a
+    minute on 2 cores, the lanes included).
 
     Reads numba's cache index path, a private detail: any surprise counts as cached,
     so that the only effect of this check, a notice, is never wrong twice.
