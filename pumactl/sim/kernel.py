@@ -152,11 +152,13 @@ if numba is not None:
         ``measure`` whether to fold every sample into ``acc`` (N, 3, SLOTS) and keep the
         post-transient torque in ``hf_win`` (columns ``i - hf_lo``).
 
-        Members go in blocks of ``lanes``: each period, the law runs member by member,
-        then the plant advances the block's lanes at once (:mod:`pumactl.plant.lanes`).
-        A block that the range leaves short is padded with copies of its first member,
-        whose results are discarded. ``lanes = 1`` takes the scalar plant step instead
-        (a range too short to fill half the lanes): the same arithmetic, so the same bits.
+        Members go in blocks of ``lanes`` (:mod:`pumactl.plant.lanes`). Each period:
+        the block's measured states; the law's model terms at them, in lanes; the law
+        member by member; the streamed metrics, in lanes; the plant's RK4 period, in
+        lanes. A block that the range leaves short is padded with copies of its first
+        member, whose results are discarded; a diverged member's lane is flushed and
+        left quiet. ``lanes = 1`` takes the scalar steps instead (a range too short to
+        fill half the lanes): the same arithmetic in the same order, so the same bits.
         """
         pk, pj, pw, visc, coul, cvel, friction = plant
         (mk, mj, mw, law, lam, K, A, inv_phi, Kp, Kd, gain_dt, decay, velocity_difference,
