@@ -14,6 +14,7 @@ from __future__ import annotations
 from myhdl import Signal, always, always_comb, block, intbv
 
 from hdl_gen import myhdl_frames  # noqa: F401  (a lighter caller lookup for MyHDL)
+from hdl_gen.datapath import Narrowing
 
 
 def signed(bits: int) -> Signal:
@@ -93,24 +94,13 @@ def narrow(x, y, shift: int, lo: int, hi: int, saturate: bool = True, wrap: bool
         rounded = x
 
     if saturate:
-        gens.append(clamp(rounded, y, lo, hi, _tested_bits(rounded, _narrowed(known, shift,
-                                                                               floor))))
+        rounded_known = None if known is None else tuple(
+            Narrowing(shift, lo, hi, floor).drop(v) for v in known)  # monotone roundings
+        gens.append(clamp(rounded, y, lo, hi, _tested_bits(rounded, rounded_known)))
     else:
         gens.append(low_bits(rounded, y) if wrap and bits_of(rounded) > width
                     else passthrough(rounded, y))
     return gens
-
-
-def _narrowed(known: tuple[int, int] | None, shift: int,
-              floor: bool) -> tuple[int, int] | None:
-    """The bound on the rounded value, from the bound on x (both roundings are monotone)."""
-    if known is None:
-        return None
-    if shift > 0 and floor:
-        return known[0] >> shift, known[1] >> shift
-    if shift > 0:
-        return (((known[0] >> (shift - 1)) + 1) >> 1, ((known[1] >> (shift - 1)) + 1) >> 1)
-    return known[0] << -shift, known[1] << -shift
 
 
 @block
@@ -292,24 +282,10 @@ def clamp_by_operand(a, c: int, product, y, shift: int, lo: int, hi: int, floor:
     else:       # c < 0: over: a <= t_hi / c; under: a > t_lo / c
         a_over, a_under = t_hi // c, t_lo // c                      # a <= a_over; a > a_under
     over, under = Signal(bool(0)), Signal(bool(0))
+    # narrow's own rounding, unclamped, into a word wide enough for any product
     rounded = signed(max(bits_of(product) - shift + (0 if floor else 1), 2))
-    insts = []
-    if floor:
-        @always_comb
-        def drop():
-            rounded.next = product >> shift
-    else:
-        coarse = signed(max(bits_of(product) - shift + 1, 2))
-
-        @always_comb
-        def drop():
-            coarse.next = product >> (shift - 1)
-
-        @always_comb
-        def round_up():
-            rounded.next = (coarse + 1) >> 1
-
-        insts.append(round_up)
+    bound = (1 << (bits_of(rounded) - 1)) - 1
+    drop = narrow(product, rounded, shift, -bound, bound, saturate=False, floor=floor)
     if c > 0:
         @always_comb
         def decide():
@@ -334,7 +310,7 @@ def clamp_by_operand(a, c: int, product, y, shift: int, lo: int, hi: int, floor:
         else:
             y.next = rounded[width:].signed()
 
-    return [drop, decide, select, *insts]
+    return [drop, decide, select]
 
 
 @block

@@ -297,8 +297,6 @@ def controller(clk, reset, start, ready, valid,
     return insts
 
 
-
-
 def _report(spec, architecture, pipeline, gains, datapaths, last, input_bits, gain_bits,
             output_bits, early: bool = False) -> dict:
     blocks: dict[str, dict[str, int]] = {}

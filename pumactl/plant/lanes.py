@@ -170,6 +170,14 @@ if numba is not None:
             a[2, l] = (a20 * b0 + a21 * b1 + a22 * b2) * inv
 
     @njit(cache=True, error_model="numpy")
+    def _stage_lanes(q, v, h, dq, dv, stage_q, stage_v):
+        """An RK4 stage's state, every lane: q + h dq and v + h dv (each (3, W))."""
+        for j in range(3):
+            for l in range(q.shape[1]):
+                stage_q[j, l] = q[j, l] + h * dq[j, l]
+                stage_v[j, l] = v[j, l] + h * dv[j, l]
+
+    @njit(cache=True, error_model="numpy")
     def rk4_period_lanes(q, v, tau, substeps, hstep, kk, jj, w, visc, coul, cvel, friction,
                          phi, out, st, a):
         """Advance W lanes' (q, v) (3, W) in place over ``substeps`` RK4 steps, the stage
@@ -181,22 +189,13 @@ if numba is not None:
         h6 = hstep / 6.0
         for _ in range(substeps):
             _accel_lanes(q, v, tau, kk, jj, w, visc, coul, cvel, friction, phi, out, a[0])
-            for j in range(3):
-                for l in range(W):
-                    st[1, 0, j, l] = q[j, l] + h2 * v[j, l]
-                    st[1, 1, j, l] = v[j, l] + h2 * a[0, j, l]
+            _stage_lanes(q, v, h2, v, a[0], st[1, 0], st[1, 1])
             _accel_lanes(st[1, 0], st[1, 1], tau, kk, jj, w, visc, coul, cvel, friction, phi,
                          out, a[1])
-            for j in range(3):
-                for l in range(W):
-                    st[2, 0, j, l] = q[j, l] + h2 * st[1, 1, j, l]
-                    st[2, 1, j, l] = v[j, l] + h2 * a[1, j, l]
+            _stage_lanes(q, v, h2, st[1, 1], a[1], st[2, 0], st[2, 1])
             _accel_lanes(st[2, 0], st[2, 1], tau, kk, jj, w, visc, coul, cvel, friction, phi,
                          out, a[2])
-            for j in range(3):
-                for l in range(W):
-                    st[3, 0, j, l] = q[j, l] + hstep * st[2, 1, j, l]
-                    st[3, 1, j, l] = v[j, l] + hstep * a[2, j, l]
+            _stage_lanes(q, v, hstep, st[2, 1], a[2], st[3, 0], st[3, 1])
             _accel_lanes(st[3, 0], st[3, 1], tau, kk, jj, w, visc, coul, cvel, friction, phi,
                          out, a[3])
             for j in range(3):

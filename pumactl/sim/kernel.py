@@ -256,9 +256,10 @@ if numba is not None:
                 for l in range(W):  # what the controller measures
                     if not active[l]:
                         continue
-                    lev = levels[level_index[k], member[l]]
+                    row = level_index[k]  # the disturbance's sample (no row view: hot)
                     for j in range(3):
-                        qml[j, l] = ql[j, l] + lev[j] if inject == 2 else ql[j, l]
+                        qml[j, l] = (ql[j, l] + levels[row, member[l], j] if inject == 2
+                                     else ql[j, l])
                     if velocity_difference:
                         for j in range(3):
                             vml[j, l] = 0.0 if k == 0 else (qml[j, l] - q_prev[l, j]) * rate
@@ -274,7 +275,6 @@ if numba is not None:
                     i = member[l]
                     mwi = mw[0] if mw.shape[0] == 1 else mw[i]
                     ri = np.int64(0) if rq.shape[1] == 1 else i
-                    lev = levels[level_index[k], i]
                     for j in range(3):
                         qi[j] = ql[j, l]
                         vi[j] = vl[j, l]
@@ -325,7 +325,8 @@ if numba is not None:
                                        k_after, m_start, m_den, has_step, band, deadband,
                                        hf_win, hf_lo)
                     for j in range(3):
-                        applied[j, l] = tau[j] + lev[j] if inject == 1 else tau[j]
+                        applied[j, l] = (tau[j] + levels[level_index[k], i, j] if inject == 1
+                                         else tau[j])
                 if laned_metrics:
                     accumulate_lanes(lacc, k, T, t[k], e_l, ql, tau_l, s_l, k_tail, k_after,
                                      start_l, den_l, has_step, band, deadband)
