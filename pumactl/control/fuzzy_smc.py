@@ -45,7 +45,7 @@ _OFFSET = np.array([1.0, 0.0])
 
 class FuzzyKernel(NamedTuple):
     """The estimator bank's constants as the compiled law takes them
-    (:func:`pumactl.control.compiled.fuzzy_law_step`)."""
+    (:func:`pumactl.control.lanes.fuzzy_law_lanes`)."""
 
     inputs: tuple[int, ...]  # per estimator: 0 qd, 1 qdd_r, 2 the filtered qdd
     q_low: float

@@ -10,7 +10,7 @@ time loop in compiled code, members in parallel threads.
 What keeps it one model: this module owns only the loop (sampling, noise,
 zero-order hold, divergence, records). The plant's dynamics are
 :mod:`pumactl.plant.compiled` (the plant's own coefficient matrix, not a
-restatement), and the control laws are :mod:`pumactl.control.compiled`,
+restatement), and the control laws are :mod:`pumactl.control.lanes`,
 selected by the controller's ``kernel_law()``. Tests hold this loop to the
 numpy loop to 1e-12 rad over a batch of varied scenarios.
 
@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 
 from pumactl.control.compiled import LAWS, PARAMETERS
+from pumactl.control.lanes import DECAY, GAINS, LAM, REF_Q
 from pumactl.plant.compiled import available, kernel_array, numba, sparse
 from pumactl.plant.lanes import LANES
 from pumactl.sim import measure as measure_
@@ -38,7 +39,13 @@ from pumactl.sim.result import SimResult, sample_times
 if numba is not None:
     from numba import njit
 
-    from pumactl.control.compiled import fuzzy_law_step, law_step, tune_step
+    from pumactl.control.lanes import (
+        fixed_law_lanes,
+        fuzzy_law_lanes,
+        gather_gains,
+        gather_reference,
+        tune_lanes,
+    )
     from pumactl.plant.compiled import rk4_period, rk4_scratch
     from pumactl.plant.lanes import lane_scratch, rk4_period_lanes, terms_lanes
     from pumactl.sim.measure import accumulate, accumulate_lanes
@@ -79,6 +86,15 @@ if numba is not None:
             rec_v[i, k, j] = v[j]
             rec_tau[i, k, j] = tau[j]
             rec_s[i, k, j] = s[j]
+
+    @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+    def record_lane(i, k, l, q, v, tau, s, rec_q, rec_v, rec_tau, rec_s):
+        """:func:`record_period` of member ``i`` from lane ``l`` of (3, W) rows."""
+        for j in range(3):
+            rec_q[i, k, j] = q[j, l]
+            rec_v[i, k, j] = v[j, l]
+            rec_tau[i, k, j] = tau[j, l]
+            rec_s[i, k, j] = s[j, l]
 
     @njit(cache=True, nogil=True, error_model="numpy", inline="always")
     def measure_period(i, k, T, t, q, tau, s, rq, ri, e_true, acc, k_tail, k_after, m_start,
@@ -147,18 +163,20 @@ if numba is not None:
 
         The bundles are :class:`PlantArrays`, :class:`LawArrays`, :class:`Drive`,
         :class:`Start`, :class:`Records`, :class:`MetricState` and :class:`Outcome`.
-        ``lam`` is the batch's working copy of lambda (the tuner rewrites its rows);
-        ``record`` says whether to write the series (else they are (1, 1, 3) dummies);
+        A block gathers its lanes' gains, lambda included (the tuner rewrites the lanes'
+        copy, never ``lam``); ``record`` says whether to write the series (else they are (1, 1, 3) dummies);
         ``measure`` whether to fold every sample into ``acc`` (N, 3, SLOTS) and keep the
         post-transient torque in ``hf_win`` (columns ``i - hf_lo``).
 
-        Members go in blocks of ``lanes`` (:mod:`pumactl.plant.lanes`). Each period:
-        the block's measured states; the law's model terms at them, in lanes; the law
-        member by member; the streamed metrics, in lanes; the plant's RK4 period, in
-        lanes. A block that the range leaves short is padded with copies of its first
+        Members go in blocks of ``lanes`` (:mod:`pumactl.plant.lanes`), and each period
+        runs in lanes: the block's measured states; the law's model terms at them, the
+        tuner and the law (:mod:`pumactl.control.lanes`); the streamed metrics; the
+        plant's RK4 period. Only the records and the divergence checks go member by
+        member. A block that the range leaves short is padded with copies of its first
         member, whose results are discarded; a diverged member's lane is flushed and
-        left quiet. ``lanes = 1`` takes the scalar steps instead (a range too short to
-        fill half the lanes): the same arithmetic in the same order, so the same bits.
+        left quiet. ``lanes = 1`` (a range too short to fill half the lanes) is a
+        block of one, and takes the plant's scalar RK4 step: the same arithmetic in the
+        same order, so the same bits.
         """
         pk, pj, pw, visc, coul, cvel, friction = plant
         (mk, mj, mw, law, lam, K, A, inv_phi, Kp, Kd, gain_dt, decay, velocity_difference,
@@ -174,18 +192,7 @@ if numba is not None:
         hstep = 1.0 / rate / substeps
         n_est = fz_int[0]
         nnz = pk.shape[0]
-        # the law's scratch, shared by the block's members in turn
-        phi = np.empty(16)
-        out = np.empty(39)
-        buf3 = np.empty((12, 3))
-        qm = np.empty(3)
-        vm = np.empty(3)
-        tau = np.empty(3)
-        s = np.empty(3)
-        e_true = np.empty(3)
-        qi = np.empty(3)
-        vi = np.empty(3)
-        xin = np.empty((max(n_est, 1), 3))
+        shared_ref = rq.shape[1] == 1
         # the plant's lanes
         ql = np.empty((3, W))
         vl = np.empty((3, W))
@@ -194,30 +201,38 @@ if numba is not None:
         viscl = np.empty((3, W))
         coull = np.empty((3, W))
         lphi, lout, lst, la = lane_scratch(W)
-        # the law's model at the measured states, in lanes too (when it has one)
-        model = W > 1 and (law != 4 or not fz_int[3])
+        # the scalar plant, for a block of one
+        qi = np.empty(3)
+        vi = np.empty(3)
+        ai = np.empty(3)
+        sphi, sout, shb, srhs, sst, sa = rk4_scratch()
+        # the law's lanes: the measured state, the model's terms there, gains, reference
+        model = law != 4 or not fz_int[3]
         qml = np.zeros((3, W))
         vml = np.zeros((3, W))
         mwl = np.empty((mk.shape[0], W))
         mphi = np.empty((16, W))
-        mout = np.empty((39, W))
-        sphi, sout, shb, srhs, sst, sa = rk4_scratch()
-        ai = np.empty(3)
-        # each lane's own law state
-        q_prev = np.empty((W, 3))
-        edot_prev = np.empty((W, 3))     # the tuner's memory
-        tune_state = np.empty((W, 1), dtype=np.int64)
-        fzi = np.empty((W, fz_int.shape[0]), dtype=np.int64)  # fzi[., 5]: a last velocity
-        th = np.empty((W, max(n_est, 1), 3, max(n_rules, 1)))  # the consequents
-        fz_state = np.empty((W, 3, 3))   # qdd, the last velocity, F
+        mout = np.zeros((39, W))
+        gains = np.empty((GAINS, 3, W))
+        ref = np.empty((3, 3, W))
+        law_scratch = np.empty((5, 3, W))
+        tau_l = np.zeros((3, W))
+        s_l = np.zeros((3, W))
+        limit_l = np.empty((3, W))
+        # each lane's own law state: the velocity difference's and the tuner's memory,
+        # the fuzzy estimators' consequents, filtered acceleration, last velocity and F
+        q_prev = np.empty((3, W))
+        edot_prev = np.zeros((3, W))
+        th = np.empty((W, max(n_est, 1), 3, max(n_rules, 1)))
+        fz_state = np.empty((3, 3, W))
+        xin = np.empty((max(n_est, 1), 3, W))
+        rule = np.empty((max(n_est, 1), 3, W), dtype=np.int64)
+        weight = np.empty((max(n_est, 1), 4, 3, W))
         member = np.empty(W, dtype=np.int64)
         active = np.empty(W, dtype=np.bool_)
         # the streamed metrics in lanes too: accumulators (3, SLOTS, W), the samples
-        laned_metrics = measure and W > 1
         lacc = np.zeros((3, acc.shape[2], W))
         e_l = np.zeros((3, W))
-        tau_l = np.zeros((3, W))
-        s_l = np.zeros((3, W))
         start_l = np.ones((3, W))
         den_l = np.ones((3, W))
         for base in range(first, last, W):
@@ -230,78 +245,73 @@ if numba is not None:
                     vl[j, l] = qd0[i, j]
                     viscl[j, l] = visc[i, j]
                     coull[j, l] = coul[i, j]
-                    q_prev[l, j] = 0.0
-                    edot_prev[l, j] = 0.0
+                    limit_l[j, l] = limit[i, j]
+                    applied[j, l] = 0.0
                 row = 0 if pw.shape[0] == 1 else i
                 for n in range(nnz):
                     wl[n, l] = pw[row, n]
                 row = 0 if mw.shape[0] == 1 else i
                 for n in range(mk.shape[0]):
                     mwl[n, l] = mw[row, n]
-                for j in range(3):
-                    applied[j, l] = 0.0
-                if laned_metrics:
+                if measure:
                     for j in range(3):
                         start_l[j, l] = m_start[i, j]
                         den_l[j, l] = m_den[i, j]
                         for slot in range(acc.shape[2]):
                             lacc[j, slot, l] = acc[i, j, slot]
-                tune_state[l, 0] = 0
-                fzi[l] = fz_int
-                fzi[l, 5] = 0
-                th[l] = 0.0
-                fz_state[l] = 0.0
+            gather_gains(member, lam, K, A, inv_phi, Kp, Kd, gain_dt, decay, lam_min, lam_max,
+                         gains)
+            any_decay = False
+            for l in range(W):
+                for j in range(3):
+                    any_decay = any_decay or gains[DECAY, j, l] != 1.0
+            th[:] = 0.0
+            fz_state[:] = 0.0
+            tune_primed = False   # the block's lanes start together: one flag for all
+            fz_primed = False
             n_active = min(W, last - base)
             for k in range(T):
+                row = level_index[k]  # the disturbance's sample (no row view: hot)
                 for l in range(W):  # what the controller measures
-                    if not active[l]:
-                        continue
-                    row = level_index[k]  # the disturbance's sample (no row view: hot)
                     for j in range(3):
                         qml[j, l] = (ql[j, l] + levels[row, member[l], j] if inject == 2
                                      else ql[j, l])
-                    if velocity_difference:
-                        for j in range(3):
-                            vml[j, l] = 0.0 if k == 0 else (qml[j, l] - q_prev[l, j]) * rate
-                            q_prev[l, j] = qml[j, l]
-                    else:
-                        for j in range(3):
+                if velocity_difference:
+                    for j in range(3):
+                        for l in range(W):
+                            vml[j, l] = 0.0 if k == 0 else (qml[j, l] - q_prev[j, l]) * rate
+                            q_prev[j, l] = qml[j, l]
+                else:
+                    for j in range(3):
+                        for l in range(W):
                             vml[j, l] = vl[j, l]
+                # --- the control law in lanes: pumactl.control.lanes, as the class declared
+                gather_reference(rq, rqd, rqdd, k, member, shared_ref, ref)
                 if model:
                     terms_lanes(qml, mk, mj, mwl, mphi, mout)
+                if tune:  # lambda tuning (eqs. 104-106) before the law reads lambda
+                    tune_primed = tune_lanes(k, tune_every, tune_consts, qml, vml, ref, gains,
+                                             edot_prev, tune_primed)
+                if law == 4:
+                    fuzzy_law_lanes(qml, vml, ref, gains, mout, law_scratch, fz_int, fz_real,
+                                    fz_x, th, xin, fz_state, fz_primed, any_decay, rule,
+                                    weight, tau_l, s_l)
+                    fz_primed = True
+                else:
+                    fixed_law_lanes(law, qml, vml, ref, gains, mout, law_scratch, tau_l, s_l)
+                if has_limit:
+                    for j in range(3):
+                        for l in range(W):
+                            tau_l[j, l] = min(limit_l[j, l], max(-limit_l[j, l], tau_l[j, l]))
                 for l in range(W):
                     if not active[l]:
                         continue
                     i = member[l]
-                    mwi = mw[0] if mw.shape[0] == 1 else mw[i]
-                    ri = np.int64(0) if rq.shape[1] == 1 else i
-                    for j in range(3):
-                        qi[j] = ql[j, l]
-                        vi[j] = vl[j, l]
-                        qm[j] = qml[j, l]
-                        vm[j] = vml[j, l]
-                    if model:
-                        for n in range(39):
-                            out[n] = mout[n, l]
-                    if tune:  # lambda tuning (eqs. 104-106) before the law reads lambda
-                        tune_step(k, tune_every, tune_consts, qm, vm, rq, rqd, ri, lam,
-                                  lam_min, lam_max, i, edot_prev[l], tune_state[l])
-                    # --- the control law: pumactl.control.compiled, as the class declared
-                    if law == 4:
-                        fuzzy_law_step(qm, vm, rq, rqd, rqdd, k, ri, lam, K, A, inv_phi,
-                                       gain_dt, decay, i, mk, mj, mwi, phi, out, buf3, fzi[l],
-                                       fz_real, fz_x, th[l], xin, fz_state[l], tau, s, model)
-                    else:
-                        law_step(law, qm, vm, rq, rqd, rqdd, k, ri, lam, K, A, inv_phi, Kp,
-                                 Kd, i, mk, mj, mwi, phi, out, buf3, tau, s, model)
-                    if has_limit:
-                        for j in range(3):
-                            tau[j] = min(limit[i, j], max(-limit[i, j], tau[j]))
                     if record:
-                        record_period(i, k, qi, vi, tau, s, rec_q, rec_v, rec_tau, rec_s)
+                        record_lane(i, k, l, ql, vl, tau_l, s_l, rec_q, rec_v, rec_tau, rec_s)
                         if x_slots[0] >= 0:
                             for j in range(3):
-                                rec_x[x_slots[0], i, k, j] = fz_state[l, 2, j]  # F
+                                rec_x[x_slots[0], i, k, j] = fz_state[2, j, l]  # F
                         if x_slots[1] >= 0:
                             for j in range(3):
                                 sq = 0.0
@@ -311,23 +321,17 @@ if numba is not None:
                                 rec_x[x_slots[1], i, k, j] = np.sqrt(sq)
                         if x_slots[2] >= 0:
                             for j in range(3):
-                                rec_x[x_slots[2], i, k, j] = lam[i, j]
-                    if laned_metrics:  # folded below, for the block at once
+                                rec_x[x_slots[2], i, k, j] = gains[LAM, j, l]
+                    if measure and k >= k_after:
                         for j in range(3):
-                            e_l[j, l] = qi[j] - rq[k, ri, j]
-                            tau_l[j, l] = tau[j]
-                            s_l[j, l] = s[j]
-                        if k >= k_after:
-                            for j in range(3):
-                                hf_win[k - k_after, i - hf_lo, j] = tau[j]
-                    elif measure:
-                        measure_period(i, k, T, t, qi, tau, s, rq, ri, e_true, acc, k_tail,
-                                       k_after, m_start, m_den, has_step, band, deadband,
-                                       hf_win, hf_lo)
+                            hf_win[k - k_after, i - hf_lo, j] = tau_l[j, l]
                     for j in range(3):
-                        applied[j, l] = (tau[j] + levels[level_index[k], i, j] if inject == 1
-                                         else tau[j])
-                if laned_metrics:
+                        applied[j, l] = (tau_l[j, l] + levels[row, i, j] if inject == 1
+                                         else tau_l[j, l])
+                if measure:
+                    for j in range(3):
+                        for l in range(W):
+                            e_l[j, l] = ql[j, l] - ref[REF_Q, j, l]
                     accumulate_lanes(lacc, k, T, t[k], e_l, ql, tau_l, s_l, k_tail, k_after,
                                      start_l, den_l, has_step, band, deadband)
                 if k == T - 1:
@@ -355,7 +359,7 @@ if numba is not None:
                         vi[j] = vl[j, l]
                     bad = first_out_of_bounds(qi, vi, max_q, max_qd)
                     if bad >= 0:
-                        if laned_metrics:  # its sums so far, before the NaN samples
+                        if measure:  # its sums so far, before the NaN samples
                             flush_lane(lacc, l, acc[member[l]])
                         mark_diverged(member[l], k, bad, T, t, diverged_time, diverged_joint,
                                       valid, record, rec_q, rec_v, rec_tau, rec_s, rec_x,
@@ -369,7 +373,7 @@ if numba is not None:
                             applied[j, l] = 0.0
                 if n_active == 0:
                     break
-            if laned_metrics:
+            if measure:
                 for l in range(W):
                     if active[l]:
                         flush_lane(lacc, l, acc[member[l]])
@@ -397,7 +401,7 @@ class LawArrays(NamedTuple):
     mj: np.ndarray
     mw: np.ndarray
     law: int                 # LAWS[...]
-    lam: np.ndarray          # (N, 3) the working copy the tuner rewrites
+    lam: np.ndarray          # (N, 3) lambda at the start (the tuner works on a copy)
     K: np.ndarray
     A: np.ndarray
     inv_phi: np.ndarray
@@ -499,7 +503,6 @@ def _kernel_parameters(law, controller, n: int) -> dict:
     """The law's arrays in the kernel's argument order: gains (N, 3), the tuner's
     constants and the fuzzy estimator's, with unused ones as small dummies."""
     g = {name: _per_member(law.params.get(name, 1.0), n) for name in PARAMETERS}
-    g["lambda"] = g["lambda"].copy()  # the tuner rewrites it
     tuner = law.tuner
     if tuner is None:
         tuning = (False, 1, np.zeros(4), g["lambda"], g["lambda"])
