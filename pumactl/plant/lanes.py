@@ -66,8 +66,10 @@ if numba is not None:
         W = x.shape[0]
         for l in range(W):
             xl = x[l] if abs(x[l]) <= _R else 0.0  # (a NaN too) redone below
-            fn = math.floor(xl * trig.INVPIO2 + 0.5)
-            n = np.int64(fn)
+            fn = np.floor(xl * trig.INVPIO2 + 0.5)  # a float: math.floor gives an int64
+            # the quadrant fn mod 4, in floating point: exact (|fn| < 2^16 here), and AVX2
+            # has no vector conversion to int64, which left this loop half scalar
+            quadrant = fn - 4.0 * np.floor(fn * 0.25)
             t = xl - fn * trig.PIO2_1
             w = fn * trig.PIO2_2
             r = t - w
@@ -83,12 +85,11 @@ if numba is not None:
             hz = 0.5 * z
             one_minus = 1.0 - hz
             ck = one_minus + (((1.0 - one_minus) - hz) + (z * rc - y0 * y1))
-            quadrant = n & 3
-            odd = (quadrant & 1) == 1
+            odd = quadrant == 1.0 or quadrant == 3.0
             a = ck if odd else sk
             b = sk if odd else ck
-            s[l] = -a if quadrant >= 2 else a
-            c[l] = -b if (quadrant == 1 or quadrant == 2) else b
+            s[l] = -a if quadrant >= 2.0 else a
+            c[l] = -b if (quadrant == 1.0 or quadrant == 2.0) else b
         for l in range(W):  # rare: the scalar function's own libm branch
             if not abs(x[l]) <= _R:
                 s[l], c[l] = trig.sincos(x[l])

@@ -164,9 +164,10 @@ if numba is not None:
         The bundles are :class:`PlantArrays`, :class:`LawArrays`, :class:`Drive`,
         :class:`Start`, :class:`Records`, :class:`MetricState` and :class:`Outcome`.
         A block gathers its lanes' gains, lambda included (the tuner rewrites the lanes'
-        copy, never ``lam``); ``record`` says whether to write the series (else they are (1, 1, 3) dummies);
-        ``measure`` whether to fold every sample into ``acc`` (N, 3, SLOTS) and keep the
-        post-transient torque in ``hf_win`` (columns ``i - hf_lo``).
+        copy, never ``lam``); ``record`` says whether to write the series (else they are
+        (1, 1, 3) dummies); ``measure`` whether to fold every sample into ``acc``
+        (N, 3, SLOTS) and keep the post-transient torque in ``hf_win`` (columns
+        ``i - hf_lo``).
 
         Members go in blocks of ``lanes`` (:mod:`pumactl.plant.lanes`), and each period
         runs in lanes: the block's measured states; the law's model terms at them, the
