@@ -11,18 +11,20 @@ that mix, and the fraction of it the kernel reaches.
    chains (independent, as the per-run code is), the same over arrays (what the
    compiler's SIMD reaches when runs sit side by side), ``math.sin`` + ``math.cos``
    (libm, scalar: numba vectorises neither without Intel's SVML), and division.
-3. **The kernel**, one thread, a batch of 64 boundary-layer step_noise runs, 10 s:
+3. **The kernel**, one thread, one block of lanes (``LANES``, 128) of boundary-layer
+   step_noise runs, 10 s:
    nanoseconds per run-step with the metrics streamed (a sweep) and without.
 
 The floor of a run-step is ``flops / rate + trig / trig rate + divisions / division
 rate``, at the scalar and at the SIMD flop rate; the kernel's fraction is floor over
 measured time.
 
-4. **The lane code's floor** (``pumactl/plant/lanes.py``: the plant's RK4 and the law's
-   model in SIMD lanes, the rest of the law per run): the lanes' flops, their sin and
-   cos now polynomial flops too (one reduction and two kernels per angle, counted from
-   ``pumactl/plant/trig.py``), and their divisions at the SIMD rates; the per-run law,
-   loop and metrics at the scalar rate.
+4. **The lane code's floor** (``pumactl/plant/lanes.py``, ``pumactl/control/lanes.py``,
+   ``measure.accumulate_lanes``: the plant's RK4, the law and the streamed metrics in
+   SIMD lanes): their flops, sin and cos as polynomial flops too (one reduction and two
+   kernels per angle, counted from ``pumactl/plant/trig.py``), and their divisions at
+   the SIMD rates; what stays run by run (the noise's gather, the divergence tests) at
+   the scalar rate.
 
     python benchmarks/roofline.py
 """
@@ -65,9 +67,9 @@ def operation_count() -> dict:
         # the lane code: sin and cos of q2 and q3 from one reduction each (trig.sincos:
         # 24 flops of reduction, 8 + 11 + 7 of the two kernels, 4 selects), per terms
         "lanes": {"sincos_flops": SINCOS_FLOPS, "sincos_per_run_step": 4 * 2 + 2,
-                  "simd_flops": rk4 + terms + 4 * 2 * SINCOS_FLOPS + 2 * SINCOS_FLOPS,
-                  "scalar_flops": law - terms + loop + metrics,
-                  "simd_divisions": 4, "scalar_divisions": 3},
+                  "simd_flops": rk4 + law + metrics + 4 * 2 * SINCOS_FLOPS + 2 * SINCOS_FLOPS,
+                  "scalar_flops": loop,
+                  "simd_divisions": 4 + 3, "scalar_divisions": 0},
     }
 
 
@@ -149,11 +151,12 @@ def machine_rates() -> dict:
 def kernel_ns_per_run_step() -> dict:
     from pumactl import spec
     from pumactl.batch import runner
+    from pumactl.plant.lanes import LANES
     from pumactl.sim import kernel
     from pumactl.sim.measure import metric_setup
 
     base = spec.read_yaml(ROOT / "configs" / "step_noise.yaml")
-    batch = [spec.from_dict({**base, "seed": i}) for i in range(64)]
+    batch = [spec.from_dict({**base, "seed": i}) for i in range(LANES)]
     setup = runner.build_batch(batch)
     mp = metric_setup(np.arange(10001) / 1000.0, batch[0].metrics, setup.step, len(batch))
     out = {}
@@ -162,7 +165,7 @@ def kernel_ns_per_run_step() -> dict:
             kernel.simulate_compiled(setup.plant, setup.controller, setup.reference,
                                      setup.disturbance, setup.settings, setup.q0, setup.qd0,
                                      None, threads=1, keep_series=False, metrics=metrics)
-        out[name] = best_of(run, repeat=3) / (64 * 10000) * 1e9
+        out[name] = best_of(run, repeat=3) / (LANES * 10000) * 1e9
     return out
 
 
@@ -179,10 +182,11 @@ def main() -> None:
                             + lanes["scalar_flops"] / (rates["scalar_gflops"] * 1e9)
                             + lanes["simd_divisions"] / rates["simd_divisions_per_s"]
                             + lanes["scalar_divisions"] / rates["divisions_per_s"]) * 1e9}
-    from pumactl.plant.lanes import LANES, LANES_WHY
+    from pumactl.plant.lanes import LANES, VECTOR, VECTOR_WHY
 
     print(json.dumps({
-        "lanes": {"width": LANES, "why": LANES_WHY},
+        "lanes": {"runs_per_block": LANES, "doubles_per_register": VECTOR,
+                  "why": VECTOR_WHY},
         "operations_per_run_step": ops,
         "machine_one_core": {k: round(v, 3) if v < 1e6 else round(v) for k, v in rates.items()},
         "floor_ns_per_run_step": {k: round(v, 1) for k, v in floors.items()},

@@ -248,8 +248,7 @@ def test_the_laned_plant_is_the_scalar_plant_bit_for_bit(friction, W):
 
 
 def _laned_batch(n, controller=None):
-    """n runs that differ in plant, noise and start: as many as fill the lanes and half
-    again, so that a block runs padded."""
+    """n runs that differ in plant, noise and start."""
     out = []
     for i in range(n):
         data = {"seed": i, "sim": {"duration": 0.3, "q0": [0.01 * i, 0.0, -0.01 * i]},
@@ -267,9 +266,10 @@ def _laned_batch(n, controller=None):
 @pytest.mark.parametrize("controller", [None, {"type": "fuzzy_smc", "lambda": [3, 6, 6],
                                                "KD": 30, "W": 30, "phi": 0.1}])
 def test_a_laned_batch_is_its_runs_alone_and_the_numpy_loop(controller):
-    """A batch that runs in lanes (a full block and a padded one, one run diverging):
-    every run is the same bits alone (the scalar plant step) and reversed, series and
-    streamed metrics, and the numpy loop to 1e-12."""
+    """A batch that runs in lanes (more runs than one block takes, in blocks of unequal
+    widths, one run diverging): every run is the same bits alone (a block of one, the
+    scalar plant step) and reversed, series and streamed metrics, and the numpy loop to
+    1e-12."""
     from pumactl.plant.lanes import LANES
 
     n = LANES + LANES // 2 + 3

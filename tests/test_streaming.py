@@ -103,7 +103,9 @@ def test_every_path_gives_the_same_bits():
 def test_a_batch_without_series_allocates_no_per_sample_array():
     """1,000 runs x 10 s at 1 kHz: one (T, N, 3) float array is 229 MiB. The batch's
     whole peak of traced allocations (setup, noise, the torque windows of the HF
-    metric, its spectra) stays under a fifth of that, and under the issue's 300 MiB."""
+    metric, its spectra) stays under a third of that, and under the issue's 300 MiB.
+    (The windows are one block of lanes per thread: 2 x 128 runs x 0.2 MiB is 53 MiB;
+    with blocks of 32 the peak was under a fifth.)"""
     base = spec.read_yaml(CONFIGS / "step_noise.yaml")
     scenarios = [spec.from_dict({**base, "seed": i}) for i in range(1000)]
     runner.run_batch(scenarios[:2], keep_series=False)  # load the kernel outside the trace
@@ -115,5 +117,5 @@ def test_a_batch_without_series_allocates_no_per_sample_array():
     finally:
         tracemalloc.stop()
     assert (out.result.status == "ok").all()
-    assert peak < per_sample / 5, f"peak {peak / 2**20:.1f} MiB"
+    assert peak < per_sample / 3, f"peak {peak / 2**20:.1f} MiB"
     assert peak < 300 * 2**20

@@ -33,29 +33,34 @@ except ImportError:  # pragma: no cover - the numpy engine needs none of this
     numba = None
 
 
-# Lanes per block for each register width: UNROLL registers' worth, because LLVM's
-# vectoriser runs a lane loop 2 to 4 registers at a time (a loop shorter than that
-# takes its scalar path; see benchmarks/README.md for the widths measured).
-UNROLL = 8
+# The most runs a block advances in lanes. LLVM vectorises each loop over lanes for
+# the host (4 doubles per AVX2 register, 8 per AVX-512); what a wider block buys is
+# fewer passes of the loop's per-period work, and 128 is where that stopped paying on
+# AVX2 (benchmarks/README.md: per run-step, 433 ns at 32 lanes, 370 at 64, 344 at
+# 128, 357 at 256, one sitting). Fewer than MIN_LANES runs take the scalar step:
+# a loop of 4 lanes ran slower than the scalar code, 8 faster.
+LANES = 128
+MIN_LANES = 8
 
 
-def host_lanes() -> tuple[int, str]:
-    """The lanes per block for this CPU, and why: ``UNROLL`` registers of 8 doubles with
-    AVX-512, of 4 with AVX2 (also the default: the bits do not depend on the width)."""
+def host_vector() -> tuple[int, str]:
+    """Doubles per vector register on this CPU, and why (llvmlite's view of the host,
+    for which numba compiles the lane loops): 8 with AVX-512, 4 with AVX2 (also the
+    assumption when the features are unknown: the bits do not depend on it)."""
     try:
         from llvmlite import binding
 
         features = binding.get_host_cpu_features()
         if features.get("avx512f", False):
-            return 8 * UNROLL, f"AVX-512: {UNROLL} registers of 8 doubles"
+            return 8, "AVX-512: 8 doubles per register"
         if features.get("avx2", False):
-            return 4 * UNROLL, f"AVX2: {UNROLL} registers of 4 doubles"
-        return 4 * UNROLL, "no AVX2: the AVX2 width"
-    except Exception:  # noqa: BLE001 - a width is a performance choice, never an error
-        return 4 * UNROLL, "CPU features unknown: the AVX2 width"
+            return 4, "AVX2: 4 doubles per register"
+        return 2, "SSE2: 2 doubles per register"
+    except Exception:  # noqa: BLE001 - a report, never an error
+        return 4, "CPU features unknown (AVX2 assumed)"
 
 
-LANES, LANES_WHY = host_lanes()
+VECTOR, VECTOR_WHY = host_vector()
 
 if numba is not None:
     _R = trig.REDUCED_RANGE

@@ -31,7 +31,7 @@ import numpy as np
 from pumactl.control.compiled import LAWS, PARAMETERS
 from pumactl.control.lanes import DECAY, GAINS, LAM, REF_Q
 from pumactl.plant.compiled import available, kernel_array, numba, sparse
-from pumactl.plant.lanes import LANES
+from pumactl.plant.lanes import LANES, MIN_LANES
 from pumactl.sim import measure as measure_
 from pumactl.sim.measure import MetricSetup
 from pumactl.sim.result import SimResult, sample_times
@@ -591,12 +591,13 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
     args = (t, float(controller.rate), int(settings.substeps),
             *(type(b)(*(kernel_array(a) for a in b)) for b in bundles))
     threads = max(1, min(threads or os.cpu_count() or 1, n))
-    # Runs go in blocks of HF_BLOCK that the threads take as they come free (a noisy
-    # core does not hold the other up). A block holds its runs' torque windows for the
-    # HF metric: fewer runs when their windows and the spectrum's temporaries (~6
-    # windows) would pass sim.max_memory_mb over all threads.
-    # A block is a whole number of lane groups where memory allows.
-    block = max(measure_.HF_BLOCK, LANES)
+    # Runs go in blocks that the threads take as they come free (a noisy core does not
+    # hold the other up). A block is the runs one pass of the loop advances in lanes:
+    # up to LANES, and no more than a thread's share, so that every thread has work. It
+    # holds its runs' torque windows for the HF metric: fewer runs when their windows
+    # and the spectrum's temporaries (~6 windows) would pass sim.max_memory_mb over all
+    # threads.
+    block = max(1, min(LANES, -(-n // threads)))
     if measure:
         fits = int(settings.max_memory_mb * 2**20 // max(6 * 3 * 8 * window * threads, 1))
         block = max(1, min(block, fits))
@@ -608,8 +609,8 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
         hf_win = np.empty((max(window, 1), hi - lo, 3) if measure else (1, 1, 3))
         if own is not None:
             loop(*args, hf_win, lo, lo, hi)
-        else:  # lanes when the block fills at least half of them (else padding costs more)
-            loop(*args, hf_win, lo, lo, hi, LANES if 2 * (hi - lo) >= LANES else 1)
+        else:  # the block in lanes, or run by run when too few to pay for lanes
+            loop(*args, hf_win, lo, lo, hi, hi - lo if hi - lo >= MIN_LANES else 1)
         for a in range(lo, hi, measure_.HF_SPECTRA) if measure else ():
             b = min(hi, a + measure_.HF_SPECTRA)
             runs = np.ascontiguousarray(hf_win[:window, a - lo:b - lo].transpose(1, 2, 0))

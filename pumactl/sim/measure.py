@@ -10,8 +10,8 @@ shared. :func:`finish` turns the accumulators into the metrics.
 
 One metric needs more than running sums: the high-frequency torque RMS is a
 Hann-windowed spectrum of the torque for ``t >= transient``. The loop keeps
-exactly that window of the torque, for a bounded block of runs at a time
-(:data:`HF_BLOCK`), and :func:`hf_torque_rms` takes its spectrum as
+exactly that window of the torque, for one block of runs at a time (the
+kernel's block, bounded by ``sim.max_memory_mb``), and :func:`hf_torque_rms` takes its spectrum as
 ``pumactl.analysis.metrics`` always has (the same function, so the same bits).
 
 The numpy definitions in :func:`pumactl.analysis.metrics.compute_reference` stay
@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pumactl.plant.compiled import kernel_array, numba
+from pumactl.sim.spectrum import rfft_power
 
 if numba is not None:
     from numba import njit
@@ -33,11 +34,11 @@ if numba is not None:
 (SUM_E_TAIL, E_FINAL, SUM_E2, SUM_E2_TAIL, SUM_ABS_E, SUM_T_ABS_E, MAX_PROGRESS, K10, K90,
  K_OUTSIDE, SUM_TAU2, TV, TAU_PREV, FLIPS, LAST_SIGN, PEAK_TAU) = range(16)
 SLOTS = 16
-# Runs per thread whose post-transient torque window the loop holds at once (the HF
-# torque RMS), and runs per spectrum call (its temporaries are ~5 windows): 16 runs x
-# 2 threads x 3 joints x 9,000 samples is 7 MiB of window for a 10 s run.
-HF_BLOCK = 16
-HF_SPECTRA = 8
+# Runs per spectrum call of the HF torque RMS: one, because on these machines a
+# fresh temporary of a few MiB costs more in page faults than its FFT (one run's window
+# is 3 joints x 9,001 samples for a 10 s run, 0.2 MiB; eight at once took twice as
+# long per run, benchmarks/README.md).
+HF_SPECTRA = 1
 
 
 @dataclass(frozen=True)
@@ -254,7 +255,7 @@ def hf_torque_rms(window: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
     # slow transient) from leaking into the bins above the cutoff.
     hann = np.hanning(m)
     x = (window - window.mean(axis=-1, keepdims=True)) * hann
-    X = np.fft.rfft(x, axis=-1)
+    bins = rfft_power(x)  # |X_k|^2
     f = np.fft.rfftfreq(m, dt)
     # One-sided power: every bin but DC (and Nyquist for even m) counts twice.
     weight = np.full(len(f), 2.0)
@@ -263,7 +264,7 @@ def hf_torque_rms(window: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
         weight[-1] = 1.0
     keep = (f > cutoff) * weight
     # Parseval with the window's power: E[x^2] = sum |X_k|^2 / (m sum w^2)
-    power = np.sum(keep * np.abs(X) ** 2, axis=-1) / (m * np.sum(hann**2))
+    power = np.sum(keep * bins, axis=-1) / (m * np.sum(hann**2))
     return np.sqrt(power)
 
 

@@ -1,0 +1,95 @@
+"""The power spectrum |rFFT(x)|^2 of real rows, fast for the window lengths the HF torque
+metric meets.
+
+The metric's window is the torque for ``t >= transient``: 9,001 samples for the
+default 10 s run with a 1 s transient at 1 kHz, and 1000 k + 1 samples in general,
+often a prime. numpy's FFT takes a prime length by Bluestein's algorithm, two complex
+FFTs of a padded length over twice as long: 9,001 samples cost 9x what 9,000 do,
+and the spectrum of a sweep's runs took a quarter of its workers' time.
+
+For a prime length p whose p - 1 factors into small primes, Rader's algorithm turns
+the DFT into a cyclic convolution of length p - 1: one real FFT of the reordered
+input, its products with two precomputed spectra, two inverse real FFTs, all of the
+smooth length p - 1. Any other length goes to numpy. Both are the exact DFT up to
+rounding; the rounding differs (within a few 1e-16 of the total power,
+``tests/test_spectrum.py``), and each row is transformed on its own, so a run's bits
+never depend on the rows beside it.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+# numpy's FFT is fast on lengths whose prime factors are all this small
+_SMOOTH = 31
+# below this, a prime length costs too little to be worth the reordering
+_RADER_MIN = 256
+
+
+def _prime_factors(n: int) -> list[int]:
+    out, f = [], 2
+    while f * f <= n:
+        while n % f == 0:
+            out.append(f)
+            n //= f
+        f += 1
+    if n > 1:
+        out.append(n)
+    return out
+
+
+def _uses_rader(m: int) -> bool:
+    if m < _RADER_MIN:
+        return False
+    factors = _prime_factors(m)
+    return len(factors) == 1 and max(_prime_factors(m - 1)) <= _SMOOTH
+
+
+@lru_cache(maxsize=8)
+def _rader_plan(p: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """For prime p: the input order g^j mod p (j = 0..p-2), the convolution index q of
+    each output bin k = 1..(p-1)/2 (k = g^-q mod p), and the rFFTs of the real and the
+    imaginary part of the kernel b_q = exp(-2 pi i g^-q / p), g a primitive root."""
+    n = p - 1
+    distinct = set(_prime_factors(n))
+    g = next(c for c in range(2, p) if all(pow(c, n // f, p) != 1 for f in distinct))
+    powers = np.empty(n, dtype=np.int64)  # g^j mod p
+    value = 1
+    for j in range(n):
+        powers[j] = value
+        value = value * g % p
+    inverse = np.empty(n, dtype=np.int64)  # g^-q mod p = g^(n - q)
+    inverse[0] = 1
+    inverse[1:] = powers[:0:-1]
+    q_of_bin = np.empty(p, dtype=np.int64)
+    q_of_bin[inverse] = np.arange(n)
+    angle = -2.0 * np.pi * inverse / p
+    return (powers, q_of_bin[1:(p - 1) // 2 + 1], np.fft.rfft(np.cos(angle)),
+            np.fft.rfft(np.sin(angle)))
+
+
+def rfft_power(x: np.ndarray) -> np.ndarray:
+    """|rFFT(x)|^2 along the last axis: (..., m) real -> (..., m // 2 + 1).
+
+    Call it on a few rows at a time: on these machines a fresh temporary of a few MiB
+    costs more in page faults than its FFT (a run's three rows: 0.54 ms by Rader, where
+    eight runs at once took 1.38 ms per run).
+    """
+    m = x.shape[-1]
+    if not _uses_rader(m):
+        return np.abs(np.fft.rfft(x, axis=-1)) ** 2
+    order, q_of_bin, kernel_re, kernel_im = _rader_plan(m)
+    n = m - 1
+    # X_(g^-q) = x_0 + sum_j x_(g^j) b_(q - j): a cyclic convolution of the reordered
+    # input with b, taken as two real ones (b's real and imaginary part), so that every
+    # FFT is a real one of the smooth length m - 1
+    spectrum = np.fft.rfft(np.take(x, order, axis=-1), axis=-1)
+    real = np.take(np.fft.irfft(spectrum * kernel_re, n, axis=-1), q_of_bin, axis=-1)
+    imag = np.take(np.fft.irfft(spectrum * kernel_im, n, axis=-1), q_of_bin, axis=-1)
+    real += x[..., :1]
+    out = np.empty(x.shape[:-1] + (m // 2 + 1,))
+    out[..., 0] = x.sum(axis=-1) ** 2
+    out[..., 1:] = real * real + imag * imag
+    return out
