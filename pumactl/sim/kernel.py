@@ -129,6 +129,37 @@ if numba is not None:
                 return j
         return -1
 
+    @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+    def any_out_of_bounds(q, v, active, max_q, max_qd):
+        """Whether an active lane of (3, W) ``q``, ``v`` left the bounds (a NaN does): one
+        vector pass over the block, so that the lane by lane test runs only then."""
+        count = 0
+        for j in range(3):
+            for l in range(q.shape[1]):
+                inside = (abs(q[j, l]) <= max_q) & (abs(v[j, l]) <= max_qd)
+                count += 1 if (active[l] & ~inside) else 0
+        return count > 0
+
+    @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+    def record_block(i, k, l, q, v, tau, s, rec_q, rec_v, rec_tau, rec_s, rec_x, x_slots,
+                     fz_state, th, gains):
+        """Member ``i``'s sample ``k`` from lane ``l``: the series, and the law's recorded
+        signals in their ``rec_x`` slots (F, the consequents' norm, lambda)."""
+        record_lane(i, k, l, q, v, tau, s, rec_q, rec_v, rec_tau, rec_s)
+        if x_slots[0] >= 0:
+            for j in range(3):
+                rec_x[x_slots[0], i, k, j] = fz_state[2, j, l]  # F
+        if x_slots[1] >= 0:
+            for j in range(3):
+                sq = 0.0
+                for m in range(th.shape[1]):
+                    for r in range(th.shape[3]):
+                        sq += th[l, m, j, r] * th[l, m, j, r]
+                rec_x[x_slots[1], i, k, j] = np.sqrt(sq)
+        if x_slots[2] >= 0:
+            for j in range(3):
+                rec_x[x_slots[2], i, k, j] = gains[LAM, j, l]
+
     @njit(cache=True, nogil=True, error_model="numpy")
     def mark_diverged(i, k, bad, T, t, diverged_time, diverged_joint, valid, record, rec_q,
                       rec_v, rec_tau, rec_s, rec_x, measure, acc, k_tail, k_after, m_start,
@@ -304,31 +335,21 @@ if numba is not None:
                     for j in range(3):
                         for l in range(W):
                             tau_l[j, l] = min(limit_l[j, l], max(-limit_l[j, l], tau_l[j, l]))
-                for l in range(W):
-                    if not active[l]:
-                        continue
-                    i = member[l]
-                    if record:
-                        record_lane(i, k, l, ql, vl, tau_l, s_l, rec_q, rec_v, rec_tau, rec_s)
-                        if x_slots[0] >= 0:
+                if record:
+                    for l in range(W):
+                        if active[l]:
+                            record_block(member[l], k, l, ql, vl, tau_l, s_l, rec_q, rec_v,
+                                         rec_tau, rec_s, rec_x, x_slots, fz_state, th, gains)
+                if measure and k >= k_after:
+                    for l in range(W):
+                        if active[l]:
                             for j in range(3):
-                                rec_x[x_slots[0], i, k, j] = fz_state[2, j, l]  # F
-                        if x_slots[1] >= 0:
-                            for j in range(3):
-                                sq = 0.0
-                                for m in range(n_est):
-                                    for r in range(n_rules):
-                                        sq += th[l, m, j, r] * th[l, m, j, r]
-                                rec_x[x_slots[1], i, k, j] = np.sqrt(sq)
-                        if x_slots[2] >= 0:
-                            for j in range(3):
-                                rec_x[x_slots[2], i, k, j] = gains[LAM, j, l]
-                    if measure and k >= k_after:
-                        for j in range(3):
-                            hf_win[k - k_after, i - hf_lo, j] = tau_l[j, l]
-                    for j in range(3):
-                        applied[j, l] = (tau_l[j, l] + levels[row, i, j] if inject == 1
-                                         else tau_l[j, l])
+                                hf_win[k - k_after, member[l] - hf_lo, j] = tau_l[j, l]
+                for j in range(3):  # a quiet lane (a diverged run's) gets no torque
+                    for l in range(W):
+                        torque = (tau_l[j, l] + levels[row, member[l], j] if inject == 1
+                                  else tau_l[j, l])
+                        applied[j, l] = torque if active[l] else 0.0
                 if measure:
                     for j in range(3):
                         for l in range(W):
@@ -352,14 +373,16 @@ if numba is not None:
                 else:
                     rk4_period_lanes(ql, vl, applied, substeps, hstep, pk, pj, wl, viscl,
                                      coull, cvel, friction, lphi, lout, lst, la)
-                for l in range(W):
-                    if not active[l]:
-                        continue
-                    for j in range(3):
-                        qi[j] = ql[j, l]
-                        vi[j] = vl[j, l]
-                    bad = first_out_of_bounds(qi, vi, max_q, max_qd)
-                    if bad >= 0:
+                if any_out_of_bounds(ql, vl, active, max_q, max_qd):  # then which
+                    for l in range(W):
+                        if not active[l]:
+                            continue
+                        for j in range(3):
+                            qi[j] = ql[j, l]
+                            vi[j] = vl[j, l]
+                        bad = first_out_of_bounds(qi, vi, max_q, max_qd)
+                        if bad < 0:
+                            continue
                         if measure:  # its sums so far, before the NaN samples
                             flush_lane(lacc, l, acc[member[l]])
                         mark_diverged(member[l], k, bad, T, t, diverged_time, diverged_joint,
