@@ -60,7 +60,7 @@ class SweepSpec(Schema):
     bounds: dict[str, float] = option(
         {}, check=_metric_names,
         doc="metric -> largest allowed |value| (any joint); a run beyond fails the sweep")
-    batch_size: int = option(64, check=at_least(1), doc="runs simulated together in one batch")
+    batch_size: int = option(128, check=at_least(1), doc="runs simulated together in one batch")
     max_runs: int = option(100_000, check=at_least(1),
                            doc="refuse a spec that expands to more runs than this")
 

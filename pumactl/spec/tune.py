@@ -187,7 +187,7 @@ class TuneSpec(Schema):
     monte_carlo: MonteCarloSpec = section(MonteCarloSpec)
     optimizer: OptimizerSpec = section(OptimizerSpec)
     held_out: HeldOutSpec = section(HeldOutSpec)
-    batch_size: int = option(64, check=at_least(1), doc="runs simulated together in one batch")
+    batch_size: int = option(128, check=at_least(1), doc="runs simulated together in one batch")
     max_runs: int = option(200_000, check=at_least(1),
                            doc="refuse a spec whose search and check need more runs than this")
 
