@@ -46,13 +46,13 @@ def summary_table(plan: SweepPlan, records: list[dict]) -> tuple[list[str], list
     return columns, rows
 
 
-def _stats(values: list[float | None], indices: list[int]) -> dict:
-    x = np.array([np.nan if v is None else v for v in values], dtype=float)
+def _stats(x: np.ndarray, indices: np.ndarray) -> dict:
+    """The statistics of one metric's values ``x`` (NaN: undefined) over runs ``indices``."""
     finite = np.isfinite(x)
     if not finite.any():
         return {"n": 0, "mean": None, "std": None, "min": None, "max": None, "worst_run": None}
     xs = x[finite]
-    worst = int(np.array(indices)[finite][np.argmax(np.abs(xs))])
+    worst = int(indices[finite][np.argmax(np.abs(xs))])
     return {"n": int(finite.sum()), "mean": float(xs.mean()), "std": float(xs.std()),
             "min": float(xs.min()), "max": float(xs.max()), "worst_run": worst}
 
@@ -60,25 +60,31 @@ def _stats(values: list[float | None], indices: list[int]) -> dict:
 def aggregate(plan: SweepPlan, records: list[dict]) -> dict:
     """Per group (grid point and zip row, over its Monte Carlo samples) and over all runs:
     mean, std (population), min, max and the run with the largest |value|, per metric."""
-    def summarise(recs: list[dict]) -> dict:
-        flats = [flatten(r) for r in recs]
-        idx = [r["index"] for r in recs]
+    columns = metric_columns()
+    # every record's metrics once, as a (runs, metrics) table (NaN where undefined)
+    flats = (flatten(r) for r in records)
+    table = np.array([[np.nan if f[c] is None else f[c] for c in columns] for f in flats],
+                     dtype=float).reshape(len(records), len(columns))
+    index = np.array([r["index"] for r in records], dtype=np.int64)
+
+    def summarise(rows: np.ndarray) -> dict:
         return {
-            "runs": len(recs),
-            "diverged": sum(r["status"] == "diverged" for r in recs),
-            "metrics": {c: _stats([f[c] for f in flats], idx) for c in metric_columns()},
+            "runs": len(rows),
+            "diverged": sum(records[i]["status"] == "diverged" for i in rows),
+            "metrics": {c: _stats(table[rows, m], index[rows])
+                        for m, c in enumerate(columns)},
         }
 
-    groups: dict[int, list[dict]] = {}
-    for rec in records:
-        groups.setdefault(rec["group"], []).append(rec)
+    groups: dict[int, list[int]] = {}
+    for i, rec in enumerate(records):
+        groups.setdefault(rec["group"], []).append(i)
     return {
         "sweep": plan.spec.name,
         "swept_keys": list(plan.swept_keys),
         "monte_carlo_samples": plan.spec.monte_carlo.samples,
-        "all": summarise(records),
-        "groups": [{"group": g, "values": recs[0]["values"], **summarise(recs)}
-                   for g, recs in sorted(groups.items())],
+        "all": summarise(np.arange(len(records))),
+        "groups": [{"group": g, "values": records[rows[0]]["values"],
+                    **summarise(np.array(rows))} for g, rows in sorted(groups.items())],
     }
 
 
