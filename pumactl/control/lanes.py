@@ -21,6 +21,8 @@ vector loops.
 
 from __future__ import annotations
 
+import numpy as np
+
 from pumactl.plant.compiled import numba
 
 if numba is not None:
@@ -169,23 +171,27 @@ if numba is not None:
         ``th`` (W, E, 3, M) the consequents, updated in place; ``q`` (3, W), ``x``
         (E, 3, W) and ``s`` (3, W) the inputs; F (3, W) written. ``any_decay``: some
         lane's decay is not 1 (x * 1.0 is x, so the lanes whose decay is 1 may be
-        multiplied too). Scratch: ``rule`` (E, 3, W) int64, ``weight`` (E, 4, 3, W).
+        multiplied too). Scratch: ``rule`` (E, 3, W) the first rule's index (a float,
+        exact), ``weight`` (E, 4, 3, W).
 
         The phases keep the scalar order where it matters: the rule (e, j) is read
-        before it decays and adapts, and no rule reads another's consequents.
+        before it decays and adapts, no rule reads another's consequents, and each
+        lane's estimate sums its estimators in order.
         """
         W = q.shape[1]
         n_est = x.shape[0]
+        M = th.shape[3]
+        flat = th.reshape(-1)  # the consequent m of (l, e, j) at ((l E + e) 3 + j) M + m
         top = n_sets - 1
         q_top = q_sets - 1
-        for j in range(3):  # the memberships, in vector loops
-            for e in range(n_est):
+        for j in range(3):  # the memberships, in vector loops (floor, not int(): AVX2 has
+            for e in range(n_est):  # no vector conversion to int64; the same values)
                 for l in range(W):
                     u = min(max((q[j, l] - q_low) * q_inv, 0.0), q_top)
-                    iq = min(int(u), q_top - 1)
+                    iq = min(np.floor(u), q_top - 1)
                     tq = u - iq
                     v = min(max((x[e, j, l] - x_low[e]) * x_inv[e], 0.0), top)
-                    ix = min(int(v), top - 1)
+                    ix = min(np.floor(v), top - 1)
                     tx = v - ix
                     rule[e, j, l] = iq * n_sets + ix
                     weight[e, 0, j, l] = (1.0 - tq) * (1.0 - tx)
@@ -194,14 +200,14 @@ if numba is not None:
                     weight[e, 3, j, l] = tq * tx
         for j in range(3):  # the estimate: four gathers per lane and estimator
             for l in range(W):
-                acc = 0.0
-                for e in range(n_est):
-                    r = rule[e, j, l]
-                    row = th[l, e, j]
-                    acc += (row[r] * weight[e, 0, j, l] + row[r + 1] * weight[e, 1, j, l]
-                            + row[r + n_sets] * weight[e, 2, j, l]
-                            + row[r + n_sets + 1] * weight[e, 3, j, l])
-                F[j, l] = acc
+                F[j, l] = 0.0
+            for e in range(n_est):
+                for l in range(W):
+                    at = ((l * n_est + e) * 3 + j) * M + np.int64(rule[e, j, l])
+                    F[j, l] += (flat[at] * weight[e, 0, j, l]
+                                + flat[at + 1] * weight[e, 1, j, l]
+                                + flat[at + n_sets] * weight[e, 2, j, l]
+                                + flat[at + n_sets + 1] * weight[e, 3, j, l])
         if not adapt:
             return
         gain_dt, decay = gains[GAIN_DT], gains[DECAY]
@@ -210,19 +216,18 @@ if numba is not None:
                 for e in range(n_est):
                     for j in range(3):
                         d = decay[j, l]
-                        row = th[l, e, j]
-                        for m in range(row.shape[0]):
-                            row[m] *= d
-        for l in range(W):  # the adaptation: four scatters per lane and estimator
-            for e in range(n_est):
-                for j in range(3):
+                        at = ((l * n_est + e) * 3 + j) * M
+                        for m in range(M):
+                            flat[at + m] *= d
+        for e in range(n_est):  # the adaptation: four scatters per lane and estimator
+            for j in range(3):
+                for l in range(W):
                     g = gain_dt[j, l] * s[j, l]
-                    r = rule[e, j, l]
-                    row = th[l, e, j]
+                    at = ((l * n_est + e) * 3 + j) * M + np.int64(rule[e, j, l])
                     for c in range(4):
-                        m = r + (c >> 1) * n_sets + (c & 1)
-                        row[m] = min(max(row[m] - g * weight[e, c, j, l], -theta_max),
-                                     theta_max)
+                        m = at + (c >> 1) * n_sets + (c & 1)
+                        flat[m] = min(max(flat[m] - g * weight[e, c, j, l], -theta_max),
+                                      theta_max)
 
     @njit(cache=True, nogil=True, error_model="numpy")
     def fuzzy_law_lanes(qm, vm, ref, gains, out, scratch, fz_int, fz_real, fz_x, th, xin,

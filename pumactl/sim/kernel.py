@@ -258,7 +258,7 @@ if numba is not None:
         th = np.empty((W, max(n_est, 1), 3, max(n_rules, 1)))
         fz_state = np.empty((3, 3, W))
         xin = np.empty((max(n_est, 1), 3, W))
-        rule = np.empty((max(n_est, 1), 3, W), dtype=np.int64)
+        rule = np.empty((max(n_est, 1), 3, W))
         weight = np.empty((max(n_est, 1), 4, 3, W))
         member = np.empty(W, dtype=np.int64)
         active = np.empty(W, dtype=np.bool_)
