@@ -65,36 +65,48 @@ VECTOR, VECTOR_WHY = host_vector()
 if numba is not None:
     _R = trig.REDUCED_RANGE
 
+    @njit(cache=True, error_model="numpy", inline="always")
+    def _sincos_reduced(x):
+        """trig.sincos(x) without its branches, for |x| <= trig.REDUCED_RANGE: (s, c)."""
+        fn = np.floor(x * trig.INVPIO2 + 0.5)  # a float: math.floor gives an int64
+        # the quadrant fn mod 4, in floating point: exact (|fn| < 2^16 here), and AVX2
+        # has no vector conversion to int64, which left this loop half scalar
+        quadrant = fn - 4.0 * np.floor(fn * 0.25)
+        t = x - fn * trig.PIO2_1
+        w = fn * trig.PIO2_2
+        r = t - w
+        w = fn * trig.PIO2_2T - ((t - r) - w)
+        y0 = r - w
+        y1 = (r - y0) - w
+        z = y0 * y0
+        v = z * y0
+        rs = trig.S2 + z * (trig.S3 + z * (trig.S4 + z * (trig.S5 + z * trig.S6)))
+        sk = y0 - ((z * (0.5 * y1 - v * rs) - y1) - v * trig.S1)
+        rc = z * (trig.C1 + z * (trig.C2 + z * (trig.C3 + z * (trig.C4 + z * (
+            trig.C5 + z * trig.C6)))))
+        hz = 0.5 * z
+        one_minus = 1.0 - hz
+        ck = one_minus + (((1.0 - one_minus) - hz) + (z * rc - y0 * y1))
+        odd = quadrant == 1.0 or quadrant == 3.0
+        a = ck if odd else sk
+        b = sk if odd else ck
+        return (-a if quadrant >= 2.0 else a,
+                -b if (quadrant == 1.0 or quadrant == 2.0) else b)
+
     @njit(cache=True, error_model="numpy")
     def sincos_lanes(x, s, c):
         """s[l], c[l] = trig.sincos(x[l]) for every lane (x, s, c: (W,) rows)."""
         W = x.shape[0]
-        for l in range(W):
-            xl = x[l] if abs(x[l]) <= _R else 0.0  # (a NaN too) redone below
-            fn = np.floor(xl * trig.INVPIO2 + 0.5)  # a float: math.floor gives an int64
-            # the quadrant fn mod 4, in floating point: exact (|fn| < 2^16 here), and AVX2
-            # has no vector conversion to int64, which left this loop half scalar
-            quadrant = fn - 4.0 * np.floor(fn * 0.25)
-            t = xl - fn * trig.PIO2_1
-            w = fn * trig.PIO2_2
-            r = t - w
-            w = fn * trig.PIO2_2T - ((t - r) - w)
-            y0 = r - w
-            y1 = (r - y0) - w
-            z = y0 * y0
-            v = z * y0
-            rs = trig.S2 + z * (trig.S3 + z * (trig.S4 + z * (trig.S5 + z * trig.S6)))
-            sk = y0 - ((z * (0.5 * y1 - v * rs) - y1) - v * trig.S1)
-            rc = z * (trig.C1 + z * (trig.C2 + z * (trig.C3 + z * (trig.C4 + z * (
-                trig.C5 + z * trig.C6)))))
-            hz = 0.5 * z
-            one_minus = 1.0 - hz
-            ck = one_minus + (((1.0 - one_minus) - hz) + (z * rc - y0 * y1))
-            odd = quadrant == 1.0 or quadrant == 3.0
-            a = ck if odd else sk
-            b = sk if odd else ck
-            s[l] = -a if quadrant >= 2.0 else a
-            c[l] = -b if (quadrant == 1.0 or quadrant == 2.0) else b
+        half = W // 2
+        # two lanes per iteration, half a block apart: the polynomials are long chains of
+        # dependent operations, and two independent ones keep the vector units busy
+        for l in range(half):
+            x0 = x[l] if abs(x[l]) <= _R else 0.0  # (a NaN too) redone below
+            x1 = x[l + half] if abs(x[l + half]) <= _R else 0.0
+            s[l], c[l] = _sincos_reduced(x0)
+            s[l + half], c[l + half] = _sincos_reduced(x1)
+        for l in range(2 * half, W):
+            s[l], c[l] = _sincos_reduced(x[l] if abs(x[l]) <= _R else 0.0)
         for l in range(W):  # rare: the scalar function's own libm branch
             if not abs(x[l]) <= _R:
                 s[l], c[l] = trig.sincos(x[l])
