@@ -21,6 +21,7 @@ the reference; tests hold these to them.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -245,6 +246,29 @@ def accumulate_records(q: np.ndarray, q_d: np.ndarray, tau: np.ndarray, s: np.nd
     return acc
 
 
+@lru_cache(maxsize=8)
+def _hann(m: int) -> tuple[np.ndarray, float]:
+    """The Hann window of m samples (read-only) and its sum of squares: a sweep's runs
+    share one window length, and the window cost a seventh of the metric's time."""
+    hann = np.hanning(m)
+    hann.flags.writeable = False
+    return hann, float(np.sum(hann**2))
+
+
+@lru_cache(maxsize=8)
+def _kept_bins(m: int, dt: float, cutoff: float) -> np.ndarray:
+    """Each rFFT bin's weight in the one-sided power above ``cutoff`` (read-only): every
+    bin but DC (and Nyquist for even m) counts twice, and none at or below the cutoff."""
+    f = np.fft.rfftfreq(m, dt)
+    weight = np.full(len(f), 2.0)
+    weight[0] = 1.0
+    if m % 2 == 0:
+        weight[-1] = 1.0
+    keep = (f > cutoff) * weight
+    keep.flags.writeable = False
+    return keep
+
+
 def hf_torque_rms(window: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
     """RMS of the content of rows ``window`` (N, 3, M) above ``cutoff`` Hz, by Parseval
     on the rFFT (each row on its own, so a run's bits do not depend on its batch)."""
@@ -253,18 +277,11 @@ def hf_torque_rms(window: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
         return np.full(window.shape[:-1], np.nan)
     # The Hann window keeps a strong low-frequency torque (the gravity hold, a
     # slow transient) from leaking into the bins above the cutoff.
-    hann = np.hanning(m)
+    hann, hann_power = _hann(m)
     x = (window - window.mean(axis=-1, keepdims=True)) * hann
     bins = rfft_power(x)  # |X_k|^2
-    f = np.fft.rfftfreq(m, dt)
-    # One-sided power: every bin but DC (and Nyquist for even m) counts twice.
-    weight = np.full(len(f), 2.0)
-    weight[0] = 1.0
-    if m % 2 == 0:
-        weight[-1] = 1.0
-    keep = (f > cutoff) * weight
     # Parseval with the window's power: E[x^2] = sum |X_k|^2 / (m sum w^2)
-    power = np.sum(keep * bins, axis=-1) / (m * np.sum(hann**2))
+    power = np.sum(_kept_bins(m, dt, cutoff) * bins, axis=-1) / (m * hann_power)
     return np.sqrt(power)
 
 
