@@ -25,6 +25,9 @@ class RunStore:
         self.folder = folder
         self.runs = folder / "runs"
         self.timeseries = folder / "timeseries"
+        # the records this store wrote, as written: the aggregate reads them back without
+        # the file system (10,000 runs: a second); the sweep holds every record then anyway
+        self._written: dict[str, dict] = {}
 
     def create(self) -> None:
         self.runs.mkdir(parents=True, exist_ok=True)
@@ -57,9 +60,16 @@ class RunStore:
             write_timeseries(self.timeseries / f"{rid}.csv", *series)  # atomic
         # one line, by json's C encoder (an indent takes its Python one: 1 ms a record,
         # a third of the parent's work in a large sweep, on the workers' cores)
-        write_text(self.runs / f"{rid}.json", json.dumps(record, separators=(",", ":")) + "\n")
+        text = json.dumps(record, separators=(",", ":"))
+        write_text(self.runs / f"{rid}.json", text + "\n")
+        self._written[rid] = record
 
     def load(self, run_id: str) -> dict:
+        """A run's record: the one this store wrote (handed over once: the caller may
+        change it), else read from its file (a run that an earlier, resumed sweep
+        finished). The two are the same values: a record holds JSON types only."""
+        if run_id in self._written:
+            return self._written.pop(run_id)
         return json.loads(read_regular_text(self.runs / f"{run_id}.json"))
 
 
