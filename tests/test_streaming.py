@@ -69,7 +69,7 @@ def test_a_sine_and_a_still_joint():
 
 def test_the_hf_torque_rms_is_todays_value():
     """The choice: the loop keeps the torque for t >= transient (the window the spectrum
-    needs, HF_BLOCK runs at a time) and takes the same Hann spectrum as before; held to
+    needs, one block of runs at a time) and takes the same Hann spectrum as before; held to
     the reference over the whole recorded series, on the chattering classical SMC."""
     s = spec.from_dict({"controller": {"type": "smc"}, "sim": {"duration": 3.0},
                           "disturbance": {"type": "band_limited_noise"}})

@@ -46,7 +46,7 @@ if numba is not None:
         gather_reference,
         tune_lanes,
     )
-    from pumactl.plant.compiled import rk4_period, rk4_scratch
+    from pumactl.plant.compiled import rk4_period, rk4_scratch, terms
     from pumactl.plant.lanes import lane_scratch, rk4_period_lanes, terms_lanes
     from pumactl.sim.measure import accumulate, accumulate_lanes
 
@@ -319,7 +319,14 @@ if numba is not None:
                             vml[j, l] = vl[j, l]
                 # --- the control law in lanes: pumactl.control.lanes, as the class declared
                 gather_reference(rq, rqd, rqdd, k, member, shared_ref, ref)
-                if model:
+                if model and W == 1:  # a block of one: the scalar terms, the same sums
+                    for j in range(3):
+                        qi[j] = qml[j, 0]
+                    terms(qi, mk, mj, mw[0] if mw.shape[0] == 1 else mw[member[0]], sphi,
+                          sout)
+                    for n in range(39):
+                        mout[n, 0] = sout[n]
+                elif model:
                     terms_lanes(qml, mk, mj, mwl, mphi, mout)
                 if tune:  # lambda tuning (eqs. 104-106) before the law reads lambda
                     tune_primed = tune_lanes(k, tune_every, tune_consts, qml, vml, ref, gains,
