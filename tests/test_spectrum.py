@@ -16,7 +16,7 @@ def _torque_like(rng, rows, m):
 
 @pytest.mark.parametrize("m", [9001, 4001, 1009, 257])
 def test_a_prime_length_takes_rader_and_is_the_dft(m):
-    assert spectrum._uses_rader(m)
+    assert spectrum.uses_rader(m)
     rng = np.random.default_rng(m)
     x = _torque_like(rng, 3, m)
     x -= x.mean(axis=-1, keepdims=True)
@@ -33,7 +33,7 @@ def test_a_prime_length_takes_rader_and_is_the_dft(m):
 
 @pytest.mark.parametrize("m", [9000, 1001, 2, 3, 17, 101])
 def test_other_lengths_are_numpys_spectrum_bit_for_bit(m):
-    assert not spectrum._uses_rader(m)
+    assert not spectrum.uses_rader(m)
     x = np.random.default_rng(m).normal(size=(4, m))
     np.testing.assert_array_equal(spectrum.rfft_power(x), np.abs(np.fft.rfft(x, axis=-1)) ** 2)
 
@@ -45,3 +45,29 @@ def test_a_rows_spectrum_does_not_depend_on_the_rows_beside_it():
     for i in range(7):
         np.testing.assert_array_equal(spectrum.rfft_power(x[i:i + 1])[0], together[i])
         np.testing.assert_array_equal(spectrum.rfft_power(x[i]), together[i])
+
+
+def _hf_by_numpy(window, dt, cutoff):
+    """The HF torque RMS spelled out with numpy's FFT: the definition."""
+    m = window.shape[-1]
+    hann = np.hanning(m)
+    x = (window - window.mean(axis=-1, keepdims=True)) * hann
+    f = np.fft.rfftfreq(m, dt)
+    weight = np.full(len(f), 2.0)
+    weight[0] = 1.0
+    if m % 2 == 0:
+        weight[-1] = 1.0
+    power = np.sum((f > cutoff) * weight * np.abs(np.fft.rfft(x, axis=-1)) ** 2, axis=-1)
+    return np.sqrt(power / (m * np.sum(hann**2)))
+
+
+@pytest.mark.parametrize("m", [9001, 4001, 1009, 9000, 1001])
+def test_the_hf_metric_is_its_numpy_definition_and_a_runs_own(m):
+    from pumactl.sim.measure import hf_torque_rms
+
+    rng = np.random.default_rng(m)
+    window = _torque_like(rng, 12, m).reshape(4, 3, m)
+    got = hf_torque_rms(window, 1e-3, 50.0)
+    np.testing.assert_allclose(got, _hf_by_numpy(window, 1e-3, 50.0), rtol=1e-13)
+    for i in range(4):  # a run alone: the same bits
+        np.testing.assert_array_equal(hf_torque_rms(window[i:i + 1], 1e-3, 50.0)[0], got[i])

@@ -26,7 +26,7 @@ from functools import lru_cache
 import numpy as np
 
 from pumactl.plant.compiled import kernel_array, numba
-from pumactl.sim.spectrum import rfft_power
+from pumactl.sim import spectrum
 
 if numba is not None:
     from numba import njit
@@ -278,11 +278,15 @@ def hf_torque_rms(window: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
     # The Hann window keeps a strong low-frequency torque (the gravity hold, a
     # slow transient) from leaking into the bins above the cutoff.
     hann, hann_power = _hann(m)
-    x = (window - window.mean(axis=-1, keepdims=True)) * hann
-    bins = rfft_power(x)  # |X_k|^2
+    keep = _kept_bins(m, dt, cutoff)
+    if numba is not None and spectrum.uses_rader(m):  # a prime length: compiled Rader
+        kept = spectrum.windowed_power_above(window.reshape(-1, m), hann, keep)
+        kept = kept.reshape(window.shape[:-1])
+    else:
+        x = (window - window.mean(axis=-1, keepdims=True)) * hann
+        kept = np.sum(keep * spectrum.rfft_power(x), axis=-1)  # |X_k|^2, weighted
     # Parseval with the window's power: E[x^2] = sum |X_k|^2 / (m sum w^2)
-    power = np.sum(_kept_bins(m, dt, cutoff) * bins, axis=-1) / (m * hann_power)
-    return np.sqrt(power)
+    return np.sqrt(kept / (m * hann_power))
 
 
 def finish(acc: np.ndarray, hf: np.ndarray, mp: MetricSetup) -> tuple[np.ndarray, dict]:

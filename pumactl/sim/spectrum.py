@@ -10,7 +10,9 @@ and the spectrum of a sweep's runs took a quarter of its workers' time.
 For a prime length p whose p - 1 factors into small primes, Rader's algorithm turns
 the DFT into a cyclic convolution of length p - 1: one real FFT of the reordered
 input, its products with two precomputed spectra, two inverse real FFTs, all of the
-smooth length p - 1. Any other length goes to numpy. Both are the exact DFT up to
+smooth length p - 1 (:func:`windowed_power_above` compiles the passes around them
+for the HF metric; :func:`rfft_power` is the same in numpy). Any other length goes to
+numpy. Both are the exact DFT up to
 rounding; the rounding differs (within a few 1e-16 of the total power,
 ``tests/test_spectrum.py``), and each row is transformed on its own, so a run's bits
 never depend on the rows beside it.
@@ -21,6 +23,11 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
+
+from pumactl.plant.compiled import numba
+
+if numba is not None:
+    from numba import njit
 
 # numpy's FFT is fast on lengths whose prime factors are all this small
 _SMOOTH = 31
@@ -40,7 +47,8 @@ def _prime_factors(n: int) -> list[int]:
     return out
 
 
-def _uses_rader(m: int) -> bool:
+def uses_rader(m: int) -> bool:
+    """Whether a window of m samples takes Rader's algorithm (a prime, m - 1 smooth)."""
     if m < _RADER_MIN:
         return False
     factors = _prime_factors(m)
@@ -78,7 +86,7 @@ def rfft_power(x: np.ndarray) -> np.ndarray:
     eight runs at once took 1.38 ms per run).
     """
     m = x.shape[-1]
-    if not _uses_rader(m):
+    if not uses_rader(m):
         return np.abs(np.fft.rfft(x, axis=-1)) ** 2
     order, q_of_bin, kernel_re, kernel_im = _rader_plan(m)
     n = m - 1
@@ -93,3 +101,61 @@ def rfft_power(x: np.ndarray) -> np.ndarray:
     out[..., 0] = x.sum(axis=-1) ** 2
     out[..., 1:] = real * real + imag * imag
     return out
+
+
+def windowed_power_above(rows: np.ndarray, hann: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """sum_k keep[k] |rFFT((row - mean(row)) hann)_k|^2 of each row (R, m) -> (R,), for a
+    length that :func:`uses_rader`; compiled around the FFTs, without temporaries.
+
+    The mean, the window and Rader's reordering are one pass over each row, and the
+    power is summed straight from the convolution: the HF metric's whole spectrum, a
+    third faster than the numpy steps around the same FFTs.
+    """
+    rows = np.ascontiguousarray(rows, dtype=float)
+    count, m = rows.shape
+    order, q_of_bin, kernel_re, kernel_im = _rader_plan(m)
+    reordered = np.empty((count, m - 1))
+    first = np.empty(count)
+    total = np.empty(count)
+    _rader_input(rows, hann, order, reordered, first, total)
+    spectrum = np.fft.rfft(reordered, axis=-1)
+    real = np.fft.irfft(spectrum * kernel_re, m - 1, axis=-1)
+    imag = np.fft.irfft(spectrum * kernel_im, m - 1, axis=-1)
+    out = np.empty(count)
+    _power_from_convolution(real, imag, q_of_bin, keep, first, total, out)
+    return out
+
+
+if numba is not None:
+
+    @njit(cache=True, error_model="numpy")
+    def _rader_input(rows, hann, order, reordered, first, total):
+        """Each row less its mean, times the window: reordered for Rader (g^j), and its
+        first sample and its sum (the DC bin)."""
+        count, m = rows.shape
+        for r in range(count):
+            mean = 0.0
+            for n in range(m):
+                mean += rows[r, n]
+            mean /= m
+            dc = 0.0
+            for n in range(m):
+                dc += (rows[r, n] - mean) * hann[n]
+            total[r] = dc
+            first[r] = (rows[r, 0] - mean) * hann[0]
+            for j in range(m - 1):
+                k = order[j]
+                reordered[r, j] = (rows[r, k] - mean) * hann[k]
+
+    @njit(cache=True, error_model="numpy")
+    def _power_from_convolution(real, imag, q_of_bin, keep, first, total, out):
+        """out[r] = sum_k keep[k] |X_k|^2, with X_0 the row's sum and X_k = x_0 + the
+        convolution at q_of_bin[k - 1] for k = 1..(m-1)/2."""
+        for r in range(real.shape[0]):
+            power = keep[0] * total[r] * total[r]
+            for k in range(1, q_of_bin.shape[0] + 1):
+                q = q_of_bin[k - 1]
+                re = first[r] + real[r, q]
+                im = imag[r, q]
+                power += keep[k] * (re * re + im * im)
+            out[r] = power
