@@ -20,6 +20,7 @@ never depend on the rows beside it.
 
 from __future__ import annotations
 
+import threading
 from functools import lru_cache
 
 import numpy as np
@@ -47,6 +48,7 @@ def _prime_factors(n: int) -> list[int]:
     return out
 
 
+@lru_cache(maxsize=64)
 def uses_rader(m: int) -> bool:
     """Whether a window of m samples takes Rader's algorithm (a prime, m - 1 smooth)."""
     if m < _RADER_MIN:
@@ -114,16 +116,34 @@ def windowed_power_above(rows: np.ndarray, hann: np.ndarray, keep: np.ndarray) -
     rows = np.ascontiguousarray(rows, dtype=float)
     count, m = rows.shape
     order, q_of_bin, kernel_re, kernel_im = _rader_plan(m)
-    reordered = np.empty((count, m - 1))
+    reordered, spectrum, product, real, imag = _buffers(count, m)
     first = np.empty(count)
     total = np.empty(count)
     _rader_input(rows, hann, order, reordered, first, total)
-    spectrum = np.fft.rfft(reordered, axis=-1)
-    real = np.fft.irfft(spectrum * kernel_re, m - 1, axis=-1)
-    imag = np.fft.irfft(spectrum * kernel_im, m - 1, axis=-1)
+    np.fft.rfft(reordered, axis=-1, out=spectrum)
+    np.fft.irfft(np.multiply(spectrum, kernel_re, out=product), m - 1, axis=-1, out=real)
+    np.fft.irfft(np.multiply(spectrum, kernel_im, out=product), m - 1, axis=-1, out=imag)
     out = np.empty(count)
     _power_from_convolution(real, imag, q_of_bin, keep, first, total, out)
     return out
+
+
+_local = threading.local()
+
+
+def _buffers(count: int, m: int) -> tuple[np.ndarray, ...]:
+    """This thread's work arrays for ``count`` rows of length m, kept between calls: a
+    fresh array of a few hundred KiB costs more in page faults than its FFT (an rFFT of
+    3 x 9,000 samples: 0.13 ms into a kept array, 0.45 to 0.55 ms into a new one)."""
+    cache = getattr(_local, "buffers", None)
+    if cache is None or cache[0] != (count, m):
+        n = m - 1
+        half = n // 2 + 1
+        cache = ((count, m), (np.empty((count, n)), np.empty((count, half), complex),
+                              np.empty((count, half), complex), np.empty((count, n)),
+                              np.empty((count, n))))
+        _local.buffers = cache
+    return cache[1]
 
 
 if numba is not None:
