@@ -204,11 +204,12 @@ if numba is not None:
         runs in lanes: the block's measured states; the law's model terms at them, the
         tuner and the law (:mod:`pumactl.control.lanes`); the streamed metrics; the
         plant's RK4 period. Only the records and the divergence checks go member by
-        member. A block that the range leaves short is padded with copies of its first
-        member, whose results are discarded; a diverged member's lane is flushed and
-        left quiet. ``lanes = 1`` (a range too short to fill half the lanes) is a
-        block of one, and takes the plant's scalar RK4 step: the same arithmetic in the
-        same order, so the same bits.
+        member. The kernel passes a whole block as the range (``lanes = last -
+        first``); a range that is not a whole number of blocks would have its last one
+        padded with copies of its first member, whose results are discarded. A
+        diverged member's lane is flushed and left quiet. ``lanes = 1`` (fewer members
+        than ``MIN_LANES``) is a block of one: the plant's scalar RK4 step and the
+        model's scalar terms, the same arithmetic in the same order, so the same bits.
         """
         pk, pj, pw, visc, coul, cvel, friction = plant
         (mk, mj, mw, law, lam, K, A, inv_phi, Kp, Kd, gain_dt, decay, velocity_difference,
