@@ -68,25 +68,10 @@ if numba is not None:
     @njit(cache=True, error_model="numpy", inline="always")
     def _sincos_reduced(x):
         """trig.sincos(x) without its branches, for |x| <= trig.REDUCED_RANGE: (s, c)."""
-        fn = np.floor(x * trig.INVPIO2 + 0.5)  # a float: math.floor gives an int64
+        fn, sk, ck = trig.reduced_kernels(x)
         # the quadrant fn mod 4, in floating point: exact (|fn| < 2^16 here), and AVX2
         # has no vector conversion to int64, which left this loop half scalar
         quadrant = fn - 4.0 * np.floor(fn * 0.25)
-        t = x - fn * trig.PIO2_1
-        w = fn * trig.PIO2_2
-        r = t - w
-        w = fn * trig.PIO2_2T - ((t - r) - w)
-        y0 = r - w
-        y1 = (r - y0) - w
-        z = y0 * y0
-        v = z * y0
-        rs = trig.S2 + z * (trig.S3 + z * (trig.S4 + z * (trig.S5 + z * trig.S6)))
-        sk = y0 - ((z * (0.5 * y1 - v * rs) - y1) - v * trig.S1)
-        rc = z * (trig.C1 + z * (trig.C2 + z * (trig.C3 + z * (trig.C4 + z * (
-            trig.C5 + z * trig.C6)))))
-        hz = 0.5 * z
-        one_minus = 1.0 - hz
-        ck = one_minus + (((1.0 - one_minus) - hz) + (z * rc - y0 * y1))
         odd = quadrant == 1.0 or quadrant == 3.0
         a = ck if odd else sk
         b = sk if odd else ck

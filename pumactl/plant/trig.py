@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 try:
     from numba import njit
 except ImportError:  # pragma: no cover - the numpy engine needs none of this
@@ -48,11 +50,11 @@ PIO2_2 = 6.07710050630396597660e-11
 PIO2_2T = 2.02226624879595063154e-21
 
 
-def _sincos(x: float) -> tuple[float, float]:
-    if not abs(x) <= REDUCED_RANGE:  # also a NaN
-        return math.sin(x), math.cos(x)
-    fn = math.floor(x * INVPIO2 + 0.5)
-    n = int(fn)
+def _reduced_kernels(x: float) -> tuple[float, float, float]:
+    """(fn, sin y, cos y) for x = fn pi/2 + y, |x| <= REDUCED_RANGE: the reduction and
+    both kernels, without a branch (the lanes' sincos runs them for every lane). ``fn``
+    is a float (math.floor would give numba an int64, which AVX2 cannot vectorise)."""
+    fn = np.floor(x * INVPIO2 + 0.5)
     # x - fn pi/2 in two steps: fn * PIO2_1 is exact (33-bit head, small fn)
     t = x - fn * PIO2_1
     w = fn * PIO2_2
@@ -68,7 +70,18 @@ def _sincos(x: float) -> tuple[float, float]:
     hz = 0.5 * z
     one_minus = 1.0 - hz
     c = one_minus + (((1.0 - one_minus) - hz) + (z * rc - y0 * y1))
-    quadrant = n & 3
+    return fn, s, c
+
+
+reduced_kernels = (njit(cache=True, error_model="numpy", inline="always")(_reduced_kernels)
+                   if njit is not None else _reduced_kernels)
+
+
+def _sincos(x: float) -> tuple[float, float]:
+    if not abs(x) <= REDUCED_RANGE:  # also a NaN
+        return math.sin(x), math.cos(x)
+    fn, s, c = reduced_kernels(x)
+    quadrant = int(fn) & 3
     if quadrant == 0:
         return s, c
     if quadrant == 1:
