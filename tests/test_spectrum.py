@@ -14,37 +14,60 @@ def _torque_like(rng, rows, m):
             + 0.3 * np.sin(2 * np.pi * 180.0 * t)[None] + rng.normal(0, 0.05, (rows, m)))
 
 
+def _windowed(x):
+    m = x.shape[-1]
+    return (x - x.mean(axis=-1, keepdims=True)) * np.hanning(m)
+
+
 @pytest.mark.parametrize("m", [9001, 4001, 1009, 257])
-def test_a_prime_length_takes_rader_and_is_the_dft(m):
+def test_a_prime_length_takes_rader_and_every_bin_is_the_dft(m):
+    """Each bin alone (a weight of one on it), and the whole spectrum, against numpy's.
+    The rows are multiples of 2^-20 summing to exactly 0, so that both means are 0 in
+    any order of summation and the two sides window the same numbers: only the FFTs
+    differ."""
     assert spectrum.uses_rader(m)
     rng = np.random.default_rng(m)
-    x = _torque_like(rng, 3, m)
-    x -= x.mean(axis=-1, keepdims=True)
-    x *= np.hanning(m)
-    exact = np.abs(np.fft.rfft(x, axis=-1)) ** 2
-    got = spectrum.rfft_power(x)
-    assert got.shape == exact.shape
-    total = exact.sum(axis=-1, keepdims=True)
-    assert np.max(np.abs(got - exact) / total) < 1e-14
+    steps = np.round(_torque_like(rng, 3, m) * 2.0**20)
+    steps -= np.round(steps.mean(axis=-1, keepdims=True))
+    steps[:, -1] -= steps.sum(axis=-1)  # less than m steps: the signal stays itself
+    x = steps * 2.0**-20
+    assert (x.mean(axis=-1) == 0.0).all()
+    hann = np.hanning(m)
+    exact = np.abs(np.fft.rfft(_windowed(x), axis=-1)) ** 2
+    total = exact.sum(axis=-1)
+    one_hot = np.zeros(m // 2 + 1)
+    got = np.empty_like(exact)
+    for k in range(m // 2 + 1):
+        one_hot[k] = 1.0
+        got[:, k] = spectrum.windowed_power_above(x, hann, one_hot)
+        one_hot[k] = 0.0
+    assert np.max(np.abs(got - exact) / total[:, None]) < 1e-14
     # the high bins, 1e-6 of the total and less, to 1e-9 of themselves
-    high = slice(m // 10, None)
-    np.testing.assert_allclose(got[:, high].sum(-1), exact[:, high].sum(-1), rtol=1e-9)
+    high = np.zeros(m // 2 + 1)
+    high[m // 10:] = 1.0
+    np.testing.assert_allclose(spectrum.windowed_power_above(x, hann, high),
+                               exact[:, m // 10:].sum(-1), rtol=1e-9)
 
 
 @pytest.mark.parametrize("m", [9000, 1001, 2, 3, 17, 101])
 def test_other_lengths_are_numpys_spectrum_bit_for_bit(m):
     assert not spectrum.uses_rader(m)
-    x = np.random.default_rng(m).normal(size=(4, m))
-    np.testing.assert_array_equal(spectrum.rfft_power(x), np.abs(np.fft.rfft(x, axis=-1)) ** 2)
+    rng = np.random.default_rng(m)
+    x = rng.normal(size=(4, m))
+    keep = rng.uniform(0, 2, m // 2 + 1)
+    exact = np.sum(keep * np.abs(np.fft.rfft(_windowed(x), axis=-1)) ** 2, axis=-1)
+    np.testing.assert_array_equal(spectrum.windowed_power_above(x, np.hanning(m), keep),
+                                  exact)
 
 
 def test_a_rows_spectrum_does_not_depend_on_the_rows_beside_it():
     rng = np.random.default_rng(3)
     x = _torque_like(rng, 7, 9001)
-    together = spectrum.rfft_power(x)
+    hann, keep = np.hanning(9001), rng.uniform(0, 2, 4501)
+    together = spectrum.windowed_power_above(x, hann, keep)
     for i in range(7):
-        np.testing.assert_array_equal(spectrum.rfft_power(x[i:i + 1])[0], together[i])
-        np.testing.assert_array_equal(spectrum.rfft_power(x[i]), together[i])
+        np.testing.assert_array_equal(spectrum.windowed_power_above(x[i:i + 1], hann, keep)[0],
+                                      together[i])
 
 
 def _hf_by_numpy(window, dt, cutoff):

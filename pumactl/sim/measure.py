@@ -279,12 +279,8 @@ def hf_torque_rms(window: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
     # slow transient) from leaking into the bins above the cutoff.
     hann, hann_power = _hann(m)
     keep = _kept_bins(m, dt, cutoff)
-    if numba is not None and spectrum.uses_rader(m):  # a prime length: compiled Rader
-        kept = spectrum.windowed_power_above(window.reshape(-1, m), hann, keep)
-        kept = kept.reshape(window.shape[:-1])
-    else:
-        x = (window - window.mean(axis=-1, keepdims=True)) * hann
-        kept = np.sum(keep * spectrum.rfft_power(x), axis=-1)  # |X_k|^2, weighted
+    kept = spectrum.windowed_power_above(window.reshape(-1, m), hann, keep)
+    kept = kept.reshape(window.shape[:-1])  # sum_k keep_k |X_k|^2 of every row
     # Parseval with the window's power: E[x^2] = sum |X_k|^2 / (m sum w^2)
     return np.sqrt(kept / (m * hann_power))
 

@@ -1,5 +1,5 @@
-"""The power spectrum |rFFT(x)|^2 of real rows, fast for the window lengths the HF torque
-metric meets.
+"""The HF torque metric's windowed power above its cutoff, fast for the window lengths
+it meets.
 
 The metric's window is the torque for ``t >= transient``: 9,001 samples for the
 default 10 s run with a 1 s transient at 1 kHz, and 1000 k + 1 samples in general,
@@ -10,12 +10,10 @@ and the spectrum of a sweep's runs took a quarter of its workers' time.
 For a prime length p whose p - 1 factors into small primes, Rader's algorithm turns
 the DFT into a cyclic convolution of length p - 1: one real FFT of the reordered
 input, its products with two precomputed spectra, two inverse real FFTs, all of the
-smooth length p - 1 (:func:`windowed_power_above` compiles the passes around them
-for the HF metric; :func:`rfft_power` is the same in numpy). Any other length goes to
-numpy. Both are the exact DFT up to
-rounding; the rounding differs (within a few 1e-16 of the total power,
-``tests/test_spectrum.py``), and each row is transformed on its own, so a run's bits
-never depend on the rows beside it.
+smooth length p - 1, with the passes around them compiled. Any other length, or no
+numba, goes to numpy's FFT. Both are the exact DFT up to rounding; the rounding
+differs (within 1e-14 of the total power in every bin, ``tests/test_spectrum.py``), and
+each row is transformed on its own, so a run's bits never depend on the rows beside it.
 """
 
 from __future__ import annotations
@@ -80,41 +78,19 @@ def _rader_plan(p: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
             np.fft.rfft(np.sin(angle)))
 
 
-def rfft_power(x: np.ndarray) -> np.ndarray:
-    """|rFFT(x)|^2 along the last axis: (..., m) real -> (..., m // 2 + 1).
-
-    Call it on a few rows at a time: on these machines a fresh temporary of a few MiB
-    costs more in page faults than its FFT (a run's three rows: 0.54 ms by Rader, where
-    eight runs at once took 1.38 ms per run).
-    """
-    m = x.shape[-1]
-    if not uses_rader(m):
-        return np.abs(np.fft.rfft(x, axis=-1)) ** 2
-    order, q_of_bin, kernel_re, kernel_im = _rader_plan(m)
-    n = m - 1
-    # X_(g^-q) = x_0 + sum_j x_(g^j) b_(q - j): a cyclic convolution of the reordered
-    # input with b, taken as two real ones (b's real and imaginary part), so that every
-    # FFT is a real one of the smooth length m - 1
-    spectrum = np.fft.rfft(np.take(x, order, axis=-1), axis=-1)
-    real = np.take(np.fft.irfft(spectrum * kernel_re, n, axis=-1), q_of_bin, axis=-1)
-    imag = np.take(np.fft.irfft(spectrum * kernel_im, n, axis=-1), q_of_bin, axis=-1)
-    real += x[..., :1]
-    out = np.empty(x.shape[:-1] + (m // 2 + 1,))
-    out[..., 0] = x.sum(axis=-1) ** 2
-    out[..., 1:] = real * real + imag * imag
-    return out
-
-
 def windowed_power_above(rows: np.ndarray, hann: np.ndarray, keep: np.ndarray) -> np.ndarray:
-    """sum_k keep[k] |rFFT((row - mean(row)) hann)_k|^2 of each row (R, m) -> (R,), for a
-    length that :func:`uses_rader`; compiled around the FFTs, without temporaries.
+    """sum_k keep[k] |rFFT((row - mean(row)) hann)_k|^2 of each row (R, m) -> (R,).
 
-    The mean, the window and Rader's reordering are one pass over each row, and the
-    power is summed straight from the convolution: the HF metric's whole spectrum, a
-    third faster than the numpy steps around the same FFTs.
+    By Rader's algorithm where the length :func:`uses_rader` (and numba is there): the
+    mean, the window and the reordering in one compiled pass over each row, the power
+    summed straight from the convolution, a third faster than numpy's steps around the
+    same FFTs. Else numpy's FFT, step by step.
     """
-    rows = np.ascontiguousarray(rows, dtype=float)
     count, m = rows.shape
+    if numba is None or not uses_rader(m):
+        x = (rows - rows.mean(axis=-1, keepdims=True)) * hann
+        return np.sum(keep * np.abs(np.fft.rfft(x, axis=-1)) ** 2, axis=-1)
+    rows = np.ascontiguousarray(rows, dtype=float)
     order, q_of_bin, kernel_re, kernel_im = _rader_plan(m)
     reordered, spectrum, product, real, imag = _buffers(count, m)
     first = np.empty(count)
