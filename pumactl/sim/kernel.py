@@ -204,12 +204,11 @@ if numba is not None:
         runs in lanes: the block's measured states; the law's model terms at them, the
         tuner and the law (:mod:`pumactl.control.lanes`); the streamed metrics; the
         plant's RK4 period. Only the records and the divergence checks go member by
-        member. The kernel passes a whole block as the range (``lanes = last -
-        first``); a range that is not a whole number of blocks would have its last one
-        padded with copies of its first member, whose results are discarded. A
-        diverged member's lane is flushed and left quiet. ``lanes = 1`` (fewer members
-        than ``MIN_LANES``) is a block of one: the plant's scalar RK4 step and the
-        model's scalar terms, the same arithmetic in the same order, so the same bits.
+        member. ``lanes`` divides ``last - first``: the kernel passes a whole block as
+        the range (``lanes = last - first``), or ``lanes = 1`` (fewer members than
+        ``MIN_LANES``), a block of one per member: the plant's scalar RK4 step and the
+        model's scalar terms, the same arithmetic in the same order, so the same bits. A
+        diverged member's lane is flushed and left quiet.
         """
         pk, pj, pw, visc, coul, cvel, friction = plant
         (mk, mj, mw, law, lam, K, A, inv_phi, Kp, Kd, gain_dt, decay, velocity_difference,
@@ -270,9 +269,9 @@ if numba is not None:
         den_l = np.ones((3, W))
         for base in range(first, last, W):
             for l in range(W):
-                i = base + l if base + l < last else base   # padding: a copy of the first
+                i = base + l
                 member[l] = i
-                active[l] = base + l < last
+                active[l] = True
                 for j in range(3):
                     ql[j, l] = q0[i, j]
                     vl[j, l] = qd0[i, j]
@@ -302,7 +301,7 @@ if numba is not None:
             fz_state[:] = 0.0
             tune_primed = False   # the block's lanes start together: one flag for all
             fz_primed = False
-            n_active = min(W, last - base)
+            n_active = W
             for k in range(T):
                 row = level_index[k]  # the disturbance's sample (no row view: hot)
                 for l in range(W):  # what the controller measures
