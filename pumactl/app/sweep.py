@@ -142,11 +142,12 @@ def _run_and_aggregate(plan: SweepPlan, folder: Path, job: jobs.Job, store: RunS
     for rec, run in zip(records, plan.runs, strict=True):
         # Index and group follow the current plan, even for runs reused by --resume.
         rec.update(index=run.index, group=run.group, sample=run.sample, values=run.values)
-    header, rows = aggregate.summary_table(plan, records)
-    write_sweep_tables(folder, header, rows, aggregate.aggregate(plan, records))
+    flats = aggregate.flat_metrics(records)
+    header, rows = aggregate.summary_table(plan, records, flats)
+    write_sweep_tables(folder, header, rows, aggregate.aggregate(plan, records, flats))
     figures = []
     if plots:
         from pumactl.io.sweep_figures import write_all  # matplotlib is slow to import
         figures = write_all(plan, records, folder)
     return SweepOutcome(folder, len(plan.runs), len(plan.runs) - len(pending),
-                        aggregate.bound_violations(plan, records), figures)
+                        aggregate.bound_violations(plan, records, flats), figures)

@@ -31,17 +31,24 @@ def _fmt(x) -> str:
     return json.dumps(x, separators=(",", ":"))
 
 
-def summary_table(plan: SweepPlan, records: list[dict]) -> tuple[list[str], list[list[str]]]:
+def flat_metrics(records: list[dict]) -> list[dict[str, float | None]]:
+    """Each record's metrics as flat columns (:func:`flatten`), once for the tables below."""
+    return [flatten(r) for r in records]
+
+
+def summary_table(plan: SweepPlan, records: list[dict],
+                  flats: list[dict] | None = None) -> tuple[list[str], list[list[str]]]:
     """The header and rows of ``summary.csv``: one row per run, in run order (index, id,
-    swept values, status, divergence, every metric), each cell formatted as text."""
+    swept values, status, divergence, every metric), each cell formatted as text.
+    ``flats``: the records' :func:`flat_metrics`, if the caller has them."""
     columns = (["index", "run_id", "group", "sample", *plan.swept_keys, "status",
                 "diverged_time", "diverged_joint"] + metric_columns())
     rows = []
-    for rec in records:
+    for rec, flat in zip(records, flats or flat_metrics(records), strict=True):
         div = rec["divergence"] or {}
         row = [rec["index"], rec["run_id"], rec["group"], rec["sample"],
                *(rec["values"].get(k) for k in plan.swept_keys), rec["status"],
-               div.get("time"), div.get("joint"), *flatten(rec).values()]
+               div.get("time"), div.get("joint"), *flat.values()]
         rows.append([_fmt(v) for v in row])
     return columns, rows
 
@@ -57,13 +64,14 @@ def _stats(x: np.ndarray, indices: np.ndarray) -> dict:
             "min": float(xs.min()), "max": float(xs.max()), "worst_run": worst}
 
 
-def aggregate(plan: SweepPlan, records: list[dict]) -> dict:
+def aggregate(plan: SweepPlan, records: list[dict], flats: list[dict] | None = None) -> dict:
     """Per group (grid point and zip row, over its Monte Carlo samples) and over all runs:
-    mean, std (population), min, max and the run with the largest |value|, per metric."""
+    mean, std (population), min, max and the run with the largest |value|, per metric.
+    ``flats`` as for :func:`summary_table`."""
     columns = metric_columns()
-    # every record's metrics once, as a (runs, metrics) table (NaN where undefined)
-    flats = (flatten(r) for r in records)
-    table = np.array([[np.nan if f[c] is None else f[c] for c in columns] for f in flats],
+    # every record's metrics, as a (runs, metrics) table (NaN where undefined)
+    table = np.array([[np.nan if f[c] is None else f[c] for c in columns]
+                      for f in flats or flat_metrics(records)],
                      dtype=float).reshape(len(records), len(columns))
     index = np.array([r["index"] for r in records], dtype=np.int64)
 
@@ -88,20 +96,23 @@ def aggregate(plan: SweepPlan, records: list[dict]) -> dict:
     }
 
 
-def bound_violations(plan: SweepPlan, records: list[dict]) -> list[str]:
-    """One line per run that diverged or broke a stated bound (|metric| on any joint)."""
+def bound_violations(plan: SweepPlan, records: list[dict],
+                     flats: list[dict] | None = None) -> list[str]:
+    """One line per run that diverged or broke a stated bound (|metric| on any joint).
+    ``flats`` as for :func:`summary_table` (read only when the sweep states bounds)."""
     problems = []
-    for rec in records:
+    if plan.spec.bounds and flats is None:
+        flats = flat_metrics(records)
+    for i, rec in enumerate(records):
         if rec["status"] == "diverged":
             d = rec["divergence"]
             problems.append(f"run {rec['index']} ({rec['run_id']}): diverged at t = "
                             f"{d['time']:.4g} s on joint {d['joint']}")
             continue
-        flat = flatten(rec)
         for metric, limit in plan.spec.bounds.items():
             cols = [metric] if metric == "rms_error" else [f"{metric}_{j}" for j in (1, 2, 3)]
             for col in cols:
-                v = flat[col]
+                v = flats[i][col]
                 if v is not None and abs(v) > limit:
                     problems.append(f"run {rec['index']} ({rec['run_id']}): |{col}| = "
                                     f"{abs(v):.4g} > {limit:g}")
