@@ -63,16 +63,14 @@ if numba is not None:
                 ref[REF_QDD, j, l] = rqdd[k, r, j]
 
     @njit(cache=True, nogil=True, error_model="numpy")
-    def sliding_lanes(qm, vm, ref, lam, e, ed, s, qdr, qddr):
-        """The tracking errors, sliding variable and reference velocities of every lane,
+    def sliding_lanes(qm, vm, ref, lam, s, qdr, qddr):
+        """The sliding variable and the reference velocity and acceleration of every lane,
         as the sliding-mode laws define them (each (3, W))."""
         W = qm.shape[1]
         for j in range(3):
             for l in range(W):
                 ej = qm[j, l] - ref[REF_Q, j, l]
                 edj = vm[j, l] - ref[REF_QD, j, l]
-                e[j, l] = ej
-                ed[j, l] = edj
                 s[j, l] = edj + lam[j, l] * ej
                 qdr[j, l] = ref[REF_QD, j, l] - lam[j, l] * ej
                 qddr[j, l] = ref[REF_QDD, j, l] - lam[j, l] * edj
@@ -107,9 +105,9 @@ if numba is not None:
         :func:`gather_gains`, ``ref`` (3, 3, W) from :func:`gather_reference`, ``out``
         (39, W) the model's terms at ``qm``, ``scratch`` (5, 3, W)."""
         W = qm.shape[1]
-        e, ed, qdr, qddr, model = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
         if law <= 1:  # smc, boundary layer
-            sliding_lanes(qm, vm, ref, gains[LAM], e, ed, s, qdr, qddr)
+            qdr, qddr, model = scratch[2], scratch[3], scratch[4]
+            sliding_lanes(qm, vm, ref, gains[LAM], s, qdr, qddr)
             model_torque_lanes(out, qddr, qdr, vm, model)
             k_d, k_sw, inv_phi = gains[A], gains[K], gains[INV_PHI]
             for j in range(3):
@@ -122,6 +120,7 @@ if numba is not None:
                     tau[j, l] = model[j, l] - k_d[j, l] * sj - k_sw[j, l] * sw
             return
         Kp, Kd = gains[KP], gains[KD]
+        e, ed = scratch[0], scratch[1]
         for j in range(3):
             for l in range(W):
                 e[j, l] = qm[j, l] - ref[REF_Q, j, l]
@@ -132,7 +131,7 @@ if numba is not None:
                 for l in range(W):
                     tau[j, l] = out[36 + j, l] - Kp[j, l] * e[j, l] - Kd[j, l] * ed[j, l]
         else:  # computed torque
-            acc = qdr
+            acc = scratch[2]
             for j in range(3):
                 for l in range(W):
                     acc[j, l] = ref[REF_QDD, j, l] - Kd[j, l] * ed[j, l] - Kp[j, l] * e[j, l]
@@ -241,9 +240,9 @@ if numba is not None:
         terms when the law has a model. ``fz_int``, ``fz_real``, ``fz_x`` as for the
         scalar law."""
         W = qm.shape[1]
-        e, ed, qdr, qddr, model = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
+        qdr, qddr, model = scratch[2], scratch[3], scratch[4]
         qdd, qd_prev, F = fz_state[0], fz_state[1], fz_state[2]
-        sliding_lanes(qm, vm, ref, gains[LAM], e, ed, s, qdr, qddr)
+        sliding_lanes(qm, vm, ref, gains[LAM], s, qdr, qddr)
         n_est = fz_int[0]
         if n_est > 0:
             if primed:  # the low-passed backward difference of the velocity
