@@ -124,6 +124,4 @@ def _add_to_report(folder: Path, result: dict) -> None:
 
 
 def _ran(proc, what: str, log: Path | None) -> None:
-    if proc.returncode != 0:
-        where = f"; see {log}" if log else f": {proc.stderr.strip()[-300:]}"
-        raise PumactlError(f"{what} failed on the board top (exit {proc.returncode}){where}")
+    tools.check(proc, f"{what} on the board top", log)

@@ -26,8 +26,26 @@ SYNTHESIS_TOOLS = ("yosys", "nextpnr-ecp5")  # the report's synthesis and place 
 SetOpt = Annotated[list[str] | None, typer.Option(
     "--set", help="Override a key, e.g. --set hdl.word_length=20 (value read as YAML).",
     metavar="KEY=VALUE")]
+
+
+def _seconds(low: float, high: float):
+    """A typer callback: a number of seconds in [low, high]; NaN and infinity are named as
+    what they are (a range check alone calls NaN "not less than" the bound)."""
+    import math
+
+    def check(value: float | None) -> float | None:
+        if value is None:
+            return value
+        if not math.isfinite(value):
+            raise typer.BadParameter(f"{value} is not a number of seconds")
+        if not low <= value <= high:
+            raise typer.BadParameter(f"{value:g} s is outside {low:g} to {high:g} s")
+        return value
+    return check
+
+
 TimeoutOpt = Annotated[float | None, typer.Option(
-    "--tool-timeout", min=0.001, metavar="SECONDS",
+    "--tool-timeout", callback=_seconds(0.001, tools.MAX_TIMEOUT), metavar="SECONDS",
     help="Limit of each tool run (GHDL, Yosys, nextpnr); default PUMACTL_TOOL_TIMEOUT, "
          "else 3600 s.")]
 
@@ -117,10 +135,12 @@ def _export_vhdl(config: Path | None, out: Path | None, set_: list[str] | None,
     if g and g.get("ran"):
         verdict = "bit-exact" if g["passed"] else f"{g['mismatches']} MISMATCHES"
         typer.echo(f"GHDL: {g['vectors']} vectors, {verdict} with the integer model")
+    elif g and g.get("failed"):
+        typer.echo(f"error: GHDL was found but the check failed: {g['reason']}", err=True)
     elif g:
         typer.echo(f"not checked in GHDL: {g['reason']}")
     typer.echo(f"export folder: {folder}")
-    if g and g.get("ran") and not g["passed"]:
+    if g and (g.get("failed") or (g.get("ran") and not g["passed"])):
         raise typer.Exit(EXIT_FAILED)
 
 
@@ -157,6 +177,11 @@ def _report(folder: Path, run_synthesis: bool) -> None:
     if run_synthesis and not s["ran"]:
         typer.echo(f"error: the synthesis report was not produced: {s['reason']} (skip it "
                    "with --no-synth)", err=True)
+        raise typer.Exit(EXIT_FAILED)
+    r = rep.get("route", {})
+    if run_synthesis and not r.get("ran") and r.get("reason") != "skipped":
+        typer.echo(f"error: the routed figures were not produced: {r.get('reason')}",
+                   err=True)
         raise typer.Exit(EXIT_FAILED)
     p = rep["proofs"]
     if run_synthesis and not (p["ran"] and p["proven"]):
@@ -262,9 +287,10 @@ def hil(
         show_default=False, metavar="[CONFIG]")] = None,
     port: Annotated[str, typer.Option(
         "--port", help="The board's serial port, e.g. /dev/ttyUSB0.", show_default=False)] = "",
-    baud: Annotated[int, typer.Option("--baud", min=1200, help="UART baud rate (the "
-                                      "board entry's).")] = 1_000_000,
-    timeout: Annotated[float, typer.Option("--timeout", min=0.001, max=60.0, help="Seconds "
+    baud: Annotated[int, typer.Option("--baud", min=1200, max=12_000_000,
+                                      help="UART baud rate (the board entry's).")] = 1_000_000,
+    timeout: Annotated[float, typer.Option("--timeout", callback=_seconds(0.001, 60.0),
+                                           help="Seconds "
                                            "to wait for one reply before retrying.")] = 0.5,
     retries: Annotated[int, typer.Option("--retries", min=0, max=100, help="Retries of one "
                                          "request before the board counts as lost.")] = 5,

@@ -139,7 +139,8 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
                                   "initiation_interval": [result.interval,
                                                           result.interval_max],
                                   "timing_errors": result.timing_errors,
-                                  "passed": result.passed, "reason": result.reason}
+                                  "passed": result.passed, "reason": result.reason,
+                                  "failed": result.failed}
                 shutil.rmtree(tmp / "ghdl-work", ignore_errors=True)
         manifest = {
             "entity": ENTITY, "config_hash": config_hash(scenario), "source": source,

@@ -195,6 +195,7 @@ class GhdlResult:
     timing_errors: int = -1     # vectors whose latency or interval is not the schedule's
     log: str = ""
     reason: str = ""
+    failed: bool = False        # GHDL was found and ran, but analysis, elaboration or run failed
 
     @property
     def passed(self) -> bool:
@@ -224,12 +225,14 @@ def run_testbench(folder: Path, entity: str, sources: list[str], testbench: str,
         proc = tools.run("ghdl", cmd, folder, timeout=timeout)
         log.append(proc.stdout + proc.stderr)
         if proc.returncode != 0 and cmd[1] != "-r":
-            return GhdlResult(False, log="".join(log), reason=f"ghdl {cmd[1]} failed")
+            return GhdlResult(False, log="".join(log), failed=True,
+                              reason=tools.failure(f"ghdl {cmd[1]}", proc))
     text = "".join(log)
     m = re.search(r"RESULT vectors=(\d+) mismatches=(\d+) latency=(-?\d+) latency_max=(-?\d+)"
                   r" interval=(-?\d+) interval_max=(-?\d+) timing_errors=(\d+)", text)
-    if not m:
-        return GhdlResult(False, log=text, reason="the testbench printed no RESULT line")
+    if not m:  # the testbench crashed (or was cut short) before its summary
+        return GhdlResult(False, log=text, failed=True, reason=tools.failure(
+            "ghdl -r (the testbench printed no RESULT line)", proc))
     n, bad, lat, lat_max, gap, gap_max, timing = (int(g) for g in m.groups())
     return GhdlResult(True, n, bad, lat, lat_max, gap if gap_max >= 0 else -1, gap_max,
                       timing, text)

@@ -105,8 +105,8 @@ def route(folder: Path, top: str, target: Target, clock_mhz: float, seeds: int,
                                            folder.glob(f"route-{target.name}-seed*.json"))))
     proc = tools.run("yosys", synth_cmd, folder, timeout=timeout)
     if proc.returncode != 0 or not (folder / netlist).exists():
-        return {"ran": False, "reason": f"{target.synth} failed (exit {proc.returncode}); see "
-                f"{folder / f'route-{target.name}-yosys.log'}"}
+        return {"ran": False, "reason": tools.failure(
+            target.synth, proc, folder / f"route-{target.name}-yosys.log")}
     runs = []
     for seed in range(1, seeds + 1):
         progress(f"placing and routing on the {target.part} at {clock_mhz:g} MHz, seed {seed} "
@@ -119,9 +119,9 @@ def route(folder: Path, top: str, target: Target, clock_mhz: float, seeds: int,
         path = folder / report
         log = folder / f"route-{target.name}-seed{seed}.log"
         if proc.returncode != 0 or not path.exists():
-            return {"ran": False, "reason": f"{target.tool} failed on seed {seed} (exit "
-                    f"{proc.returncode}{'' if path.exists() else ', no report written'}); "
-                    f"see {log}"}
+            what = f"{target.tool} on seed {seed}" + ("" if path.exists() else
+                                                       " (it wrote no report)")
+            return {"ran": False, "reason": tools.failure(what, proc, log)}
         try:
             figures = read_report(json.loads(path.read_text(errors="replace")), target,
                                   clock_mhz)

@@ -62,9 +62,9 @@ def synthesize(folder: Path, top: str, timeout: float | None = None) -> dict:
     proc = tools.run("yosys", [*cmd, "-q", "-l", "yosys.log", "-p", script], folder,
                      timeout=timeout)
     if proc.returncode != 0 or not stat.exists() or not netlist.exists():
-        missing = "" if proc.returncode != 0 else ", but wrote no stat.json and netlist.json"
-        return {"ran": False, "reason": f"yosys failed (exit {proc.returncode}{missing}); see "
-                f"{folder / 'yosys.log'}"}
+        what = "yosys" if proc.returncode != 0 else \
+            "yosys (it wrote no stat.json and netlist.json)"
+        return {"ran": False, "reason": tools.failure(what, proc, folder / "yosys.log")}
     try:
         cells = cells_from_stat(json.loads(stat.read_text(errors="replace")), top)
         inverters = lut_inverters(json.loads(netlist.read_text(errors="replace")), top)

@@ -13,7 +13,12 @@ Each tool is looked up as
 A found tool's version is read once (``--version``, given
 :data:`VERSION_TIMEOUT` seconds) and checked against the oldest version the project
 was tested with; a tool that does not answer, or is too old, counts as not found,
-with the reason.
+with the reason. A YoWASP tool that has not run on this machine yet is first prepared
+(:mod:`hdl_gen.yowasp`: its WebAssembly compiled into YoWASP's cache, about a minute
+for Yosys), under a limit of its own and with one line saying so; once prepared it
+gets the short limit again, so a hung tool is still caught. A YoWASP cache that cannot
+be written is named in one line, and the tool compiles into a temporary folder for the
+command instead of failing.
 
 Every tool run goes through :func:`run`: the tool starts in a process group of its
 own, and when it overruns its time limit (:func:`time_limit`: ``--tool-timeout`` or
@@ -23,6 +28,7 @@ group is stopped, the tool's own children too, so nothing is left running.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import functools
 import os
@@ -32,17 +38,23 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from hdl_gen import yowasp
 from pumactl.spec import PumactlError
+from pumactl.spec.errors import CheckFailed
 
 VERSION_TIMEOUT = 10.0   # s: a tool that cannot print its version in this is not usable
 DEFAULT_TIMEOUT = 3600.0  # s: one synthesis, route, proof or GHDL run of the default design
+MAX_TIMEOUT = 7 * 86400.0  # s: a week; past it a limit is no limit (and overflows the OS)
 TIMEOUT_ENV = "PUMACTL_TOOL_TIMEOUT"
 _limit: list[float | None] = [None]  # --tool-timeout, when given
+# Environment for every tool run: a YoWASP cache moved to a writable temporary folder
+_environment: dict[str, str] = {}
 
 
 class ToolTimeout(PumactlError):
@@ -88,8 +100,9 @@ def time_limit() -> float:
         seconds = float(text)
     except ValueError:
         seconds = -1.0
-    if not seconds > 0 or seconds == float("inf"):
-        raise PumactlError(f"{TIMEOUT_ENV}={text!r}: expected a positive number of seconds")
+    if not 0 < seconds <= MAX_TIMEOUT:
+        raise PumactlError(f"{TIMEOUT_ENV}={text!r}: expected a positive number of seconds, "
+                           f"at most {MAX_TIMEOUT:g} (a week)")
     return seconds
 
 
@@ -130,8 +143,9 @@ def run(name: str, cmd: list[str], cwd: Path | str | None = None, *,
         The command cannot be started.
     """
     limit = time_limit() if timeout is None else timeout
+    env = {**os.environ, **_environment} if _environment else None
     proc = subprocess.Popen(cmd, cwd=cwd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, start_new_session=True)
+                            stderr=subprocess.PIPE, start_new_session=True, env=env)
     try:
         out, err = proc.communicate(timeout=limit)
     except subprocess.TimeoutExpired:
@@ -149,6 +163,32 @@ def run(name: str, cmd: list[str], cwd: Path | str | None = None, *,
     return subprocess.CompletedProcess(cmd, proc.returncode,
                                        out.decode("utf-8", errors="replace"),
                                        err.decode("utf-8", errors="replace"))
+
+
+TAIL_LINES = 8  # of a failed tool's output, shown with its failure
+
+
+def last_lines(text: str, n: int = TAIL_LINES) -> str:
+    """The last ``n`` non-blank lines of a tool's output, indented, for a failure message."""
+    lines = [line.rstrip() for line in text.splitlines() if line.strip()]
+    return "\n".join(f"  | {line[:300]}" for line in lines[-n:])
+
+
+def failure(what: str, proc: subprocess.CompletedProcess, log: Path | None = None) -> str:
+    """The message for tool step ``what`` that ran and failed: its exit code, where its
+    log is, and its own last lines (what the tool said, not our guess)."""
+    tail = last_lines((proc.stdout or "") + (proc.stderr or ""))
+    if not tail and log is not None and Path(log).is_file():
+        tail = last_lines(Path(log).read_text(errors="replace"))
+    where = f"; log: {log}" if log is not None else ""
+    return f"{what} failed (exit {proc.returncode}){where}" + (f"; its last lines:\n{tail}"
+                                                               if tail else "")
+
+
+def check(proc: subprocess.CompletedProcess, what: str, log: Path | None = None) -> None:
+    """Raise :class:`CheckFailed` (exit 3) when tool step ``what`` exited non-zero."""
+    if proc.returncode != 0:
+        raise CheckFailed(failure(what, proc, log))
 
 
 @dataclass(frozen=True)
@@ -215,6 +255,43 @@ def _parse_version(text: str) -> tuple[int, ...] | None:
     return tuple(int(g) for g in m.groups() if g is not None) if m else None
 
 
+def _say(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def _prepare(name: str, command: list[str]) -> bool:
+    """Prepare ``command`` for its first use when it is a YoWASP tool not yet compiled.
+
+    Returns True when the tool is ready for the short version probe (prepared now, or
+    before, or not a YoWASP tool), False when the preparation overran its limit.
+    """
+    cache = yowasp.cache_of(command)
+    if cache is None or cache.prepared:
+        return True
+    if not cache.writable and yowasp.CACHE_ENV not in _environment:
+        scratch = tempfile.mkdtemp(prefix="pumactl-yowasp-")
+        atexit.register(shutil.rmtree, scratch, ignore_errors=True)
+        _environment[yowasp.CACHE_ENV] = scratch
+        _say(f"warning: the YoWASP cache {cache.root} is not writable, so its tools compile "
+             f"into a temporary folder on every command (about a minute for Yosys); make it "
+             f"writable, or set {yowasp.CACHE_ENV} to a writable folder")
+    if yowasp.CACHE_ENV in _environment:
+        # the entry in the temporary folder
+        cache = yowasp.cache_of(command, _environment[yowasp.CACHE_ENV])
+        if cache is None or cache.prepared:
+            return True
+    with yowasp.preparing(cache) as must:
+        if not must:
+            return True
+        _say(f"preparing {cache.script} for its first use (once per machine, about a "
+             f"minute; it goes into {cache.root})")
+        try:
+            run(name, [*command, "--version"], timeout=yowasp.PREPARE_TIMEOUT)
+        except ToolTimeout:
+            return False
+    return True
+
+
 def _which(name: str) -> str | None:
     """``name`` on the PATH, else beside the running interpreter (the venv's ``bin/``)."""
     return shutil.which(name) or shutil.which(name, path=str(Path(sys.executable).parent))
@@ -240,8 +317,13 @@ def find(name: str) -> Tool:
             return Tool(name, None, reason=f"{name} is not installed; {spec.install}")
         command = [path]
     try:
+        prepared = _prepare(name, command)
         out = run(name, [*command, "--version"], timeout=VERSION_TIMEOUT)
     except ToolTimeout:
+        if not prepared:
+            return Tool(name, None, reason=f"{command[0]} was not prepared for its first use "
+                        f"in {yowasp.PREPARE_TIMEOUT:g} s (YoWASP compiles it once per "
+                        f"machine); run pumactl doctor --prepare on a less loaded machine")
         return Tool(name, None, reason=f"{command[0]} --version did not answer in "
                     f"{VERSION_TIMEOUT:g} s" + (f" (set by {spec.env})" if override else ""))
     except (OSError, subprocess.SubprocessError) as err:

@@ -95,7 +95,7 @@ def test_a_tool_that_writes_nothing_never_presents_an_earlier_runs_files(tmp_pat
     monkeypatch.setenv("PUMACTL_YOSYS", str(fake))
     result = synth.synthesize(folder, "pumactl_controller")
     assert not result["ran"]
-    assert "yosys failed (exit 0, but wrote no stat.json and netlist.json)" in result["reason"]
+    assert "yosys (it wrote no stat.json and netlist.json) failed (exit 0)" in result["reason"]
     assert not (folder / "stat.json").exists()
 
 

@@ -19,7 +19,13 @@ from typing import Annotated
 import typer
 
 import pumactl
-from pumactl.spec.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, PumactlError, reason
+from pumactl.spec.errors import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERRUPTED,
+    PumactlError,
+    exit_code,
+    reason,
+)
 from pumactl.spec.errors import EXIT_FAILED as EXIT_DIVERGED  # run: diverged; sweep: a bound
 
 app = typer.Typer(
@@ -63,7 +69,7 @@ def _resumable(command: str, spec: Path, kept: str, out: Path | None
     try:
         yield target
     except (PumactlError, OSError) as err:
-        raise _fail(reason(err, target[0])) from None
+        raise _fail(reason(err, target[0]), exit_code(err)) from None
     except KeyboardInterrupt:
         if target[0] is None or not target[0].exists():
             # stopped before its first result was saved: the new folder was removed
@@ -424,7 +430,7 @@ class _PluginCommands:
                 try:
                     return fn(*args, **kw)
                 except (PumactlError, OSError) as err:
-                    raise _fail(reason(err)) from None
+                    raise _fail(reason(err), exit_code(err)) from None
                 except KeyboardInterrupt:
                     typer.echo("interrupted", err=True)
                     raise typer.Exit(EXIT_INTERRUPTED) from None

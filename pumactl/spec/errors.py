@@ -46,6 +46,21 @@ def shown(text: str, limit: int = SHOWN_CHARACTERS) -> str:
 class PumactlError(Exception):
     """An error the user can fix; the CLI prints it on one line, exit code 2."""
 
+    exit_code = EXIT_BAD_INPUT
+
+
+class CheckFailed(PumactlError):
+    """A check or an external tool that ran and failed (a GHDL analysis error, a crashed
+    testbench, a synthesis or route that stopped): exit code 3, never "not checked"."""
+
+    exit_code = EXIT_FAILED
+
+
+def exit_code(err: BaseException) -> int:
+    """The exit code a user-fixable error ends the command with (2, or 3 for a failure)."""
+    return getattr(err, "exit_code", EXIT_BAD_INPUT) if isinstance(err, PumactlError) \
+        else EXIT_BAD_INPUT
+
 
 class FieldError(ValueError):
     """A bad value found by a schema check, relative to the section that raised it.
