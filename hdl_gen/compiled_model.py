@@ -25,6 +25,8 @@ from hdl_gen.graph import GraphOps, record
 
 try:  # numba is a pumactl dependency; without it the numpy model runs
     import numba
+
+    from pumactl.plant import jit  # noqa: F401 - a cache that cannot be written never fails a run
 except ImportError:  # pragma: no cover
     numba = None
 

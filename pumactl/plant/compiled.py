@@ -20,6 +20,8 @@ from pumactl.plant.trig import sincos
 try:  # numba is a dependency, but the numpy engine works without it
     import numba
     from numba import njit
+
+    from pumactl.plant import jit  # noqa: F401 - a cache that cannot be written never fails a run
 except ImportError:  # pragma: no cover - exercised only where numba is missing
     numba = None
 

@@ -25,6 +25,8 @@ import numpy as np
 
 try:
     from numba import njit
+
+    from pumactl.plant import jit  # noqa: F401 - a cache that cannot be written never fails a run
 except ImportError:  # pragma: no cover - the numpy engine needs none of this
     njit = None
 
