@@ -68,6 +68,10 @@ def prepare(plan: SweepPlan, folder: Path, *, resume: bool
     try:
         store.create()
         done = store.finished({r.run_id: plan.keeps_series(r) for r in plan.runs})
+        if store.damage_line():
+            import sys
+
+            print(store.damage_line(), file=sys.stderr, flush=True)
     except OSError as err:
         job.abandon()
         job.release()

@@ -98,6 +98,16 @@ class _Search:
                                    "match what this search proposes (a different optimiser or "
                                    "package version?); resume with the setup that ran it, or "
                                    "use a new --out")
+            samples = len(self.plan.samples)
+            objectives = len(self.plan.spec.objective.names) \
+                if self.plan.spec.objective.multi else 1
+            for score in old.scores:
+                if score.diverged > samples or len(score.objectives) != objectives:
+                    raise PumactlError(
+                        f"{self.folder}: generation {g} of the checkpoint claims "
+                        f"{score.diverged} diverged of {samples} samples and "
+                        f"{len(score.objectives)} objectives where this search has "
+                        f"{objectives}; the checkpoint is damaged")
             generation = old
         else:
             generation = self._simulate(g, u)

@@ -63,17 +63,62 @@ class Generation:
         Raises ValueError when the line's checksum is missing or does not match its
         content, or its scores do not pair with its candidates."""
         d = json.loads(line)
+        if not isinstance(d, dict):
+            raise ValueError("it is not a JSON object")
         stated = d.pop("sha256", None)
         if stated is None:
             raise ValueError("it has no checksum")
         if stated != _checksum(d):
             raise ValueError("its checksum does not match its candidates and scores")
-        scores = [Score(np.array(s["objectives"], dtype=float), s["terms"],
-                        s["violation"], s["diverged"]) for s in d["scores"]]
-        u = np.array(d["u"], dtype=float)
-        if u.ndim != 2 or len(scores) != len(u):
-            raise ValueError(f"it has {len(scores)} scores for {len(u)} candidates")
-        return Generation(d["generation"], u, scores)
+        # a checksum recomputed after an edit passes the line above: every field is
+        # checked for what it says, so nothing a search could not have written is kept
+        index = d.get("generation")
+        if not (type(index) is int and index >= 0):
+            raise ValueError(f"generation {index!r} is not a count")
+        rows = d.get("u")
+        if not (isinstance(rows, list) and rows and all(
+                isinstance(r, list) and r and len(r) == len(rows[0])
+                and all(_number(x) and 0.0 <= x <= 1.0 for x in r) for r in rows)):
+            raise ValueError("its candidates are not rows of numbers in the unit box")
+        raw = d.get("scores")
+        if not (isinstance(raw, list) and len(raw) == len(rows)):
+            raise ValueError(f"it has {len(raw) if isinstance(raw, list) else 'no'} scores "
+                             f"for {len(rows)} candidates")
+        scores = [_score(s) for s in raw]
+        if len({len(s.objectives) for s in scores}) != 1:
+            raise ValueError("its scores have different numbers of objectives")
+        return Generation(index, np.array(rows, dtype=float), scores)
+
+
+def _number(x, *, nan: bool = False) -> bool:
+    """A JSON number (not a bool), finite unless ``nan`` admits NaN."""
+    return (isinstance(x, int | float) and not isinstance(x, bool)
+            and (math.isfinite(x) or (nan and math.isnan(x))))
+
+
+def _score(s) -> Score:
+    """One candidate's score of a checkpoint line, every field checked.
+
+    Raises ValueError naming the field that no search could have written."""
+    if not isinstance(s, dict):
+        raise ValueError("a score is not a JSON object")
+    violation, diverged = s.get("violation"), s.get("diverged")
+    if not (_number(violation) and violation >= 0):
+        raise ValueError(f"violation {violation!r} is not a finite number >= 0")
+    if not (type(diverged) is int and diverged >= 0):
+        raise ValueError(f"diverged {diverged!r} is not a count of samples")
+    objectives = s.get("objectives")
+    # an infeasible candidate's objectives may be undefined (NaN), a feasible one's not
+    if not (isinstance(objectives, list) and objectives and
+            all(_number(x, nan=violation > 0) for x in objectives)):
+        raise ValueError(f"objectives {objectives!r} are not finite numbers")
+    terms = s.get("terms")
+    if not (isinstance(terms, dict) and all(isinstance(k, str) and _number(v, nan=True)
+                                            for k, v in terms.items())):
+        raise ValueError("its terms are not named numbers")
+    if diverged and violation == 0:
+        raise ValueError(f"{diverged} diverged samples in a feasible score")
+    return Score(np.array(objectives, dtype=float), terms, float(violation), diverged)
 
 
 def _checksum(content: dict) -> str:
@@ -105,8 +150,15 @@ def read_checkpoint(folder: Path) -> list[Generation]:
         raise PumactlError(f"{path}: is not UTF-8 text; the checkpoint is damaged") from None
     for n, line in enumerate(text.splitlines(), start=1):
         try:
-            done.append(Generation.from_json(line))
-        except (ValueError, KeyError, TypeError, AttributeError) as err:
+            generation = Generation.from_json(line)
+            if generation.index != n - 1:
+                raise ValueError(f"it says generation {generation.index}, where line {n} "
+                                 f"holds generation {n - 1}")
+            if done and generation.u.shape[1] != done[0].u.shape[1]:
+                raise ValueError(f"its candidates have {generation.u.shape[1]} parameters, "
+                                 f"the first generation's {done[0].u.shape[1]}")
+            done.append(generation)
+        except (ValueError, KeyError, TypeError, AttributeError, RecursionError) as err:
             why = f" ({err})" if isinstance(err, ValueError) and \
                 not isinstance(err, json.JSONDecodeError) else ""
             raise PumactlError(f"{path}: line {n} is not a finished generation{why}; the "
