@@ -82,20 +82,12 @@ def prepare(plan: SweepPlan, folder: Path, *, resume: bool
     return job, store, [r for r in plan.runs if r.run_id not in done]
 
 
-def check_scheduler(address: str, timeout: float = 5.0) -> None:
-    """Refuse an unreachable Dask scheduler at once, before any folder is made (Dask
-    itself would wait 30 s and then fail)."""
-    import socket
-    from urllib.parse import urlparse
+def check_scheduler(address: str) -> None:
+    """Refuse, before any folder is made, a ``--scheduler`` that is not a Dask scheduler
+    answering in time (:func:`pumactl.batch.executors.probe_scheduler`)."""
+    from pumactl.batch.executors import probe_scheduler
 
-    parsed = urlparse(address if "://" in address else f"tcp://{address}")
-    if not parsed.hostname or not parsed.port:
-        raise PumactlError(f"--scheduler: expected tcp://HOST:PORT, got {address!r}")
-    try:
-        socket.create_connection((parsed.hostname, parsed.port), timeout=timeout).close()
-    except OSError as err:
-        raise PumactlError(f"--scheduler: cannot reach the Dask scheduler at {address} "
-                           f"({err.strerror or err}); nothing was written") from None
+    probe_scheduler(address)
 
 
 def run_sweep(

@@ -7,6 +7,7 @@ picklable data, answered as ``(index, result)`` in the order they finish.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -134,7 +135,7 @@ class Session:
                                ) from None
         if self._client is None:
             if self.scheduler:
-                self._client = Client(self.scheduler)
+                self._client = Client(self.scheduler, timeout=connect_timeout())
             else:
                 self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
                                              processes=True, host="127.0.0.1",
@@ -145,6 +146,100 @@ class Session:
         index_of = {f.key: i for i, f in enumerate(futures)}
         for future in dask_completed(futures):
             yield index_of[future.key], future.result()
+
+
+CONNECT_TIMEOUT = 10.0  # s: a Dask scheduler that has not answered by then is not there
+CONNECT_TIMEOUT_ENV = "PUMACTL_CONNECT_TIMEOUT"
+HANDSHAKE_LIMIT = 1 << 20  # bytes: a Dask handshake is well under a kilobyte
+
+
+def connect_timeout() -> float:
+    """Seconds to wait for a Dask scheduler: ``PUMACTL_CONNECT_TIMEOUT``, else 10.
+
+    Raises
+    ------
+    PumactlError
+        The variable is not a number of seconds from 0.1 to 3600.
+    """
+    import os
+
+    text = os.environ.get(CONNECT_TIMEOUT_ENV, "").strip()
+    if not text:
+        return CONNECT_TIMEOUT
+    try:
+        seconds = float(text)
+    except ValueError:
+        seconds = math.nan
+    if not 0.1 <= seconds <= 3600:
+        raise PumactlError(f"{CONNECT_TIMEOUT_ENV}={text!r}: expected seconds from 0.1 to 3600")
+    return seconds
+
+
+def _read_exactly(sock, n: int) -> bytes:
+    data = b""
+    while len(data) < n:
+        chunk = sock.recv(n - len(data))
+        if not chunk:
+            raise ConnectionError("it closed the connection")
+        data += chunk
+    return data
+
+
+def probe_scheduler(address: str, timeout: float | None = None) -> None:
+    """Check that ``address`` is a Dask scheduler, within ``timeout`` s in all (default
+    :func:`connect_timeout`), without handing it to Dask.
+
+    A Dask peer writes its handshake as soon as a connection is accepted: an 8-byte
+    length, then its frames (a frame count and each frame's length, 8 bytes each).
+    This reads that much, bounded, so that a port that accepts and never speaks (a
+    stuck process) fails in the stated time, and one that speaks something else (an
+    HTTP dashboard, a proxy) fails by what it said, not by Dask allocating the
+    exabytes its first bytes would mean.
+
+    Raises
+    ------
+    PumactlError
+        One line: the address is malformed, unreachable, silent, or not Dask.
+    """
+    import socket
+    import struct
+    import time
+    from urllib.parse import urlparse
+
+    limit = connect_timeout() if timeout is None else timeout
+    parsed = urlparse(address if "://" in address else f"tcp://{address}")
+    try:
+        port = parsed.port
+    except ValueError:
+        port = None
+    if parsed.scheme not in ("tcp", "tls") or not parsed.hostname or not port:
+        raise PumactlError(f"--scheduler: expected tcp://HOST:PORT with a port from 1 to "
+                           f"65535, got {address!r}")
+    where = f"--scheduler: {address}"
+    deadline = time.monotonic() + limit
+    try:
+        with socket.create_connection((parsed.hostname, port), timeout=limit) as sock:
+            if parsed.scheme == "tls":
+                return  # a TLS peer speaks only after its handshake: Dask checks it
+            sock.settimeout(max(0.01, deadline - time.monotonic()))
+            (size,) = struct.unpack("Q", _read_exactly(sock, 8))
+            if not 16 <= size <= HANDSHAKE_LIMIT:
+                raise ValueError(f"its first bytes announce a {size:,}-byte message")
+            body = _read_exactly(sock, min(size, 16))
+            (frames,) = struct.unpack("Q", body[:8])
+            if not 1 <= frames <= 64:
+                raise ValueError(f"its first message has {frames:,} frames")
+    except TimeoutError:
+        raise PumactlError(f"{where} accepted the connection but sent no Dask handshake in "
+                           f"{limit:g} s (not a Dask scheduler, or stuck); nothing was "
+                           f"written; the wait is {CONNECT_TIMEOUT_ENV}") from None
+    except ValueError as err:
+        raise PumactlError(f"{where} does not speak Dask's protocol ({err}); is it the "
+                           "scheduler's port, not its dashboard's?; nothing was written"
+                           ) from None
+    except OSError as err:
+        raise PumactlError(f"{where}: cannot reach the Dask scheduler "
+                           f"({err.strerror or err}); nothing was written") from None
 
 
 def _call(fn, args, keep_going: bool):
