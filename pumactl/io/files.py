@@ -53,8 +53,13 @@ def safe_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._")[:MAX_NAME].rstrip("._") or "run"
 
 
+INSIDE_LOCK = ".pumactl.lock"  # pumactl.io.lock.INSIDE: a claim, not content
+
+
 def is_empty_or_missing(folder: Path) -> bool:
-    return not folder.exists() or (folder.is_dir() and not any(folder.iterdir()))
+    """Whether ``folder`` is absent or holds nothing but pumactl's own claim on it."""
+    return not folder.exists() or (folder.is_dir() and all(
+        p.name == INSIDE_LOCK for p in folder.iterdir()))
 
 
 def read_regular_text(path: Path) -> str:
@@ -116,6 +121,54 @@ def write_text(path: Path, text: str) -> None:
     write_with(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
+STAGE_PREFIX = ".tmp-"
+STAGE_LOCK = ".stage.lock"  # held while a staging folder is written; gone when it is done
+
+
+def _stage_lock(folder: Path) -> int:
+    """Create and hold (``flock``) the staging lock inside ``folder``; return its fd."""
+    import fcntl
+
+    fd = os.open(folder / STAGE_LOCK, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC,
+                 0o644)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    return fd
+
+
+def remove_abandoned_stages(parent: Path) -> list[Path]:
+    """Remove the staging folders in ``parent`` that a killed process left (their stage
+    lock is free), each with one line; return them. A stage another process is writing
+    is left alone (its lock is held)."""
+    import fcntl
+    import sys
+
+    removed = []
+    try:
+        entries = [p for p in parent.iterdir() if p.name.startswith(STAGE_PREFIX)
+                   and p.is_dir() and not p.is_symlink()]
+    except OSError:
+        return removed
+    for stage in entries:
+        try:
+            fd = os.open(stage / STAGE_LOCK, os.O_RDWR | os.O_NOFOLLOW | os.O_CLOEXEC)
+        except OSError:
+            continue  # no stage lock: not one of ours, or just being made
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue  # a live process is writing it
+        try:
+            shutil.rmtree(stage, ignore_errors=True)
+        finally:
+            os.close(fd)
+        if not stage.exists():
+            removed.append(stage)
+            print(f"warning: removed {stage}, a half-written output folder that a killed "
+                  "process left", file=sys.stderr, flush=True)
+    return removed
+
+
 @contextmanager
 def staged_folder(final: Path, expect: tuple[str, ...] = ()) -> Iterator[Path]:
     """Assemble a folder at a hidden temporary name beside ``final``; rename it to
@@ -125,7 +178,13 @@ def staged_folder(final: Path, expect: tuple[str, ...] = ()) -> Iterator[Path]:
 
     ``final`` must not exist yet and should be claimed by this process (see
     :func:`pumactl.io.jobs.claim`, :func:`~pumactl.io.jobs.claim_new`); an empty folder
-    there is replaced.
+    there is replaced. When ``final`` is an empty folder whose parent cannot be written
+    (a container's volume mount), the stage is made inside it and its files are moved
+    up one by one at the end, ``expect``'s last.
+
+    A staging folder holds a lock while it is written; one that a killed process left
+    (SIGKILL gives no chance to clean up) is removed by the next command that stages
+    beside it, with one line.
 
     Raises
     ------
@@ -133,22 +192,37 @@ def staged_folder(final: Path, expect: tuple[str, ...] = ()) -> Iterator[Path]:
         If an expected file is missing when the block ends (the folder changed under us).
     """
     final.parent.mkdir(parents=True, exist_ok=True)
+    inside = final.is_dir() and not os.access(final.parent, os.W_OK | os.X_OK)
     # absolute, so that tools run inside it (GHDL, Yosys) see the same path as we do
-    tmp = final.parent.resolve() / f".tmp-{final.name}-{uuid.uuid4().hex[:8]}"
+    home = final.resolve() if inside else final.parent.resolve()
+    remove_abandoned_stages(home)
+    tmp = home / f"{STAGE_PREFIX}{final.name}-{uuid.uuid4().hex[:8]}"
     tmp.mkdir()
+    fd = _stage_lock(tmp)
     try:
         yield tmp
         missing = [name for name in expect if not (tmp / name).is_file()]
         if missing:
             raise PumactlError(f"{final}: the output folder changed while it was written "
                                f"({', '.join(missing)} missing); nothing was kept")
+        (tmp / STAGE_LOCK).unlink()
         _fsync_tree(tmp)
-        if final.is_dir() and not any(final.iterdir()):
-            final.rmdir()  # an empty --out folder the user made for us
-        os.rename(tmp, final)
+        if inside:
+            names = sorted(p.name for p in tmp.iterdir())
+            for name in [n for n in names if n not in expect] + [n for n in expect
+                                                                if n in names]:
+                os.rename(tmp / name, final / name)
+            tmp.rmdir()
+        else:
+            if final.is_dir() and is_empty_or_missing(final):
+                (final / INSIDE_LOCK).unlink(missing_ok=True)
+                final.rmdir()  # an empty --out folder the user made for us
+            os.rename(tmp, final)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    finally:
+        os.close(fd)
 
 
 def _fsync_tree(folder: Path) -> None:

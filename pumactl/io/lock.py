@@ -5,6 +5,16 @@ A claim is an advisory ``flock`` on a hidden lock file *beside* the folder,
 (beside, not inside, because a one-shot command's folder does not exist until it is
 renamed into place). The file names its holder's PID, for the refusal message.
 
+- A folder is claimed by what it is, not by how it was named: the lock goes by the
+  folder's real path (symbolic links resolved), so a link to a sweep folder and the
+  folder itself are one claim.
+- A folder that exists and can be written, inside a parent that cannot (a container's
+  volume mount), holds its lock inside, ``<folder>/.pumactl.lock`` (which the
+  emptiness checks ignore); the choice depends only on the parent, so every process
+  makes the same one.
+- A lock file that is not a regular file (a symbolic link, a FIFO) is not ours: it is
+  removed as stale, with one line.
+
 - The kernel drops a ``flock`` when its holder dies, however it dies (SIGKILL
   included), so a lock left by a killed process is simply taken over; no PID has to
   be guessed alive or dead.
@@ -23,9 +33,12 @@ import atexit
 import errno
 import fcntl
 import os
+import stat
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from pumactl.io.files import INSIDE_LOCK as INSIDE
 from pumactl.spec.errors import PumactlError
 
 
@@ -43,19 +56,50 @@ class _Held:
 _held: dict[Path, _Held] = {}
 
 
+def _writable(path: Path) -> bool:
+    return os.access(path, os.W_OK | os.X_OK)
+
+
 def lock_path(folder: Path) -> Path:
-    """The lock file of ``folder``: ``<parent>/.<name>.lock``."""
-    folder = Path(os.path.abspath(folder))
-    return folder.parent / f".{folder.name}.lock"
+    """The lock file of ``folder`` (its real path): ``<parent>/.<name>.lock``, or
+    ``<folder>/.pumactl.lock`` when the folder exists and is writable but its parent is
+    not."""
+    real = Path(os.path.realpath(folder))
+    if real.is_dir() and not _writable(real.parent) and _writable(real):
+        return real / INSIDE
+    return real.parent / f".{real.name}.lock"
 
 
 def holder(folder: Path) -> int | None:
-    """The PID written in ``folder``'s lock file, if one is there and readable."""
+    """The PID written in ``folder``'s lock file, if one is there and is ours (a
+    positive whole number alone on its line)."""
     try:
-        text = lock_path(folder).read_text(encoding="ascii", errors="replace")
-        return int(text.split()[0])
-    except (OSError, ValueError, IndexError):
+        path = lock_path(folder)
+        if not stat.S_ISREG(os.lstat(path).st_mode):
+            return None
+        text = path.read_text(encoding="ascii", errors="replace").strip()
+    except OSError:
         return None
+    return int(text) if text.isdigit() and int(text) > 0 else None
+
+
+def _remove_foreign(path: Path) -> None:
+    """Remove a lock file that is not a regular file (a link, a FIFO), with one line."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    if stat.S_ISREG(mode):
+        return
+    kind = ("a symbolic link" if stat.S_ISLNK(mode) else "a FIFO" if stat.S_ISFIFO(mode)
+            else "not a regular file")
+    try:
+        path.unlink()
+    except OSError as err:
+        raise PumactlError(f"{path}: the lock file is {kind}, and it cannot be removed "
+                           f"({err.strerror}); remove it by hand") from None
+    print(f"warning: {path} was {kind}, not a lock file of pumactl's: removed as stale",
+          file=sys.stderr, flush=True)
 
 
 def try_acquire(folder: Path) -> bool:
@@ -76,11 +120,18 @@ def try_acquire(folder: Path) -> bool:
         raise PumactlError(f"{path.parent}: cannot create the output folder: "
                            f"{err.strerror}") from None
     while True:
+        _remove_foreign(path)
         try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC
+                         | os.O_NONBLOCK, 0o644)
         except OSError as err:
+            if err.errno in (errno.ELOOP, errno.ENXIO):  # planted between look and open
+                continue
             raise PumactlError(f"{path}: cannot create the folder's lock file: "
                                f"{err.strerror}") from None
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            os.close(fd)
+            continue
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as err:
@@ -111,7 +162,8 @@ def acquire(folder: Path) -> None:
     """
     if not try_acquire(folder):
         pid = holder(folder)
-        who = f"pumactl process {pid}" if pid else "another pumactl process"
+        who = f"pumactl process {pid}" if pid else \
+            f"another process (its lock {lock_path(folder)} names no pumactl process)"
         raise FolderInUse(f"{folder}: in use by {who}; wait for it to end, or choose "
                           "another --out")
 
