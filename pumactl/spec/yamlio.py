@@ -4,6 +4,13 @@ Scenario files, sweep specs and ``--set`` values are all read here, with one
 loader (safe YAML with YAML 1.2 floats), and every problem is a
 :class:`~pumactl.spec.errors.ConfigError` naming the file and, where there is
 one, the key.
+
+PyYAML reads YAML 1.1, where some plain scalars mean something else than in YAML 1.2
+(what editors, linters and most other tools read): ``020`` is 16 (octal) in 1.1 and 20
+in 1.2, ``yes``/``no``/``on``/``off`` are booleans in 1.1 and strings in 1.2, ``1:30``
+is 90 in 1.1, ``0b11`` and ``1_000`` are integers in 1.1 only, and ``<<`` merges
+mappings in 1.1 only. pumactl does not guess which the author meant: each is refused in
+one line that says both readings and how to write the value unambiguously.
 """
 
 from __future__ import annotations
@@ -30,11 +37,69 @@ class DuplicateKey(yaml.YAMLError):
         self.key, self.first, self.second = key, first, second
 
 
+class Ambiguous(yaml.YAMLError):
+    """A plain scalar or a merge key that YAML 1.1 and YAML 1.2 read differently."""
+
+    def __init__(self, problem: str, mark) -> None:
+        super().__init__(problem)
+        self.problem, self.problem_mark = problem, mark
+
+
+_BOOL_1_1 = {"yes", "no", "on", "off"}
+_INT_1_1 = (
+    (re.compile(r"^[-+]?0[0-9_]+$"), "an integer with a leading zero is octal in YAML 1.1 "
+     "and decimal in YAML 1.2; write it without the zero ({plain}), or quote it"),
+    (re.compile(r"^[-+]?0b[01_]+$"), "a binary integer exists in YAML 1.1 only; write it "
+     "in decimal"),
+    (re.compile(r"^[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+$"), "a sexagesimal number (base 60) "
+     "in YAML 1.1 and a string in YAML 1.2; write the number, or quote the string"),
+    (re.compile(r"^[-+]?(?:0x)?[0-9a-fA-F]*_[0-9a-fA-F_]*$"), "digits with underscores are "
+     "a number in YAML 1.1 and a string in YAML 1.2; write it without them"),
+)
+
+
 class _Loader(yaml.SafeLoader):
-    """Safe YAML with YAML 1.2 floats (PyYAML alone reads ``1e-10`` as a string), and
-    no duplicate keys."""
+    """Safe YAML with YAML 1.2 floats (PyYAML alone reads ``1e-10`` as a string), no
+    duplicate keys, and no scalar that YAML 1.1 and 1.2 read differently."""
+
+    def construct_yaml_bool(self, node):
+        if node.value.lower() in _BOOL_1_1:
+            raise Ambiguous(f"{node.value!r} is a boolean in YAML 1.1 and a string in YAML "
+                            f"1.2; write true or false, or quote it", node.start_mark)
+        return super().construct_yaml_bool(node)
+
+    def construct_yaml_int(self, node):
+        for pattern, why in _INT_1_1:
+            if pattern.match(node.value):
+                plain = node.value.replace("_", "").lstrip("+-").lstrip("0") or "0"
+                raise Ambiguous(f"{node.value}: {why.format(plain=plain)}", node.start_mark)
+        return super().construct_yaml_int(node)
+
+    def construct_yaml_octal_1_2(self, node):
+        raise Ambiguous(f"{node.value}: an octal integer in YAML 1.2 and a string in YAML "
+                        "1.1; write it in decimal, or quote it", node.start_mark)
+
+    def construct_yaml_float(self, node):
+        if "_" in node.value:
+            raise Ambiguous(f"{node.value}: digits with underscores are a number in YAML 1.1 "
+                            "and a string in YAML 1.2; write it without them", node.start_mark)
+        if ":" in node.value:
+            raise Ambiguous(f"{node.value}: a sexagesimal number (base 60) in YAML 1.1 and "
+                            "a string in YAML 1.2; write the number, or quote the string",
+                            node.start_mark)
+        return super().construct_yaml_float(node)
+
+    def flatten_mapping(self, node):
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                raise Ambiguous("a merge key (<<) exists in YAML 1.1 only; write the keys "
+                                "out (a sweep's base: and set: share a scenario)",
+                                key_node.start_mark)
+        return super().flatten_mapping(node)
 
     def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            self.flatten_mapping(node)
         seen: dict = {}
         for key_node, _ in node.value:
             key = self.construct_object(key_node, deep=True)
@@ -48,6 +113,12 @@ class _Loader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+_Loader.add_constructor("tag:yaml.org,2002:bool", _Loader.construct_yaml_bool)
+_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
+_Loader.add_constructor("tag:yaml.org,2002:float", _Loader.construct_yaml_float)
+_Loader.add_constructor("tag:pumactl,2026:octal-1.2", _Loader.construct_yaml_octal_1_2)
+_Loader.add_implicit_resolver("tag:pumactl,2026:octal-1.2", re.compile(r"^[-+]?0o[0-7]+$"),
+                              list("-+0"))
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"""^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$""", re.X),
@@ -157,6 +228,8 @@ def read_yaml(path: Path) -> dict:
     except DuplicateKey as err:
         raise ConfigError(source, err.key, f"duplicate key (lines {err.first} and "
                           f"{err.second}); YAML would keep only the last") from None
+    except Ambiguous as err:
+        raise ConfigError(source, "", _yaml_problem(err)) from None
     except yaml.YAMLError as err:
         raise ConfigError(source, "", f"malformed YAML: {_yaml_problem(err)}") from None
     if data is None:
