@@ -12,7 +12,7 @@ from pathlib import Path
 
 import yaml
 
-from pumactl.batch import aggregate
+from pumactl.batch import aggregate, limits
 from pumactl.batch.execute import execute
 from pumactl.batch.plan import Run, SweepPlan, load
 from pumactl.io import jobs
@@ -111,6 +111,14 @@ def run_sweep(
     if scheduler:
         check_scheduler(scheduler)
     job, store, pending = prepare(plan, folder, resume=resume)
+    try:
+        limits.check_disk(folder, limits.sweep_disk_mib(
+            [(r.scenario, plan.keeps_series(r)) for r in pending]))
+    except BaseException:
+        if not resume:
+            job.abandon()
+        job.release()
+        raise
     try:
         return _run_and_aggregate(plan, folder, job, store, pending, executor=executor,
                                   workers=workers, scheduler=scheduler, plots=plots,

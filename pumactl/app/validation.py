@@ -87,12 +87,23 @@ def _validate_sweep(path: Path, overrides: list[str]) -> list[str]:
     peak = max(limits.run_peak_mib(r.scenario) for r in plan.runs)
     largest = max(len(p) for p in parts)
     kept = sum(plan.keeps_series(r) for r in plan.runs)
-    return [f"{path}: ok, sweep '{plan.spec.name}': {len(plan.runs)} runs",
-            f"  {len(parts)} batches on {workers} workers (batch_size {plan.spec.batch_size}, "
-            f"largest {largest} runs)",
-            f"  memory: {series:,.1f} MiB of time series per run, about {peak * largest:,.0f} "
-            f"MiB at the peak of the largest batch (per worker); {kept} runs keep their "
-            f"time series"]
+    disk = limits.sweep_disk_mib([(r.scenario, plan.keeps_series(r)) for r in plan.runs])
+    lines = [f"{path}: ok, sweep '{plan.spec.name}': {len(plan.runs)} runs",
+             f"  {len(parts)} batches on {workers} workers (batch_size {plan.spec.batch_size}, "
+             f"largest {largest} runs)",
+             f"  memory: {series:,.1f} MiB of time series per run, about {peak * largest:,.0f} "
+             f"MiB at the peak of the largest batch (per worker); {kept} runs keep their "
+             f"time series",
+             f"  disk: about {_size(disk)} (records, and the time series of the {kept} runs "
+             "that keep them)"]
+    if disk > limits.DISK_WARN_MIB:
+        lines.append(f"warning: this sweep writes about {_size(disk)}; keep_series: none "
+                     "keeps only the metrics")
+    return lines
+
+
+def _size(mib: float) -> str:
+    return f"{mib / 1024:,.1f} GiB" if mib >= 1024 else f"{mib:,.1f} MiB"
 
 
 def _validate_tune(path: Path) -> list[str]:

@@ -21,6 +21,52 @@ TIMESERIES_CHANNELS = 1 + 3 * len(RECORDED_SIGNALS)
 # torque's FFT) come to about 3.3 times the time series alone for a long run, less
 # for a batch (`python benchmarks/memory_model.py`); 3.5 bounds both.
 PEAK_FACTOR = 3.5
+# What a sweep writes per run: the time series as CSV (``%.12g``, commas) takes 13.4
+# bytes a value for step_noise's 10 s series (measured: 2,937,828 bytes for 10,002 rows
+# of 22 values); 14 covers it with room. A run's record (runs/<id>.json) is about 2 KB.
+CSV_BYTES_PER_VALUE = 14.0
+RECORD_BYTES = 2600
+DISK_WARN_MIB = 1024.0  # validate says so past this: a sweep of 1 GiB of CSV is deliberate
+
+
+def timeseries_csv_mib(scenario: Scenario) -> float:
+    """MiB of one run's ``timeseries.csv`` (every channel), by :data:`CSV_BYTES_PER_VALUE`."""
+    samples = scenario.sim.duration * scenario.controller.rate + 1
+    return samples * TIMESERIES_CHANNELS * CSV_BYTES_PER_VALUE / 2**20
+
+
+def sweep_disk_mib(scenarios_kept: list[tuple[Scenario, bool]]) -> float:
+    """MiB a sweep writes: each run's record, and the CSV time series of those kept."""
+    return sum(RECORD_BYTES / 2**20 + (timeseries_csv_mib(s) if kept else 0.0)
+               for s, kept in scenarios_kept)
+
+
+def check_disk(folder, needed_mib: float) -> None:
+    """Refuse, before anything runs, a sweep whose files would not fit on the disk of
+    ``folder`` (its nearest existing parent).
+
+    Raises
+    ------
+    PumactlError
+        One line: the estimate, the free space, and the folder.
+    """
+    import shutil
+    from pathlib import Path
+
+    from pumactl.spec import PumactlError
+
+    probe = Path(folder).absolute()
+    while not probe.exists() and probe.parent != probe:
+        probe = probe.parent
+    try:
+        free = shutil.disk_usage(probe).free / 2**20
+    except OSError:
+        return  # an unknowable disk: the writes themselves will say
+    if needed_mib > free:
+        raise PumactlError(f"{folder}: the sweep would write about {needed_mib:,.0f} MiB "
+                           f"(runs' records and kept time series), but {probe} has "
+                           f"{free:,.0f} MiB free; keep fewer series (keep_series) or free "
+                           "space; nothing was written")
 
 
 def check(scenario: Scenario, source: str) -> None:
