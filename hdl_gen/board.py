@@ -191,7 +191,8 @@ def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int
     rd_addr = Signal(intbv(0)[8:])
     status = Signal(intbv(0)[WORD:])
     readable = {f"tau_{j}": (core[f"tau_{j}"], True) for j in range(3)}
-    readable.update(status=(status, False), id=(rm.IDENT, False))
+    readable.update(status=(status, False), id=(rm.IDENT, False),
+                    design=(rm.design_id(spec), False))
     drivers = []
     for r in regs:
         if r.access == "w" and r.name in core:        # an input of the core

@@ -306,6 +306,7 @@ def hil(
 
     from hdl_gen import hil as hil_mod
     from pumactl import spec
+    from pumactl.batch import limits
     from pumactl.io import files
     from pumactl.io import runs as io
 
@@ -314,6 +315,7 @@ def hil(
         raise PumactlError("--port: name the board's serial port, e.g. --port /dev/ttyUSB0")
     path = _config(config)
     scenario = spec.load(path, [*(set_ or []), "controller.arithmetic=fixed"])
+    limits.check(scenario, str(path))  # the memory bound `run` applies, before the port
     root = out if out is not None else Path(scenario.output.dir)
     files.prepare_root(root)
     try:
@@ -321,13 +323,20 @@ def hil(
     except ImportError:
         raise PumactlError("pyserial is not installed; pip install pyserial") from None
     try:
-        device = serial.Serial(port, baudrate=baud, timeout=min(timeout, 0.05))
-    except (serial.SerialException, OSError, ValueError) as err:
-        raise PumactlError(f"--port {port}: cannot open it: {err}") from None
+        # exclusive: a second hil on the same port is refused here, not interleaved
+        device = serial.Serial(port, baudrate=baud, timeout=min(timeout, 0.05),
+                               exclusive=True)
+    except (serial.SerialException, OSError, ValueError, OverflowError) as err:
+        busy = "exclusively lock" in str(err) or "Resource temporarily unavailable" in str(err)
+        raise PumactlError(f"--port {port}: " + (
+            "in use by another program (another pumactl hil?); it was not touched" if busy
+            else f"cannot open it: {err}")) from None
     link = hil_mod.Link(device, timeout=timeout, retries=retries)
     try:
         try:
-            outcome, _board = hil_mod.run(scenario, link)
+            outcome, _board = hil_mod.run(scenario, link, config=str(config or path))
+        except hil_mod.DesignMismatch as err:
+            raise PumactlError(f"--port {port}: {reason(err)}; nothing was written") from None
         except hil_mod.BoardLost as err:
             raise PumactlError(f"--port {port}: {reason(err)}; nothing was written") from None
         except (serial.SerialException, OSError) as err:
@@ -344,13 +353,23 @@ def hil(
                           keep_series=scenario.output.series)
     summary = {"port": port, "baud": baud, **link.stats.summary()}
     files.write_text(folder / "hil.json", json.dumps(summary, indent=2) + "\n")
-    rt = summary["round_trip_ms"]
+    rt, period = summary["round_trip_ms"], summary["period_ms"]
+    per = (f"; a control period on the host median {period['median']:.2f} ms, max "
+           f"{period['max']:.2f} ms" if period["median"] is not None else "")
     typer.echo(f"frames {summary['frames']}, retries {summary['retries']} (timeouts "
-               f"{summary['timeouts']}, bad replies {summary['reply_crc_errors']}, requests "
+               f"{summary['timeouts']}, bad replies {summary['reply_crc_errors']}, malformed "
+               f"{summary['malformed_replies']}, stale {summary['stale_replies']}, requests "
                f"the board saw corrupted {summary['request_crc_errors']}); round trip "
-               f"median {rt['median']:.2f} ms, max {rt['max']:.2f} ms")
-    typer.echo(f"status: {outcome.metrics.for_run(0)['status']}")
+               f"median {rt['median']:.2f} ms, max {rt['max']:.2f} ms{per}")
+    status = outcome.metrics.for_run(0)["status"]
+    typer.echo(f"status: {status}")
+    if status == "diverged":
+        d = outcome.result.divergence(0) or {}
+        typer.echo(f"diverged at t = {d.get('time', float('nan')):.4g} s (joint "
+                   f"{d.get('joint', '?')}), as pumactl run reports it", err=True)
     typer.echo(f"run folder: {folder}")
+    if status == "diverged":
+        raise typer.Exit(EXIT_FAILED)
 
 
 def register(app: typer.Typer) -> None:

@@ -2,8 +2,8 @@
 
 :class:`Link` speaks the frame format of :mod:`hdl_gen.regmap` over a serial port
 (pyserial, or anything with ``read(n)``, ``write(b)`` and ``reset_input_buffer()``):
-one request, one reply, checked by CRC and sequence number, retried on a bad or
-missing reply. :class:`BoardController` is a
+one request, one reply, checked by CRC, sequence number, command and word count,
+retried on a bad or missing reply. :class:`BoardController` is a
 :class:`~pumactl.control.base.Controller` whose torques come from the board: each
 control period it quantises the measured state exactly as the integer model does,
 writes a changed lambda (online tuning) through the gain registers, and sends one
@@ -37,6 +37,10 @@ class BoardLost(PumactlError):
     """No valid reply after every retry: the board is gone, or not a pumactl board."""
 
 
+class DesignMismatch(PumactlError):
+    """The board runs another design than the config's (another bitstream)."""
+
+
 @dataclass
 class LinkStats:
     """What the link counted: requests, retries and their causes, round-trip times (s)."""
@@ -47,16 +51,25 @@ class LinkStats:
     reply_crc_errors: int = 0      # replies that arrived with a bad CRC
     request_crc_errors: int = 0    # requests the board received with a bad CRC (ERR_CRC)
     stale_replies: int = 0         # replies to an earlier try, skipped
+    malformed_replies: int = 0     # a valid CRC, but the wrong command, word count or values
+    # from writing a request's first byte to reading its reply's last (s)
     round_trips: list[float] = field(default_factory=list)
+    # from one SAMPLE request to the next: what one control period costs the host (s)
+    periods: list[float] = field(default_factory=list)
 
     def summary(self) -> dict:
-        rt = np.asarray(self.round_trips) * 1e3
-        pct = (lambda p: float(np.percentile(rt, p))) if rt.size else (lambda p: None)
+        def stats(values) -> dict:
+            ms = np.asarray(values) * 1e3
+            pct = (lambda p: float(np.percentile(ms, p))) if ms.size else (lambda p: None)
+            return {"median": pct(50), "p99": pct(99), "max": pct(100)}
+
         return {"frames": self.frames, "retries": self.retries, "timeouts": self.timeouts,
                 "reply_crc_errors": self.reply_crc_errors,
                 "request_crc_errors": self.request_crc_errors,
                 "stale_replies": self.stale_replies,
-                "round_trip_ms": {"median": pct(50), "p99": pct(99), "max": pct(100)}}
+                "malformed_replies": self.malformed_replies,
+                "round_trip_ms": stats(self.round_trips),
+                "period_ms": stats(self.periods)}
 
 
 class Link:
@@ -80,11 +93,19 @@ class Link:
         self.stats = LinkStats()
         self._seq = 0
 
-    def request(self, cmd: int, addr: int, words=(), count: int | None = None) -> list[int]:
-        """Send one request and return the reply's words (raises :class:`BoardLost`)."""
+    def request(self, cmd: int, addr: int, words=(), count: int | None = None,
+                check=None) -> list[int]:
+        """Send one request and return the reply's words (raises :class:`BoardLost`).
+
+        The reply must echo the request's command and carry the words the command
+        replies with (none for WRITE, ``count`` for READ, the output block for SAMPLE);
+        ``check(words)`` may refuse their values (a reason, or ``""``). A reply that
+        fails any of it is a bad reply, and the request is tried again.
+        """
         seq = self._seq
         self._seq = (seq + 1) & 0xFF
         data = rm.frame(rm.SYNC_REQUEST, cmd, seq, addr, [int(w) for w in words], count)
+        expect = {rm.WRITE: 0, rm.READ: count or 0, rm.SAMPLE: len(rm.OUTPUT_BLOCK)}[cmd]
         self.stats.frames += 1
         causes = []
         for attempt in range(self.retries + 1):
@@ -94,9 +115,20 @@ class Link:
             sent = time.perf_counter()
             self.port.write(data)
             outcome = self._reply(seq, sent + self.timeout)
-            if isinstance(outcome, list):
-                self.stats.round_trips.append(time.perf_counter() - sent)
-                return outcome
+            if isinstance(outcome, tuple):
+                rcmd, reply = outcome
+                why = ""
+                if rcmd != cmd:
+                    why = f"a reply of command {_name(rcmd)} to {_name(cmd)}"
+                elif len(reply) != expect:
+                    why = f"{len(reply)} words where {_name(cmd)} replies with {expect}"
+                elif check is not None:
+                    why = check(reply)
+                if not why:
+                    self.stats.round_trips.append(time.perf_counter() - sent)
+                    return reply
+                self.stats.malformed_replies += 1
+                outcome = f"malformed reply ({why})"
             causes.append(outcome)
             if outcome == "refused":
                 raise BoardLost(f"the board refused a {_name(cmd)} of {len(data)} bytes at "
@@ -106,15 +138,15 @@ class Link:
                         "flashed with this design and at this baud rate?")
 
     def _reply(self, seq: int, deadline: float):
-        """The words of the reply to ``seq``, or why there is none ("timeout", "bad crc",
-        "board saw a bad crc", "refused")."""
+        """``(command, words)`` of the reply to ``seq``, or why there is none ("timeout",
+        "only stale replies", "bad crc", "board saw a bad crc", "refused")."""
+        stale = False
         while True:
             head = self._read_until_sync(deadline)
-            if head is None:
-                self.stats.timeouts += 1
-                return "timeout"
-            header = self._read(4, deadline)
+            header = None if head is None else self._read(4, deadline)
             if header is None:
+                if stale:  # late replies to earlier tries, then nothing: not a timeout
+                    return "only stale replies"
                 self.stats.timeouts += 1
                 return "timeout"
             cmd, rseq, _addr, count = header
@@ -131,11 +163,12 @@ class Link:
                 return "board saw a bad crc"
             if rseq != seq:          # a late reply to an earlier try: read on
                 self.stats.stale_replies += 1
+                stale = True
                 continue
             if cmd == rm.ERR_FRAME:
                 return "refused"
-            return [rm.word_value(body[k:k + rm.WORD_BYTES])
-                    for k in range(0, rm.WORD_BYTES * count, rm.WORD_BYTES)]
+            return cmd, [rm.word_value(body[k:k + rm.WORD_BYTES])
+                         for k in range(0, rm.WORD_BYTES * count, rm.WORD_BYTES)]
 
     def _read_until_sync(self, deadline: float):
         while time.perf_counter() < deadline:
@@ -166,11 +199,13 @@ class BoardController:
     link : Link
     """
 
-    def __init__(self, model, link: Link) -> None:
+    def __init__(self, model, link: Link, samples: int = 0) -> None:
         self.model = model
         self.spec = model.spec
         self.rate = model.rate
         self.link = link
+        self.samples = samples  # the board's sample counter, as last read (modulo 256)
+        self._last_sample: float | None = None
         self.tuner = model.tuner
         self.statuses: list[int] = []
         self.tau_codes: list[np.ndarray] = []
@@ -202,7 +237,17 @@ class BoardController:
             self._lambda = code * self.spec.gain_formats["lambda"].lsb
         codes = self.model.quantize_inputs(q, qd, q_d, qd_d, qdd_d)
         words = [int(codes[name][0, j]) for name in INPUTS for j in range(3)]
-        reply = self.link.request(rm.SAMPLE, rm.INPUT_BASE, words)
+        now = time.perf_counter()
+        if self._last_sample is not None:
+            self.link.stats.periods.append(now - self._last_sample)
+        self._last_sample = now
+        reply = self.link.request(rm.SAMPLE, rm.INPUT_BASE, words, check=self._check_outputs)
+        counter = rm.status_fields(reply[3] & 0xFFFFFF)["samples"]
+        if counter != (self.samples + 1) & 0xFF:
+            raise BoardLost(f"the board's sample counter went from {self.samples} to "
+                            f"{counter} over one sample: another host is driving it, or it "
+                            "was reset mid-run")
+        self.samples = counter
         tau = np.array(reply[:3], dtype=np.int64)
         self.tau_codes.append(tau)
         self.statuses.append(int(reply[3]) & 0xFFFFFF)
@@ -211,6 +256,16 @@ class BoardController:
         deq = {k: f[INPUT_FORMATS[k]].to_float(v) for k, v in codes.items()}
         s = (deq["qd"] - deq["qd_d"]) + self._lambda * (deq["q"] - deq["q_d"])
         return ControlOutput(f["tau"].to_float(tau[None]), s)
+
+    def _check_outputs(self, words: list[int]) -> str:
+        """Why a SAMPLE reply's words cannot be this design's outputs (``""`` if they can):
+        a torque outside its format's range, a status word wider than 24 bits."""
+        f = self.spec.formats["tau"]
+        for j, w in enumerate(words[:3]):
+            if not f.lo_int <= w <= f.hi_int:
+                return (f"torque {j} code {w} is outside its format {f.describe()} "
+                        f"({f.lo_int} to {f.hi_int})")
+        return ""
 
     def signals(self) -> dict:
         return {}
@@ -224,28 +279,52 @@ class BoardController:
         return dict(self.model.input_saturations)
 
 
-def check_board(link: Link, spec, gains: str) -> dict:
-    """Read the id and status words; raise :class:`BoardLost` if it is not a pumactl board
-    top."""
-    words = link.request(rm.READ, rm.OUTPUT_BASE, count=len(rm.OUTPUT_BLOCK) + 1)
-    ident = words[-1] & 0xFFFFFF
+def check_board(link: Link, spec, config: str = "the config") -> dict:
+    """Read the status, id and design words; raise :class:`BoardLost` if it is not a pumactl
+    board top, :class:`DesignMismatch` if it runs another design than ``spec``'s. Returns
+    the status fields (the sample counter the run continues from)."""
+    start = rm.OUTPUT_BASE + len(rm.OUTPUT_BLOCK) - 1
+    words = link.request(rm.READ, start, count=len(rm.IDENTITY_BLOCK))
+    status, ident, design = (w & 0xFFFFFF for w in words)
     if ident != rm.IDENT:
         raise BoardLost(f"the board answered, but its id reads 0x{ident:06X}, not "
                         f"0x{rm.IDENT:06X}: not a pumactl board top")
-    return rm.status_fields(words[len(rm.OUTPUT_BLOCK) - 1])
+    want = rm.design_id(spec)
+    if design != want:
+        raise DesignMismatch(f"the board runs design 0x{design:06X}{_shipped_name(design)}, "
+                             f"but {config} is design 0x{want:06X}: flash the bitstream of "
+                             f"{config} (pumactl export-vhdl {config} --board ...), or give "
+                             "hil the config the board was built from")
+    return rm.status_fields(status)
 
 
-def run(scenario, link: Link):
+def _shipped_name(design: int) -> str:
+    """" (the design of the shipped fpga_compact.yaml)" when a shipped config has it."""
+    from hdl_gen.fixed import from_scenario
+    from pumactl import spec as spec_mod
+    from pumactl.spec import shipped
+
+    for path in sorted(shipped.root().glob("fpga*.yaml")):
+        try:
+            if rm.design_id(from_scenario(spec_mod.load(path))) == design:
+                return f" (the design of the shipped {path.name})"
+        except (PumactlError, ValueError):
+            continue
+    return " (no shipped config's)"
+
+
+def run(scenario, link: Link, config: str = "the config"):
     """Close the loop of ``scenario`` (fixed arithmetic) through ``link``: a RunOutcome
-    as :func:`pumactl.batch.runner.run_scenario` returns, with the board's torques."""
+    as :func:`pumactl.batch.runner.run_scenario` returns, with the board's torques.
+    ``config`` names the scenario's file in a design mismatch."""
     from pumactl.analysis.metrics import compute
     from pumactl.batch import runner
     from pumactl.sim import sample_times, simulate
     from pumactl.sim.measure import metric_setup
 
     setup = runner.build(scenario)
-    check_board(link, setup.controller.spec, scenario.hdl.gains)
-    board = BoardController(setup.controller, link)
+    status = check_board(link, setup.controller.spec, config)
+    board = BoardController(setup.controller, link, samples=status["samples"])
     setup = dataclasses.replace(setup, controller=board)
     mp = metric_setup(sample_times(setup.settings.duration, board.rate), scenario.metrics,
                       setup.step, 1)

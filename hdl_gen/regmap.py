@@ -49,7 +49,7 @@ MAX_WORDS = 16            # words in one frame (the staging buffer's depth)
 IDLE_BYTES = 8            # a frame silent for this many byte times is dropped
 
 INPUT_BASE = 0x00         # the 15 inputs, INPUTS order, joints 0..2
-OUTPUT_BASE = 0x20        # tau_0..2, status, id
+OUTPUT_BASE = 0x20        # tau_0..2, status, id, design
 GAIN_BASE = 0x40          # gain register g * 4 + joint (the core's gain_addr)
 IDENT = 0x50C7A1          # what the id register reads: "this is a pumactl board top"
 
@@ -98,6 +98,10 @@ def register_map(spec: FixedSpec, gains: str = "runtime") -> list[Register]:
                          "; ".join(f"bits {lo}..{lo + n - 1}: {doc}"
                                    for _, lo, n, doc in STATUS_FIELDS)))
     regs.append(Register("id", OUTPUT_BASE + 4, "r", 24, None, f"reads 0x{IDENT:06X}"))
+    regs.append(Register("design", OUTPUT_BASE + 5, "r", 24, None,
+                         "the design identity: 24 bits of the SHA-256 of the formats, "
+                         "gains, constants, fuzzy partitions and hdl options the bitstream "
+                         "was built from (design_id)"))
     if gains == "runtime":
         for gi, (name, doc) in enumerate(GAINS.items()):
             for j in range(3):
@@ -110,6 +114,39 @@ def register_map(spec: FixedSpec, gains: str = "runtime") -> list[Register]:
 
 
 OUTPUT_BLOCK = ("tau_0", "tau_1", "tau_2", "status")  # what a SAMPLE replies, in order
+IDENTITY_BLOCK = ("status", "id", "design")  # what the host reads first, from status on
+
+# hdl options that shape the board's physical build, not the numbers it computes or the
+# frames it speaks: a design routed at another clock or for another part is the same design
+_NOT_IDENTITY = ("route", "device")
+
+
+def design_id(spec: FixedSpec) -> int:
+    """The design's identity, 24 bits: what the board top's ``design`` register reads.
+
+    A SHA-256 over everything that decides the torques the board computes and the frames
+    it speaks: every signal's and gain's format, the gains' codes (and whether they are
+    registers), the constants and fuzzy partitions, the estimators, the velocity mode,
+    the rate, and the ``hdl`` options (word lengths, architecture, pipeline, rounding,
+    ranges). Two configs that differ in any of those differ here (but for a collision,
+    about one in 16 million); the host compares it with its own before the first sample.
+    """
+    import hashlib
+    import json
+
+    from pumactl.spec.schema import to_plain
+
+    hdl = {k: v for k, v in to_plain(spec.hdl).items() if k not in _NOT_IDENTITY}
+    regs = [(r.name, r.address, r.access, r.width) for r in
+            register_map_for_identity(spec, hdl.get("gains", "runtime"))]
+    text = json.dumps({"datapath": spec.describe(), "hdl": hdl, "map": regs}, sort_keys=True,
+                      default=str)
+    return int(hashlib.sha256(text.encode()).hexdigest()[:6], 16)
+
+
+def register_map_for_identity(spec: FixedSpec, gains: str) -> list[Register]:
+    """The map without the identity register itself (its value is what is hashed)."""
+    return [r for r in register_map(spec, gains) if r.name != "design"]
 
 
 def crc8(data: bytes) -> int:

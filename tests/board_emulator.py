@@ -2,8 +2,12 @@
 with the integer model (hdl_gen.model.IntegerDatapath) in place of the FPGA.
 
 It answers as the RTL does (tests/test_board.py holds the RTL to the same frames):
-ids, ERR_CRC for a corrupted request, a repeated SAMPLE answered without running,
-gain writes, the status word. ``stop_after`` samples it goes silent (a lost board).
+ids, the design identity, ERR_CRC for a corrupted request, a repeated SAMPLE answered
+without running, gain writes, the status word. ``stop_after`` samples it goes silent
+(a lost board). For the hostile cases: ``design`` reads another design's identity (a
+board flashed with another config), ``other_host`` runs that many extra samples before
+every one of ours (another host driving the board), and ``mutate(frame, n)`` may
+rewrite (or drop, with ``b""``) the n-th reply frame before it is sent.
 """
 
 from __future__ import annotations
@@ -20,8 +24,13 @@ from hdl_gen.model import INPUTS, IntegerDatapath
 
 
 class BoardEmulator:
-    def __init__(self, spec, stop_after: int | None = None) -> None:
+    def __init__(self, spec, stop_after: int | None = None, *, design: int | None = None,
+                 other_host: int = 0, mutate=None) -> None:
         self.spec = spec
+        self.design = rm.design_id(spec) if design is None else design
+        self.other_host = other_host
+        self.mutate = mutate
+        self.replies = 0
         self.model = IntegerDatapath(spec, 1)
         self.inputs = np.zeros(15, dtype=np.int64)
         self.stop_after = stop_after
@@ -80,7 +89,7 @@ class BoardEmulator:
                 continue
             words = [rm.word_value(body[k:k + 3]) for k in range(0, len(body) - 1, 3)]
             if cmd == rm.READ:
-                regs = self._outputs() + [rm.IDENT]
+                regs = self._outputs() + [rm.IDENT, self.design]
                 self._reply(cmd, seq, addr, regs[addr - rm.OUTPUT_BASE:][:count])
             elif cmd == rm.WRITE and addr >= rm.GAIN_BASE:
                 for k, w in enumerate(words):
@@ -98,7 +107,7 @@ class BoardEmulator:
                     codes = {name: self.inputs[3 * k:3 * k + 3][None, :]
                              for k, name in enumerate(INPUTS)}
                     self.tau = [int(x) for x in self.model.sample(codes)["tau"][0]]
-                    self.samples += 1
+                    self.samples += 1 + self.other_host
                     self.last_seq = seq
                 self._reply(cmd, seq, rm.OUTPUT_BASE, self._outputs())
             else:
@@ -110,4 +119,9 @@ class BoardEmulator:
         return [*self.tau, status]
 
     def _reply(self, cmd: int, seq: int, addr: int, words: list[int]) -> None:
-        os.write(self.master, rm.frame(rm.SYNC_REPLY, cmd, seq, addr, words))
+        data = rm.frame(rm.SYNC_REPLY, cmd, seq, addr, words)
+        if self.mutate is not None:
+            data = self.mutate(data, self.replies)
+        self.replies += 1
+        if data:
+            os.write(self.master, data)
