@@ -372,6 +372,25 @@ def hil(
         raise typer.Exit(EXIT_FAILED)
 
 
+def doctor(
+    prepare: Annotated[bool, typer.Option(
+        "--prepare", help="Compile what a first run would: the YoWASP tools (about a "
+        "minute for Yosys) and the simulation kernel.")] = False,
+    tool_timeout: TimeoutOpt = None,
+) -> None:
+    """List every external tool and compile cache: where, which version, its cache, and
+    what a missing one disables. Exit 3 when a tool is missing or broken."""
+    from hdl_gen import doctor as doctor_mod
+
+    with tools.time_limit_of(tool_timeout):
+        rows = doctor_mod.check(prepare=prepare, progress=_say)
+    typer.echo(doctor_mod.render(rows))
+    missing = [r.name for r in rows if not r.ok]
+    if missing:
+        typer.echo(f"missing or not usable: {', '.join(missing)}", err=True)
+        raise typer.Exit(EXIT_FAILED)
+
+
 def register(app: typer.Typer) -> None:
     """Add the FPGA commands to the ``pumactl`` Typer ``app`` (the plugin's ``commands``)."""
     app.command("export-vhdl")(export_vhdl)
@@ -379,3 +398,4 @@ def register(app: typer.Typer) -> None:
     app.command("hdl-explore")(hdl_explore)
     app.command("hdl-ranges")(hdl_ranges)
     app.command("hil")(hil)
+    app.command("doctor")(doctor)

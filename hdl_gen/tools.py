@@ -297,9 +297,9 @@ def _which(name: str) -> str | None:
     return shutil.which(name) or shutil.which(name, path=str(Path(sys.executable).parent))
 
 
-@functools.cache
-def find(name: str) -> Tool:
-    """The tool ``name`` (a key of :data:`TOOLS`), looked up once per process."""
+def locate(name: str) -> Tool:
+    """The command of tool ``name`` (override, PATH, beside the interpreter), without
+    running it: ``version`` is empty; ``command`` is None with the reason when absent."""
     spec = TOOLS[name]
     override = os.environ.get(spec.env)
     if override is not None:
@@ -311,11 +311,23 @@ def find(name: str) -> Tool:
             return Tool(name, None, reason=f"{spec.env}={override!r} is not a command ({err})")
         if not command or shutil.which(command[0]) is None:
             return Tool(name, None, reason=f"{spec.env}={override!r} is not a command")
-    else:
-        path = next((p for p in map(_which, spec.names) if p), None)
-        if path is None:
-            return Tool(name, None, reason=f"{name} is not installed; {spec.install}")
-        command = [path]
+        return Tool(name, command)
+    path = next((p for p in map(_which, spec.names) if p), None)
+    if path is None:
+        return Tool(name, None, reason=f"{name} is not installed; {spec.install}")
+    return Tool(name, [path])
+
+
+@functools.cache
+def find(name: str) -> Tool:
+    """The tool ``name`` (a key of :data:`TOOLS`), looked up once per process: located,
+    prepared if it is a YoWASP tool not yet compiled, and its version read."""
+    spec = TOOLS[name]
+    override = os.environ.get(spec.env)
+    located = locate(name)
+    if not located.found:
+        return located
+    command = located.command
     try:
         prepared = _prepare(name, command)
         out = run(name, [*command, "--version"], timeout=VERSION_TIMEOUT)
