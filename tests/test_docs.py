@@ -13,3 +13,14 @@ from .conftest import ROOT
 def test_generated_page_is_current(name):
     committed = (ROOT / "docs" / name).read_text(encoding="utf-8")
     assert committed == docs.PAGES[name](), f"run: python -m pumactl.app.docs  ({name} is stale)"
+
+
+def test_the_architecture_page_names_every_module():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    page = (root / "docs" / "architecture.md").read_text()
+    modules = sorted(p for package in ("pumactl", "hdl_gen")
+                     for p in (root / package).rglob("*.py") if p.name != "__init__.py")
+    missing = [str(p.relative_to(root)) for p in modules if p.name not in page]
+    assert missing == [], f"add to docs/architecture.md's layout: {missing}"
