@@ -193,3 +193,18 @@ def test_a_run_with_a_read_only_install_and_home_loads_the_warm_kernel(tmp_path,
     assert "cannot cache function" not in res.stderr
     assert "compiling the simulation kernel" not in res.stderr  # loaded, not recompiled
     assert (tmp_path / "ro").is_dir()
+
+
+def test_a_garbage_pyc_beside_the_module_is_never_read(tmp_path):
+    """A ``.pyc`` of random bytes ("bad marshal data" to Python's import): the verified
+    text runs."""
+    cache = tmp_path / "cache"
+    source = SOURCE.format(k=11)
+    _run_child(cache, source)
+    module = _entry(cache)
+    pyc = bootstrap.cache_from_source(str(module))
+    os.makedirs(os.path.dirname(pyc), exist_ok=True)
+    with open(pyc, "wb") as f:
+        f.write(bootstrap.MAGIC_NUMBER + b"\0" * 12 + os.urandom(200))
+    res = _run_child(cache, source)
+    assert res.returncode == 0 and res.stdout.splitlines()[-1] == "cached 11 13 15 17"
