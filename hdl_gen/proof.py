@@ -107,11 +107,13 @@ class ProofResult:
     induction_length: int | None = None  # the k of the k-induction that closed it
     failed_step: int | None = None       # the counterexample's time step, when it failed
     reason: str = ""
+    # each property's assertions as the checker states them ("whenever c: claim")
+    assertions: dict | None = None
 
     def as_dict(self) -> dict:
         return {"ran": self.ran, "proven": self.proven, "properties": list(self.properties),
                 "induction_length": self.induction_length, "failed_step": self.failed_step,
-                "reason": self.reason}
+                "reason": self.reason, "assertions": self.assertions or {}}
 
 
 def _bits(n: int) -> int:
@@ -130,6 +132,8 @@ def clauses(probes: dict, latency: int) -> dict[str, list[tuple[str, str]]]:
                         (f"!prf_live && !{busy} && !{clearing}", "ready")]
     out["gains"] += [("prf_live && prf_age >= 1", f"{name} == prf_gain_was_{i}")
                      for i, (name, _width) in enumerate(probes.get("gains", []))]
+    if not out["gains"]:  # constant gains: no gain port, nothing to hold; not claimed
+        del out["gains"]
     seq = out["sequencer"]
     seq += [("1", f"{busy} == prf_flight"), ("1", f"prf_age <= {L}"),
             ("!prf_live", "prf_age == 0"), (clearing, "!prf_live && !valid")]
@@ -261,7 +265,14 @@ def prove(folder: Path, top: str, probes: dict, latency: int, outputs: list[str]
     proc = tools.run("yosys", [*cmd, "-q", "-l", LOG_FILE, "-s", "proof.ys"], folder,
                      timeout=timeout)
     log = log_path.read_text(errors="replace") if log_path.exists() else ""
-    return read_log(log, proc.returncode)
+    result = read_log(log, proc.returncode)
+    stated = {name: [f"{x}" if c == "1" else f"whenever {c}: {x}" for c, x in items]
+              for name, items in clauses(probes, latency).items()}
+    import dataclasses
+
+    names = result.properties if not result.proven else tuple(stated)
+    return dataclasses.replace(result, properties=tuple(n for n in names if n in stated),
+                               assertions=stated)
 
 
 def read_log(log: str, returncode: int) -> ProofResult:

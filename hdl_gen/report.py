@@ -106,16 +106,35 @@ def proof_section(folder: Path, manifest: dict, run: bool, progress) -> dict:
 
 
 def proof_line(p: dict) -> str:
-    """One line: what was proven, or why not."""
+    """One line: what was proven, or why not; a design without a gain port says so, and
+    never claims a proof "for every gain write"."""
     if not p.get("ran"):
         return f"proofs not run: {p.get('reason', 'not in this report')}"
     names = ", ".join(p["properties"])
     if p["proven"]:
-        return (f"proven for every input and gain write ({names}): latency "
+        over = "every input and gain write" if "gains" in p["properties"] else \
+            "every input (no gain port: the gains are constants of this design)"
+        return (f"proven for {over} ({names}): latency "
                 f"{p['latency_cycles']} cycles, interval {p['initiation_interval_cycles']} "
                 f"cycles (Yosys sat -tempinduct, induction length {p['induction_length']})")
     where = f" at time step {p['failed_step']}" if p.get("failed_step") else ""
     return f"PROOF FAILED ({names}): {p['reason']}{where}; see {proof.LOG_FILE}"
+
+
+def proof_markdown(p: dict) -> list[str]:
+    """Each property the proof covered: its meaning, and the checker's assertions as
+    written (what exactly was proven, at which induction length)."""
+    lines = [f"{proof_line(p)}.", ""]
+    stated = p.get("assertions") or {}
+    for name in (p.get("properties") or []) if p.get("ran") else []:
+        lines.append(f"- **{name}**: {proof.PROPERTIES[name]}"
+                     + (f" (proven, induction length {p['induction_length']})"
+                        if p.get("proven") else ""))
+        lines += [f"  - `{a}`" for a in stated.get(name, [])]
+    if p.get("ran") and "gains" not in (p.get("properties") or []) and "gains" not in stated:
+        lines.append("- **gains**: not claimed: this design has no gain port (hdl.gains: "
+                     "constant)")
+    return [*lines, ""]
 
 
 def route_section(folder: Path, manifest: dict, report: dict, run_route: bool,
@@ -317,9 +336,8 @@ def markdown(report: dict) -> str:
     r = report.get("route", {"ran": False, "reason": "not in this report"})
     lines = [f"# Resource report: {route.line(r)}", "", f"Spartan-3E: {fit_line(report)}", "",
              *route_markdown(r), *bitstream_markdown(report.get("bitstream")),
-             "## Control properties (proven)", "",
-             f"{proof_line(report.get('proofs', {}))}.", "",
-             *[f"- **{k}**: {v}" for k, v in proof.PROPERTIES.items()], "",
+             "## Control properties", "",
+             *proof_markdown(report.get("proofs", {})),
              (f"Design: serial on {a['hardware_multipliers']} multiplier(s), gains "
               f"{a['gains']}; " if a.get("hardware_multipliers") else
               f"Design: {a['architecture']}, pipeline {a['pipeline']}, gains {a['gains']}; ")
