@@ -131,17 +131,27 @@ def _export_vhdl(config: Path | None, out: Path | None, set_: list[str] | None,
     if board is not None:
         _bitstream(scenario, folder, board)
     typer.echo((folder / "operators.md").read_text())
-    g = manifest["checks"].get("ghdl")
-    if g and g.get("ran"):
-        verdict = "bit-exact" if g["passed"] else f"{g['mismatches']} MISMATCHES"
-        typer.echo(f"GHDL: {g['vectors']} vectors, {verdict} with the integer model")
-    elif g and g.get("failed"):
-        typer.echo(f"error: GHDL was found but the check failed: {g['reason']}", err=True)
-    elif g:
-        typer.echo(f"not checked in GHDL: {g['reason']}")
+    failed = False
+    for key, label in (("ghdl", "GHDL"), ("icarus", "Icarus")):
+        failed |= _simulation_verdict(manifest["checks"].get(key), label)
     typer.echo(f"export folder: {folder}")
-    if g and (g.get("failed") or (g.get("ran") and not g["passed"])):
+    if failed:
         raise typer.Exit(EXIT_FAILED)
+
+
+def _simulation_verdict(g: dict | None, label: str) -> bool:
+    """Print one simulator's verdict; True when it ran and failed, or mismatched."""
+    if not g:
+        return False
+    if g.get("ran"):
+        verdict = "bit-exact" if g["passed"] else f"{g['mismatches']} MISMATCHES"
+        typer.echo(f"{label}: {g['vectors']} vectors, {verdict} with the integer model")
+        return not g["passed"]
+    if g.get("failed"):
+        typer.echo(f"error: {label} was found but the check failed: {g['reason']}", err=True)
+        return True
+    typer.echo(f"not checked in {label}: {g['reason']}")
+    return False
 
 
 def _bitstream(scenario, folder: Path, board: str) -> None:

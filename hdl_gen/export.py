@@ -25,7 +25,7 @@ from pathlib import Path
 
 import yaml
 
-from hdl_gen import ghdl, proof, tools, vectors
+from hdl_gen import ghdl, icarus, proof, tools, vectors
 from hdl_gen.fixed import FixedSpec, from_scenario
 from hdl_gen.top import ENTITY, INTERFACE
 from hdl_gen.verify import instantiate, ports
@@ -98,6 +98,23 @@ def operator_table(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _simulated(tool: str, what: str, label: str, progress, run) -> dict:
+    """One simulator's check of the vectors, as the manifest records it: not run (the
+    tool is missing), or its counts, ``passed``, and ``failed`` when the tool ran and
+    broke."""
+    found = tools.find(tool)
+    if not found.found:  # the reason names an override that failed
+        progress(f"not checked in {label}: {found.reason}")
+        return {"ran": False, "reason": found.reason}
+    progress(f"checking {what} against the vectors in {label}")
+    result = run()
+    return {"ran": result.ran, "vectors": result.vectors, "mismatches": result.mismatches,
+            "latency": [result.latency, result.latency_max],
+            "initiation_interval": [result.interval, result.interval_max],
+            "timing_errors": result.timing_errors, "passed": result.passed,
+            "reason": result.reason, "failed": result.failed}
+
+
 def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vectors: int = 2000,
            check: bool = True, seed: int = 0, progress=print) -> dict:
     """Write the export folder ``out``; return its manifest.
@@ -119,29 +136,23 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
         inputs = vectors.make_inputs(design.spec, n_vectors, seed)
         expected = vectors.expected(design.spec, inputs)
         vectors.write_vector_file(tmp / "vectors.txt", inputs, expected["tau"])
-        (tmp / f"tb_{ENTITY}.vhd").write_text(ghdl.testbench_vhdl(
-            design.spec, ENTITY, latency=report["latency_cycles"],
-            interval=report["initiation_interval_cycles"]))
+        timing = {"latency": report["latency_cycles"],
+                  "interval": report["initiation_interval_cycles"]}
+        (tmp / f"tb_{ENTITY}.vhd").write_text(ghdl.testbench_vhdl(design.spec, ENTITY,
+                                                                  **timing))
+        (tmp / f"tb_{ENTITY}.v").write_text(icarus.testbench_verilog(design.spec, ENTITY,
+                                                                     **timing))
         (tmp / "operators.md").write_text(operator_table(report))
         checks = {}
         if check:
-            found = tools.find("ghdl")
-            if not found.found:  # the reason names a PUMACTL_GHDL override that failed
-                checks["ghdl"] = {"ran": False, "reason": found.reason}
-                progress(f"not checked in GHDL: {found.reason}")
-            else:
-                progress("checking the VHDL against the vectors in GHDL")
-                result = ghdl.run_testbench(tmp, ENTITY, ["pck_myhdl_011.vhd", f"{ENTITY}.vhd"],
-                                            f"tb_{ENTITY}.vhd")
-                checks["ghdl"] = {"ran": result.ran, "vectors": result.vectors,
-                                  "mismatches": result.mismatches,
-                                  "latency": [result.latency, result.latency_max],
-                                  "initiation_interval": [result.interval,
-                                                          result.interval_max],
-                                  "timing_errors": result.timing_errors,
-                                  "passed": result.passed, "reason": result.reason,
-                                  "failed": result.failed}
-                shutil.rmtree(tmp / "ghdl-work", ignore_errors=True)
+            # the VHDL in GHDL; the Verilog (what is synthesised and flashed) in Icarus
+            checks["ghdl"] = _simulated(
+                "ghdl", "the VHDL", "GHDL", progress, lambda: ghdl.run_testbench(
+                    tmp, ENTITY, ["pck_myhdl_011.vhd", f"{ENTITY}.vhd"], f"tb_{ENTITY}.vhd"))
+            shutil.rmtree(tmp / "ghdl-work", ignore_errors=True)
+            checks["icarus"] = _simulated(
+                "iverilog", "the Verilog", "Icarus", progress, lambda: icarus.run_testbench(
+                    tmp, ENTITY, [f"{ENTITY}.v"], f"tb_{ENTITY}.v"))
         manifest = {
             "entity": ENTITY, "config_hash": config_hash(scenario), "source": source,
             "architecture": design.architecture, "pipeline": design.pipeline,

@@ -228,11 +228,19 @@ def run_testbench(folder: Path, entity: str, sources: list[str], testbench: str,
             return GhdlResult(False, log="".join(log), failed=True,
                               reason=tools.failure(f"ghdl {cmd[1]}", proc))
     text = "".join(log)
-    m = re.search(r"RESULT vectors=(\d+) mismatches=(\d+) latency=(-?\d+) latency_max=(-?\d+)"
-                  r" interval=(-?\d+) interval_max=(-?\d+) timing_errors=(\d+)", text)
-    if not m:  # the testbench crashed (or was cut short) before its summary
+    result = read_result(text)
+    if result is None:  # the testbench crashed (or was cut short) before its summary
         return GhdlResult(False, log=text, failed=True, reason=tools.failure(
             "ghdl -r (the testbench printed no RESULT line)", proc))
+    return result
+
+
+def read_result(text: str) -> GhdlResult | None:
+    """The testbench's RESULT line (GHDL's or Icarus', the same words), or None."""
+    m = re.search(r"RESULT vectors=(\d+) mismatches=(\d+) latency=(-?\d+) latency_max=(-?\d+)"
+                  r" interval=(-?\d+) interval_max=(-?\d+) timing_errors=(\d+)", text)
+    if not m:
+        return None
     n, bad, lat, lat_max, gap, gap_max, timing = (int(g) for g in m.groups())
     return GhdlResult(True, n, bad, lat, lat_max, gap if gap_max >= 0 else -1, gap_max,
                       timing, text)

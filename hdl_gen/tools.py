@@ -197,6 +197,7 @@ class ToolSpec:
     names: tuple[str, ...]        # PATH names, in order of preference
     minimum: tuple[int, ...]      # oldest version known to work
     install: str                  # what to tell a user who has none
+    version_args: tuple[str, ...] = ("--version",)  # what makes it print its version
 
 
 TOOLS = {
@@ -218,6 +219,11 @@ TOOLS = {
     # default mcode backend on the serial design's 10,000-vector testbench
     "ghdl": ToolSpec("PUMACTL_GHDL", ("ghdl-llvm", "ghdl"), (2, 0),
                      "install GHDL (Debian/Ubuntu: apt-get install -y ghdl ghdl-llvm)"),
+    # the Verilog that is synthesised and flashed, simulated (and the gate-level netlist);
+    # vvp, its runtime, is found beside it
+    "iverilog": ToolSpec("PUMACTL_IVERILOG", ("iverilog",), (10, 0),
+                         "install Icarus Verilog (Debian/Ubuntu: apt-get install -y iverilog)",
+                         ("-V",)),
 }
 
 
@@ -330,7 +336,7 @@ def find(name: str) -> Tool:
     command = located.command
     try:
         prepared = _prepare(name, command)
-        out = run(name, [*command, "--version"], timeout=VERSION_TIMEOUT)
+        out = run(name, [*command, *spec.version_args], timeout=VERSION_TIMEOUT)
     except ToolTimeout:
         if not prepared:
             return Tool(name, None, reason=f"{command[0]} was not prepared for its first use "
