@@ -30,6 +30,7 @@ from pathlib import Path
 from hdl_gen import boards, route, tools
 from hdl_gen.board import BOARD_ENTITY
 from pumactl.spec import PumactlError
+from pumactl.spec.errors import CheckFailed
 
 UNPACK_TOOL = "ecpunpack"  # the ECP5 round trip of the tests
 
@@ -91,9 +92,12 @@ def build(scenario, folder: Path, board_name: str, seed: int = 1, progress=print
                                 b.clock_mhz)
     progress(f"packing the bitstream ({flow.pack_tool})")
     _ran(tools.run(flow.pack_tool, pack_cmd, folder), flow.pack_tool, None)
+    timed = flow.times_multipliers
     result = {"board": b.name, "title": b.title, "part": b.part, "family": flow.name,
               "clock_mhz": b.clock_mhz, "baud": b.baud, "divisor": b.divisor,
-              "seed": seed, **figures, "bitstream": bit, "svf": svf,
+              "seed": seed, **figures, "timing_claimed": timed,
+              "timing_note": "" if timed else boards.UNTIMED_NOTE.format(family=flow.name),
+              "bitstream": bit, "svf": svf,
               "flash": f"openFPGALoader -b {b.loader_board} {bit}",
               "commands": [route.command_line([*yosys.command, "-p", script]),
                            route.command_line(pnr_cmd[:pnr_cmd.index("--log")]),
@@ -102,7 +106,7 @@ def build(scenario, folder: Path, board_name: str, seed: int = 1, progress=print
                                            encoding="utf-8")
     _add_to_report(folder, result)
     if not figures["met"]:
-        raise PumactlError(f"the board top misses the {b.name}'s {b.clock_mhz:g} MHz clock "
+        raise CheckFailed(f"the board top misses the {b.name}'s {b.clock_mhz:g} MHz clock "
                            f"(Fmax {figures['fmax_mhz']:.1f} MHz); see "
                            f"{folder / 'board-route.log'}")
     return result

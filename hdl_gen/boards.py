@@ -25,7 +25,15 @@ class Family:
     constraints: str               # the constraint file's suffix (lpf, cst)
     bitstream: str                 # the bitstream's suffix (bit, fs)
     resources: dict                # report key -> nextpnr's utilisation cell type
+    # Whether nextpnr's timing model of the family times paths through the multipliers:
+    # where it does not, no Fmax (and no "met") is claimed for a design that has them.
+    # tests/test_gowin_timing.py holds each value to the truth on a test design.
+    times_multipliers: bool = True
 
+
+# What is said instead of an Fmax where a family's timing model misses the multipliers
+UNTIMED_NOTE = ("routed and packed; nextpnr's {family} timing model does not cover the "
+                "multipliers, so no Fmax and no timing closure are claimed")
 
 FAMILIES: dict[str, Family] = {
     "ECP5": Family("ECP5", "synth_ecp5", "nextpnr-ecp5", "ecppack", "lpf", "bit",
@@ -34,7 +42,8 @@ FAMILIES: dict[str, Family] = {
                     "I/O": "TRELLIS_IO"}),
     "GW2A": Family("GW2A", "synth_gowin", "nextpnr-himbaechel", "gowin_pack", "cst", "fs",
                    {"LUTs": "LUT4", "registers": "DFF", "multipliers (MULT18X18)": "MULT18X18",
-                    "block RAM (BSRAM)": "BSRAM", "I/O": "IOB"}),
+                    "block RAM (BSRAM)": "BSRAM", "I/O": "IOB"},
+                   times_multipliers=False),
 }
 
 
@@ -89,12 +98,16 @@ BOARDS: dict[str, Board] = {
     "tang-primer-20k": Board(
         name="tang-primer-20k", title="Sipeed Tang Primer 20K on its Dock",
         part="GW2A-LV18PG256C8/I7",
-        pnr_args=("--device", "GW2A-LV18PG256C8/I7", "--vopt", "family=GW2A-18"),
+        # T10 (the key) is a dual-purpose configuration pin, SSPI's SI (SI/D2 in
+        # Apicula's pinout): freed as a user pin for the router and the packer, as the
+        # board's LiteX platform does through Gowin's own flow (use_sspi_as_gpio)
+        pnr_args=("--device", "GW2A-LV18PG256C8/I7", "--vopt", "family=GW2A-18",
+                  "--vopt", "sspi_as_gpio"),
         clock_mhz=27.0, baud=1_000_000,  # 27 cycles a bit
         sites={"clk": "H11", "uart_out": "M11", "uart_in": "T13", "button": "T10",
                "led[0]": "L16", "led[1]": "L14", "led[2]": "N16", "led[3]": "N14"},
         button_active_low=True, loader_board="tangprimer20k", family="GW2A",
-        led_active_low=True, pack_args=("-d", "GW2A-18"),
+        led_active_low=True, pack_args=("-d", "GW2A-18", "--sspi_as_gpio"),
         io_types={"led[0]": "LVCMOS18", "led[1]": "LVCMOS18", "led[2]": "LVCMOS18",
                   "led[3]": "LVCMOS18"},
         source="litex-boards platforms/sipeed_tang_primer_20k.py (github.com/litex-hub/"

@@ -18,7 +18,14 @@ from typing import Annotated
 import typer
 
 from hdl_gen import tools
-from pumactl.spec.errors import EXIT_FAILED, EXIT_INTERRUPTED, PumactlError, reason
+from pumactl.spec.errors import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    CheckFailed,
+    PumactlError,
+    exit_code,
+    reason,
+)
 
 DEFAULT_CONFIG = "fpga.yaml"  # a shipped config (pumactl.spec.shipped)
 SYNTHESIS_TOOLS = ("yosys", "nextpnr-ecp5")  # the report's synthesis and place and route
@@ -59,6 +66,11 @@ def _config(config: Path | None) -> Path:
     from pumactl.spec import shipped
 
     return shipped.path(DEFAULT_CONFIG) if config is None else shipped.resolve(config)
+
+
+def _same_kind(err: BaseException, message: str) -> PumactlError:
+    """``message`` as an error of the same exit code as ``err`` (a failed tool stays 3)."""
+    return (CheckFailed if exit_code(err) == EXIT_FAILED else PumactlError)(message)
 
 
 def _naming(folder: Path | None, body: Callable[[], None]) -> None:
@@ -122,8 +134,8 @@ def _export_vhdl(config: Path | None, out: Path | None, set_: list[str] | None,
     try:
         _report(folder, not no_synth)
     except (PumactlError, OSError) as err:
-        raise PumactlError(f"the export in {folder} is complete, but its report is not: "
-                           f"{reason(err)}") from None
+        raise _same_kind(err, f"the export in {folder} is complete, but its report is not: "
+                         f"{reason(err)}") from None
     except KeyboardInterrupt:
         _say(f"interrupted: the export in {folder} is complete, but its report is not; "
              f"build it with pumactl hdl-report {folder}")
@@ -157,20 +169,20 @@ def _simulation_verdict(g: dict | None, label: str) -> bool:
 def _bitstream(scenario, folder: Path, board: str) -> None:
     """Build the board's bitstream beside the export and print its figures."""
     from hdl_gen import bitstream
+    from hdl_gen import report as hdl_report
 
     try:
         b = bitstream.build(scenario, folder, board, progress=_say)
     except (PumactlError, OSError) as err:
-        raise PumactlError(f"the export in {folder} is complete, but its bitstream is not: "
-                           f"{reason(err)}") from None
+        raise _same_kind(err, f"the export in {folder} is complete, but its bitstream is "
+                         f"not: {reason(err)}") from None
     except KeyboardInterrupt:
         _say(f"interrupted: the export in {folder} is complete, but its bitstream is not")
         raise typer.Exit(EXIT_INTERRUPTED) from None
     r = b["resources"]
     typer.echo(f"bitstream for the {b['title']}: {folder / b['bitstream']}"
                + (f" (and {b['svf']})" if b.get("svf") else "")
-               + f"; routed at the board's {b['clock_mhz']:g} MHz: met, Fmax "
-               f"{b['fmax_mhz']:.1f} MHz (seed {b['seed']}); LUTs {r['LUTs']['used']}, "
+               + f"; {hdl_report.timing_text(b)}; LUTs {r['LUTs']['used']}, "
                f"registers {r['registers']['used']}; UART {b['baud']} baud; flash with: "
                f"{b['flash']}")
 

@@ -395,6 +395,15 @@ def markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def timing_text(b: dict) -> str:
+    """A bitstream's timing as it may be claimed: met and the Fmax, or why neither is."""
+    if b.get("timing_claimed", True):
+        return (f"routed at the board's {b['clock_mhz']:g} MHz: "
+                f"{'met' if b['met'] else 'NOT MET'}, Fmax {b['fmax_mhz']:.1f} MHz "
+                f"(seed {b['seed']})")
+    return f"{b['timing_note']} (the board's clock is {b['clock_mhz']:g} MHz)"
+
+
 def bitstream_markdown(b: dict | None) -> list[str]:
     """The board bitstream's section (written by ``export-vhdl --board``), if built."""
     if not b:
@@ -402,9 +411,7 @@ def bitstream_markdown(b: dict | None) -> list[str]:
     res = b["resources"]
     return ["## Board bitstream (measured)", "",
             f"{b['title']} ({b['part']}): the board top (UART at {b['baud']} baud, "
-            f"{b['divisor']} clock cycles a bit) around this design, routed at the board's "
-            f"{b['clock_mhz']:g} MHz: {'met' if b['met'] else '**not met**'}, Fmax "
-            f"{b['fmax_mhz']:.2f} MHz, slack {b['slack_ns']:.2f} ns (seed {b['seed']}); "
+            f"{b['divisor']} clock cycles a bit) around this design, {timing_text(b)}; "
             + ", ".join(f"{k} {v['used']} of {v['available']}" for k, v in res.items())
             + f". Files: `{b['bitstream']}`" + (f", `{b['svf']}`" if b.get("svf") else "")
             + f". Flash: `{b['flash']}`.", "",

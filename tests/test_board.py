@@ -299,6 +299,14 @@ def test_a_gowin_board_gets_its_bitstream_from_another_family_flow(cli, tmp_path
     assert figures["resources"]["multipliers (MULT18X18)"]["used"] > 0
     assert figures["flash"] == "openFPGALoader -b tangprimer20k tang-primer-20k.fs"
     assert 'IO_LOC "button" T10;' in (folder / "tang-primer-20k.cst").read_text()
+    # T10 is SSPI's SI: freed as a user pin for the router and the packer
+    assert any("--vopt sspi_as_gpio" in c for c in figures["commands"])
+    assert any("--sspi_as_gpio" in c and "gowin_pack" in c for c in figures["commands"])
+    # the Gowin timing model does not cover the multipliers: no Fmax claimed
+    assert figures["timing_claimed"] is False
+    assert "no Fmax and no timing closure are claimed" in res.stdout
+    line = res.stdout.split("bitstream for the Sipeed")[1].split("\n")[0]
+    assert not re.search(r"Fmax \d", line) and "met" not in line.split(";")[1], line
     unpack = shutil.which("gowin_unpack")
     assert unpack
     subprocess.run([unpack, "-d", "GW2A-18", "-o", "unpacked.v", "tang-primer-20k.fs"],
