@@ -22,14 +22,28 @@ interval
     after the last one; after reset it rises when the RAM clearing sweep ends.
 gains
     the gain copies the datapath reads do not change while a sample is in flight: a
-    write lands before or after a sample, never during it.
+    write lands before or after a sample, never during it; and the datapath reads only
+    the copies: in the netlist (Yosys, before any cut), each written gain register
+    drives nothing but its own hold and its copy (:func:`gain_fanout`). Both together
+    mean an in-flight sample's outputs cannot depend on a write after its ``start``:
+    a datapath that multiplies by the written register instead of its copy fails the
+    second half, a copy that follows the writes fails the first.
 sequencer
     the sequencer (pass cycle ``cyc`` and joint ``jid`` of the serial architecture; the
     ``valid`` pipeline of the others) and the clearing sweep stay in their legal states,
     and the sequencer's position is the edges since the accepting edge.
+liveness
+    the core cannot stay unready: ``D`` edges after reset is released (``D`` the RAM
+    clearing sweep's depth, 0 without RAMs), ``ready`` is high whenever no sample is in
+    flight. Stated as a safety property with a saturating counter of the edges since
+    reset, so that induction proves it; the sweep's address is that counter while it
+    runs. With ``latency`` (an accepted sample's ``valid`` comes at exactly ``L``) and
+    ``interval`` (``ready`` is back at ``valid``), a core that never accepts, never
+    ends its clearing sweep or drops a ``start`` cannot be proven.
 
-The four are proven together, as one inductive invariant: each is the others'
-strengthening. A failed proof names the time step of Yosys' counterexample.
+The properties are proven together, as one inductive invariant: each is the others'
+strengthening. A failed proof names the time step of Yosys' counterexample. A design
+with constant gains has no ``gains`` property: there is no write to hold off.
 """
 
 from __future__ import annotations
@@ -53,6 +67,8 @@ PROPERTIES = {
                 "accepting edge (II = L + 1 with start held high)",
     "gains": "the gain copies the datapath reads hold still while a sample is in flight",
     "sequencer": "the sequencer and the clearing sweep stay in their legal states",
+    "liveness": "ready is high D edges after reset (D: the clearing sweep) whenever no "
+                "sample is in flight",
 }
 CHECKED_FILE = "proof_checked.v"  # the emitted module with the checker appended
 LOG_FILE = "proof.log"
@@ -150,6 +166,11 @@ def clauses(probes: dict, latency: int) -> dict[str, list[tuple[str, str]]]:
                 ("1", f"{running} == prf_flight"),
                 (running, f"prf_age == {pass_start} + {cyc}"),
                 (f"!{running}", f"{cyc} == 0 && {jid} == 0")]
+    # liveness: D edges after reset, ready whenever idle; the sweep counts those edges
+    live = out.setdefault("liveness", [])
+    live.append((f"prf_since >= {depth} && !prf_flight", "ready"))
+    if depth:
+        live += [(clearing, f"{clear_addr} == prf_since"), (clearing, f"prf_since < {depth}")]
     window = int(probes.get("window", 1))
     # held inputs: stage 0 is valid in the accepting cycle itself, stage k k - 1 edges on
     offset = int(probes.get("stage_offset", 0))
@@ -177,6 +198,7 @@ def checker(probes: dict, latency: int) -> str:
     """
     L = int(latency)
     w = _bits(L + 1)
+    depth = int(probes.get("clear_depth", 0))
     gains = probes.get("gains", [])
     lines = [
         "",
@@ -185,12 +207,15 @@ def checker(probes: dict, latency: int) -> str:
         "reg prf_live = 0;      // a sample is in flight, or its valid cycle is now",
         f"reg [{w - 1}:0] prf_age = 0;  // edges since the accepting edge",
         "wire prf_accept = start && ready && !reset;",
+        f"reg [{_bits(depth + 1) - 1}:0] prf_since = 0;  // edges since reset, to {depth}",
     ]
     lines += [f"reg signed [{width - 1}:0] prf_gain_was_{i} = 0;"
               for i, (_name, width) in enumerate(gains)]
     lines += ["always @(posedge clk) begin", "  prf_started <= 1;"]
     lines += [f"  prf_gain_was_{i} <= {name};" for i, (name, _width) in enumerate(gains)]
     lines += [
+        "  if (reset) prf_since <= 0;",
+        f"  else if (prf_since < {depth}) prf_since <= prf_since + 1;",
         "  if (reset) begin prf_live <= 0; prf_age <= 0; end",
         "  else if (prf_accept) begin prf_live <= 1; prf_age <= 0; end",
         f"  else if (prf_live && prf_age < {L}) prf_age <= prf_age + 1;",
@@ -241,6 +266,87 @@ def script(source: str, top: str, outputs: list[str], max_steps: int,
     ])
 
 
+FANOUT_FILE = "gain_fanout.json"  # the netlist the gain fan-out is read from
+
+
+def _is_register(cell_type: str) -> bool:
+    return cell_type.startswith("$") and "dff" in cell_type or cell_type in ("$dlatch",)
+
+
+def gain_fanout(netlist: dict, top: str, written: list[str], copies: list[str]) -> list[str]:
+    """What each written gain register drives beyond its own hold and its copy, from a Yosys
+    JSON netlist (after ``proc; flatten; opt_clean``): one line per offender, ``[]`` when
+    the datapath reads only the copies.
+
+    The forward cone of a written register's bits is followed through combinational
+    cells to the registers and output ports it reaches; any register other than itself
+    and its copy, or any output port, is a path from a write to the datapath.
+    """
+    module = netlist["modules"][top]
+    names = {}
+    for name, net in module["netnames"].items():
+        for bit in net["bits"]:
+            if isinstance(bit, int):
+                names.setdefault(bit, name)
+    readers: dict[int, list[str]] = {}
+    for cname, cell in module["cells"].items():
+        for port, direction in cell.get("port_directions", {}).items():
+            if direction == "input":
+                for bit in cell["connections"][port]:
+                    if isinstance(bit, int):
+                        readers.setdefault(bit, []).append(cname)
+    outputs = {bit for p in module["ports"].values() if p["direction"] == "output"
+               for bit in p["bits"] if isinstance(bit, int)}
+    regs_of = {}  # a register cell -> the net name of its Q
+    for cname, cell in module["cells"].items():
+        if _is_register(cell["type"]):
+            q = [b for b in cell["connections"].get("Q", []) if isinstance(b, int)]
+            regs_of[cname] = names.get(q[0], cname) if q else cname
+    problems = []
+    for src, copy in zip(written, copies, strict=True):
+        start = module["netnames"].get(src, {}).get("bits", [])
+        seen, frontier = set(), [b for b in start if isinstance(b, int)]
+        reached_regs, reached_out = set(), False
+        while frontier:
+            bit = frontier.pop()
+            if bit in seen:
+                continue
+            seen.add(bit)
+            reached_out |= bit in outputs
+            for cname in readers.get(bit, []):
+                cell = module["cells"][cname]
+                if _is_register(cell["type"]):
+                    reached_regs.add(regs_of[cname])
+                    continue
+                for port, direction in cell["port_directions"].items():
+                    if direction == "output":
+                        frontier += [b for b in cell["connections"][port] if isinstance(b, int)]
+        extra = sorted(reached_regs - {src, copy})
+        if extra or reached_out:
+            what = ", ".join(extra[:4]) + (" ..." if len(extra) > 4 else "")
+            problems.append(f"{src} drives {what or ''}{' and an output' if reached_out else ''}"
+                            f" besides its copy {copy}")
+    return problems
+
+
+def _check_fanout(cmd: list[str], folder: Path, top: str, probes: dict,
+                  timeout: float | None) -> list[str] | str:
+    """The written gain registers' offenders (a list), or why the check could not run."""
+    import json
+
+    script = (f"read_verilog {top}.v; hierarchy -top {top}; proc; flatten; opt_clean; "
+              f"write_json {FANOUT_FILE}")
+    (folder / FANOUT_FILE).unlink(missing_ok=True)
+    proc = tools.run("yosys", [*cmd, "-q", "-p", script], folder, timeout=timeout)
+    path = folder / FANOUT_FILE
+    if proc.returncode != 0 or not path.exists():
+        return tools.failure("yosys (the gain fan-out netlist)", proc)
+    netlist = json.loads(path.read_text())
+    path.unlink()
+    return gain_fanout(netlist, top, [n for n, _ in probes["gains_written"]],
+                       [n for n, _ in probes["gains"]])
+
+
 def prove(folder: Path, top: str, probes: dict, latency: int, outputs: list[str], *,
           max_steps: int = 4, bmc_depth: int | None = None,
           timeout: float | None = None) -> ProofResult:
@@ -269,6 +375,17 @@ def prove(folder: Path, top: str, probes: dict, latency: int, outputs: list[str]
     stated = {name: [f"{x}" if c == "1" else f"whenever {c}: {x}" for c, x in items]
               for name, items in clauses(probes, latency).items()}
     import dataclasses
+
+    if "gains" in stated and probes.get("gains_written"):
+        stated["gains"].append("the written gain registers drive only their copies "
+                               "(netlist fan-out)")
+        offenders = _check_fanout(cmd, folder, top, probes, timeout)
+        if isinstance(offenders, str):
+            return ProofResult(ran=False, reason=offenders, assertions=stated)
+        if offenders and result.ran:
+            return ProofResult(ran=True, proven=False, properties=("gains",),
+                               reason="the datapath reads a written gain register, not its "
+                                      f"copy: {offenders[0]}", assertions=stated)
 
     names = result.properties if not result.proven else tuple(stated)
     return dataclasses.replace(result, properties=tuple(n for n in names if n in stated),

@@ -191,6 +191,7 @@ def controller(clk, reset, start, ready, valid,
         gain_src[name] = used
         if probes is not None:
             probes.setdefault("gains", []).extend(used)
+            probes.setdefault("gains_written", []).extend(regs)
 
     proven = graph.proven_labels(spec, gains)  # narrowings that need no clamp
     exact = graph.exact_ranges(spec, gains)    # and the bits the others must test

@@ -150,3 +150,69 @@ def test_a_yosys_that_writes_no_log_never_reads_an_earlier_proof(tmp_path, monke
     finally:
         tools.find.cache_clear()
     assert not result.ran and not result.proven
+
+
+# The mutants of the sign-off: hand edits of the exported Verilog, as a reviewer would
+# make them. Each must fail its proof; the unedited designs are proven (above, and in the
+# first two cases here).
+MUTANTS = {
+    "stuck clearing": ("fpga_smc.yaml", "assign clearing = 1'd0;", "assign clearing = 1'd1;",
+                       "liveness"),
+    "endless clear": ("fpga.yaml", "            clearing <= 0;", "            clearing <= 1;",
+                      "liveness"),
+    "dropped start": ("fpga_smc.yaml", "assign load = (start && (!busy) && (!clearing));",
+                      "assign load = 1'b0;", "latency"),
+    "ready late": ("fpga_smc.yaml", "assign ready = ((!busy) && (!clearing));",
+                   "assign ready = ((!busy) && (!clearing) && (!valid));", "interval"),
+}
+
+
+def _exported(tmp_path, config: str):
+    d = Design.from_scenario(load(CONFIGS / config))
+    report = convert(d, tmp_path, "Verilog")
+    return report
+
+
+@pytest.mark.parametrize("mutant", sorted(MUTANTS))
+def test_each_mutant_fails_its_proof_and_the_design_is_proven(tmp_path, mutant):
+    config, before, after, broken = MUTANTS[mutant]
+    report = _exported(tmp_path, config)
+    args = (ENTITY, report["probes"], report["latency_cycles"], TAUS)
+    clean = proof.prove(tmp_path, *args)
+    assert clean.ran and clean.proven and "liveness" in clean.properties, clean
+    source = (tmp_path / f"{ENTITY}.v").read_text()
+    assert source.count(before) == 1, f"the mutant's line is not in the export: {before}"
+    (tmp_path / f"{ENTITY}.v").write_text(source.replace(before, after))
+    result = proof.prove(tmp_path, *args)
+    assert result.ran and not result.proven, result
+    if result.failed_step is not None:  # a counterexample names what it breaks
+        assert broken in result.properties, result
+
+
+def test_valid_early_against_the_claim_fails(tmp_path):
+    """The design's valid one edge before the latency the proof is told (a claim one
+    cycle long): the latency property fails."""
+    report = _exported(tmp_path, "fpga_smc.yaml")
+    result = proof.prove(tmp_path, ENTITY, report["probes"], report["latency_cycles"] + 1,
+                         TAUS)
+    assert result.ran and not result.proven
+
+
+def test_a_datapath_reading_the_written_gain_register_fails(tmp_path):
+    """The copies still held still (the induction's gains clause holds), but the datapath
+    multiplies by the written register: the netlist fan-out check fails the proof."""
+    report = _exported(tmp_path, "fpga.yaml")
+    args = (ENTITY, report["probes"], report["latency_cycles"], TAUS)
+    clean = proof.prove(tmp_path, *args)
+    assert clean.proven and "gains" in clean.properties
+    assert any("drive only their copies" in a for a in clean.assertions["gains"])
+    (copy, _), (written, _) = report["probes"]["gains"][1], report["probes"]["gains_written"][1]
+    path = tmp_path / f"{ENTITY}.v"
+    lines = path.read_text().splitlines()
+    edited = [line.replace(copy, written) if copy in line and not line.lstrip().startswith(
+        ("reg ", f"{copy} <=")) else line for line in lines]
+    assert edited != lines
+    path.write_text("\n".join(edited) + "\n")
+    result = proof.prove(tmp_path, *args)
+    assert result.ran and not result.proven and result.properties == ("gains",)
+    assert f"{written} drives" in result.reason and "not its copy" in result.reason
