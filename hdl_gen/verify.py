@@ -49,13 +49,19 @@ def instantiate(spec: FixedSpec, sig: dict, **options):
 
 
 def simulate_rtl(spec: FixedSpec, inputs: dict[str, np.ndarray],
-                 gain_writes: list[tuple[int, int]] = (), **options) -> dict:
+                 gain_writes: list[tuple[int, int]] = (),
+                 inflight_writes: dict[int, list[tuple[int, int]]] | None = None,
+                 **options) -> dict:
     """Run K control samples through the RTL in MyHDL.
 
     Parameters
     ----------
     inputs : name -> (K, 3) int codes (see :data:`hdl_gen.model.INPUTS`)
     gain_writes : (address, code) pairs written through the gain port after reset
+    inflight_writes : sample k -> (address, code) pairs written one per cycle while
+        sample k is in flight (after its accepting edge, before its valid); the design
+        must keep them out of sample k (its gains are those at its start) and use them
+        from sample k + 1 on
     **options : architecture, pipeline, gains
 
     Returns
@@ -103,10 +109,22 @@ def simulate_rtl(spec: FixedSpec, inputs: dict[str, np.ndarray],
                 cycles = 0
                 yield sig["clk"].negedge
                 sig["start"].next = 0
+                pending = list((inflight_writes or {}).get(k, []))
                 while not sig["valid"]:
+                    if pending:  # one write a cycle, while the sample is in flight
+                        address, code = pending.pop(0)
+                        sig["gain_we"].next = 1
+                        sig["gain_addr"].next = address
+                        sig["gain_data"].next = code
+                    else:
+                        sig["gain_we"].next = 0
                     yield sig["clk"].posedge
                     cycles += 1
                     yield delay(1)
+                sig["gain_we"].next = 0
+                if pending:
+                    raise ValueError(f"sample {k}: {len(pending)} in-flight writes left "
+                                     f"over; the latency is {cycles} cycles")
                 measured.append(cycles)
                 for j in range(3):
                     tau[k, j] = int(sig[f"tau_{j}"].val)

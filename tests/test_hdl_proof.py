@@ -216,3 +216,62 @@ def test_a_datapath_reading_the_written_gain_register_fails(tmp_path):
     result = proof.prove(tmp_path, *args)
     assert result.ran and not result.proven and result.properties == ("gains",)
     assert f"{written} drives" in result.reason and "not its copy" in result.reason
+
+
+def _model_with_gains_at_start(spec, inputs, inflight):
+    """The integer model's rule: a sample runs on the gains as they were at its start; a
+    write during sample k's flight takes effect from sample k + 1."""
+    import numpy as np
+
+    from hdl_gen.fixed import GAINS
+    from hdl_gen.model import IntegerDatapath
+
+    model = IntegerDatapath(spec, 1)
+    names = list(GAINS)
+    out = []
+    for k in range(len(next(iter(inputs.values())))):
+        codes = {n: v[k:k + 1] for n, v in inputs.items()}
+        out.append(model.sample(codes)["tau"][0])
+        for address, code in inflight.get(k, []):
+            gi, j = divmod(address, 4)
+            g = model.gains[names[gi]].reshape(-1, 3).copy()
+            g[..., j] = code
+            model.gains[names[gi]] = g.reshape(model.gains[names[gi]].shape)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("mutant", [False, True])
+def test_random_gain_writes_in_flight_follow_the_models_rule(monkeypatch, mutant):
+    """Random gains written while samples are in flight (MyHDL RTL against the integer
+    model, which captures the gains at each start): the design matches; the mutant
+    whose datapath sees each write at once does not."""
+    import numpy as np
+
+    from hdl_gen import verify
+    from hdl_gen.fixed import GAINS, from_scenario
+    from hdl_gen.vectors import make_inputs
+
+    scenario = load(CONFIGS / "fpga.yaml", ["controller.estimators=[]",
+                                            "hdl.architecture=parallel"])
+    spec = from_scenario(scenario)
+    inputs = make_inputs(spec, 12, seed=4)
+    rng = np.random.default_rng(9)
+    inflight = {}
+    for k in range(11):
+        writes = []
+        for _ in range(2):
+            gi, j = int(rng.integers(len(GAINS))), int(rng.integers(3))
+            name = list(GAINS)[gi]
+            base = int(spec.gains[name][j]) or 1
+            writes.append((4 * gi + j, int(base * rng.uniform(0.5, 1.5))))
+        inflight[k] = writes
+    if mutant:
+        monkeypatch.setattr(top, "gain_register", direct_gain_register)
+    got = verify.simulate_rtl(spec, inputs, inflight_writes=inflight,
+                              architecture="parallel", pipeline="multipliers",
+                              gains="runtime")["tau"]
+    want = _model_with_gains_at_start(spec, inputs, inflight)
+    if mutant:
+        assert not np.array_equal(got, want)
+    else:
+        assert np.array_equal(got, want)
