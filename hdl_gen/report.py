@@ -300,12 +300,27 @@ def paper_rows(report: dict) -> list[tuple[str, str, str, bool]]:
               ("MULT18X18", "MULT18X18", su["MULT18X18"], cap["MULT18X18"]),
               ("registers (flip-flops)", "registers", su["flip-flops"], cap["flip-flops"]))
     rows = [(label, f"{ours} of {capacity} ({100 * ours / capacity:.1f} %)", str(p[figure]),
-             meets[figure]) for label, figure, ours, capacity in counts]
+             "meets" if meets[figure] else "misses")
+            for label, figure, ours, capacity in counts]
     if t["ran"]:
-        rows += [("max clock (estimate)", f"{f:.1f} MHz", f"{p['fmax_mhz']} MHz",
-                  meets["Fmax"]),
+        est = t["spartan3e_estimate"]
+        sens = est.get("sensitivity")
+        if sens:  # the unsourced delays at +-25 % and the routing band decide the verdict
+            slow, fast = sens["slowest_mhz"], sens["fastest_mhz"]
+            fmax_verdict = timing.verdict(slow, fast, p["fmax_mhz"])
+            # the computation time is the latency over the clock: at most the paper's 0.1 us
+            # means a clock of at least latency / 0.1 us, judged on the same range
+            time_verdict = timing.verdict(slow, fast,
+                                          a["latency_cycles"] / p["computation_time_us"])
+            spread = f" ({slow:.1f} to {fast:.1f} with the unsourced delays at +-25 %)"
+        else:
+            fmax_verdict = "meets" if meets["Fmax"] else "misses"
+            time_verdict = "meets" if meets["computation time"] else "misses"
+            spread = ""
+        rows += [("max clock (estimate)", f"{f:.1f} MHz{spread}", f"{p['fmax_mhz']} MHz",
+                  fmax_verdict),
                  ("computation time", f"{ct:.3f} us ({a['latency_cycles']} cycles)",
-                  f"{p['computation_time_us']} us", meets["computation time"])]
+                  f"{p['computation_time_us']} us", time_verdict)]
     return rows
 
 
@@ -357,8 +372,7 @@ def markdown(report: dict) -> str:
         lines += [f"| {k} | {v} |" for k, v in s["summary"].items()]
         lines += ["", "## Against the paper (XA3S1600E)", "",
                   "| figure | ours | paper | meets |", "|---|---|---|---|"]
-        lines += [f"| {r} | {o} | {p} | {'yes' if m else 'no'} |"
-                  for r, o, p, m in paper_rows(report)]
+        lines += [f"| {r} | {o} | {p} | {m} |" for r, o, p, m in paper_rows(report)]
         routed = routed_paper_rows(report)
         if routed:
             lines += ["", f"Post-route on the {report['route']['part']} (the largest use and "
@@ -386,10 +400,20 @@ def markdown(report: dict) -> str:
                   f"- **Computation time**: {t['computation_time_us']:.3f} us "
                   f"({a['latency_cycles']} cycles at the estimated Fmax)."]
         if e.get("delay_sources"):
+            sens = e.get("sensitivity", {})
+            per = sens.get("per_value", {})
             lines += ["", "### Delay model (Spartan-3E, speed grade -4)", "",
-                      "| symbol | ns | what | source | confirmed |", "|---|---|---|---|---|"]
+                      "A value no stored copy of DS312 shows is marked **no** and bounded: the "
+                      "estimate's Fmax with it at -25 % and +25 % (the others as they are)."
+                      + (f" All of them at once: {sens['slowest_mhz']:.1f} to "
+                         f"{sens['fastest_mhz']:.1f} MHz; a paper figure inside that range "
+                         "reads \"depends on unsourced values\"." if sens else ""), "",
+                      "| symbol | ns | what | source | confirmed | Fmax at -25 % / +25 % |",
+                      "|---|---|---|---|---|---|"]
             lines += [f"| {r['symbol']} | {r['ns']} | {r['what']} | {r['source']} | "
-                      f"{'yes' if r['confirmed'] else '**no**'} |" for r in e["delay_sources"]]
+                      f"{'yes' if r['confirmed'] else '**no**'} | "
+                      + (f"{per[r['symbol']][0]:.1f} / {per[r['symbol']][1]:.1f} MHz |"
+                         if r["symbol"] in per else "- |") for r in e["delay_sources"]]
     else:
         lines.append(f"Not produced: {t['reason']}.")
     return "\n".join(lines) + "\n"
@@ -461,7 +485,7 @@ def terminal_table(report: dict) -> str:
     width = max(len(r[0]) for r in rows)
     out = [head, fit_line(report),
            f"{'figure':<{width}}  {'ours (XA3S1600E, est.)':<30}  {'paper':<10}  meets"]
-    out += [f"{r:<{width}}  {o:<30}  {p:<10}  {'yes' if m else 'no'}" for r, o, p, m in rows]
+    out += [f"{r:<{width}}  {o:<30}  {p:<10}  {m}" for r, o, p, m in rows]
     routed = routed_paper_rows(report)
     if routed:
         out.append(f"post-route ({report['route']['part']}, slowest seed) against the "

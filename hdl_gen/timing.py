@@ -215,8 +215,55 @@ def estimate(netlist: dict, top: str, delays: dict | None = None,
                       "see delay_sources for each value's citation and status"}
 
 
+UNSOURCED_SPREAD = 0.25  # each value the stored DS312 copies do not show: bounded at +-25 %
+
+
+def unsourced() -> list[str]:
+    """The delay symbols whose value no stored copy of DS312 confirms."""
+    return [row["symbol"] for row in delay_sources() if not row["confirmed"]]
+
+
+def sensitivity(netlist: dict, top: str, spread: float = UNSOURCED_SPREAD) -> dict:
+    """The estimate's Fmax with each unsourced delay at ``1 - spread`` and ``1 + spread``
+    of its value (the others as they are), and with all of them at once: the range the
+    unsourced values leave the estimate in, at the estimate's routing share (the
+    routing share's own band is the estimate's ``fmax_band_mhz``).
+
+    Returns
+    -------
+    dict
+        ``per_value``: symbol -> [Fmax with it low, with it high] (MHz);
+        ``fastest_mhz``, ``slowest_mhz``: every unsourced value low, every one high;
+        ``spread``; ``unsourced``: the symbols.
+    """
+    base = dict(DELAYS_S3E_4)
+    names = unsourced()
+
+    def fmax(changes: dict, share: float = 0.5) -> float:  # the estimate's routing share
+        d = {**base, **{k: base[k] * f for k, f in changes.items()}}
+        return estimate(netlist, top, delays=d, routing_share=share)["fmax_mhz"]
+
+    per = {k: [fmax({k: 1 - spread}), fmax({k: 1 + spread})] for k in names}
+    return {"per_value": per, "spread": spread, "unsourced": names,
+            "fastest_mhz": fmax(dict.fromkeys(names, 1 - spread)),
+            "slowest_mhz": fmax(dict.fromkeys(names, 1 + spread))}
+
+
+def verdict(slowest: float, fastest: float, goal: float) -> str:
+    """``meets`` when even the slowest end reaches ``goal``, ``misses`` when even the
+    fastest does not, else ``depends on unsourced values``."""
+    if slowest >= goal:
+        return "meets"
+    if fastest < goal:
+        return "misses"
+    return "depends on unsourced values"
+
+
 def estimate_file(folder: Path, top: str) -> dict:
-    return estimate(json.loads((Path(folder) / "netlist.json").read_text()), top)
+    """:func:`estimate` of ``folder/netlist.json``, with its :func:`sensitivity` to the
+    unsourced delays under ``sensitivity``."""
+    netlist = json.loads((Path(folder) / "netlist.json").read_text())
+    return {**estimate(netlist, top), "sensitivity": sensitivity(netlist, top)}
 
 
 def critical_path_split(log: str) -> dict:

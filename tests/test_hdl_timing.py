@@ -90,3 +90,28 @@ def test_the_block_ram_figures_are_ds312_table_103_speed_grade_4():
         assert "DS312 (v4.2, December 14, 2018)" in rows[symbol]["source"]
         assert "Table 103: Block RAM Timing, p. 139" in rows[symbol]["source"]
     assert max(D[s] for s in ("T_BACK", "T_BDCK", "T_BECK", "T_BWCK")) == D["T_BWCK"]
+
+
+def test_an_unsourced_delay_is_bounded_and_the_verdict_says_so():
+    """FF -> LUT -> MULT18X18SIO -> FF: T_MULT and T_ILO are unsourced. Each at +-25 %
+    moves the estimate by what it contributes; all at once span the verdict's range."""
+    n = netlist({
+        "a": ff(50, 10),
+        "lut": ("LUT1", {"I0": ("input", [10]), "O": ("output", [11])}),
+        "mul": ("MULT18X18SIO", {"A": ("input", [11]), "P": ("output", [12])}),
+        "b": ff(12, 50),
+    })
+    nominal = timing.estimate(n, "top")["fmax_mhz"]
+    s = timing.sensitivity(n, "top")
+    assert set(s["unsourced"]) >= {"T_MULT", "T_ILO", "T_CKO", "T_AS"}
+    low, high = s["per_value"]["T_MULT"]
+    assert low > nominal > high  # a shorter multiplier is a faster clock
+    # the whole path: T_CKO + T_ILO + T_MULT + T_AS, doubled by a 0.5 routing share
+    path = 2 * (D["T_CKO"] + D["T_ILO"] + D["T_MULT"] + D["T_AS"])
+    assert nominal == pytest.approx(1e3 / path)
+    assert s["slowest_mhz"] == pytest.approx(1e3 / (1.25 * path))
+    assert s["fastest_mhz"] == pytest.approx(1e3 / (0.75 * path))
+    assert timing.verdict(s["slowest_mhz"], s["fastest_mhz"], nominal) == \
+        "depends on unsourced values"
+    assert timing.verdict(s["slowest_mhz"], s["fastest_mhz"], 0.5 * nominal) == "meets"
+    assert timing.verdict(s["slowest_mhz"], s["fastest_mhz"], 2 * nominal) == "misses"
