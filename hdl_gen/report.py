@@ -420,12 +420,18 @@ def markdown(report: dict) -> str:
 
 
 def timing_text(b: dict) -> str:
-    """A bitstream's timing as it may be claimed: met and the Fmax, or why neither is."""
+    """A bitstream's timing as it may be claimed: met and the Fmax (min / median / max
+    over the placer seeds, and the seed packed), or why neither is."""
+    seeds = b.get("seeds") or [{"seed": b["seed"], "fmax_mhz": b["fmax_mhz"],
+                                "met": b["met"]}]
     if b.get("timing_claimed", True):
-        return (f"routed at the board's {b['clock_mhz']:g} MHz: "
-                f"{'met' if b['met'] else 'NOT MET'}, Fmax {b['fmax_mhz']:.1f} MHz "
-                f"(seed {b['seed']})")
-    return f"{b['timing_note']} (the board's clock is {b['clock_mhz']:g} MHz)"
+        lo, mid, hi = b.get("fmax_min_median_max_mhz") or [b["fmax_mhz"]] * 3
+        met = sum(s["met"] for s in seeds)
+        return (f"routed at the board's {b['clock_mhz']:g} MHz: met on {met} of "
+                f"{len(seeds)} seeds, Fmax {lo:.1f} / {mid:.1f} / {hi:.1f} MHz (min / median / "
+                f"max), seed {b['seed']} packed ({b['fmax_mhz']:.1f} MHz)")
+    return (f"{b['timing_note']} (the board's clock is {b['clock_mhz']:g} MHz; routed over "
+            f"{len(seeds)} seeds, seed {b['seed']} packed)")
 
 
 def bitstream_markdown(b: dict | None) -> list[str]:

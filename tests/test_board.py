@@ -261,6 +261,11 @@ def test_export_for_a_board_writes_a_bitstream_that_round_trips(cli, tmp_path):
     figures = json.loads((folder / "bitstream.json").read_text())
     assert figures["met"] and figures["fmax_mhz"] >= 25.0 and figures["clock_mhz"] == 25.0
     assert figures["flash"] == "openFPGALoader -b ulx3s ulx3s-85f.bit"
+    # routed over the core's 5 placer seeds; the seed with the most slack is packed
+    assert [s["seed"] for s in figures["seeds"]] == [1, 2, 3, 4, 5]
+    lo, mid, hi = figures["fmax_min_median_max_mhz"]
+    assert lo <= mid <= hi and figures["fmax_mhz"] == hi
+    assert "met on 5 of 5 seeds" in res.stdout and f"seed {figures['seed']} packed" in res.stdout
     bit = folder / "ulx3s-85f.bit"
     assert bit.stat().st_size > 100_000 and (folder / "ulx3s-85f.svf").is_file()
     unpack, pack = shutil.which("yowasp-ecpunpack"), shutil.which("yowasp-ecppack")
