@@ -200,6 +200,15 @@ def _report(folder: Path, run_synthesis: bool) -> None:
         typer.echo(f"error: the synthesis report was not produced: {s['reason']} (skip it "
                    "with --no-synth)", err=True)
         raise typer.Exit(EXIT_FAILED)
+    g = rep.get("gatelevel", {})
+    if g.get("ran"):
+        verdict = "bit-exact" if g["passed"] else f"{g['mismatches']} MISMATCHES"
+        typer.echo(f"gate level (the routed netlist in Icarus): {g['vectors']} of "
+                   f"{g['of_vectors']} vectors, {verdict} with the integer model")
+    if g.get("failed") or (g.get("ran") and not g["passed"]):
+        typer.echo(f"error: the routed netlist does not match the integer model: "
+                   f"{g.get('reason') or str(g.get('mismatches')) + ' mismatches'}", err=True)
+        raise typer.Exit(EXIT_FAILED)
     r = rep.get("route", {})
     if run_synthesis and not r.get("ran") and r.get("reason") != "skipped":
         typer.echo(f"error: the routed figures were not produced: {r.get('reason')}",

@@ -149,7 +149,8 @@ endmodule
 
 
 def run_testbench(folder: Path, entity: str, sources: list[str], testbench: str,
-                  timeout: float | None = None, *, label: str = "iverilog") -> GhdlResult:
+                  timeout: float | None = None, *, label: str = "iverilog",
+                  includes: tuple[str, ...] = ()) -> GhdlResult:
     """Compile ``sources`` and the testbench with Icarus, run it with ``vvp``, read its
     RESULT line. A found Icarus that fails (a compile error, a testbench that stops
     without its line) is ``failed`` with the tool's own last lines."""
@@ -162,6 +163,7 @@ def run_testbench(folder: Path, entity: str, sources: list[str], testbench: str,
     folder = Path(folder).resolve()
     image = f"{label}.vvp"
     compile_ = tools.run("iverilog", [*found.command, "-g2012", "-o", image,
+                                      *(f"-I{d}" for d in includes),
                                       "-s", f"tb_{entity}", *sources, testbench],
                          folder, timeout=timeout)
     if compile_.returncode != 0:

@@ -80,6 +80,7 @@ def build(folder: Path, *, run_synthesis: bool = True, run_route: bool = True,
         report["synthesis"] = {"ran": False, "reason": "skipped (--no-synth)"}
     report["proofs"] = proof_section(folder, manifest, run_synthesis, progress)
     report["route"] = route_section(folder, manifest, report, run_route, progress)
+    report["gatelevel"] = gatelevel_section(folder, manifest, report, progress)
     report["timing"] = timing_section(folder, report)
     report["device"] = device_section(manifest, report)
     if run_synthesis and manifest["formats"]["estimators"]:
@@ -121,6 +122,21 @@ def proof_line(p: dict) -> str:
     return f"PROOF FAILED ({names}): {p['reason']}{where}; see {proof.LOG_FILE}"
 
 
+def gatelevel_markdown(g: dict | None) -> list[str]:
+    """The routed netlist's simulation, one paragraph."""
+    if not g:
+        return []
+    if not g.get("ran"):
+        return ["## Routed netlist, simulated", "", f"Not run: {g.get('reason')}.", ""]
+    verdict = "bit-exact with the integer model" if g["passed"] else \
+        f"**{g['mismatches']} mismatches, {g['timing_errors']} timing errors**"
+    return ["## Routed netlist, simulated", "",
+            f"`{g['netlist']}` (the netlist placed and routed, from the route's synthesis) in "
+            f"Icarus Verilog with Yosys' ECP5 cell models: {g['vectors']} of the "
+            f"{g['of_vectors']} vectors, {verdict}; latency {g['latency'][0]} cycles, interval "
+            f"{g['initiation_interval'][0]}.", ""]
+
+
 def proof_markdown(p: dict) -> list[str]:
     """Each property the proof covered: its meaning, and the checker's assertions as
     written (what exactly was proven, at which induction length)."""
@@ -135,6 +151,27 @@ def proof_markdown(p: dict) -> list[str]:
         lines.append("- **gains**: not claimed: this design has no gain port (hdl.gains: "
                      "constant)")
     return [*lines, ""]
+
+
+def gatelevel_section(folder: Path, manifest: dict, report: dict, progress) -> dict:
+    """The routed netlist (ECP5) simulated on the export's vectors
+    (:mod:`hdl_gen.gatelevel`)."""
+    r = report["route"]
+    if not r.get("ran"):
+        return {"ran": False, "reason": f"needs the route: {r.get('reason')}"}
+    target = route.TARGETS.get(r.get("target", ""))
+    netlist = route.gate_file(target) if target is not None else ""
+    if not netlist or not (folder / netlist).is_file():
+        return {"ran": False, "reason": "the route's family has no gate-level models here"}
+    from hdl_gen import gatelevel
+    from hdl_gen.fixed import from_scenario
+    from pumactl import spec as spec_mod
+
+    # the export's own resolved config: the formats the testbench's ports take
+    scenario = spec_mod.load(folder / "config.resolved.yaml")
+    return gatelevel.check(folder, ENTITY, from_scenario(scenario),
+                           manifest["latency_cycles"], manifest["initiation_interval_cycles"],
+                           netlist, progress)
 
 
 def route_section(folder: Path, manifest: dict, report: dict, run_route: bool,
@@ -351,6 +388,7 @@ def markdown(report: dict) -> str:
     r = report.get("route", {"ran": False, "reason": "not in this report"})
     lines = [f"# Resource report: {route.line(r)}", "", f"Spartan-3E: {fit_line(report)}", "",
              *route_markdown(r), *bitstream_markdown(report.get("bitstream")),
+             *gatelevel_markdown(report.get("gatelevel")),
              "## Control properties", "",
              *proof_markdown(report.get("proofs", {})),
              (f"Design: serial on {a['hardware_multipliers']} multiplier(s), gains "

@@ -81,6 +81,11 @@ def command_line(cmd: list[str]) -> str:
     return " ".join([Path(cmd[0]).name, *(f'"{a}"' if " " in a else a for a in cmd[1:])])
 
 
+def gate_file(target) -> str:
+    """The routed netlist as Verilog (:mod:`hdl_gen.gatelevel` simulates it)."""
+    return f"gate-{target.name}.v"
+
+
 def route(folder: Path, top: str, target: Target, clock_mhz: float, seeds: int,
           timeout: float | None = None, progress=print) -> dict:
     """Synthesise ``folder/<top>.v`` for ``target`` and route it once per seed 1..``seeds``.
@@ -98,6 +103,8 @@ def route(folder: Path, top: str, target: Target, clock_mhz: float, seeds: int,
     folder = Path(folder)
     netlist = f"route-{target.name}.json"
     script = f"read_verilog {top}.v; {target.synth} -top {top} -json {netlist}"
+    if target.family == "ECP5":  # the same netlist as Verilog, for the gate-level run
+        script += f"; write_verilog -noattr {gate_file(target)}"
     synth_cmd = [*yosys.command, "-q", "-l", f"route-{target.name}-yosys.log", "-p", script]
     progress(f"synthesising for the {target.part} ({target.synth})")
     # the report reads only what this run writes: an earlier run's files go first

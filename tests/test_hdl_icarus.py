@@ -69,3 +69,42 @@ def test_the_default_designs_verilog_is_bit_exact_in_icarus(cli, tmp_path):
     assert res.returncode == 0, res.stderr
     assert "Icarus: 2000 vectors, bit-exact with the integer model" in res.stdout
     assert "GHDL: 2000 vectors, bit-exact with the integer model" in res.stdout
+
+
+@pytest.mark.slow  # a synthesis for the ECP5 and two gate-level runs
+@pytest.mark.yosys
+def test_the_routed_netlist_is_bit_exact_and_a_changed_lut_is_caught(cli, tmp_path):
+    """The SMC-only design's routed ECP5 netlist, all 2,000 vectors, in the export; the
+    same netlist with one LUT's truth table changed mismatches."""
+    import re
+
+    from hdl_gen import gatelevel
+    from hdl_gen.fixed import from_scenario
+    from pumactl.spec import load
+
+    out = tmp_path / "e"
+    res = cli("export-vhdl", "configs/fpga_smc.yaml", "--out", out, "--no-check")
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "gate level (the routed netlist in Icarus): 2000 of 2000 vectors, bit-exact" \
+        in res.stdout
+    report = json.loads((out / "report.json").read_text())
+    assert report["gatelevel"]["passed"] and report["gatelevel"]["latency"] == [5, 5]
+    assert "Routed netlist, simulated" in (out / "report.md").read_text()
+    netlist = out / "gate-lfe5u-85f.v"
+    text = netlist.read_text()
+    inits = list(re.finditer(r"\.INIT\(16'h([0-9a-f]{4})\)", text))
+    assert len(inits) > 100
+    # change the truth table of LUTs a third of the way in, until one changes a torque
+    manifest = json.loads((out / "manifest.json").read_text())
+    spec = from_scenario(load(out / "config.resolved.yaml"))
+    for m in inits[len(inits) // 3:len(inits) // 3 + 20]:
+        flipped = f".INIT(16'h{int(m.group(1), 16) ^ 0xFFFF:04x})"
+        netlist.write_text(text[:m.start()] + flipped + text[m.end():])
+        g = gatelevel.check(out, "pumactl_controller", spec, manifest["latency_cycles"],
+                            manifest["initiation_interval_cycles"], netlist.name,
+                            progress=lambda s: None)
+        if g["ran"] and not g["passed"]:
+            break
+    else:
+        pytest.fail("no changed LUT among 20 changed a torque")
+    assert g["mismatches"] > 0
