@@ -330,12 +330,17 @@ def _no_debris(root) -> None:
                 json.loads(p.read_text())
 
 
-@pytest.mark.parametrize("kib", [8, 64, 150])  # the whole sweep needs about 176 KiB
-def test_a_sweep_on_a_full_disk_is_one_line_and_leaves_only_whole_files(cli, small_disk, kib):
+# the whole sweep needs about 176 KiB; its records alone, the disk check's estimate, 31 KiB:
+# a disk below the estimate is refused before the sweep runs, one above it fails when full
+@pytest.mark.parametrize("kib, said", [(8, "the sweep would write about 30.5 KiB"),
+                                       (64, "No space left on device"),
+                                       (150, "No space left on device")])
+def test_a_sweep_on_a_full_disk_is_one_line_and_leaves_only_whole_files(cli, small_disk, kib,
+                                                                         said):
     disk = small_disk(kib)
     res = cli("sweep", CONFIGS / "sweeps" / "ci.yaml", "--out", disk / "sweep",
                   "--executor", "serial", "--no-progress")
-    one_line_exit_2(res, "No space left on device")
+    one_line_exit_2(res, said)
     _no_debris(disk)
 
 

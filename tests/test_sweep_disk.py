@@ -40,5 +40,5 @@ def test_a_sweep_that_does_not_fit_is_refused_and_writes_nothing(cli, tmp_path, 
     res = cli("sweep", spec, "--out", out, "--no-progress", "--executor", "serial")
     assert res.returncode == 2, res.stderr
     lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and "would write about" in lines[0] and "1 MiB free" in lines[0]
+    assert len(lines) == 1 and "would write about" in lines[0] and "1.0 MiB free" in lines[0]
     assert not out.exists()

@@ -102,8 +102,7 @@ def _validate_sweep(path: Path, overrides: list[str]) -> list[str]:
     return lines
 
 
-def _size(mib: float) -> str:
-    return f"{mib / 1024:,.1f} GiB" if mib >= 1024 else f"{mib:,.1f} MiB"
+_size = limits.size_text
 
 
 def _validate_tune(path: Path) -> list[str]:

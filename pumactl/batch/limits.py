@@ -63,10 +63,19 @@ def check_disk(folder, needed_mib: float) -> None:
     except OSError:
         return  # an unknowable disk: the writes themselves will say
     if needed_mib > free:
-        raise PumactlError(f"{folder}: the sweep would write about {needed_mib:,.0f} MiB "
+        raise PumactlError(f"{folder}: the sweep would write about {size_text(needed_mib)} "
                            f"(runs' records and kept time series), but {probe} has "
-                           f"{free:,.0f} MiB free; keep fewer series (keep_series) or free "
+                           f"{size_text(free)} free; keep fewer series (keep_series) or free "
                            "space; nothing was written")
+
+
+def size_text(mib: float) -> str:
+    """``mib`` in the unit that reads best: KiB, MiB or GiB, one decimal."""
+    if mib >= 1024:
+        return f"{mib / 1024:,.1f} GiB"
+    if mib >= 1:
+        return f"{mib:,.1f} MiB"
+    return f"{mib * 1024:,.1f} KiB"
 
 
 def check(scenario: Scenario, source: str) -> None:
