@@ -195,16 +195,21 @@ def test_a_run_with_a_read_only_install_and_home_loads_the_warm_kernel(tmp_path,
     assert (tmp_path / "ro").is_dir()
 
 
-def test_a_garbage_pyc_beside_the_module_is_never_read(tmp_path):
-    """A ``.pyc`` of random bytes ("bad marshal data" to Python's import): the verified
-    text runs."""
+def test_a_damaged_pyc_beside_the_module_is_never_read(tmp_path):
+    """A ``.pyc`` whose header matches the module (so the import system takes it) and
+    whose body is damaged ("bad marshal data" to Python's import): the verified text
+    runs."""
     cache = tmp_path / "cache"
     source = SOURCE.format(k=11)
     _run_child(cache, source)
     module = _entry(cache)
+    st = module.stat()
+    good = bootstrap._code_to_timestamp_pyc(compile(module.read_text(), str(module), "exec"),
+                                            st.st_mtime, st.st_size)
     pyc = bootstrap.cache_from_source(str(module))
     os.makedirs(os.path.dirname(pyc), exist_ok=True)
     with open(pyc, "wb") as f:
-        f.write(bootstrap.MAGIC_NUMBER + b"\0" * 12 + os.urandom(200))
+        f.write(bytes(good[:16]) + b"\xff" * (len(good) - 16))  # the header kept, the code not
     res = _run_child(cache, source)
-    assert res.returncode == 0 and res.stdout.splitlines()[-1] == "cached 11 13 15 17"
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.splitlines()[-1] == "cached 11 13 15 17"
