@@ -92,13 +92,13 @@ def build(folder: Path, *, run_synthesis: bool = True, run_route: bool = True,
 
 
 def proof_section(folder: Path, manifest: dict, run: bool, progress) -> dict:
-    """The four control properties of :mod:`hdl_gen.proof`, proven on the exported
+    """The control properties of :mod:`hdl_gen.proof`, proven on the exported
     Verilog by Yosys' temporal induction (with synthesis: both need Yosys)."""
     if not run:
         return {"ran": False, "reason": "skipped (--no-synth)"}
     if not manifest.get("probes"):
         return {"ran": False, "reason": "the manifest names no probes: export again"}
-    progress("proving latency, interval, gain stability and the sequencer's states "
+    progress("proving latency, interval, liveness, the gains' hold and the sequencer's states "
              "(Yosys sat -tempinduct)")
     result = proof.prove(folder, ENTITY, manifest["probes"], manifest["latency_cycles"],
                          ["tau_0", "tau_1", "tau_2"])
