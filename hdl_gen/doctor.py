@@ -28,6 +28,8 @@ USES = {
     "gowin_pack": "the Gowin bitstream (export-vhdl --board tang-primer-20k)",
     "ghdl": "export-vhdl's VHDL check against the vectors (or --no-check), the "
             "cosimulations",
+    "iverilog": "export-vhdl's check of the Verilog (what is flashed) and of the routed "
+                "netlist against the vectors",
 }
 
 
@@ -45,7 +47,8 @@ class Row:
 def _tool_row(name: str, prepare: bool) -> Row:
     located = tools.locate(name)
     if not located.found:
-        return Row(name, False, "-", "-", f"{located.reason}; without it: {USES[name]}")
+        return Row(name, False, "-", "-", f"{located.reason}; without it: "
+                   f"{USES.get(name, 'the commands that run it')}")
     cache = yowasp.cache_of(located.command)
     if cache is not None and not cache.prepared and not prepare:
         return Row(name, True, located.command[0], "not prepared",
@@ -53,7 +56,7 @@ def _tool_row(name: str, prepare: bool) -> Row:
     found = tools.find(name)
     if not found.found:
         return Row(name, False, located.command[0], "-",
-                   f"{found.reason}; without it: {USES[name]}")
+                   f"{found.reason}; without it: {USES.get(name, 'the commands that run it')}")
     state = cache.state() if cache is not None else "system build (no YoWASP cache)"
     return Row(name, True, found.command[0], _short_version(name, found.version), state)
 

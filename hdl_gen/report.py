@@ -168,7 +168,10 @@ def gatelevel_section(folder: Path, manifest: dict, report: dict, progress) -> d
     from pumactl import spec as spec_mod
 
     # the export's own resolved config: the formats the testbench's ports take
-    scenario = spec_mod.load(folder / "config.resolved.yaml")
+    config = folder / "config.resolved.yaml"
+    if not config.is_file():
+        return {"ran": False, "reason": f"{config.name} is not in the export folder"}
+    scenario = spec_mod.load(config)
     return gatelevel.check(folder, ENTITY, from_scenario(scenario),
                            manifest["latency_cycles"], manifest["initiation_interval_cycles"],
                            netlist, progress)

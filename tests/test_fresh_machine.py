@@ -180,6 +180,16 @@ def test_doctor_lists_every_tool_and_what_a_missing_one_disables(cli, monkeypatc
                for line in res.stdout.splitlines())
 
 
+@pytest.mark.parametrize("tool, env", [(name, spec.env) for name, spec in tools.TOOLS.items()])
+def test_doctor_says_what_each_missing_tool_disables(cli, monkeypatch, tool, env):
+    monkeypatch.setenv(env, "")
+    res = cli("doctor")
+    assert res.returncode == 3 and "Traceback" not in res.stderr
+    row = next(line for line in res.stdout.splitlines() if f" {tool} " in line)
+    assert row.startswith("--") and "without it: " in row
+    assert "the commands that run it" not in row  # every tool's loss is said
+
+
 def test_doctor_on_an_empty_yowasp_cache_reports_without_preparing(cli, tmp_path,
                                                                      monkeypatch):
     import time

@@ -52,6 +52,19 @@ def _scratch_dir() -> str:
     return _scratch[0]
 
 
+def _usable(cls, py_func, py_file):
+    """A locator of class ``cls`` for the function, or None when its source file is gone
+    or the locator's folder does not serve (``ensure_cache_path`` refuses)."""
+    if not os.path.exists(py_file):
+        return None
+    locator = cls(py_func, py_file)
+    try:
+        locator.ensure_cache_path()
+    except OSError:
+        return None
+    return locator
+
+
 def install() -> bool:
     """Add the fallback locators and the guarded write to numba's cache (idempotent).
 
@@ -84,12 +97,8 @@ def install() -> bool:
 
         @classmethod
         def from_function(cls, py_func, py_file):
-            if not os.path.exists(py_file):
-                return None
-            self = cls(py_func, py_file)
-            try:
-                self.ensure_cache_path()
-            except OSError:
+            self = _usable(cls, py_func, py_file)
+            if self is None:
                 return None
             # only where this function's index is (else a writable user cache serves)
             name = os.path.splitext(os.path.basename(py_file))[0]
@@ -118,12 +127,8 @@ def install() -> bool:
 
         @classmethod
         def from_function(cls, py_func, py_file):
-            if not os.path.exists(py_file):
-                return None
-            self = cls(py_func, py_file)
-            try:
-                self.ensure_cache_path()
-            except OSError:
+            self = _usable(cls, py_func, py_file)
+            if self is None:
                 return None
             _warn_once("scratch", "no writable folder for numba's cache (the install and "
                        "the user cache folder are read-only): the compiled code is not "
