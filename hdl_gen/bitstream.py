@@ -33,7 +33,7 @@ import json
 import shutil
 from pathlib import Path
 
-from hdl_gen import boards, route, tools
+from hdl_gen import boards, route, targets, tools
 from hdl_gen.board import BOARD_ENTITY
 from pumactl.spec import PumactlError
 from pumactl.spec.errors import CheckFailed
@@ -76,9 +76,9 @@ def build(scenario, folder: Path, board_name: str, seeds: int | None = None,
     progress(f"synthesising the board top for the {b.part} ({flow.synth})")
     _ran(tools.run("yosys", synth, folder), flow.synth, folder / "board-yosys.log")
     bit = f"{b.name}.{flow.bitstream}"
-    target = route.Target(name=b.name, part=b.part, family=flow.name, synth=flow.synth,
-                          tool=flow.pnr_tool, args=b.pnr_args, source=b.source,
-                          resources=flow.resources)
+    target = targets.Target(name=b.name, part=b.part, family=flow.name, synth=flow.synth,
+                            tool=flow.pnr_tool, args=b.pnr_args, source=b.source,
+                            resources=flow.resources)
     seeds = seeds or scenario.hdl.route.seeds
     runs = []
     for n in range(1, seeds + 1):  # as the core's route: min, median and max over seeds

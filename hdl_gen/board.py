@@ -24,8 +24,8 @@ from myhdl import Signal, always, always_comb, block, concat, enum, intbv
 from hdl_gen import myhdl_frames  # noqa: F401  (a lighter caller lookup for MyHDL)
 from hdl_gen import regmap as rm
 from hdl_gen.fixed import GAINS, FixedSpec
+from hdl_gen.top import port_order, ports
 from hdl_gen.uart import uart_rx, uart_tx
-from hdl_gen.verify import port_order, ports
 
 LEDS = 4
 BOARD_ENTITY = "pumactl_board"

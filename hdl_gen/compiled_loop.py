@@ -219,7 +219,7 @@ def law_arguments(controller, n: int) -> FixedLawArrays:
     extremes' accumulators (``controller._extremes``, read back by
     :func:`store_extremes`)."""
     from hdl_gen.compiled_model import CompiledDatapath
-    from hdl_gen.model import INPUT_FORMATS, INPUTS
+    from hdl_gen.datapath import INPUT_FORMATS, INPUTS
 
     spec = controller.spec
     dp = controller.datapath
@@ -262,7 +262,7 @@ def law_arguments(controller, n: int) -> FixedLawArrays:
 def store_extremes(controller) -> None:
     """Fold the loop's extremes into ``datapath.extremes`` as the numpy model records
     them: label -> (format, largest |value| over the batch), inputs as ``<name>.in``."""
-    from hdl_gen.model import INPUT_FORMATS, INPUTS
+    from hdl_gen.datapath import INPUT_FORMATS, INPUTS
 
     if getattr(controller, "_extremes", None) is None:
         return

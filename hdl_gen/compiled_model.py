@@ -59,7 +59,7 @@ def source(g: GraphOps, member: bool = False) -> tuple[str, dict]:
     ``states`` (S, N, 3) read and written in place, ``thetas`` (B, N, 3, rules)
     likewise, outputs ``tau`` and ``s`` (N, 3), ``sat`` (L, N, 3) clamp counts.
     """
-    from hdl_gen.model import INPUTS
+    from hdl_gen.datapath import INPUTS
 
     spec = g.spec
     gains = sorted({n.label for n in g.nodes if n.kind == "gain"})
@@ -206,7 +206,7 @@ class CompiledDatapath:
 
     def sample(self, inputs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """One sample on input codes name -> (N, 3) (or (3,)); returns tau and s codes."""
-        from hdl_gen.model import INPUTS
+        from hdl_gen.datapath import INPUTS
 
         if self._registers is not self.dp.registers:  # a reset made new registers
             self._bind()

@@ -12,7 +12,7 @@ from cocotb.task import bridge, resume
 from cocotb.triggers import FallingEdge, RisingEdge
 
 from hdl_gen.cosim import HardwareController, request
-from hdl_gen.model import INPUTS
+from hdl_gen.datapath import INPUTS
 
 
 @cocotb.test()

@@ -27,6 +27,12 @@ from dataclasses import dataclass
 
 from hdl_gen.fixed import INT64_BITS, FixedSpec, QFormat
 
+# The law's inputs, per joint, in port order, and the fixed-point format each takes
+# (a data signal of hdl_gen.fixed.DATA_SIGNALS): the table every backend, the RTL's
+# ports, the register map, the vectors and the host read.
+INPUTS = ("q", "q_d", "qd", "qd_d", "qdd_d")
+INPUT_FORMATS = {"q": "q", "q_d": "q", "qd": "qd", "qd_d": "qd", "qdd_d": "qdd"}
+
 # (i_q offset, i_x offset) of the four active rules of a two-input grid system
 CORNERS = ((0, 0), (0, 1), (1, 0), (1, 1))
 

@@ -27,8 +27,7 @@ import yaml
 
 from hdl_gen import ghdl, icarus, proof, tools, vectors
 from hdl_gen.fixed import FixedSpec, from_scenario
-from hdl_gen.top import ENTITY, INTERFACE
-from hdl_gen.verify import instantiate, ports
+from hdl_gen.top import ENTITY, INTERFACE, instantiate, ports
 from pumactl.io import files, jobs
 from pumactl.spec import Scenario, config_hash, resolved_dict
 

@@ -30,8 +30,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hdl_gen import tools
+from hdl_gen.datapath import INPUT_FORMATS, INPUTS
 from hdl_gen.fixed import FixedSpec
-from hdl_gen.model import INPUT_FORMATS, INPUTS
 
 
 def testbench_vhdl(spec: FixedSpec, entity: str, vector_file: str = "vectors.txt", *,

@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hdl_gen import regmap as rm
+from hdl_gen.datapath import INPUT_FORMATS, INPUTS
 from hdl_gen.fixed import GAINS
-from hdl_gen.model import INPUT_FORMATS, INPUTS
 from pumactl.spec import PumactlError
 
 DEFAULT_BAUD = 1_000_000

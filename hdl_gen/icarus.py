@@ -26,9 +26,9 @@ import shutil
 from pathlib import Path
 
 from hdl_gen import tools
+from hdl_gen.datapath import INPUT_FORMATS, INPUTS
 from hdl_gen.fixed import FixedSpec
 from hdl_gen.ghdl import GhdlResult, read_result
-from hdl_gen.model import INPUT_FORMATS, INPUTS
 
 TESTBENCH = "tb_{entity}.v"
 GAP_MSG = "vector %0d: accepted %0d cycles after the previous one, the schedule says %0d"

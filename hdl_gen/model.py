@@ -19,11 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hdl_gen.datapath import Narrowing, Ops, joint_datapath
+from hdl_gen.datapath import INPUT_FORMATS, INPUTS, Narrowing, Ops, joint_datapath
 from hdl_gen.fixed import FixedSpec, QFormat
-
-INPUTS = ("q", "q_d", "qd", "qd_d", "qdd_d")
-INPUT_FORMATS = {"q": "q", "q_d": "q", "qd": "qd", "qd_d": "qd", "qdd_d": "qdd"}
 
 
 @dataclass

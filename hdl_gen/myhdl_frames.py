@@ -12,6 +12,12 @@ MyHDL reads only the frame and the function name of those records. This module
 gives MyHDL's own modules an ``inspect`` whose ``stack`` and ``getouterframes``
 return just that: the same records, without source lines (``code_context`` None).
 Nothing outside MyHDL sees a change, and :func:`install` is idempotent.
+
+It also makes the converted HDL the same bytes in every process. An ``always_comb``
+block's sensitivity list is built by iterating the set of signal names it reads, and
+a set of strings iterates in an order Python's hash randomisation changes from process
+to process: three exports of one config gave three orders of the same list (the HDL
+means the same, the text did not). The names are iterated in sorted order instead.
 """
 
 from __future__ import annotations
@@ -55,8 +61,34 @@ _LIGHT = _Inspect("inspect")
 _USERS = ("myhdl._block", "myhdl._instance", "myhdl._misc", "myhdl._hdlclass")
 
 
+class _SortedNames(set):
+    """A set of signal names that iterates in sorted order (the same in every process)."""
+
+    def __iter__(self):
+        return iter(sorted(set.__iter__(self)))
+
+
+def _sorted_inputs() -> None:
+    """Make MyHDL's signal-name visitor collect its inputs in a :class:`_SortedNames`."""
+    try:
+        from myhdl._visitors import _SigNameVisitor
+    except ImportError:  # pragma: no cover - another MyHDL: its own order stands
+        return
+    if getattr(_SigNameVisitor, "_pumactl_sorted", False):
+        return
+    original = _SigNameVisitor.__init__
+
+    def __init__(self, symdict):
+        original(self, symdict)
+        self.inputs = _SortedNames(self.inputs)
+
+    _SigNameVisitor.__init__ = __init__
+    _SigNameVisitor._pumactl_sorted = True
+
+
 def install() -> None:
-    """Give MyHDL's modules the light ``inspect`` (imports MyHDL)."""
+    """Give MyHDL's modules the light ``inspect``, and sorted sensitivity lists (imports
+    MyHDL)."""
     import importlib
 
     for name in _USERS:
@@ -66,6 +98,7 @@ def install() -> None:
             continue
         if getattr(module, "inspect", None) is inspect:
             module.inspect = _LIGHT
+    _sorted_inputs()
 
 
 install()  # importing this module is what installs it (see the modules that use MyHDL)

@@ -33,8 +33,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from hdl_gen.datapath import INPUT_FORMATS, INPUTS
 from hdl_gen.fixed import GAINS, FixedSpec
-from hdl_gen.model import INPUT_FORMATS, INPUTS
 
 SYNC_REQUEST = 0xA5
 SYNC_REPLY = 0x5A

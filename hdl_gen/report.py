@@ -12,7 +12,7 @@ import json
 import math
 from pathlib import Path
 
-from hdl_gen import devices, proof, route, synth, timing
+from hdl_gen import devices, proof, route, synth, targets, timing
 from hdl_gen.top import ENTITY
 from pumactl.io import files
 from pumactl.spec import PumactlError
@@ -159,7 +159,7 @@ def gatelevel_section(folder: Path, manifest: dict, report: dict, progress) -> d
     r = report["route"]
     if not r.get("ran"):
         return {"ran": False, "reason": f"needs the route: {r.get('reason')}"}
-    target = route.TARGETS.get(r.get("target", ""))
+    target = targets.TARGETS.get(r.get("target", ""))
     netlist = route.gate_file(target) if target is not None else ""
     if not netlist or not (folder / netlist).is_file():
         return {"ran": False, "reason": "the route's family has no gate-level models here"}
@@ -191,7 +191,8 @@ def route_section(folder: Path, manifest: dict, report: dict, run_route: bool,
     default = RouteSpec()  # a manifest written before hdl.route existed
     spec = {"target": default.target, "clock_mhz": default.clock_mhz, "seeds": default.seeds,
             **manifest.get("route", {})}
-    out = route.route(folder, ENTITY, route.TARGETS[spec["target"]], spec["clock_mhz"],
+    out = route.route(folder, ENTITY, targets.TARGETS[spec["target"]],
+                      spec["clock_mhz"],
                       spec["seeds"], progress=progress)
     if out["ran"]:
         for seed in out["seeds"]:  # the logic / routing split of its critical path

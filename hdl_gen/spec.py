@@ -53,7 +53,7 @@ def _widths(value: Any) -> str | None:
 
 
 def _route_target(name: str) -> str | None:
-    from hdl_gen.route import TARGETS
+    from hdl_gen.targets import TARGETS
 
     return None if name in TARGETS else f"unknown target {name!r}; known: {', '.join(TARGETS)}"
 

@@ -9,7 +9,7 @@ consequent RAMs. :data:`INTERFACE` documents the ports.
 
 from __future__ import annotations
 
-from myhdl import Signal, always, always_comb, block, intbv
+from myhdl import ResetSignal, Signal, always, always_comb, block, intbv
 
 from hdl_gen import (
     graph,
@@ -17,9 +17,8 @@ from hdl_gen import (
     serial,
 )
 from hdl_gen import primitives as p
-from hdl_gen.datapath import joint_datapath
+from hdl_gen.datapath import INPUT_FORMATS, INPUTS, joint_datapath
 from hdl_gen.fixed import GAINS, FixedSpec
-from hdl_gen.model import INPUT_FORMATS, INPUTS
 from hdl_gen.rtl import MyHDLOps
 
 ENTITY = "pumactl_controller"  # the name of the exported design (VHDL entity, Verilog module)
@@ -344,3 +343,29 @@ def _serial_report(spec, gains, sched, sb, input_bits, gain_bits, output_bits) -
                           "datapath": sb.register_bits},
         "max_intermediate_bits": g.max_intermediate_bits,
     }
+
+
+# The controller's ports as signals: what the board top wires and the simulations drive.
+def ports(spec: FixedSpec) -> dict:
+    """Fresh signals for every port of :func:`hdl_gen.top.controller`."""
+    sig = {"clk": Signal(bool(0)), "reset": ResetSignal(0, active=1, isasync=False),
+           "start": Signal(bool(0)), "ready": Signal(bool(0)), "valid": Signal(bool(0))}
+    for name in INPUTS:
+        for j in range(3):
+            sig[f"{name}_{j}"] = p.signed(spec.formats[INPUT_FORMATS[name]].width)
+    for j in range(3):
+        sig[f"tau_{j}"] = p.signed(spec.formats["tau"].width)
+    gw = spec.hdl.gain_word_length
+    sig["gain_we"] = Signal(bool(0))
+    sig["gain_addr"] = Signal(intbv(0, min=0, max=32))
+    sig["gain_data"] = p.signed(gw)
+    return sig
+
+
+def port_order() -> list[str]:
+    return (["clk", "reset", "start", "ready", "valid"] + port_names()
+            + ["tau_0", "tau_1", "tau_2", "gain_we", "gain_addr", "gain_data"])
+
+
+def instantiate(spec: FixedSpec, sig: dict, **options):
+    return controller(*[sig[k] for k in port_order()], spec=spec, **options)

@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from hdl_gen.datapath import INPUT_FORMATS, INPUTS
 from hdl_gen.fixed import FixedSpec
-from hdl_gen.model import INPUT_FORMATS, INPUTS, IntegerDatapath
+from hdl_gen.model import IntegerDatapath
 
 
 def make_inputs(spec: FixedSpec, count: int, seed: int = 0) -> dict[str, np.ndarray]:

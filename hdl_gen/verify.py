@@ -4,48 +4,19 @@ from __future__ import annotations
 
 import numpy as np
 from myhdl import (
-    ResetSignal,
-    Signal,
     Simulation,
     StopSimulation,
     block,
     delay,
     instance,
-    intbv,
 )
 
 from hdl_gen import (
     myhdl_frames,  # noqa: F401  (a lighter caller lookup for MyHDL)
-    top,
 )
-from hdl_gen import primitives as p
+from hdl_gen.datapath import INPUTS
 from hdl_gen.fixed import FixedSpec
-from hdl_gen.model import INPUT_FORMATS, INPUTS
-
-
-def ports(spec: FixedSpec) -> dict:
-    """Fresh signals for every port of :func:`hdl_gen.top.controller`."""
-    sig = {"clk": Signal(bool(0)), "reset": ResetSignal(0, active=1, isasync=False),
-           "start": Signal(bool(0)), "ready": Signal(bool(0)), "valid": Signal(bool(0))}
-    for name in INPUTS:
-        for j in range(3):
-            sig[f"{name}_{j}"] = p.signed(spec.formats[INPUT_FORMATS[name]].width)
-    for j in range(3):
-        sig[f"tau_{j}"] = p.signed(spec.formats["tau"].width)
-    gw = spec.hdl.gain_word_length
-    sig["gain_we"] = Signal(bool(0))
-    sig["gain_addr"] = Signal(intbv(0, min=0, max=32))
-    sig["gain_data"] = p.signed(gw)
-    return sig
-
-
-def port_order() -> list[str]:
-    return (["clk", "reset", "start", "ready", "valid"] + top.port_names()
-            + ["tau_0", "tau_1", "tau_2", "gain_we", "gain_addr", "gain_data"])
-
-
-def instantiate(spec: FixedSpec, sig: dict, **options):
-    return top.controller(*[sig[k] for k in port_order()], spec=spec, **options)
+from hdl_gen.top import instantiate, ports
 
 
 def simulate_rtl(spec: FixedSpec, inputs: dict[str, np.ndarray],

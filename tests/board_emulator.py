@@ -19,8 +19,9 @@ import tty
 import numpy as np
 
 from hdl_gen import regmap as rm
+from hdl_gen.datapath import INPUTS
 from hdl_gen.fixed import GAINS
-from hdl_gen.model import INPUTS, IntegerDatapath
+from hdl_gen.model import IntegerDatapath
 
 
 class BoardEmulator:

@@ -10,8 +10,9 @@ import pytest
 from myhdl import Signal, StopSimulation, block, delay, instance, intbv
 
 from hdl_gen import board, regmap
+from hdl_gen.datapath import INPUTS
 from hdl_gen.fixed import from_scenario
-from hdl_gen.model import INPUTS, IntegerDatapath
+from hdl_gen.model import IntegerDatapath
 from pumactl.spec import load
 from tests.conftest import CONFIGS, ROOT, require_ghdl
 

@@ -10,11 +10,11 @@ import subprocess
 
 import pytest
 
-from hdl_gen import route, tools
+from hdl_gen import route, targets, tools
 from pumactl.spec import load
 from tests.conftest import CONFIGS
 
-TARGET = route.TARGETS["lfe5u-85f"]
+TARGET = targets.TARGETS["lfe5u-85f"]
 
 
 def nextpnr_report(fmax: float) -> dict:

@@ -332,7 +332,8 @@ def test_the_range_proof_holds_for_any_codes(overrides):
     """Every narrowing the proof exempts from saturation stays in range for random codes
     over the ports' whole width, random gain registers, random state and consequents
     (the hardware of those narrowings has no clamp, so this is what makes it safe)."""
-    from hdl_gen.model import INPUT_FORMATS, INPUTS, IntegerDatapath
+    from hdl_gen.datapath import INPUT_FORMATS, INPUTS
+    from hdl_gen.model import IntegerDatapath
 
     spec = spec_for(*overrides)
     gains_kind = "constant" if "hdl.gains=constant" in overrides else "runtime"

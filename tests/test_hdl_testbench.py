@@ -7,8 +7,8 @@ from __future__ import annotations
 import pytest
 
 from hdl_gen import ghdl
+from hdl_gen.datapath import INPUT_FORMATS, INPUTS
 from hdl_gen.fixed import from_scenario
-from hdl_gen.model import INPUT_FORMATS, INPUTS
 from pumactl.spec import load
 from tests.conftest import CONFIGS, require_ghdl
 
