@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hdl_gen.spec import HdlSpec
+from hdl_gen.design.spec import HdlSpec
 from pumactl.spec import ConfigError, FieldError, FuzzySmcSpec, Scenario
 from pumactl.spec.registry import Plugin
 
@@ -31,7 +31,7 @@ def check_fixed(scenario: Scenario) -> None:
     if c.fuzzy.membership != "triangular":
         raise FieldError("controller.arithmetic", "fixed needs fuzzy.membership: triangular "
                          "(two active sets per input)")
-    from hdl_gen.fixed import from_controller  # the formats must exist before a run
+    from hdl_gen.design.fixed import from_controller  # the formats must exist before a run
 
     try:
         from_controller(c, scenario.hdl)
@@ -41,8 +41,8 @@ def check_fixed(scenario: Scenario) -> None:
 
 def make_fixed(specs, *, model, tuner, sections):
     """The bit-true integer datapath as the controller of a batch of specs."""
-    from hdl_gen.fixed import from_controller
-    from hdl_gen.model import FixedPointController
+    from hdl_gen.bittrue.model import FixedPointController
+    from hdl_gen.design.fixed import from_controller
 
     hdl = sections.get("hdl") or HdlSpec()
     fixed = [from_controller(s, hdl) for s in specs]
@@ -59,7 +59,7 @@ def describe(scenario: Scenario, path, keys: set) -> list[str]:
     if not (isinstance(c, FuzzySmcSpec) and c.model_free):
         return ["hdl: present, but the controller is not the model-free fuzzy SMC of the "
                 "FPGA design"]
-    from hdl_gen.fixed import from_scenario
+    from hdl_gen.design.fixed import from_scenario
 
     fixed = from_scenario(scenario, str(path))
     h = scenario.hdl
@@ -69,8 +69,8 @@ def describe(scenario: Scenario, path, keys: set) -> list[str]:
 
 
 def commands(app) -> None:
-    """The FPGA commands, added to the ``pumactl`` CLI (:mod:`hdl_gen.cli`)."""
-    from hdl_gen.cli import register
+    """The FPGA commands, added to the ``pumactl`` CLI (:mod:`hdl_gen.app.cli`)."""
+    from hdl_gen.app.cli import register
 
     register(app)
 

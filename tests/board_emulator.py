@@ -1,5 +1,5 @@
-"""A board top in Python, for tests: the frame protocol of hdl_gen.regmap over a pty,
-with the integer model (hdl_gen.model.IntegerDatapath) in place of the FPGA.
+"""A board top in Python, for tests: the frame protocol of hdl_gen.design.regmap over a pty,
+with the integer model (hdl_gen.bittrue.model.IntegerDatapath) in place of the FPGA.
 
 It answers as the RTL does (tests/test_board.py holds the RTL to the same frames):
 ids, the design identity, ERR_CRC for a corrupted request, a repeated SAMPLE answered
@@ -18,10 +18,10 @@ import tty
 
 import numpy as np
 
-from hdl_gen import regmap as rm
-from hdl_gen.datapath import INPUTS
-from hdl_gen.fixed import GAINS
-from hdl_gen.model import IntegerDatapath
+from hdl_gen.bittrue.model import IntegerDatapath
+from hdl_gen.design import regmap as rm
+from hdl_gen.design.datapath import INPUTS
+from hdl_gen.design.fixed import GAINS
 
 
 class BoardEmulator:

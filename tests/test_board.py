@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 from myhdl import Signal, StopSimulation, block, delay, instance, intbv
 
-from hdl_gen import board, regmap
-from hdl_gen.datapath import INPUTS
-from hdl_gen.fixed import from_scenario
-from hdl_gen.model import IntegerDatapath
+from hdl_gen.bittrue.model import IntegerDatapath
+from hdl_gen.design import regmap
+from hdl_gen.design.datapath import INPUTS
+from hdl_gen.design.fixed import from_scenario
+from hdl_gen.rtl import board
 from pumactl.spec import load
 from tests.conftest import CONFIGS, ROOT, require_ghdl
 
@@ -24,7 +25,7 @@ def test_the_committed_register_page_is_generated_from_the_map():
     scenario = load(FPGA)
     page = regmap.markdown(from_scenario(scenario), scenario.hdl.gains)
     assert (ROOT / "docs" / "fpga-registers.md").read_text() == page, \
-        "regenerate it: python -m hdl_gen.regmap > docs/fpga-registers.md"
+        "regenerate it: python -m hdl_gen.design.regmap > docs/fpga-registers.md"
 
 
 def test_crc8_is_the_standard_crc8_and_frames_carry_it():
@@ -183,7 +184,7 @@ def test_hil_against_a_port_that_answers_garbage_stops_in_one_line(cli, tmp_path
 
 
 def test_the_host_takes_its_addresses_from_the_map():
-    from hdl_gen import hil
+    from hdl_gen.host import hil
 
     regs = {r.name: r for r in regmap.register_map(from_scenario(load(FPGA)))}
     assert [regs[f"{n}_{j}"].address for n in INPUTS for j in range(3)] == \
@@ -212,7 +213,7 @@ def test_the_board_top_closes_the_loop_through_its_uart_for_200_periods(tmp_path
     lambda tuned online (written through the gain registers); one request byte and one
     reply byte are corrupted on the wire and retried."""
     require_ghdl()
-    from hdl_gen.board_cosim import run_board_cosim
+    from hdl_gen.checks.board_cosim import run_board_cosim
 
     # request byte 100: a data byte of the second SAMPLE (after the 6-byte READ of the
     # id); reply byte 300: a data byte of a later SAMPLE's reply (18 bytes each)
@@ -236,7 +237,7 @@ def test_the_held_input_smc_core_closes_the_loop_in_the_board_top(tmp_path):
     """configs/fpga_smc.yaml (no input registers: the board's register file holds the
     inputs for the sample) through the UART, bit-identical to the integer model's loop."""
     require_ghdl()
-    from hdl_gen.board_cosim import run_board_cosim
+    from hdl_gen.checks.board_cosim import run_board_cosim
 
     result = run_board_cosim(CONFIGS / "fpga_smc.yaml", ["sim.duration=0.06"], 60,
                              tmp_path / "board")

@@ -1,4 +1,4 @@
-"""The disk cache of generated numba code (hdl_gen.codecache)."""
+"""The disk cache of generated numba code (hdl_gen.bittrue.codecache)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from hdl_gen import codecache
+from hdl_gen.bittrue import codecache
 from tests.conftest import ROOT
 
 SOURCE = textwrap.dedent("""\
@@ -26,7 +26,7 @@ DECORATOR = "@numba.njit(cache=True, nogil=True)"
 CHILD = textwrap.dedent("""\
     import sys
     import numpy as np
-    from hdl_gen import codecache
+    from hdl_gen.bittrue import codecache
     fn, cached = codecache.load(sys.argv[1], sys.argv[2], sys.argv[3], notice=print)
     x = np.arange(4, dtype=np.int64)
     out = np.zeros(4, dtype=np.int64)
@@ -98,10 +98,10 @@ def test_a_process_killed_mid_compile_leaves_an_entry_the_next_one_rebuilds(tmp_
         import sys
         from pathlib import Path
         import numpy as np
-        from hdl_gen.compiled_model import compile_sample
-        from hdl_gen.fixed import from_scenario
-        from hdl_gen.model import IntegerDatapath
-        from hdl_gen.vectors import expected, make_inputs
+        from hdl_gen.bittrue.compiled_model import compile_sample
+        from hdl_gen.design.fixed import from_scenario
+        from hdl_gen.bittrue.model import IntegerDatapath
+        from hdl_gen.checks.vectors import expected, make_inputs
         from pumactl.spec import load
         spec = from_scenario(load(Path("configs/fpga.yaml")))
         print("start", flush=True)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from hdl_gen import tools, yowasp
+from hdl_gen.toolchain import tools, yowasp
 
 
 @pytest.fixture(autouse=True)

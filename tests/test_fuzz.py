@@ -250,7 +250,7 @@ def test_hdl_report_takes_any_tool_override(tmp_path, export_folder, monkeypatch
                                             nextpnr, ghdl):
     """Every tool is a stand-in (a script that misbehaves, random text, or disabled), so
     no real tool runs; whatever they do, hdl-report exits 0, 2 or 3 without a traceback."""
-    from hdl_gen import tools
+    from hdl_gen.toolchain import tools
 
     for env, o in (("PUMACTL_YOSYS", yosys), ("PUMACTL_NEXTPNR", nextpnr),
                    ("PUMACTL_GHDL", ghdl)):

@@ -25,9 +25,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hdl_gen import hil
-from hdl_gen import regmap as rm
-from hdl_gen.fixed import from_scenario
+from hdl_gen.design import regmap as rm
+from hdl_gen.design.fixed import from_scenario
+from hdl_gen.host import hil
 from pumactl.io.store import STATUSES, check_record
 from pumactl.io.tune_files import CHECKPOINT, Generation, _checksum, read_checkpoint
 from pumactl.spec import PumactlError, load

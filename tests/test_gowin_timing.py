@@ -10,7 +10,8 @@ import json
 
 import pytest
 
-from hdl_gen import boards, tools
+from hdl_gen.catalog import boards
+from hdl_gen.toolchain import tools
 
 pytestmark = [pytest.mark.yosys, pytest.mark.slow]
 

@@ -1,4 +1,5 @@
-"""The fixed-point spec and the integer model's arithmetic (hdl_gen.fixed, hdl_gen.model)."""
+"""The fixed-point spec and the integer model's arithmetic (hdl_gen.design.fixed,
+hdl_gen.bittrue.model)."""
 
 from __future__ import annotations
 
@@ -10,9 +11,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hdl_gen.datapath import Narrowing
-from hdl_gen.fixed import QFormat, from_scenario
-from hdl_gen.model import Fx, IntegerDatapath, NumpyOps, Registers
+from hdl_gen.bittrue.model import Fx, IntegerDatapath, NumpyOps, Registers
+from hdl_gen.design.datapath import Narrowing
+from hdl_gen.design.fixed import QFormat, from_scenario
 from pumactl import control as controllers
 from pumactl.plant import Puma560
 from pumactl.spec import load
@@ -119,7 +120,7 @@ def test_every_intermediate_fits_int64_and_31_bit_words_are_accepted():
 
 
 def test_the_model_runs_a_batch_like_single_runs():
-    from hdl_gen.vectors import make_inputs
+    from hdl_gen.checks.vectors import make_inputs
 
     spec = spec_for()
     a, b = make_inputs(spec, 50, seed=1), make_inputs(spec, 50, seed=2)
@@ -156,8 +157,8 @@ _VARIANT = pytest.mark.slow
 def test_the_compiled_model_is_the_numpy_model_bit_for_bit(overrides):
     """The numba code generated from the op graph against the numpy reference: every
     torque, s, register and clamp count, over the adversarial vector set."""
-    from hdl_gen import compiled_model
-    from hdl_gen.vectors import make_inputs
+    from hdl_gen.bittrue import compiled_model
+    from hdl_gen.checks.vectors import make_inputs
 
     if compiled_model.numba is None:
         pytest.skip("numba not installed")
@@ -186,7 +187,7 @@ def test_the_controllers_compiled_input_path_is_the_reference(overrides):
     """FixedPointController quantises its real inputs in compiled code; the numpy path
     (Fx.quantize, then the numpy model) must give the same bits: outputs, registers, and
     every clamp count, inputs included, for values past the formats, inf and NaN."""
-    from hdl_gen import compiled_model
+    from hdl_gen.bittrue import compiled_model
 
     if compiled_model.numba is None:
         pytest.skip("numba not installed")
@@ -223,7 +224,7 @@ def test_the_controllers_compiled_input_path_is_the_reference(overrides):
      "plant.uncertainty.mode=uniform", "plant.uncertainty.fraction=1.0"],
 ])
 def test_the_compiled_loop_closes_the_loop_as_the_numpy_model_does(overrides):
-    """The whole closed loop compiled with the generated datapath (hdl_gen.compiled_loop)
+    """The whole closed loop compiled with the generated datapath (hdl_gen.bittrue.compiled_loop)
     against the Python loop around the numpy integer model, the reference: the same
     torques, s, states and theta norms, bit for bit, the same clamp counts and the same
     range extremes (hdl-ranges), for a batch of two and for one run alone. The variants

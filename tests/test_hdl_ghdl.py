@@ -8,9 +8,10 @@ import json
 import numpy as np
 import pytest
 
-from hdl_gen import ghdl
-from hdl_gen.export import ENTITY, Design, convert, export
-from hdl_gen.vectors import expected, make_inputs, read_vector_file, write_vector_file
+from hdl_gen.checks import ghdl
+from hdl_gen.checks.vectors import expected, make_inputs, read_vector_file, write_vector_file
+from hdl_gen.flow.export import export
+from hdl_gen.rtl.convert import ENTITY, Design, convert
 from pumactl.spec import load
 from tests.conftest import CONFIGS, require_ghdl
 
@@ -82,7 +83,7 @@ def test_a_broken_gain_or_width_fails_the_check(tmp_path):
 
 
 def test_export_without_ghdl_still_writes_the_folder(tmp_path, monkeypatch):
-    from hdl_gen import tools
+    from hdl_gen.toolchain import tools
 
     # a PUMACTL_GHDL override that names no command: the reason names the override
     monkeypatch.setenv("PUMACTL_GHDL", "/nonexistent/ghdl")

@@ -9,7 +9,7 @@ import shutil
 
 import pytest
 
-from hdl_gen import icarus
+from hdl_gen.checks import icarus
 
 pytestmark = pytest.mark.skipif(shutil.which("iverilog") is None,
                                 reason="Icarus Verilog is not installed (apt-get install "
@@ -49,7 +49,7 @@ def test_an_icarus_that_fails_is_exit_3_with_its_words(cli, tmp_path, monkeypatc
                     'exit 0; fi\necho "tb.v:3: syntax error in the stand-in" >&2; exit 2\n')
     fake.chmod(0o755)
     monkeypatch.setenv("PUMACTL_IVERILOG", str(fake))
-    from hdl_gen import tools
+    from hdl_gen.toolchain import tools
 
     tools.find.cache_clear()
     try:
@@ -78,8 +78,8 @@ def test_the_routed_netlist_is_bit_exact_and_a_changed_lut_is_caught(cli, tmp_pa
     same netlist with one LUT's truth table changed mismatches."""
     import re
 
-    from hdl_gen import gatelevel
-    from hdl_gen.fixed import from_scenario
+    from hdl_gen.checks import gatelevel
+    from hdl_gen.design.fixed import from_scenario
     from pumactl.spec import load
 
     out = tmp_path / "e"

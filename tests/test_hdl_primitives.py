@@ -6,8 +6,8 @@ from __future__ import annotations
 import pytest
 from myhdl import block, delay, instance
 
-from hdl_gen import primitives as p
-from hdl_gen import tools
+from hdl_gen.rtl import primitives as p
+from hdl_gen.toolchain import tools
 
 CASES = [  # x bits, shift, floor, known range of x, y bits
     (24, 1, True, (-131_000, 131_067), 16),     # the SMC switching sum: 6 of 8 bits known

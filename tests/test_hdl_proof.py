@@ -1,4 +1,4 @@
-"""The control properties proven on the emitted Verilog (hdl_gen.proof), and a design one
+"""The control properties proven on the emitted Verilog (hdl_gen.checks.proof), and a design one
 cycle off failing them."""
 
 from __future__ import annotations
@@ -6,9 +6,10 @@ from __future__ import annotations
 import pytest
 from myhdl import always, block
 
-from hdl_gen import proof, top
-from hdl_gen.export import Design, convert
-from hdl_gen.top import ENTITY
+from hdl_gen.checks import proof
+from hdl_gen.rtl import top
+from hdl_gen.rtl.convert import Design, convert
+from hdl_gen.rtl.top import ENTITY
 from pumactl.spec import load
 from tests.conftest import CONFIGS
 
@@ -135,7 +136,7 @@ def test_the_log_reader_needs_both_the_text_and_the_exit_status():
 
 
 def test_a_yosys_that_writes_no_log_never_reads_an_earlier_proof(tmp_path, monkeypatch):
-    from hdl_gen import tools
+    from hdl_gen.toolchain import tools
 
     fake = tmp_path / "yosys"
     fake.write_text("#!/bin/sh\necho 'Yosys 0.55'\n")
@@ -223,8 +224,8 @@ def _model_with_gains_at_start(spec, inputs, inflight):
     write during sample k's flight takes effect from sample k + 1."""
     import numpy as np
 
-    from hdl_gen.fixed import GAINS
-    from hdl_gen.model import IntegerDatapath
+    from hdl_gen.bittrue.model import IntegerDatapath
+    from hdl_gen.design.fixed import GAINS
 
     model = IntegerDatapath(spec, 1)
     names = list(GAINS)
@@ -247,9 +248,9 @@ def test_random_gain_writes_in_flight_follow_the_models_rule(monkeypatch, mutant
     whose datapath sees each write at once does not."""
     import numpy as np
 
-    from hdl_gen import verify
-    from hdl_gen.fixed import GAINS, from_scenario
-    from hdl_gen.vectors import make_inputs
+    from hdl_gen.checks import verify
+    from hdl_gen.checks.vectors import make_inputs
+    from hdl_gen.design.fixed import GAINS, from_scenario
 
     scenario = load(CONFIGS / "fpga.yaml", ["controller.estimators=[]",
                                             "hdl.architecture=parallel"])

@@ -6,9 +6,10 @@ import json
 
 import pytest
 
-from hdl_gen import explore, report, synth, timing
-from hdl_gen.export import export
-from hdl_gen.report import mult18_equivalents
+from hdl_gen.flow import explore, report
+from hdl_gen.flow.export import export
+from hdl_gen.flow.report import mult18_equivalents
+from hdl_gen.toolchain import synth, timing
 from pumactl import spec
 from tests.conftest import CONFIGS
 
@@ -55,7 +56,7 @@ def test_report_without_yosys_says_how_to_enable_it(tmp_path, monkeypatch):
     folder = tmp_path / "x"
     export(spec.load(CONFIGS / "fpga.yaml", ["controller.estimators=[]"]), folder,
            n_vectors=5, check=False, progress=lambda _t: None)
-    from hdl_gen import tools
+    from hdl_gen.toolchain import tools
 
     monkeypatch.delenv("PUMACTL_YOSYS", raising=False)
     monkeypatch.setattr(tools, "_which", lambda name: None)  # nothing on the PATH or beside

@@ -1,6 +1,6 @@
-"""Place and route on a real device (hdl_gen/route.py): nextpnr's own report read per seed,
-min / median / max over the seeds, and a run that anyone can repeat from the command the
-report names."""
+"""Place and route on a real device (hdl_gen/toolchain/route.py): nextpnr's own report read
+per seed, min / median / max over the seeds, and a run that anyone can repeat from the
+command the report names."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import subprocess
 
 import pytest
 
-from hdl_gen import route, targets, tools
+from hdl_gen.catalog import targets
+from hdl_gen.toolchain import route, tools
 from pumactl.spec import load
 from tests.conftest import CONFIGS
 
@@ -52,7 +53,7 @@ def test_the_seeds_give_min_median_max_and_the_line_says_what_was_missed():
 @pytest.mark.slow  # Yosys for ECP5, two nextpnr runs (the report's, ours), SMC-only
 @pytest.mark.yosys
 def test_a_routed_seed_is_reproduced_by_the_command_the_report_names(tmp_path):
-    from hdl_gen.export import export
+    from hdl_gen.flow.export import export
 
     if not (tools.find("yosys").found and tools.find("nextpnr-ecp5").found):
         pytest.fail("Yosys and nextpnr-ecp5 are pumactl dependencies")

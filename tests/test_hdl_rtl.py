@@ -1,13 +1,13 @@
-"""The MyHDL RTL against the integer model, bit for bit (hdl_gen.rtl, hdl_gen.verify)."""
+"""The MyHDL RTL against the integer model, bit for bit (hdl_gen.rtl.ops, hdl_gen.checks.verify)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from hdl_gen.fixed import from_scenario
-from hdl_gen.vectors import expected, make_inputs
-from hdl_gen.verify import simulate_rtl
+from hdl_gen.checks.vectors import expected, make_inputs
+from hdl_gen.checks.verify import simulate_rtl
+from hdl_gen.design.fixed import from_scenario
 from pumactl.spec import load
 from tests.conftest import CONFIGS
 
@@ -69,8 +69,8 @@ def test_variants_with_constant_gains_match_the_model(overrides, architecture):
 @pytest.mark.parametrize("architecture", ["parallel", "shared"])
 def test_gains_written_through_the_port_take_effect(architecture):
     """Online tuning in hardware: K_D of joint 2 and lambda of joint 3 rewritten after reset."""
-    from hdl_gen.fixed import GAINS
-    from hdl_gen.model import IntegerDatapath
+    from hdl_gen.bittrue.model import IntegerDatapath
+    from hdl_gen.design.fixed import GAINS
 
     spec = spec_for("controller.estimators=[]")
     inputs = make_inputs(spec, 40, seed=9)

@@ -1,5 +1,5 @@
 """The serial architecture: the op graph, its schedule, the RTL against the model, and the
-device it targets (hdl_gen.graph, hdl_gen.serial, hdl_gen.devices)."""
+device it targets (hdl_gen.design.graph, hdl_gen.rtl.serial, hdl_gen.catalog.devices)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,13 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
-from hdl_gen import devices, graph, ranges, serial, synth, timing
-from hdl_gen.fixed import from_scenario
-from hdl_gen.vectors import expected, make_inputs
+from hdl_gen.catalog import devices
+from hdl_gen.checks.vectors import expected, make_inputs
+from hdl_gen.design import graph
+from hdl_gen.design.fixed import from_scenario
+from hdl_gen.flow import ranges
+from hdl_gen.rtl import serial
+from hdl_gen.toolchain import synth, timing
 from pumactl.spec import ConfigError, load
 from tests.conftest import CONFIGS, require_ghdl
 
@@ -80,8 +84,8 @@ def test_more_multipliers_never_lengthen_the_pass(full_graph):
 
 def test_the_graph_is_the_datapath(full_graph):
     """GraphOps counts the same operators as the other backends (one description)."""
-    from hdl_gen.datapath import joint_datapath
-    from hdl_gen.model import NumpyOps, Registers
+    from hdl_gen.bittrue.model import NumpyOps, Registers
+    from hdl_gen.design.datapath import joint_datapath
 
     spec = full_graph.spec
     probe = NumpyOps(spec, Registers(spec, 1), {k: np.zeros((1, 3), dtype=np.int64)
@@ -105,7 +109,7 @@ def test_devices_are_data_with_their_budgets():
 
 
 def test_the_fit_verdict_is_the_reports_first_line():
-    from hdl_gen import report
+    from hdl_gen.flow import report
 
     rep = {"device": {"device": {"name": "XA3S1600E"}, "basis": "Yosys", "fits": False,
                       "resources": {"LUTs": {"used": 25859, "capacity": 29504,
@@ -163,7 +167,7 @@ def test_the_serial_rtl_matches_the_model(budget, count):
     sample) 25; the VHDL that MyHDL emits runs 1,500 in GHDL for the default design
     (tests/test_hdl_ghdl.py) and 300 for the one-multiplier design
     (test_serial_on_one_multiplier_in_ghdl). The first vectors are the same."""
-    from hdl_gen.verify import simulate_rtl
+    from hdl_gen.checks.verify import simulate_rtl
 
     spec = spec_for()
     inputs = make_inputs(spec, count, seed=11)
@@ -184,7 +188,7 @@ def test_the_serial_rtl_matches_the_model(budget, count):
     (["hdl.widths={theta: 24}", "controller.estimators=[F3]"], "runtime"),
 ])
 def test_serial_variants_match_the_model(overrides, gains):
-    from hdl_gen.verify import simulate_rtl
+    from hdl_gen.checks.verify import simulate_rtl
 
     spec = spec_for(*overrides)
     inputs = make_inputs(spec, 150, seed=5)
@@ -194,9 +198,9 @@ def test_serial_variants_match_the_model(overrides, gains):
 
 @pytest.mark.slow
 def test_serial_gain_writes_take_effect():
-    from hdl_gen.fixed import GAINS
-    from hdl_gen.model import IntegerDatapath
-    from hdl_gen.verify import simulate_rtl
+    from hdl_gen.bittrue.model import IntegerDatapath
+    from hdl_gen.checks.verify import simulate_rtl
+    from hdl_gen.design.fixed import GAINS
 
     spec = spec_for()
     inputs = make_inputs(spec, 15, seed=9)
@@ -222,7 +226,7 @@ def test_serial_on_one_multiplier_in_ghdl(tmp_path):
     cycles a sample: 3,000 took over 4 min of CI). The vectors run in one sequence
     through one instance, so the estimators' state carried from sample to sample is
     checked as the closed loop would carry it."""
-    from hdl_gen.export import export
+    from hdl_gen.flow.export import export
 
     require_ghdl()
     manifest = export(load(FPGA, ["hdl.multipliers=1"]), tmp_path / "one",
@@ -242,8 +246,8 @@ def test_the_compact_full_controller_fits_3000_luts(tmp_path):
     most the paper's 27 MULT18X18, proven. (Its VHDL's bits are the integer model's by
     the same machinery the default design's GHDL test checks; the export checks them in
     GHDL, 2,000 vectors, docs/fpga.md.)"""
-    from hdl_gen import report
-    from hdl_gen.export import export
+    from hdl_gen.flow import report
+    from hdl_gen.flow.export import export
 
     if synth.yosys_command() is None:
         pytest.fail(f"Yosys missing: {synth.YOSYS_HINT}")
@@ -263,8 +267,8 @@ def test_the_default_export_fits_the_papers_chip(tmp_path):
     """`pumactl export-vhdl`'s default: the full controller inside the XA3S1600E with at
     most the paper's 27 MULT18X18, the report's figures are Yosys' own, and the control
     properties are proven."""
-    from hdl_gen import report
-    from hdl_gen.export import export
+    from hdl_gen.flow import report
+    from hdl_gen.flow.export import export
 
     if synth.yosys_command() is None:
         pytest.fail(f"Yosys missing: {synth.YOSYS_HINT}")
@@ -332,8 +336,8 @@ def test_the_range_proof_holds_for_any_codes(overrides):
     """Every narrowing the proof exempts from saturation stays in range for random codes
     over the ports' whole width, random gain registers, random state and consequents
     (the hardware of those narrowings has no clamp, so this is what makes it safe)."""
-    from hdl_gen.datapath import INPUT_FORMATS, INPUTS
-    from hdl_gen.model import IntegerDatapath
+    from hdl_gen.bittrue.model import IntegerDatapath
+    from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS
 
     spec = spec_for(*overrides)
     gains_kind = "constant" if "hdl.gains=constant" in overrides else "runtime"

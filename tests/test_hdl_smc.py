@@ -8,11 +8,11 @@ import json
 import numpy as np
 import pytest
 
-from hdl_gen import synth, tools
-from hdl_gen.export import Design
-from hdl_gen.fixed import from_scenario
-from hdl_gen.vectors import expected, make_inputs
-from hdl_gen.verify import simulate_rtl
+from hdl_gen.checks.vectors import expected, make_inputs
+from hdl_gen.checks.verify import simulate_rtl
+from hdl_gen.design.fixed import from_scenario
+from hdl_gen.rtl.convert import Design
+from hdl_gen.toolchain import synth, tools
 from pumactl.spec import ConfigError, load
 from tests.conftest import CONFIGS
 
@@ -70,8 +70,8 @@ def test_the_paper_sized_smc_datapath_matches_the_model():
 def test_the_paper_sized_smc_export_meets_the_five_figures_on_the_ecp5(tmp_path):
     """All five of the paper's figures, post-route on the ECP5 and on the Spartan-3E
     estimate (its central value; the README gives its band)."""
-    from hdl_gen import report as hdl_report
-    from hdl_gen.export import export
+    from hdl_gen.flow import report as hdl_report
+    from hdl_gen.flow.export import export
 
     for tool in ("yosys", "nextpnr-ecp5", "ghdl"):
         if not tools.find(tool).found:

@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import pytest
 
-from hdl_gen import ghdl
-from hdl_gen.datapath import INPUT_FORMATS, INPUTS
-from hdl_gen.fixed import from_scenario
+from hdl_gen.checks import ghdl
+from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS
+from hdl_gen.design.fixed import from_scenario
 from pumactl.spec import load
 from tests.conftest import CONFIGS, require_ghdl
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from hdl_gen import synth, timing
+from hdl_gen.toolchain import synth, timing
 
 D = timing.DELAYS_S3E_4
 

@@ -1,10 +1,10 @@
-"""Tool discovery (hdl_gen/tools.py): environment overrides, the PATH, version checks."""
+"""Tool discovery (hdl_gen/toolchain/tools.py): environment overrides, the PATH, version checks."""
 
 from __future__ import annotations
 
 import pytest
 
-from hdl_gen import tools
+from hdl_gen.toolchain import tools
 
 
 @pytest.fixture(autouse=True)
@@ -83,7 +83,7 @@ def test_a_tool_that_writes_nothing_never_presents_an_earlier_runs_files(tmp_pat
     the folder are removed, not read as this run's."""
     import json
 
-    from hdl_gen import synth
+    from hdl_gen.toolchain import synth
 
     fake = _fake(tmp_path, "yosys", "Yosys 0.55 (git sha1 1234)")
     folder = tmp_path / "export"
@@ -100,7 +100,7 @@ def test_a_tool_that_writes_nothing_never_presents_an_earlier_runs_files(tmp_pat
 
 
 def test_a_malformed_stat_is_a_reason_not_a_traceback(tmp_path, monkeypatch):
-    from hdl_gen import synth
+    from hdl_gen.toolchain import synth
 
     script = tmp_path / "yosys"
     script.write_text("#!/bin/sh\ncase \"$1\" in --version) echo 'Yosys 0.55';; *) "

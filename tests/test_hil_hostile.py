@@ -10,8 +10,8 @@ import json
 
 import pytest
 
-from hdl_gen import regmap as rm
-from hdl_gen.fixed import from_scenario
+from hdl_gen.design import regmap as rm
+from hdl_gen.design.fixed import from_scenario
 from pumactl.spec import load
 from tests.board_emulator import BoardEmulator
 

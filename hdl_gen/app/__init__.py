@@ -1,0 +1,1 @@
+"""hdl_gen.app: the CLI commands and their plugin glue."""

@@ -1,0 +1,1 @@
+"""hdl_gen.checks.cocotb: the cocotb modules that run inside the simulator (not pytest files)."""

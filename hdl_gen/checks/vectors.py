@@ -1,0 +1,71 @@
+"""Test vectors: input sequences for the RTL, with the integer model's expected torques.
+
+The datapath has state (the consequent memories, the previous velocity), so a
+vector file is a *sequence*: every simulator must apply it in order from reset.
+Three kinds of samples are interleaved:
+
+- random codes over each input's whole range;
+- saturation extremes: every input at its bound, at minus its bound, or 0, so
+  that each narrowing clamps in both directions;
+- sign changes of s: q close to q_d and a small velocity, alternating in sign,
+  so that s, sat(s/phi) and the adaptation change sign from sample to sample.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hdl_gen.bittrue.model import IntegerDatapath
+from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS
+from hdl_gen.design.fixed import FixedSpec
+
+
+def make_inputs(spec: FixedSpec, count: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """``count`` samples of input codes, name -> (count, 3) int64 (see the module doc)."""
+    rng = np.random.default_rng(seed)
+    kind = rng.integers(0, 3, size=count)  # 0 random, 1 extremes, 2 sign changes of s
+    out = {}
+    for name in INPUTS:
+        fmt = spec.formats[INPUT_FORMATS[name]]
+        top = fmt.max_int
+        codes = rng.integers(-top, top + 1, size=(count, 3))
+        extremes = rng.choice(np.array([-top, 0, top]), size=(count, 3))
+        codes = np.where((kind == 1)[:, None], extremes, codes)
+        out[name] = codes
+    # sign changes of s: e and edot a few LSB around 0, alternating sign
+    small = kind == 2
+    sign = np.where(np.arange(count) % 2 == 0, 1, -1)[:, None]
+    q_d = out["q_d"]
+    jitter = rng.integers(1, 64, size=(count, 3)) * sign
+    q_close = np.clip(q_d + jitter, -spec.formats["q"].max_int, spec.formats["q"].max_int)
+    out["q"] = np.where(small[:, None], q_close, out["q"])
+    vel = sign * rng.integers(0, 32, size=(count, 3))
+    out["qd"] = np.where(small[:, None], out["qd_d"] + vel, out["qd"])
+    out["qd"] = np.clip(out["qd"], -spec.formats["qd"].max_int, spec.formats["qd"].max_int)
+    return out
+
+
+def expected(spec: FixedSpec, inputs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The integer model's outputs for the sequence, from reset: name -> (count, 3)."""
+    datapath = IntegerDatapath(spec, 1)
+    count = len(inputs["q"])
+    tau = np.zeros((count, 3), dtype=np.int64)
+    s = np.zeros((count, 3), dtype=np.int64)
+    for k in range(count):
+        out = datapath.sample({n: inputs[n][k][None] for n in INPUTS})
+        tau[k], s[k] = out["tau"][0], out["s"][0]
+    return {"tau": tau, "s": s, "saturations": {k: int(v.sum())
+                                                for k, v in datapath.saturations.items()}}
+
+
+def write_vector_file(path, inputs: dict[str, np.ndarray], tau: np.ndarray) -> None:
+    """One line per sample: the 15 input codes (q_0 .. qdd_d_2) then the 3 torque codes."""
+    cols = [inputs[n][:, j] for n in INPUTS for j in range(3)] + [tau[:, j] for j in range(3)]
+    table = np.stack(cols, axis=1)
+    np.savetxt(path, table, fmt="%d")
+
+
+def read_vector_file(path) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    table = np.loadtxt(path, dtype=np.int64, ndmin=2)
+    inputs = {n: table[:, 3 * i:3 * i + 3] for i, n in enumerate(INPUTS)}
+    return inputs, table[:, 15:18]

@@ -1,0 +1,3 @@
+"""hdl_gen.design: the backend-free design: formats, the law, the op graph and schedule, the
+register map, the hdl section.
+"""

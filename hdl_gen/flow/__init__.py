@@ -1,0 +1,3 @@
+"""hdl_gen.flow: the flows that write export folders: export, report, bitstream, explore,
+ranges, doctor.
+"""

@@ -1,0 +1,1 @@
+"""hdl_gen.host: the host side of the board's bridge (pumactl hil)."""

@@ -1,0 +1,478 @@
+"""The board top: the exported controller behind a UART, a frame decoder and LEDs.
+
+:func:`board_top` wraps :func:`hdl_gen.rtl.top.controller` (the same MyHDL source, so
+the integer model still describes every bit of the torques) with
+
+- a UART (:mod:`hdl_gen.rtl.uart`) at ``clock_hz / divisor`` baud, 8N1;
+- the frame decoder of :mod:`hdl_gen.design.regmap`: requests are received into a staging
+  buffer and checked (CRC, command, addresses) before any register is written, so a
+  corrupted frame changes nothing; then the words are written one per cycle, a
+  ``SAMPLE`` pulses ``start`` and waits for ``valid``, and the reply is sent;
+- a power-on reset and a reset button (synchronised);
+- LEDs: 0 a heartbeat (alive), 1 a sample was run in the last 2**(heartbeat - 6)
+  cycles, 2 a frame error since reset, 3 the core is ready.
+
+The register decoder is generated from :func:`hdl_gen.design.regmap.register_map`: one
+write-enable comparator per writable register, and the readable registers OR-ed
+onto the read word through per-register address matches.
+"""
+
+from __future__ import annotations
+
+from myhdl import Signal, always, always_comb, block, concat, enum, intbv
+
+from hdl_gen.design import regmap as rm
+from hdl_gen.design.fixed import GAINS, FixedSpec
+from hdl_gen.rtl import myhdl_frames  # noqa: F401  (a lighter caller lookup for MyHDL)
+from hdl_gen.rtl.top import port_order, ports
+from hdl_gen.rtl.uart import uart_rx, uart_tx
+
+LEDS = 4
+BOARD_ENTITY = "pumactl_board"
+WORD = 8 * rm.WORD_BYTES
+
+
+@block
+def write_decoder(clk, wr_en, wr_addr, wr_data, reg, address: int):
+    """``reg`` (a core input) takes the low bits of the word written to ``address``."""
+    width = len(reg)
+
+    @always(clk.posedge)
+    def write():
+        if wr_en and wr_addr == address:
+            reg.next = wr_data[width:].signed()
+
+    return write
+
+
+@block
+def read_driver(rd_addr, out, value, address: int, signed_value: bool):
+    """``out`` is ``value`` sign-extended to a word when ``rd_addr`` is ``address``, else 0
+    (the drivers of all readable registers are OR-ed into the read word)."""
+    if isinstance(value, int):
+        code = value & ((1 << WORD) - 1)
+
+        @always_comb
+        def drive_const():
+            if rd_addr == address:
+                out.next = code
+            else:
+                out.next = 0
+
+        return drive_const
+    width = len(value)
+    if width == WORD:
+        @always_comb
+        def drive_word():
+            if rd_addr == address:
+                out.next = value
+            else:
+                out.next = 0
+
+        return drive_word
+
+    @always_comb
+    def drive():
+        if rd_addr == address:
+            if signed_value and value[width - 1]:
+                out.next = concat(intbv(-1)[WORD - width:], value[width:])
+            else:
+                out.next = concat(intbv(0)[WORD - width:], value[width:])
+        else:
+            out.next = 0
+
+    return drive
+
+
+@block
+def word_or(a, b, y):
+    @always_comb
+    def either():
+        y.next = a | b
+
+    return either
+
+
+@block
+def crc_step(crc, byte, out):
+    """``out`` = the CRC-8 (:func:`hdl_gen.design.regmap.crc8`) of ``byte`` after ``crc``."""
+    poly = rm.CRC_POLY
+
+    @always_comb
+    def step():
+        c = intbv(0)[8:]
+        c[:] = crc ^ byte
+        for bit in range(8):  # noqa: B007  (VHDL: no name may start with "_")
+            if c[7]:
+                c[:] = concat(c[7:0], intbv(0)[1:]) ^ poly
+            else:
+                c[:] = concat(c[7:0], intbv(0)[1:])
+        out.next = c
+
+    return step
+
+
+def _spans(regs: list[rm.Register], access: str) -> list[tuple[int, int]]:
+    """(first, end) address runs of the registers with ``access``."""
+    runs: list[tuple[int, int]] = []
+    for r in sorted((r for r in regs if r.access == access), key=lambda r: r.address):
+        if runs and runs[-1][1] == r.address:
+            runs[-1] = (runs[-1][0], r.address + 1)
+        else:
+            runs.append((r.address, r.address + 1))
+    return runs
+
+
+@block
+def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int,
+              button_active_low: bool = True, heartbeat_bits: int = 24,
+              core_options: dict | None = None, report: dict | None = None,
+              probes: dict | None = None, led_active_low: bool = False):
+    """The board top (ports: ``clk``, ``button``, ``uart_in``, ``uart_out``, ``led``).
+
+    Parameters
+    ----------
+    spec : FixedSpec
+        The controller's formats (as :func:`hdl_gen.rtl.top.controller`).
+    divisor : int
+        Clock cycles per UART bit.
+    button_active_low : bool
+        The reset button's polarity.
+    heartbeat_bits : int
+        LED 0 toggles every 2**(heartbeat_bits - 1) cycles.
+    core_options : dict
+        architecture, pipeline, gains, multipliers of the core.
+    report : dict, optional
+        Receives the core's elaboration report.
+    probes : dict, optional
+        Receives the core's internal control signals (as :func:`hdl_gen.rtl.top.controller`).
+    led_active_low : bool
+        The LEDs light when their pin is low (the outputs are inverted).
+    """
+    options = dict(core_options or {})
+    gains_mode = options.get("gains", "runtime")
+    regs = rm.register_map(spec, gains_mode)
+    core = ports(spec)
+    core["clk"] = clk
+    from hdl_gen.rtl import top
+
+    insts = [top.controller(*[core[k] for k in port_order()], spec=spec, report=report,
+                            probes=probes, **options)]
+
+    # --- reset: power-on (a counter that FPGA configuration starts at 0) and the button
+    por = Signal(intbv(0, min=0, max=16))
+    button_sync = Signal(intbv(0)[2:])
+    reset = core["reset"]
+    pressed_level = 0 if button_active_low else 1
+
+    pressed = Signal(bool(0))
+
+    @always_comb
+    def press():
+        pressed.next = button == pressed_level
+
+    @always(clk.posedge)
+    def resets():
+        button_sync.next = concat(button_sync[0], pressed)
+        if por != 15:
+            por.next = por + 1
+        reset.next = por != 15 or button_sync[1]
+
+    insts += [press, resets]
+
+    # --- UART
+    rx_data, rx_strobe = Signal(intbv(0)[8:]), Signal(bool(0))
+    tx_data, tx_send, tx_busy = Signal(intbv(0)[8:]), Signal(bool(0)), Signal(bool(0))
+    insts.append(uart_rx(clk, reset, uart_in, rx_data, rx_strobe, divisor))
+    insts.append(uart_tx(clk, reset, uart_out, tx_data, tx_send, tx_busy, divisor))
+
+    # --- the register decoder, from the map
+    wr_en, wr_addr, wr_data = Signal(bool(0)), Signal(intbv(0)[8:]), Signal(intbv(0)[WORD:])
+    rd_addr = Signal(intbv(0)[8:])
+    status = Signal(intbv(0)[WORD:])
+    readable = {f"tau_{j}": (core[f"tau_{j}"], True) for j in range(3)}
+    readable.update(status=(status, False), id=(rm.IDENT, False),
+                    design=(rm.design_id(spec), False))
+    drivers = []
+    for r in regs:
+        if r.access == "w" and r.name in core:        # an input of the core
+            insts.append(write_decoder(clk, wr_en, wr_addr, wr_data, core[r.name], r.address))
+        elif r.access == "r":
+            out = Signal(intbv(0)[WORD:])
+            value, signed_value = readable[r.name]
+            insts.append(read_driver(rd_addr, out, value, r.address, signed_value))
+            drivers.append(out)
+    while len(drivers) > 1:   # OR the drivers: a tree of two-input ORs
+        pairs, drivers = drivers, []
+        for k in range(0, len(pairs) - 1, 2):
+            y = Signal(intbv(0)[WORD:])
+            insts.append(word_or(pairs[k], pairs[k + 1], y))
+            drivers.append(y)
+        if len(pairs) % 2:
+            drivers.append(pairs[-1])
+    rd_word = drivers[0]
+    gain_we, gain_addr, gain_data = core["gain_we"], core["gain_addr"], core["gain_data"]
+    gain_width = len(gain_data)
+    gain_end = rm.GAIN_BASE + 32 if gains_mode == "runtime" else rm.GAIN_BASE
+
+    @always_comb
+    def gain_port():  # a word written at GAIN_BASE + k is the core's gain k
+        gain_we.next = wr_en and wr_addr >= rm.GAIN_BASE and wr_addr < gain_end
+        gain_addr.next = wr_addr[5:]
+        gain_data.next = wr_data[gain_width:].signed()
+
+    insts.append(gain_port)
+
+    # --- frame decoder and reply sequencer
+    n_inputs = sum(1 for r in regs if r.access == "w" and r.address < rm.OUTPUT_BASE)
+    input_end = rm.INPUT_BASE + n_inputs
+    gain_limit = rm.GAIN_BASE + (4 * len(GAINS) if gains_mode == "runtime" else 0)
+    (r0_lo, r0_hi), = _spans(regs, "r")
+    n_out = len(rm.OUTPUT_BLOCK)
+    if [r.name for r in regs if r.access == "r"][:n_out] != list(rm.OUTPUT_BLOCK):
+        raise ValueError("the output block must be the first readable registers")
+    state_t = enum("ST_HUNT", "ST_HEADER", "ST_DATA", "ST_CHECK", "ST_COMMIT", "ST_START",
+                   "ST_RUN", "ST_REPLY", "ST_SEND", "ST_HOLD", "ST_DRAIN")
+    state = Signal(state_t.ST_HUNT)
+    hdr_index = Signal(intbv(0, min=0, max=5))
+    cmd, seq, addr, count = (Signal(intbv(0)[8:]) for _ in range(4))
+    crc_rx, crc_rx_next = Signal(intbv(0)[8:]), Signal(intbv(0)[8:])
+    crc_tx, crc_tx_next = Signal(intbv(0)[8:]), Signal(intbv(0)[8:])
+    insts.append(crc_step(crc_rx, rx_data, crc_rx_next))
+    insts.append(crc_step(crc_tx, tx_data, crc_tx_next))
+    stage = [Signal(intbv(0)[WORD:]) for _ in range(rm.MAX_WORDS)]
+    stage_out = Signal(intbv(0)[WORD:])
+    word_index = Signal(intbv(0, min=0, max=rm.MAX_WORDS + 1))
+    byte_index = Signal(intbv(0, min=0, max=rm.WORD_BYTES))
+    acc = Signal(intbv(0)[16:])
+    idle_limit = rm.IDLE_BYTES * 10 * divisor
+    idle = Signal(intbv(0, min=0, max=idle_limit + 1))
+    last_seq, have_last = Signal(intbv(0)[8:]), Signal(bool(0))
+    reply_cmd, reply_addr, reply_count = (Signal(intbv(0)[8:]) for _ in range(3))
+    tx_pos = Signal(intbv(0, min=0, max=rm.HEADER_BYTES + 1))   # header bytes sent
+    samples, frame_errors, saturations = (Signal(intbv(0)[8:]) for _ in range(3))
+    error_seen = Signal(bool(0))
+    tau_fmt = spec.formats["tau"]
+    tau_lo, tau_hi = tau_fmt.lo_int, tau_fmt.hi_int
+    t0, t1, t2 = core["tau_0"], core["tau_1"], core["tau_2"]
+    start, ready, valid = core["start"], core["ready"], core["valid"]
+
+    @always_comb
+    def staged_word():
+        stage_out.next = stage[word_index]
+
+    @always_comb
+    def read_address():
+        rd_addr.next = (reply_addr + word_index) & 0xFF
+
+    @always_comb
+    def status_word():
+        status.next = concat(saturations, frame_errors, samples)
+
+    @always(clk.posedge)
+    def frames():
+        tx_send.next = 0
+        wr_en.next = 0
+        start.next = 0
+        if reset:
+            state.next = state_t.ST_HUNT
+            have_last.next = 0
+            samples.next = 0
+            frame_errors.next = 0
+            saturations.next = 0
+            error_seen.next = 0
+            idle.next = 0
+        else:
+            if valid:
+                samples.next = (samples + 1) & 0xFF
+                if (t0 == tau_lo or t0 == tau_hi or t1 == tau_lo or t1 == tau_hi
+                        or t2 == tau_lo or t2 == tau_hi):
+                    saturations.next = (saturations + 1) & 0xFF
+            if state == state_t.ST_HUNT:
+                if rx_strobe and rx_data == rm.SYNC_REQUEST:
+                    state.next = state_t.ST_HEADER
+                    hdr_index.next = 1
+                    crc_rx.next = 0
+                    idle.next = 0
+            elif (state == state_t.ST_HEADER or state == state_t.ST_DATA
+                  or state == state_t.ST_CHECK):
+                if rx_strobe:
+                    idle.next = 0
+                    crc_rx.next = crc_rx_next
+                    if state == state_t.ST_HEADER:
+                        if hdr_index == 1:
+                            cmd.next = rx_data
+                        elif hdr_index == 2:
+                            seq.next = rx_data
+                        elif hdr_index == 3:
+                            addr.next = rx_data
+                        else:
+                            count.next = rx_data
+                        if hdr_index == 4:
+                            word_index.next = 0
+                            byte_index.next = 0
+                            if rx_data > rm.MAX_WORDS:   # no frame this long: hunt again
+                                frame_errors.next = (frame_errors + 1) & 0xFF
+                                error_seen.next = 1
+                                reply_cmd.next = rm.ERR_FRAME
+                                reply_count.next = 0
+                                reply_addr.next = 0
+                                state.next = state_t.ST_REPLY
+                            elif (cmd == rm.READ or rx_data == 0):
+                                state.next = state_t.ST_CHECK
+                            else:
+                                state.next = state_t.ST_DATA
+                        else:
+                            hdr_index.next = hdr_index + 1
+                    elif state == state_t.ST_DATA:
+                        if byte_index == rm.WORD_BYTES - 1:
+                            stage[word_index].next = concat(acc, rx_data)
+                            byte_index.next = 0
+                            word_index.next = word_index + 1
+                            if word_index + 1 == count:
+                                state.next = state_t.ST_CHECK
+                        else:
+                            acc.next = concat(acc[8:0], rx_data)
+                            byte_index.next = byte_index + 1
+                    else:   # CHECK: the CRC byte
+                        word_index.next = 0
+                        reply_count.next = 0
+                        reply_addr.next = addr
+                        reply_cmd.next = cmd
+                        valid_write = (addr + count <= input_end
+                                       or (addr >= rm.GAIN_BASE and addr + count <= gain_limit)
+                                       or count == 0)
+                        valid_read = addr >= r0_lo and addr + count <= r0_hi
+                        if rx_data != crc_rx:
+                            reply_cmd.next = rm.ERR_CRC
+                            reply_addr.next = 0
+                            frame_errors.next = (frame_errors + 1) & 0xFF
+                            error_seen.next = 1
+                            state.next = state_t.ST_REPLY
+                        elif cmd == rm.READ and valid_read:
+                            reply_count.next = count
+                            state.next = state_t.ST_REPLY
+                        elif cmd == rm.SAMPLE and valid_write and have_last \
+                                and seq == last_seq:
+                            # a retry of the sample already run: its outputs again
+                            reply_addr.next = r0_lo
+                            reply_count.next = n_out
+                            state.next = state_t.ST_REPLY
+                        elif (cmd == rm.WRITE or cmd == rm.SAMPLE) and valid_write:
+                            state.next = state_t.ST_COMMIT
+                        else:
+                            reply_cmd.next = rm.ERR_FRAME
+                            reply_addr.next = 0
+                            frame_errors.next = (frame_errors + 1) & 0xFF
+                            error_seen.next = 1
+                            state.next = state_t.ST_REPLY
+                elif idle == idle_limit:   # silent mid-frame: drop it
+                    frame_errors.next = (frame_errors + 1) & 0xFF
+                    error_seen.next = 1
+                    state.next = state_t.ST_HUNT
+                else:
+                    idle.next = idle + 1
+            elif state == state_t.ST_COMMIT:
+                if word_index == count:
+                    word_index.next = 0
+                    if cmd == rm.SAMPLE:
+                        state.next = state_t.ST_START
+                    else:
+                        state.next = state_t.ST_REPLY
+                else:
+                    wr_en.next = 1
+                    wr_addr.next = (addr + word_index) & 0xFF
+                    wr_data.next = stage_out
+                    word_index.next = word_index + 1
+            elif state == state_t.ST_START:
+                if ready:
+                    start.next = 1
+                    state.next = state_t.ST_RUN
+            elif state == state_t.ST_RUN:
+                if valid:
+                    last_seq.next = seq
+                    have_last.next = 1
+                    reply_addr.next = r0_lo
+                    reply_count.next = n_out
+                    state.next = state_t.ST_REPLY
+            elif state == state_t.ST_REPLY:   # start the reply: header bytes, then words
+                tx_pos.next = 0
+                word_index.next = 0
+                byte_index.next = 0
+                crc_tx.next = 0
+                state.next = state_t.ST_SEND
+            elif state == state_t.ST_SEND:
+                if not tx_busy:
+                    tx_send.next = 1
+                    state.next = state_t.ST_HOLD
+                    if tx_pos == 0:
+                        tx_data.next = rm.SYNC_REPLY
+                    elif tx_pos == 1:
+                        tx_data.next = reply_cmd
+                    elif tx_pos == 2:
+                        tx_data.next = seq
+                    elif tx_pos == 3:
+                        tx_data.next = reply_addr
+                    elif tx_pos == 4:
+                        tx_data.next = reply_count
+                    elif word_index < reply_count:
+                        if byte_index == 0:
+                            tx_data.next = rd_word[24:16]
+                        elif byte_index == 1:
+                            tx_data.next = rd_word[16:8]
+                        else:
+                            tx_data.next = rd_word[8:0]
+                    else:
+                        tx_data.next = crc_tx
+            elif state == state_t.ST_HOLD:    # one cycle for tx_busy to rise
+                if tx_pos >= 1 and not (tx_pos == rm.HEADER_BYTES
+                                        and word_index == reply_count):
+                    crc_tx.next = crc_tx_next
+                state.next = state_t.ST_DRAIN
+                if tx_pos < rm.HEADER_BYTES:
+                    tx_pos.next = tx_pos + 1
+                elif word_index == reply_count:
+                    state.next = state_t.ST_HUNT   # the CRC byte is on its way
+                elif byte_index == rm.WORD_BYTES - 1:
+                    byte_index.next = 0
+                    word_index.next = word_index + 1
+                else:
+                    byte_index.next = byte_index + 1
+            else:   # DRAIN: wait for the byte to leave
+                if not tx_busy:
+                    state.next = state_t.ST_SEND
+
+    insts += [staged_word, read_address, status_word, frames]
+
+    # --- LEDs
+    beat_top = (1 << heartbeat_bits) - 1
+    beat = Signal(intbv(0)[heartbeat_bits:])
+    recent_top = (1 << max(heartbeat_bits - 6, 1)) - 1
+    recent = Signal(intbv(0, min=0, max=recent_top + 1))
+    active, alive = Signal(bool(0)), Signal(bool(0))
+    lit = Signal(intbv(0)[LEDS:])
+
+    @always(clk.posedge)
+    def lights():
+        if beat == beat_top:
+            beat.next = 0
+        else:
+            beat.next = beat + 1
+        alive.next = beat[heartbeat_bits - 1]
+        if valid:
+            recent.next = recent_top
+            active.next = 1
+        elif recent != 0:
+            recent.next = recent - 1
+        else:
+            active.next = 0
+        lit.next = concat(ready, error_seen, active, alive)
+
+    dark = (1 << LEDS) - 1 if led_active_low else 0  # a board whose LEDs light on 0
+
+    @always_comb
+    def leds():
+        led.next = lit ^ dark
+
+    insts += [lights, leds]
+    return insts

@@ -1,0 +1,368 @@
+"""The top level for three joints: input registers, gains, sequencing, outputs.
+
+:func:`controller` instantiates one :class:`~hdl_gen.rtl.ops.MyHDLOps` datapath per
+joint (``parallel``) or one shared by the joints on consecutive cycles
+(``shared``), runs :func:`hdl_gen.design.datapath.joint_datapath` on it, and adds the
+start/ready/valid handshake, the gain write port and the clearing sweep of the
+consequent RAMs. :data:`INTERFACE` documents the ports.
+"""
+
+from __future__ import annotations
+
+from myhdl import ResetSignal, Signal, always, always_comb, block, intbv
+
+from hdl_gen.design import graph  # noqa: F401  (a lighter caller lookup for MyHDL)
+from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS, joint_datapath
+from hdl_gen.design.fixed import GAINS, FixedSpec
+from hdl_gen.rtl import primitives as p
+from hdl_gen.rtl import serial
+from hdl_gen.rtl.ops import MyHDLOps
+
+ENTITY = "pumactl_controller"  # the name of the exported design (VHDL entity, Verilog module)
+
+INTERFACE = """\
+clk        in   1      rising-edge clock
+reset      in   1      synchronous, active high: clears the state, loads the configured
+                       gains, and starts the sweep that writes 0 into the consequent RAMs
+                       (one word per cycle; ready stays 0 until it ends)
+start      in   1      sampled when ready = 1: the inputs are registered and a control
+                       sample begins (hdl.inputs: held: there are no input registers,
+                       and the host holds the inputs from start until valid)
+ready      out  1      1 when a start is accepted (no sample in flight)
+valid      out  1      a one-cycle pulse when tau_0..2 hold the new torques (they stay
+                       until the next sample's valid)
+q_j, q_d_j           in  position, reference position (format q)
+qd_j, qd_d_j         in  velocity, reference velocity (format qd)
+qdd_d_j              in  reference acceleration (format qdd)
+tau_j                out torque (format tau)
+gain_we, gain_addr, gain_data   in  gain write port (runtime gains only): when gain_we = 1
+                       at a rising edge, gain register gain_addr = 4 * gain + joint takes
+                       gain_data. The datapath reads a copy taken when a sample is
+                       accepted: a write during a sample, or on its accepting edge,
+                       lands after it
+"""
+
+
+@block
+def realize(items):
+    """Instantiate recorded primitives ``(block function, args)``."""
+    insts = []
+    for fn, args in items:
+        insts.append(fn(*args))
+    return insts
+
+
+@block
+def handshake(clk, reset, load, done, busy, valid):
+    """busy from the accepted start to done; valid one cycle after done."""
+    @always(clk.posedge)
+    def control():
+        if reset:
+            busy.next = 0
+            valid.next = 0
+        else:
+            valid.next = done
+            if load:
+                busy.next = 1
+            elif done:
+                busy.next = 0
+
+    return control
+
+
+def initiation_interval(latency: int) -> int:
+    """Cycles between two accepted samples with ``start`` held high: :func:`handshake`
+    clears ``busy`` on the edge where ``valid`` rises, so ``ready`` (not busy) is high
+    from the next cycle and the next sample is accepted one edge later."""
+    return latency + 1
+
+
+@block
+def gain_register(clk, reset, we, addr, data, load, q, used, address: int, code: int):
+    """One runtime gain: ``q`` takes every write, ``used`` (what the datapath reads) takes
+    ``q`` when a sample is accepted, so a write lands before or after a sample, never
+    during it (a write on the accepting edge itself lands after that sample). ``used``
+    is a plain clock-enabled copy: no multiplexer, so no LUT per bit."""
+    @always(clk.posedge)
+    def reg():
+        if reset:
+            q.next = code
+            used.next = code
+        else:
+            if we and addr == address:
+                q.next = data
+            if load:
+                used.next = q
+
+    return reg
+
+
+def port_names() -> list[str]:
+    """The data ports of :func:`controller`, in order."""
+    return [f"{name}_{j}" for name in INPUTS for j in range(3)]
+
+
+@block
+def controller(clk, reset, start, ready, valid,
+               q_0, q_1, q_2, q_d_0, q_d_1, q_d_2, qd_0, qd_1, qd_2, qd_d_0, qd_d_1, qd_d_2,
+               qdd_d_0, qdd_d_1, qdd_d_2, tau_0, tau_1, tau_2, gain_we, gain_addr, gain_data,
+               spec: FixedSpec, architecture: str = "parallel", pipeline: str = "multipliers",
+               gains: str = "runtime", multipliers: int = 8, input_mode: str = "registered",
+               report: dict | None = None, probes: dict | None = None):
+    """The 3-joint controller; ``report`` (a dict) receives the counts and the latency.
+
+    ``multipliers`` is the budget of the serial architecture (ignored by the others).
+    ``probes`` (a dict), when given, receives the internal control signals the proofs
+    read (:mod:`hdl_gen.checks.proof`): ``busy``, ``clearing``, ``clear_addr``, ``gains`` (the
+    copies the datapath reads) and, in the serial architecture, ``running``, ``cyc``
+    and ``jid``."""
+    ports = {"q": [q_0, q_1, q_2], "q_d": [q_d_0, q_d_1, q_d_2], "qd": [qd_0, qd_1, qd_2],
+             "qd_d": [qd_d_0, qd_d_1, qd_d_2], "qdd_d": [qdd_d_0, qdd_d_1, qdd_d_2]}
+    insts = []
+    load = Signal(bool(0))
+    busy = Signal(bool(0))
+    done = Signal(bool(0))
+    # The consequent RAMs have no reset: after reset (and at power-up) a sweep
+    # writes 0 into every word, one word per cycle, and ready stays 0 meanwhile.
+    clear_depth = 0
+    if architecture == "serial":
+        clear_depth = serial.clear_depth(spec)
+    elif spec.estimators:
+        nq, nx = spec.partitions["q"].n, spec.partitions[spec.estimators[0]].n
+        clear_depth = ((nq + 1) // 2) * ((nx + 1) // 2) * (1 if architecture == "parallel"
+                                                            else 3)
+    clearing = Signal(bool(clear_depth > 0))
+    clear_addr = Signal(intbv(0, min=0, max=max(clear_depth, 2)))
+    if probes is not None:
+        probes.update(busy=busy, clearing=clearing, clear_addr=clear_addr,
+                      clear_depth=clear_depth)
+    if clear_depth:
+        last_word = clear_depth - 1
+
+        @always(clk.posedge)
+        def sweep():
+            if reset:
+                clearing.next = 1
+                clear_addr.next = 0
+            elif clearing:
+                if clear_addr == last_word:
+                    clearing.next = 0
+                    clear_addr.next = 0
+                else:
+                    clear_addr.next = clear_addr + 1
+
+        insts.append(sweep)
+
+    @always_comb
+    def accept():
+        load.next = start and not busy and not clearing
+        ready.next = not busy and not clearing
+
+    held = input_mode == "held"
+    if held:  # the host holds the ports from start until valid: they are the registers
+        registers = ports
+        input_bits = 0
+    else:
+        registers = {name: [p.signed(spec.formats[INPUT_FORMATS[name]].width)
+                            for _ in range(3)] for name in INPUTS}
+        for name in INPUTS:
+            for j in range(3):
+                insts.append(p.enable_register(clk, load, ports[name][j], registers[name][j]))
+        input_bits = sum(len(r) for regs in registers.values() for r in regs)
+
+    # gain registers (runtime) or constants, per gain and joint
+    gain_src: dict[str, list] = {}
+    gain_bits = 0
+    for gi, name in enumerate(GAINS):
+        codes = [int(c) for c in spec.gains[name]]
+        if gains == "constant":
+            gain_src[name] = codes
+            continue
+        regs = [p.signed(spec.gain_formats[name].width) for _ in range(3)]
+        used = [p.signed(spec.gain_formats[name].width) for _ in range(3)]
+        for j in range(3):
+            insts.append(gain_register(clk, reset, gain_we, gain_addr, gain_data, load,
+                                       regs[j], used[j], 4 * gi + j, codes[j]))
+        gain_bits += sum(len(r) + len(u) for r, u in zip(regs, used, strict=True))
+        gain_src[name] = used
+        if probes is not None:
+            probes.setdefault("gains", []).extend(used)
+            probes.setdefault("gains_written", []).extend(regs)
+
+    proven = graph.proven_labels(spec, gains)  # narrowings that need no clamp
+    exact = graph.exact_ranges(spec, gains)    # and the bits the others must test
+    if architecture == "serial":
+        sched = graph.schedule(graph.record(spec), multipliers)
+        sb = serial.SerialBuilder(sched, clk, reset, load, registers, gain_src, clearing,
+                                  clear_addr, proven, exact)
+        sb.build()
+        sb.outputs([tau_0, tau_1, tau_2])
+        if probes is not None:
+            probes.update(running=sb.running, cyc=sb.cyc, jid=sb.jid,
+                          pass_cycles=sched.length, passes=serial.JOINTS)
+
+        insts += [accept, handshake(clk, reset, load, sb.done, busy, valid), realize(sb.insts)]
+        if report is not None:
+            report.update(_serial_report(spec, gains, sched, sb, input_bits, gain_bits,
+                                         3 * spec.formats["tau"].width))
+        return insts
+
+    valid0 = Signal(bool(0))
+    datapaths: list[MyHDLOps] = []
+    if architecture == "parallel":
+        for j in range(3):
+            ops = MyHDLOps(spec, clk, reset, {n: registers[n][j] for n in INPUTS}, valid0, 0,
+                           1, {n: [gain_src[n][j]] for n in GAINS}, pipeline, clearing,
+                           clear_addr, proven, stable=held, exact=exact)
+            datapaths.append(ops)
+    else:
+        jid = Signal(intbv(0, min=0, max=4))
+
+        @always(clk.posedge)
+        def issue():
+            if reset:
+                valid0.next = 0
+                jid.next = 0
+            elif load:
+                valid0.next = 1
+                jid.next = 0
+            elif valid0 and jid < 2:
+                jid.next = jid + 1
+            else:
+                valid0.next = 0
+
+        insts.append(issue)
+        stage0 = {}
+        for name in INPUTS:
+            stage0[name] = p.signed(len(registers[name][0]))
+            insts.append(p.pick3(jid, *registers[name], stage0[name]))
+        datapaths.append(MyHDLOps(spec, clk, reset, stage0, valid0, jid, 3, gain_src, pipeline,
+                                  clearing, clear_addr, proven, exact=exact))
+
+    for ops in datapaths:
+        joint_datapath(ops)
+        ops.finish()
+    last = max(ops.outputs["tau"].stage for ops in datapaths)
+    # Held inputs are valid on the accepting edge itself, so the first pipeline
+    # registers take their sample on it: stage 0 is valid while `load` is. (Without a
+    # register in the datapath, the output register takes that place: one cycle.)
+    early = held and last >= 1
+    if architecture == "parallel":  # valid0, the valid bit of stage 0
+        insts.append(p.passthrough(load, valid0) if early
+                     else p.reset_register(clk, reset, load, valid0))
+    taus = [tau_0, tau_1, tau_2]
+    if probes is not None:  # the valid pipeline (and, shared, the joint beside it)
+        ops = datapaths[0]
+        probes["stage_valid"] = [ops.valid_at(k) for k in range(last + 1)]
+        if architecture == "shared":
+            probes["stage_jid"] = [ops.jid_at(k) for k in range(last + 1)]
+        probes["window"] = 3 if architecture == "shared" else 1
+        probes["stage_offset"] = 1 if early else 0
+    if architecture == "parallel":
+        outs = [ops.at(ops.outputs["tau"], last) for ops in datapaths]
+        v_last = datapaths[0].valid_at(last)
+        for j in range(3):
+            insts.append(p.state_register(clk, reset, v_last, outs[j], taus[j]))
+
+        @always_comb
+        def finished():
+            done.next = v_last
+
+        insts.append(finished)
+    else:
+        ops = datapaths[0]
+        out = ops.at(ops.outputs["tau"], last)
+        v_last, j_last = ops.valid_at(last), ops.jid_at(last)
+        for j in range(3):
+            we = Signal(bool(0))
+            insts.append(p.match_enable(v_last, j_last, we, j))
+            insts.append(p.state_register(clk, reset, we, out, taus[j]))
+
+        @always_comb
+        def finished():
+            done.next = v_last and j_last == 2
+
+        insts.append(finished)
+
+    insts += [accept, handshake(clk, reset, load, done, busy, valid)]
+    for ops in datapaths:
+        insts.append(realize(ops.instances))
+    if report is not None:
+        report.update(_report(spec, architecture, pipeline, gains, datapaths, last,
+                              input_bits, gain_bits, sum(len(t) for t in taus), early))
+        report["inputs"] = input_mode
+    return insts
+
+
+def _report(spec, architecture, pipeline, gains, datapaths, last, input_bits, gain_bits,
+            output_bits, early: bool = False) -> dict:
+    blocks: dict[str, dict[str, int]] = {}
+    multiplies = []
+    for ops in datapaths:
+        for blk, counts in ops.counts.items():
+            target = blocks.setdefault(blk, {})
+            for kind, n in counts.items():
+                target[kind] = target.get(kind, 0) + n
+        multiplies += ops.multiplies
+    extra = 2 if architecture == "shared" else 0
+    latency = last + (0 if early else 1) + extra
+    return {
+        "architecture": architecture, "pipeline": pipeline, "gains": gains,
+        "blocks": blocks, "multiplies": multiplies,
+        "stages": last, "latency_cycles": latency,
+        "initiation_interval_cycles": initiation_interval(latency),
+        "joint_interval_cycles": 1 if architecture == "shared" else 0,
+        "register_bits": {"inputs": input_bits, "gains": gain_bits, "outputs": output_bits,
+                          "datapath": sum(o.register_bits for o in datapaths)},
+        "max_intermediate_bits": max(o.max_intermediate_bits for o in datapaths),
+    }
+
+
+def _serial_report(spec, gains, sched, sb, input_bits, gain_bits, output_bits) -> dict:
+    g = sched.graph
+    blocks: dict[str, dict[str, int]] = {}
+    for blk, counts in g.counts.items():
+        blocks[blk] = {kind: 3 * n for kind, n in counts.items()}  # ops per sample
+    hardware = dict(sb.counts)
+    latency = serial.latency_cycles(sched)
+    return {
+        "architecture": "serial", "pipeline": "serial", "gains": gains,
+        "blocks": blocks, "multiplies": [m for m in g.multiplies for _ in range(3)],
+        "hardware_multipliers": sched.multipliers, "hardware": hardware,
+        "schedule": {"pass_cycles": sched.length, "passes": 3,
+                     "multiplies_per_pass": sum(sched.multiplies_per_cycle()),
+                     "multiplier_utilisation": sum(sched.multiplies_per_cycle())
+                     / (sched.length * sched.multipliers)},
+        "stages": sched.length, "latency_cycles": latency,
+        "initiation_interval_cycles": initiation_interval(latency),
+        "joint_interval_cycles": sched.length,
+        "register_bits": {"inputs": input_bits, "gains": gain_bits, "outputs": output_bits,
+                          "datapath": sb.register_bits},
+        "max_intermediate_bits": g.max_intermediate_bits,
+    }
+
+
+# The controller's ports as signals: what the board top wires and the simulations drive.
+def ports(spec: FixedSpec) -> dict:
+    """Fresh signals for every port of :func:`hdl_gen.rtl.top.controller`."""
+    sig = {"clk": Signal(bool(0)), "reset": ResetSignal(0, active=1, isasync=False),
+           "start": Signal(bool(0)), "ready": Signal(bool(0)), "valid": Signal(bool(0))}
+    for name in INPUTS:
+        for j in range(3):
+            sig[f"{name}_{j}"] = p.signed(spec.formats[INPUT_FORMATS[name]].width)
+    for j in range(3):
+        sig[f"tau_{j}"] = p.signed(spec.formats["tau"].width)
+    gw = spec.hdl.gain_word_length
+    sig["gain_we"] = Signal(bool(0))
+    sig["gain_addr"] = Signal(intbv(0, min=0, max=32))
+    sig["gain_data"] = p.signed(gw)
+    return sig
+
+
+def port_order() -> list[str]:
+    return (["clk", "reset", "start", "ready", "valid"] + port_names()
+            + ["tau_0", "tau_1", "tau_2", "gain_we", "gain_addr", "gain_data"])
+
+
+def instantiate(spec: FixedSpec, sig: dict, **options):
+    return controller(*[sig[k] for k in port_order()], spec=spec, **options)

@@ -1,0 +1,1 @@
+"""hdl_gen.toolchain: finding and running the external tools, and reading their reports."""
