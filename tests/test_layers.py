@@ -203,3 +203,57 @@ def test_pumactl_schema_prints_both_schemas():
         out = subprocess.run([sys.executable, "-m", "pumactl", "schema", kind],
                              capture_output=True, text=True, check=True)
         assert key in json.loads(out.stdout)["properties"]
+
+
+def test_no_import_circle_anywhere_type_checking_imports_included():
+    """No strongly connected set of modules in pumactl or hdl_gen, counting imports made
+    only for type checking (a circle through annotations is a circle)."""
+    import grimp
+
+    graph = grimp.build_graph("pumactl", "hdl_gen")
+    modules = set(graph.modules)
+    edges = {m: set(graph.find_modules_directly_imported_by(m)) & modules for m in modules}
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    circles: list[list[str]] = []
+    counter = [0]
+
+    def visit(root: str) -> None:  # Tarjan's algorithm, iteratively
+        work = [(root, iter(sorted(edges[root])))]
+        index[root] = low[root] = counter[0]
+        counter[0] += 1
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, successors = work[-1]
+            for nxt in successors:
+                if nxt not in index:
+                    index[nxt] = low[nxt] = counter[0]
+                    counter[0] += 1
+                    stack.append(nxt)
+                    on_stack.add(nxt)
+                    work.append((nxt, iter(sorted(edges[nxt]))))
+                    break
+                if nxt in on_stack:
+                    low[node] = min(low[node], index[nxt])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[node])
+                if low[node] == index[node]:
+                    component = []
+                    while True:
+                        member = stack.pop()
+                        on_stack.discard(member)
+                        component.append(member)
+                        if member == node:
+                            break
+                    if len(component) > 1:
+                        circles.append(sorted(component))
+
+    for module in sorted(modules):
+        if module not in index:
+            visit(module)
+    assert circles == [], circles

@@ -25,13 +25,13 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import yaml
 
 from pumactl.analysis import objective as obj
+from pumactl.app.tune_outcome import TuneOutcome
 from pumactl.app.tune_report import report, show_value
 from pumactl.batch import optimizers, search
 from pumactl.batch.executors import Session
@@ -60,22 +60,6 @@ KIND = jobs.Kind(name="tune", results="tune", work="search", resolved=RESOLVED,
 def default_folder(root: Path, plan: search.TunePlan) -> Path:
     """``root/tune/<UTC time>-<safe name>``, never an existing folder."""
     return KIND.default_folder(root, plan.spec.name)
-
-
-@dataclass
-class TuneOutcome:
-    folder: Path
-    generations: int
-    evaluations: int
-    runs: int
-    resumed: int                      # generations answered from the checkpoint
-    best: dict                        # the best candidate's scenario overrides
-    best_score: obj.Score | None
-    held_out: obj.HeldOut | None
-    seconds: float
-    front: int | None = None          # several objectives: non-dominated evaluations
-    files: list[Path] = field(default_factory=list)
-    scores: list[obj.Score] = field(default_factory=list)  # every evaluation's, in order
 
 
 class _Search:

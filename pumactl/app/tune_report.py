@@ -7,14 +7,11 @@ is typed in.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 from pumactl.analysis.compare import Comparison, Verdict
+from pumactl.app.tune_outcome import TuneOutcome
+from pumactl.batch.search import TunePlan
 from pumactl.spec import lookup
-
-if TYPE_CHECKING:  # the types only; importing the module would be a cycle
-    from pumactl.app.tune import TuneOutcome
-    from pumactl.batch.search import TunePlan
 
 
 def _g(x: float, digits: int = 4) -> str:
