@@ -437,20 +437,6 @@ def reset_register(clk, reset, d, q):
 
 
 @block
-def rule_index(iq, ix, jid, address, nx: int, rules: int, offset: int):
-    """address = jid * rules + iq * nx + ix + offset (``jid`` may be the int 0)."""
-    if isinstance(jid, int):
-        @always_comb
-        def index():
-            address.next = iq * nx + ix + offset
-    else:
-        @always_comb
-        def index():
-            address.next = jid * rules + iq * nx + ix + offset
-    return index
-
-
-@block
 def memory1(clk, reset, depth: int, lo: int, hi: int, ra, rd, we, wa, wd):
     """A register file of ``depth`` words (one per joint served), 1 synchronous read, 1 write."""
     cells = [Signal(intbv(0, min=lo, max=hi)) for _ in range(depth)]
