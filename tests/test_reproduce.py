@@ -54,3 +54,32 @@ def test_a_bad_tuned_row_is_one_line_and_writes_nothing(tmp_path, name, fragment
                          cwd=ROOT, capture_output=True, text=True, timeout=120, check=False)
     assert res.returncode == 2 and fragment in res.stderr, res.stderr
     assert len(res.stderr.strip().splitlines()) == 1 and not (tmp_path / "rep").exists()
+
+
+def test_table3_rows_are_found_by_their_swept_values_not_their_place(tmp_path):
+    """The rows of Table 3 come from the runs whose A, lambda, K and phi are the row's:
+    the same records in any order of the sweep; a missing row is one line."""
+    from types import SimpleNamespace
+
+    from pumactl.app import reproduce as rep
+    from pumactl.spec import PumactlError
+
+    runs, records = [], []
+    for a in (0.0, 30.0):
+        for key, paper in rep.PAPER_TABLE3.items():
+            runs.append(SimpleNamespace(values={"controller.A": a,
+                                                "controller.lambda": list(paper["lambda"]),
+                                                "controller.K": paper["K"],
+                                                "controller.phi": paper["phi"]}))
+            records.append({"row": (key, a)})
+    forward = SimpleNamespace(name="table3", plan=SimpleNamespace(runs=runs), records=records)
+    backward = SimpleNamespace(name="table3", plan=SimpleNamespace(runs=runs[::-1]),
+                               records=records[::-1])
+    for key in rep.PAPER_TABLE3:
+        for a in (0.0, 30.0):
+            assert rep._table3_record(forward, key, a) == {"row": (key, a)}
+            assert rep._table3_record(backward, key, a) == {"row": (key, a)}
+    partial = SimpleNamespace(name="table3", plan=SimpleNamespace(runs=runs[1:]),
+                              records=records[1:])
+    with pytest.raises(PumactlError, match="0 runs have"):
+        rep._table3_record(partial, "data1", 0.0)

@@ -174,6 +174,41 @@ def _overlay(exp: Experiment, signal: str, ylabel: str, path_for: Callable[[int]
     return paths
 
 
+def _same_value(a, b) -> bool:
+    """Whether swept value ``a`` (a scalar or a per-joint list) is ``b``, numerically."""
+    if a is None or b is None:
+        return a is b
+    x, y = np.ravel(np.asarray(a, dtype=float)), np.ravel(np.asarray(b, dtype=float))
+    return x.shape == y.shape and bool(np.allclose(x, y, rtol=0.0, atol=1e-12))
+
+
+def _where(exp: Experiment, values: dict, exclude: dict | None = None) -> tuple:
+    """The one (run, record) of ``exp`` whose swept values are ``values`` (and, with
+    ``exclude``, are not those): rows are found by what they are, not by where the
+    sweep happened to put them.
+
+    Raises
+    ------
+    PumactlError
+        No run, or more than one, has those values (the shipped sweep was edited).
+    """
+    found = [(run, rec) for run, rec in zip(exp.plan.runs, exp.records, strict=True)
+             if all(_same_value(run.values.get(k), v) for k, v in values.items())
+             and not (exclude and all(_same_value(run.values.get(k), v)
+                                      for k, v in exclude.items()))]
+    if len(found) != 1:
+        raise PumactlError(f"{exp.name}: {len(found)} runs have {values}; one was expected "
+                           "(is its sweep the shipped one?)")
+    return found[0]
+
+
+def _table3_record(exp: Experiment, key: str, a: float) -> dict:
+    """Table 3's record of the paper's gain set ``key`` with A = ``a``."""
+    paper = PAPER_TABLE3[key]
+    return _where(exp, {"controller.A": a, "controller.lambda": paper["lambda"],
+                        "controller.K": paper["K"], "controller.phi": paper["phi"]})[1]
+
+
 def _table3_cells(rec: dict) -> tuple[list[float], float, list[float]]:
     f = flatten(rec)
     return ([f[f"ss_error_{j}"] for j in (1, 2, 3)], f["rms_error"],
@@ -183,8 +218,7 @@ def _table3_cells(rec: dict) -> tuple[list[float], float, list[float]]:
 def table3(exp: Experiment, tuned: Experiment | None, out: Path) -> list[str]:
     """Table 3 under both readings of eq. 72 (A = 0, A = 30) side by side, the paper's
     figures beside them, and the tuned gains as a fourth row (A = 0 and their own A)."""
-    n = len(PAPER_TABLE3)
-    by_a = {0.0: exp.records[:n], 30.0: exp.records[n:2 * n]}
+    by_a = {a: [_table3_record(exp, key, a) for key in PAPER_TABLE3] for a in (0.0, 30.0)}
     lines = [
         "| gains | paper SS error (joints 1-3) | paper RMS | A = 0: SS error (rad) | "
         "A = 0: RMS (rad) | A = 0: torque TV (N m/s) | A = 30: SS error (rad) | "
@@ -205,13 +239,16 @@ def table3(exp: Experiment, tuned: Experiment | None, out: Path) -> list[str]:
             ss, rms, tv = _table3_cells(by_a[a][k])
             rows.append([key, a, *paper["lambda"], paper["K"], paper["phi"], *ss, rms, *tv])
     if tuned is not None:
-        c = tuned.plan.runs[1].scenario.controller
+        zero = {"controller.A": [0.0, 0.0, 0.0]}
+        _, at_zero = _where(tuned, zero)
+        own_run, at_own = _where(tuned, {}, exclude=zero)
+        c = own_run.scenario.controller
         gains = (f"tuned: lambda = ({', '.join(_fmt(x) for x in c.lambda_)}), K = "
                  f"{_fmt(c.K[0])}, phi = {_fmt(c.phi[0])}, own A = {_fmt(c.A[0])}")
-        own = cells(tuned.records[1])
+        own = cells(at_own)
         lines.append(f"| {gains} (A = 30 columns: its own A) | - | - | "
-                     + " | ".join(cells(tuned.records[0]) + own) + " |")
-        for rec, a in ((tuned.records[0], 0.0), (tuned.records[1], float(c.A[0]))):
+                     + " | ".join(cells(at_zero) + own) + " |")
+        for rec, a in ((at_zero, 0.0), (at_own, float(c.A[0]))):
             ss, rms, tv = _table3_cells(rec)
             rows.append(["tuned", a, *c.lambda_, c.K[0], c.phi[0], *ss, rms, *tv])
     write_csv(out / "table3.csv", ["gains", "A", "lambda1", "lambda2", "lambda3", "K", "phi",
@@ -348,9 +385,8 @@ def _table3_comment(exp: Experiment, tuned: Experiment | None) -> list[str]:
     and the plant's inertia (reaching time, and the boundary layer's discrete gain)."""
     from pumactl.plant import Puma560
 
-    n = len(PAPER_TABLE3)
     runs = exp.plan.runs
-    a0, a30 = exp.records[:n], exp.records[n:2 * n]
+    a0, a30 = ([_table3_record(exp, key, a) for key in PAPER_TABLE3] for a in (0.0, 30.0))
     worst30 = max(abs(x) for r in a30 for x in _table3_cells(r)[0])
     first = runs[0].scenario
     start = np.array(first.trajectory.start)
@@ -398,13 +434,15 @@ def _table3_comment(exp: Experiment, tuned: Experiment | None) -> list[str]:
                   "no final pose, so their sizes cannot be matched one to one). Under A = 30 "
                   "the pattern is not reproduced."]
     if tuned is not None:
-        ss, rms, tv = _table3_cells(tuned.records[1])
+        zero = {"controller.A": [0.0, 0.0, 0.0]}
+        ss, rms, tv = _table3_cells(_where(tuned, {}, exclude=zero)[1])
         lines += ["", f"The tuned row: the gains of {tuned.source} (`pumactl tune` of "
                   f"`configs/{TUNE_SPEC}` searches over the tolerance box with the 40 % noise"
                   "), run here on Table 3's nominal step: steady-state error at most "
                   f"{_fmt(max(abs(x) for x in ss), 2)} rad, RMS {_fmt(rms, 4)} rad, torque "
                   f"variation {', '.join(_fmt(x, 2) for x in tv)} N m/s with its own A; with A "
-                  f"= 0, {', '.join(_fmt(x, 2) for x in _table3_cells(tuned.records[0])[0])} "
+                  f"= 0, {', '.join(_fmt(x, 2) for x in _table3_cells(_where(tuned, zero)[1])[0])}"
+                  " "
                   "rad."]
     return lines
 
