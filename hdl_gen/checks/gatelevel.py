@@ -123,7 +123,7 @@ def models(folder: Path) -> list[str] | None:
     return [f"{MODELS_DIR}/cells_sim.v", f"{MODELS_DIR}/mult18x18d_sim.v"]
 
 
-CYCLE_BUDGET = 15_000  # simulated clock cycles: the default design's 200 vectors, ~30 s
+CYCLE_BUDGET = 15_000  # simulated clock cycles: the default design's first 223 vectors, ~30 s
 
 
 def check(folder: Path, entity: str, spec, latency: int, interval: int, netlist: str,
