@@ -27,6 +27,9 @@ import re
 import shutil
 from pathlib import Path
 
+from hdl_gen.checks import icarus
+from hdl_gen.toolchain import tools
+
 MODELS_DIR = "ecp5-models"   # the scratch copy of the cell models, in the export folder
 
 
@@ -132,9 +135,6 @@ def check(folder: Path, entity: str, spec, latency: int, interval: int, netlist:
     as :data:`CYCLE_BUDGET` cycles allow (all of a small design's); the result as the
     report records it (``ran``, ``vectors``, ``mismatches``, ``passed``, ``failed``,
     ``reason``)."""
-    from hdl_gen.checks import icarus
-    from hdl_gen.toolchain import tools
-
     found = tools.find("iverilog")
     if not found.found:
         return {"ran": False, "reason": f"Icarus Verilog not found: {found.reason}"}

@@ -48,6 +48,7 @@ with constant gains has no ``gains`` property: there is no write to hold off.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -225,7 +226,8 @@ FANOUT_FILE = "gain_fanout.json"  # the netlist the gain fan-out is read from
 
 
 def _is_register(cell_type: str) -> bool:
-    return cell_type.startswith("$") and "dff" in cell_type or cell_type in ("$dlatch",)
+    """A Yosys internal flip-flop ($dff, $sdffe, ...) or latch, after ``proc``."""
+    return (cell_type.startswith("$") and "dff" in cell_type) or cell_type == "$dlatch"
 
 
 def gain_fanout(netlist: dict, top: str, written: list[str], copies: list[str]) -> list[str]:
@@ -329,8 +331,6 @@ def prove(folder: Path, top: str, probes: dict, latency: int, outputs: list[str]
     result = read_log(log, proc.returncode)
     stated = {name: [f"{x}" if c == "1" else f"whenever {c}: {x}" for c, x in items]
               for name, items in clauses(probes, latency).items()}
-    import dataclasses
-
     if "gains" in stated and probes.get("gains_written"):
         stated["gains"].append("the written gain registers drive only their copies "
                                "(netlist fan-out)")

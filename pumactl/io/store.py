@@ -101,6 +101,8 @@ class RunStore:
         # the records this store wrote, as written: the aggregate reads them back without
         # the file system (10,000 runs: a second); the sweep holds every record then anyway
         self._written: dict[str, dict] = {}
+        # what the last finished() found there but refused: (path, why)
+        self.damaged: list[tuple[Path, str]] = []
 
     def create(self) -> None:
         self.runs.mkdir(parents=True, exist_ok=True)
@@ -112,7 +114,7 @@ class RunStore:
         exists. Anything else is run again (and overwritten); :attr:`damaged` then lists
         the records that were there but failed, with why."""
         done = set()
-        self.damaged: list[tuple[Path, str]] = []
+        self.damaged = []
         for rid, keeps in wanted.items():
             path = self.runs / f"{rid}.json"
             if not path.exists() and not path.is_symlink():
@@ -135,7 +137,7 @@ class RunStore:
 
     def damage_line(self) -> str:
         """One line for the records :meth:`finished` found damaged (``""`` if none)."""
-        if not getattr(self, "damaged", None):
+        if not self.damaged:
             return ""
         path, why = self.damaged[0]
         more = f" (and {len(self.damaged) - 1} more)" if len(self.damaged) > 1 else ""
@@ -169,8 +171,8 @@ class RunStore:
             record = None
         why = check_record(record, run_id)
         if why:  # changed since the resume verified it
-            raise PumactlError(f"{path}: {why or 'not readable JSON'}; the sweep folder was "
-                               "changed during the sweep: run it again with --resume")
+            raise PumactlError(f"{path}: {why}; the sweep folder was changed during the sweep: "
+                               "run it again with --resume")
         record.pop("sha256")
         return record
 
