@@ -246,7 +246,7 @@ def test_the_compact_full_controller_fits_3000_luts(tmp_path):
     most the paper's 27 MULT18X18, proven. (Its VHDL's bits are the integer model's by
     the same machinery the default design's GHDL test checks; the export checks them in
     GHDL, 2,000 vectors, docs/fpga.md.)"""
-    from hdl_gen.flow import report
+    from hdl_gen.flow import stages
     from hdl_gen.flow.export import export
 
     if synth.yosys_command() is None:
@@ -255,7 +255,7 @@ def test_the_compact_full_controller_fits_3000_luts(tmp_path):
     assert list(sc.controller.estimators) == ["F1", "F2", "F3"] and sc.hdl.gains == "runtime"
     folder = tmp_path / "compact"
     export(sc, folder, n_vectors=5, check=False, progress=lambda _t: None)
-    rep = report.build(folder, run_route=False, progress=lambda _t: None)
+    rep = stages.back_end(folder, run_route=False, progress=lambda _t: None)
     s = rep["synthesis"]["summary"]
     assert s["LUTs"] <= 3000 and s["MULT18X18"] <= 27, s
     assert rep["proofs"]["proven"]
@@ -267,14 +267,14 @@ def test_the_default_export_fits_the_papers_chip(tmp_path):
     """`pumactl export-vhdl`'s default: the full controller inside the XA3S1600E with at
     most the paper's 27 MULT18X18, the report's figures are Yosys' own, and the control
     properties are proven."""
-    from hdl_gen.flow import report
+    from hdl_gen.flow import report, stages
     from hdl_gen.flow.export import export
 
     if synth.yosys_command() is None:
         pytest.fail(f"Yosys missing: {synth.YOSYS_HINT}")
     folder = tmp_path / "fpga"
     export(load(FPGA), folder, n_vectors=10, check=False, progress=lambda _t: None)
-    rep = report.build(folder, run_route=False, progress=lambda _t: None)
+    rep = stages.back_end(folder, run_route=False, progress=lambda _t: None)
     d = rep["device"]
     assert d["fits"] is True and d["device"]["name"] == "XA3S1600E"
     s = rep["synthesis"]["summary"]

@@ -70,7 +70,7 @@ def test_the_paper_sized_smc_datapath_matches_the_model():
 def test_the_paper_sized_smc_export_meets_the_five_figures_on_the_ecp5(tmp_path):
     """All five of the paper's figures, post-route on the ECP5 and on the Spartan-3E
     estimate (its central value; the README gives its band)."""
-    from hdl_gen.flow import report as hdl_report
+    from hdl_gen.flow import stages
     from hdl_gen.flow.export import export
 
     for tool in ("yosys", "nextpnr-ecp5", "ghdl"):
@@ -78,7 +78,7 @@ def test_the_paper_sized_smc_export_meets_the_five_figures_on_the_ecp5(tmp_path)
             pytest.fail(f"{tool} is a pumactl dependency here")
     sc = load(SMC, ["hdl.route.seeds=1"])
     export(sc, tmp_path, n_vectors=300, progress=lambda _t: None)
-    report = hdl_report.build(tmp_path, progress=lambda _t: None)
+    report = stages.back_end(tmp_path, progress=lambda _t: None)
     manifest = json.loads((tmp_path / "manifest.json").read_text())
     assert manifest["checks"]["ghdl"]["passed"] and manifest["checks"]["ghdl"]["mismatches"] == 0
     assert report["proofs"]["proven"]

@@ -168,11 +168,11 @@ def _simulation_verdict(g: dict | None, label: str) -> bool:
 
 def _bitstream(scenario, folder: Path, board: str) -> None:
     """Build the board's bitstream beside the export and print its figures."""
-    from hdl_gen.flow import bitstream
     from hdl_gen.flow import report as hdl_report
+    from hdl_gen.flow import stages
 
     try:
-        b = bitstream.build(scenario, folder, board, progress=_say)
+        b = stages.board_bitstream(scenario, folder, board, progress=_say)
     except (PumactlError, OSError) as err:
         raise _same_kind(err, f"the export in {folder} is complete, but its bitstream is "
                          f"not: {reason(err)}") from None
@@ -191,8 +191,9 @@ def _report(folder: Path, run_synthesis: bool) -> None:
     """Build and print the report; a synthesis that was asked for and did not run (the
     tool failed) is exit 3, never a report that says "fits: unknown" with exit 0."""
     from hdl_gen.flow import report as hdl_report
+    from hdl_gen.flow import stages
 
-    rep = hdl_report.build(folder, run_synthesis=run_synthesis, progress=_say)
+    rep = stages.back_end(folder, run_synthesis=run_synthesis, progress=_say)
     typer.echo(hdl_report.terminal_table(rep))
     typer.echo(f"report: {folder / 'report.md'}")
     s = rep["synthesis"]
@@ -227,7 +228,8 @@ def hdl_report(
     no_synth: Annotated[bool, typer.Option("--no-synth", help="Skip Yosys.")] = False,
     tool_timeout: TimeoutOpt = None,
 ) -> None:
-    """(Re)build report.json and report.md of an existing export folder."""
+    """Run the export's checks after its simulation again (synthesis, proofs, route,
+    gate level, estimate), then report.json and report.md."""
     from pumactl.io import lock
 
     with tools.time_limit_of(tool_timeout):
@@ -237,6 +239,48 @@ def hdl_report(
             tools.require(SYNTHESIS_TOOLS, "--no-synth")
         lock.acquire(folder)  # two reports rebuilt at once would mix their tools' output
         _report(folder, not no_synth)
+
+
+def hdl_stage(
+    stage: Annotated[str, typer.Argument(
+        help="The stage to run again: convert, vectors, simulate, synthesise, prove, route, "
+        "gatelevel, estimate, smc-only, bitstream or report.", show_default=False,
+        metavar="STAGE")],
+    folder: Annotated[Path, typer.Argument(help="An export-vhdl folder.", show_default=False,
+                                           metavar="DIR")],
+    board: Annotated[str | None, typer.Option(
+        "--board", help="The bitstream stage's board (default: the folder's earlier one).",
+        show_default=False)] = None,
+    tool_timeout: TimeoutOpt = None,
+) -> None:
+    """Run one stage of an export again, alone, then its report (from the records)."""
+    from hdl_gen.flow import stages
+    from pumactl.io import lock
+
+    if stage not in stages.STAGES:
+        raise PumactlError(f"STAGE {stage!r}: not a stage; one of {', '.join(stages.ALL)}")
+    with tools.time_limit_of(tool_timeout):
+        if not (folder / "manifest.json").is_file():
+            raise PumactlError(f"{folder}: not an export folder (no manifest.json)")
+        lock.acquire(folder)  # one writer of the folder's files and records at a time
+        if stage == "bitstream":
+            scenario = stages.Context(folder, _say, {}).scenario
+            b = stages.board_bitstream(scenario, folder, board, progress=_say)
+            typer.echo(f"bitstream: {folder / b['bitstream']}")
+            return
+        rec = stages.run(stage, folder, progress=_say, board=board)
+        if stage != "report" and (folder / "report.json").is_file():
+            stages.report(folder)
+        where = stages.record.path_of(folder, stage)
+        if rec.failed:
+            typer.echo(f"error: the {stage} stage failed: {rec.reason or 'see ' + str(where)}",
+                       err=True)
+            raise typer.Exit(EXIT_FAILED)
+        if not rec.ran and rec.result is not None:
+            typer.echo(f"error: the {stage} stage did not run: {rec.reason}", err=True)
+            raise typer.Exit(EXIT_FAILED)
+        typer.echo(f"{stage}: " + ("ran" if rec.ran else rec.reason)
+                   + f" in {rec.seconds:.1f} s; record: {where}")
 
 
 def hdl_explore(
@@ -426,6 +470,7 @@ def register(app: typer.Typer) -> None:
     """Add the FPGA commands to the ``pumactl`` Typer ``app`` (the plugin's ``commands``)."""
     app.command("export-vhdl")(export_vhdl)
     app.command("hdl-report")(hdl_report)
+    app.command("hdl-stage")(hdl_stage)
     app.command("hdl-explore")(hdl_explore)
     app.command("hdl-ranges")(hdl_ranges)
     app.command("hil")(hil)

@@ -16,37 +16,13 @@ from __future__ import annotations
 
 import json
 import os
-import warnings
 from pathlib import Path
 
-from hdl_gen.rtl.board import BOARD_ENTITY, board_top
+from hdl_gen.rtl.board import BOARD_ENTITY
+from hdl_gen.rtl.convert import convert_board
 
 ENV = "PUMACTL_BOARD_COSIM"
 COSIM_DIVISOR = 4          # clock cycles per UART bit in the cosimulation (the least uart.py takes)
-
-
-def convert_board(scenario, folder: Path, hdl: str, divisor: int, heartbeat_bits: int = 24,
-                  button_active_low: bool = True, led_active_low: bool = False) -> dict:
-    """Convert the board top of ``scenario`` to ``hdl`` in ``folder``; return the core's
-    elaboration report."""
-    from myhdl import Signal, intbv
-
-    from hdl_gen.rtl.board import LEDS
-    from hdl_gen.rtl.convert import Design
-
-    design = Design.from_scenario(scenario)
-    report: dict = {}
-    sig = [Signal(bool(0)), Signal(bool(1)), Signal(bool(1)), Signal(bool(1)),
-           Signal(intbv(0)[LEDS:])]
-    top = board_top(*sig, spec=design.spec, divisor=divisor, heartbeat_bits=heartbeat_bits,
-                    button_active_low=button_active_low, core_options=design.options(),
-                    report=report, led_active_low=led_active_low)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # MyHDL warns about every unread port bit
-        kwargs = {"testbench": False} if hdl == "Verilog" else {}
-        top.convert(hdl=hdl, path=str(folder), name=BOARD_ENTITY, initial_values=True,
-                    **kwargs)
-    return report
 
 
 def run_board_cosim(config: str | Path, overrides: list[str], periods: int, folder: Path,

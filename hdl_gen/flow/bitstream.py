@@ -1,6 +1,7 @@
 """A bitstream for a named board: the board top synthesised, placed, routed and packed.
 
-:func:`build` writes, into the export folder::
+:func:`build_bitstream` (the export's ``bitstream`` stage, :mod:`hdl_gen.flow.stages`) writes,
+into the export folder::
 
     pumactl_board.v        the board top (hdl_gen.rtl.board) around this export's design
     <board>.lpf / .cst     the board's pins (hdl_gen.catalog.boards), in its family's format
@@ -35,26 +36,17 @@ from pathlib import Path
 
 from hdl_gen.catalog import boards, targets
 from hdl_gen.rtl.board import BOARD_ENTITY
+from hdl_gen.rtl.convert import convert_board
 from hdl_gen.toolchain import route, tools
 from pumactl.spec import PumactlError
-from pumactl.spec.errors import CheckFailed
 
 UNPACK_TOOL = "ecpunpack"  # the ECP5 round trip of the tests
 
 
-def build(scenario, folder: Path, board_name: str, seeds: int | None = None,
-          progress=print) -> dict:
-    """Build the bitstream of ``scenario``'s design for ``board_name`` in ``folder``.
-
-    Returns the figures written to ``bitstream.json``.
-
-    Raises
-    ------
-    PumactlError
-        A tool is missing or failed, or the route misses the board's clock.
-    """
-    from hdl_gen.checks.board_cosim import convert_board
-
+def build_bitstream(scenario, folder: Path, board_name: str, seeds: int | None = None,
+                    progress=print) -> dict:
+    """Synthesise, route (per seed) and pack the board top; write ``bitstream.json``;
+    return its figures (``met`` False when the route misses the board's clock)."""
     b = boards.board(board_name)
     if b.baud_error > 0.01:
         raise PumactlError(f"board {b.name}: {b.baud} baud from {b.clock_mhz:g} MHz is "
@@ -131,27 +123,7 @@ def build(scenario, folder: Path, board_name: str, seeds: int | None = None,
                            route.command_line(pack_cmd)]}
     (folder / "bitstream.json").write_text(json.dumps(result, indent=2) + "\n",
                                            encoding="utf-8")
-    _add_to_report(folder, result)
-    if not figures["met"]:
-        raise CheckFailed(f"the board top misses the {b.name}'s {b.clock_mhz:g} MHz clock "
-                           f"(Fmax {figures['fmax_mhz']:.1f} MHz); see "
-                           f"{folder / 'board-route.log'}")
     return result
-
-
-def _add_to_report(folder: Path, result: dict) -> None:
-    """The bitstream's section in the export's report (report.json and report.md), when
-    the export has one."""
-    from hdl_gen.flow import report as hdl_report
-    from pumactl.io import files
-
-    path = folder / "report.json"
-    if not path.is_file():
-        return
-    report = json.loads(path.read_text())
-    report["bitstream"] = result
-    files.write_text(path, json.dumps(report, indent=2) + "\n")
-    files.write_text(folder / "report.md", hdl_report.markdown(report))
 
 
 def _ran(proc, what: str, log: Path | None) -> None:

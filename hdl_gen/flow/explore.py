@@ -105,7 +105,7 @@ def accuracy(config: str, datapath: str, word_length: int, duration: float | Non
 
 def hardware(config: str, point: Point, keep: Path | None) -> dict:
     """Yosys counts and the timing estimate of one design (or why it is infeasible)."""
-    from hdl_gen.flow.report import design_figures
+    from hdl_gen.flow.stages.back import design_figures
     from hdl_gen.rtl.convert import Design
     from pumactl.spec import PumactlError, load
 

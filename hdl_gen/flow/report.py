@@ -1,9 +1,11 @@
-"""``report.json`` and ``report.md`` of an export folder: analytic, synthesis, timing, paper.
+"""``report.json`` and ``report.md`` of an export folder, rendered from its records.
 
-The analytic section comes from the export's ``manifest.json`` (the elaboration
-of the design); the synthesis section from Yosys on the folder's Verilog
-(:mod:`hdl_gen.toolchain.synth`). Sections that cannot be produced say why and how to
-enable them.
+The analytic section comes from the export's ``manifest.json`` (the elaboration of the
+design); every other section is the result of a stage's record
+(:mod:`hdl_gen.flow.stages`): the synthesis, the proofs, the route, the routed netlist's
+simulation, the Spartan-3E estimate, the SMC-only row and the bitstream. This module
+runs no tool: a section whose stage has not run says so, and names the command that
+runs it. A record whose inputs changed since it was written is listed as stale.
 """
 
 from __future__ import annotations
@@ -12,9 +14,8 @@ import json
 import math
 from pathlib import Path
 
-from hdl_gen.catalog import devices, targets
+from hdl_gen.catalog import devices
 from hdl_gen.checks import proof
-from hdl_gen.rtl.top import ENTITY
 from hdl_gen.toolchain import route, synth, timing
 from pumactl.io import files
 from pumactl.spec import PumactlError
@@ -65,47 +66,51 @@ def read_manifest(folder: Path) -> dict:
     return manifest
 
 
-def build(folder: Path, *, run_synthesis: bool = True, run_route: bool = True,
-          progress=print) -> dict:
-    """Write ``report.json`` and ``report.md`` in an export folder; return the report.
+SECTIONS = (("synthesis", "synthesise"), ("proofs", "prove"), ("route", "route"),
+            ("gatelevel", "gatelevel"), ("timing", "estimate"))
+OPTIONAL = (("smc_only", "smc-only"), ("bitstream", "bitstream"))  # present when they apply
 
-    ``run_route`` places and routes the design on the manifest's real device
-    (``hdl.route``, :mod:`hdl_gen.toolchain.route`) once per seed; the report leads with it.
+
+def render(folder: Path) -> dict:
+    """Write ``report.json`` and ``report.md`` from the folder's manifest and stage
+    records; return the report. Runs no tool.
+
+    Raises
+    ------
+    PumactlError
+        The manifest or a record cannot be read.
     """
+    from hdl_gen.flow.stages import record
+
     folder = Path(folder)
     manifest = read_manifest(folder)
     report = {"config_hash": manifest["config_hash"], "analytic": analytic(manifest)}
-    if run_synthesis:
-        progress("synthesising with Yosys")
-        report["synthesis"] = synth.synthesize(folder, ENTITY)
-    else:
-        report["synthesis"] = {"ran": False, "reason": "skipped (--no-synth)"}
-    report["proofs"] = proof_section(folder, manifest, run_synthesis, progress)
-    report["route"] = route_section(folder, manifest, report, run_route, progress)
-    report["gatelevel"] = gatelevel_section(folder, manifest, report, progress)
-    report["timing"] = timing_section(folder, report)
+    try:
+        records = {stage: record.read(folder, stage) for stage in record.STAGE_ORDER}
+    except ValueError as err:
+        raise PumactlError(str(err)) from None
+    for key, stage in (*SECTIONS, *OPTIONAL):
+        rec = records[stage]
+        if rec is not None and rec.result is not None:
+            report[key] = rec.result
+        elif (key, stage) in SECTIONS:
+            report[key] = {"ran": False, "reason": f"the {stage} stage has not run "
+                           f"(pumactl hdl-stage {stage} {folder})"}
+    # a record that ran on files changed since (its design converted again, say)
+    stale = {stage: changed for stage, rec in records.items() if rec is not None and rec.ran
+             and (changed := rec.stale_inputs(folder))}
     report["device"] = device_section(manifest, report)
-    if run_synthesis and manifest["formats"]["estimators"]:
-        progress("synthesising the SMC-only datapath too, for the like-for-like paper row")
-        report["smc_only"] = smc_only_row(folder)
+    if stale:
+        report["stale"] = stale
     files.write_text(folder / "report.json", json.dumps(report, indent=2) + "\n")
     files.write_text(folder / "report.md", markdown(report))
     return report
 
 
-def proof_section(folder: Path, manifest: dict, run: bool, progress) -> dict:
-    """The control properties of :mod:`hdl_gen.checks.proof`, proven on the exported
-    Verilog by Yosys' temporal induction (with synthesis: both need Yosys)."""
-    if not run:
-        return {"ran": False, "reason": "skipped (--no-synth)"}
-    if not manifest.get("probes"):
-        return {"ran": False, "reason": "the manifest names no probes: export again"}
-    progress("proving latency, interval, liveness, the gains' hold and the sequencer's states "
-             "(Yosys sat -tempinduct)")
-    result = proof.prove(folder, ENTITY, manifest["probes"], manifest["latency_cycles"],
-                         ["tau_0", "tau_1", "tau_2"])
-    return {**result.as_dict(), "latency_cycles": manifest["latency_cycles"],
-            "initiation_interval_cycles": manifest["initiation_interval_cycles"]}
+def stale_lines(report: dict) -> list[str]:
+    """One line per stale record: the stage, the inputs that changed since, the fix."""
+    return [f"stale: the {stage} record predates {', '.join(changed)}; run pumactl "
+            f"hdl-stage {stage} again" for stage, changed in report.get("stale", {}).items()]
 
 
 def proof_line(p: dict) -> str:
@@ -155,74 +160,6 @@ def proof_markdown(p: dict) -> list[str]:
     return [*lines, ""]
 
 
-def gatelevel_section(folder: Path, manifest: dict, report: dict, progress) -> dict:
-    """The routed netlist (ECP5) simulated on the export's vectors
-    (:mod:`hdl_gen.checks.gatelevel`)."""
-    r = report["route"]
-    if not r.get("ran"):
-        return {"ran": False, "reason": f"needs the route: {r.get('reason')}"}
-    target = targets.TARGETS.get(r.get("target", ""))
-    netlist = route.gate_file(target) if target is not None else ""
-    if not netlist or not (folder / netlist).is_file():
-        return {"ran": False, "reason": "the route's family has no gate-level models here"}
-    from hdl_gen.checks import gatelevel
-    from hdl_gen.design.fixed import from_scenario
-    from pumactl import spec as spec_mod
-
-    # the export's own resolved config: the formats the testbench's ports take
-    config = folder / "config.resolved.yaml"
-    if not config.is_file():
-        return {"ran": False, "reason": f"{config.name} is not in the export folder"}
-    scenario = spec_mod.load(config)
-    return gatelevel.check(folder, ENTITY, from_scenario(scenario),
-                           manifest["latency_cycles"], manifest["initiation_interval_cycles"],
-                           netlist, progress)
-
-
-def route_section(folder: Path, manifest: dict, report: dict, run_route: bool,
-                  progress) -> dict:
-    """Place and route on the real device, once per seed
-    (:func:`hdl_gen.toolchain.route.route`); the
-    latency in us and the control period's margin at the constraint clock, and at the
-    slowest seed's Fmax."""
-    if not run_route:
-        return {"ran": False, "reason": "skipped"}
-    if not report["synthesis"]["ran"]:
-        return {"ran": False, "reason": f"needs the synthesis: {report['synthesis']['reason']}"}
-    from hdl_gen.design.spec import RouteSpec
-
-    default = RouteSpec()  # a manifest written before hdl.route existed
-    spec = {"target": default.target, "clock_mhz": default.clock_mhz, "seeds": default.seeds,
-            **manifest.get("route", {})}
-    out = route.route(folder, ENTITY, targets.TARGETS[spec["target"]],
-                      spec["clock_mhz"],
-                      spec["seeds"], progress=progress)
-    if out["ran"]:
-        for seed in out["seeds"]:  # the logic / routing split of its critical path
-            log = folder / f"route-{spec['target']}-seed{seed['seed']}.log"
-            seed.update(timing.critical_path_split(log.read_text() if log.exists() else ""))
-        latency = report["analytic"]["latency_cycles"]
-        rate = manifest.get("control_rate_hz")
-        at_clock = latency / spec["clock_mhz"]
-        out["latency_us"] = {"at_the_constraint": at_clock,
-                             "at_the_slowest_seed": latency / out["fmax_mhz"]["min"]}
-        if rate:
-            out["control_period_us"] = 1e6 / rate
-            out["margin_us"] = 1e6 / rate - at_clock
-    return out
-
-
-def timing_section(folder: Path, report: dict) -> dict:
-    """The Spartan-3E *estimate* from the netlist and the computation time (latency
-    cycles / estimated Fmax)."""
-    if not report["synthesis"]["ran"]:
-        return {"ran": False, "reason": f"needs the synthesis: {report['synthesis']['reason']}"}
-    est = timing.estimate_file(folder, ENTITY)
-    latency = report["analytic"]["latency_cycles"]
-    return {"ran": True, "spartan3e_estimate": est,
-            "computation_time_us": latency / est["fmax_mhz"]}
-
-
 def device_section(manifest: dict, report: dict) -> dict:
     """The design against the target device's budgets and the control period."""
     dev = devices.get(manifest.get("device", "xa3s1600e"))
@@ -269,43 +206,6 @@ def fit_line(report: dict) -> str:
     over = ", ".join(f"{k} {v['used']} of {v['capacity']}" for k, v in d["resources"].items()
                      if not v["fits"])
     return f"DOES NOT FIT the {name}: {over} (all: {res}){timing_part}"
-
-
-def design_figures(design, folder: Path) -> dict:
-    """Verilog, Yosys and the timing estimate of one design, in ``folder``.
-
-    Returns ``ran``; and when it ran ``summary`` (the Yosys figures), ``fmax_mhz``,
-    ``latency_cycles``, ``multiplies`` and ``computation_time_us``; else ``reason``.
-    """
-    from hdl_gen.rtl.convert import convert
-
-    elaboration = convert(design, folder, "Verilog")
-    syn = synth.synthesize(folder, ENTITY)
-    latency = elaboration["latency_cycles"]
-    out = {"latency_cycles": latency, "multiplies": len(elaboration["multiplies"])}
-    if not syn["ran"]:
-        return {**out, "ran": False, "reason": syn["reason"]}
-    fmax = timing.estimate_file(folder, ENTITY)["fmax_mhz"]
-    return {**out, "ran": True, "summary": syn["summary"], "fmax_mhz": fmax,
-            "computation_time_us": latency / fmax}
-
-
-def smc_only_row(folder: Path) -> dict:
-    """Synthesis and timing of the same configuration without the estimators (the
-    kind of design the paper's VHDL shows), in ``folder/smc_only``."""
-    import shutil
-
-    from hdl_gen.rtl.convert import Design
-    from pumactl import spec
-
-    resolved = folder / "config.resolved.yaml"
-    if not resolved.is_file():
-        return {"ran": False, "reason": "no config.resolved.yaml in the folder: export again"}
-    scenario = spec.load(resolved, ["controller.estimators=[]"])
-    sub = folder / "smc_only"
-    shutil.rmtree(sub, ignore_errors=True)
-    sub.mkdir()
-    return design_figures(Design.from_scenario(scenario), sub)
 
 
 def comparison_rows(report: dict) -> list[list[str]]:
@@ -394,6 +294,7 @@ def markdown(report: dict) -> str:
     a = report["analytic"]
     r = report.get("route", {"ran": False, "reason": "not in this report"})
     lines = [f"# Resource report: {route.line(r)}", "", f"Spartan-3E: {fit_line(report)}", "",
+             *(text for line in stale_lines(report) for text in (f"**{line}**", "")),
              *route_markdown(r), *bitstream_markdown(report.get("bitstream")),
              *gatelevel_markdown(report.get("gatelevel")),
              "## Control properties", "",
@@ -530,6 +431,7 @@ def terminal_table(report: dict) -> str:
     s = report["synthesis"]
     head = route.line(report.get("route", {"ran": False, "reason": "not in this report"}))
     head += "\n" + proof_line(report.get("proofs", {}))
+    head += "".join(f"\n{line}" for line in stale_lines(report))
     if not s["ran"]:
         return f"{head}\n{fit_line(report)}\nsynthesis not produced: {s['reason']}"
     rows = paper_rows(report)

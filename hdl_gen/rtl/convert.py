@@ -11,10 +11,12 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+from myhdl import Signal, intbv
 from myhdl._Signal import _Signal
 
 from hdl_gen.design.fixed import FixedSpec, from_scenario
 from hdl_gen.rtl import myhdl_frames  # noqa: F401  (a lighter caller lookup for MyHDL)
+from hdl_gen.rtl.board import BOARD_ENTITY, LEDS, board_top
 from hdl_gen.rtl.top import ENTITY, instantiate, ports
 from pumactl.spec import Scenario
 
@@ -97,3 +99,20 @@ def convert(design: Design, folder: Path, hdl: str) -> dict:
     return report
 
 
+def convert_board(scenario, folder: Path, hdl: str, divisor: int, heartbeat_bits: int = 24,
+                  button_active_low: bool = True, led_active_low: bool = False) -> dict:
+    """Convert the board top of ``scenario`` to ``hdl`` in ``folder``; return the core's
+    elaboration report."""
+    design = Design.from_scenario(scenario)
+    report: dict = {}
+    sig = [Signal(bool(0)), Signal(bool(1)), Signal(bool(1)), Signal(bool(1)),
+           Signal(intbv(0)[LEDS:])]
+    top = board_top(*sig, spec=design.spec, divisor=divisor, heartbeat_bits=heartbeat_bits,
+                    button_active_low=button_active_low, core_options=design.options(),
+                    report=report, led_active_low=led_active_low)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # MyHDL warns about every unread port bit
+        kwargs = {"testbench": False} if hdl == "Verilog" else {}
+        top.convert(hdl=hdl, path=str(folder), name=BOARD_ENTITY, initial_values=True,
+                    **kwargs)
+    return report

@@ -23,7 +23,10 @@ command instead of failing.
 Every tool run goes through :func:`run`: the tool starts in a process group of its
 own, and when it overruns its time limit (:func:`time_limit`: ``--tool-timeout`` or
 ``PUMACTL_TOOL_TIMEOUT``), or pumactl is interrupted (Ctrl-C, SIGTERM), the whole
-group is stopped, the tool's own children too, so nothing is left running.
+group is stopped, the tool's own children too, so nothing is left running. Inside
+:func:`recording`, each run (not the version probes) is also written down: the tool, its
+version, the command, its exit status and its wall time, as an export stage's record
+keeps them (:mod:`hdl_gen.flow.stages`).
 """
 
 from __future__ import annotations
@@ -55,6 +58,8 @@ TIMEOUT_ENV = "PUMACTL_TOOL_TIMEOUT"
 _limit: list[float | None] = [None]  # --tool-timeout, when given
 # Environment for every tool run: a YoWASP cache moved to a writable temporary folder
 _environment: dict[str, str] = {}
+# The open recordings (:func:`recording`): every tool run is appended to each
+_recordings: list[list[dict]] = []
 
 
 class ToolTimeout(PumactlError):
@@ -126,8 +131,30 @@ def _stop_group(proc: subprocess.Popen, grace: float = 2.0) -> None:
             pipe.close()
 
 
+@contextlib.contextmanager
+def recording() -> Iterator[list[dict]]:
+    """Collect the tool runs made inside the block: one dict per :func:`run` (``tool``,
+    ``version``, ``command``, ``returncode``, ``seconds``), in order."""
+    calls: list[dict] = []
+    _recordings.append(calls)
+    try:
+        yield calls
+    finally:
+        _recordings.remove(calls)
+
+
+def _record(name: str, cmd: list[str], returncode: int | None, seconds: float) -> None:
+    if not _recordings:
+        return
+    version = find(name).version if name in TOOLS else ""
+    call = {"tool": name, "version": version, "command": shlex.join(cmd),
+            "returncode": returncode, "seconds": round(seconds, 3)}
+    for calls in _recordings:
+        calls.append(call)
+
+
 def run(name: str, cmd: list[str], cwd: Path | str | None = None, *,
-        timeout: float | None = None) -> subprocess.CompletedProcess:
+        timeout: float | None = None, probe: bool = False) -> subprocess.CompletedProcess:
     """Run tool ``name``'s command ``cmd`` to completion, its output decoded as UTF-8
     (undecodable bytes replaced), within ``timeout`` s (default :func:`time_limit`).
 
@@ -144,12 +171,15 @@ def run(name: str, cmd: list[str], cwd: Path | str | None = None, *,
     """
     limit = time_limit() if timeout is None else timeout
     env = {**os.environ, **_environment} if _environment else None
+    started = time.monotonic()
     proc = subprocess.Popen(cmd, cwd=cwd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, start_new_session=True, env=env)
     try:
         out, err = proc.communicate(timeout=limit)
     except subprocess.TimeoutExpired:
         _stop_group(proc)
+        if not probe:
+            _record(name, cmd, None, time.monotonic() - started)
         raise ToolTimeout(f"{name} did not finish in {limit:g} s and was stopped with its "
                           f"processes; raise the limit with --tool-timeout or {TIMEOUT_ENV}"
                           ) from None
@@ -160,6 +190,8 @@ def run(name: str, cmd: list[str], cwd: Path | str | None = None, *,
         os.killpg(proc.pid, signal.SIGKILL)  # a child the tool left running
     except (ProcessLookupError, PermissionError):
         pass
+    if not probe:
+        _record(name, cmd, proc.returncode, time.monotonic() - started)
     return subprocess.CompletedProcess(cmd, proc.returncode,
                                        out.decode("utf-8", errors="replace"),
                                        err.decode("utf-8", errors="replace"))
@@ -292,7 +324,7 @@ def _prepare(name: str, command: list[str]) -> bool:
         _say(f"preparing {cache.script} for its first use (once per machine, about a "
              f"minute; it goes into {cache.root})")
         try:
-            run(name, [*command, "--version"], timeout=yowasp.PREPARE_TIMEOUT)
+            run(name, [*command, "--version"], timeout=yowasp.PREPARE_TIMEOUT, probe=True)
         except ToolTimeout:
             return False
     return True
@@ -336,7 +368,7 @@ def find(name: str) -> Tool:
     command = located.command
     try:
         prepared = _prepare(name, command)
-        out = run(name, [*command, *spec.version_args], timeout=VERSION_TIMEOUT)
+        out = run(name, [*command, *spec.version_args], timeout=VERSION_TIMEOUT, probe=True)
     except ToolTimeout:
         if not prepared:
             return Tool(name, None, reason=f"{command[0]} was not prepared for its first use "
