@@ -165,6 +165,24 @@ def run(
 
 
 @app.command()
+def arm(name: Annotated[str, typer.Argument(
+        help="A URDF file, a DH table (YAML), or a shipped arm: puma560_6dof, ur5.",
+        show_default=False, metavar="ARM")],
+        lumped: Annotated[bool, typer.Option(
+            "--lumped", help="A URDF's inertias are identified values: keep positive "
+            "definiteness, drop the triangle inequality.")] = False) -> None:
+    """Read a serial arm and print its joints and dynamics at two poses; write nothing."""
+    from pumactl.plant import arm_files
+
+    try:
+        chain = arm_files.load(name, consistency="lumped" if lumped else "strict")
+    except (PumactlError, OSError) as err:
+        raise _fail(reason(err)) from None
+    for line in arm_files.summary(chain):
+        typer.echo(line)
+
+
+@app.command()
 def validate(config: Annotated[Path, typer.Argument(
         help="A scenario, sweep spec or FPGA config (YAML).", show_default=False,
         metavar="CONFIG")], set_: SetOpt = None) -> None:

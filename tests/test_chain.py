@@ -1,0 +1,189 @@
+"""The serial-chain plant (any URDF or DH arm) against Pinocchio and Robotics Toolbox,
+and the checks every correct rigid-body model passes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pumactl.plant import arm_path, from_dh, from_urdf
+from pumactl.plant.dh import to_urdf
+
+DATA = Path(__file__).parent / "data"
+ARM7 = DATA / "arm7.urdf"
+RTOL = 1e-10
+
+
+def _arms():
+    """(name, chain, URDF text Pinocchio reads): the 6-DOF PUMA and the UR5 through
+    their URDF, and the made-up 7-joint arm, all frictionless (Pinocchio's dynamics
+    have no friction)."""
+    puma = from_dh(arm_path("puma560_6dof"))
+    ur5 = from_dh(arm_path("ur5"))
+    out = []
+    for name, chain in (("puma560_6dof", puma), ("ur5", ur5)):
+        text = to_urdf(chain)
+        out.append((name, from_urdf(name, text=text, consistency="lumped", viscous=[0] * 6,
+                                    coulomb=[0] * 6), text))
+    text = ARM7.read_text()
+    out.append(("arm7", from_urdf(ARM7, viscous=[0] * 7, coulomb=[0] * 7), text))
+    return out
+
+
+ARMS = _arms()
+
+
+def _states(rng, chain, count=4):
+    n = chain.n
+    return [(rng.uniform(-1.5, 1.5, n), rng.uniform(-2, 2, n), rng.uniform(-3, 3, n))
+            for _ in range(count)]
+
+
+@pytest.mark.parametrize("name,chain,text", ARMS, ids=[a[0] for a in ARMS])
+def test_crba_rnea_and_aba_equal_pinocchios(name, chain, text):
+    pin = pytest.importorskip("pinocchio")
+    model = pin.buildModelFromXML(text)
+    data = model.createData()
+    assert (model.nq, model.nv) == (chain.n, chain.n)
+    rng = np.random.default_rng(20261224)
+    for q, v, a in _states(rng, chain):
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T  # Pinocchio fills the upper triangle
+        ours = chain.inertia(q)
+        assert np.abs(ours - M).max() <= RTOL * np.abs(M).max()
+        tau = pin.rnea(model, data, q, v, a)
+        assert np.abs(chain.rnea(q[None], v[None], a[None])[0] - tau).max() \
+            <= RTOL * np.abs(tau).max()
+        qdd = pin.aba(model, data, q, v, tau)
+        assert np.abs(chain.accel(q, v, tau) - qdd).max() <= RTOL * np.abs(qdd).max()
+        assert np.allclose(chain.accel(q, v, tau), a, rtol=0, atol=1e-9 * np.abs(a).max())
+
+
+def test_the_dh_table_and_its_urdf_are_the_same_chain():
+    dh = from_dh(arm_path("puma560_6dof"))
+    via = from_urdf("puma.urdf", text=to_urdf(dh), consistency="lumped",
+                    armature=dh.friction.armature, viscous=dh.friction.viscous,
+                    coulomb_forward=dh.friction.coulomb_forward,
+                    coulomb_backward=dh.friction.coulomb_backward)
+    rng = np.random.default_rng(5)
+    q, v = rng.uniform(-2, 2, (8, 6)), rng.uniform(-2, 2, (8, 6))
+    tau = rng.uniform(-20, 20, (8, 6))
+    assert np.allclose(dh.accel(q, v, tau), via.accel(q, v, tau), rtol=1e-12, atol=1e-12)
+
+
+def test_the_six_dof_puma_is_robotics_toolboxs_puma560():
+    """M, the gravity load and rne with friction against RTB's DH.Puma560, to the 6
+    significant figures the file rounds the joint-side armature and friction to."""
+    rtb = pytest.importorskip("roboticstoolbox")
+    robot = rtb.models.DH.Puma560()
+    ours = from_dh(arm_path("puma560_6dof"))
+    rng = np.random.default_rng(7)
+    for q, v, a in _states(rng, ours):
+        M = robot.inertia(q)
+        assert np.abs(ours.inertia(q) - M).max() <= 5e-6 * np.abs(M).max()
+        g = robot.gravload(q)
+        assert np.abs(ours.gravity(q) - g).max() <= 1e-12 * np.abs(g).max()
+        # RTB's rne adds the joint friction (its friction() is the opposing torque)
+        tau = robot.rne(q, v, a)
+        mine = ours.inertia(q) @ a + ours.coriolis(q, v) + ours.gravity(q) \
+            + ours.friction_torque(v)
+        assert np.abs(mine - tau).max() <= 5e-6 * np.abs(tau).max()
+
+
+@pytest.mark.parametrize("name,chain,text", ARMS, ids=[a[0] for a in ARMS])
+def test_m_is_symmetric_positive_definite_and_mdot_minus_2c_is_skew(name, chain, text):
+    rng = np.random.default_rng(11)
+    h = 1e-6
+    for q, v, _a in _states(rng, chain):
+        M = chain.inertia(q)
+        assert np.array_equal(M, M.T) and np.linalg.eigvalsh(M)[0] > 0
+        Mdot = (chain.inertia(q + h * v) - chain.inertia(q - h * v)) / (2 * h)
+        S = Mdot - 2 * chain.coriolis_matrix(q, v)
+        assert np.abs(S + S.T).max() <= 1e-6 * np.abs(Mdot).max()
+        # and the Christoffel form reproduces the Coriolis vector
+        assert np.allclose(chain.coriolis_matrix(q, v) @ v, chain.coriolis(q, v),
+                           rtol=0, atol=1e-12 * max(1.0, np.abs(chain.coriolis(q, v)).max()))
+
+
+@pytest.mark.parametrize("name,chain,text", ARMS, ids=[a[0] for a in ARMS])
+def test_gravity_is_the_gradient_of_the_potential(name, chain, text):
+    rng = np.random.default_rng(13)
+    q = rng.uniform(-2, 2, chain.n)
+    h = 1e-6
+    grad = [(chain.potential(q + h * e) - chain.potential(q - h * e)) / (2 * h)
+            for e in np.eye(chain.n)]
+    assert np.allclose(chain.gravity(q), grad, rtol=0, atol=1e-6)
+
+
+def _energy_drift(chain, q, v, dt: float, seconds: float) -> float:
+    """The largest change of the total energy over an RK4 run with zero torque (J)."""
+    zero = np.zeros_like(q)
+
+    def f(q, v):
+        return v, chain.accel(q, v, zero)
+
+    e0 = chain.energy(q, v)[0]
+    drift = 0.0
+    for _ in range(round(seconds / dt)):
+        k1 = f(q, v)
+        k2 = f(q + dt / 2 * k1[0], v + dt / 2 * k1[1])
+        k3 = f(q + dt / 2 * k2[0], v + dt / 2 * k2[1])
+        k4 = f(q + dt * k3[0], v + dt * k3[1])
+        q = q + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        v = v + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        drift = max(drift, abs(chain.energy(q, v)[0] - e0))
+    return drift
+
+
+@pytest.mark.slow  # 6 s an arm: 1,500 RK4 steps of the numpy chain
+@pytest.mark.parametrize("name,chain,text", ARMS, ids=[a[0] for a in ARMS])
+def test_energy_is_conserved_with_zero_torque_and_no_friction(name, chain, text):
+    """RK4 for 0.5 s from a swinging start, no torque, no friction. The energy drifts
+    by the integrator's error only: it falls as dt^4 (16x for half the step; at least
+    10x is asked), and at 1 ms it stays under 1e-4 of the start's kinetic energy.
+    Measured at 1 ms over 1 s: PUMA 2.5e-9 J of 0.16 J, UR5 2.3e-5 J of 0.32 J (its
+    light wrist is the stiffest), arm7 1.4e-6 J of 0.64 J."""
+    rng = np.random.default_rng(17)
+    q, v = rng.uniform(-1, 1, (1, chain.n)), rng.uniform(-1, 1, (1, chain.n))
+    kinetic = chain.energy(q, v)[0] - chain.potential(q)[0]
+    coarse = _energy_drift(chain, q, v, 1e-3, 0.5)
+    fine = _energy_drift(chain, q, v, 5e-4, 0.5)
+    assert coarse <= 1e-4 * kinetic, (coarse, kinetic)
+    assert fine <= coarse / 10 or coarse <= 1e-12 * kinetic, (coarse, fine)
+
+
+def test_a_runs_bits_do_not_depend_on_its_batch():
+    chain = from_dh(arm_path("puma560_6dof"))
+    rng = np.random.default_rng(19)
+    q, v, tau = (rng.uniform(-2, 2, (9, 6)) for _ in range(3))
+    whole = chain.accel(q, v, tau)
+    for i in (0, 4, 8):
+        assert np.array_equal(chain.accel(q[i:i + 1], v[i:i + 1], tau[i:i + 1])[0], whole[i])
+    assert chain.inertia(q.reshape(3, 3, 6)).shape == (3, 3, 6, 6)
+
+
+def test_locked_joints_merge_into_the_body_before_them():
+    """The PUMA with its wrist (joints 4 to 6) locked at 0 is a 3-joint chain whose
+    dynamics are the 6-joint chain's with the wrist held: its first three rows."""
+    full = from_dh(arm_path("puma560_6dof"))
+    arm = from_dh(arm_path("puma560_6dof"), locked=("joint4", "joint5", "joint6"))
+    assert arm.n == 3 and arm.joint_names == ["joint1", "joint2", "joint3"]
+    rng = np.random.default_rng(23)
+    q3, v3 = rng.uniform(-2, 2, 3), rng.uniform(-2, 2, 3)
+    q6, v6 = np.r_[q3, 0, 0, 0], np.r_[v3, 0, 0, 0]
+    assert np.allclose(arm.inertia(q3), full.inertia(q6)[:3, :3], rtol=0, atol=1e-12)
+    assert np.allclose(arm.gravity(q3), full.gravity(q6)[:3], rtol=0, atol=1e-12)
+    assert np.allclose(arm.coriolis(q3, v3), full.coriolis(q6, v6)[:3], rtol=0, atol=1e-12)
+    urdf = from_urdf(ARM7, locked={"j4": 0.05})
+    assert urdf.n == 6 and "j4" not in urdf.joint_names
+
+
+def test_the_asymmetric_coulomb_levels_oppose_the_motion():
+    puma = from_dh(arm_path("puma560_6dof"))
+    f = puma.friction
+    assert f.coulomb_forward[0] != f.coulomb_backward[0]  # RTB's Puma560 has both
+    ahead, back = puma.friction_torque(np.full(6, 1.0)), puma.friction_torque(np.full(6, -1.0))
+    assert np.allclose(ahead, f.viscous + f.coulomb_forward)
+    assert np.allclose(back, -(f.viscous + f.coulomb_backward))
