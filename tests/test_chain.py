@@ -187,3 +187,25 @@ def test_the_asymmetric_coulomb_levels_oppose_the_motion():
     ahead, back = puma.friction_torque(np.full(6, 1.0)), puma.friction_torque(np.full(6, -1.0))
     assert np.allclose(ahead, f.viscous + f.coulomb_forward)
     assert np.allclose(back, -(f.viscous + f.coulomb_backward))
+
+
+@pytest.mark.parametrize("name,chain,text", ARMS, ids=[a[0] for a in ARMS])
+def test_the_compiled_chain_is_the_numpy_chain(name, chain, text):
+    """pumactl.plant.chain_compiled (what the loop integrates with numba) against the
+    numpy chain, on the same states: within 1e-12 relative; and a member's bits do not
+    depend on its batch."""
+    from pumactl.plant import chain_compiled
+
+    if not chain_compiled.available():
+        pytest.skip("numba is not installed")
+    fast = chain_compiled.CompiledChain(chain)
+    rng = np.random.default_rng(29)
+    q, v, tau, qd_r, qdd_r = (rng.uniform(-2, 2, (6, chain.n)) for _ in range(5))
+    for ours, ref in ((fast.accel2(q, v, tau), chain.accel2(q, v, tau)),
+                      (fast.model_torque(q, v, qd_r, qdd_r),
+                       chain.model_torque(q, v, qd_r, qdd_r)),
+                      (fast.gravity2(q), chain.gravity2(q))):
+        assert np.abs(ours - ref).max() <= 1e-12 * np.abs(ref).max()
+    assert np.array_equal(fast.accel2(q[2:3], v[2:3], tau[2:3])[0], fast.accel2(q, v, tau)[2])
+    step = fast.rk4_stepper(1e-3, 2)
+    assert np.array_equal(step(0, q[4:5], v[4:5], tau[4:5])[0][0], step(0, q, v, tau)[0][4])

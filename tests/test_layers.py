@@ -142,7 +142,7 @@ def test_the_json_schema_rejects_what_the_loader_rejects():
     schema = spec.json_schema("scenario")
     jsonschema.Draft202012Validator.check_schema(schema)
     for bad in ({"controller": {"K": -1}}, {"controler": {}}, {"sim": {"engine": "gpu"}},
-                {"controller": {"type": "smc", "lambda": [1, 2]}}, {"hdl": {"word_length": 2}}):
+                {"controller": {"type": "smc", "lambda": []}}, {"hdl": {"word_length": 2}}):
         with pytest.raises(jsonschema.ValidationError):
             jsonschema.validate(bad, schema)
 

@@ -197,7 +197,19 @@ def _const(value: float, width: int) -> tuple[int, QFormat]:
 
 
 def from_scenario(scenario: Scenario, source: str = "<scenario>") -> FixedSpec:
-    """The datapath's formats for a scenario's controller and ``hdl`` section."""
+    """The datapath's formats for a scenario's controller and ``hdl`` section.
+
+    Raises
+    ------
+    ConfigError
+        The scenario's plant is an arm (``plant.arm``): the datapath holds the paper's
+        arm, its 3 joints and the AKB model's constants.
+    """
+    arm = getattr(scenario.plant, "arm", None)
+    if arm is not None:
+        raise ConfigError(source, "plant.arm", f"{arm!r}: the FPGA datapath is the paper's "
+                          "arm's (PUMA 560 joints 1 to 3, the AKB model's constants); an "
+                          "arm of its own is not in the datapath yet")
     return from_controller(scenario.controller, scenario.hdl, source)
 
 

@@ -79,7 +79,8 @@ def compute(result: SimResult, spec: MetricsSpec,
     """
     if result.measured is None and not compiled_available():
         return compute_reference(result, spec, step)
-    mp = streaming.metric_setup(result.t, spec, step, result.batch_size)
+    mp = streaming.metric_setup(result.t, spec, step, result.batch_size, result.q.shape[-1]
+                                if result.q is not None else result.measured[0].shape[1])
     if result.measured is not None:
         acc, hf = result.measured
     else:
@@ -146,7 +147,7 @@ def _rows(x: np.ndarray) -> np.ndarray:
 
 def _step_metrics(t, q, step, band) -> dict[str, np.ndarray]:
     n = q.shape[1]
-    out = {name: np.full((n, 3), np.nan) for name in STEP_METRICS}
+    out = {name: np.full((n, q.shape[2]), np.nan) for name in STEP_METRICS}
     if step is None:
         return out
     start, final, t0 = (np.asarray(x, dtype=float) for x in step)

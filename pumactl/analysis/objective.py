@@ -34,12 +34,12 @@ def term(flat: dict[str, float], name: str, joints: str = "sum") -> float:
     per-joint ``<metric>`` reduced over the three joints by ``joints`` (sum, max or mean)."""
     if name in flat:
         return flat[name]
-    values = [flat[f"{name}_{j}"] for j in (1, 2, 3)]
+    values = per_joint(flat, name)
     if joints == "sum":
         return float(sum(values))
     if joints == "max":
         return float(max(values)) if not any(math.isnan(v) for v in values) else math.nan
-    return float(sum(values) / 3.0)
+    return float(sum(values) / len(values))
 
 
 def largest_magnitude(flat: dict[str, float], name: str) -> float:
@@ -47,7 +47,19 @@ def largest_magnitude(flat: dict[str, float], name: str) -> float:
     reading of a sweep's ``bounds``)."""
     if name in flat:
         return abs(flat[name])
-    return max(abs(flat[f"{name}_{j}"]) for j in (1, 2, 3))
+    return max(abs(v) for v in per_joint(flat, name))
+
+
+def per_joint(flat: dict[str, float], name: str) -> list[float]:
+    """A per-joint metric's values ``<name>_1``, ``<name>_2``, ... (3 for the paper's arm,
+    one per joint of an arm's)."""
+    values, j = [], 1
+    while f"{name}_{j}" in flat:
+        values.append(flat[f"{name}_{j}"])
+        j += 1
+    if not values:
+        raise KeyError(name)
+    return values
 
 
 def aggregate(values: np.ndarray, how: str | dict) -> float:

@@ -12,10 +12,11 @@ def _fmt(x: float | None) -> str:
 
 def metrics_table(metrics: dict) -> str:
     """Metrics of one run (as from :meth:`Metrics.for_run`) as an aligned table."""
-    rows = [("metric", "unit", "joint 1", "joint 2", "joint 3")]
+    joints = len(next(iter(metrics["joints"].values()), [None] * 3))
+    rows = [("metric", "unit", *(f"joint {j}" for j in range(1, joints + 1)))]
     for name, values in metrics["joints"].items():
         rows.append((name, DEFINITIONS[name][0], *(_fmt(v) for v in values)))
-    widths = [max(len(r[i]) for r in rows) for i in range(5)]
+    widths = [max(len(r[i]) for r in rows) for i in range(2 + joints)]
     lines = ["  ".join(c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in
                        enumerate(zip(r, widths, strict=True))) for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))

@@ -67,9 +67,11 @@ def validate(path: Path, overrides: list[str]) -> list[str]:
         return _validate_sweep(path, overrides)
     scenario = spec.load(path, overrides)
     limits.check(scenario, str(path))
+    arm = limits.arm_model(scenario)
     lines = [f"{path}: ok ({scenario.controller.type}, {scenario.trajectory.type}, "
              f"{scenario.disturbance.type}, {scenario.sim.duration:g} s at "
-             f"{scenario.controller.rate:g} Hz)"]
+             f"{scenario.controller.rate:g} Hz"
+             + (f"; arm {arm.name}, {arm.n} joints" if arm is not None else "") + ")"]
     for plugin in registry.plugins():
         if plugin.describe is not None:
             lines += plugin.describe(scenario, path, set(data))

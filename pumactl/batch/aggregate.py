@@ -16,9 +16,19 @@ from pumactl.analysis.metrics import DEFINITIONS, flatten
 from pumactl.batch.plan import SweepPlan
 
 
-def metric_columns() -> list[str]:
+def metric_columns(joints: int = 3) -> list[str]:
     """Flat metric names: ``rms_error`` (overall), then ``<metric>_<joint>``."""
-    return ["rms_error"] + [f"{name}_{j}" for name in DEFINITIONS for j in (1, 2, 3)]
+    return ["rms_error"] + [f"{name}_{j}" for name in DEFINITIONS
+                            for j in range(1, joints + 1)]
+
+
+def joints_of(records: list[dict]) -> int:
+    """How many joints the sweep's arm has (3 for the paper's), from its records."""
+    for rec in records:
+        values = next(iter(rec["metrics"]["joints"].values()), None)
+        if values:
+            return len(values)
+    return 3
 
 
 def _fmt(x) -> str:
@@ -42,7 +52,7 @@ def summary_table(plan: SweepPlan, records: list[dict],
     swept values, status, divergence, every metric), each cell formatted as text.
     ``flats``: the records' :func:`flat_metrics`, if the caller has them."""
     columns = (["index", "run_id", "group", "sample", *plan.swept_keys, "status",
-                "diverged_time", "diverged_joint"] + metric_columns())
+                "diverged_time", "diverged_joint"] + metric_columns(joints_of(records)))
     rows = []
     for rec, flat in zip(records, flats or flat_metrics(records), strict=True):
         div = rec["divergence"] or {}
@@ -68,7 +78,7 @@ def aggregate(plan: SweepPlan, records: list[dict], flats: list[dict] | None = N
     """Per group (grid point and zip row, over its Monte Carlo samples) and over all runs:
     mean, std (population), min, max and the run with the largest |value|, per metric.
     ``flats`` as for :func:`summary_table`."""
-    columns = metric_columns()
+    columns = metric_columns(joints_of(records))
     # every record's metrics, as a (runs, metrics) table (NaN where undefined)
     table = np.array([[np.nan if f[c] is None else f[c] for c in columns]
                       for f in flats or flat_metrics(records)],
@@ -110,7 +120,8 @@ def bound_violations(plan: SweepPlan, records: list[dict],
                             f"{d['time']:.4g} s on joint {d['joint']}")
             continue
         for metric, limit in plan.spec.bounds.items():
-            cols = [metric] if metric == "rms_error" else [f"{metric}_{j}" for j in (1, 2, 3)]
+            cols = [metric] if metric == "rms_error" else [
+                f"{metric}_{j}" for j in range(1, joints_of(records) + 1)]
             for col in cols:
                 v = flats[i][col]
                 if v is not None and abs(v) > limit:

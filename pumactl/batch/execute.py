@@ -33,7 +33,9 @@ def run_chunk(scenarios: Sequence[Scenario], keep_series: Sequence[bool],
             "status": str(r.status[i]),
             "divergence": r.divergence(i),
             "metrics": outcome.metrics.for_run(i),
-            "plant_params": _row(outcome.setup.plant.params.values, i),
+            # the AKB constants drawn for the run; an arm (plant.arm) runs nominal
+            "plant_params": (_row(outcome.setup.plant.params.values, i)
+                             if hasattr(outcome.setup.plant, "params") else None),
         }
         table = r.timeseries(i) if keep_series[i] else None
         out.append((record, None if table is None else (table, tuple(r.extras))))

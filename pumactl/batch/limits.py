@@ -88,7 +88,17 @@ def check(scenario: Scenario, source: str) -> None:
         Naming ``source``, the key and the problem.
     """
     check_memory(scenario, source)
-    check_engine(scenario, source)
+    check_engine(scenario, source, arm_model(scenario))
+
+
+def arm_model(scenario: Scenario):
+    """The controller's model of a scenario's arm (``plant.arm``), built, so that a bad
+    arm file is refused here (one line: the file, the element, its line), else None."""
+    if scenario.plant.arm is None:
+        return None
+    from pumactl.batch.runner import arm_plants
+
+    return arm_plants([scenario])[1]
 
 
 def timeseries_mib(scenario: Scenario) -> float:
@@ -121,13 +131,15 @@ def check_memory(scenario: Scenario, source: str) -> None:
             f"series), over sim.max_memory_mb = {scenario.sim.max_memory_mb:g}")
 
 
-def check_engine(scenario: Scenario, source: str) -> None:
+def check_engine(scenario: Scenario, source: str, model=None) -> None:
     """Ask :func:`pumactl.sim.engine.select`, the one place that decides, whether the
-    configured ``sim.engine`` can run this controller (building it costs microseconds)."""
+    configured ``sim.engine`` can run this controller (building it costs microseconds);
+    ``model`` is an arm's (default: the paper's arm)."""
     if scenario.sim.engine != "numba":
         return
-    controller = control.make(scenario.controller, Puma560(), sections=scenario.extensions)
+    model = Puma560() if model is None else model
+    controller = control.make(scenario.controller, model, sections=scenario.extensions)
     try:
-        engine.select(controller, scenario.sim)
+        engine.select(controller, scenario.sim, None if isinstance(model, Puma560) else model)
     except FieldError as err:
         raise ConfigError(source, err.key, err.problem) from None

@@ -18,6 +18,7 @@ import numpy as np
 from pumactl import control as controllers
 from pumactl.analysis.metrics import Metrics, compute
 from pumactl.control.base import Controller
+from pumactl.plant.chain import Chain
 from pumactl.plant.params import Puma560Params, corner, scaled, uniform_in_box
 from pumactl.plant.puma560 import Puma560
 from pumactl.sim import SimResult, disturbances, sample_times, simulate, trajectories
@@ -96,14 +97,18 @@ def build_batch(scenarios: Sequence[Scenario]) -> RunSetup:
     if any(batch_key(s) != key for s in scenarios[1:]):
         raise ValueError("scenarios in one batch must share horizon, rates, integrator, "
                          "controller type, trajectory type and noise timing")
-    plant_params = [resolve_params(s.plant.uncertainty, s.seed, STREAM_PLANT) for s in scenarios]
-    model_params = [resolve_params(s.controller.model, s.seed, STREAM_MODEL, p)
-                    for s, p in zip(scenarios, plant_params, strict=True)]
-    plant = Puma560(_stack_params(plant_params),
-                    viscous=_stack(s.plant.viscous for s in scenarios),
-                    coulomb=_stack(s.plant.coulomb for s in scenarios),
-                    coulomb_velocity=first.plant.coulomb_velocity)
-    model = Puma560(_stack_params(model_params))
+    if first.plant.arm is not None:
+        plant, model = arm_plants(scenarios)
+    else:
+        plant_params = [resolve_params(s.plant.uncertainty, s.seed, STREAM_PLANT)
+                        for s in scenarios]
+        model_params = [resolve_params(s.controller.model, s.seed, STREAM_MODEL, p)
+                        for s, p in zip(scenarios, plant_params, strict=True)]
+        plant = Puma560(_stack_params(plant_params),
+                        viscous=_stack(s.plant.viscous for s in scenarios),
+                        coulomb=_stack(s.plant.coulomb for s in scenarios),
+                        coulomb_velocity=first.plant.coulomb_velocity)
+        model = Puma560(_stack_params(model_params))
     controller = controllers.make([s.controller for s in scenarios], model,
                                   sections=first.extensions)
 
@@ -124,6 +129,35 @@ def build_batch(scenarios: Sequence[Scenario]) -> RunSetup:
                                           np.array([st[2] for st in steps]))
     return RunSetup(scenarios, plant, model, controller, reference, step, disturbance,
                     first.sim, q0, qd0, limit)
+
+
+def arm_plants(scenarios: Sequence[Scenario]) -> tuple:
+    """The plant and the controller's model of scenarios whose ``plant.arm`` is set: the
+    arm's chain, with the scenario's friction and armature where it gives them (else
+    the arm file's). Both are nominal (the schema refuses a drawn arm), so the model is
+    the plant without its friction, as the AKB model is; members of a batch share the
+    arm and its friction (a batch key)."""
+    from pumactl.plant import arm_files, chain_compiled
+    from pumactl.plant.chain import JointFriction
+
+    p = scenarios[0].plant
+    chain = arm_files.load(p.arm, locked=tuple(p.locked))
+    f = chain.friction
+    given = np.asarray(p.coulomb, dtype=float)
+    friction = JointFriction(
+        armature=f.armature if p.armature is None else np.asarray(p.armature, dtype=float),
+        viscous=np.asarray(p.viscous, dtype=float) if any(p.viscous) else f.viscous,
+        coulomb_forward=given if any(p.coulomb) else f.coulomb_forward,
+        coulomb_backward=(np.asarray(p.coulomb_backward, dtype=float)
+                          if p.coulomb_backward is not None
+                          else given if any(p.coulomb) else f.coulomb_backward))
+    plant = Chain(chain.joints, friction, p.coulomb_velocity, name=chain.name)
+    model = Chain(chain.joints, JointFriction(friction.armature, *(
+        np.zeros(chain.n) for _ in range(3))), p.coulomb_velocity, name=chain.name)
+    if scenarios[0].sim.engine != "numpy" and chain_compiled.available():
+        # the same dynamics, compiled: the loop's RK4 and the laws' model terms
+        return chain_compiled.CompiledChain(plant), chain_compiled.CompiledChain(model)
+    return plant, model
 
 
 def _stack(rows) -> np.ndarray:
@@ -177,7 +211,7 @@ def run_batch(scenarios: Sequence[Scenario], *, threads: int = 0,
         before(setup)
     spec = setup.scenarios[0].metrics
     mp = metric_setup(sample_times(setup.settings.duration, setup.controller.rate), spec,
-                      setup.step, len(setup.scenarios))
+                      setup.step, len(setup.scenarios), setup.q0.shape[1])
     start = time.perf_counter()
     result = simulate(setup.plant, setup.controller, setup.reference, setup.disturbance,
                       setup.settings, setup.q0, setup.qd0, setup.torque_limit,

@@ -30,6 +30,7 @@ from pumactl.spec import (
     Scenario,
     SweepSpec,
     apply_override,
+    arms,
     config_hash,
     from_dict,
     lookup,
@@ -37,6 +38,7 @@ from pumactl.spec import (
     resolved_dict,
 )
 from pumactl.spec.schema import build, to_plain
+from pumactl.spec.schema import joints as schema_joints
 from pumactl.spec.tune import ParameterSpec, TuneSpec
 
 
@@ -60,7 +62,8 @@ class Space:
         """One name per dimension: ``controller.K``, or ``controller.lambda[2]``."""
         out = []
         for key, p in zip(self.keys, self.params, strict=True):
-            out.extend([f"{key}[{j}]" for j in (1, 2, 3)] if p.per_joint else [key])
+            out.extend([f"{key}[{j}]" for j in range(1, p.dimensions + 1)] if p.per_joint
+                       else [key])
         return out
 
     def decode(self, u: np.ndarray) -> list[float]:
@@ -77,7 +80,7 @@ class Space:
         """Scenario overrides for the unit-box point ``u`` (d,): a float per shared
         parameter, three per per-joint one."""
         x = iter(self.decode(u))
-        return {key: [next(x) for _ in range(3)] if p.per_joint else next(x)
+        return {key: [next(x) for _ in range(p.dimensions)] if p.per_joint else next(x)
                 for key, p in zip(self.keys, self.params, strict=True)}
 
     def unit(self, values: dict[str, Any]) -> np.ndarray:
@@ -86,14 +89,16 @@ class Space:
         u = []
         for key, p in zip(self.keys, self.params, strict=True):
             v = values.get(key)
+            joints = len(p.low)
             if isinstance(v, int | float) and not isinstance(v, bool):
-                v = [float(v)] * 3
-            if not (isinstance(v, list | tuple) and len(v) == 3
+                v = [float(v)] * joints
+            if not (isinstance(v, list | tuple) and len(v) == joints
                     and all(isinstance(x, int | float) for x in v)):
                 u.extend([0.5] * p.dimensions)
                 continue
-            units = [_to_unit(float(v[j]), p.low[j], p.high[j], p.scale) for j in range(3)]
-            u.extend(units if p.per_joint else [sum(units) / 3.0])
+            units = [_to_unit(float(v[j]), p.low[j], p.high[j], p.scale)
+                     for j in range(joints)]
+            u.extend(units if p.per_joint else [sum(units) / joints])
         return np.clip(np.array(u), 0.0, 1.0)
 
 
@@ -149,6 +154,26 @@ class TunePlan:
         return out
 
 
+def _base_joints(path: Path, raw: Any) -> int:
+    """The joints of a tune spec's base scenario (through a sweep base), read before the
+    spec is built: an arm's (``plant.arm``), else the paper's 3. A base that cannot be
+    read counts 3; the full load says what is wrong with it."""
+    try:
+        where = path.parent / raw["base"]
+        data = read_yaml(where)
+        if isinstance(data, dict) and "base" in data:
+            where = where.parent / data["base"]
+            data = read_yaml(where)
+        plant = data.get("plant") if isinstance(data, dict) else None
+        arm = plant.get("arm") if isinstance(plant, dict) else None
+        if not isinstance(arm, str):
+            return arms.PAPER_JOINTS
+        return arms.joint_count(arms.resolve(arm, where.parent), plant.get("locked") or [],
+                                str(where))
+    except (KeyError, TypeError, OSError, ConfigError):
+        return arms.PAPER_JOINTS
+
+
 def load(path: str | Path) -> TunePlan:
     """Read a tune spec and check it: the base resolves, every searched key is a
     scenario key that takes the box's values, and the search fits ``max_runs``.
@@ -160,7 +185,8 @@ def load(path: str | Path) -> TunePlan:
     """
     path = Path(path)
     raw = read_yaml(path)
-    spec: TuneSpec = build(TuneSpec, raw, str(path))
+    with schema_joints(_base_joints(path, raw)):  # an arm's: per-joint bounds take its joints
+        spec: TuneSpec = build(TuneSpec, raw, str(path))
     if not spec.base:
         raise ConfigError(str(path), "base", "a tune spec needs a base scenario (or sweep) file")
     base_path = path.parent / spec.base
@@ -182,7 +208,13 @@ def load(path: str | Path) -> TunePlan:
         data = base_raw
     for key, value in spec.set.items():
         apply_override(data, key, value, f"{path} (set {key})")
-    base = from_dict(json.loads(json.dumps(data)), f"{path} (base {spec.base})")
+    plant = data.get("plant") if isinstance(data, dict) else None
+    if isinstance(plant, dict) and isinstance(plant.get("arm"), str):  # from the base's folder
+        plant["arm"] = arms.resolve(plant["arm"],
+                                    (scenario_path if "base" in base_raw else base_path).parent)
+    base = from_dict(json.loads(json.dumps(data)), f"{path} (base {spec.base})",
+                     (scenario_path if "base" in base_raw else base_path).parent)
+
     if spec.held_out.seed == mc.seed:  # checked here: the axes may be a sweep base's
         raise ConfigError(str(path), "held_out.seed", f"equals monte_carlo.seed ({mc.seed}"
                           f"{', from the sweep base' if mc is not spec.monte_carlo else ''})"

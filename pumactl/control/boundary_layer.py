@@ -18,7 +18,7 @@ class BoundaryLayerSMC(SlidingModeController):
 
     def __init__(self, *, phi, **smc) -> None:
         super().__init__(**smc)
-        self.phi = per_joint(phi, "phi")
+        self.phi = per_joint(phi, "phi", self.model.n)
         self._inv_phi = 1.0 / self.phi
 
     def switching(self, s: np.ndarray) -> np.ndarray:

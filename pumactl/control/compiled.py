@@ -40,7 +40,7 @@ if numba is not None:
         n_est = x.shape[0]
         top = n_sets - 1   # x partitions: n_sets sets; rule (a, b) is a * n_sets + b
         q_top = q_sets - 1
-        for j in range(3):
+        for j in range(q.shape[0]):  # the joints (3 for the paper's arm)
             u = min(max((q[j] - q_low) * q_inv, 0.0), q_top)
             iq = min(int(u), q_top - 1)
             tq = u - iq
@@ -90,13 +90,13 @@ if numba is not None:
         if k % every != 0:
             return
         if state[0]:
-            for j in range(3):
+            for j in range(qm.shape[0]):
                 e = qm[j] - rq[k, r, j]
                 ed = vm[j] - rqd[k, r, j]
                 r_v = abs(ed) / max(abs(edot_prev[j]), consts[3])
                 alpha = e**2 - (r_v - consts[0]) ** 2 / (1 + abs(e)) + consts[0]
                 alpha = min(max(alpha, consts[1]), consts[2])
                 lam[i, j] = min(max(lam[i, j] * alpha, lam_min[i, j]), lam_max[i, j])
-        for j in range(3):
+        for j in range(qm.shape[0]):
             edot_prev[j] = vm[j] - rqd[k, r, j]
         state[0] = 1

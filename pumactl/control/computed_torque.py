@@ -12,7 +12,6 @@ from pumactl.control.base import (
     ControlOutput,
     KernelLaw,
     SampledController,
-    mat_vec,
     per_joint,
 )
 
@@ -20,13 +19,12 @@ from pumactl.control.base import (
 class ComputedTorque(SampledController):
     def __init__(self, *, Kp, Kd, **base) -> None:
         super().__init__(**base)
-        self.Kp = per_joint(Kp, "Kp")
-        self.Kd = per_joint(Kd, "Kd")
+        self.Kp = per_joint(Kp, "Kp", self.model.n)
+        self.Kd = per_joint(Kd, "Kd", self.model.n)
 
     def law(self, q, qd, e, edot, qd_d, qdd_d) -> ControlOutput:
-        M, Gam, G = self.model.terms(q)
         v = qdd_d - self.Kd * edot - self.Kp * e
-        tau = mat_vec(M, v) + self.model.coriolis_from(Gam, qd, qd) + G
+        tau = self.model.model_torque(q, qd, qd, v)
         return ControlOutput(tau, edot + (self.Kp / self.Kd) * e)
 
     def kernel_law(self) -> KernelLaw | None:

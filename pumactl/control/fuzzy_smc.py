@@ -30,7 +30,6 @@ from pumactl.control.base import (
     ControlOutput,
     KernelLaw,
     SampledController,
-    mat_vec,
     per_joint,
     sliding_reference,
 )
@@ -96,11 +95,11 @@ class FuzzyEstimatorSMC(SampledController):
                  accel_cutoff: float = 20.0, model_free: bool = False, adapt: bool = True,
                  tuner: LambdaTuner | None = None, **base) -> None:
         super().__init__(**base)
-        self.lambda_ = per_joint(lambda_, "lambda")
-        self.KD = per_joint(KD, "KD")
-        self.W = per_joint(W, "W")
-        self._inv_phi = 1.0 / per_joint(phi, "phi")
-        self.Gamma = per_joint(Gamma, "Gamma")
+        self.lambda_ = per_joint(lambda_, "lambda", self.model.n)
+        self.KD = per_joint(KD, "KD", self.model.n)
+        self.W = per_joint(W, "W", self.model.n)
+        self._inv_phi = 1.0 / per_joint(phi, "phi", self.model.n)
+        self.Gamma = per_joint(Gamma, "Gamma", self.model.n)
         self.sigma, self.theta_max = float(sigma), float(theta_max)
         self.partitions = partitions
         self.estimators = tuple(estimators)
@@ -147,11 +146,11 @@ class FuzzyEstimatorSMC(SampledController):
     def reset(self, n: int) -> None:
         super().reset(n)
         self._qd_prev: np.ndarray | None = None
-        self._qdd = np.zeros((n, 3))
+        self._qdd = np.zeros((n, self.model.n))
         if self.tuner is not None:
             self.tuner.reset(n)
         if not self.estimators:  # the SMC-only law: F = 0
-            self.theta = np.zeros((n, 0, 3, 0))
+            self.theta = np.zeros((n, 0, self.model.n, 0))
             return
         parts = [self.partitions[e] for e in self.estimators]
         if len({p.n for p in parts}) != 1 or len({p.shape for p in parts}) != 1:
@@ -161,10 +160,11 @@ class FuzzyEstimatorSMC(SampledController):
                                  np.array([p.high for p in parts])[:, None], parts[0].n,
                                  parts[0].shape)
         rules = self.partitions["q"].n * parts[0].n
-        self.theta = np.zeros((n, len(parts), 3, rules))  # (N, estimator, joint, rule)
+        self.theta = np.zeros((n, len(parts), self.model.n, rules))  # (N, estimator, joint, rule)
         # With triangular sets only 4 rules fire: index them in the flat theta.
         self._sparse = self.partitions["q"].shape == "triangular" == parts[0].shape
-        self._base = (np.arange(n * len(parts) * 3) * rules).reshape(n, len(parts), 3)
+        joints = self.model.n
+        self._base = (np.arange(n * len(parts) * joints) * rules).reshape(n, len(parts), joints)
         nx = parts[0].n
         self._nx = nx
         self._corner_offsets = np.array([0, 1, nx, nx + 1])  # (a, b) (a, b+1) (a+1, b) ...
@@ -173,7 +173,8 @@ class FuzzyEstimatorSMC(SampledController):
         self._x_grid = (self._second.low, 1.0 / np.asarray(self._second.spacing), nx)
         self._gain_dt = self.Gamma * self._dt
         self._sigma_decay = 1.0 - self.sigma * self._gain_dt[..., None, :, None]
-        self._gain_dt_n = np.ascontiguousarray(np.broadcast_to(self._gain_dt, (n, 3)))
+        self._gain_dt_n = np.ascontiguousarray(np.broadcast_to(self._gain_dt,
+                                                               (n, self.model.n)))
         self._decay_n = 1.0 - self.sigma * self._gain_dt_n
         # the compiled estimator's grid columns, contiguous once here, not at every step
         self._x_low = kernel_array(self._x_grid[0][:, 0])
@@ -195,8 +196,7 @@ class FuzzyEstimatorSMC(SampledController):
             F = self._estimator_term(q, qd, qdd_r, s)
         tau = F - self.KD * s - self.W * np.clip(s * self._inv_phi, -1.0, 1.0)
         if not self.model_free:
-            M, Gam, G = self.model.terms(q)
-            tau += mat_vec(M, qdd_r) + self.model.coriolis_from(Gam, qd, qd_r) + G
+            tau += self.model.model_torque(q, qd, qd_r, qdd_r)
         self._last = {"F": F, "lambda": lam}
         return ControlOutput(tau, s)
 

@@ -12,11 +12,11 @@ from pumactl.control.base import ControlOutput, KernelLaw, SampledController, pe
 class PDGravity(SampledController):
     def __init__(self, *, Kp, Kd, **base) -> None:
         super().__init__(**base)
-        self.Kp = per_joint(Kp, "Kp")
-        self.Kd = per_joint(Kd, "Kd")
+        self.Kp = per_joint(Kp, "Kp", self.model.n)
+        self.Kd = per_joint(Kd, "Kd", self.model.n)
 
     def law(self, q, qd, e, edot, qd_d, qdd_d) -> ControlOutput:
-        tau = self.model.terms(q).gravity - self.Kp * e - self.Kd * edot
+        tau = self.model.gravity2(q) - self.Kp * e - self.Kd * edot
         return ControlOutput(tau, edot + (self.Kp / self.Kd) * e)
 
     def kernel_law(self) -> KernelLaw | None:

@@ -18,7 +18,6 @@ from pumactl.control.base import (
     ControlOutput,
     KernelLaw,
     SampledController,
-    mat_vec,
     per_joint,
     sliding_reference,
 )
@@ -44,9 +43,9 @@ class SlidingModeController(SampledController):
 
     def __init__(self, *, lambda_, K, A, tuner: LambdaTuner | None = None, **base) -> None:
         super().__init__(**base)
-        self.lambda_ = per_joint(lambda_, "lambda")
-        self.K = per_joint(K, "K")
-        self.A = per_joint(A, "A")
+        self.lambda_ = per_joint(lambda_, "lambda", self.model.n)
+        self.K = per_joint(K, "K", self.model.n)
+        self.A = per_joint(A, "A", self.model.n)
         self.tuner = tuner
         self._lam = self.lambda_
 
@@ -84,7 +83,6 @@ class SlidingModeController(SampledController):
 
     def law(self, q, qd, e, edot, qd_d, qdd_d) -> ControlOutput:
         s, qd_r, qdd_r = sliding_reference(self.slope(e, edot), e, edot, qd_d, qdd_d)
-        M, Gam, G = self.model.terms(q)
-        tau = (mat_vec(M, qdd_r) + self.model.coriolis_from(Gam, qd, qd_r) + G
+        tau = (self.model.model_torque(q, qd, qd_r, qdd_r)
                - self.A * s - self.K * self.switching(s))
         return ControlOutput(tau, s)

@@ -44,7 +44,7 @@ class LambdaTuner:
         self.reset(self.lambda0.shape[0] if self.lambda0.ndim == 2 else 1)
 
     def reset(self, n: int) -> None:
-        self.lam = np.broadcast_to(self.lambda0, (n, 3)).copy()
+        self.lam = np.broadcast_to(self.lambda0, (n, np.shape(self.lambda0)[-1])).copy()
         self._edot_prev: np.ndarray | None = None
         self._count = 0
 

@@ -10,18 +10,19 @@ from matplotlib.figure import Figure
 from pumactl.io.files import save_figure
 from pumactl.sim.loop import SimResult
 
-JOINTS = ("joint 1", "joint 2", "joint 3")
-
 
 def _joint_figure(t, series, ylabel: str, title: str) -> Figure:
-    """Three stacked axes, one per joint; ``series`` is a list of (label, (T, 3), style)."""
-    fig = Figure(figsize=(8, 7), layout="constrained")
+    """Stacked axes, one per joint; ``series`` is a list of (label, (T, n), style)."""
+    joints = series[0][1].shape[1]
+    # the paper's three joints keep their page; more stack 2.2 in each
+    height = 7 if joints == 3 else 2.2 * joints + 0.4
+    fig = Figure(figsize=(8, height), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(3, 1, sharex=True)
+    axes = fig.subplots(joints, 1, sharex=True, squeeze=False)[:, 0]
     for j, ax in enumerate(axes):
         for label, values, style in series:
             ax.plot(t, values[:, j], style, label=label, linewidth=1.0)
-        ax.set_ylabel(f"{JOINTS[j]}\n{ylabel}")
+        ax.set_ylabel(f"joint {j + 1}\n{ylabel}")
         ax.grid(True, alpha=0.3)
     axes[0].set_title(title)
     if len(series) > 1:

@@ -23,13 +23,14 @@ from pumactl.batch.runner import RunOutcome
 from pumactl.io import jobs
 from pumactl.io.files import prepare_root, safe_name, staged_folder, utc_stamp
 from pumactl.io.tables import write_array
-from pumactl.sim import timeseries_header
+from pumactl.sim import RECORDED_SIGNALS, timeseries_header
 from pumactl.spec import PumactlError, resolved_dict
 
 
 def write_timeseries(path: Path, table: np.ndarray, extras: tuple[str, ...] = ()) -> None:
     """``timeseries.csv``: the table of :meth:`SimResult.timeseries` with its header."""
-    write_array(path, timeseries_header(extras), table)
+    joints = (table.shape[1] - 1) // (len(RECORDED_SIGNALS) + len(extras))
+    write_array(path, timeseries_header(extras, joints), table)
 
 
 def git_sha() -> str | None:
@@ -67,8 +68,9 @@ def run_record(outcome: RunOutcome, command: list[str], wall_time: float, run: i
         "samples": int(len(r.t)),
         "versions": versions(),
         "git_sha": git_sha(),
-        "plant_params": setup.plant.params.as_dict(),
-        "model_params": setup.model.params.as_dict(),
+        **({"plant_params": setup.plant.params.as_dict(),
+            "model_params": setup.model.params.as_dict()} if hasattr(setup.plant, "params")
+           else {"arm": setup.plant.describe()}),  # an arm of plant.arm
         "disturbance": {"inject": dist.inject, "sigma": dist.sigma[run].tolist(),
                         "unit": {"torque": "N m", "position": "rad"}.get(dist.inject)},
     }

@@ -15,7 +15,7 @@ from pumactl.spec.errors import PumactlError
 SHIPPED_DIR = Path(__file__).parent / "arms"
 
 
-def load(name_or_path: str | Path, *, consistency: str = "strict") -> Chain:
+def load(name_or_path: str | Path, *, consistency: str = "strict", locked=()) -> Chain:
     """The chain of ``name_or_path``: a shipped arm's name (``puma560_6dof``, ``ur5``), a
     ``.urdf`` file, or a DH table (``.yaml``). A URDF's ``consistency`` is the caller's;
     a DH table says its own.
@@ -27,15 +27,15 @@ def load(name_or_path: str | Path, *, consistency: str = "strict") -> Chain:
     """
     shipped = SHIPPED_DIR / f"{name_or_path}.yaml"
     if "/" not in str(name_or_path) and shipped.is_file():
-        return from_dh(shipped)
+        return from_dh(shipped, locked=locked)
     path = Path(name_or_path)
     if not path.is_file():
         names = ", ".join(sorted(p.stem for p in SHIPPED_DIR.glob("*.yaml")))
         raise PumactlError(f"{path}: no such file, nor a shipped arm ({names})")
     if path.suffix.lower() == ".urdf":
-        return from_urdf(path, consistency=consistency)
+        return from_urdf(path, consistency=consistency, locked=locked)
     if path.suffix.lower() in (".yaml", ".yml"):
-        return from_dh(path)
+        return from_dh(path, locked=locked)
     raise PumactlError(f"{path}: not a .urdf or a .yaml DH table")
 
 

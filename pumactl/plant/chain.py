@@ -125,6 +125,16 @@ class Chain:
     def joint_names(self) -> list[str]:
         return [j.name for j in self.joints]
 
+    def describe(self) -> dict:
+        """The arm as a run record keeps it: joints, the masses they move, friction."""
+        f = self.friction
+        return {"arm": self.name, "joints": self.joint_names,
+                "kinds": [j.kind for j in self.joints],
+                "masses_kg": [float(j.body.mass) for j in self.joints],
+                "armature": f.armature.tolist(), "viscous": f.viscous.tolist(),
+                "coulomb_forward": f.coulomb_forward.tolist(),
+                "coulomb_backward": f.coulomb_backward.tolist()}
+
     # --- kinematics ------------------------------------------------------------------
     def _transforms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per joint, body ``i``'s frame in body ``i - 1``'s: rotation (N, n, 3, 3) and
@@ -229,6 +239,25 @@ class Chain:
         if self.has_friction:
             rhs = rhs - self._friction(qd)
         return _solve(M, rhs)
+
+    def accel2(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Forward dynamics on (N, n) arrays (the loop's hot path)."""
+        return self._accel(q, qd, tau)
+
+    def model_torque(self, q: np.ndarray, qd: np.ndarray, qd_r: np.ndarray,
+                     qdd_r: np.ndarray) -> np.ndarray:
+        """``M(q) qdd_r + C(q, qd) qd_r + g(q)`` with the armature, on (N, n) arrays: the
+        model term of the Slotine-Li laws, C in Christoffel form (three Newton-Euler
+        passes: gravity and ``M qdd_r`` in one, C by polarisation in two)."""
+        z = np.zeros_like(q)
+        return (self.rnea(q, z, qdd_r) + self.friction.armature * qdd_r
+                + 0.25 * (self.rnea(q, qd_r + qd, z, gravity=0.0)
+                          - self.rnea(q, qd_r - qd, z, gravity=0.0)))
+
+    def gravity2(self, q: np.ndarray) -> np.ndarray:
+        """g(q) on (N, n) arrays."""
+        z = np.zeros_like(q)
+        return self.rnea(q, z, z)
 
     # --- public API, any leading shape -----------------------------------------------
     def inertia(self, q: np.ndarray) -> np.ndarray:

@@ -256,6 +256,8 @@ class Puma560:
         so that the fixed-step integrator sees a Lipschitz right-hand side.
     """
 
+    n = 3  # joints
+
     def __init__(
         self,
         params: Puma560Params | None = None,
@@ -317,6 +319,17 @@ class Puma560:
             rhs = rhs - self.friction(qd)
         return solve3(M, rhs)
 
+    def model_torque(self, q: np.ndarray, qd: np.ndarray, qd_r: np.ndarray,
+                     qdd_r: np.ndarray) -> np.ndarray:
+        """``M(q) qdd_r + C(q, qd) qd_r + G(q)`` on (N, 3) arrays: the model term of the
+        Slotine-Li laws (C in Christoffel form), in a fixed summation order."""
+        M, Gam, G = self.terms(q)
+        return row_dot(M.reshape(-1, 3, 3), qdd_r) + self.coriolis_from(Gam, qd, qd_r) + G
+
+    def gravity2(self, q: np.ndarray) -> np.ndarray:
+        """G(q) on (N, 3) arrays (the hot path of :meth:`gravity`)."""
+        return self.terms(q).gravity
+
     # --- public API, any leading shape ----------------------------------------------
     def inertia(self, q: np.ndarray) -> np.ndarray:
         """Inertia matrix M(q) (kg m^2), shape (..., 3, 3)."""
@@ -371,14 +384,17 @@ class Puma560:
         return kinetic + self.potential(q)
 
 
-def joint_array(value, name: str) -> np.ndarray:
-    """Per-joint values as an array broadcastable to (N, 3): a scalar or (3,) gives (3,),
-    (N, 3) stays; ``None`` gives zeros. Gains and friction coefficients use it."""
-    arr = np.zeros(3) if value is None else np.array(value, dtype=float)
+def joint_array(value, name: str, n: int | None = None) -> np.ndarray:
+    """Per-joint values as an array broadcastable to (N, n): a scalar gives (n,), (n,)
+    and (N, n) stay; ``None`` gives zeros. Gains and friction coefficients use it.
+    ``n`` defaults to the values' own length (3 for a scalar or None: the paper's arm)."""
+    arr = np.zeros(n or 3) if value is None else np.array(value, dtype=float)
     if arr.ndim == 0:
-        arr = np.full(3, float(arr))
-    if arr.shape[-1] != 3 or arr.ndim > 2:
-        raise ValueError(f"{name} must be a scalar, 3 values or (N, 3) values, got {arr.shape}")
+        arr = np.full(n or 3, float(arr))
+    if arr.ndim > 2 or arr.shape[-1] < 1 or (n is not None and arr.shape[-1] != n):
+        want = n or "n"
+        raise ValueError(f"{name} must be a scalar, {want} values or (N, {want}) values, "
+                         f"got {arr.shape}")
     return arr
 
 

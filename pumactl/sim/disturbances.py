@@ -96,20 +96,22 @@ def make(
         injection (rad).
     """
     n = len(seeds)
+    joints = np.shape(reference_excursion)[-1]  # 3 for the paper's arm
     first = specs[0]
     if isinstance(first, NoDisturbance):
-        return Disturbance("none", np.zeros((1, n, 3)), np.zeros(len(t), dtype=np.intp),
-                           np.zeros((n, 3)))
-    sigma = np.empty((n, 3))
+        return Disturbance("none", np.zeros((1, n, joints)), np.zeros(len(t), dtype=np.intp),
+                           np.zeros((n, joints)))
+    sigma = np.empty((n, joints))
     for i, spec in enumerate(specs):
-        default_amplitude = (np.full(3, TORQUE_AMPLITUDE_DEFAULT) if spec.inject == "torque"
+        default_amplitude = (np.full(joints, TORQUE_AMPLITUDE_DEFAULT)
+                             if spec.inject == "torque"
                              else np.asarray(reference_excursion[i], dtype=float))
         sigma[i] = noise_sigma(spec, default_amplitude)
     # Round before flooring so that t = k * Ts lands on level k despite float error.
     index = np.floor(np.round(t / first.sample_time, 9)).astype(np.intp)
     n_levels = int(index[-1]) + 1
-    levels = np.empty((n_levels, n, 3))
+    levels = np.empty((n_levels, n, joints))
     for i, (spec, seed) in enumerate(zip(specs, seeds, strict=True)):
         noise_seed = seed if spec.seed is None else spec.seed
-        levels[:, i, :] = rng(noise_seed, STREAM_NOISE).standard_normal((n_levels, 3))
+        levels[:, i, :] = rng(noise_seed, STREAM_NOISE).standard_normal((n_levels, joints))
     return Disturbance(first.inject, levels * sigma, index, sigma)

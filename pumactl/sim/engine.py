@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from pumactl.plant import compiled as plant_compiled
+from pumactl.plant.puma560 import Puma560
 from pumactl.spec.errors import FieldError
 
 
@@ -36,8 +37,12 @@ def own_loop(controller):
     return method() if method is not None else None
 
 
-def select(controller, settings) -> Engine:
-    """The engine for ``controller`` under ``settings`` (a :class:`SimSpec`).
+def select(controller, settings, plant=None) -> Engine:
+    """The engine for ``controller`` under ``settings`` (a :class:`SimSpec`), on
+    ``plant`` (default: the paper's arm).
+
+    An arm's chain (``plant.arm``) runs in numpy: the compiled loop and the compiled
+    RK4 step are the paper's AKB arm's.
 
     Raises
     ------
@@ -48,6 +53,15 @@ def select(controller, settings) -> Engine:
     law = controller.kernel_law()
     if settings.engine == "numpy":
         return Engine(kernel=False, plant_compiled=False)
+    if plant is not None and not isinstance(plant, Puma560):
+        # an arm of plant.arm: the numpy loop, its RK4 period compiled when the plant
+        # brings one (pumactl.plant.chain_compiled); the whole-loop kernel is the AKB arm's
+        stepper = hasattr(plant, "rk4_stepper") and settings.integrator == "rk4"
+        if settings.engine == "numba" and not stepper:
+            raise FieldError("sim.engine", "numba was asked for, but this arm's plant is "
+                             "not compiled here (numba missing, or integrator rk45); use "
+                             "engine auto or numpy")
+        return Engine(kernel=False, plant_compiled=stepper)
     if numba and settings.integrator == "rk4" and (law is not None or own_loop(controller)):
         return Engine(kernel=True, plant_compiled=True)
     if settings.engine == "numba":

@@ -79,7 +79,7 @@ def simulate(
         ``sim.engine: numba`` for a loop the kernel cannot run.
     """
     try:
-        how = engine.select(controller, settings)
+        how = engine.select(controller, settings, plant)
     except FieldError as err:
         raise PumactlError(f"{err.key}: {err.problem}") from None
     if how.kernel:
@@ -94,21 +94,23 @@ def simulate(
     T = len(t)
     q = np.array(q0, dtype=float, ndmin=2)
     v = np.array(qd0, dtype=float, ndmin=2)
-    n = q.shape[0]
+    n, joints = q.shape  # batch members, joints (3 for the paper's arm)
     controller.reset(n)
 
-    rec_q, rec_v, rec_tau, rec_s = (np.full((T, n, 3), np.nan) for _ in range(4))
+    rec_q, rec_v, rec_tau, rec_s = (np.full((T, n, joints), np.nan) for _ in range(4))
     extras: dict[str, np.ndarray] = {}  # the controller's own signals (lambda, F, ...)
     dist = disturbance.at_samples()
     torque_dist = dist if disturbance.inject == "torque" else None
     position_dist = dist if disturbance.inject == "position" else None
-    bounds = np.array([settings.max_abs_q] * 3 + [settings.max_abs_qd] * 3)
+    bounds = np.array([settings.max_abs_q] * joints + [settings.max_abs_qd] * joints)
 
     alive = np.ones(n, dtype=bool)
     diverged_time = np.full(n, np.nan)
     diverged_joint = np.zeros(n, dtype=int)
     valid = np.full(n, T)
-    if how.plant_compiled:  # the controller stays in numpy; the plant's RK4 step compiled
+    if how.plant_compiled and hasattr(plant, "rk4_stepper"):  # an arm's compiled chain
+        advance = plant.rk4_stepper(1.0 / rate, settings.substeps)
+    elif how.plant_compiled:  # the controller stays in numpy; the plant's RK4 step compiled
         advance = plant_compiled.rk4_stepper(plant, 1.0 / rate, settings.substeps)
     elif settings.integrator == "rk4":
         advance = rk4_advance(plant, 1.0 / rate, settings.substeps)
@@ -124,7 +126,7 @@ def simulate(
         rec_q[k], rec_v[k], rec_tau[k], rec_s[k] = q, v, tau, s
         for name, value in controller.signals().items():
             if name not in extras:
-                extras[name] = np.full((T, n, 3), np.nan)
+                extras[name] = np.full((T, n, joints), np.nan)
             extras[name][k] = value
         if not alive.all():
             # A dead run's frozen state still goes through the batch arithmetic
@@ -159,8 +161,9 @@ def simulate(
 def _mark_diverged(newly, q, v, bounds, t_next, k_next, diverged_time, diverged_joint,
                    valid) -> None:
     x = np.concatenate((q, v), axis=1)
-    over = ~(np.abs(x) <= bounds)  # (N, 6): position joints 0..2, velocity joints 0..2
-    joint = np.argmax(over, axis=1) % 3 + 1
+    joints = q.shape[1]
+    over = ~(np.abs(x) <= bounds)  # (N, 2n): the positions of joints 0..n-1, then velocities
+    joint = np.argmax(over, axis=1) % joints + 1
     diverged_time[newly] = t_next
     diverged_joint[newly] = joint[newly]
     valid[newly] = k_next
@@ -195,15 +198,17 @@ def ivp_advance(plant: Puma560, period: float, settings: SimSpec):
     def advance(t0, q, v, tau):
         n = q.shape[0]
 
+        j = q.shape[1]
+
         def rhs(_t, y):
-            x = y.reshape(n, 6)
-            return np.concatenate((x[:, 3:], plant.accel2(x[:, :3], x[:, 3:], tau)),
+            x = y.reshape(n, 2 * j)
+            return np.concatenate((x[:, j:], plant.accel2(x[:, :j], x[:, j:], tau)),
                                   axis=1).ravel()
 
         y0 = np.concatenate((q, v), axis=1).ravel()
         sol = solve_ivp(rhs, (t0, t0 + period), y0, method="DOP853",
                         rtol=settings.rtol, atol=settings.atol)
-        x = sol.y[:, -1].reshape(n, 6)
-        return x[:, :3].copy(), x[:, 3:].copy()
+        x = sol.y[:, -1].reshape(n, 2 * j)
+        return x[:, :j].copy(), x[:, j:].copy()
 
     return advance

@@ -75,20 +75,20 @@ class MetricSetup:
         return self.moving is not None
 
 
-def metric_setup(t: np.ndarray, spec, step, n: int) -> MetricSetup:
-    """The :class:`MetricSetup` of a batch of ``n`` runs sampled at ``t`` (a
-    :class:`~pumactl.spec.MetricsSpec`; ``step`` = (start, final, t0) or None)."""
+def metric_setup(t: np.ndarray, spec, step, n: int, joints: int = 3) -> MetricSetup:
+    """The :class:`MetricSetup` of a batch of ``n`` runs of ``joints`` joints sampled at
+    ``t`` (a :class:`~pumactl.spec.MetricsSpec`; ``step`` = (start, final, t0) or None)."""
     duration = t[-1] - t[0]
     k_tail = int(np.argmax(t >= t[0] + 0.9 * duration))
     after = t >= t[0] + spec.transient
     k_after = int(np.argmax(after)) if after.any() else len(t)
     if step is None:
-        zeros = np.zeros((n, 3))
-        return MetricSetup(t, k_tail, k_after, zeros, np.ones((n, 3)), None, np.zeros(n),
+        zeros = np.zeros((n, joints))
+        return MetricSetup(t, k_tail, k_after, zeros, np.ones((n, joints)), None, np.zeros(n),
                           spec.settling_band, spec.s_deadband, spec.cutoff)
     start, final, t0 = (np.asarray(x, dtype=float) for x in step)
-    start = np.ascontiguousarray(np.broadcast_to(start, (n, 3)))
-    delta = np.broadcast_to(final, (n, 3)) - start
+    start = np.ascontiguousarray(np.broadcast_to(start, (n, joints)))
+    delta = np.broadcast_to(final, (n, joints)) - start
     moving = np.abs(delta) > 0
     return MetricSetup(t, k_tail, k_after, start,
                       np.ascontiguousarray(np.where(moving, delta, 1.0)), moving,
@@ -96,9 +96,9 @@ def metric_setup(t: np.ndarray, spec, step, n: int) -> MetricSetup:
                       spec.s_deadband, spec.cutoff)
 
 
-def start_accumulators(n: int) -> np.ndarray:
-    """Fresh accumulators (N, 3, SLOTS): sums 0, maxima -inf, first/last indices -1."""
-    acc = np.zeros((n, 3, SLOTS))
+def start_accumulators(n: int, joints: int = 3) -> np.ndarray:
+    """Fresh accumulators (N, joints, SLOTS): sums 0, maxima -inf, first/last indices -1."""
+    acc = np.zeros((n, joints, SLOTS))
     acc[..., MAX_PROGRESS] = -np.inf
     acc[..., (K10, K90, K_OUTSIDE)] = -1.0
     return acc
@@ -118,7 +118,7 @@ if numba is not None:
         tail = k >= k_tail
         last = k == T - 1
         after = k >= k_after
-        for j in range(3):
+        for j in range(e.shape[0]):  # the joints (3 for the paper's arm)
             ej = e[j]
             abs_e = abs(ej)
             e2 = ej * ej
@@ -220,13 +220,13 @@ if numba is not None:
     @njit(cache=True, error_model="numpy")
     def _accumulate_records(t, q, q_d, tau, s, k_tail, k_after, start, denominator,
                             has_step, band, deadband, acc):
-        T, n = q.shape[0], q.shape[1]
+        T, n, joints = q.shape[0], q.shape[1], q.shape[2]
         shared = q_d.shape[1] == 1
-        e = np.empty(3)
+        e = np.empty(joints)
         for i in range(n):
             r = 0 if shared else i
             for k in range(T):
-                for j in range(3):
+                for j in range(joints):
                     e[j] = q[k, i, j] - q_d[k, r, j]
                 accumulate(acc[i], k, T, t[k], e, q[k, i], tau[k, i], s[k, i], k_tail,
                            k_after, start[i], denominator[i], has_step, band, deadband)
@@ -237,7 +237,7 @@ def accumulate_records(q: np.ndarray, q_d: np.ndarray, tau: np.ndarray, s: np.nd
     """The accumulators (N, 3, SLOTS) of recorded series (T, N, 3) (``q_d`` (T, 3) or
     (T, N, 3)): :func:`accumulate` over every sample, as the compiled loop does."""
     n = q.shape[1]
-    acc = start_accumulators(n)
+    acc = start_accumulators(n, q.shape[2])
     q_d = q_d[:, None, :] if q_d.ndim == 2 else q_d
     a = kernel_array  # one argument type, one compilation
     _accumulate_records(a(mp.t), a(q), a(q_d), a(tau), a(s), mp.k_tail, mp.k_after,
@@ -312,7 +312,10 @@ def finish(acc: np.ndarray, hf: np.ndarray, mp: MetricSetup) -> tuple[np.ndarray
             "s_sign_change_rate": acc[..., FLIPS] / span,
         }
         sums = acc[..., SUM_E2]
-        overall = np.sqrt((sums[:, 0] + sums[:, 1] + sums[:, 2]) / (3 * T))
+        total = sums[:, 0]
+        for j in range(1, sums.shape[1]):  # left to right: the paper's arm's bits
+            total = total + sums[:, j]
+        overall = np.sqrt(total / (sums.shape[1] * T))
     return overall, joints
 
 
@@ -321,7 +324,7 @@ STEP_METRICS = ("overshoot", "rise_time", "settling_time")
 
 def _step_metrics(acc: np.ndarray, mp: MetricSetup) -> dict[str, np.ndarray]:
     n = acc.shape[0]
-    out = {name: np.full((n, 3), np.nan) for name in STEP_METRICS}
+    out = {name: np.full((n, acc.shape[1]), np.nan) for name in STEP_METRICS}
     if not mp.has_step or not mp.moving.any():
         return out
     t, T, moving = mp.t, len(mp.t), mp.moving

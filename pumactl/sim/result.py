@@ -85,10 +85,10 @@ class SimResult:
                                 *(x[:, run] for x in self.extras.values())])
 
 
-def timeseries_header(extras: tuple[str, ...] = ()) -> list[str]:
+def timeseries_header(extras: tuple[str, ...] = (), joints: int = 3) -> list[str]:
     """Column names: t, the recorded signals per joint, then the controller's own signals."""
     names = RECORDED_SIGNALS + tuple(extras)
-    return ["t"] + [f"{name}{j}" for name in names for j in (1, 2, 3)]
+    return ["t"] + [f"{name}{j}" for name in names for j in range(1, joints + 1)]
 
 
 def sample_times(duration: float, rate: float) -> np.ndarray:

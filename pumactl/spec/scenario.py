@@ -102,6 +102,20 @@ class Uncertainty(Schema):
 
 @schema
 class PlantSpec(Schema):
+    # quiet: left out of the resolved config (and its hash) while at their defaults,
+    # so a scenario of the paper's arm resolves as it did before arms existed
+    arm: str | None = option(
+        None, quiet=True, doc="the arm: null for the paper's (PUMA 560 joints 1 to 3, AKB "
+        "model); a shipped arm (puma560_6dof, ur5), a URDF or a DH table (YAML), its path "
+        "relative to this file (docs/arms.md)")
+    locked: list[str] = option(
+        [], quiet=True, doc="joints of the arm held at 0 (merged into the body before them)")
+    armature: Joint3 | None = option(
+        None, check=nonnegative, quiet=True,
+        doc="an arm's reflected rotor inertia per joint, kg m^2; null: the arm file's")
+    coulomb_backward: Joint3 | None = option(
+        None, check=nonnegative, quiet=True,
+        doc="an arm's Coulomb level moving backward, N m; null: as coulomb")
     uncertainty: Uncertainty = section(Uncertainty, batch=PER_RUN)
     viscous: Joint3 = option((0.0, 0.0, 0.0), check=nonnegative, doc="viscous friction, N m s/rad",
                              batch=PER_RUN)
@@ -117,6 +131,15 @@ class PlantSpec(Schema):
         if self.uncertainty.mode == "plant":
             raise FieldError("uncertainty.mode",
                              "'plant' is only meaningful for controller.model")
+        if self.arm is None:
+            for key in ("locked", "armature", "coulomb_backward"):
+                if getattr(self, key):
+                    raise FieldError(key, "is for an arm (plant.arm); the paper's arm "
+                                     "takes its constants from the AKB model")
+        elif self.uncertainty.mode != "nominal":
+            raise FieldError("uncertainty.mode", f"{self.uncertainty.mode!r} draws the AKB "
+                             "constants; an arm runs nominal (a box over its link parameters "
+                             "is not there yet)")
 
 
 # --- trajectories -------------------------------------------------------------------------

@@ -18,6 +18,8 @@ Unknown keys are rejected. Floats must be finite. A field's ``check`` (from
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import dataclasses
 import json
 import math
@@ -42,8 +44,33 @@ from pydantic_core import ArgsKwargs
 
 from pumactl.spec.errors import ConfigError, FieldError
 
-Joint3 = tuple[float, float, float]
-JointFlags = tuple[bool, bool, bool]
+Joint3 = tuple[float, ...]  # per joint: 3 for the paper's arm, n for an arm's
+JointFlags = tuple[bool, ...]
+# The joints of the scenario being built (plant.arm's, else the paper's 3): what a
+# per-joint value must have, what a scalar broadcasts to, and what a per-joint default
+# written for 3 joints extends to (:func:`joints`)
+_JOINTS: contextvars.ContextVar[int] = contextvars.ContextVar("joints", default=3)
+
+
+@contextlib.contextmanager
+def joints(n: int):
+    """Build schema objects for an arm of ``n`` joints inside the block."""
+    token = _JOINTS.set(int(n))
+    try:
+        yield
+    finally:
+        _JOINTS.reset(token)
+
+
+def resized(default: tuple, n: int) -> tuple:
+    """A per-joint default written for the paper's 3 joints, for ``n``: a uniform one
+    broadcasts, another keeps its values and extends with its last (the paper's lambda
+    (3, 6, 6) is (3, 6, 6, 6, 6, 6) for six joints)."""
+    if len(default) == n:
+        return default
+    if len(default) > n:
+        return default[:n]
+    return (*default, *(default[-1],) * (n - len(default)))
 
 Check = Callable[[Any], str | None]
 
@@ -56,18 +83,20 @@ _BATCH = (SHARED, PER_RUN, PER_RUN_IF_SET)
 
 
 def option(default: Any, *, check: Check | None = None, doc: str = "",
-           batch: str = SHARED, was: str | None = None) -> Any:
+           batch: str = SHARED, was: str | None = None, quiet: bool = False) -> Any:
     """A dataclass field with a default, an optional constraint and a one-line doc.
 
     ``batch`` says whether the field may differ within a batch (:func:`batch_key`).
     The default, ``"shared"``, is the safe one: a field nobody marked can only
     keep runs out of one batch, never put runs together that must not be.
     ``was`` is the field's former YAML key: still read, with a
-    :class:`DeprecatedKey` warning that names the new one.
+    :class:`DeprecatedKey` warning that names the new one. A ``quiet`` field is left
+    out of the resolved config (and so of its hash) while it holds its default: a key
+    added later does not change what a config that does not use it resolves to.
     """
     if batch not in _BATCH:
         raise ValueError(f"batch must be one of {_BATCH}, got {batch!r}")  # a schema bug
-    meta = {"check": check, "doc": doc, "batch": batch, "was": was}
+    meta = {"check": check, "doc": doc, "batch": batch, "was": was, "quiet": quiet}
     if isinstance(default, dict | list):
         def factory() -> Any:
             return type(default)(default)
@@ -223,6 +252,21 @@ class Schema:
         if extensions:
             out["extensions"] = {key: _build_section(section_cls, data.get(key), key)
                                  for key, section_cls in extensions.items()}
+        n = _JOINTS.get()
+        if n != 3:  # the per-joint defaults not given, for this arm's joints
+            hints = _hints(cls)
+            for name, f in fields.items():
+                if name in out:
+                    continue
+                if _dataclass_options(hints[name]) and f.default_factory is not \
+                        dataclasses.MISSING:
+                    out[name] = {}  # a default section: built here, with its defaults resized
+                elif dataclasses.is_dataclass(f.default):  # a default variant of a union
+                    tag = getattr(f.default, "type", None)
+                    out[name] = {"type": tag} if tag else {}
+                elif hints[name] in (Joint3, Joint3 | None, JointFlags) and \
+                        isinstance(f.default, tuple):
+                    out[name] = resized(f.default, n)
         return out
 
     @field_validator("*", mode="before")
@@ -480,23 +524,28 @@ def _float(value: Any, path: str) -> float:
 
 
 def _joint3(value: Any, path: str) -> Joint3:
+    n = _JOINTS.get()
     if isinstance(value, list | tuple):
-        if len(value) != 3:
-            raise _Invalid(path,
-                           f"expected a scalar or 3 per-joint values, got {len(value)} values")
+        if len(value) != n:
+            raise _Invalid(path, f"expected a scalar or {n} per-joint values"
+                           + ("" if n == 3 else f" (the arm has {n} joint"
+                              + ("s)" if n > 1 else ")"))
+                           + f", got {len(value)} values")
         return tuple(_float(v, f"{path}[{i}]") for i, v in enumerate(value))
     x = _float(value, path)
-    return (x, x, x)
+    return (x,) * n
 
 
 def _joint_flags(value: Any, path: str) -> JointFlags:
+    n = _JOINTS.get()
     if isinstance(value, bool):
-        return (value, value, value)
-    if isinstance(value, list | tuple) and len(value) == 3 and all(
+        return (value,) * n
+    if isinstance(value, list | tuple) and len(value) == n and all(
         isinstance(v, bool) for v in value
     ):
         return tuple(value)
-    raise _Invalid(path, f"expected true/false or 3 per-joint true/false values, got {value!r}")
+    raise _Invalid(path, f"expected true/false or {n} per-joint true/false values, "
+                   f"got {value!r}")
 
 
 def _describe(value: Any) -> str:
@@ -519,7 +568,8 @@ def to_plain(instance: Any) -> Any:
         # "type" first: it says how to read the rest of the section.
         fields = sorted((f for f in dataclasses.fields(instance) if f.name != "extensions"),
                         key=lambda f: f.name != "type")
-        plain = {_yaml_key(f): to_plain(getattr(instance, f.name)) for f in fields}
+        plain = {_yaml_key(f): to_plain(getattr(instance, f.name)) for f in fields
+                 if not (f.metadata.get("quiet") and getattr(instance, f.name) == _default(f))}
         for key, value in (getattr(instance, "extensions", None) or {}).items():
             plain[key] = to_plain(value)
         return plain
@@ -528,6 +578,12 @@ def to_plain(instance: Any) -> Any:
     if isinstance(instance, dict):
         return {k: to_plain(v) for k, v in instance.items()}
     return instance
+
+
+def _default(f: dataclasses.Field) -> Any:
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return f.default
 
 
 def describe_schema(cls: type, prefix: str = "") -> list[tuple[str, str, str, str]]:
@@ -589,9 +645,9 @@ def _type_name(tp: Any) -> str:
     if get_origin(tp) is dict:
         return f"mapping of key to {_type_name(get_args(tp)[1])}"
     if tp == Joint3:
-        return "float or [3 floats]"
+        return "float or [3 floats] (one per joint of plant.arm)"
     if tp == JointFlags:
-        return "bool or [3 bools]"
+        return "bool or [3 bools] (one per joint of plant.arm)"
     if get_origin(tp) is tuple:
         return f"[{len(get_args(tp))} floats]"
     if get_origin(tp) is Literal:
@@ -691,12 +747,11 @@ def _type_schema(tp: Any, check: Check | None = None) -> dict:
     if tp is Any:
         return {}
     if tp == Joint3:
-        return {"anyOf": [number, {"type": "array", "items": number,
-                                   "minItems": 3, "maxItems": 3}]}
+        # 3 values for the paper's arm, one per joint for an arm's (plant.arm)
+        return {"anyOf": [number, {"type": "array", "items": number, "minItems": 1}]}
     if tp == JointFlags:
         flag = {"type": "boolean"}
-        return {"anyOf": [flag, {"type": "array", "items": flag, "minItems": 3,
-                                 "maxItems": 3}]}
+        return {"anyOf": [flag, {"type": "array", "items": flag, "minItems": 1}]}
     if origin is tuple:
         n = len(get_args(tp))
         return {"type": "array", "items": number, "minItems": n, "maxItems": n}

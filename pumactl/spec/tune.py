@@ -49,7 +49,7 @@ class ParameterSpec(Schema):
         False, doc="three search dimensions, one per joint (false: one value for all three)")
 
     def __post_init__(self) -> None:
-        bad = [j + 1 for j in range(3) if not self.low[j] < self.high[j]]
+        bad = [j + 1 for j in range(len(self.low)) if not self.low[j] < self.high[j]]
         if bad:
             raise FieldError("low", f"must be below high on joint(s) {bad}: low "
                              f"{list(self.low)}, high {list(self.high)}")
@@ -61,7 +61,7 @@ class ParameterSpec(Schema):
 
     @property
     def dimensions(self) -> int:
-        return 3 if self.per_joint else 1
+        return len(self.low) if self.per_joint else 1  # a value per joint of the arm
 
 
 def _aggregate(value: Any) -> str | None:

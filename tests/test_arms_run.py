@@ -1,0 +1,127 @@
+"""n joints through the core: an arm of plant.arm in run, validate, sweep and tune, its
+per-joint keys checked against its joints, and the FPGA commands refusing it."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from pumactl import spec
+from pumactl.batch import runner
+from tests.conftest import CONFIGS
+
+ARMS = CONFIGS / "arms"
+SHORT = "sim.duration=0.5"
+
+
+@pytest.mark.parametrize("name", ["puma560_6dof", "puma560_6dof_fuzzy", "ur5", "ur5_fuzzy"])
+def test_each_shipped_arm_scenario_runs_and_writes_six_joints(name, cli, tmp_path):
+    result = cli("run", ARMS / f"{name}.yaml", "--set", SHORT, "--out", tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "joint 6" in result.stdout and "status: ok" in result.stdout
+    folder = next(tmp_path.iterdir())
+    header = next(csv.reader((folder / "timeseries.csv").open()))
+    assert [h for h in header if h.startswith("q") and h[1:].isdigit()] == \
+        [f"q{j}" for j in range(1, 7)]
+    metrics = json.loads((folder / "metrics.json").read_text())
+    assert all(len(v) == 6 for v in metrics["joints"].values())
+    record = json.loads((folder / "run.json").read_text())
+    assert record["arm"]["joints"] == [f"joint{j}" for j in range(1, 7)]
+    assert {p.name for p in (folder / "figures").iterdir()} >= {"tracking.png", "torque.png"}
+
+
+def test_a_per_joint_key_of_the_wrong_length_is_one_line(cli, tmp_path):
+    result = cli("validate", ARMS / "puma560_6dof.yaml", "--set", "controller.K=[1,2,3]")
+    assert result.returncode == 2 and result.stderr.count("\n") == 1
+    assert "controller.K: expected a scalar or 6 per-joint values (the arm has 6 joints), " \
+        "got 3 values" in result.stderr
+
+
+def test_validate_names_the_arm(cli):
+    result = cli("validate", ARMS / "ur5.yaml")
+    assert result.returncode == 0
+    assert "arm ur5, 6 joints" in result.stdout
+
+
+def test_the_paper_defaults_extend_to_an_arm():
+    s = spec.from_dict({"plant": {"arm": "puma560_6dof"}})
+    assert s.controller.lambda_ == (3.0, 6.0, 6.0, 6.0, 6.0, 6.0)  # the last joint's value
+    assert s.controller.K == (30.0,) * 6 and s.sim.qd0 == (0.0,) * 6
+    paper = spec.from_dict({})
+    assert paper.controller.lambda_ == (3.0, 6.0, 6.0)
+    # the arm keys stay out of the paper's arm's resolved config (and so of its hash)
+    assert "arm" not in spec.resolved_dict(paper)["plant"]
+
+
+def test_the_fpga_commands_refuse_an_arm(cli, tmp_path):
+    result = cli("export-vhdl", ARMS / "puma560_6dof.yaml", "--out", tmp_path / "x",
+                 "--no-synth")
+    assert result.returncode == 2 and result.stderr.count("\n") == 1
+    assert "plant.arm: 'puma560_6dof': the FPGA datapath is the paper's arm's" in result.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_drawn_arm_is_refused_until_its_box_exists():
+    with pytest.raises(spec.ConfigError, match="plant.uncertainty.mode: 'uniform' draws the "
+                       "AKB constants"):
+        spec.from_dict({"plant": {"arm": "ur5", "uncertainty": {"mode": "uniform"}}})
+
+
+def test_the_compiled_chain_loop_is_the_numpy_loop():
+    s = spec.load(ARMS / "puma560_6dof.yaml", [SHORT])
+    fast = runner.run_scenario(s).result
+    ref = runner.run_scenario(spec.load(ARMS / "puma560_6dof.yaml",
+                                        [SHORT, "sim.engine=numpy"])).result
+    assert np.abs(fast.q - ref.q).max() < 1e-10
+    assert np.abs(fast.tau - ref.tau).max() < 1e-7
+
+
+def test_a_runs_bits_do_not_depend_on_its_batch_on_an_arm():
+    noise = [SHORT, "disturbance.type=band_limited_noise", "disturbance.amplitude=0.01"]
+    runs = [spec.load(ARMS / "ur5.yaml", [*noise, f"seed={k}"]) for k in (1, 2)]
+    both = runner.run_batch(runs).result
+    alone = runner.run_batch(runs[1:]).result
+    assert list(both.status) == ["ok", "ok"]
+    assert np.array_equal(both.q[:, 1], alone.q[:, 0])
+    assert not np.array_equal(both.q[:, 0], both.q[:, 1])  # the seeds' noises differ
+
+
+def test_an_arm_file_is_found_beside_its_scenario(cli, tmp_path):
+    from tests.test_chain import ARM7
+
+    (tmp_path / "models").mkdir()
+    shutil.copy(ARM7, tmp_path / "models" / "arm7.urdf")
+    (tmp_path / "arm7.yaml").write_text(
+        "plant: {arm: models/arm7.urdf, locked: [j7]}\n"
+        "trajectory: {type: quintic, start: 0, final: 0.2, duration: 0.3}\n"
+        "controller: {type: boundary_layer, lambda: 5, K: 1, A: 2, phi: 0.2}\n"
+        "sim: {duration: 0.4}\n")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    result = cli("run", tmp_path / "arm7.yaml", "--out", tmp_path / "out", "--no-plots",
+                 cwd=elsewhere)
+    assert result.returncode == 0, result.stderr
+    assert "joint 6" in result.stdout and "joint 7" not in result.stdout  # j7 locked
+    resolved = next((tmp_path / "out").iterdir()) / "config.resolved.yaml"
+    assert str(tmp_path / "models" / "arm7.urdf") in resolved.read_text()
+    again = cli("run", resolved, "--out", tmp_path / "again", "--no-plots", cwd=elsewhere)
+    assert again.returncode == 0, again.stderr
+
+
+@pytest.mark.slow  # 6 runs of 2 s of the 6-DOF arm, then a tune of 48 runs
+def test_a_sweep_and_a_tune_on_the_six_dof_arm(cli, tmp_path):
+    sweep = cli("sweep", CONFIGS / "sweeps" / "puma560_6dof.yaml", "--out", tmp_path / "s",
+                "--no-progress")
+    assert sweep.returncode == 0, sweep.stderr
+    rows = list(csv.reader((tmp_path / "s" / "summary.csv").open()))
+    assert len(rows) == 7 and len({len(r) for r in rows}) == 1
+    assert "ss_error_6" in rows[0]
+    tune = cli("tune", CONFIGS / "tune" / "puma560_6dof.yaml", "--out", tmp_path / "t",
+               "--no-plots")
+    assert tune.returncode == 0, tune.stderr
+    best = spec.load(tmp_path / "t" / "best.yaml")
+    assert len(best.controller.lambda_) == 6 and best.plant.arm == "puma560_6dof"
