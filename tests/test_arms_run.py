@@ -125,3 +125,32 @@ def test_a_sweep_and_a_tune_on_the_six_dof_arm(cli, tmp_path):
     assert tune.returncode == 0, tune.stderr
     best = spec.load(tmp_path / "t" / "best.yaml")
     assert len(best.controller.lambda_) == 6 and best.plant.arm == "puma560_6dof"
+
+
+def test_a_quintic_through_via_points_stops_at_each_and_is_smooth():
+    from pumactl.sim import trajectories
+
+    s = spec.from_dict({"plant": {"arm": "puma560_6dof"}, "trajectory": {
+        "type": "quintic", "start": 0, "final": 0.6, "duration": 3.0, "t0": 0.5,
+        "via": [[0.3, -0.2, 0.1, 0.0, 0.2, 0.4], [0.1, 0.4, -0.3, 0.2, 0.0, 0.1]],
+        "via_times": [1.0, 2.2]}})
+    tr = trajectories.make(s.trajectory)
+    t = np.arange(0, 4.0001, 1e-4)
+    ref = tr.sample(t)
+    for when, where in ((0.5, 0.0), (1.5, s.trajectory.via[0]), (2.7, s.trajectory.via[1]),
+                        (3.5, 0.6), (4.0, 0.6)):
+        k = int(round(when / 1e-4))
+        assert np.allclose(ref[0][k], where, atol=1e-12) and np.allclose(ref[1][k], 0.0)
+    # the velocity and acceleration are the position's derivatives (no jump anywhere)
+    assert np.abs(np.gradient(ref[0], t, axis=0) - ref[1]).max() < 1e-3
+    assert np.abs(np.gradient(ref[1], t, axis=0) - ref[2]).max() < 1e-2
+    assert np.allclose(tr.excursion(), [0.6, 0.8, 0.9, 0.6, 0.6, 0.6])  # over the knots
+
+
+def test_via_times_are_checked():
+    with pytest.raises(spec.ConfigError, match="trajectory.via_times: must increase"):
+        spec.from_dict({"trajectory": {"type": "quintic", "via": [[0.5, 0.5, 0.5]],
+                                       "via_times": [3.0]}})
+    with pytest.raises(spec.ConfigError, match="1 times for 2 via points"):
+        spec.from_dict({"trajectory": {"type": "quintic", "via": [[0.5] * 3, [0.2] * 3],
+                                       "via_times": [1.0]}})

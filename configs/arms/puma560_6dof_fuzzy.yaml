@@ -4,10 +4,12 @@ name: puma560_6dof_fuzzy
 plant:
   arm: puma560_6dof
 trajectory:
-  type: quintic
+  type: quintic            # from rest to rest through a via point, stopping there
   start: [0, 0, 0, 0, 0, 0]
+  via: [[0.4, 0.5, -0.2, -0.3, 0.3, 0.4]]
+  via_times: [1.0]
   final: [0.8, 0.6, -0.8, 0.5, 0.6, 0.8]
-  duration: 2.0
+  duration: 2.5
 controller:
   type: fuzzy_smc
   lambda: [8, 8, 8, 10, 10, 10]

@@ -66,6 +66,8 @@ class Trajectory:
             amp = np.asarray(s.amplitude)
             return Reference(np.asarray(s.offset) + amp * np.sin(arg),
                              amp * w * np.cos(arg), -amp * w**2 * np.sin(arg))
+        if isinstance(s, QuinticSpec) and s.via:
+            return _via_points(s, t)
         x, xd, xdd = _profile(s, t)
         start = np.asarray(s.start, dtype=float)
         delta = np.asarray(s.final, dtype=float) - start
@@ -79,6 +81,9 @@ class Trajectory:
         s = self.spec
         if isinstance(s, SineSpec):
             return 2 * np.abs(np.asarray(s.amplitude, dtype=float))
+        if isinstance(s, QuinticSpec) and s.via:
+            knots = np.asarray(s.points()[0], dtype=float)
+            return knots.max(axis=0) - knots.min(axis=0)
         return np.abs(np.asarray(s.final, dtype=float) - np.asarray(s.start, dtype=float))
 
 
@@ -106,6 +111,30 @@ def _profile(spec: TrajectorySpec, t: np.ndarray) -> tuple[np.ndarray, ...]:
                 np.where(inside, 30 * u**2 * (1 - u) ** 2 / D, 0.0),
                 np.where(inside, 60 * u * (1 - u) * (1 - 2 * u) / D**2, 0.0))
     raise TypeError(f"not a point-to-point trajectory spec: {spec!r}")
+
+
+def _via_points(spec: QuinticSpec, t: np.ndarray) -> Reference:
+    """A quintic from knot to knot (start, the via points, final), at rest at each: the
+    segment's own 0 -> 1 profile scaled to its move, held at the last knot after."""
+    knots, times = spec.points()
+    knots = np.asarray(knots, dtype=float)
+    tau = t - spec.t0                      # (T, 1)
+    q = np.broadcast_to(knots[0], (len(t), knots.shape[1])).copy()
+    qd, qdd = np.zeros_like(q), np.zeros_like(q)
+    for k in range(len(knots) - 1):
+        t_a, t_b = times[k], times[k + 1]
+        D = t_b - t_a
+        u = np.clip((tau - t_a) / D, 0.0, 1.0)
+        inside = (tau > t_a) & (tau < t_b)
+        after = tau >= t_b
+        delta = knots[k + 1] - knots[k]
+        x = u**3 * (10 - 15 * u + 6 * u**2)
+        on = (tau > t_a)[:, 0]
+        q[on] = (knots[k] + delta * x)[on]
+        qd = np.where(inside, delta * 30 * u**2 * (1 - u) ** 2 / D, np.where(after, 0.0, qd))
+        qdd = np.where(inside, delta * 60 * u * (1 - u) * (1 - 2 * u) / D**2,
+                       np.where(after, 0.0, qdd))
+    return Reference(q, qd, qdd)
 
 
 def make(spec: TrajectorySpec) -> Trajectory:

@@ -170,6 +170,31 @@ class SmoothStepSpec(_PointToPointSpec):
 class QuinticSpec(_PointToPointSpec):
     type: Literal["quintic"] = "quintic"
     duration: float = option(2.0, check=positive, doc="duration of the move, s", batch=PER_RUN)
+    via: list[Joint3] = option([], quiet=True, batch=PER_RUN,
+                               doc="positions the move passes through (rad), in order, "
+                               "stopping at each: a quintic from point to point")
+    via_times: list[float] = option([], quiet=True, batch=PER_RUN,
+                                    doc="when the move is at each via point, s after t0 "
+                                    "(increasing, inside the duration); [] spaces them "
+                                    "evenly")
+
+    def __post_init__(self) -> None:
+        if self.via_times and len(self.via_times) != len(self.via):
+            raise FieldError("via_times", f"{len(self.via_times)} times for "
+                             f"{len(self.via)} via points")
+        times = [0.0, *self.via_times, self.duration] if self.via_times else []
+        if any(not a < b for a, b in zip(times, times[1:], strict=False)):
+            raise FieldError("via_times", "must increase strictly, after 0 and before the "
+                             f"duration ({self.duration:g} s)")
+
+    def points(self) -> tuple[list[tuple[float, ...]], list[float]]:
+        """The move's knots: positions start, via..., final and their times from t0."""
+        knots = [self.start, *self.via, self.final]
+        if self.via_times:
+            times = [0.0, *self.via_times, self.duration]
+        else:
+            times = [self.duration * k / (len(knots) - 1) for k in range(len(knots))]
+        return knots, times
 
 
 @schema
