@@ -42,6 +42,15 @@ from pumactl's plant is said there). The peers' law skips M qdd_r, so they do le
 work per period than pumactl does. All three need the ``[peers]`` extra.
 
     python benchmarks/peers.py --batch --repeat 5
+
+``--arm`` times the full 6-DOF PUMA 560 (``configs/arms/puma560_6dof.yaml``: the
+boundary-layer SMC with the model term, 2 % torque noise, RK4 at 1 kHz) the same way:
+pumactl's loop (the numpy loop with the chain compiled in numba) and its whole
+``run_batch``, against Pinocchio's ``abaInParallel`` (RK4 by hand, ``rneaInParallel`` for
+the law's model term) and MuJoCo's ``Batch`` (its bias forces for the model term). The
+peers' arm is ``benchmarks/peer_chain.py``.
+
+    python benchmarks/peers.py --arm --runs 1000 --seconds 1 --repeat 3
 """
 
 from __future__ import annotations
@@ -218,6 +227,154 @@ def batch_table(runs: int, seconds: float, repeat: int) -> dict:
     }
 
 
+# --arm: the 6-DOF PUMA 560 (configs/arms/puma560_6dof.yaml's gains), every side
+LAM6 = np.array([8.0, 8.0, 8.0, 10.0, 10.0, 10.0])
+K6 = np.array([20.0, 20.0, 10.0, 2.0, 2.0, 2.0])
+A6 = np.array([40.0, 40.0, 20.0, 4.0, 4.0, 4.0])
+PHI6 = 0.2
+Q6 = np.array([0.8, 0.6, -0.8, 0.5, 0.6, 0.8])   # the move's end, held (a regulation)
+SIGMA6 = np.array([0.744, 0.744, 0.744, 0.04, 0.04, 0.04])  # 2 % noise, as the sweep
+
+
+def _law6(q, qd, model_term, noise):
+    """The boundary layer on (n, 6) arrays around the peer's model term."""
+    s = qd + LAM6 * (q - Q6)
+    return model_term - A6 * s - K6 * np.clip(s / PHI6, -1.0, 1.0) + noise
+
+
+def arm_pumactl(n: int, seconds: float, locked: tuple[str, ...] = ()) -> tuple[float, float]:
+    """pumactl's 6-DOF run-steps/s (``locked``: with those joints held, a shorter
+    chain): the loop alone, and what ``run_batch`` costs (build, simulate, metrics)."""
+    from kernel_goals import sim_time  # beside this script
+
+    from pumactl import spec
+
+    base = spec.read_yaml(ROOT / "configs" / "arms" / "puma560_6dof.yaml")
+    if locked:  # the first joints' gains, the move's first joints
+        keep = 6 - len(locked)
+        base["plant"] = {**base["plant"], "locked": list(locked)}
+        c = base["controller"]
+        for key in ("lambda", "K", "A", "phi"):
+            c[key] = c[key][:keep]
+        t = base["trajectory"]
+        for key in ("start", "final"):
+            t[key] = t[key][:keep]
+        t["via"] = [v[:keep] for v in t["via"]]
+    base["disturbance"] = {"type": "band_limited_noise", "sample_time": 0.1,
+                           "relative_amplitude": 0.02, "reading": "sigma", "inject": "torque",
+                           "amplitude": [37.2, 37.2, 37.2, 2.0, 2.0, 2.0][:6 - len(locked)]}
+    base["sim"] = {"duration": seconds}
+    batch = [spec.from_dict({**base, "seed": i}, base=ROOT / "configs" / "arms")
+             for i in range(n)]
+    sim_time(batch[:2], keep_series=False)  # the compile, off the clock
+    loop, total, steps = sim_time(batch, keep_series=False)
+    return steps / loop, steps / total
+
+
+def arm_pinocchio(n: int, seconds: float) -> float:
+    """Pinocchio on the 6-DOF PUMA: RK4 by hand on abaInParallel, the law's model term
+    (rneaInParallel: M qdd_r + C qd + g) once per period: run-steps/s."""
+    import peer_chain  # beside this script
+    import pinocchio as pin
+
+    model = peer_chain.pinocchio_model()
+    threads = os.cpu_count() or 1
+    pool = pin.ModelPool(model, threads)
+    q, v = np.zeros((6, n), order="F"), np.zeros((6, n), order="F")
+    rng = np.random.default_rng(0)
+    steps = round(seconds / STEP)
+    h = STEP
+
+    def acc(qq, vv, tau):
+        return pin.abaInParallel(threads, pool, np.asfortranarray(qq),
+                                 np.asfortranarray(vv), tau)
+
+    start = time.perf_counter()
+    for k in range(steps):
+        if k % HOLD == 0:
+            noise = rng.normal(0.0, SIGMA6, (n, 6))
+        qdd_r = np.asfortranarray((-LAM6 * v.T).T)
+        term = pin.rneaInParallel(threads, pool, q, v, qdd_r)
+        tau = np.asfortranarray(_law6(q.T, v.T, term.T, noise).T)
+        k1v, k1a = v, acc(q, v, tau)
+        k2v, k2a = v + 0.5 * h * k1a, acc(q + 0.5 * h * k1v, v + 0.5 * h * k1a, tau)
+        k3v, k3a = v + 0.5 * h * k2a, acc(q + 0.5 * h * k2v, v + 0.5 * h * k2a, tau)
+        k4v, k4a = v + h * k3a, acc(q + h * k3v, v + h * k3a, tau)
+        q = np.asfortranarray(q + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v))
+        v = np.asfortranarray(v + h / 6.0 * (k1a + 2 * k2a + 2 * k3a + k4a))
+    return n * steps / (time.perf_counter() - start)
+
+
+def arm_mujoco(n: int, seconds: float) -> float:
+    """MuJoCo's Batch on the 6-DOF PUMA, closed loop in numpy every period with its bias
+    forces (C qd + g) as the model term (it skips M qdd_r): run-steps/s."""
+    import mujoco.batch
+    import peer_chain  # beside this script
+
+    model = peer_chain.mujoco_model(STEP)
+    batch = mujoco.batch.Batch(model, nsim=n, nthread=os.cpu_count() or 1)
+    q, qd, force = batch.bind("qpos"), batch.bind("qvel"), batch.bind("qfrc_applied")
+    bias = batch.bind("qfrc_bias")
+    rng = np.random.default_rng(0)
+    steps = round(seconds / STEP)
+    start = time.perf_counter()
+    for k in range(steps):
+        if k % HOLD == 0:
+            noise = rng.normal(0.0, SIGMA6, (n, 6))
+        force[:] = _law6(q, qd, bias, noise)
+        batch.step()
+    return n * steps / (time.perf_counter() - start)
+
+
+def arm_table(runs: int, seconds: float, repeat: int) -> dict:
+    """The 6-DOF PUMA: pumactl against Pinocchio and MuJoCo, alternated."""
+    from kernel_goals import scenarios, sim_time  # beside this script
+
+    rates: dict[str, list[float]] = {"pumactl_loop": [], "pumactl_run_batch": [],
+                                     "pinocchio_aba_in_parallel": [],
+                                     "mujoco_batch_closed_loop": [],
+                                     "pumactl_3_joint_chain_loop": [],
+                                     "pumactl_3_joint_akb_kernel_loop": []}
+    sim_time(scenarios("boundary_layer", 2, duration=0.01), keep_series=False)  # compile
+    for _ in range(repeat):
+        loop, total = arm_pumactl(runs, seconds)
+        rates["pumactl_loop"].append(loop)
+        rates["pumactl_run_batch"].append(total)
+        rates["pumactl_3_joint_chain_loop"].append(
+            arm_pumactl(runs, seconds, ("joint4", "joint5", "joint6"))[0])
+        wall, _total, steps = sim_time(scenarios("boundary_layer", runs, duration=seconds),
+                                       keep_series=False)
+        rates["pumactl_3_joint_akb_kernel_loop"].append(steps / wall)
+        rates["pinocchio_aba_in_parallel"].append(arm_pinocchio(runs, seconds))
+        try:
+            rates["mujoco_batch_closed_loop"].append(arm_mujoco(runs, seconds))
+        except (ImportError, AttributeError):
+            rates.pop("mujoco_batch_closed_loop", None)
+    ours = rates["pumactl_run_batch"]
+    return {
+        "arm": "puma560_6dof", "runs": runs, "seconds_each": seconds, "repeat": repeat,
+        "cpu": _cpu(), "threads": os.cpu_count(),
+        "run_steps_per_s": {k: summary(v) for k, v in rates.items()},
+        "pumactl_run_batch_over_peer": {
+            k: summary([o / p for o, p in zip(ours, v, strict=True)])
+            for k, v in rates.items() if not k.startswith("pumactl")},
+        "akb_kernel_over_3_joint_chain": summary([
+            a / c for a, c in zip(rates["pumactl_3_joint_akb_kernel_loop"],
+                                  rates["pumactl_3_joint_chain_loop"], strict=True)]),
+    }
+
+
+def _cpu() -> str:
+    import platform
+
+    try:  # the model name, where Linux gives it
+        return next(line.split(":", 1)[1].strip() for line in
+                    Path("/proc/cpuinfo").read_text().splitlines()
+                    if line.startswith("model name"))
+    except (OSError, StopIteration):
+        return platform.processor() or platform.machine()
+
+
 def summary(xs: list[float]) -> dict:
     return {"median": statistics.median(xs), "min": min(xs), "max": max(xs)}
 
@@ -233,7 +390,18 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=1000, help="--batch: runs in a batch")
     parser.add_argument("--seconds", type=float, default=1.0,
                         help="--batch: simulated seconds of each run")
+    parser.add_argument("--arm", action="store_true",
+                        help="the 6-DOF PUMA 560 against Pinocchio and MuJoCo, batched")
     args = parser.parse_args()
+    if args.arm:
+        try:
+            import pinocchio  # noqa: F401
+        except ImportError:
+            print("benchmarks/peers.py --arm: Pinocchio is not installed; "
+                  "pip install -e '.[peers]' to compare (skipped)")
+            return
+        print(json.dumps(arm_table(args.runs, args.seconds, args.repeat), indent=2))
+        return
     if args.batch:
         try:
             import mujoco  # noqa: F401

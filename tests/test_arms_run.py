@@ -65,10 +65,14 @@ def test_the_fpga_commands_refuse_an_arm(cli, tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-def test_a_drawn_arm_is_refused_until_its_box_exists():
-    with pytest.raises(spec.ConfigError, match="plant.uncertainty.mode: 'uniform' draws the "
-                       "AKB constants"):
-        spec.from_dict({"plant": {"arm": "ur5", "uncertainty": {"mode": "uniform"}}})
+def test_an_arm_takes_a_box_but_not_the_akb_corners():
+    with pytest.raises(spec.ConfigError, match="plant.uncertainty.mode: 'corner' names the "
+                       "AKB constants' corners"):
+        spec.from_dict({"plant": {"arm": "ur5", "uncertainty": {"mode": "corner"}}})
+    with pytest.raises(spec.ConfigError, match="plant.uncertainty.fraction: 1: an arm's box "
+                       "is a relative half-width, below 1"):
+        spec.from_dict({"plant": {"arm": "ur5", "uncertainty": {"mode": "uniform",
+                                                                  "fraction": 1.0}}})
 
 
 def test_the_compiled_chain_loop_is_the_numpy_loop():
@@ -154,3 +158,51 @@ def test_via_times_are_checked():
     with pytest.raises(spec.ConfigError, match="1 times for 2 via points"):
         spec.from_dict({"trajectory": {"type": "quintic", "via": [[0.5] * 3, [0.2] * 3],
                                        "via_times": [1.0]}})
+
+
+def test_a_box_over_the_link_parameters_draws_physical_arms_per_seed():
+    from pumactl.plant import arm_path, from_dh
+    from pumactl.plant.chain_uncertainty import perturbed, uniform_factors
+    from pumactl.plant.urdf import inertia_problem
+
+    ur5 = from_dh(arm_path("ur5"))
+    rng = np.random.default_rng(5)
+    for _ in range(200):  # even a 90 % box: the spreads scale, the triangle holds
+        arm = perturbed(ur5, uniform_factors(6, 0.9, rng), "strict", "test")
+        for j in arm.joints:
+            assert inertia_problem(j.body.mass, j.body.inertia, "strict") is None
+        assert np.linalg.eigvalsh(arm.inertia(np.zeros(6)))[0] > 0
+    one = spec.load(ARMS / "ur5.yaml", ["plant.uncertainty.mode=uniform",
+                                        "plant.uncertainty.fraction=0.2", "seed=4"])
+    again = runner.arm_plants([one])[0]
+    other = runner.arm_plants([spec.load(ARMS / "ur5.yaml", [
+        "plant.uncertainty.mode=uniform", "plant.uncertainty.fraction=0.2", "seed=5"])])[0]
+    masses = [j.body.mass for j in again.chain.joints]
+    assert masses == [j.body.mass for j in runner.arm_plants([one])[0].chain.joints]
+    assert masses != [j.body.mass for j in other.chain.joints]
+    nominal = [j.body.mass for j in ur5.joints]
+    assert all(0.8 * m0 <= m <= 1.2 * m0 for m, m0 in zip(masses, nominal, strict=True))
+
+
+def test_a_batch_of_drawn_arms_gives_each_run_its_own_bits():
+    draws = ["plant.uncertainty.mode=uniform", "plant.uncertainty.fraction=0.2", SHORT]
+    runs = [spec.load(ARMS / "puma560_6dof.yaml", [*draws, f"seed={k}"]) for k in (1, 2, 3)]
+    both = runner.run_batch(runs).result
+    alone = runner.run_batch(runs[2:]).result
+    assert list(both.status) == ["ok"] * 3
+    assert np.array_equal(both.q[:, 2], alone.q[:, 0])
+    assert not np.array_equal(both.q[:, 0], both.q[:, 1])
+
+
+def test_an_unphysical_draw_is_refused():
+    """The guard behind the construction: factors that no box draws (a spread scaled to
+    zero on two axes) leave link 2 a rod with no moment about its length: refused."""
+    from pumactl.plant import arm_path, from_dh
+    from pumactl.plant.chain_uncertainty import DrawError, perturbed, uniform_factors
+
+    ur5 = from_dh(arm_path("ur5"))
+    factors = uniform_factors(6, 0.0, np.random.default_rng(0))
+    factors["inertia"][1] = [0.0, 0.0, 1.0]
+    with pytest.raises(DrawError, match=r"seed 7 makes link 2 \(joint2\) no rigid body: "
+                       "the inertia tensor is not positive definite"):
+        perturbed(ur5, factors, "strict", "the draw of seed 7")

@@ -67,7 +67,7 @@ def validate(path: Path, overrides: list[str]) -> list[str]:
         return _validate_sweep(path, overrides)
     scenario = spec.load(path, overrides)
     limits.check(scenario, str(path))
-    arm = limits.arm_model(scenario)
+    arm = limits.arm_model(scenario, str(path))
     lines = [f"{path}: ok ({scenario.controller.type}, {scenario.trajectory.type}, "
              f"{scenario.disturbance.type}, {scenario.sim.duration:g} s at "
              f"{scenario.controller.rate:g} Hz"

@@ -88,17 +88,21 @@ def check(scenario: Scenario, source: str) -> None:
         Naming ``source``, the key and the problem.
     """
     check_memory(scenario, source)
-    check_engine(scenario, source, arm_model(scenario))
+    check_engine(scenario, source, arm_model(scenario, source))
 
 
-def arm_model(scenario: Scenario):
+def arm_model(scenario: Scenario, source: str = "<scenario>"):
     """The controller's model of a scenario's arm (``plant.arm``), built, so that a bad
-    arm file is refused here (one line: the file, the element, its line), else None."""
+    arm file or an unphysical draw is refused here in one line, else None."""
     if scenario.plant.arm is None:
         return None
     from pumactl.batch.runner import arm_plants
+    from pumactl.plant.chain_uncertainty import DrawError
 
-    return arm_plants([scenario])[1]
+    try:
+        return arm_plants([scenario])[1]
+    except DrawError as err:
+        raise ConfigError(source, "plant.uncertainty", str(err)) from None
 
 
 def timeseries_mib(scenario: Scenario) -> float:

@@ -187,8 +187,12 @@ def _expand(path: Path, spec: SweepSpec, base_data: dict, grid_keys: list[str],
                 limits.check_memory(scenario, source)
                 key = batch_key(scenario)
                 if key not in checked:  # the engine depends only on what a batch shares
-                    limits.check_engine(scenario, source)
+                    limits.check_engine(scenario, source, limits.arm_model(scenario, source))
                     checked.add(key)
+                elif scenario.plant.arm is not None and (
+                        scenario.plant.uncertainty.mode != "nominal"
+                        or scenario.controller.model.mode not in ("nominal", "plant")):
+                    limits.arm_model(scenario, source)  # every draw physical, or refused
                 runs.append(Run(index, group, sample, values, scenario,
                                 cached_run_id(scenario) or run_id(scenario)))
             group += 1

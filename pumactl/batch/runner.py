@@ -132,32 +132,68 @@ def build_batch(scenarios: Sequence[Scenario]) -> RunSetup:
 
 
 def arm_plants(scenarios: Sequence[Scenario]) -> tuple:
-    """The plant and the controller's model of scenarios whose ``plant.arm`` is set: the
-    arm's chain, with the scenario's friction and armature where it gives them (else
-    the arm file's). Both are nominal (the schema refuses a drawn arm), so the model is
-    the plant without its friction, as the AKB model is; members of a batch share the
-    arm and its friction (a batch key)."""
-    from pumactl.plant import arm_files, chain_compiled
-    from pumactl.plant.chain import JointFriction
+    """The plant and the controller's model of scenarios whose ``plant.arm`` is set.
 
-    p = scenarios[0].plant
-    chain = arm_files.load(p.arm, locked=tuple(p.locked))
-    f = chain.friction
-    given = np.asarray(p.coulomb, dtype=float)
-    friction = JointFriction(
-        armature=f.armature if p.armature is None else np.asarray(p.armature, dtype=float),
-        viscous=np.asarray(p.viscous, dtype=float) if any(p.viscous) else f.viscous,
-        coulomb_forward=given if any(p.coulomb) else f.coulomb_forward,
-        coulomb_backward=(np.asarray(p.coulomb_backward, dtype=float)
-                          if p.coulomb_backward is not None
-                          else given if any(p.coulomb) else f.coulomb_backward))
-    plant = Chain(chain.joints, friction, p.coulomb_velocity, name=chain.name)
-    model = Chain(chain.joints, JointFriction(friction.armature, *(
-        np.zeros(chain.n) for _ in range(3))), p.coulomb_velocity, name=chain.name)
+    Each run's arm is the arm file's, with the scenario's friction and armature where it
+    gives them, then drawn from ``plant.uncertainty`` (a box over the link parameters,
+    :mod:`pumactl.plant.chain_uncertainty`, from the run's own stream); its model is the
+    arm drawn from ``controller.model`` (``plant``: the true one), without friction, as
+    the AKB model is. One arm for the batch when every run has the same, else one per
+    run; compiled (numba) unless ``sim.engine`` is numpy.
+
+    Raises
+    ------
+    PumactlError
+        An arm file that does not read, or a draw that is no rigid body.
+    """
+    from pumactl.plant import arm_files, chain_compiled
+    from pumactl.plant.chain import ChainBatch, JointFriction
+    from pumactl.plant.chain_uncertainty import draw
+
+    first = scenarios[0].plant
+    chain = arm_files.load(first.arm, locked=tuple(first.locked))
+    n = chain.n
+    plants, models = [], []
+    for s in scenarios:
+        p = s.plant
+        f = chain.friction
+        given = np.asarray(p.coulomb, dtype=float)
+        friction = JointFriction(
+            armature=f.armature if p.armature is None else np.asarray(p.armature, dtype=float),
+            viscous=np.asarray(p.viscous, dtype=float) if any(p.viscous) else f.viscous,
+            coulomb_forward=given if any(p.coulomb) else f.coulomb_forward,
+            coulomb_backward=(np.asarray(p.coulomb_backward, dtype=float)
+                              if p.coulomb_backward is not None
+                              else given if any(p.coulomb) else f.coulomb_backward))
+        nominal = Chain(chain.joints, friction, p.coulomb_velocity, name=chain.name,
+                        consistency=chain.consistency)
+        unc, model_unc = p.uncertainty, s.controller.model
+        plant = draw(nominal, unc, lambda s=s, u=unc: rng(
+            s.seed if u.seed is None else u.seed, STREAM_PLANT),
+            f"the draw of seed {s.seed if unc.seed is None else unc.seed}")
+        without = JointFriction(plant.friction.armature, *(np.zeros(n) for _ in range(3)))
+        model = draw(Chain(nominal.joints, JointFriction(friction.armature, *(
+            np.zeros(n) for _ in range(3))), p.coulomb_velocity, name=chain.name,
+            consistency=chain.consistency), model_unc, lambda s=s, u=model_unc: rng(
+            s.seed if u.seed is None else u.seed, STREAM_MODEL),
+            f"controller.model's draw of seed "
+            f"{s.seed if model_unc.seed is None else model_unc.seed}",
+            plant=Chain(plant.joints, without, p.coulomb_velocity, name=chain.name,
+                        consistency=chain.consistency))
+        plants.append(plant)
+        models.append(model)
+    same = all(p.uncertainty.mode == "nominal" and s.controller.model.mode == "nominal"
+               for s in scenarios for p in (s.plant,)) and len({
+                   (tuple(s.plant.viscous), tuple(s.plant.coulomb)) for s in scenarios}) == 1
+    if same:
+        plants, models = plants[:1], models[:1]
     if scenarios[0].sim.engine != "numpy" and chain_compiled.available():
         # the same dynamics, compiled: the loop's RK4 and the laws' model terms
-        return chain_compiled.CompiledChain(plant), chain_compiled.CompiledChain(model)
-    return plant, model
+        return (chain_compiled.CompiledChain(plants), chain_compiled.CompiledChain(
+            models, friction=False))
+    if same:
+        return plants[0], models[0]
+    return ChainBatch(plants), ChainBatch(models)
 
 
 def _stack(rows) -> np.ndarray:

@@ -93,6 +93,7 @@ class Chain:
     friction: JointFriction | None = None
     coulomb_velocity: float = 1e-3
     name: str = "chain"
+    consistency: str = "strict"  # what its inertias satisfy (pumactl.plant.urdf)
     _spatial: np.ndarray = field(init=False, repr=False)
     _motion: np.ndarray = field(init=False, repr=False)
 
@@ -351,3 +352,31 @@ def _flat(x, n: int) -> tuple[np.ndarray, tuple[int, ...]]:
         raise ValueError(f"expected a last axis of {n} joints, got shape {x.shape}")
     lead = x.shape[:-1]
     return x.reshape(-1, n), lead
+
+
+class ChainBatch:
+    """A batch whose members run different draws of one arm (a Monte Carlo box over its
+    link parameters), in numpy: each member's rows through its own :class:`Chain`."""
+
+    def __init__(self, chains: list[Chain]) -> None:
+        self.chains = list(chains)
+        self.chain = self.chains[0]
+        self.n = self.chain.n
+
+    def __getattr__(self, name):  # describe, inertia of the first member, ...
+        return getattr(self.chain, name)
+
+    def _rows(self, method: str, *arrays) -> np.ndarray:
+        N = arrays[0].shape[0]
+        pick = (lambda m: self.chains[m]) if len(self.chains) > 1 else (lambda m: self.chain)
+        return np.concatenate([getattr(pick(m), method)(*(np.broadcast_to(
+            x, (N, self.n))[m:m + 1] for x in arrays)) for m in range(N)])
+
+    def accel2(self, q, qd, tau):
+        return self._rows("accel2", q, qd, tau)
+
+    def model_torque(self, q, qd, qd_r, qdd_r):
+        return self._rows("model_torque", q, qd, qd_r, qdd_r)
+
+    def gravity2(self, q):
+        return self._rows("gravity2", q)

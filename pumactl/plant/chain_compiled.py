@@ -13,6 +13,8 @@ compilation, cached on disk, serves every arm.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import numpy as np
@@ -25,7 +27,8 @@ if numba is not None:
 
 
 class ChainArrays(NamedTuple):
-    """An arm's constants as the compiled functions take them (n joints)."""
+    """An arm's constants as the compiled functions take them (n joints); in a batch's
+    (:func:`arrays_of` of a list) every array has a leading axis, one arm per member."""
 
     prismatic: np.ndarray   # (n,) 1 for a prismatic joint
     rot0: np.ndarray        # (n, 3, 3) the joint's frame in the previous body's
@@ -41,9 +44,17 @@ class ChainArrays(NamedTuple):
     coulomb_velocity: float
 
 
-def arrays_of(chain: Chain, *, friction: bool = True) -> ChainArrays:
-    """The compiled functions' view of ``chain`` (its friction zeroed when not
-    ``friction``: the controller's model)."""
+def arrays_of(chains, *, friction: bool = True) -> ChainArrays:
+    """The compiled functions' view of one chain or a batch's (a list, one per member:
+    each array gets a leading axis of the list's length); friction zeroed when not
+    ``friction`` (the controller's model)."""
+    chains = [chains] if isinstance(chains, Chain) else list(chains)
+    return ChainArrays(*(np.ascontiguousarray(np.stack(field)) for field in zip(
+        *(_one(c, friction) for c in chains), strict=True)),
+        float(chains[0].coulomb_velocity))
+
+
+def _one(chain: Chain, friction: bool) -> tuple:
     js = chain.joints
     n = len(js)
     f = chain.friction
@@ -52,18 +63,15 @@ def arrays_of(chain: Chain, *, friction: bool = True) -> ChainArrays:
     for i, j in enumerate(js):  # about the body's origin: Ic + m (|c|^2 1 - c c^T)
         c = j.body.com
         inertia[i] = j.body.inertia + j.body.mass * (c @ c * np.eye(3) - np.outer(c, c))
-    return ChainArrays(
-        np.array([0.0 if j.kind == REVOLUTE else 1.0 for j in js]),
-        np.ascontiguousarray(np.stack([j.origin_rotation for j in js])),
-        np.ascontiguousarray(np.stack([j.origin_translation for j in js])),
-        np.ascontiguousarray(np.stack([j.axis for j in js])),
-        np.array([j.body.mass for j in js]),
-        np.ascontiguousarray(np.stack([j.body.mass * j.body.com for j in js])),
-        inertia, np.array(f.armature, dtype=float),
-        np.array(f.viscous, dtype=float) if friction else zero,
-        np.array(f.coulomb_forward, dtype=float) if friction else zero,
-        np.array(f.coulomb_backward, dtype=float) if friction else zero,
-        float(chain.coulomb_velocity))
+    return (np.array([0.0 if j.kind == REVOLUTE else 1.0 for j in js]),
+            np.stack([j.origin_rotation for j in js]),
+            np.stack([j.origin_translation for j in js]), np.stack([j.axis for j in js]),
+            np.array([j.body.mass for j in js]),
+            np.stack([j.body.mass * j.body.com for j in js]), inertia,
+            np.array(f.armature, dtype=float),
+            np.array(f.viscous, dtype=float) if friction else zero,
+            np.array(f.coulomb_forward, dtype=float) if friction else zero,
+            np.array(f.coulomb_backward, dtype=float) if friction else zero)
 
 
 def available() -> bool:
@@ -229,6 +237,14 @@ if numba is not None:
                 fv[x] = t2[x]
 
     @njit(**_opts)
+    def member(A, m):
+        """Member ``m``'s arm of stacked arrays (the only one when they hold one)."""
+        k = m if A.mass.shape[0] > 1 else 0
+        return ChainArrays(A.prismatic[k], A.rot0[k], A.pos0[k], A.axis[k], A.mass[k],
+                           A.mcom[k], A.inertia[k], A.armature[k], A.viscous[k],
+                           A.coulomb_forward[k], A.coulomb_backward[k], A.coulomb_velocity)
+
+    @njit(**_opts)
     def workspace(n):
         """The scratch of one member: frames E (n, 3, 3), r (n, 3), W (WORK_ROWS, 3), nf
         and ff (n, 3), five vectors (n,), M and L (n, n)."""
@@ -237,8 +253,9 @@ if numba is not None:
                 np.zeros((n, n)))
 
     @njit(**_opts)
-    def rnea1(q, qd, qdd, gravity, a, E, r):
+    def rnea1(q, qd, qdd, gravity, A, E, r):
         """:func:`_rnea` with its frames and scratch (a convenience for tests)."""
+        a = member(A, 0)
         n = q.shape[0]
         ws = workspace(n)
         _frames(q, a, ws[0], ws[1])
@@ -308,17 +325,17 @@ if numba is not None:
             out[i] = s / L[i, i]
 
     @njit(**_opts)
-    def accel_batch(q, qd, tau, a):
+    def accel_batch(q, qd, tau, A):
         """Joint accelerations over a batch (N, n)."""
         N, n = q.shape
         out = np.empty((N, n))
         ws = workspace(n)
         for m in range(N):
-            _accel(q[m], qd[m], tau[m], a, ws, out[m])
+            _accel(q[m], qd[m], tau[m], member(A, m), ws, out[m])
         return out
 
     @njit(**_opts)
-    def model_torque_batch(q, qd, qd_r, qdd_r, a):
+    def model_torque_batch(q, qd, qd_r, qdd_r, A):
         """``M qdd_r + C(q, qd) qd_r + g`` with the armature over a batch (N, n): the
         Slotine-Li model term, C in Christoffel form by polarisation."""
         N, n = q.shape
@@ -327,6 +344,7 @@ if numba is not None:
         z, up, down = np.zeros(n), np.empty(n), np.empty(n)
         plus, minus, base = np.empty(n), np.empty(n), np.empty(n)
         for m in range(N):
+            a = member(A, m)
             _frames(q[m], a, E, r)
             for i in range(n):
                 plus[i] = qd_r[m, i] + qd[m, i]
@@ -339,47 +357,55 @@ if numba is not None:
         return out
 
     @njit(**_opts)
-    def gravity_batch(q, a):
+    def gravity_batch(q, A):
         N, n = q.shape
         out = np.empty((N, n))
         E, r, W, nf, ff, _vec, _M, _L = workspace(n)
         z = np.zeros(n)
         for m in range(N):
+            a = member(A, m)
             _frames(q[m], a, E, r)
             _rnea(q[m], z, z, 9.81, a, E, r, W, nf, ff, out[m])
         return out
 
     @njit(**_opts)
-    def rk4_period_batch(q, v, tau, h, substeps, a):
-        """One control period of classical RK4 (``substeps`` steps of ``h``) for a batch,
-        the torque held."""
-        N, n = q.shape
-        qo, vo = np.empty((N, n)), np.empty((N, n))
+    def _rk4_member(qm, vm, tm, h, substeps, a, q_out, v_out):
+        """One member's control period: ``substeps`` RK4 steps of ``h``, torque held."""
+        n = qm.shape[0]
         ws = workspace(n)
         k = np.empty((4, n))
         qs, vs = np.empty((3, n)), np.empty((3, n))
         h2, h6 = h / 2, h / 6
-        for m in range(N):
-            qm, vm, tm = q[m].copy(), v[m].copy(), tau[m]
-            for _ in range(substeps):
-                _accel(qm, vm, tm, a, ws, k[0])
-                for i in range(n):
-                    qs[0, i] = qm[i] + h2 * vm[i]
-                    vs[0, i] = vm[i] + h2 * k[0, i]
-                _accel(qs[0], vs[0], tm, a, ws, k[1])
-                for i in range(n):
-                    qs[1, i] = qm[i] + h2 * vs[0, i]
-                    vs[1, i] = vm[i] + h2 * k[1, i]
-                _accel(qs[1], vs[1], tm, a, ws, k[2])
-                for i in range(n):
-                    qs[2, i] = qm[i] + h * vs[1, i]
-                    vs[2, i] = vm[i] + h * k[2, i]
-                _accel(qs[2], vs[2], tm, a, ws, k[3])
-                for i in range(n):
-                    qm[i] = qm[i] + h6 * (vm[i] + 2 * (vs[0, i] + vs[1, i]) + vs[2, i])
-                    vm[i] = vm[i] + h6 * (k[0, i] + 2 * (k[1, i] + k[2, i]) + k[3, i])
-            qo[m], vo[m] = qm, vm
-        return qo, vo
+        qm, vm = qm.copy(), vm.copy()
+        for _ in range(substeps):
+            _accel(qm, vm, tm, a, ws, k[0])
+            for i in range(n):
+                qs[0, i] = qm[i] + h2 * vm[i]
+                vs[0, i] = vm[i] + h2 * k[0, i]
+            _accel(qs[0], vs[0], tm, a, ws, k[1])
+            for i in range(n):
+                qs[1, i] = qm[i] + h2 * vs[0, i]
+                vs[1, i] = vm[i] + h2 * k[1, i]
+            _accel(qs[1], vs[1], tm, a, ws, k[2])
+            for i in range(n):
+                qs[2, i] = qm[i] + h * vs[1, i]
+                vs[2, i] = vm[i] + h * k[2, i]
+            _accel(qs[2], vs[2], tm, a, ws, k[3])
+            for i in range(n):
+                qm[i] = qm[i] + h6 * (vm[i] + 2 * (vs[0, i] + vs[1, i]) + vs[2, i])
+                vm[i] = vm[i] + h6 * (k[0, i] + 2 * (k[1, i] + k[2, i]) + k[3, i])
+        for i in range(n):
+            q_out[i] = qm[i]
+            v_out[i] = vm[i]
+
+    @njit(**_opts)
+    def rk4_period_batch(q, v, tau, h, substeps, A, first, qo, vo):
+        """One control period of classical RK4 (``substeps`` steps of ``h``, the torque
+        held) for members ``first`` .. ``first + len(q)`` of the batch's arms ``A``,
+        into ``qo``, ``vo``. It releases the GIL: :class:`CompiledChain` runs a chunk of
+        the batch per thread (a member's arithmetic is the same in any chunk)."""
+        for m in range(q.shape[0]):
+            _rk4_member(q[m], v[m], tau[m], h, substeps, member(A, first + m), qo[m], vo[m])
 
 
 class CompiledChain:
@@ -387,10 +413,13 @@ class CompiledChain:
     ``model_torque``, ``gravity2``, the RK4 period) run compiled; everything else is
     the numpy chain's."""
 
-    def __init__(self, chain: Chain, *, friction: bool = True) -> None:
-        self.chain = chain
-        self.n = chain.n
-        self.arrays = arrays_of(chain, friction=friction)
+    def __init__(self, chain, *, friction: bool = True) -> None:
+        """``chain``: one arm, or a list of one per member (a batch's drawn arms)."""
+        chains = [chain] if isinstance(chain, Chain) else list(chain)
+        self.chain = chains[0]
+        self.chains = chains
+        self.n = self.chain.n
+        self.arrays = arrays_of(chains, friction=friction)
 
     def __getattr__(self, name):  # inertia, coriolis, energy, describe, ...
         return getattr(self.chain, name)
@@ -407,11 +436,26 @@ class CompiledChain:
     def gravity2(self, q):
         return gravity_batch(_c(q), self.arrays)
 
-    def rk4_stepper(self, period: float, substeps: int):
+    def rk4_stepper(self, period: float, substeps: int, threads: int = 0):
+        """``advance(t0, q, v, tau)`` over one control period for a batch (N, n), the
+        members cut into one chunk per thread (``threads``, 0: one per core)."""
         h = period / substeps
+        workers = threads or os.cpu_count() or 1
+        pool = ThreadPoolExecutor(workers) if workers > 1 else None
 
         def advance(_t0, q, v, tau):
-            return rk4_period_batch(_c(q), _c(v), _c(tau), h, substeps, self.arrays)
+            q, v, tau = _c(q), _c(v), _c(tau)
+            qo, vo = np.empty_like(q), np.empty_like(v)
+            N = q.shape[0]
+            cuts = np.linspace(0, N, min(workers, N) + 1).astype(int)
+            jobs = [(lo, hi) for lo, hi in zip(cuts[:-1], cuts[1:], strict=True) if hi > lo]
+            if pool is None or len(jobs) == 1:
+                rk4_period_batch(q, v, tau, h, substeps, self.arrays, 0, qo, vo)
+            else:
+                list(pool.map(lambda c: rk4_period_batch(
+                    q[c[0]:c[1]], v[c[0]:c[1]], tau[c[0]:c[1]], h, substeps, self.arrays,
+                    c[0], qo[c[0]:c[1]], vo[c[0]:c[1]]), jobs))
+            return qo, vo
 
         return advance
 

@@ -158,7 +158,7 @@ def from_dh(table: dict | str | Path, *, source: str | None = None, locked=(),
         raise DhError(f"{source}: locked: no joint named {', '.join(sorted(unknown))}")
     f = np.array(frictions, dtype=float).reshape(-1, 4)
     return Chain(joints, JointFriction(f[:, 0], f[:, 1], f[:, 2], f[:, 3]), coulomb_velocity,
-                 name=str(table.get("name", source)))
+                 name=str(table.get("name", source)), consistency=consistency)
 
 
 def _number(value, where: str) -> float:

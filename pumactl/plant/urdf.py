@@ -331,7 +331,7 @@ def from_urdf(path: str | Path, *, text: str | None = None, armature=None, visco
     chain_joints = [Joint(m["name"], m["kind"], m["rot"], m["trans"], m["axis"], m["body"],
                           m["limits"]) for m in moving]
     return Chain(chain_joints, friction, coulomb_velocity,
-                 name=robot.attrib.get("name", source))
+                 name=robot.attrib.get("name", source), consistency=consistency)
 
 
 def _per_joint(value, n: int, key: str, source: str, default=None) -> np.ndarray:

@@ -136,10 +136,14 @@ class PlantSpec(Schema):
                 if getattr(self, key):
                     raise FieldError(key, "is for an arm (plant.arm); the paper's arm "
                                      "takes its constants from the AKB model")
-        elif self.uncertainty.mode != "nominal":
-            raise FieldError("uncertainty.mode", f"{self.uncertainty.mode!r} draws the AKB "
-                             "constants; an arm runs nominal (a box over its link parameters "
-                             "is not there yet)")
+        elif self.uncertainty.mode == "corner":
+            raise FieldError("uncertainty.mode", "'corner' names the AKB constants' "
+                             "corners; an arm takes nominal, uniform (a box over its link "
+                             "parameters) or scale")
+        elif self.uncertainty.mode == "uniform" and self.uncertainty.fraction >= 1.0:
+            raise FieldError("uncertainty.fraction", f"{self.uncertainty.fraction:g}: an "
+                             "arm's box is a relative half-width, below 1 (a factor 1 - f "
+                             "on a mass stays positive)")
 
 
 # --- trajectories -------------------------------------------------------------------------
