@@ -194,11 +194,11 @@ def test_the_compiled_chain_is_the_numpy_chain(name, chain, text):
     """pumactl.plant.chain_compiled (what the loop integrates with numba) against the
     numpy chain, on the same states: within 1e-12 relative; and a member's bits do not
     depend on its batch."""
-    from pumactl.plant import chain_compiled
+    from pumactl.plant import chain_loop
 
-    if not chain_compiled.available():
+    if not chain_loop.available():
         pytest.skip("numba is not installed")
-    fast = chain_compiled.CompiledChain(chain)
+    fast = chain_loop.CompiledChain(chain)
     rng = np.random.default_rng(29)
     q, v, tau, qd_r, qdd_r = (rng.uniform(-2, 2, (6, chain.n)) for _ in range(5))
     for ours, ref in ((fast.accel2(q, v, tau), chain.accel2(q, v, tau)),
@@ -209,3 +209,20 @@ def test_the_compiled_chain_is_the_numpy_chain(name, chain, text):
     assert np.array_equal(fast.accel2(q[2:3], v[2:3], tau[2:3])[0], fast.accel2(q, v, tau)[2])
     step = fast.rk4_stepper(1e-3, 2)
     assert np.array_equal(step(0, q[4:5], v[4:5], tau[4:5])[0][0], step(0, q, v, tau)[0][4])
+
+
+@pytest.mark.parametrize("name,chain,text", ARMS, ids=[a[0] for a in ARMS])
+def test_the_compiled_aba_is_the_compiled_crba_and_cholesky(name, chain, text):
+    """The loop's forward dynamics (the articulated-body algorithm) against M^-1 from the
+    inertia by columns and Cholesky, with armature and friction: within 1e-12."""
+    from pumactl.plant import chain_compiled, chain_loop
+
+    if not chain_loop.available():
+        pytest.skip("numba is not installed")
+    arrays = chain_compiled.arrays_of(from_dh(arm_path("puma560_6dof")) if name ==
+                                      "puma560_6dof" else chain)
+    rng = np.random.default_rng(31)
+    q, v, tau = (rng.uniform(-2, 2, (8, chain.n)) for _ in range(3))
+    aba = chain_loop.aba_batch(q, v, tau, arrays)
+    crba = chain_compiled.accel_batch(q, v, tau, arrays)
+    assert np.abs(aba - crba).max() <= 1e-12 * np.abs(crba).max()

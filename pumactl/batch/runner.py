@@ -146,7 +146,7 @@ def arm_plants(scenarios: Sequence[Scenario]) -> tuple:
     PumactlError
         An arm file that does not read, or a draw that is no rigid body.
     """
-    from pumactl.plant import arm_files, chain_compiled
+    from pumactl.plant import arm_files, chain_loop
     from pumactl.plant.chain import ChainBatch, JointFriction
     from pumactl.plant.chain_uncertainty import draw
 
@@ -187,9 +187,9 @@ def arm_plants(scenarios: Sequence[Scenario]) -> tuple:
                    (tuple(s.plant.viscous), tuple(s.plant.coulomb)) for s in scenarios}) == 1
     if same:
         plants, models = plants[:1], models[:1]
-    if scenarios[0].sim.engine != "numpy" and chain_compiled.available():
+    if scenarios[0].sim.engine != "numpy" and chain_loop.available():
         # the same dynamics, compiled: the loop's RK4 and the laws' model terms
-        return (chain_compiled.CompiledChain(plants), chain_compiled.CompiledChain(
+        return (chain_loop.CompiledChain(plants), chain_loop.CompiledChain(
             models, friction=False))
     if same:
         return plants[0], models[0]

@@ -1,20 +1,24 @@
-"""The serial-chain plant compiled (numba): RNEA, CRBA and the forward dynamics of one
-member at a time, and the control period's RK4 over a batch.
+"""The serial-chain plant compiled (numba): the arms' constants as arrays, and the
+recursive Newton-Euler algorithm for one member at a time (the laws' model term, the
+gravity, the joint-space inertia by columns and a Cholesky solve).
 
-The same algorithms as :class:`pumactl.plant.chain.Chain` (Featherstone's, on spatial
-vectors in body coordinates), written on a body's rotation ``E`` and origin ``r``
-rather than on 6x6 transforms, for one state at a time: no temporary per joint, and a
-member's bits do not depend on its batch. It agrees with the numpy chain to rounding
-(``tests/test_chain_compiled.py``: 1e-12 relative).
+Featherstone's algorithms on spatial vectors in body coordinates, for one state at a
+time: nothing allocates per call, and a member's bits do not depend on its batch or
+its chunk. The forward dynamics is the articulated-body algorithm (O(n): 1.8 us for
+the 6-DOF PUMA on this machine); the inverse dynamics (the laws' model term) the
+recursive Newton-Euler algorithm on a body's rotation ``E`` and origin ``r``. The
+joint-space inertia with a Cholesky solve (:func:`accel_batch`, 5.8 us) stays as the
+check of the ABA. Both agree with the numpy chain to rounding (``tests/test_chain.py``:
+1e-12 relative).
 
-The arm's constants are arrays (:func:`arrays_of`) passed to every call, so one
-compilation, cached on disk, serves every arm.
+The loop's object, the articulated-body algorithm and the RK4 period are
+:mod:`pumactl.plant.chain_loop`. The arms' constants are arrays (:func:`arrays_of`, one
+arm or one per member) passed to every call, so one compilation, cached on disk,
+serves every arm.
 """
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import numpy as np
@@ -335,16 +339,16 @@ if numba is not None:
         return out
 
     @njit(**_opts)
-    def model_torque_batch(q, qd, qd_r, qdd_r, A):
-        """``M qdd_r + C(q, qd) qd_r + g`` with the armature over a batch (N, n): the
-        Slotine-Li model term, C in Christoffel form by polarisation."""
+    def model_torque_batch(q, qd, qd_r, qdd_r, A, first, out):
+        """``M qdd_r + C(q, qd) qd_r + g`` with the armature for members ``first`` ..
+        ``first + len(q)`` into ``out`` (N, n): the Slotine-Li model term, C in
+        Christoffel form by polarisation. It releases the GIL (chunks per thread)."""
         N, n = q.shape
-        out = np.empty((N, n))
         E, r, W, nf, ff, vec, _M, _L = workspace(n)
         z, up, down = np.zeros(n), np.empty(n), np.empty(n)
         plus, minus, base = np.empty(n), np.empty(n), np.empty(n)
         for m in range(N):
-            a = member(A, m)
+            a = member(A, first + m)
             _frames(q[m], a, E, r)
             for i in range(n):
                 plus[i] = qd_r[m, i] + qd[m, i]
@@ -354,7 +358,6 @@ if numba is not None:
             _rnea(q[m], minus, z, 0.0, a, E, r, W, nf, ff, down)
             for i in range(n):
                 out[m, i] = base[i] + a.armature[i] * qdd_r[m, i] + 0.25 * (up[i] - down[i])
-        return out
 
     @njit(**_opts)
     def gravity_batch(q, A):
@@ -367,98 +370,6 @@ if numba is not None:
             _frames(q[m], a, E, r)
             _rnea(q[m], z, z, 9.81, a, E, r, W, nf, ff, out[m])
         return out
-
-    @njit(**_opts)
-    def _rk4_member(qm, vm, tm, h, substeps, a, q_out, v_out):
-        """One member's control period: ``substeps`` RK4 steps of ``h``, torque held."""
-        n = qm.shape[0]
-        ws = workspace(n)
-        k = np.empty((4, n))
-        qs, vs = np.empty((3, n)), np.empty((3, n))
-        h2, h6 = h / 2, h / 6
-        qm, vm = qm.copy(), vm.copy()
-        for _ in range(substeps):
-            _accel(qm, vm, tm, a, ws, k[0])
-            for i in range(n):
-                qs[0, i] = qm[i] + h2 * vm[i]
-                vs[0, i] = vm[i] + h2 * k[0, i]
-            _accel(qs[0], vs[0], tm, a, ws, k[1])
-            for i in range(n):
-                qs[1, i] = qm[i] + h2 * vs[0, i]
-                vs[1, i] = vm[i] + h2 * k[1, i]
-            _accel(qs[1], vs[1], tm, a, ws, k[2])
-            for i in range(n):
-                qs[2, i] = qm[i] + h * vs[1, i]
-                vs[2, i] = vm[i] + h * k[2, i]
-            _accel(qs[2], vs[2], tm, a, ws, k[3])
-            for i in range(n):
-                qm[i] = qm[i] + h6 * (vm[i] + 2 * (vs[0, i] + vs[1, i]) + vs[2, i])
-                vm[i] = vm[i] + h6 * (k[0, i] + 2 * (k[1, i] + k[2, i]) + k[3, i])
-        for i in range(n):
-            q_out[i] = qm[i]
-            v_out[i] = vm[i]
-
-    @njit(**_opts)
-    def rk4_period_batch(q, v, tau, h, substeps, A, first, qo, vo):
-        """One control period of classical RK4 (``substeps`` steps of ``h``, the torque
-        held) for members ``first`` .. ``first + len(q)`` of the batch's arms ``A``,
-        into ``qo``, ``vo``. It releases the GIL: :class:`CompiledChain` runs a chunk of
-        the batch per thread (a member's arithmetic is the same in any chunk)."""
-        for m in range(q.shape[0]):
-            _rk4_member(q[m], v[m], tau[m], h, substeps, member(A, first + m), qo[m], vo[m])
-
-
-class CompiledChain:
-    """A :class:`~pumactl.plant.chain.Chain` whose hot paths (``accel2``,
-    ``model_torque``, ``gravity2``, the RK4 period) run compiled; everything else is
-    the numpy chain's."""
-
-    def __init__(self, chain, *, friction: bool = True) -> None:
-        """``chain``: one arm, or a list of one per member (a batch's drawn arms)."""
-        chains = [chain] if isinstance(chain, Chain) else list(chain)
-        self.chain = chains[0]
-        self.chains = chains
-        self.n = self.chain.n
-        self.arrays = arrays_of(chains, friction=friction)
-
-    def __getattr__(self, name):  # inertia, coriolis, energy, describe, ...
-        return getattr(self.chain, name)
-
-    def accel2(self, q, qd, tau):
-        return accel_batch(_c(q), _c(qd), _c(tau), self.arrays)
-
-    def model_torque(self, q, qd, qd_r, qdd_r):
-        n = self.n
-        return model_torque_batch(_c(q), _c(np.broadcast_to(qd, q.shape)),
-                                  _c(np.broadcast_to(qd_r, (q.shape[0], n))),
-                                  _c(np.broadcast_to(qdd_r, (q.shape[0], n))), self.arrays)
-
-    def gravity2(self, q):
-        return gravity_batch(_c(q), self.arrays)
-
-    def rk4_stepper(self, period: float, substeps: int, threads: int = 0):
-        """``advance(t0, q, v, tau)`` over one control period for a batch (N, n), the
-        members cut into one chunk per thread (``threads``, 0: one per core)."""
-        h = period / substeps
-        workers = threads or os.cpu_count() or 1
-        pool = ThreadPoolExecutor(workers) if workers > 1 else None
-
-        def advance(_t0, q, v, tau):
-            q, v, tau = _c(q), _c(v), _c(tau)
-            qo, vo = np.empty_like(q), np.empty_like(v)
-            N = q.shape[0]
-            cuts = np.linspace(0, N, min(workers, N) + 1).astype(int)
-            jobs = [(lo, hi) for lo, hi in zip(cuts[:-1], cuts[1:], strict=True) if hi > lo]
-            if pool is None or len(jobs) == 1:
-                rk4_period_batch(q, v, tau, h, substeps, self.arrays, 0, qo, vo)
-            else:
-                list(pool.map(lambda c: rk4_period_batch(
-                    q[c[0]:c[1]], v[c[0]:c[1]], tau[c[0]:c[1]], h, substeps, self.arrays,
-                    c[0], qo[c[0]:c[1]], vo[c[0]:c[1]]), jobs))
-            return qo, vo
-
-        return advance
-
 
 def _c(x) -> np.ndarray:
     return np.ascontiguousarray(x, dtype=np.float64)
