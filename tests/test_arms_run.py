@@ -124,6 +124,15 @@ def test_a_sweep_and_a_tune_on_the_six_dof_arm(cli, tmp_path):
     rows = list(csv.reader((tmp_path / "s" / "summary.csv").open()))
     assert len(rows) == 7 and len({len(r) for r in rows}) == 1
     assert "ss_error_6" in rows[0]
+    # resumed after losing two records: the same bytes
+    whole = (tmp_path / "s" / "summary.csv").read_bytes()
+    for record in sorted((tmp_path / "s" / "runs").iterdir())[:2]:
+        record.unlink()
+    (tmp_path / "s" / "summary.csv").unlink()
+    again = cli("sweep", CONFIGS / "sweeps" / "puma560_6dof.yaml", "--out", tmp_path / "s",
+                "--resume", "--no-progress")
+    assert again.returncode == 0 and "4 reused" in again.stdout + again.stderr
+    assert (tmp_path / "s" / "summary.csv").read_bytes() == whole
     tune = cli("tune", CONFIGS / "tune" / "puma560_6dof.yaml", "--out", tmp_path / "t",
                "--no-plots")
     assert tune.returncode == 0, tune.stderr
