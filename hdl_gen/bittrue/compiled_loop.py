@@ -40,14 +40,14 @@ from hdl_gen.bittrue import codecache
 from hdl_gen.bittrue.compiled_model import _say, numba, source
 from hdl_gen.design.graph import record
 
-# The loop around the datapath. Its arguments are pumactl.sim.kernel._loop's bundles,
+# The loop around the datapath. Its arguments are pumactl.sim.kernel.loop._loop's bundles,
 # with that loop's LawArrays replaced by this controller's FixedLawArrays.
 LOOP = '''
 from hdl_gen.bittrue.compiled_model import quantize_code
 from pumactl.control.compiled import tune_step
 from pumactl.plant.compiled import rk4_period, rk4_scratch
-from pumactl.sim.kernel import (first_out_of_bounds, mark_diverged, measure_period,
-                                record_period)
+from pumactl.sim.kernel.steps import (first_out_of_bounds, mark_diverged, measure_period,
+                                      record_period)
 
 
 def fixed_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metrics,
@@ -147,7 +147,7 @@ def fixed_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metr
 # The compiled code the generated loop calls: numba's cache of the generated module
 # does not see a change there, so the entry's name carries its hash.
 _DEPENDS = ("pumactl.plant.compiled", "pumactl.control.compiled", "pumactl.sim.measure",
-            "pumactl.sim.kernel", "hdl_gen.bittrue.compiled_model")
+            "pumactl.sim.kernel.steps", "hdl_gen.bittrue.compiled_model")
 
 
 @functools.cache
@@ -184,7 +184,7 @@ def compile_loop(spec):
 
 class FixedLawArrays(NamedTuple):
     """The fixed-point law's bundle of ``fixed_loop`` (in place of the kernel's
-    :class:`~pumactl.sim.kernel.LawArrays`)."""
+    :class:`~pumactl.sim.kernel.bundles.LawArrays`)."""
 
     velocity_difference: bool
     tune: bool

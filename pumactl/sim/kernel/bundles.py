@@ -1,0 +1,103 @@
+"""The lane loop's arguments, in bundles (one type per argument: one compilation)."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class PlantArrays(NamedTuple):
+    """The plant: sparse dynamics (``sparse(coefficients)``), friction per member."""
+
+    pk: np.ndarray
+    pj: np.ndarray
+    pw: np.ndarray
+    visc: np.ndarray         # (N, 3) viscous friction
+    coul: np.ndarray         # (N, 3) Coulomb friction
+    cvel: float              # the Coulomb term's smoothing velocity, rad/s
+    friction: bool
+
+
+class LawArrays(NamedTuple):
+    """The kernel's own law (``pumactl.control.compiled``): its model, gains, tuner and
+    fuzzy estimator bank (unused parts as small dummies)."""
+
+    mk: np.ndarray
+    mj: np.ndarray
+    mw: np.ndarray
+    law: int                 # LAWS[...]
+    lam: np.ndarray          # (N, 3) lambda at the start (the tuner works on a copy)
+    K: np.ndarray
+    A: np.ndarray
+    inv_phi: np.ndarray
+    Kp: np.ndarray
+    Kd: np.ndarray
+    gain_dt: np.ndarray
+    decay: np.ndarray
+    velocity_difference: bool
+    tune: bool
+    tune_every: int
+    tune_consts: np.ndarray
+    lam_min: np.ndarray
+    lam_max: np.ndarray
+    fz_int: np.ndarray
+    fz_real: np.ndarray
+    fz_x: np.ndarray
+    n_rules: int
+
+
+class Drive(NamedTuple):
+    """What drives the loop: the reference (T, N or 1, 3), the disturbance, the limit."""
+
+    rq: np.ndarray
+    rqd: np.ndarray
+    rqdd: np.ndarray
+    levels: np.ndarray
+    level_index: np.ndarray
+    inject: int              # INJECT[...]
+    limit: np.ndarray        # (N, 3) torque limit, N m
+    has_limit: bool
+
+
+class Start(NamedTuple):
+    """Where the members start and the bounds that mark a divergence."""
+
+    max_q: float
+    max_qd: float
+    q0: np.ndarray
+    qd0: np.ndarray
+
+
+class Records(NamedTuple):
+    """The series the loop writes (``record``), or (1, 1, 3) dummies."""
+
+    record: bool
+    rec_q: np.ndarray
+    rec_v: np.ndarray
+    rec_tau: np.ndarray
+    rec_s: np.ndarray
+    rec_x: np.ndarray
+    x_slots: np.ndarray      # rows of F, theta_norm, lambda in rec_x, or -1
+
+
+class MetricState(NamedTuple):
+    """The streamed metrics (``measure``): accumulators and the settling set-up."""
+
+    measure: bool
+    acc: np.ndarray
+    k_tail: int
+    k_after: int
+    m_start: np.ndarray
+    m_den: np.ndarray
+    has_step: bool
+    band: float
+    deadband: float
+
+
+class Outcome(NamedTuple):
+    """Per member: when and at which joint it diverged, and its valid samples."""
+
+    diverged_time: np.ndarray
+    diverged_joint: np.ndarray
+    valid: np.ndarray
