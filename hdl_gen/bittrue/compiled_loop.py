@@ -39,6 +39,7 @@ import numpy as np
 from hdl_gen.bittrue import codecache
 from hdl_gen.bittrue.compiled_model import _say, numba, source
 from hdl_gen.design.graph import record
+from pumactl.control.marshal import per_member, tuner_constants
 
 # The loop around the datapath. Its arguments are pumactl.sim.kernel.loop._loop's bundles,
 # with that loop's LawArrays replaced by this controller's FixedLawArrays.
@@ -242,11 +243,9 @@ def law_arguments(controller, n: int) -> FixedLawArrays:
     if tuner is None:
         tuning = (False, 1, np.zeros(4), full.copy(), full, full)
     else:
-        tuning = (True, int(tuner.every),
-                  np.array([tuner.r_min, tuner.alpha_min, tuner.alpha_max, tuner.eps]),
-                  np.ascontiguousarray(np.broadcast_to(tuner.lambda0, (n, 3)), float).copy(),
-                  np.ascontiguousarray(np.broadcast_to(tuner.lambda_min, (n, 3)), float),
-                  np.ascontiguousarray(np.broadcast_to(tuner.lambda_max, (n, 3)), float))
+        tuning = (True, int(tuner.every), tuner_constants(tuner),
+                  per_member(tuner.lambda0, n).copy(), per_member(tuner.lambda_min, n),
+                  per_member(tuner.lambda_max, n))
     lam_row = lay["gains"].index("lambda") if "lambda" in lay["gains"] else 0
     recording = dp.extremes is not None
     ext, ext_in = np.zeros((max(len(lay["labels"]), 1), n)), np.zeros((5, n))

@@ -13,6 +13,12 @@ def per_member(x, n: int) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n, 3)))
 
 
+def tuner_constants(tuner) -> np.ndarray:
+    """A :class:`~pumactl.control.tuning.LambdaTuner`'s constants as every compiled loop's
+    ``tune_step`` takes them: (r_min, alpha_min, alpha_max, eps)."""
+    return np.array([tuner.r_min, tuner.alpha_min, tuner.alpha_max, tuner.eps])
+
+
 def kernel_parameters(law, controller, n: int) -> dict:
     """The law's arrays in the kernel's argument order: gains (N, 3), the tuner's
     constants and the fuzzy estimator's, with unused ones as small dummies."""
@@ -21,8 +27,7 @@ def kernel_parameters(law, controller, n: int) -> dict:
     if tuner is None:
         tuning = (False, 1, np.zeros(4), g["lambda"], g["lambda"])
     else:
-        tuning = (True, int(tuner.every),
-                  np.array([tuner.r_min, tuner.alpha_min, tuner.alpha_max, tuner.eps]),
+        tuning = (True, int(tuner.every), tuner_constants(tuner),
                   per_member(tuner.lambda_min, n), per_member(tuner.lambda_max, n))
     fz = law.fuzzy
     if fz is None:
