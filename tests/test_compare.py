@@ -57,16 +57,17 @@ def test_sides_of_different_lengths_are_refused():
 
 
 def test_reproduce_and_tune_render_the_same_verdict_object():
-    from pumactl.app import reproduce, tune_report
+    from pumactl.analysis.claims import Claim
+    from pumactl.app import reproduce_report, tune_report
 
     better = paired(np.array([1.0, 2.0, 3.0]), np.array([2.0, 3.1, 3.9]))
-    claim = reproduce.Claim("fuzzy_smc", better, 1.0, 2.0)
+    claim = Claim("fuzzy_smc", better, 1.0, 2.0)
     assert claim.verdict.startswith("holds")
     assert tune_report.verdict_text(better).startswith("better")
     worse = paired(np.array([2.0, 3.1, 3.9]), np.array([1.0, 2.0, 3.0]))
-    assert reproduce.Claim("x", worse, 1.0, 2.0).verdict.startswith("does not hold")
+    assert Claim("x", worse, 1.0, 2.0).verdict.startswith("does not hold")
     same = paired(np.array([1.0, 2.0]), np.array([1.0, 2.0]))
     assert tune_report.verdict_text(same).startswith("the same")
-    assert "the same error" in reproduce.Claim("x", same, 1.0, 1.0).verdict
-    lines = reproduce.claim_lines([claim])
+    assert "the same error" in Claim("x", same, 1.0, 1.0).verdict
+    lines = reproduce_report.claim_lines([claim])
     assert lines[0].startswith("- **fuzzy_smc** against boundary-layer SMC, paired over 3")

@@ -141,6 +141,7 @@ def reproduce(
     """Regenerate the paper's Table 3 (A = 0, A = 30, tuned) and Figs. 5, 7, 9:
     REPRODUCTION.md, CSV and figures."""
     from pumactl.app import reproduce as rep
+    from pumactl.app import reproduce_report
 
     folder = out  # named in an OS error before the folder is chosen
     try:
@@ -153,7 +154,7 @@ def reproduce(
         folder.mkdir(parents=True, exist_ok=True)
         experiments = rep.run_all(folder, quick=quick, executor=executor, workers=workers,
                                   tuned=tuned, progress=lambda text: typer.echo(text, err=True))
-        report = rep.write_report(experiments, folder, quick=quick)
+        report = reproduce_report.write_report(experiments, folder, quick=quick)
     except (PumactlError, OSError) as err:
         raise _fail(reason(err, folder)) from None
     except KeyboardInterrupt:
