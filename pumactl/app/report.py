@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from pumactl.analysis.metrics import DEFINITIONS
+from pumactl.app.text import figure
 from pumactl.batch.runner import RunOutcome
 
 
 def _fmt(x: float | None) -> str:
-    return "-" if x is None else f"{x:.4g}"
+    return figure(x, 4)
 
 
 def metrics_table(metrics: dict) -> str:

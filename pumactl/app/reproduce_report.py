@@ -19,6 +19,7 @@ from pumactl.app.reproduce import (
     _table3_record,
     _where,
 )
+from pumactl.app.text import figure
 from pumactl.batch.aggregate import flatten
 from pumactl.io.files import write_text
 from pumactl.io.reproduce_figures import overlay
@@ -32,9 +33,7 @@ def _mean_std(values: list[float | None]) -> tuple[float, float, int]:
 
 
 def _fmt(x: float, digits: int = 3) -> str:
-    if x is None or not np.isfinite(x):
-        return "-"
-    return f"{x:.{digits}g}"
+    return figure(x, digits)
 
 
 def _table3_cells(rec: dict) -> tuple[list[float], float, list[float]]:

@@ -9,13 +9,14 @@ from __future__ import annotations
 import math
 
 from pumactl.analysis.compare import Comparison, Verdict
+from pumactl.app.text import figure
 from pumactl.app.tune_outcome import TuneOutcome
 from pumactl.batch.search import TunePlan
 from pumactl.spec import lookup
 
 
 def _g(x: float, digits: int = 4) -> str:
-    return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}g}"
+    return figure(x, digits)
 
 
 def verdict_text(c: Comparison) -> str:
