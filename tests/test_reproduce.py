@@ -83,3 +83,34 @@ def test_table3_rows_are_found_by_their_swept_values_not_their_place(tmp_path):
                               records=records[1:])
     with pytest.raises(PumactlError, match="0 runs have"):
         rep._table3_record(partial, "data1", 0.0)
+
+
+def test_the_claims_table_is_built_from_the_grouped_records():
+    """REPRODUCTION.md's claims rows from fig7's and fig9's records, grouped by controller
+    (a fast check of the report's wiring: the paired claim and the chatter row)."""
+    from types import SimpleNamespace
+
+    from pumactl.app.reproduce_report import claim_lines, claims_table
+
+    def record(kind: str, sample: int, error: float, flips: float) -> dict:
+        joints = {"ss_rms_error": [error, error, error], "tv_rate": [1.0, 2.0, 3.0],
+                  "s_sign_change_rate": [flips, flips, flips]}
+        return {"values": {"controller": {"type": kind}}, "sample": sample, "status": "ok",
+                "metrics": {"rms_error": error, "joints": joints}}
+
+    def experiment(name: str, better: float) -> SimpleNamespace:
+        recs = [record("boundary_layer", s, 0.02 + 0.001 * s, 5.0) for s in range(4)]
+        recs += [record("fuzzy_smc", s, 0.02 + 0.001 * s - better, 4.0) for s in range(4)]
+        recs += [record("smc", s, 0.03, 400.0) for s in range(4)]
+        return SimpleNamespace(name=name, records=recs)
+
+    rows = claims_table({"fig7": experiment("fig7", 0.005), "fig9": experiment("fig9", 0.0)})
+    text = "\n".join(rows)
+    assert "400/s with sgn, 5/s with sat(s/phi)" in text
+    assert "| the adaptive fuzzy SMC rejects the disturbance better | fuzzy_smc: holds" in text
+    from pumactl.analysis.claims import claims
+    from pumactl.app.reproduce import _groups
+
+    found = claims(_groups(experiment("fig7", 0.005)))
+    assert [c.variant for c in found] == ["fuzzy_smc", "smc"]
+    assert claim_lines(found)[0].startswith("- **fuzzy_smc** against boundary-layer SMC")
