@@ -115,12 +115,12 @@ def _law(q, qd, bias, noise):
     return bias - A * s - K * np.clip(s / PHI, -1.0, 1.0) + noise
 
 
-def mujoco_batch(n: int, seconds: float) -> float:
-    """MuJoCo's Batch, closed loop in numpy every period: run-steps/s."""
+def _mujoco_closed_loop(model, n: int, seconds: float, law, sigma) -> float:
+    """MuJoCo's Batch stepping ``model`` (one thread per core), the loop closed in numpy
+    every period by ``law(q, qd, bias, noise)``, the noise (sd ``sigma`` per joint) held
+    ``HOLD`` periods: run-steps/s."""
     import mujoco.batch
-    import peer_arm  # beside this script
 
-    model = peer_arm.mujoco_model(STEP)
     batch = mujoco.batch.Batch(model, nsim=n, nthread=os.cpu_count() or 1)
     q, qd, force = batch.bind("qpos"), batch.bind("qvel"), batch.bind("qfrc_applied")
     bias = batch.bind("qfrc_bias")
@@ -129,10 +129,17 @@ def mujoco_batch(n: int, seconds: float) -> float:
     start = time.perf_counter()
     for k in range(steps):
         if k % HOLD == 0:
-            noise = rng.normal(0.0, SIGMA, (n, 3))
-        force[:] = _law(q, qd, bias, noise)
+            noise = rng.normal(0.0, sigma, (n, model.nv))
+        force[:] = law(q, qd, bias, noise)
         batch.step()
     return n * steps / (time.perf_counter() - start)
+
+
+def mujoco_batch(n: int, seconds: float) -> float:
+    """MuJoCo's Batch, closed loop in numpy every period: run-steps/s."""
+    import peer_arm  # beside this script
+
+    return _mujoco_closed_loop(peer_arm.mujoco_model(STEP), n, seconds, _law, SIGMA)
 
 
 def mujoco_rollout(n: int, seconds: float) -> float:
@@ -156,16 +163,15 @@ def mujoco_rollout(n: int, seconds: float) -> float:
     return n * steps / wall
 
 
-def pinocchio_parallel(n: int, seconds: float) -> float:
-    """Pinocchio's abaInParallel, RK4 by hand, law and gravity each period: run-steps/s."""
-    import peer_arm  # beside this script
+def _pinocchio_rk4(model, n: int, seconds: float, law, sigma, term) -> float:
+    """Pinocchio's ``abaInParallel`` on ``model`` (its thread pool), RK4 by hand, the law
+    ``law(q, qd, term, noise)`` once per period around ``term(threads, pool, q, v)`` (the
+    model term, by ``rneaInParallel``), the noise held ``HOLD`` periods: run-steps/s."""
     import pinocchio as pin
 
-    model = peer_arm.pinocchio_model()
     threads = os.cpu_count() or 1
     pool = pin.ModelPool(model, threads)
-    q, v = np.zeros((3, n), order="F"), np.zeros((3, n), order="F")
-    zero = np.zeros((3, n), order="F")
+    q, v = np.zeros((model.nq, n), order="F"), np.zeros((model.nv, n), order="F")
     rng = np.random.default_rng(0)
     steps = round(seconds / STEP)
     h = STEP
@@ -177,9 +183,8 @@ def pinocchio_parallel(n: int, seconds: float) -> float:
     start = time.perf_counter()
     for k in range(steps):
         if k % HOLD == 0:
-            noise = rng.normal(0.0, SIGMA, (n, 3))
-        gravity = pin.rneaInParallel(threads, pool, q, zero, zero)
-        tau = np.asfortranarray(_law(q.T, v.T, gravity.T, noise).T)
+            noise = rng.normal(0.0, sigma, (n, model.nv))
+        tau = np.asfortranarray(law(q.T, v.T, term(threads, pool, q, v).T, noise).T)
         k1v, k1a = v, acc(q, v, tau)
         k2v, k2a = v + 0.5 * h * k1a, acc(q + 0.5 * h * k1v, v + 0.5 * h * k1a, tau)
         k3v, k3a = v + 0.5 * h * k2a, acc(q + 0.5 * h * k2v, v + 0.5 * h * k2a, tau)
@@ -187,6 +192,19 @@ def pinocchio_parallel(n: int, seconds: float) -> float:
         q = np.asfortranarray(q + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v))
         v = np.asfortranarray(v + h / 6.0 * (k1a + 2 * k2a + 2 * k3a + k4a))
     return n * steps / (time.perf_counter() - start)
+
+
+def pinocchio_parallel(n: int, seconds: float) -> float:
+    """Pinocchio's abaInParallel, RK4 by hand, law and gravity each period: run-steps/s."""
+    import peer_arm  # beside this script
+    import pinocchio as pin
+
+    zero = np.zeros((3, n), order="F")
+
+    def gravity(threads, pool, q, _v):
+        return pin.rneaInParallel(threads, pool, q, zero, zero)
+
+    return _pinocchio_rk4(peer_arm.pinocchio_model(), n, seconds, _law, SIGMA, gravity)
 
 
 def pumactl_batch(n: int, seconds: float) -> float:
@@ -201,15 +219,7 @@ def pumactl_batch(n: int, seconds: float) -> float:
 
 def batch_table(runs: int, seconds: float, repeat: int) -> dict:
     """Every fast peer beside pumactl, alternated within each repetition."""
-    import platform
-
-    cpu = platform.processor() or platform.machine()
-    try:  # the model name, where Linux gives it
-        cpu = next(line.split(":", 1)[1].strip() for line in
-                   Path("/proc/cpuinfo").read_text().splitlines()
-                   if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
+    cpu = _cpu()
     sides = {"pumactl": pumactl_batch, "pinocchio_aba_in_parallel": pinocchio_parallel,
              "mujoco_rollout_open_loop": mujoco_rollout, "mujoco_batch_closed_loop":
              mujoco_batch}
@@ -277,53 +287,20 @@ def arm_pinocchio(n: int, seconds: float) -> float:
     import peer_chain  # beside this script
     import pinocchio as pin
 
-    model = peer_chain.pinocchio_model()
-    threads = os.cpu_count() or 1
-    pool = pin.ModelPool(model, threads)
-    q, v = np.zeros((6, n), order="F"), np.zeros((6, n), order="F")
-    rng = np.random.default_rng(0)
-    steps = round(seconds / STEP)
-    h = STEP
-
-    def acc(qq, vv, tau):
-        return pin.abaInParallel(threads, pool, np.asfortranarray(qq),
-                                 np.asfortranarray(vv), tau)
-
-    start = time.perf_counter()
-    for k in range(steps):
-        if k % HOLD == 0:
-            noise = rng.normal(0.0, SIGMA6, (n, 6))
+    def model_term(threads, pool, q, v):
         qdd_r = np.asfortranarray((-LAM6 * v.T).T)
-        term = pin.rneaInParallel(threads, pool, q, v, qdd_r)
-        tau = np.asfortranarray(_law6(q.T, v.T, term.T, noise).T)
-        k1v, k1a = v, acc(q, v, tau)
-        k2v, k2a = v + 0.5 * h * k1a, acc(q + 0.5 * h * k1v, v + 0.5 * h * k1a, tau)
-        k3v, k3a = v + 0.5 * h * k2a, acc(q + 0.5 * h * k2v, v + 0.5 * h * k2a, tau)
-        k4v, k4a = v + h * k3a, acc(q + h * k3v, v + h * k3a, tau)
-        q = np.asfortranarray(q + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v))
-        v = np.asfortranarray(v + h / 6.0 * (k1a + 2 * k2a + 2 * k3a + k4a))
-    return n * steps / (time.perf_counter() - start)
+        return pin.rneaInParallel(threads, pool, q, v, qdd_r)
+
+    return _pinocchio_rk4(peer_chain.pinocchio_model(), n, seconds, _law6, SIGMA6,
+                          model_term)
 
 
 def arm_mujoco(n: int, seconds: float) -> float:
     """MuJoCo's Batch on the 6-DOF PUMA, closed loop in numpy every period with its bias
     forces (C qd + g) as the model term (it skips M qdd_r): run-steps/s."""
-    import mujoco.batch
     import peer_chain  # beside this script
 
-    model = peer_chain.mujoco_model(STEP)
-    batch = mujoco.batch.Batch(model, nsim=n, nthread=os.cpu_count() or 1)
-    q, qd, force = batch.bind("qpos"), batch.bind("qvel"), batch.bind("qfrc_applied")
-    bias = batch.bind("qfrc_bias")
-    rng = np.random.default_rng(0)
-    steps = round(seconds / STEP)
-    start = time.perf_counter()
-    for k in range(steps):
-        if k % HOLD == 0:
-            noise = rng.normal(0.0, SIGMA6, (n, 6))
-        force[:] = _law6(q, qd, bias, noise)
-        batch.step()
-    return n * steps / (time.perf_counter() - start)
+    return _mujoco_closed_loop(peer_chain.mujoco_model(STEP), n, seconds, _law6, SIGMA6)
 
 
 def arm_table(runs: int, seconds: float, repeat: int) -> dict:

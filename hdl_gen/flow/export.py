@@ -42,7 +42,7 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
     check : bool
         Run the testbench in GHDL when it is installed.
     """
-    Design.from_scenario(scenario, source)  # a design the hdl section refuses: nothing written
+    design = Design.from_scenario(scenario, source)  # one the hdl section refuses: nothing written
     # claimed (an export never deletes a user's folder, nor shares one with another process)
     with jobs.claimed(Path(out)) as out, files.staged_folder(out) as tmp:
         # first: a stage run again alone reads the scenario from here
@@ -50,17 +50,16 @@ def export(scenario: Scenario, out: Path, *, source: str = "<scenario>", n_vecto
             yaml.safe_dump(resolved_dict(scenario), sort_keys=False), encoding="utf-8")
         for name in stages.FRONT:
             stages.run(name, tmp, progress=progress, scenario=scenario, source=source,
-                       n_vectors=n_vectors, seed=seed, check=check)
-        manifest = manifest_of(scenario, source, tmp)
+                       design=design, n_vectors=n_vectors, seed=seed, check=check)
+        manifest = manifest_of(scenario, design, source, tmp)
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
-        (tmp / "README.md").write_text(readme(Design.from_scenario(scenario, source), manifest))
+        (tmp / "README.md").write_text(readme(design, manifest))
     return manifest
 
 
-def manifest_of(scenario: Scenario, source: str, folder: Path) -> dict:
+def manifest_of(scenario: Scenario, design: Design, source: str, folder: Path) -> dict:
     """The manifest of an export folder whose first stages have run: formats, latency,
     ports, config hash, the checks, and the ``flow`` ledger of the stages."""
-    design = Design.from_scenario(scenario, source)
     convert, vectors = (stages.read(folder, s).result for s in ("convert", "vectors"))
     report = convert["elaboration"]
     simulated = stages.read(folder, "simulate").result

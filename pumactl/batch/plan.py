@@ -113,11 +113,9 @@ def load(path: str | Path, *, extra_set: dict[str, Any] | None = None,
         raise ConfigError(str(path), "base", f"{base_path}: {err.problem}") from None
     for key, value in spec.set.items():
         apply_override(base_data, key, value, f"{path} (set {key})")
-    plant = base_data.get("plant") if isinstance(base_data, dict) else None
-    if isinstance(plant, dict) and isinstance(plant.get("arm"), str):
+    if arms.resolve_in(base_data, base_path.parent):
         # an arm: its file found from the base's folder, and every run built in full
         # (the template's fast path checks per-joint values against the paper's 3)
-        plant["arm"] = arms.resolve(plant["arm"], base_path.parent)
         fast = False
 
     grid_keys = list(spec.grid)

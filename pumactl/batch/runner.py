@@ -152,9 +152,13 @@ def arm_plants(scenarios: Sequence[Scenario]) -> tuple:
 
     first = scenarios[0].plant
     chain = arm_files.load(first.arm, locked=tuple(first.locked))
-    n = chain.n
+    # one arm for the batch when no run draws its own and all share the friction
+    # (viscous and Coulomb are the per-run keys of an arm's plant)
+    same = all(s.plant.uncertainty.mode == "nominal" and s.controller.model.mode == "nominal"
+               for s in scenarios) and len({(s.plant.viscous, s.plant.coulomb)
+                                            for s in scenarios}) == 1
     plants, models = [], []
-    for s in scenarios:
+    for s in scenarios[:1] if same else scenarios:
         p = s.plant
         f = chain.friction
         given = np.asarray(p.coulomb, dtype=float)
@@ -167,26 +171,16 @@ def arm_plants(scenarios: Sequence[Scenario]) -> tuple:
                               else given if any(p.coulomb) else f.coulomb_backward))
         nominal = Chain(chain.joints, friction, p.coulomb_velocity, name=chain.name,
                         consistency=chain.consistency)
-        unc, model_unc = p.uncertainty, s.controller.model
-        plant = draw(nominal, unc, lambda s=s, u=unc: rng(
-            s.seed if u.seed is None else u.seed, STREAM_PLANT),
-            f"the draw of seed {s.seed if unc.seed is None else unc.seed}")
-        without = JointFriction(plant.friction.armature, *(np.zeros(n) for _ in range(3)))
-        model = draw(Chain(nominal.joints, JointFriction(friction.armature, *(
-            np.zeros(n) for _ in range(3))), p.coulomb_velocity, name=chain.name,
-            consistency=chain.consistency), model_unc, lambda s=s, u=model_unc: rng(
-            s.seed if u.seed is None else u.seed, STREAM_MODEL),
-            f"controller.model's draw of seed "
-            f"{s.seed if model_unc.seed is None else model_unc.seed}",
-            plant=Chain(plant.joints, without, p.coulomb_velocity, name=chain.name,
-                        consistency=chain.consistency))
+        plant_seed, model_seed = (s.seed if u.seed is None else u.seed
+                                  for u in (p.uncertainty, s.controller.model))
+        plant = draw(nominal, p.uncertainty, lambda k=plant_seed: rng(k, STREAM_PLANT),
+                     f"the draw of seed {plant_seed}")
+        model = draw(_without_friction(nominal), s.controller.model,
+                     lambda k=model_seed: rng(k, STREAM_MODEL),
+                     f"controller.model's draw of seed {model_seed}",
+                     plant=_without_friction(plant))
         plants.append(plant)
         models.append(model)
-    same = all(p.uncertainty.mode == "nominal" and s.controller.model.mode == "nominal"
-               for s in scenarios for p in (s.plant,)) and len({
-                   (tuple(s.plant.viscous), tuple(s.plant.coulomb)) for s in scenarios}) == 1
-    if same:
-        plants, models = plants[:1], models[:1]
     if scenarios[0].sim.engine != "numpy" and chain_loop.available():
         # the same dynamics, compiled: the loop's RK4 and the laws' model terms
         return (chain_loop.CompiledChain(plants), chain_loop.CompiledChain(
@@ -194,6 +188,15 @@ def arm_plants(scenarios: Sequence[Scenario]) -> tuple:
     if same:
         return plants[0], models[0]
     return ChainBatch(plants), ChainBatch(models)
+
+
+def _without_friction(chain: Chain) -> Chain:
+    """The same arm with its armature and no friction: what a controller's model is."""
+    from pumactl.plant.chain import JointFriction
+
+    zero = np.zeros(chain.n)
+    return Chain(chain.joints, JointFriction(chain.friction.armature, zero, zero, zero),
+                 chain.coulomb_velocity, name=chain.name, consistency=chain.consistency)
 
 
 def _stack(rows) -> np.ndarray:

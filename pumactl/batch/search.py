@@ -164,12 +164,10 @@ def _base_joints(path: Path, raw: Any) -> int:
         if isinstance(data, dict) and "base" in data:
             where = where.parent / data["base"]
             data = read_yaml(where)
-        plant = data.get("plant") if isinstance(data, dict) else None
-        arm = plant.get("arm") if isinstance(plant, dict) else None
-        if not isinstance(arm, str):
+        if not arms.resolve_in(data, where.parent):
             return arms.PAPER_JOINTS
-        return arms.joint_count(arms.resolve(arm, where.parent), plant.get("locked") or [],
-                                str(where))
+        plant = data["plant"]
+        return arms.joint_count(plant["arm"], plant.get("locked") or [], str(where))
     except (KeyError, TypeError, OSError, ConfigError):
         return arms.PAPER_JOINTS
 
@@ -208,12 +206,9 @@ def load(path: str | Path) -> TunePlan:
         data = base_raw
     for key, value in spec.set.items():
         apply_override(data, key, value, f"{path} (set {key})")
-    plant = data.get("plant") if isinstance(data, dict) else None
-    if isinstance(plant, dict) and isinstance(plant.get("arm"), str):  # from the base's folder
-        plant["arm"] = arms.resolve(plant["arm"],
-                                    (scenario_path if "base" in base_raw else base_path).parent)
-    base = from_dict(json.loads(json.dumps(data)), f"{path} (base {spec.base})",
-                     (scenario_path if "base" in base_raw else base_path).parent)
+    folder = (scenario_path if "base" in base_raw else base_path).parent
+    arms.resolve_in(data, folder)  # an arm's file, from the base's folder
+    base = from_dict(json.loads(json.dumps(data)), f"{path} (base {spec.base})", folder)
 
     if spec.held_out.seed == mc.seed:  # checked here: the axes may be a sweep base's
         raise ConfigError(str(path), "held_out.seed", f"equals monte_carlo.seed ({mc.seed}"

@@ -3,6 +3,7 @@ and its one-screen summary (what ``pumactl arm`` prints)."""
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,11 @@ SHIPPED_DIR = Path(__file__).parent / "arms"
 def load(name_or_path: str | Path, *, consistency: str = "strict", locked=()) -> Chain:
     """The chain of ``name_or_path``: a shipped arm's name (``puma560_6dof``, ``ur5``), a
     ``.urdf`` file, or a DH table (``.yaml``). A URDF's ``consistency`` is the caller's;
-    a DH table says its own.
+    a DH table says its own. ``locked``: joint names (held at 0) or a mapping of name to
+    position.
+
+    A file is read once while it is unchanged (its mtime and size): a sweep builds many
+    runs' plants from one arm. The chain returned is shared: read it, do not change it.
 
     Raises
     ------
@@ -26,17 +31,25 @@ def load(name_or_path: str | Path, *, consistency: str = "strict", locked=()) ->
         One line naming the file, the element or key, and the problem.
     """
     shipped = SHIPPED_DIR / f"{name_or_path}.yaml"
-    if "/" not in str(name_or_path) and shipped.is_file():
-        return from_dh(shipped, locked=locked)
-    path = Path(name_or_path)
+    path = shipped if "/" not in str(name_or_path) and shipped.is_file() else Path(name_or_path)
     if not path.is_file():
         names = ", ".join(sorted(p.stem for p in SHIPPED_DIR.glob("*.yaml")))
         raise PumactlError(f"{path}: no such file, nor a shipped arm ({names})")
-    if path.suffix.lower() == ".urdf":
-        return from_urdf(path, consistency=consistency, locked=locked)
-    if path.suffix.lower() in (".yaml", ".yml"):
-        return from_dh(path, locked=locked)
-    raise PumactlError(f"{path}: not a .urdf or a .yaml DH table")
+    if path.suffix.lower() not in (".urdf", ".yaml", ".yml"):
+        raise PumactlError(f"{path}: not a .urdf or a .yaml DH table")
+    held = dict(locked) if isinstance(locked, dict) else dict.fromkeys(locked, 0.0)
+    stat = path.stat()
+    return _load(str(path), (stat.st_mtime_ns, stat.st_size), consistency,
+                 tuple(sorted(held.items())))
+
+
+@functools.lru_cache(maxsize=32)
+def _load(path: str, stamp: tuple[int, int], consistency: str,
+          locked: tuple[tuple[str, float], ...]) -> Chain:
+    """:func:`load`'s reading of ``path`` as it is at ``stamp`` (mtime, size)."""
+    if path.lower().endswith(".urdf"):
+        return from_urdf(path, consistency=consistency, locked=dict(locked))
+    return from_dh(Path(path), locked=dict(locked))
 
 
 def summary(chain: Chain) -> list[str]:

@@ -142,7 +142,22 @@ if numba is not None:
             w_out[x] = aw
             v_out[x] = av
 
-    # rows of the workspace W (17, 3) one Newton-Euler pass uses as 3-vectors
+    @njit(**_opts, inline="always")
+    def _inertia_times(a, i, w, v, out_n, out_f, t1, t2):
+        """Body ``i``'s spatial inertia I = [[Io, h~], [h~^T, m 1]] (about its origin,
+        h = m c) times the motion vector [w; v]: moment Io w + h x v, force m v - h x w
+        (``t1``, ``t2``: scratch)."""
+        m, h = a.mass[i], a.mcom[i]
+        _cross(h, v, t1)
+        _cross(h, w, t2)
+        for x in range(3):
+            acc = t1[x]
+            for z in range(3):
+                acc += a.inertia[i, x, z] * w[z]
+            out_n[x] = acc
+            out_f[x] = m * v[x] - t2[x]
+
+    # rows of the workspace W (WORK_ROWS, 3) one Newton-Euler pass uses as 3-vectors
     _W, _V, _DW, _DV, _W2, _V2, _DW2, _DV2, _T1, _T2, _T3, _IN, _IF, _FN, _FV, _RW = \
         range(16)
     WORK_ROWS = 16
@@ -187,26 +202,9 @@ if numba is not None:
                 v[x] = v2[x]
                 dw[x] = dw2[x]
                 dv[x] = dv2[x]
-            # f = I a + v x* (I v), with I = [[Io, m c~], [m c~^T, m]] about the origin
-            m, h = a.mass[i], a.mcom[i]
-            # I v: moment Io w + h x v, force m v - h x w
-            _cross(h, v, t1)
-            _cross(h, w, t2)
-            for x in range(3):
-                acc = t1[x]
-                for z in range(3):
-                    acc += a.inertia[i, x, z] * w[z]
-                in_[x] = acc
-                if_[x] = m * v[x] - t2[x]
-            # I a
-            _cross(h, dv, t1)
-            _cross(h, dw, t2)
-            for x in range(3):
-                acc = t1[x]
-                for z in range(3):
-                    acc += a.inertia[i, x, z] * dw[z]
-                nf[i, x] = acc
-                ff[i, x] = m * dv[x] - t2[x]
+            # f = I a + v x* (I v)
+            _inertia_times(a, i, w, v, in_, if_, t1, t2)
+            _inertia_times(a, i, dw, dv, nf[i], ff[i], t1, t2)
             # v x* (I v): moment w x n + v x f, force w x f
             _cross(w, in_, t1)
             _cross(v, if_, t2)
@@ -255,17 +253,6 @@ if numba is not None:
         return (np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((WORK_ROWS, 3)),
                 np.empty((n, 3)), np.empty((n, 3)), np.empty((5, n)), np.empty((n, n)),
                 np.zeros((n, n)))
-
-    @njit(**_opts)
-    def rnea1(q, qd, qdd, gravity, A, E, r):
-        """:func:`_rnea` with its frames and scratch (a convenience for tests)."""
-        a = member(A, 0)
-        n = q.shape[0]
-        ws = workspace(n)
-        _frames(q, a, ws[0], ws[1])
-        tau = np.empty(n)
-        _rnea(q, qd, qdd, gravity, a, ws[0], ws[1], ws[2], ws[3], ws[4], tau)
-        return tau
 
     @njit(**_opts)
     def _inertia(q, a, ws, M):

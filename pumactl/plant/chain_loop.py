@@ -10,6 +10,7 @@ dynamics, for the laws' model term, is :mod:`pumactl.plant.chain_compiled`'s RNE
 
 from __future__ import annotations
 
+import functools
 import os
 from concurrent.futures import ThreadPoolExecutor
 
@@ -253,13 +254,12 @@ class CompiledChain:
         self.n = self.chain.n
         self.arrays = arrays_of(chains, friction=friction)
         self.workers = threads or os.cpu_count() or 1
-        self._pool = ThreadPoolExecutor(self.workers) if self.workers > 1 else None
+        self._pool = _pool(self.workers) if self.workers > 1 else None
 
     def _chunks(self, N: int, body) -> None:
         """``body(lo, hi)`` for each chunk of members, one per thread (the compiled
         bodies release the GIL), or all at once."""
-        cuts = np.linspace(0, N, min(self.workers, N) + 1).astype(int)
-        jobs = [(lo, hi) for lo, hi in zip(cuts[:-1], cuts[1:], strict=True) if hi > lo]
+        jobs = _jobs(N, self.workers)
         if self._pool is None or len(jobs) == 1:
             body(0, N)
         else:
@@ -297,3 +297,19 @@ class CompiledChain:
             return qo, vo
 
         return advance
+
+
+@functools.cache
+def _jobs(N: int, workers: int) -> tuple[tuple[int, int], ...]:
+    """A batch of ``N`` cut into one (lo, hi) chunk per worker, computed once per size
+    (the loop asks twice a control period)."""
+    cuts = np.linspace(0, N, min(workers, N) + 1).astype(int)
+    return tuple((int(lo), int(hi)) for lo, hi in zip(cuts[:-1], cuts[1:], strict=True)
+                 if hi > lo)
+
+
+@functools.cache
+def _pool(workers: int) -> ThreadPoolExecutor:
+    """One thread pool per worker count for the process: every batch's plant and model
+    share it (a sweep builds a chain per batch)."""
+    return ThreadPoolExecutor(workers)

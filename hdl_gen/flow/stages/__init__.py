@@ -28,7 +28,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from hdl_gen.flow import bitstream
@@ -67,36 +67,28 @@ class Stage:
     body: Callable[[Context], dict | None]
     reads: tuple[str, ...]
     writes: tuple[str, ...]
-    summary: str = field(default="")
 
 
 DESIGN = ("pumactl_controller.vhd", "pck_myhdl_011.vhd", "pumactl_controller.v")
 STAGES: dict[str, Stage] = {s.name: s for s in (
-    Stage("convert", front.convert, ("config.resolved.yaml",), (*DESIGN, "operators.md"),
-          "the design in VHDL and Verilog"),
+    Stage("convert", front.convert, ("config.resolved.yaml",), (*DESIGN, "operators.md")),
     Stage("vectors", front.vectors, ("config.resolved.yaml", "pumactl_controller.v"),
-          ("vectors.txt", "tb_pumactl_controller.vhd", "tb_pumactl_controller.v"),
-          "the vectors and the testbenches"),
+          ("vectors.txt", "tb_pumactl_controller.vhd", "tb_pumactl_controller.v")),
     Stage("simulate", front.simulate, (*DESIGN, "vectors.txt", "tb_pumactl_controller.*"),
-          (), "the testbenches in GHDL and Icarus"),
+          ()),
     Stage("synthesise", back.synthesise, ("pumactl_controller.v",),
-          ("yosys.log", "stat.json", "netlist.json"), "Yosys for the Spartan-3E"),
-    Stage("prove", back.prove, ("pumactl_controller.v",), ("proof*", "gain_fanout.json"),
-          "the control properties"),
-    Stage("route", back.route, ("pumactl_controller.v",), ("route-*", "gate-*.v"),
-          "place and route, per seed"),
+          ("yosys.log", "stat.json", "netlist.json")),
+    Stage("prove", back.prove, ("pumactl_controller.v",), ("proof*", "gain_fanout.json")),
+    Stage("route", back.route, ("pumactl_controller.v",), ("route-*", "gate-*.v")),
     Stage("gatelevel", back.gatelevel, ("gate-*.v", "vectors.txt", "config.resolved.yaml"),
-          ("vectors-gate.txt", "tb_gate_*.v"), "the routed netlist simulated"),
-    Stage("estimate", back.estimate, ("netlist.json",), (), "the Spartan-3E timing model"),
-    Stage("smc-only", back.smc_only, ("config.resolved.yaml",), ("smc_only/*",),
-          "the SMC-only datapath"),
+          ("vectors-gate.txt", "tb_gate_*.v")),
+    Stage("estimate", back.estimate, ("netlist.json",), ()),
+    Stage("smc-only", back.smc_only, ("config.resolved.yaml",), ("smc_only/*",)),
     Stage("bitstream", _bitstream, ("config.resolved.yaml",),
-          ("pumactl_board.v", "*.lpf", "*.cst", "*.bit", "*.svf", "*.fs", "board*"),
-          "the board's bitstream"),
+          ("pumactl_board.v", "*.lpf", "*.cst", "*.bit", "*.svf", "*.fs", "board*")),
     Stage("report", _render, ("manifest.json", *(f"stages/{n}.json" for n in (
         "synthesise", "prove", "route", "gatelevel", "estimate", "smc-only", "bitstream"))),
-          ("report.json", "report.md"),
-          "the report, from the records"),
+          ("report.json", "report.md")),
 )}
 FRONT = ("convert", "vectors", "simulate")     # inside the export's staged folder
 BACK = ("synthesise", "prove", "route", "gatelevel", "estimate", "smc-only")
@@ -107,7 +99,7 @@ def run(name: str, folder: Path, *, progress=print, **options) -> Record:
     """Run stage ``name`` in ``folder`` and write its record; return the record.
 
     ``options`` reach the stage's body (:class:`~hdl_gen.flow.stages.context.Context`):
-    ``scenario``, ``source``, ``n_vectors``, ``seed``, ``check``, ``run_synthesis``,
+    ``scenario``, ``design``, ``source``, ``n_vectors``, ``seed``, ``check``, ``run_synthesis``,
     ``run_route``. A body that raises leaves a record saying so (``failed``), then the
     error goes on.
     """
@@ -120,8 +112,7 @@ def run(name: str, folder: Path, *, progress=print, **options) -> Record:
     here = f"{folder.resolve()}/"  # commands are recorded relative to the folder
     ctx = Context(folder, progress, options)
     started = time.monotonic()
-    with tools.recording() as recorded:
-        calls = recorded  # read after the block: relative paths
+    with tools.recording() as calls:
         try:
             result = stage.body(ctx)
         except BaseException as err:

@@ -49,6 +49,17 @@ class Context:
 
         return spec.load(self.folder / "config.resolved.yaml")
 
+    @functools.cached_property
+    def design(self):
+        """The export's :class:`~hdl_gen.rtl.convert.Design`: the one given (the export
+        builds it once), else the scenario's."""
+        given = self.options.get("design")
+        if given is not None:
+            return given
+        from hdl_gen.rtl.convert import Design
+
+        return Design.from_scenario(self.scenario, self.source)
+
     @property
     def source(self) -> str:
         return self.options.get("source") or self.manifest_source()

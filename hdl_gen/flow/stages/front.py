@@ -7,17 +7,12 @@ import shutil
 from hdl_gen.checks import ghdl, icarus
 from hdl_gen.checks import vectors as vector_files
 from hdl_gen.flow.stages.context import Context
-from hdl_gen.rtl.convert import Design
 from hdl_gen.rtl.convert import convert as convert_design
 from hdl_gen.rtl.top import ENTITY
 from hdl_gen.toolchain import tools
 
 OPERATOR_KINDS = ("multipliers", "adders", "muxes", "pipeline register bits",
                   "delay register bits", "state register bits", "consequent memory bits")
-
-
-def design_of(ctx: Context) -> Design:
-    return Design.from_scenario(ctx.scenario, ctx.source)
 
 
 def operator_table(report: dict) -> str:
@@ -48,7 +43,7 @@ def operator_table(report: dict) -> str:
 def convert(ctx: Context) -> dict:
     """The design in VHDL and Verilog; the elaboration (operators, stages, latency) and
     the Verilog names of the signals the proofs read."""
-    design = design_of(ctx)
+    design = ctx.design
     ctx.progress("converting to VHDL and Verilog (MyHDL)")
     elaboration = convert_design(design, ctx.folder, "VHDL")
     probes = convert_design(design, ctx.folder, "Verilog")["probes"]  # proofs read the Verilog
@@ -67,7 +62,7 @@ def _timing(ctx: Context) -> dict:
 
 def vectors(ctx: Context) -> dict:
     """The integer model's test vectors and the two self-checking testbenches."""
-    spec = design_of(ctx).spec
+    spec = ctx.design.spec
     earlier = ctx.earlier("vectors") or {}  # run again alone: as many as before
     count = int(ctx.option("n_vectors") or earlier.get("count", 2000))
     seed = int(ctx.option("seed") if ctx.option("seed") is not None else earlier.get("seed", 0))
