@@ -18,7 +18,7 @@ import textwrap
 
 import pytest
 
-from hdl_gen.bittrue import codecache
+from pumactl.plant import codecache
 from tests.conftest import ROOT
 from tests.test_codecache import CHILD, DECORATOR, SOURCE
 

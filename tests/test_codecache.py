@@ -1,4 +1,4 @@
-"""The disk cache of generated numba code (hdl_gen.bittrue.codecache)."""
+"""The disk cache of generated numba code (pumactl.plant.codecache)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from hdl_gen.bittrue import codecache
+from pumactl.plant import codecache
 from tests.conftest import ROOT
 
 SOURCE = textwrap.dedent("""\
@@ -26,7 +26,7 @@ DECORATOR = "@numba.njit(cache=True, nogil=True)"
 CHILD = textwrap.dedent("""\
     import sys
     import numpy as np
-    from hdl_gen.bittrue import codecache
+    from pumactl.plant import codecache
     fn, cached = codecache.load(sys.argv[1], sys.argv[2], sys.argv[3], notice=print)
     x = np.arange(4, dtype=np.int64)
     out = np.zeros(4, dtype=np.int64)
@@ -45,7 +45,7 @@ def child(tmp_path, source: str, name: str = "twice") -> subprocess.CompletedPro
 def test_a_second_process_pays_no_compilation(tmp_path):
     first = child(tmp_path, SOURCE.format(k=1)).stdout.splitlines()
     second = child(tmp_path, SOURCE.format(k=1)).stdout.splitlines()
-    assert first[0].startswith("compiling the fixed-point datapath")  # the one-line notice
+    assert first[0].startswith("compiling generated code")  # the one-line notice
     assert first[-1] == "compiled 1 3 5 7"
     assert second == ["cached 1 3 5 7"]  # no notice, no compilation
     # another source is another entry

@@ -3,7 +3,7 @@
 :mod:`pumactl.sim.kernel` runs the whole sampled-data loop of the float laws in one
 numba kernel. The fixed-point controller's law is generated per design (the
 datapath's op graph, :mod:`hdl_gen.bittrue.compiled_model`), so its loop is generated too:
-one module, cached on disk (:mod:`hdl_gen.bittrue.codecache`), that holds the per-member
+one module, cached on disk (:mod:`pumactl.plant.codecache`), that holds the per-member
 datapath and a loop with the kernel's own argument layout. The kernel runs it as it
 runs a float law (threads over the batch, the records and metrics it allocates)
 through :class:`pumactl.sim.kernel.OwnLoop`, and the loop takes its per-period steps
@@ -36,10 +36,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from hdl_gen.bittrue import codecache
 from hdl_gen.bittrue.compiled_model import _say, numba, source
 from hdl_gen.design.graph import record
 from pumactl.control.marshal import per_member, tuner_constants
+from pumactl.plant import codecache
 
 # The loop around the datapath. Its arguments are pumactl.sim.kernel.loop._loop's bundles,
 # with that loop's LawArrays replaced by this controller's FixedLawArrays.
@@ -171,7 +171,8 @@ def loop_source(spec) -> tuple[str, dict]:
 def _compile(text: str):
     fn, _cached = codecache.load(text, "fixed_loop",
                                  "@numba.njit(cache=True, nogil=True, error_model='numpy')",
-                                 notice=_say)
+                                 notice=_say, compiling="compiling the fixed-point closed loop "
+                                 "(first run of this design only, about 25 s)...")
     return fn
 
 

@@ -6,7 +6,7 @@ Python function over int64 arrays (a loop over the batch and the joints, one
 statement per op, with the narrowing of :mod:`hdl_gen.bittrue.model`: products and
 aligned sums exact, round half up or floor, clamp and count the clamp), and
 :func:`compile_sample` compiles it with numba, through a disk cache
-(:mod:`hdl_gen.bittrue.codecache`) so that only the first process pays for it. So the
+(:mod:`pumactl.plant.codecache`) so that only the first process pays for it. So the
 compiled model is not a
 second description of the datapath: it is generated from the same one, and
 tests hold it to the numpy model (:class:`hdl_gen.bittrue.model.IntegerDatapath`, the
@@ -20,8 +20,8 @@ import sys
 
 import numpy as np
 
-from hdl_gen.bittrue import codecache
 from hdl_gen.design.graph import GraphOps, record
+from pumactl.plant import codecache
 
 try:  # numba is a pumactl dependency; without it the numpy model runs
     import numba
@@ -156,9 +156,11 @@ def _say(line: str) -> None:
 @functools.lru_cache(maxsize=32)
 def _compile(text: str):
     """The generated function compiled, through the disk cache
-    (:mod:`hdl_gen.bittrue.codecache`)."""
-    fn, _cached = codecache.load(text, "sample", "@numba.njit(cache=True, nogil=True)",
-                                 notice=_say)
+    (:mod:`pumactl.plant.codecache`)."""
+    fn, _cached = codecache.load(
+        text, "sample", "@numba.njit(cache=True, nogil=True)", notice=_say,
+        compiling="compiling the fixed-point datapath (first run of this design only, "
+                  "about 10 s)...")
     return fn
 
 

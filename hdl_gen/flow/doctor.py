@@ -91,7 +91,7 @@ def check(prepare: bool = False, progress: Callable[[str], None] = print) -> lis
     (about a minute for Yosys) and the simulation kernel is compiled if it is not cached.
     """
     rows = [_tool_row(name, prepare) for name in tools.TOOLS]
-    from hdl_gen.bittrue import codecache
+    from pumactl.plant import codecache
     from pumactl.sim import kernel
 
     compiled = kernel.is_compiled_on_disk()
