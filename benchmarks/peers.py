@@ -341,6 +341,72 @@ def arm_table(runs: int, seconds: float, repeat: int) -> dict:
     }
 
 
+# The measured ceiling of the generated code's kind of loop: a lane loop of 16
+# independent chains of multiplies and adds (no fused multiply-add: numba does not
+# contract without fast-math, and the generated code is compiled the same way)
+_CEILING = """
+import numba
+@numba.njit(error_model="numpy")
+def ceiling(w, IN, OUT, reps):
+    for _ in range(reps):
+        for l in range(w):
+{load}
+{body}
+{store}
+"""
+
+
+def _ceiling_gflops(lanes: int = 64, chains: int = 16, depth: int = 64) -> float:
+    """Multiplies and adds per second, one core, of :data:`_CEILING` (GFLOP/s)."""
+    load = "\n".join(f"            a{c} = IN[{c * lanes} + l]" for c in range(chains))
+    body = "\n".join(f"            a{c} = a{c} * 0.999 + 0.001" for _ in range(depth)
+                     for c in range(chains))
+    store = "\n".join(f"            OUT[{c * lanes} + l] = a{c}" for c in range(chains))
+    scope: dict = {}
+    exec(_CEILING.format(load=load, body=body, store=store), scope)  # noqa: S102
+    fn = scope["ceiling"]
+    x, out = np.random.default_rng(0).random(chains * lanes), np.empty(chains * lanes)
+    fn(lanes, x, out, 1)
+    reps = 2000
+    start = time.perf_counter()
+    fn(lanes, x, out, reps)
+    wall = time.perf_counter() - start
+    return 2 * chains * depth * lanes * reps / wall / 1e9
+
+
+def roofline(runs: int = 1000, periods: int = 300) -> dict:
+    """The 6-DOF plant's generated code against the ceiling, on one thread: its
+    operations per run-step (RK4's four forward dynamics and the law's model term, from
+    the generated text), the seconds per run-step of the two calls, with and without
+    friction (whose tanh is scalar), and the fraction of the ceiling they reach."""
+    import peer_chain  # beside this script
+
+    from pumactl.plant import chain_codegen, chain_loop
+
+    chain = peer_chain.physical_chain()
+    ops = chain_codegen.operation_counts(chain_codegen.geometry(chain))
+    per_step = 4 * ops["aba"] + ops["model"]
+    rng = np.random.default_rng(0)
+    q, v, tau = (rng.uniform(-1, 1, (runs, 6)) for _ in range(3))
+    out = {"operations": ops, "operations_per_run_step": per_step}
+    for friction in (False, True):
+        plant = chain_loop.CompiledChain(chain, friction=friction, threads=1)
+        step = plant.rk4_stepper(STEP, 1)
+        step(0, q, v, tau)
+        plant.model_torque(q, v, v, tau)
+        start = time.perf_counter()
+        for _ in range(periods):
+            step(0, q, v, tau)
+            plant.model_torque(q, v, v, tau)
+        ns = (time.perf_counter() - start) / periods / runs * 1e9
+        out["friction" if friction else "no_friction"] = {
+            "ns_per_run_step_one_core": ns, "gflops": per_step / ns}
+    ceiling = _ceiling_gflops()
+    out["ceiling_gflops_one_core"] = ceiling
+    out["fraction_of_ceiling"] = out["no_friction"]["gflops"] / ceiling
+    return out
+
+
 def _cpu() -> str:
     import platform
 
@@ -377,7 +443,9 @@ def main() -> None:
             print("benchmarks/peers.py --arm: Pinocchio is not installed; "
                   "pip install -e '.[peers]' to compare (skipped)")
             return
-        print(json.dumps(arm_table(args.runs, args.seconds, args.repeat), indent=2))
+        table = arm_table(args.runs, args.seconds, args.repeat)
+        table["roofline"] = roofline(args.runs)
+        print(json.dumps(table, indent=2))
         return
     if args.batch:
         try:

@@ -94,6 +94,28 @@ def test_a_runs_bits_do_not_depend_on_its_batch_on_an_arm():
     assert not np.array_equal(both.q[:, 0], both.q[:, 1])  # the seeds' noises differ
 
 
+@pytest.mark.parametrize("config,engine", [("arms/ur5.yaml", "auto"),
+                                           ("step_noise.yaml", "numpy")])
+def test_a_loop_that_keeps_no_series_streams_the_records_metrics(config, engine):
+    """The numpy loop without series folds the metrics in per period (no record is
+    allocated): the same bits as the metrics of the records, with runs that diverge
+    part-way and a batch in which every run diverges."""
+    noise = [SHORT, f"sim.engine={engine}", "disturbance.type=band_limited_noise",
+             "disturbance.amplitude=0.5"]
+    for bound in ("sim.max_abs_qd=0.6", "sim.max_abs_qd=0.01"):
+        runs = [spec.load(CONFIGS / config, [*noise, bound, f"seed={k}"]) for k in range(4)]
+        kept = runner.run_batch(runs, keep_series=True)
+        streamed = runner.run_batch(runs, keep_series=False)
+        assert not streamed.result.has_series
+        assert list(kept.result.status) == list(streamed.result.status)
+        assert "diverged" in kept.result.status
+        for name, value in kept.metrics.joints.items():
+            assert np.array_equal(value, streamed.metrics.joints[name], equal_nan=True), name
+        assert np.array_equal(kept.metrics.rms_error, streamed.metrics.rms_error,
+                              equal_nan=True)
+    assert set(streamed.result.status) == {"diverged"}
+
+
 def test_an_arm_file_is_found_beside_its_scenario(cli, tmp_path):
     from tests.test_chain import ARM7
 

@@ -212,17 +212,46 @@ def test_the_compiled_chain_is_the_numpy_chain(name, chain, text):
 
 
 @pytest.mark.parametrize("name,chain,text", ARMS, ids=[a[0] for a in ARMS])
-def test_the_compiled_aba_is_the_compiled_crba_and_cholesky(name, chain, text):
-    """The loop's forward dynamics (the articulated-body algorithm) against M^-1 from the
-    inertia by columns and Cholesky, with armature and friction: within 1e-12."""
-    from pumactl.plant import chain_compiled, chain_loop
+def test_a_members_bits_do_not_depend_on_its_lane_block_or_batch(name, chain, text):
+    """The generated code runs members in blocks of LANES lanes: a member alone, at
+    another lane, in a short last block, or on one thread gives the same bits, for the
+    RK4 period, the accelerations and the model term; drawn arms (one per member) too."""
+    from pumactl.plant import chain_loop, chain_module
 
     if not chain_loop.available():
         pytest.skip("numba is not installed")
-    arrays = chain_compiled.arrays_of(from_dh(arm_path("puma560_6dof")) if name ==
-                                      "puma560_6dof" else chain)
-    rng = np.random.default_rng(31)
-    q, v, tau = (rng.uniform(-2, 2, (8, chain.n)) for _ in range(3))
-    aba = chain_loop.aba_batch(q, v, tau, arrays)
-    crba = chain_compiled.accel_batch(q, v, tau, arrays)
-    assert np.abs(aba - crba).max() <= 1e-12 * np.abs(crba).max()
+    N = chain_module.LANES + 7  # a whole block and a short one
+    rng = np.random.default_rng(37)
+    q, v, tau, qd_r, qdd_r = (rng.uniform(-2, 2, (N, chain.n)) for _ in range(5))
+    fast = chain_loop.CompiledChain(chain)
+    alone = chain_loop.CompiledChain(chain, threads=1)
+    step, step1 = fast.rk4_stepper(1e-3, 2), alone.rk4_stepper(1e-3, 2)
+    whole = step(0, q, v, tau)
+    for m in (0, 5, N - 1):
+        one = slice(m, m + 1)
+        assert np.array_equal(step1(0, q[one], v[one], tau[one])[0][0], whole[0][m])
+        assert np.array_equal(step1(0, q[one], v[one], tau[one])[1][0], whole[1][m])
+        assert np.array_equal(alone.accel2(q[one], v[one], tau[one])[0],
+                              fast.accel2(q, v, tau)[m])
+        assert np.array_equal(alone.model_torque(q[one], v[one], qd_r[one], qdd_r[one])[0],
+                              fast.model_torque(q, v, qd_r, qdd_r)[m])
+    shifted = np.roll(np.arange(N), 3)  # every member at another lane
+    again = step(0, q[shifted], v[shifted], tau[shifted])
+    assert np.array_equal(again[0], whole[0][shifted])
+    drawn = chain_loop.CompiledChain([chain] * N)  # one arm per member, the same arm
+    assert np.array_equal(drawn.rk4_stepper(1e-3, 2)(0, q, v, tau)[0], whole[0])
+
+
+def test_the_generated_code_folds_the_geometry():
+    """What the arm's geometry fixes is folded into the text: the 6-DOF PUMA's
+    articulated-body algorithm is about 2,100 operations, not the 6x6 algebra's 8,000
+    and more; an axis off the coordinate axes takes Rodrigues' formula."""
+    from pumactl.plant import chain_codegen
+
+    geo = chain_codegen.geometry(from_dh(arm_path("puma560_6dof")))
+    counts = chain_codegen.operation_counts(geo)
+    assert 1500 < counts["aba"] < 2600, counts
+    assert counts["model"] < 2600 and counts["gravity"] < 400, counts
+    arm7 = chain_codegen.geometry(from_urdf(ARM7))
+    assert any(not all(abs(x) in (0.0, 1.0) for x in g[3]) for g in arm7)  # an axis off z
+    assert chain_codegen.operation_counts(arm7)["aba"] > 0

@@ -18,7 +18,7 @@ import numpy as np
 from pumactl.control.base import Controller
 from pumactl.plant import compiled as plant_compiled
 from pumactl.plant.puma560 import Puma560
-from pumactl.sim import engine
+from pumactl.sim import engine, measure
 from pumactl.sim.disturbances import Disturbance
 from pumactl.sim.measure import MetricSetup
 from pumactl.sim.result import SimResult, sample_times
@@ -97,11 +97,26 @@ def simulate(
     n, joints = q.shape  # batch members, joints (3 for the paper's arm)
     controller.reset(n)
 
-    rec_q, rec_v, rec_tau, rec_s = (np.full((T, n, joints), np.nan) for _ in range(4))
+    # Without series to keep, the metrics are folded in period by period (as the
+    # kernel does) and no (T, N, joints) record is allocated: four of them for 1,000
+    # runs of 6 joints and 1 s were 192 MB, whose page faults cost as much as the
+    # 6-DOF plant.
+    stream = metrics is not None and not keep_series and plant_compiled.available()
+    if stream:
+        acc = measure.start_accumulators(n, joints)
+        window = T - metrics.k_after
+        hf_win = np.full((max(window, 1), n, joints), np.nan)
+        ref_rows = reference.q if reference.q.ndim == 3 else reference.q[:, None, :]
+        m_args = (metrics.k_tail, metrics.k_after, _c(metrics.start),
+                  _c(metrics.denominator), metrics.has_step, float(metrics.band),
+                  float(metrics.deadband))
+        rec_q = rec_v = rec_tau = rec_s = None
+    else:
+        rec_q, rec_v, rec_tau, rec_s = (np.full((T, n, joints), np.nan) for _ in range(4))
     extras: dict[str, np.ndarray] = {}  # the controller's own signals (lambda, F, ...)
-    dist = disturbance.at_samples()
-    torque_dist = dist if disturbance.inject == "torque" else None
-    position_dist = dist if disturbance.inject == "position" else None
+    levels, level_index = disturbance.levels, disturbance.index
+    torque_dist = disturbance.inject == "torque"
+    position_dist = disturbance.inject == "position"
     bounds = np.array([settings.max_abs_q] * joints + [settings.max_abs_qd] * joints)
 
     alive = np.ones(n, dtype=bool)
@@ -119,23 +134,34 @@ def simulate(
     ref_q, ref_qd, ref_qdd = reference
 
     for k in range(T):
-        qm = q if position_dist is None else q + position_dist[k]
+        level = levels[level_index[k]]  # the disturbance over this period, (N, joints)
+        qm = q + level if position_dist else q
         tau, s = controller.step(t[k], qm, v, ref_q[k], ref_qd[k], ref_qdd[k])
         if torque_limit is not None:
             tau = np.clip(tau, -torque_limit, torque_limit)
-        rec_q[k], rec_v[k], rec_tau[k], rec_s[k] = q, v, tau, s
-        for name, value in controller.signals().items():
-            if name not in extras:
-                extras[name] = np.full((T, n, joints), np.nan)
-            extras[name][k] = value
-        if not alive.all():
-            # A dead run's frozen state still goes through the batch arithmetic
-            # (it needs a value); its records stay NaN.
-            for rec in (rec_q, rec_v, rec_tau, rec_s, *extras.values()):
-                rec[k, ~alive] = np.nan
+        if stream:
+            # what the records would hold: NaN for a dead run (its state is frozen)
+            sample = (q, tau, s) if alive.all() else tuple(
+                np.where(alive[:, None], x, np.nan) for x in (q, tau, s))
+            q_k, tau_k, s_k = (_c(x) for x in sample)
+            measure.accumulate_batch(acc, k, T, t[k], q_k, _c(ref_rows[k]), tau_k, s_k,
+                                     *m_args)
+            if k >= metrics.k_after:
+                hf_win[k - metrics.k_after] = sample[1]
+        else:
+            rec_q[k], rec_v[k], rec_tau[k], rec_s[k] = q, v, tau, s
+            for name, value in controller.signals().items():
+                if name not in extras:
+                    extras[name] = np.full((T, n, joints), np.nan)
+                extras[name][k] = value
+            if not alive.all():
+                # A dead run's frozen state still goes through the batch arithmetic
+                # (it needs a value); its records stay NaN.
+                for rec in (rec_q, rec_v, rec_tau, rec_s, *extras.values()):
+                    rec[k, ~alive] = np.nan
         if k == T - 1:
             break
-        applied = tau if torque_dist is None else tau + torque_dist[k]
+        applied = tau + level if torque_dist else tau
         q_new, v_new = advance(t[k], q, v, applied)
         # One comparison catches NaN too: NaN <= bound is False.
         bad = ~np.all(np.abs(np.concatenate((q_new, v_new), axis=1)) <= bounds, axis=1)
@@ -153,9 +179,23 @@ def simulate(
         q, v = q_new, v_new
 
     status = np.where(alive, "ok", "diverged")
+    if stream:
+        nan = np.full((n, joints), np.nan)
+        for rest in range(k + 1, T):  # every run diverged: its records would be NaN
+            measure.accumulate_batch(acc, rest, T, t[rest], nan, _c(ref_rows[rest]), nan,
+                                     nan, *m_args)
+        hf = measure.hf_torque_rms(np.ascontiguousarray(np.moveaxis(hf_win[:window], 0, -1)),
+                                   t[1] - t[0], metrics.cutoff)
+        return SimResult(t, None, None, ref_q, ref_qd, None, None, None, disturbance.inject,
+                         status, diverged_time, diverged_joint, valid, {}, (acc, hf))
+    dist = disturbance.at_samples()
     return SimResult(t, rec_q, rec_v, ref_q, ref_qd, rec_tau, rec_s,
                      np.where(np.isnan(rec_q), np.nan, dist), disturbance.inject,
                      status, diverged_time, diverged_joint, valid, extras)
+
+
+def _c(x) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=np.float64)
 
 
 def _mark_diverged(newly, q, v, bounds, t_next, k_next, diverged_time, diverged_joint,

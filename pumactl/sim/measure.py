@@ -218,6 +218,23 @@ if numba is not None:
                     a[LAST_SIGN, l] = sign if counted else last_sign
 
     @njit(cache=True, error_model="numpy")
+    def accumulate_batch(acc, k, T, t_k, q, q_d, tau, s, k_tail, k_after, start,
+                         denominator, has_step, band, deadband):
+        """Fold sample ``k`` of every run of a batch into ``acc`` (N, joints, SLOTS):
+        ``q``, ``tau``, ``s`` (N, joints) as the records would hold them (NaN past a
+        divergence), ``q_d`` (1 or N, joints). :func:`accumulate` per run, as
+        :func:`accumulate_records` calls it: the same bits as the records' pass."""
+        n, joints = q.shape
+        shared = q_d.shape[0] == 1
+        e = np.empty(joints)
+        for i in range(n):
+            r = 0 if shared else i
+            for j in range(joints):
+                e[j] = q[i, j] - q_d[r, j]
+            accumulate(acc[i], k, T, t_k, e, q[i], tau[i], s[i], k_tail, k_after, start[i],
+                       denominator[i], has_step, band, deadband)
+
+    @njit(cache=True, error_model="numpy")
     def _accumulate_records(t, q, q_d, tau, s, k_tail, k_after, start, denominator,
                             has_step, band, deadband, acc):
         T, n, joints = q.shape[0], q.shape[1], q.shape[2]
