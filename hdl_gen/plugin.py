@@ -22,18 +22,13 @@ def check_fixed(scenario: Scenario) -> None:
         return
     if not isinstance(c, FuzzySmcSpec):  # the schema puts arithmetic on fuzzy_smc only
         return
-    if not c.model_free:
-        raise FieldError("controller.arithmetic", "fixed is the FPGA datapath, which has no "
-                         "model M^ C^ G^; set model_free: true")
-    if c.sigma != 0.0:
-        raise FieldError("controller.arithmetic",
-                         "fixed has no sigma-modification; set sigma: 0")
-    if c.fuzzy.membership != "triangular":
-        raise FieldError("controller.arithmetic", "fixed needs fuzzy.membership: triangular "
-                         "(two active sets per input)")
-    from hdl_gen.design.fixed import from_controller  # the formats must exist before a run
+    from hdl_gen.design.fixed import from_controller, law_problem
 
-    try:
+    problem = law_problem(c)
+    if problem is not None:
+        raise FieldError("controller.arithmetic", f"fixed is the FPGA datapath: {problem[0]}: "
+                         f"{problem[1]}")
+    try:  # the formats must exist before a run
         from_controller(c, scenario.hdl)
     except ConfigError as err:
         raise FieldError(err.key, err.problem) from None
@@ -55,11 +50,11 @@ def describe(scenario: Scenario, path, keys: set) -> list[str]:
     as ``export-vhdl`` needs them."""
     if "hdl" not in keys:
         return []
-    c = scenario.controller
-    if not (isinstance(c, FuzzySmcSpec) and c.model_free):
-        return ["hdl: present, but the controller is not the model-free fuzzy SMC of the "
-                "FPGA design"]
-    from hdl_gen.design.fixed import from_scenario
+    from hdl_gen.design.fixed import from_scenario, law_problem
+
+    problem = law_problem(scenario.controller)
+    if problem is not None:
+        return [f"hdl: present, but {problem[0]}: {problem[1]}"]
 
     fixed = from_scenario(scenario, str(path))
     h = scenario.hdl

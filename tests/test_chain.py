@@ -255,3 +255,61 @@ def test_the_generated_code_folds_the_geometry():
     arm7 = chain_codegen.geometry(from_urdf(ARM7))
     assert any(not all(abs(x) in (0.0, 1.0) for x in g[3]) for g in arm7)  # an axis off z
     assert chain_codegen.operation_counts(arm7)["aba"] > 0
+
+
+def test_the_akb_closed_form_is_a_chain_to_the_precision_of_its_constants():
+    """The AKB constants are lumped (25 sums of link parameters) and printed to 2 or 3
+    significant figures, so no link table reproduces them exactly. The chain of the
+    PUMA's geometry (the 6-DOF file's, wrist locked; AKB's joint directions are all
+    reversed from it) is linear in its link parameters: the least-squares link data
+    for the AKB inverse dynamics at 200 random states must reproduce the closed form
+    at 200 other states as closely as the constants' own rounding allows (the spread of
+    the torque when each constant moves within half its last printed digit).
+    Measured: 8.9e-5 relative (RMS; 1.9e-3 N m), the rounding's 8.1e-4 (4.2e-4 to
+    1.1e-3 over 20 draws)."""
+    from pumactl.plant import chain_codegen, chain_loop
+    from pumactl.plant.params import NOMINAL, USED_BY_ARM, Puma560Params, index_of
+    from pumactl.plant.puma560 import Puma560
+
+    if not chain_loop.available():
+        pytest.skip("numba is not installed")
+    arm = from_dh(arm_path("puma560_6dof"), locked=("joint4", "joint5", "joint6"))
+    code = chain_loop.generated(chain_codegen.geometry(arm))
+    rows = chain_codegen.PER_JOINT * 3
+    rng = np.random.default_rng(41)
+
+    def states(count):
+        return (rng.uniform(-np.pi, np.pi, (count, 3)), rng.uniform(-2, 2, (count, 3)),
+                rng.uniform(-5, 5, (count, 3)))
+
+    def akb(plant, q, qd, qdd):
+        return (np.einsum("nij,nj->ni", plant.inertia(q), qdd) + plant.coriolis(q, qd)
+                + plant.gravity(q))
+
+    def regressor(q, qd, qdd):  # the chain's torque is linear in its link inputs
+        columns = []
+        for p in range(rows):
+            unit = np.zeros((1, rows))
+            unit[0, p] = 1.0
+            out = np.empty_like(q)
+            code.model_chunk(-q, -qd, -qd, -qdd, unit, np.zeros((1, 3, 3)), 0, out)
+            columns.append(-out.ravel())
+        return np.stack(columns, axis=1)
+
+    fit_states, check_states = states(200), states(200)
+    nominal = Puma560()
+    link_data = np.linalg.lstsq(regressor(*fit_states), akb(nominal, *fit_states).ravel(),
+                                rcond=None)[0]
+    truth = akb(nominal, *check_states).ravel()
+    residual = np.sqrt(np.mean((regressor(*check_states) @ link_data - truth) ** 2))
+    spread = []
+    for _ in range(20):  # each used constant within half its last printed digit
+        values = NOMINAL.copy()
+        for name in USED_BY_ARM:
+            i = index_of(name)
+            digits = len(repr(abs(float(values[i]))).split(".")[1])
+            values[i] += rng.uniform(-0.5, 0.5) * 10.0 ** -digits
+        moved = akb(Puma560(Puma560Params(values)), *check_states).ravel()
+        spread.append(np.sqrt(np.mean((moved - truth) ** 2)))
+    scale = np.sqrt(np.mean(truth ** 2))
+    assert residual <= np.median(spread), (residual / scale, np.median(spread) / scale)

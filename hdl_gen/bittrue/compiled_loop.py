@@ -263,19 +263,16 @@ def store_extremes(controller) -> None:
     """Fold the loop's extremes into ``datapath.extremes`` as the numpy model records
     them: label -> (format, largest |value| over the batch), inputs as ``<name>.in``."""
     from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS
+    from hdl_gen.design.fixed import fold_extreme
 
     if getattr(controller, "_extremes", None) is None:
         return
     ext, ext_in = controller._extremes
     dp, lay = controller.datapath, controller._loop_layout
     for k, label in enumerate(lay["labels"]):
-        _fold(dp.extremes, label, lay["formats"][k], float(ext[k].max()))
+        fold_extreme(dp.extremes, label, lay["formats"][k], float(ext[k].max()))
     for k, name in enumerate(INPUTS):
-        _fold(dp.extremes, f"{name}.in", controller.spec.formats[INPUT_FORMATS[name]],
+        fold_extreme(dp.extremes, f"{name}.in", controller.spec.formats[INPUT_FORMATS[name]],
               float(ext_in[k].max()))
     controller._extremes = None
 
-
-def _fold(extremes: dict, key: str, fmt, top: float) -> None:
-    old = extremes.get(key)
-    extremes[key] = (fmt, top if old is None else max(old[1], top))

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS, Narrowing, Ops, joint_datapath
-from hdl_gen.design.fixed import FixedSpec, QFormat
+from hdl_gen.design.fixed import FixedSpec, QFormat, fold_extreme
 
 
 @dataclass
@@ -68,8 +68,7 @@ class NumpyOps(Ops):
     def _narrow(self, x: np.ndarray, n: Narrowing, fmt: QFormat, label: str) -> Fx:
         if self.extremes is not None:  # the exact value, before rounding and clamping
             top = float(np.max(np.abs(x))) * 2.0 ** -(fmt.frac + n.shift)
-            old = self.extremes.get(label)
-            self.extremes[label] = (fmt, top if old is None else max(old[1], top))
+            fold_extreme(self.extremes, label, fmt, top)
         x = n.drop(x)
         clipped = np.minimum(np.maximum(x, n.lo), n.hi)
         hits = clipped != x
@@ -259,9 +258,8 @@ class FixedPointController:
             code, hit = fmt.quantize(np.broadcast_to(value, (n, 3)))
             codes[name] = code
             if self.datapath.extremes is not None:
-                key, top = f"{name}.in", float(np.max(np.abs(value)))
-                old = self.datapath.extremes.get(key)
-                self.datapath.extremes[key] = (fmt, top if old is None else max(old[1], top))
+                fold_extreme(self.datapath.extremes, f"{name}.in", fmt,
+                             float(np.max(np.abs(value))))
             key = f"{name}.in"
             self.input_saturations[key] = self.input_saturations.get(key, 0) + hit
         return codes

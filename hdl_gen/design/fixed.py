@@ -213,22 +213,44 @@ def from_scenario(scenario: Scenario, source: str = "<scenario>") -> FixedSpec:
     return from_controller(scenario.controller, scenario.hdl, source)
 
 
+def fold_extreme(extremes: dict, key: str, fmt, top: float) -> None:
+    """Keep the largest |value| seen for ``key`` (``hdl-ranges``): ``extremes[key]`` is
+    (its format, the largest so far). The numpy model and the compiled loop fold theirs
+    here."""
+    old = extremes.get(key)
+    extremes[key] = (fmt, top if old is None else max(old[1], top))
+
+
+def law_problem(c) -> tuple[str, str] | None:
+    """Why the controller spec ``c`` is not the law the FPGA design implements (the
+    model-free fuzzy SMC, triangular sets, no sigma-modification): (the offending key,
+    the problem), or None when it is. The one test of it, for ``validate``, the
+    scenario check and the export."""
+    if not isinstance(c, FuzzySmcSpec) or not c.model_free:
+        return ("controller.type", "the FPGA design is the model-free fuzzy SMC (it has no "
+                "model M^ C^ G^): use type: fuzzy_smc with model_free: true (estimators: [] "
+                "for the SMC-only datapath)")
+    if c.fuzzy.membership != "triangular":
+        return ("controller.fuzzy.membership",
+                "the FPGA design needs triangular sets (two active per input)")
+    if c.sigma != 0.0:
+        return ("controller.sigma", "the FPGA design has no sigma-modification; set sigma: 0")
+    return None
+
+
 def from_controller(c, hdl: HdlSpec, source: str = "<scenario>") -> FixedSpec:
     """Derive the datapath's formats from a controller spec and an ``hdl`` section.
 
     Raises
     ------
     ConfigError
-        If the controller is not a model-free fuzzy SMC, a word length is too
+        If the controller is not the FPGA design's law (:func:`law_problem`), a word
+        length is too
         small for its configured range, or a gain does not fit its register.
     """
-    if not isinstance(c, FuzzySmcSpec) or not c.model_free:
-        raise ConfigError(source, "controller.type",
-                          "the FPGA design is the model-free fuzzy SMC: use type: fuzzy_smc "
-                          "with model_free: true (estimators: [] for the SMC-only datapath)")
-    if c.fuzzy.membership != "triangular":
-        raise ConfigError(source, "controller.fuzzy.membership",
-                          "the FPGA design needs triangular sets (two active per input)")
+    problem = law_problem(c)
+    if problem is not None:
+        raise ConfigError(source, *problem)
     if hdl.inputs == "held":
         why = ("architecture is " + hdl.architecture if hdl.architecture != "parallel"
                else "the estimators keep rules" if c.estimators
