@@ -257,3 +257,28 @@ def test_no_import_circle_anywhere_type_checking_imports_included():
         if module not in index:
             visit(module)
     assert circles == [], circles
+
+
+def test_both_loops_unpack_their_bundles_by_name_in_the_same_lines():
+    """The kernel's lane loop and the FPGA plugin's generated loop unpack the bundles
+    with the statements pumactl.sim.kernel.bundles.unpacking writes (by field name, so
+    a field added to a bundle cannot shift the others)."""
+    import inspect
+
+    from hdl_gen.bittrue import compiled_loop
+    from pumactl.sim.kernel import bundles, loop
+
+    kernel = inspect.getsource(loop._loop.py_func if hasattr(loop._loop, "py_func")
+                               else loop._loop)
+    assert bundles.unpacking("        ") in kernel
+    from hdl_gen.design.fixed import from_scenario
+    from pumactl import spec as spec_
+    from tests.conftest import CONFIGS
+
+    fixed = from_scenario(spec_.load(CONFIGS / "fpga.yaml"), "fpga.yaml")
+    generated, _layout = compiled_loop.loop_source(fixed)
+    assert bundles.unpacking("    ", law=compiled_loop.FixedLawArrays) in generated
+    for argument, bundle in bundles.LOOP_ARGUMENTS:  # every field, by its name
+        for field in bundle._fields:
+            assert f"{field} = {argument}.{field}" in kernel
+    assert " = plant\n" not in kernel and " = law_arrays\n" not in generated

@@ -40,10 +40,11 @@ from hdl_gen.bittrue.compiled_model import _say, numba, source
 from hdl_gen.design.graph import record
 from pumactl.control.marshal import per_member, tuner_constants
 from pumactl.plant import codecache
+from pumactl.sim.kernel.bundles import unpacking
 
 # The loop around the datapath. Its arguments are pumactl.sim.kernel.loop._loop's bundles,
 # with that loop's LawArrays replaced by this controller's FixedLawArrays.
-LOOP = '''
+LOOP_TEMPLATE = '''
 from hdl_gen.bittrue.compiled_model import quantize_code
 from pumactl.control.compiled import tune_step
 from pumactl.plant.compiled import rk4_period, rk4_scratch
@@ -53,16 +54,7 @@ from pumactl.sim.kernel.steps import (first_out_of_bounds, mark_diverged, measur
 
 def fixed_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metrics,
                outcome, hf_win, hf_lo, first, last):
-    pk, pj, pw, visc, coul, cvel, friction = plant
-    (velocity_difference, tune, tune_every, tune_consts, lam, lam_min, lam_max, lam_row,
-     lam_q, q_consts, hits, codes, gains, states, thetas, sat, tau_c, s_c, tau_lsb, s_lsb,
-     theta_lsb, ext_on, ext, ext_in) = law_arrays
-    rq, rqd, rqdd, levels, level_index, inject, limit, has_limit = drive
-    max_q, max_qd, q0, qd0 = start
-    record, rec_q, rec_v, rec_tau, rec_s, rec_x, x_slots = records
-    measure, acc, k_tail, k_after, m_start, m_den, has_step, band, deadband = metrics
-    diverged_time, diverged_joint, valid = outcome
-    T = t.shape[0]
+{unpack}    T = t.shape[0]
     hstep = 1.0 / rate / substeps
     for i in range(first, last):
         pwi = pw[0] if pw.shape[0] == 1 else pw[i]
@@ -163,7 +155,9 @@ def loop_source(spec) -> tuple[str, dict]:
     """The generated module's body (the member datapath and ``fixed_loop``) and layout."""
     member, layout = source(record(spec), member=True)
     text = (f"# compiled pumactl code this module calls: {_depends_hash()}\n"
-            "@numba.njit(cache=True, nogil=True)\n" + member + LOOP)
+            "@numba.njit(cache=True, nogil=True)\n" + member
+            # the bundles unpacked by name, as the kernel's loop does
+            + LOOP_TEMPLATE.replace("{unpack}", unpacking("    ", law=FixedLawArrays)))
     return text, layout
 
 

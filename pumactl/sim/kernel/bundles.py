@@ -1,4 +1,10 @@
-"""The lane loop's arguments, in bundles (one type per argument: one compilation)."""
+"""The lane loop's arguments, in bundles (one type per argument: one compilation).
+
+A loop unpacks them by name, with the statements :func:`unpacking` writes: the kernel's
+lane loop (``pumactl.sim.kernel.loop._loop``, where a test holds its lines to these)
+and the FPGA plugin's generated loop (which inserts them). A field added to a bundle
+cannot shift the others.
+"""
 
 from __future__ import annotations
 
@@ -101,3 +107,20 @@ class Outcome(NamedTuple):
     diverged_time: np.ndarray
     diverged_joint: np.ndarray
     valid: np.ndarray
+
+
+# The loop's bundle arguments in order, by the name the loops give them; the law's
+# bundle is the loop's own (LawArrays here, a plugin's in its generated loop).
+LOOP_ARGUMENTS = (("plant", PlantArrays), ("law_arrays", LawArrays), ("drive", Drive),
+                  ("start", Start), ("records", Records), ("metrics", MetricState),
+                  ("outcome", Outcome))
+
+
+def unpacking(indent: str = "    ", law: type | None = None) -> str:
+    """The statements that unpack every bundle argument by name (``pk = plant.pk``),
+    one per line; ``law`` replaces :class:`LawArrays` (a loop with its own law)."""
+    lines = []
+    for argument, bundle in LOOP_ARGUMENTS:
+        bundle = law if (law is not None and bundle is LawArrays) else bundle
+        lines += [f"{indent}{field} = {argument}.{field}" for field in bundle._fields]
+    return "\n".join(lines) + "\n"

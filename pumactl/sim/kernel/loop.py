@@ -56,15 +56,67 @@ if numba is not None:
         model's scalar terms, the same arithmetic in the same order, so the same bits. A
         diverged member's lane is flushed and left quiet.
         """
-        pk, pj, pw, visc, coul, cvel, friction = plant
-        (mk, mj, mw, law, lam, K, A, inv_phi, Kp, Kd, gain_dt, decay, velocity_difference,
-         tune, tune_every, tune_consts, lam_min, lam_max, fz_int, fz_real, fz_x,
-         n_rules) = law_arrays
-        rq, rqd, rqdd, levels, level_index, inject, limit, has_limit = drive
-        max_q, max_qd, q0, qd0 = start
-        record, rec_q, rec_v, rec_tau, rec_s, rec_x, x_slots = records
-        measure, acc, k_tail, k_after, m_start, m_den, has_step, band, deadband = metrics
-        diverged_time, diverged_joint, valid = outcome
+        # the bundles by name (bundles.unpacking's lines; a test holds them to it)
+        pk = plant.pk
+        pj = plant.pj
+        pw = plant.pw
+        visc = plant.visc
+        coul = plant.coul
+        cvel = plant.cvel
+        friction = plant.friction
+        mk = law_arrays.mk
+        mj = law_arrays.mj
+        mw = law_arrays.mw
+        law = law_arrays.law
+        lam = law_arrays.lam
+        K = law_arrays.K
+        A = law_arrays.A
+        inv_phi = law_arrays.inv_phi
+        Kp = law_arrays.Kp
+        Kd = law_arrays.Kd
+        gain_dt = law_arrays.gain_dt
+        decay = law_arrays.decay
+        velocity_difference = law_arrays.velocity_difference
+        tune = law_arrays.tune
+        tune_every = law_arrays.tune_every
+        tune_consts = law_arrays.tune_consts
+        lam_min = law_arrays.lam_min
+        lam_max = law_arrays.lam_max
+        fz_int = law_arrays.fz_int
+        fz_real = law_arrays.fz_real
+        fz_x = law_arrays.fz_x
+        n_rules = law_arrays.n_rules
+        rq = drive.rq
+        rqd = drive.rqd
+        rqdd = drive.rqdd
+        levels = drive.levels
+        level_index = drive.level_index
+        inject = drive.inject
+        limit = drive.limit
+        has_limit = drive.has_limit
+        max_q = start.max_q
+        max_qd = start.max_qd
+        q0 = start.q0
+        qd0 = start.qd0
+        record = records.record
+        rec_q = records.rec_q
+        rec_v = records.rec_v
+        rec_tau = records.rec_tau
+        rec_s = records.rec_s
+        rec_x = records.rec_x
+        x_slots = records.x_slots
+        measure = metrics.measure
+        acc = metrics.acc
+        k_tail = metrics.k_tail
+        k_after = metrics.k_after
+        m_start = metrics.m_start
+        m_den = metrics.m_den
+        has_step = metrics.has_step
+        band = metrics.band
+        deadband = metrics.deadband
+        diverged_time = outcome.diverged_time
+        diverged_joint = outcome.diverged_joint
+        valid = outcome.valid
         T = t.shape[0]
         W = lanes
         hstep = 1.0 / rate / substeps
