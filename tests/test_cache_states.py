@@ -213,3 +213,46 @@ def test_a_damaged_pyc_beside_the_module_is_never_read(tmp_path):
     res = _run_child(cache, source)
     assert res.returncode == 0, res.stderr
     assert res.stdout.splitlines()[-1] == "cached 11 13 15 17"
+
+
+_TYPED = '''
+from typing import NamedTuple
+
+import numba
+
+from pumactl.plant import jit  # noqa: F401 - pumactl's guards on numba's cache
+
+
+class {name}(NamedTuple):
+    x: float
+
+
+@numba.njit(cache=True)
+def twice(b):
+    return 2.0 * b.x
+
+
+print(twice({name}(1.5)))
+'''
+
+
+def test_an_index_left_by_an_older_version_with_renamed_types_recompiles(tmp_path):
+    """numba unpickles a cache index before it checks the source's stamp: an index that
+    names a type the new source no longer has (a bundle renamed in an upgrade) raised
+    AttributeError on every run. pumactl treats it as a miss: compiled again, and the
+    run goes on with the right answer."""
+    module = tmp_path / "typed_mod.py"
+    env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{tmp_path}"}
+
+    def run():
+        return subprocess.run([sys.executable, "-c", "import typed_mod"], cwd=tmp_path,
+                              env=env, capture_output=True, text=True, timeout=300)
+
+    module.write_text(_TYPED.format(name="Old"))
+    first = run()
+    assert first.returncode == 0 and first.stdout.strip() == "3.0", first.stderr
+    assert list((tmp_path / "__pycache__").glob("typed_mod.twice-*.nbi"))
+    module.write_text(_TYPED.format(name="New"))  # the type the index names is gone
+    again = run()
+    assert again.returncode == 0, again.stderr
+    assert again.stdout.strip() == "3.0" and "Traceback" not in again.stderr

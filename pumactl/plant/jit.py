@@ -19,7 +19,9 @@ guards the write:
 - :class:`_ScratchLocator`: else a temporary folder of this process, so the code is
   compiled as without a cache (in memory, in effect) and the run goes on;
 - a write that fails (``OSError``: full, read-only) is skipped with one ``warning:`` line
-  for the process: the code is compiled and runs; only the next process compiles again.
+  for the process: the code is compiled and runs; only the next process compiles again;
+- an index that does not unpickle (left by an older pumactl whose types were renamed:
+  numba unpickles before it checks the source's stamp) is a miss, not an error.
 
 These reach into ``numba.core.caching``, which is numba's private API (stable across
 0.5x and 0.6x); where it has moved, :func:`install` does nothing and numba's own
@@ -30,6 +32,7 @@ from __future__ import annotations
 
 import atexit
 import os
+import pickle
 import shutil
 import sys
 import tempfile
@@ -158,6 +161,22 @@ def install() -> bool:
             return None
 
     cache.save_overload = save_overload
+    index_file = getattr(caching, "IndexDataCacheFile", None)
+    if index_file is not None and hasattr(index_file, "_load_index"):
+        load_index = index_file._load_index
+
+        def _load_index(self):
+            # numba unpickles an index before it compares the source's stamp: an index
+            # left by an older pumactl whose types have since been renamed or removed
+            # raised here (AttributeError: Can't get attribute ...) on every run after
+            # an upgrade. Such an index is stale by definition: a miss, compiled again.
+            try:
+                return load_index(self)
+            except (AttributeError, ImportError, EOFError, pickle.UnpicklingError,
+                    TypeError, ValueError):
+                return {}
+
+        index_file._load_index = _load_index
     cache._pumactl_guarded = True
     return True
 
