@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pumactl.batch import plan
-from pumactl.batch.runner import batch_key
+from pumactl.spec.schema import batch_key
 from tests.conftest import CONFIGS
 
 SHIPPED_SWEEPS = sorted((CONFIGS / "sweeps").glob("*.yaml"))

@@ -53,7 +53,7 @@ from pumactl.sim.kernel.steps import (first_out_of_bounds, mark_diverged, measur
 
 
 def fixed_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metrics,
-               outcome, hf_win, hf_lo, first, last):
+               divergence, hf_win, hf_lo, first, last):
 {unpack}    T = t.shape[0]
     hstep = 1.0 / rate / substeps
     for i in range(first, last):

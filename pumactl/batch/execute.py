@@ -1,6 +1,6 @@
 """Running a sweep's pending runs: batching, executors, progress, interruption.
 
-Pending runs are grouped by :func:`~pumactl.batch.runner.batch_key` and cut into
+Pending runs are grouped by :func:`~pumactl.spec.schema.batch_key` and cut into
 chunks; each chunk is one vectorised :func:`~pumactl.batch.runner.run_batch` call
 in a worker, through :func:`pumactl.batch.executors.run_calls`. Each finished
 chunk's runs are handed to the caller's ``save`` as they arrive, so Ctrl-C keeps
@@ -17,7 +17,7 @@ import numpy as np
 from pumactl.batch import limits, runner
 from pumactl.batch.executors import Session, default_workers, run_calls
 from pumactl.batch.plan import Run
-from pumactl.spec import Scenario
+from pumactl.spec import Scenario, schema
 
 Result = tuple[dict, "tuple[np.ndarray, tuple[str, ...]] | None"]  # record, (table, extras)
 
@@ -55,7 +55,7 @@ def chunks(runs: Sequence[Run], batch_size: int, workers: int,
     A batch that keeps no series streams its metrics (no per-period array)."""
     groups: dict[tuple, list[Run]] = {}
     for run in runs:  # kept and unkept runs apart: a batch records all or none
-        key = (runner.batch_key(run.scenario), keep_series(run) if keep_series else True)
+        key = (schema.batch_key(run.scenario), keep_series(run) if keep_series else True)
         groups.setdefault(key, []).append(run)
     out = []
     for (_, kept), members in groups.items():

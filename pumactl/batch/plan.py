@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 
 from pumactl.batch import limits
-from pumactl.batch.runner import batch_key
 from pumactl.batch.template import SampleTemplate, cached_run_id, full_build
 from pumactl.spec import (
     ConfigError,
@@ -34,7 +33,7 @@ from pumactl.spec import (
     config_hash,
     read_yaml,
 )
-from pumactl.spec.schema import build
+from pumactl.spec.schema import batch_key, build
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ One scenario and a batch of N share one code path: :func:`build_batch` stacks
 the members' plant constants, controller gains, references, noise and initial
 states along a leading batch axis, and :func:`run_batch` simulates them in one
 vectorised loop. Members of a batch must share what the loop itself is made of
-(:func:`batch_key`: every field the schema does not mark per run). No I/O here.
+(:func:`pumactl.spec.schema.batch_key`: every field the schema does not mark per run). No I/O here.
 """
 
 from __future__ import annotations
@@ -54,13 +54,6 @@ def resolve_params(unc: Uncertainty, seed: int, stream: int,
     return params.with_overrides(unc.overrides) if unc.overrides else params
 
 
-def batch_key(s: Scenario) -> str:
-    """What members of one batch must share: every field the schema does not mark
-    ``per_run`` (the horizon, rates, integrator, law and its structure, noise timing,
-    metric settings, plugin sections). See :func:`pumactl.spec.schema.batch_key`."""
-    return schema.batch_key(s)
-
-
 @dataclass(frozen=True)
 class RunSetup:
     """Every object the simulation of a batch of N scenarios needs."""
@@ -84,7 +77,7 @@ def build(scenario: Scenario) -> RunSetup:
 
 
 def build_batch(scenarios: Sequence[Scenario]) -> RunSetup:
-    """Stack scenarios that share :func:`batch_key` into one vectorised setup.
+    """Stack scenarios that share :func:`~pumactl.spec.schema.batch_key` into one vectorised setup.
 
     Raises
     ------
@@ -93,8 +86,8 @@ def build_batch(scenarios: Sequence[Scenario]) -> RunSetup:
     """
     scenarios = tuple(scenarios)
     first = scenarios[0]
-    key = batch_key(first)
-    if any(batch_key(s) != key for s in scenarios[1:]):
+    key = schema.batch_key(first)
+    if any(schema.batch_key(s) != key for s in scenarios[1:]):
         raise ValueError("scenarios in one batch must share horizon, rates, integrator, "
                          "controller type, trajectory type and noise timing")
     if first.plant.arm is not None:

@@ -16,9 +16,11 @@ from pumactl.plant.compiled import numba
 if numba is not None:
     from numba import njit
 
-# The compiled laws, by the name a controller's KernelLaw gives.
-LAWS = {"smc": 0, "boundary_layer": 1, "pd_gravity": 2, "computed_torque": 3,
-        "fuzzy_smc": 4}
+# The compiled laws' ids (the kernel dispatches on them), and the ids by the name a
+# controller's KernelLaw gives.
+SMC, BOUNDARY_LAYER, PD_GRAVITY, COMPUTED_TORQUE, FUZZY_SMC = range(5)
+LAWS = {"smc": SMC, "boundary_layer": BOUNDARY_LAYER, "pd_gravity": PD_GRAVITY,
+        "computed_torque": COMPUTED_TORQUE, "fuzzy_smc": FUZZY_SMC}
 # The parameter arrays of every law, in the order the kernel takes them (unused: 1).
 # The fuzzy SMC reads K as W, A as K_D (its tau has the boundary layer's shape),
 # and gain_dt = Gamma dt, decay = 1 - sigma Gamma dt for its adaptation.

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pumactl.control.compiled import BOUNDARY_LAYER, PD_GRAVITY, SMC
 from pumactl.plant.compiled import numba
 
 if numba is not None:
@@ -97,7 +98,7 @@ if numba is not None:
                                 + out[3 * j + 2, l] * a2 + cv + out[36 + j, l])
 
     @njit(cache=True, nogil=True, error_model="numpy")
-    def fixed_law_lanes(law, qm, vm, ref, gains, out, scratch, tau, s):
+    def classical_law_lanes(law, qm, vm, ref, gains, out, scratch, tau, s):
         """tau and s (3, W) of law id ``law`` (smc, boundary layer, PD plus gravity,
         computed torque: ``LAWS``) for every lane, as the classes'
         ``law`` (``SlidingModeController``, ``BoundaryLayerSMC``, ``PDGravity``,
@@ -105,7 +106,7 @@ if numba is not None:
         :func:`gather_gains`, ``ref`` (3, 3, W) from :func:`gather_reference`, ``out``
         (39, W) the model's terms at ``qm``, ``scratch`` (5, 3, W)."""
         W = qm.shape[1]
-        if law <= 1:  # smc, boundary layer
+        if law == SMC or law == BOUNDARY_LAYER:
             qdr, qddr, model = scratch[2], scratch[3], scratch[4]
             sliding_lanes(qm, vm, ref, gains[LAM], s, qdr, qddr)
             model_torque_lanes(out, qddr, qdr, vm, model)
@@ -113,7 +114,7 @@ if numba is not None:
             for j in range(3):
                 for l in range(W):
                     sj = s[j, l]
-                    if law == 0:
+                    if law == SMC:
                         sw = 1.0 if sj > 0 else (-1.0 if sj < 0 else 0.0)
                     else:
                         sw = min(1.0, max(-1.0, sj * inv_phi[j, l]))
@@ -126,7 +127,7 @@ if numba is not None:
                 e[j, l] = qm[j, l] - ref[REF_Q, j, l]
                 ed[j, l] = vm[j, l] - ref[REF_QD, j, l]
                 s[j, l] = ed[j, l] + (Kp[j, l] / Kd[j, l]) * e[j, l]
-        if law == 2:  # PD plus gravity
+        if law == PD_GRAVITY:
             for j in range(3):
                 for l in range(W):
                     tau[j, l] = out[36 + j, l] - Kp[j, l] * e[j, l] - Kd[j, l] * ed[j, l]

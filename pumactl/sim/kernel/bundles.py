@@ -101,7 +101,7 @@ class MetricState(NamedTuple):
     deadband: float
 
 
-class Outcome(NamedTuple):
+class Divergence(NamedTuple):
     """Per member: when and at which joint it diverged, and its valid samples."""
 
     diverged_time: np.ndarray
@@ -113,7 +113,7 @@ class Outcome(NamedTuple):
 # bundle is the loop's own (LawArrays here, a plugin's in its generated loop).
 LOOP_ARGUMENTS = (("plant", PlantArrays), ("law_arrays", LawArrays), ("drive", Drive),
                   ("start", Start), ("records", Records), ("metrics", MetricState),
-                  ("outcome", Outcome))
+                  ("divergence", Divergence))
 
 
 def unpacking(indent: str = "    ", law: type | None = None) -> str:

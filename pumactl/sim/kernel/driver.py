@@ -16,10 +16,10 @@ from pumactl.plant.compiled import kernel_array, sparse
 from pumactl.plant.lanes import LANES, MIN_LANES
 from pumactl.sim import measure as measure_
 from pumactl.sim.kernel.bundles import (
+    Divergence,
     Drive,
     LawArrays,
     MetricState,
-    Outcome,
     PlantArrays,
     Records,
     Start,
@@ -109,7 +109,7 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
         Start(float(settings.max_abs_q), float(settings.max_abs_qd), q0, qd0),
         Records(keep_series, *rec, rec_x, slots),
         MetricState(measure, *m_args),
-        Outcome(diverged_time, diverged_joint, valid))
+        Divergence(diverged_time, diverged_joint, valid))
     # one type per argument, so one compilation
     args = (t, float(controller.rate), int(settings.substeps),
             *(type(b)(*(kernel_array(a) for a in b)) for b in bundles))

@@ -10,11 +10,12 @@ from pumactl.plant.compiled import numba
 if numba is not None:
     from numba import njit
 
+    from pumactl.control.compiled import FUZZY_SMC
     from pumactl.control.lanes import (
         DECAY,
         GAINS,
         REF_Q,
-        fixed_law_lanes,
+        classical_law_lanes,
         fuzzy_law_lanes,
         gather_gains,
         gather_reference,
@@ -34,12 +35,12 @@ if numba is not None:
 if numba is not None:
 
     @njit(cache=True, nogil=True, error_model="numpy")
-    def _loop(t, rate, substeps, plant, law_arrays, drive, start, records, metrics, outcome,
+    def _loop(t, rate, substeps, plant, law_arrays, drive, start, records, metrics, divergence,
               hf_win, hf_lo, first, last, lanes):
         """Members first..last-1; threads run disjoint ranges (the GIL is released).
 
         The bundles are :class:`PlantArrays`, :class:`LawArrays`, :class:`Drive`,
-        :class:`Start`, :class:`Records`, :class:`MetricState` and :class:`Outcome`.
+        :class:`Start`, :class:`Records`, :class:`MetricState` and :class:`Divergence`.
         A block gathers its lanes' gains, lambda included (the tuner rewrites the lanes'
         copy, never ``lam``); ``record`` says whether to write the series (else they are
         (1, 1, 3) dummies); ``measure`` whether to fold every sample into ``acc``
@@ -114,9 +115,9 @@ if numba is not None:
         has_step = metrics.has_step
         band = metrics.band
         deadband = metrics.deadband
-        diverged_time = outcome.diverged_time
-        diverged_joint = outcome.diverged_joint
-        valid = outcome.valid
+        diverged_time = divergence.diverged_time
+        diverged_joint = divergence.diverged_joint
+        valid = divergence.valid
         T = t.shape[0]
         W = lanes
         hstep = 1.0 / rate / substeps
@@ -137,7 +138,7 @@ if numba is not None:
         ai = np.empty(3)
         sphi, sout, shb, srhs, sst, sa = rk4_scratch()
         # the law's lanes: the measured state, the model's terms there, gains, reference
-        model = law != 4 or not fz_int[3]
+        model = law != FUZZY_SMC or not fz_int[3]
         qml = np.zeros((3, W))
         vml = np.zeros((3, W))
         mwl = np.empty((mk.shape[0], W))
@@ -229,13 +230,13 @@ if numba is not None:
                 if tune:  # lambda tuning (eqs. 104-106) before the law reads lambda
                     tune_primed = tune_lanes(k, tune_every, tune_consts, qml, vml, ref, gains,
                                              edot_prev, tune_primed)
-                if law == 4:
+                if law == FUZZY_SMC:
                     fuzzy_law_lanes(qml, vml, ref, gains, mout, law_scratch, fz_int, fz_real,
                                     fz_x, th, xin, fz_state, fz_primed, any_decay, rule,
                                     weight, tau_l, s_l)
                     fz_primed = True
                 else:
-                    fixed_law_lanes(law, qml, vml, ref, gains, mout, law_scratch, tau_l, s_l)
+                    classical_law_lanes(law, qml, vml, ref, gains, mout, law_scratch, tau_l, s_l)
                 if has_limit:
                     for j in range(3):
                         for l in range(W):
