@@ -15,7 +15,7 @@ Per control period and member, exactly what the Python loop does around
 :meth:`hdl_gen.bittrue.model.FixedPointController.step`:
 
 1. the measured position (with position noise) and velocity;
-2. the lambda supervisor, when enabled (``pumactl.control.compiled.tune_step``, the
+2. the lambda supervisor, when enabled (``pumactl.control.compiled.lambda_tuning_step``, the
    kernel's), its lambda quantised into the gain register;
 3. the five inputs quantised (round half up, NaN to 0, saturate, hits counted);
 4. the generated datapath on the codes (clamp counts per label accumulate, and, for
@@ -46,7 +46,7 @@ from pumactl.sim.kernel.bundles import unpacking
 # with that loop's LawArrays replaced by this controller's FixedLawArrays.
 LOOP_TEMPLATE = '''
 from hdl_gen.bittrue.compiled_model import quantize_code
-from pumactl.control.compiled import tune_step
+from pumactl.control.compiled import lambda_tuning_step
 from pumactl.plant.compiled import rk4_period, rk4_scratch
 from pumactl.sim.kernel.steps import (first_out_of_bounds, mark_diverged, measure_period,
                                       record_period)
@@ -71,12 +71,12 @@ def fixed_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metr
         applied = np.empty(3)
         real = np.empty((5, 3))
         edot_prev = np.zeros(3)
-        tune_state = np.zeros(1, dtype=np.int64)
+        tuning_state = np.zeros(1, dtype=np.int64)
         for k in range(T):
             lev = levels[level_index[k], i]
             for j in range(3):
                 qm[j] = q[j] + lev[j] if inject == 2 else q[j]
-            if tune:
+            if lambda_tuning:
                 # the supervisor's velocity: measured, or the difference of measured q
                 for j in range(3):
                     if velocity_difference:
@@ -84,8 +84,8 @@ def fixed_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metr
                         q_prev[j] = qm[j]
                     else:
                         vm[j] = v[j]
-                tune_step(k, tune_every, tune_consts, qm, vm, rq, rqd, ri, lam, lam_min,
-                          lam_max, i, edot_prev, tune_state)
+                lambda_tuning_step(k, tuning_every, tuning_consts, qm, vm, rq, rqd, ri, lam,
+                                   lam_min, lam_max, i, edot_prev, tuning_state)
                 for j in range(3):  # written through the gain register, as quantize()
                     gains[lam_row, i, j] = quantize_code(lam[i, j], lam_q[0], lam_q[1],
                                                          lam_q[2])[0]
@@ -183,9 +183,9 @@ class FixedLawArrays(NamedTuple):
     :class:`~pumactl.sim.kernel.bundles.LawArrays`)."""
 
     velocity_difference: bool
-    tune: bool
-    tune_every: int
-    tune_consts: np.ndarray
+    lambda_tuning: bool
+    tuning_every: int
+    tuning_consts: np.ndarray
     lam: np.ndarray          # (N, 3) float lambda, the tuner's working copy
     lam_min: np.ndarray
     lam_max: np.ndarray

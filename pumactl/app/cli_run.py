@@ -35,7 +35,7 @@ def run(
 ) -> None:
     """Simulate a scenario and write a run folder with metrics, time series and figures."""
     started = time.perf_counter()
-    from pumactl.app import report
+    from pumactl.app import terminal
     from pumactl.batch import limits, runner
     from pumactl.io import files
     from pumactl.io import runs as io
@@ -56,7 +56,7 @@ def run(
                               keep_series=scenario.output.series)
     except (PumactlError, OSError) as err:
         # the folder could not be written; if the run had diverged, say that too (exit 3)
-        diverged = report.divergence(outcome) if outcome is not None else None
+        diverged = terminal.divergence(outcome) if outcome is not None else None
         if diverged:
             raise _fail(f"{reason(err)}; and the run had {diverged}", EXIT_DIVERGED) from None
         raise _fail(reason(err)) from None
@@ -68,12 +68,12 @@ def run(
     if as_json:
         typer.echo(json.dumps({**metrics, "run_dir": str(folder)}, indent=2))
     else:
-        typer.echo(report.metrics_table(metrics))
-        typer.echo(report.status_line(outcome))
+        typer.echo(terminal.metrics_table(metrics))
+        typer.echo(terminal.status_line(outcome))
         typer.echo(f"run folder: {folder}")
     if metrics["status"] == "diverged":
         if as_json:
-            typer.echo(report.status_line(outcome), err=True)
+            typer.echo(terminal.status_line(outcome), err=True)
         raise typer.Exit(EXIT_DIVERGED)
 
 

@@ -6,7 +6,7 @@ each is the compiled counterpart of a controller class's ``law``, and a class sa
 which one it is through ``kernel_law()`` (see :class:`pumactl.control.base.KernelLaw`).
 Tests hold every pair to 1e-12 rad. Here stay the scalar pieces other loops use: the
 estimator bank for a batch (:func:`fuzzy_estimate`, the numpy loop's) and the tuner's
-step (:func:`tune_step`, the FPGA plugin's loop).
+step (:func:`lambda_tuning_step`, the FPGA plugin's loop).
 """
 
 from __future__ import annotations
@@ -83,8 +83,8 @@ if numba is not None:
                          n_sets, gain_dt[i], decay[i], theta_max, adapt, F[i])
 
     @njit(cache=True, error_model="numpy", inline="always")
-    def tune_step(k, every, consts, qm, vm, rq, rqd, r, lam, lam_min, lam_max, i, edot_prev,
-                  state):
+    def lambda_tuning_step(k, every, consts, qm, vm, rq, rqd, r, lam, lam_min, lam_max, i,
+                           edot_prev, state):
         """One sample of ``LambdaTuner.update`` for member ``i``: every ``every`` samples,
         lam[i] <- clip(lam[i] alpha), alpha of eq. 105 (our reading of eq. 106, see
         :mod:`pumactl.control.tuning`). ``consts`` = (r_min, alpha_min, alpha_max, eps);

@@ -139,9 +139,9 @@ if numba is not None:
             model_torque_lanes(out, acc, vm, vm, tau)
 
     @njit(cache=True, nogil=True, error_model="numpy")
-    def tune_lanes(k, every, consts, qm, vm, ref, gains, edot_prev, primed):
+    def lambda_tuning_lanes(k, every, consts, qm, vm, ref, gains, edot_prev, primed):
         """One sample of the lambda tuner for every lane, as
-        :func:`~pumactl.control.compiled.tune_step`: gains[LAM] rewritten in place.
+        :func:`~pumactl.control.compiled.lambda_tuning_step`: gains[LAM] rewritten in place.
         ``edot_prev`` (3, W) and ``primed`` (whether it holds a sample: the block's
         lanes start together, so one flag) are the tuner's memory; returns ``primed``."""
         if k % every != 0:

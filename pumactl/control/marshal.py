@@ -15,7 +15,7 @@ def per_member(x, n: int) -> np.ndarray:
 
 def tuner_constants(tuner) -> np.ndarray:
     """A :class:`~pumactl.control.tuning.LambdaTuner`'s constants as every compiled loop's
-    ``tune_step`` takes them: (r_min, alpha_min, alpha_max, eps)."""
+    ``lambda_tuning_step`` takes them: (r_min, alpha_min, alpha_max, eps)."""
     return np.array([tuner.r_min, tuner.alpha_min, tuner.alpha_max, tuner.eps])
 
 

@@ -42,9 +42,9 @@ class LawArrays(NamedTuple):
     gain_dt: np.ndarray
     decay: np.ndarray
     velocity_difference: bool
-    tune: bool
-    tune_every: int
-    tune_consts: np.ndarray
+    lambda_tuning: bool
+    tuning_every: int
+    tuning_consts: np.ndarray
     lam_min: np.ndarray
     lam_max: np.ndarray
     fz_int: np.ndarray

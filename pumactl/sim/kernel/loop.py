@@ -19,7 +19,7 @@ if numba is not None:
         fuzzy_law_lanes,
         gather_gains,
         gather_reference,
-        tune_lanes,
+        lambda_tuning_lanes,
     )
     from pumactl.plant.compiled import rk4_period, rk4_scratch, terms
     from pumactl.plant.lanes import lane_scratch, rk4_period_lanes, terms_lanes
@@ -78,9 +78,9 @@ if numba is not None:
         gain_dt = law_arrays.gain_dt
         decay = law_arrays.decay
         velocity_difference = law_arrays.velocity_difference
-        tune = law_arrays.tune
-        tune_every = law_arrays.tune_every
-        tune_consts = law_arrays.tune_consts
+        lambda_tuning = law_arrays.lambda_tuning
+        tuning_every = law_arrays.tuning_every
+        tuning_consts = law_arrays.tuning_consts
         lam_min = law_arrays.lam_min
         lam_max = law_arrays.lam_max
         fz_int = law_arrays.fz_int
@@ -198,7 +198,7 @@ if numba is not None:
                     any_decay = any_decay or gains[DECAY, j, l] != 1.0
             th[:] = 0.0
             fz_state[:] = 0.0
-            tune_primed = False   # the block's lanes start together: one flag for all
+            tuning_primed = False   # the block's lanes start together: one flag for all
             fz_primed = False
             n_active = W
             for k in range(T):
@@ -227,9 +227,9 @@ if numba is not None:
                         mout[n, 0] = sout[n]
                 elif model:
                     terms_lanes(qml, mk, mj, mwl, mphi, mout)
-                if tune:  # lambda tuning (eqs. 104-106) before the law reads lambda
-                    tune_primed = tune_lanes(k, tune_every, tune_consts, qml, vml, ref, gains,
-                                             edot_prev, tune_primed)
+                if lambda_tuning:  # lambda tuning (eqs. 104-106) before the law reads lambda
+                    tuning_primed = lambda_tuning_lanes(k, tuning_every, tuning_consts, qml, vml,
+                                                        ref, gains, edot_prev, tuning_primed)
                 if law == FUZZY_SMC:
                     fuzzy_law_lanes(qml, vml, ref, gains, mout, law_scratch, fz_int, fz_real,
                                     fz_x, th, xin, fz_state, fz_primed, any_decay, rule,
