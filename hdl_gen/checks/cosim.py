@@ -148,6 +148,9 @@ class HardwareController:
         loop runs it."""
         return None
 
+    def compiled_loop(self) -> None:
+        return None
+
     def saturation_counts(self) -> dict:
         """The integer model's clamping events on the same codes."""
         return self.model.saturation_counts()

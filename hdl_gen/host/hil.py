@@ -274,6 +274,9 @@ class BoardController:
         """The torques come over the link, one period at a time: the Python loop runs it."""
         return None
 
+    def compiled_loop(self) -> None:
+        return None
+
     def saturation_counts(self) -> dict:
         """The host's input quantiser's clamps (the board counts torque saturations)."""
         return dict(self.model.input_saturations)

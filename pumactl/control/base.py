@@ -66,6 +66,10 @@ class Controller(Protocol):
     def kernel_law(self) -> KernelLaw | None:
         """The compiled law that equals this controller's, or None: the Python loop runs it."""
 
+    def compiled_loop(self):
+        """The controller's own compiled loop (:class:`pumactl.sim.kernel.OwnLoop`: a law
+        the kernel's dispatch does not hold, the FPGA datapath's), or None."""
+
     def saturation_counts(self) -> dict[str, np.ndarray]:
         """Clamping events so far, per signal, (N, 3) counts; empty for a float law (the run
         record lists them as ``fixed_point_saturations``)."""
@@ -92,6 +96,7 @@ class SampledController:
         self.model = model
         self.rate = float(rate)
         self.velocity = velocity
+        self.tuner = None  # the online lambda tuning of a law that has it
         self._q_prev: np.ndarray | None = None
 
     def reset(self, n: int) -> None:
@@ -117,6 +122,10 @@ class SampledController:
         the Python loop runs it). See :func:`pumactl.sim.engine.select`."""
         return None
 
+    def compiled_loop(self):
+        """No loop of its own: the kernel's dispatch runs the float laws."""
+        return None
+
     def saturation_counts(self) -> dict[str, np.ndarray]:
         """A float law clamps nothing."""
         return {}
@@ -126,8 +135,7 @@ class SampledController:
         itself (a subclass may change the update)."""
         from pumactl.control.tuning import LambdaTuner
 
-        tuner = getattr(self, "tuner", None)
-        return tuner is None or type(tuner) is LambdaTuner
+        return self.tuner is None or type(self.tuner) is LambdaTuner
 
     def _same_law_as(self, cls: type, *methods: str) -> bool:
         """Whether this object's ``methods`` are those of ``cls``: a subclass that

@@ -32,9 +32,9 @@ class Engine:
 
 def own_loop(controller):
     """The controller's own compiled loop (:class:`pumactl.sim.kernel.OwnLoop`), if it
-    brings one (``compiled_loop()``, optional on a controller), else None."""
-    method = getattr(controller, "compiled_loop", None)
-    return method() if method is not None else None
+    brings one (``compiled_loop()`` of the :class:`~pumactl.control.base.Controller`
+    protocol), else None."""
+    return controller.compiled_loop()
 
 
 def select(controller, settings, plant=None) -> Engine:
