@@ -85,7 +85,7 @@ class HdlSpec(Schema):
     architecture: Literal["parallel", "shared", "serial"] = option(
         "parallel", doc="one datapath per joint; one shared by the 3 joints in turn; or "
         "(serial) the op graph list-scheduled onto hdl.multipliers multipliers, one joint "
-        "after the other")
+        "after the other (the default export, configs/fpga.yaml, is serial)")
     multipliers: int = option(8, check=at_least(1),
                               doc="hardware multipliers of the serial architecture")
     device: str = option("xa3s1600e", check=_device,

@@ -30,7 +30,7 @@ if numba is not None:
     from numba import njit
 
 # Rows of the gains bundle (G, 3, W) that :func:`gather_gains` fills for a block
-(LAM, K, A, INV_PHI, KP, KD, GAIN_DT, DECAY, LAM_MIN, LAM_MAX) = range(10)
+(LAM, K, A, INV_PHI, PD_KP, PD_KD, GAIN_DT, DECAY, LAM_MIN, LAM_MAX) = range(10)
 GAINS = 10
 # Rows of the reference bundle (3, 3, W): the position, velocity and acceleration
 REF_Q, REF_QD, REF_QDD = range(3)
@@ -120,7 +120,7 @@ if numba is not None:
                         sw = min(1.0, max(-1.0, sj * inv_phi[j, l]))
                     tau[j, l] = model[j, l] - k_d[j, l] * sj - k_sw[j, l] * sw
             return
-        Kp, Kd = gains[KP], gains[KD]
+        Kp, Kd = gains[PD_KP], gains[PD_KD]
         e, ed = scratch[0], scratch[1]
         for j in range(3):
             for l in range(W):
