@@ -13,7 +13,7 @@ from hdl_gen.bittrue.model import IntegerDatapath
 from hdl_gen.design import regmap
 from hdl_gen.design.datapath import INPUTS
 from hdl_gen.design.fixed import from_scenario
-from hdl_gen.rtl import board
+from hdl_gen.rtl import board_top as board
 from pumactl.spec import load
 from tests.conftest import CONFIGS, ROOT, require_ghdl
 

@@ -1,7 +1,7 @@
 """The board top cosimulated: GHDL runs its VHDL, the host code of :mod:`hdl_gen.host.hil`
 drives it over a pty, the Python plant closes the loop.
 
-:func:`run_board_cosim` converts :func:`hdl_gen.rtl.board.board_top` to VHDL, builds it
+:func:`run_board_cosim` converts :func:`hdl_gen.rtl.board_top.board_top` to VHDL, builds it
 with cocotb's GHDL runner and runs :mod:`hdl_gen.checks.cocotb.board_bench`. Inside the
 simulator, that test opens a pty pair: the host side is an ordinary
 ``serial.Serial`` on the pty's device, used by the *same* :func:`hdl_gen.host.hil.run`
@@ -18,7 +18,7 @@ import json
 import os
 from pathlib import Path
 
-from hdl_gen.rtl.board import BOARD_ENTITY
+from hdl_gen.rtl.board_top import BOARD_ENTITY
 from hdl_gen.rtl.convert import convert_board
 
 ENV = "PUMACTL_BOARD_COSIM"

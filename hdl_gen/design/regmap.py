@@ -2,7 +2,7 @@
 
 Three things are generated from :func:`register_map` and the constants here:
 
-- the RTL decoder of the board top (:mod:`hdl_gen.rtl.board`): which word address writes
+- the RTL decoder of the board top (:mod:`hdl_gen.rtl.board_top`): which word address writes
   which input or gain register, and which register a read returns;
 - the host's constants (:mod:`hdl_gen.host.hil` reads this module: addresses, commands,
   sync bytes, the CRC);

@@ -3,7 +3,7 @@
 :func:`build_bitstream` (the export's ``bitstream`` stage, :mod:`hdl_gen.flow.stages`) writes,
 into the export folder::
 
-    pumactl_board.v        the board top (hdl_gen.rtl.board) around this export's design
+    pumactl_board.v        the board top (hdl_gen.rtl.board_top) around this export's design
     <board>.lpf / .cst     the board's pins (hdl_gen.catalog.boards), in its family's format
     <board>.bit, .svf      ECP5: the bitstream, and the same as JTAG SVF (ecppack)
     <board>.fs             Gowin: the bitstream (Apicula's gowin_pack)
@@ -35,7 +35,7 @@ import shutil
 from pathlib import Path
 
 from hdl_gen.catalog import boards, targets
-from hdl_gen.rtl.board import BOARD_ENTITY
+from hdl_gen.rtl.board_top import BOARD_ENTITY
 from hdl_gen.rtl.convert import convert_board
 from hdl_gen.toolchain import route, tools
 from pumactl.spec import PumactlError

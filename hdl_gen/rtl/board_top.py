@@ -1,4 +1,6 @@
-"""The board top: the exported controller behind a UART, a frame decoder and LEDs.
+"""The board top: the exported controller behind a UART, a frame decoder and LEDs,
+composed of parts (:func:`reset_controller`, :func:`register_file`,
+:func:`frame_engine`, :func:`status_leds`) in a short :func:`board_top`.
 
 :func:`board_top` wraps :func:`hdl_gen.rtl.top.controller` (the same MyHDL source, so
 the integer model still describes every bit of the torques) with
@@ -124,47 +126,12 @@ def _spans(regs: list[rm.Register], access: str) -> list[tuple[int, int]]:
 
 
 @block
-def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int,
-              button_active_low: bool = True, heartbeat_bits: int = 24,
-              core_options: dict | None = None, report: dict | None = None,
-              probes: dict | None = None, led_active_low: bool = False):
-    """The board top (ports: ``clk``, ``button``, ``uart_in``, ``uart_out``, ``led``).
-
-    Parameters
-    ----------
-    spec : FixedSpec
-        The controller's formats (as :func:`hdl_gen.rtl.top.controller`).
-    divisor : int
-        Clock cycles per UART bit.
-    button_active_low : bool
-        The reset button's polarity.
-    heartbeat_bits : int
-        LED 0 toggles every 2**(heartbeat_bits - 1) cycles.
-    core_options : dict
-        architecture, pipeline, gains, multipliers of the core.
-    report : dict, optional
-        Receives the core's elaboration report.
-    probes : dict, optional
-        Receives the core's internal control signals (as :func:`hdl_gen.rtl.top.controller`).
-    led_active_low : bool
-        The LEDs light when their pin is low (the outputs are inverted).
-    """
-    options = dict(core_options or {})
-    gains_mode = options.get("gains", "runtime")
-    regs = rm.register_map(spec, gains_mode)
-    core = ports(spec)
-    core["clk"] = clk
-    from hdl_gen.rtl import top
-
-    insts = [top.controller(*[core[k] for k in port_order()], spec=spec, report=report,
-                            probes=probes, **options)]
-
-    # --- reset: power-on (a counter that FPGA configuration starts at 0) and the button
+def reset_controller(clk, button, reset, button_active_low: bool):
+    """``reset`` from a power-on counter (FPGA configuration starts it at 0) and the
+    button, synchronised over two flip-flops."""
     por = Signal(intbv(0, min=0, max=16))
     button_sync = Signal(intbv(0)[2:])
-    reset = core["reset"]
     pressed_level = 0 if button_active_low else 1
-
     pressed = Signal(bool(0))
 
     @always_comb
@@ -178,18 +145,16 @@ def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int
             por.next = por + 1
         reset.next = por != 15 or button_sync[1]
 
-    insts += [press, resets]
+    return press, resets
 
-    # --- UART
-    rx_data, rx_strobe = Signal(intbv(0)[8:]), Signal(bool(0))
-    tx_data, tx_send, tx_busy = Signal(intbv(0)[8:]), Signal(bool(0)), Signal(bool(0))
-    insts.append(uart_rx(clk, reset, uart_in, rx_data, rx_strobe, divisor))
-    insts.append(uart_tx(clk, reset, uart_out, tx_data, tx_send, tx_busy, divisor))
 
-    # --- the register decoder, from the map
-    wr_en, wr_addr, wr_data = Signal(bool(0)), Signal(intbv(0)[8:]), Signal(intbv(0)[WORD:])
-    rd_addr = Signal(intbv(0)[8:])
-    status = Signal(intbv(0)[WORD:])
+@block
+def register_file(clk, core: dict, regs: list, gains_mode: str, wr_en, wr_addr, wr_data,
+                  rd_addr, rd_word, status, spec: FixedSpec):
+    """The register map's decoder (:func:`hdl_gen.design.regmap.register_map`): a write
+    comparator per writable core input, the readable registers OR-ed onto ``rd_word``
+    through per-register address matches, and the core's gain port."""
+    insts = []
     readable = {f"tau_{j}": (core[f"tau_{j}"], True) for j in range(3)}
     readable.update(status=(status, False), id=(rm.IDENT, False),
                     design=(rm.design_id(spec), False))
@@ -202,15 +167,16 @@ def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int
             value, signed_value = readable[r.name]
             insts.append(read_driver(rd_addr, out, value, r.address, signed_value))
             drivers.append(out)
-    while len(drivers) > 1:   # OR the drivers: a tree of two-input ORs
+    while len(drivers) > 1:   # OR the drivers: a tree of two-input ORs, into rd_word
         pairs, drivers = drivers, []
         for k in range(0, len(pairs) - 1, 2):
-            y = Signal(intbv(0)[WORD:])
+            y = rd_word if len(pairs) == 2 else Signal(intbv(0)[WORD:])
             insts.append(word_or(pairs[k], pairs[k + 1], y))
             drivers.append(y)
         if len(pairs) % 2:
             drivers.append(pairs[-1])
-    rd_word = drivers[0]
+    if drivers[0] is not rd_word:
+        raise ValueError("the read word needs at least two readable registers")
     gain_we, gain_addr, gain_data = core["gain_we"], core["gain_addr"], core["gain_data"]
     gain_width = len(gain_data)
     gain_end = rm.GAIN_BASE + 32 if gains_mode == "runtime" else rm.GAIN_BASE
@@ -222,8 +188,18 @@ def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int
         gain_data.next = wr_data[gain_width:].signed()
 
     insts.append(gain_port)
+    return insts
 
-    # --- frame decoder and reply sequencer
+
+@block
+def frame_engine(clk, reset, rx_data, rx_strobe, tx_data, tx_send, tx_busy, wr_en,
+                 wr_addr, wr_data, rd_addr, rd_word, status, start, ready, valid, t0, t1,
+                 t2, error_seen, regs: list, spec: FixedSpec, gains_mode: str, divisor: int):
+    """The frame decoder and reply sequencer: a request is received into a staging
+    buffer and checked (CRC, command, addresses) before any register is written; then
+    the words are written one per cycle, a ``SAMPLE`` pulses ``start`` and waits for
+    ``valid``, and the reply is sent. ``status`` counts samples, frame errors and
+    saturated samples; ``error_seen`` holds a frame error since reset."""
     n_inputs = sum(1 for r in regs if r.access == "w" and r.address < rm.OUTPUT_BASE)
     input_end = rm.INPUT_BASE + n_inputs
     gain_limit = rm.GAIN_BASE + (4 * len(GAINS) if gains_mode == "runtime" else 0)
@@ -238,8 +214,6 @@ def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int
     cmd, seq, addr, count = (Signal(intbv(0)[8:]) for _ in range(4))
     crc_rx, crc_rx_next = Signal(intbv(0)[8:]), Signal(intbv(0)[8:])
     crc_tx, crc_tx_next = Signal(intbv(0)[8:]), Signal(intbv(0)[8:])
-    insts.append(crc_step(crc_rx, rx_data, crc_rx_next))
-    insts.append(crc_step(crc_tx, tx_data, crc_tx_next))
     stage = [Signal(intbv(0)[WORD:]) for _ in range(rm.MAX_WORDS)]
     stage_out = Signal(intbv(0)[WORD:])
     word_index = Signal(intbv(0, min=0, max=rm.MAX_WORDS + 1))
@@ -251,11 +225,8 @@ def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int
     reply_cmd, reply_addr, reply_count = (Signal(intbv(0)[8:]) for _ in range(3))
     tx_pos = Signal(intbv(0, min=0, max=rm.HEADER_BYTES + 1))   # header bytes sent
     samples, frame_errors, saturations = (Signal(intbv(0)[8:]) for _ in range(3))
-    error_seen = Signal(bool(0))
     tau_fmt = spec.formats["tau"]
     tau_lo, tau_hi = tau_fmt.lo_int, tau_fmt.hi_int
-    t0, t1, t2 = core["tau_0"], core["tau_1"], core["tau_2"]
-    start, ready, valid = core["start"], core["ready"], core["valid"]
 
     @always_comb
     def staged_word():
@@ -442,9 +413,15 @@ def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int
                 if not tx_busy:
                     state.next = state_t.ST_SEND
 
-    insts += [staged_word, read_address, status_word, frames]
+    return (crc_step(crc_rx, rx_data, crc_rx_next), crc_step(crc_tx, tx_data, crc_tx_next),
+            staged_word, read_address, status_word, frames)
 
-    # --- LEDs
+
+@block
+def status_leds(clk, led, ready, valid, error_seen, heartbeat_bits: int,
+                led_active_low: bool):
+    """LEDs: 0 a heartbeat (alive), 1 a sample was run in the last 2**(heartbeat - 6)
+    cycles, 2 a frame error since reset, 3 the core is ready."""
     beat_top = (1 << heartbeat_bits) - 1
     beat = Signal(intbv(0)[heartbeat_bits:])
     recent_top = (1 << max(heartbeat_bits - 6, 1)) - 1
@@ -474,5 +451,59 @@ def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int
     def leds():
         led.next = lit ^ dark
 
-    insts += [lights, leds]
-    return insts
+    return lights, leds
+
+
+@block
+def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int,
+              button_active_low: bool = True, heartbeat_bits: int = 24,
+              core_options: dict | None = None, report: dict | None = None,
+              probes: dict | None = None, led_active_low: bool = False):
+    """The board top (ports: ``clk``, ``button``, ``uart_in``, ``uart_out``, ``led``).
+
+    Parameters
+    ----------
+    spec : FixedSpec
+        The controller's formats (as :func:`hdl_gen.rtl.top.controller`).
+    divisor : int
+        Clock cycles per UART bit.
+    button_active_low : bool
+        The reset button's polarity.
+    heartbeat_bits : int
+        LED 0 toggles every 2**(heartbeat_bits - 1) cycles.
+    core_options : dict
+        architecture, pipeline, gains, multipliers of the core.
+    report : dict, optional
+        Receives the core's elaboration report.
+    probes : dict, optional
+        Receives the core's internal control signals (as :func:`hdl_gen.rtl.top.controller`).
+    led_active_low : bool
+        The LEDs light when their pin is low (the outputs are inverted).
+    """
+    options = dict(core_options or {})
+    gains_mode = options.get("gains", "runtime")
+    regs = rm.register_map(spec, gains_mode)
+    core = ports(spec)
+    core["clk"] = clk
+    from hdl_gen.rtl import top
+
+    reset = core["reset"]
+    rx_data, rx_strobe = Signal(intbv(0)[8:]), Signal(bool(0))
+    tx_data, tx_send, tx_busy = Signal(intbv(0)[8:]), Signal(bool(0)), Signal(bool(0))
+    wr_en, wr_addr, wr_data = Signal(bool(0)), Signal(intbv(0)[8:]), Signal(intbv(0)[WORD:])
+    rd_addr, rd_word = Signal(intbv(0)[8:]), Signal(intbv(0)[WORD:])
+    status = Signal(intbv(0)[WORD:])
+    error_seen = Signal(bool(0))
+    start, ready, valid = core["start"], core["ready"], core["valid"]
+    return (top.controller(*[core[k] for k in port_order()], spec=spec, report=report,
+                           probes=probes, **options),
+            reset_controller(clk, button, reset, button_active_low),
+            uart_rx(clk, reset, uart_in, rx_data, rx_strobe, divisor),
+            uart_tx(clk, reset, uart_out, tx_data, tx_send, tx_busy, divisor),
+            register_file(clk, core, regs, gains_mode, wr_en, wr_addr, wr_data, rd_addr,
+                          rd_word, status, spec),
+            frame_engine(clk, reset, rx_data, rx_strobe, tx_data, tx_send, tx_busy, wr_en,
+                         wr_addr, wr_data, rd_addr, rd_word, status, start, ready, valid,
+                         core["tau_0"], core["tau_1"], core["tau_2"], error_seen, regs, spec,
+                         gains_mode, divisor),
+            status_leds(clk, led, ready, valid, error_seen, heartbeat_bits, led_active_low))

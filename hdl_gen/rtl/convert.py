@@ -16,7 +16,7 @@ from myhdl._Signal import _Signal
 
 from hdl_gen.design.fixed import FixedSpec, from_scenario
 from hdl_gen.rtl import myhdl_frames  # noqa: F401  (a lighter caller lookup for MyHDL)
-from hdl_gen.rtl.board import BOARD_ENTITY, LEDS, board_top
+from hdl_gen.rtl.board_top import BOARD_ENTITY, LEDS, board_top
 from hdl_gen.rtl.top import ENTITY, instantiate, ports
 from pumactl.spec import Scenario
 
