@@ -18,7 +18,7 @@ def check_fixed(scenario: Scenario) -> None:
     """An ``arithmetic: fixed`` scenario must describe a datapath whose formats exist:
     checked when the scenario is built, so that ``validate`` reports it as one line."""
     c = scenario.controller
-    if getattr(c, "arithmetic", "float") != "fixed":
+    if c.arithmetic != "fixed":
         return
     if not isinstance(c, FuzzySmcSpec):  # the schema puts arithmetic on fuzzy_smc only
         return

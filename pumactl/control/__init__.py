@@ -8,7 +8,8 @@ imports a plugin.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,50 @@ __all__ = ["BoundaryLayerSMC", "ComputedTorque", "ControlOutput", "Controller",
            "SlidingModeController", "make"]
 
 
+@dataclass(frozen=True)
+class ControllerType:
+    """One controller type: its spec class (the YAML ``type``), how a batch of its specs
+    becomes a controller, and whether it has the online lambda tuning.
+
+    ``build(specs, gains, base)`` gets the batch's specs, ``gains(*names)`` (each named
+    spec field stacked to (N, 3)) and ``base`` (the model, the rate, the velocity source
+    and, for a ``tuned`` type, the tuner).
+    """
+
+    spec: type
+    build: Callable[[list, Callable[..., dict], dict], Controller]
+    tuned: bool = False
+
+
+def _fuzzy_smc(specs, gains, base) -> FuzzyEstimatorSMC:
+    first = specs[0]
+    fz = first.fuzzy
+    nq = fz.q_sets or fz.sets
+    nx = fz.x_sets or fz.sets
+    part = {"q": Partition(*fz.q_range, nq, fz.membership),
+            "F1": Partition(*fz.qd_range, nx, fz.membership),
+            "F2": Partition(*fz.qddr_range, nx, fz.membership),
+            "F3": Partition(*fz.qdd_range, nx, fz.membership)}
+    return FuzzyEstimatorSMC(**gains("lambda_", "KD", "W", "phi", "Gamma"),
+                             sigma=first.sigma, theta_max=first.theta_max, partitions=part,
+                             estimators=first.estimators, accel_cutoff=first.accel_cutoff,
+                             model_free=first.model_free, adapt=first.adapt, **base)
+
+
+# The built-in controller types, by spec class: make() looks a spec's type up here.
+TYPES: dict[type, ControllerType] = {t.spec: t for t in (
+    ControllerType(BoundaryLayerSpec, lambda specs, gains, base: BoundaryLayerSMC(
+        **gains("lambda_", "K", "A", "phi"), **base), tuned=True),
+    ControllerType(SmcSpec, lambda specs, gains, base: SlidingModeController(
+        **gains("lambda_", "K", "A"), **base), tuned=True),
+    ControllerType(FuzzySmcSpec, _fuzzy_smc, tuned=True),
+    ControllerType(PdGravitySpec, lambda specs, gains, base: PDGravity(
+        **gains("Kp", "Kd"), **base)),
+    ControllerType(ComputedTorqueSpec, lambda specs, gains, base: ComputedTorque(
+        **gains("Kp", "Kd"), **base)),
+)}
+
+
 def make(specs: ControllerSpec | Sequence[ControllerSpec], model: Puma560,
          sections: Mapping[str, Any] | None = None) -> Controller:
     """The controller for one spec, or for a batch of specs that share their structure.
@@ -45,52 +90,37 @@ def make(specs: ControllerSpec | Sequence[ControllerSpec], model: Puma560,
     Gains of a batch are stacked to shape (N, 3); ``model`` is the controllers'
     M^, C^, G^ (with batched constants if they differ per member). ``sections``
     are the scenario's plugin sections, passed to a plugin arithmetic's factory
-    (``hdl`` for ``arithmetic: fixed``; default: each section's defaults).
+    (``hdl`` for ``arithmetic: fixed``; default: each section's defaults). The
+    controller's type is looked up in :data:`TYPES`.
 
     Raises
     ------
     ValueError
         If the specs differ in a field that is not marked per run in the schema.
+    TypeError
+        A spec of no known controller type.
     """
     specs = [specs] if not isinstance(specs, Sequence) else list(specs)
     first = specs[0]
     if any(batch_key(s) != batch_key(first) for s in specs[1:]):
         raise ValueError("a batch of controllers must share every field that is not per run "
                          "(type, rate, velocity source, tuning settings, estimator structure)")
+    kind = TYPES.get(type(first))
+    if kind is None:
+        raise TypeError(f"no controller for spec {first!r}")
 
     def gains(*names: str) -> dict[str, np.ndarray]:
         return {name: np.array([getattr(s, name) for s in specs]) for name in names}
 
     base = dict(model=model, rate=first.rate, velocity=first.velocity)
-    if isinstance(first, BoundaryLayerSpec | SmcSpec | FuzzySmcSpec):
+    if kind.tuned:
         base["tuner"] = _tuner(specs)
-    if isinstance(first, BoundaryLayerSpec):
-        return BoundaryLayerSMC(**gains("lambda_", "K", "A", "phi"), **base)
-    if isinstance(first, SmcSpec):
-        return SlidingModeController(**gains("lambda_", "K", "A"), **base)
-    arithmetic = getattr(first, "arithmetic", "float")
-    if arithmetic != "float":
-        factory = registry.arithmetics()[arithmetic]  # the schema admits only known ones
+    if first.arithmetic != "float":
+        factory = registry.arithmetics()[first.arithmetic]  # the schema admits known ones
         if sections is None:
             sections = {k: cls() for k, cls in registry.sections().items()}
-        return factory(specs, model=model, tuner=base["tuner"], sections=sections)
-    if isinstance(first, FuzzySmcSpec):
-        fz = first.fuzzy
-        nq = fz.q_sets or fz.sets
-        nx = fz.x_sets or fz.sets
-        part = {"q": Partition(*fz.q_range, nq, fz.membership),
-                "F1": Partition(*fz.qd_range, nx, fz.membership),
-                "F2": Partition(*fz.qddr_range, nx, fz.membership),
-                "F3": Partition(*fz.qdd_range, nx, fz.membership)}
-        return FuzzyEstimatorSMC(**gains("lambda_", "KD", "W", "phi", "Gamma"),
-                                 sigma=first.sigma, theta_max=first.theta_max, partitions=part,
-                                 estimators=first.estimators, accel_cutoff=first.accel_cutoff,
-                                 model_free=first.model_free, adapt=first.adapt, **base)
-    if isinstance(first, PdGravitySpec):
-        return PDGravity(**gains("Kp", "Kd"), **base)
-    if isinstance(first, ComputedTorqueSpec):
-        return ComputedTorque(**gains("Kp", "Kd"), **base)
-    raise TypeError(f"no controller for spec {first!r}")
+        return factory(specs, model=model, tuner=base.get("tuner"), sections=sections)
+    return kind.build(specs, gains, base)
 
 
 def _tuner(specs) -> LambdaTuner | None:

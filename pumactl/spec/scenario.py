@@ -252,6 +252,9 @@ DisturbanceSpec = tagged(NoDisturbance, BandLimitedNoiseSpec)
 class _SampledControllerSpec(Schema):
     """Keys every controller has: its control rate, velocity source and model."""
 
+    # not a field: the arithmetic of a law that has no other (a law that has one, the
+    # fuzzy SMC, declares the field)
+    arithmetic = "float"
     rate: float = option(1000.0, check=positive,
                          doc="control rate, Hz: one control period is 1 / rate s")
     velocity: Literal["measured", "difference"] = option(
