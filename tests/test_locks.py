@@ -197,3 +197,25 @@ def test_a_dangling_link_as_out_is_named_as_such(tmp_path, cli, command):
         (CONFIGS / "step.yaml", "--no-plots")
     res = cli(command, *args, "--out", link)
     assert res.returncode == 2 and "dangling symbolic link" in res.stderr, res.stderr
+
+
+def test_a_lock_taken_but_not_yet_named_is_refused_naming_its_holder(tmp_path):
+    """A holder locks, then writes its PID: a refusal in between must still name it
+    (a race two sweeps on one --out once lost, 'names no pumactl process')."""
+    import fcntl
+    import threading
+
+    folder = tmp_path / "out"
+    path = lock.lock_path(folder)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # locked, its PID not written yet
+    writer = threading.Timer(0.05, lambda: os.write(fd, b"424242\n"))
+    writer.start()
+    try:
+        with pytest.raises(lock.FolderInUse, match="in use by pumactl process 424242"):
+            lock.acquire(folder)
+    finally:
+        writer.join()
+        os.close(fd)
+    lock.acquire(folder)  # the holder gone (its flock with it): claimed
+    lock.release(folder)

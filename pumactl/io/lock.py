@@ -35,6 +35,7 @@ import fcntl
 import os
 import stat
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -160,12 +161,23 @@ def acquire(folder: Path) -> None:
     FolderInUse
         Another live process holds the claim.
     """
-    if not try_acquire(folder):
+    pid = None
+    # A holder writes its PID just after it locks, and a finished one removes the file:
+    # a lock found taken but not yet named (or gone) is asked again, for up to 0.2 s.
+    for _ in range(_NAME_TRIES):
+        if try_acquire(folder):
+            return
         pid = holder(folder)
-        who = f"pumactl process {pid}" if pid else \
-            f"another process (its lock {lock_path(folder)} names no pumactl process)"
-        raise FolderInUse(f"{folder}: in use by {who}; wait for it to end, or choose "
-                          "another --out")
+        if pid:
+            break
+        time.sleep(_NAME_WAIT)
+    who = f"pumactl process {pid}" if pid else \
+        f"another process (its lock {lock_path(folder)} names no pumactl process)"
+    raise FolderInUse(f"{folder}: in use by {who}; wait for it to end, or choose "
+                      "another --out")
+
+
+_NAME_TRIES, _NAME_WAIT = 20, 0.01
 
 
 def release(folder: Path) -> None:
