@@ -18,6 +18,7 @@ ARMS = CONFIGS / "arms"
 SHORT = "sim.duration=0.5"
 
 
+@pytest.mark.slow  # four whole `pumactl run`s with plots (the fast loop keeps the others)
 @pytest.mark.parametrize("name", ["puma560_6dof", "puma560_6dof_fuzzy", "ur5", "ur5_fuzzy"])
 def test_each_shipped_arm_scenario_runs_and_writes_six_joints(name, cli, tmp_path):
     result = cli("run", ARMS / f"{name}.yaml", "--set", SHORT, "--out", tmp_path)
@@ -75,6 +76,7 @@ def test_an_arm_takes_a_box_but_not_the_akb_corners():
                                                                   "fraction": 1.0}}})
 
 
+@pytest.mark.slow  # the numpy chain's loop: 4 s
 def test_the_compiled_chain_loop_is_the_numpy_loop():
     s = spec.load(ARMS / "puma560_6dof.yaml", [SHORT])
     fast = runner.run_scenario(s).result

@@ -22,6 +22,10 @@ from pumactl.plant import codecache
 from tests.conftest import ROOT
 from tests.test_codecache import CHILD, DECORATOR, SOURCE
 
+# every test here runs fresh Python processes that compile (2 to 6 s each): the full
+# suite's, not the fast loop's
+pytestmark = pytest.mark.slow
+
 
 def _child_env(cache) -> dict:
     return {**os.environ, codecache.ENV: str(cache)}
