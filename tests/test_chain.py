@@ -244,8 +244,8 @@ def test_a_members_bits_do_not_depend_on_its_lane_block_or_batch(name, chain, te
 
 def test_the_generated_code_folds_the_geometry():
     """What the arm's geometry fixes is folded into the text: the 6-DOF PUMA's
-    articulated-body algorithm is about 2,100 operations, not the 6x6 algebra's 8,000
-    and more; an axis off the coordinate axes takes Rodrigues' formula."""
+    articulated-body algorithm is about 2,100 operations (2,133 when written); an axis off
+    the coordinate axes takes Rodrigues' formula."""
     from pumactl.plant import chain_codegen
 
     geo = chain_codegen.geometry(from_dh(arm_path("puma560_6dof")))
