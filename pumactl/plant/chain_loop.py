@@ -164,7 +164,7 @@ def generated(geo: tuple) -> _Generated:
     entry, _cached = codecache.load(
         text, "rk4_chunk", chain_module.DECORATOR, notice=_say,
         compiling=f"compiling this arm's dynamics ({len(geo)} joints; first run of this "
-                  "arm only, about a minute)...")
+                  "arm only, 10 to 20 s)...")
     return _Generated(entry)
 
 
