@@ -191,8 +191,8 @@ def test_the_asymmetric_coulomb_levels_oppose_the_motion():
 
 @pytest.mark.parametrize("name,chain,text", ARMS, ids=[a[0] for a in ARMS])
 def test_the_compiled_chain_is_the_numpy_chain(name, chain, text):
-    """pumactl.plant.chain_compiled (what the loop integrates with numba) against the
-    numpy chain, on the same states: within 1e-12 relative; and a member's bits do not
+    """The arm's generated code (pumactl.plant.chain_loop, what the loop integrates)
+    against the numpy chain, on the same states: within 1e-12 relative; and a member's bits do not
     depend on its batch."""
     from pumactl.plant import chain_loop
 
@@ -292,7 +292,7 @@ def test_the_akb_closed_form_is_a_chain_to_the_precision_of_its_constants():
             unit = np.zeros((1, rows))
             unit[0, p] = 1.0
             out = np.empty_like(q)
-            code.model_chunk(-q, -qd, -qd, -qdd, unit, np.zeros((1, 3, 3)), 0, out)
+            code.model_chunk(-q, -qd, -qd, -qdd, unit, 0, out)
             columns.append(-out.ravel())
         return np.stack(columns, axis=1)
 

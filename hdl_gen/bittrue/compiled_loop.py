@@ -29,9 +29,6 @@ Tests hold it to the Python loop bit for bit (tests/test_hdl_fixed.py).
 from __future__ import annotations
 
 import functools
-import hashlib
-import importlib.util
-from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -143,18 +140,11 @@ _DEPENDS = ("pumactl.plant.compiled", "pumactl.control.compiled", "pumactl.sim.m
             "pumactl.sim.kernel.steps", "hdl_gen.bittrue.compiled_model")
 
 
-@functools.cache
-def _depends_hash() -> str:
-    digest = hashlib.sha256()
-    for name in _DEPENDS:
-        digest.update(Path(importlib.util.find_spec(name).origin).read_bytes())
-    return digest.hexdigest()[:16]
-
 
 def loop_source(spec) -> tuple[str, dict]:
     """The generated module's body (the member datapath and ``fixed_loop``) and layout."""
     member, layout = source(record(spec), member=True)
-    text = (f"# compiled pumactl code this module calls: {_depends_hash()}\n"
+    text = (f"# compiled pumactl code this module calls: {codecache.sources_hash(_DEPENDS)}\n"
             "@numba.njit(cache=True, nogil=True)\n" + member
             # the bundles unpacked by name, as the kernel's loop does
             + LOOP_TEMPLATE.replace("{unpack}", unpacking("    ", law=FixedLawArrays)))

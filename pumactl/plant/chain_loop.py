@@ -4,25 +4,22 @@ run over a batch in blocks of SIMD lanes, one chunk of the batch per thread.
 
 The forward dynamics is Featherstone's articulated-body algorithm (RBDA Table 7.1),
 O(n); the laws' model term and the gravity the recursive Newton-Euler algorithm. The
-scalar compiled chain (:mod:`pumactl.plant.chain_compiled`, the inertia by columns and a
-Cholesky solve) and the numpy chain are their checks (``tests/test_chain.py``).
+numpy chain (:mod:`pumactl.plant.chain`: RNEA, the inertia by columns and a Cholesky
+solve) is their check (``tests/test_chain.py``).
 """
 
 from __future__ import annotations
 
 import functools
-import hashlib
-import importlib.util
 import os
 import sys
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
 import numpy as np
 
 from pumactl.plant import chain_codegen, chain_module
 from pumactl.plant.chain import Chain
-from pumactl.plant.chain_compiled import _c, arrays_of, available
+from pumactl.plant.compiled import available, kernel_array
 
 __all__ = ["CompiledChain", "available"]
 
@@ -49,10 +46,9 @@ class CompiledChain:
         if any(chain_codegen.geometry(c) != geo for c in chains[1:]):
             raise ValueError("a compiled batch of arms must share one geometry")
         self.code = generated(geo)
-        self.arrays = arrays_of(chains, friction=friction)
-        self.parm, self.farm = lane_inputs(self.arrays)
+        self.parm, self.farm = lane_inputs(chains, friction=friction)
         self.friction = bool(friction)
-        self.cvel = float(self.arrays.coulomb_velocity)
+        self.cvel = float(self.chain.coulomb_velocity)
         self.workers = threads or os.cpu_count() or 1
         self._pool = _pool(self.workers) if self.workers > 1 else None
 
@@ -69,7 +65,7 @@ class CompiledChain:
         return getattr(self.chain, name)
 
     def accel2(self, q, qd, tau):
-        q, qd, tau = _c(q), _c(qd), _c(tau)
+        q, qd, tau = _f(q), _f(qd), _f(tau)
         out = np.empty_like(q)
         self._chunks(q.shape[0], lambda lo, hi: self.code.accel_chunk(
             q[lo:hi], qd[lo:hi], tau[lo:hi], self.parm, self.farm, self.cvel,
@@ -78,19 +74,18 @@ class CompiledChain:
 
     def model_torque(self, q, qd, qd_r, qdd_r):
         N, n = q.shape
-        q, qd = _c(q), _c(np.broadcast_to(qd, q.shape))
-        qd_r, qdd_r = _c(np.broadcast_to(qd_r, (N, n))), _c(np.broadcast_to(qdd_r, (N, n)))
+        q, qd = _f(q), _f(np.broadcast_to(qd, q.shape))
+        qd_r, qdd_r = _f(np.broadcast_to(qd_r, (N, n))), _f(np.broadcast_to(qdd_r, (N, n)))
         out = np.empty((N, n))
         self._chunks(N, lambda lo, hi: self.code.model_chunk(
-            q[lo:hi], qd[lo:hi], qd_r[lo:hi], qdd_r[lo:hi], self.parm, self.farm, lo,
-            out[lo:hi]))
+            q[lo:hi], qd[lo:hi], qd_r[lo:hi], qdd_r[lo:hi], self.parm, lo, out[lo:hi]))
         return out
 
     def gravity2(self, q):
-        q = _c(q)
+        q = _f(q)
         out = np.empty_like(q)
         self._chunks(q.shape[0], lambda lo, hi: self.code.gravity_chunk(
-            q[lo:hi], self.parm, self.farm, lo, out[lo:hi]))
+            q[lo:hi], self.parm, lo, out[lo:hi]))
         return out
 
     def rk4_stepper(self, period: float, substeps: int):
@@ -99,7 +94,7 @@ class CompiledChain:
         h = period / substeps
 
         def advance(_t0, q, v, tau):
-            q, v, tau = _c(q), _c(v), _c(tau)
+            q, v, tau = _f(q), _f(v), _f(tau)
             qo, vo = np.empty_like(q), np.empty_like(v)
             self._chunks(q.shape[0], lambda lo, hi: self.code.rk4_chunk(
                 q[lo:hi], v[lo:hi], tau[lo:hi], h, substeps, self.parm, self.farm,
@@ -109,36 +104,38 @@ class CompiledChain:
         return advance
 
 
-def lane_inputs(arrays) -> tuple[np.ndarray, np.ndarray]:
-    """The generated code's arm inputs from stacked :class:`ChainArrays` (M members):
-    ``Parm`` (M, PER_JOINT n) per joint its mass, first moment, the six entries of its
-    rotational inertia about the body's origin, its armature; ``Farm`` (M, 3, n) the
-    viscous coefficient and the forward and backward Coulomb levels."""
-    M, n = arrays.mass.shape
-    P = np.empty((M, n, chain_codegen.PER_JOINT))
+def lane_inputs(chains: list[Chain], *, friction: bool = True) -> tuple[np.ndarray,
+                                                                       np.ndarray]:
+    """The generated code's arm inputs, a row per member: ``Parm`` (M, PER_JOINT n) per
+    joint its mass, first moment m c (body frame), the six entries of its rotational
+    inertia about the body's origin and its armature; ``Farm`` (M, 3, n) the viscous
+    coefficient and the forward and backward Coulomb levels (zero without
+    ``friction``: a controller's model)."""
     g = chain_codegen
-    P[:, :, g.MASS] = arrays.mass
-    P[:, :, g.H0:g.H0 + 3] = arrays.mcom
-    I = arrays.inertia  # noqa: E741 - the inertia tensor
-    for col, (x, y) in zip((g.IXX, g.IXY, g.IXZ, g.IYY, g.IYZ, g.IZZ),
-                           ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)), strict=True):
-        P[:, :, col] = I[:, :, x, y]
-    P[:, :, g.ARMATURE] = arrays.armature
-    F = np.stack((arrays.viscous, arrays.coulomb_forward, arrays.coulomb_backward), axis=1)
-    return np.ascontiguousarray(P.reshape(M, -1)), np.ascontiguousarray(F)
+    n = chains[0].n
+    P = np.empty((len(chains), n, g.PER_JOINT))
+    F = np.zeros((len(chains), 3, n))
+    upper = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+    for m, chain in enumerate(chains):
+        for i, joint in enumerate(chain.joints):
+            b, c = joint.body, joint.body.com
+            # the inertia about the body's origin: Ic + m (|c|^2 1 - c c^T)
+            about_origin = b.inertia + b.mass * (c @ c * np.eye(3) - np.outer(c, c))
+            P[m, i, g.MASS] = b.mass
+            P[m, i, g.H0:g.H0 + 3] = b.mass * c
+            for col, (x, y) in zip((g.IXX, g.IXY, g.IXZ, g.IYY, g.IYZ, g.IZZ), upper,
+                                   strict=True):
+                P[m, i, col] = about_origin[x, y]
+        f = chain.friction
+        P[m, :, g.ARMATURE] = f.armature
+        if friction:
+            F[m] = (f.viscous, f.coulomb_forward, f.coulomb_backward)
+    return np.ascontiguousarray(P.reshape(len(chains), -1)), F
 
 
 # What the generated module calls: numba's cache of the module does not see a change
 # there, so its text carries their hash.
 _DEPENDS = ("pumactl.plant.lanes", "pumactl.plant.trig")
-
-
-@functools.cache
-def _depends_hash() -> str:
-    digest = hashlib.sha256()
-    for name in _DEPENDS:
-        digest.update(Path(importlib.util.find_spec(name).origin).read_bytes())
-    return digest.hexdigest()[:16]
 
 
 class _Generated:
@@ -159,7 +156,8 @@ def generated(geo: tuple) -> _Generated:
     the first process pays the compilation, the next ones load it."""
     from pumactl.plant import codecache
 
-    text = (f"# compiled pumactl code this module calls: {_depends_hash()}\n"
+    calls = codecache.sources_hash(_DEPENDS)
+    text = (f"# compiled pumactl code this module calls: {calls}\n"
             + chain_module.module_source(geo))
     entry, _cached = codecache.load(
         text, "rk4_chunk", chain_module.DECORATOR, notice=_say,
@@ -191,3 +189,8 @@ def _pool(workers: int) -> ThreadPoolExecutor:
     """One thread pool per worker count for the process: every batch's plant and model
     share it (a sweep builds a chain per batch)."""
     return ThreadPoolExecutor(workers)
+
+
+def _f(x) -> np.ndarray:
+    """``x`` as the generated code takes it: float, writable and C-contiguous."""
+    return kernel_array(np.asarray(x, dtype=np.float64))

@@ -57,13 +57,21 @@ def _scatter(X, row, base, w, x):
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _gather_arm(Parm, Farm, first, base, w, X, FL):
-    """The block's lanes' arm inputs into rows 0..ARM_ROWS-1 of X and into FL: row
+def _gather_arm(Parm, first, base, w, X):
+    """The block's lanes' link inputs into rows 0..ARM_ROWS-1 of X: row
     ``first + base + l`` of the members' arms, or row 0 when the batch has one arm."""
     for l in range(w):
         arm = 0 if Parm.shape[0] == 1 else first + base + l
         for p in range(ARM_ROWS):
             X[p, l] = Parm[arm, p]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _gather_friction(Farm, first, base, w, FL):
+    """The block's lanes' friction (viscous, Coulomb forward and backward) into FL,
+    chosen as :func:`_gather_arm` chooses its rows."""
+    for l in range(w):
+        arm = 0 if Farm.shape[0] == 1 else first + base + l
         for k in range(3):
             for j in range(N_JOINTS):
                 FL[k, j, l] = Farm[arm, k, j]
@@ -125,7 +133,8 @@ def rk4_chunk(q, v, tau, h, substeps, Parm, Farm, cvel, friction, first, qo, vo)
         _gather(q, base, w, Q, 0)
         _gather(v, base, w, V, 0)
         _gather(tau, base, w, T, 0)
-        _gather_arm(Parm, Farm, first, base, w, X, FL)
+        _gather_arm(Parm, first, base, w, X)
+        _gather_friction(Farm, first, base, w, FL)
         for _ in range(substeps):
             _accel(w, Q, V, T, FL, cvel, friction, X, IN, KS[0])
             _stage(w, Q, V, h2, V, K[0], SQ[0], SV[0])
@@ -161,45 +170,44 @@ def accel_chunk(q, v, tau, Parm, Farm, cvel, friction, first, out):
         _gather(q, base, w, Q, 0)
         _gather(v, base, w, V, 0)
         _gather(tau, base, w, T, 0)
-        _gather_arm(Parm, Farm, first, base, w, X, FL)
+        _gather_arm(Parm, first, base, w, X)
+        _gather_friction(Farm, first, base, w, FL)
         _accel(w, Q, V, T, FL, cvel, friction, X, IN, OUT)
         _scatter(OUT.reshape((N_JOINTS, W)), 0, base, w, out)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def model_chunk(q, qd, qdr, qddr, Parm, Farm, first, out):
+def model_chunk(q, qd, qdr, qddr, Parm, first, out):
     """The Slotine-Li model term of members ``first`` .. into ``out`` (N, n)."""
     N = q.shape[0]
     W = LANES
     IN = np.zeros(M_END * W)
     X = IN.reshape((M_END, W))
     OUT = np.zeros(N_JOINTS * W)
-    FL = np.zeros((3, N_JOINTS, W))
     for base in range(0, N, W):
         w = min(W, N - base)
         _gather(q, base, w, X, M_Q)
         _gather(qd, base, w, X, M_QD)
         _gather(qdr, base, w, X, M_QDR)
         _gather(qddr, base, w, X, M_QDDR)
-        _gather_arm(Parm, Farm, first, base, w, X, FL)
+        _gather_arm(Parm, first, base, w, X)
         _trig(w, X, M_Q, M_SN, M_CS)
         model_lanes(w, IN, OUT)
         _scatter(OUT.reshape((N_JOINTS, W)), 0, base, w, out)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def gravity_chunk(q, Parm, Farm, first, out):
+def gravity_chunk(q, Parm, first, out):
     """g(q) of members ``first`` .. into ``out`` (N, n)."""
     N = q.shape[0]
     W = LANES
     IN = np.zeros(G_END * W)
     X = IN.reshape((G_END, W))
     OUT = np.zeros(N_JOINTS * W)
-    FL = np.zeros((3, N_JOINTS, W))
     for base in range(0, N, W):
         w = min(W, N - base)
         _gather(q, base, w, X, G_Q)
-        _gather_arm(Parm, Farm, first, base, w, X, FL)
+        _gather_arm(Parm, first, base, w, X)
         _trig(w, X, G_Q, G_SN, G_CS)
         gravity_lanes(w, IN, OUT)
         _scatter(OUT.reshape((N_JOINTS, W)), 0, base, w, out)

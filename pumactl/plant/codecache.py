@@ -27,7 +27,9 @@ to compiling in memory, with one line; a warm read-only one still loads
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import importlib.util
 import os
 import sys
 import tempfile
@@ -61,6 +63,17 @@ def key(source: str) -> str:
 
     text = f"{GENERATOR_VERSION}\n{numba.__version__}\n{sys.version}\n{source}"
     return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+@functools.cache
+def sources_hash(modules: tuple[str, ...]) -> str:
+    """The hash of the source files of ``modules`` (dotted names): what a generated
+    module calls, written into its text, since numba's cache of the generated module
+    does not see a change there."""
+    digest = hashlib.sha256()
+    for name in modules:
+        digest.update(Path(importlib.util.find_spec(name).origin).read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def _write_atomically(path: Path, text: str) -> None:

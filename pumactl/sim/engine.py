@@ -55,7 +55,8 @@ def select(controller, settings, plant=None) -> Engine:
         return Engine(kernel=False, plant_compiled=False)
     if plant is not None and not isinstance(plant, Puma560):
         # an arm of plant.arm: the numpy loop, its RK4 period compiled when the plant
-        # brings one (pumactl.plant.chain_compiled); the whole-loop kernel is the AKB arm's
+        # brings one (pumactl.plant.chain_loop, the arm's generated code); the
+        # whole-loop kernel is the AKB arm's
         stepper = hasattr(plant, "rk4_stepper") and settings.integrator == "rk4"
         if settings.engine == "numba" and not stepper:
             raise FieldError("sim.engine", "numba was asked for, but this arm's plant is "

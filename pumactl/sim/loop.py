@@ -17,6 +17,7 @@ import numpy as np
 
 from pumactl.control.base import Controller
 from pumactl.plant import compiled as plant_compiled
+from pumactl.plant.compiled import kernel_array
 from pumactl.plant.puma560 import Puma560
 from pumactl.sim import engine, measure
 from pumactl.sim.disturbances import Disturbance
@@ -106,9 +107,9 @@ def simulate(
         acc = measure.start_accumulators(n, joints)
         window = T - metrics.k_after
         hf_win = np.full((max(window, 1), n, joints), np.nan)
-        ref_rows = reference.q if reference.q.ndim == 3 else reference.q[:, None, :]
-        m_args = (metrics.k_tail, metrics.k_after, _c(metrics.start),
-                  _c(metrics.denominator), metrics.has_step, float(metrics.band),
+        ref_rows = kernel_array(reference.q if reference.q.ndim == 3 else reference.q[:, None, :])
+        m_args = (metrics.k_tail, metrics.k_after, kernel_array(metrics.start),
+                  kernel_array(metrics.denominator), metrics.has_step, float(metrics.band),
                   float(metrics.deadband))
         rec_q = rec_v = rec_tau = rec_s = None
     else:
@@ -143,9 +144,8 @@ def simulate(
             # what the records would hold: NaN for a dead run (its state is frozen)
             sample = (q, tau, s) if alive.all() else tuple(
                 np.where(alive[:, None], x, np.nan) for x in (q, tau, s))
-            q_k, tau_k, s_k = (_c(x) for x in sample)
-            measure.accumulate_batch(acc, k, T, t[k], q_k, _c(ref_rows[k]), tau_k, s_k,
-                                     *m_args)
+            q_k, tau_k, s_k = (kernel_array(x) for x in sample)
+            measure.accumulate_batch(acc, k, T, t[k], q_k, ref_rows[k], tau_k, s_k, *m_args)
             if k >= metrics.k_after:
                 hf_win[k - metrics.k_after] = sample[1]
         else:
@@ -182,8 +182,8 @@ def simulate(
     if stream:
         nan = np.full((n, joints), np.nan)
         for rest in range(k + 1, T):  # every run diverged: its records would be NaN
-            measure.accumulate_batch(acc, rest, T, t[rest], nan, _c(ref_rows[rest]), nan,
-                                     nan, *m_args)
+            measure.accumulate_batch(acc, rest, T, t[rest], nan, ref_rows[rest], nan, nan,
+                                     *m_args)
         hf = measure.hf_torque_rms(np.ascontiguousarray(np.moveaxis(hf_win[:window], 0, -1)),
                                    t[1] - t[0], metrics.cutoff)
         return SimResult(t, None, None, ref_q, ref_qd, None, None, None, disturbance.inject,
@@ -193,9 +193,6 @@ def simulate(
                      np.where(np.isnan(rec_q), np.nan, dist), disturbance.inject,
                      status, diverged_time, diverged_joint, valid, extras)
 
-
-def _c(x) -> np.ndarray:
-    return np.ascontiguousarray(x, dtype=np.float64)
 
 
 def _mark_diverged(newly, q, v, bounds, t_next, k_next, diverged_time, diverged_joint,
