@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -11,35 +9,12 @@ from pumactl import spec
 from pumactl.batch import limits, runner
 from pumactl.plant import compiled as plant_compiled
 from pumactl.sim import kernel
-from pumactl.sim.loop import simulate
 from pumactl.spec.errors import ConfigError, PumactlError
+from pumactl.testing import assert_same, both_engines
 
 from .test_batch import variants
 
 pytestmark = pytest.mark.skipif(not kernel.available(), reason="numba is not installed")
-
-
-def both_engines(scenarios):
-    setup = runner.build_batch(scenarios)
-    results = {}
-    for engine in ("numpy", "numba"):
-        settings = replace(setup.settings, engine=engine)
-        results[engine] = simulate(setup.plant, setup.controller, setup.reference,
-                                   setup.disturbance, settings, setup.q0, setup.qd0,
-                                   setup.torque_limit)
-    return results["numpy"], results["numba"]
-
-
-def assert_same(a, b, atol=1e-12):
-    for name in ("q", "qd", "tau", "s", "disturbance"):
-        x, y = getattr(a, name), getattr(b, name)
-        assert x.shape == y.shape, name
-        np.testing.assert_array_equal(np.isnan(x), np.isnan(y), err_msg=name)
-        np.testing.assert_allclose(x, y, rtol=0, atol=atol * max(1.0, np.nanmax(np.abs(x))),
-                                   equal_nan=True, err_msg=name)
-    np.testing.assert_array_equal(a.status, b.status)
-    np.testing.assert_array_equal(a.diverged_joint, b.diverged_joint)
-    np.testing.assert_array_equal(a.valid, b.valid)
 
 
 def test_batch_of_varied_scenarios():

@@ -10,6 +10,7 @@ import sys
 import tomllib
 from dataclasses import replace
 from pathlib import Path
+from typing import Literal  # noqa: F401 - the test schema classes' hints
 
 import jsonschema
 import pytest
@@ -18,7 +19,7 @@ from pumactl import spec
 from pumactl.app import validation
 from pumactl.batch import runner
 from pumactl.spec import FieldError, registry, shipped
-from pumactl.spec.schema import batch_key
+from pumactl.spec.schema import Joint3, batch_key  # noqa: F401 - Joint3: a hint
 
 from .conftest import CONFIGS, ROOT
 
@@ -86,6 +87,75 @@ def test_a_registered_plugin_adds_a_section_and_an_arithmetic(monkeypatch):
         runner.build(s)
     assert made == [2.5]
     monkeypatch.setattr(registry, "_loaded", None)
+
+
+def test_a_registered_controller_type_is_read_built_and_described_as_a_core_one(monkeypatch):
+    """A plugin's controller type goes through the same table as the core's: the schema
+    reads and checks it by key, validate and the JSON Schema know it, control.make
+    builds it; a type already taken is refused with a warning, the core's kept."""
+    from pumactl import control
+    from pumactl.spec.schema import PER_RUN, json_schema, option, positive, schema
+
+    @schema
+    class HoldSpec(spec.ControllerBase):
+        """A test law: tau = -gain * e."""
+
+        type: Literal["hold"] = "hold"
+        gain: Joint3 = option((5.0, 5.0, 5.0), check=positive, doc="N m/rad", batch=PER_RUN)
+
+    @schema
+    class ImpostorSpec(spec.ControllerBase):
+        type: Literal["smc"] = "smc"
+
+    class Hold(control.SampledController):
+        def __init__(self, *, gain, **base):
+            super().__init__(**base)
+            self.gain = gain
+
+        def law(self, q, qd, e, edot, qd_d, qdd_d):
+            return control.ControlOutput(-self.gain * e, edot)
+
+    monkeypatch.setattr(registry, "_registered", [])
+    monkeypatch.setattr(registry, "_loaded", None)
+    registry.register(registry.Plugin("test", controllers=(
+        registry.ControllerType(HoldSpec, lambda specs, gains, base: Hold(**gains("gain"),
+                                                                          **base)),
+        registry.ControllerType(ImpostorSpec, lambda *a: None))))
+    with pytest.warns(registry.PluginWarning, match="'smc' is already registered"):
+        kinds = registry.controller_types()
+    assert list(kinds)[0] == "boundary_layer" and kinds["smc"].spec is spec.SmcSpec
+    s = spec.from_dict({"controller": {"type": "hold", "gain": [1, 2, 3]}})
+    assert s.controller.gain == (1.0, 2.0, 3.0)
+    with pytest.raises(spec.ConfigError, match=r"controller\.gain: must be positive"):
+        spec.from_dict({"controller": {"type": "hold", "gain": -1}})
+    with pytest.raises(spec.ConfigError, match=r"controller\.K: is not a key of type 'hold'"):
+        spec.from_dict({"controller": {"type": "hold", "K": 3}})
+    with pytest.raises(spec.ConfigError, match="must be one of 'boundary_layer'.*'hold'"):
+        spec.from_dict({"controller": {"type": "nope"}})
+    variants = json_schema(spec.Scenario)["properties"]["controller"]["anyOf"]
+    assert {"const": "hold", "description": "selects the variant"} in [
+        v["properties"]["type"] for v in variants]
+    made = control.make([s.controller, s.controller], runner.build(s).model)
+    assert isinstance(made, Hold) and made.gain.shape == (2, 3)
+    result = runner.run_scenario(spec.from_dict({"controller": {"type": "hold"},
+                                                 "sim": {"duration": 0.05}}))
+    assert result.result.status[0] == "ok"
+    monkeypatch.setattr(registry, "_loaded", None)
+
+
+def test_the_lane_loop_template_calls_only_the_names_it_imports():
+    """The kernel's loop is generated from lane_loop's source: every global it reads is
+    imported by the generated module (TEMPLATE_NAMES) or is the law's (law_*)."""
+    import builtins
+    import dis
+
+    from pumactl.sim.kernel import loop
+
+    code = loop.lane_loop.__code__
+    names = {i.argval for i in dis.get_instructions(code) if i.opname == "LOAD_GLOBAL"}
+    extra = names - set(loop.TEMPLATE_NAMES) - {"law_init", "law_step", "law_record"} \
+        - set(dir(builtins))
+    assert extra == set(), extra
 
 
 def test_cross_field_errors_are_typed_with_the_full_key_path():
@@ -268,9 +338,8 @@ def test_both_loops_unpack_their_bundles_by_name_in_the_same_lines():
     from hdl_gen.bittrue import compiled_loop
     from pumactl.sim.kernel import bundles, loop
 
-    kernel = inspect.getsource(loop._loop.py_func if hasattr(loop._loop, "py_func")
-                               else loop._loop)
-    assert bundles.unpacking("        ") in kernel
+    kernel = inspect.getsource(loop.lane_loop)
+    assert bundles.unpacking("    ") in kernel
     from hdl_gen.design.fixed import from_scenario
     from pumactl import spec as spec_
     from tests.conftest import CONFIGS
@@ -282,3 +351,28 @@ def test_both_loops_unpack_their_bundles_by_name_in_the_same_lines():
         for field in bundle._fields:
             assert f"{field} = {argument}.{field}" in kernel
     assert " = plant\n" not in kernel and " = law_arrays\n" not in generated
+
+
+def test_the_core_knows_no_plugin_law_by_name():
+    """Uninstalled, the example law is nowhere: no core module names it, and with only
+    what pumactl ships registered, its type is unknown and its package is never
+    imported (a fresh interpreter)."""
+    for package in ("pumactl", "hdl_gen"):
+        for path in (ROOT / package).rglob("*.py"):
+            assert "super_twisting" not in path.read_text(), path
+    code = ("import sys\nfrom pumactl import spec\nfrom pumactl.spec import registry\n"
+            "with registry.shipped_only():\n"
+            "    kinds = list(registry.controller_types())\n"
+            "    try:\n"
+            "        spec.from_dict({'controller': {'type': 'super_twisting'}}, 'x.yaml')\n"
+            "    except spec.ConfigError as err:\n"
+            "        print(err)\n"
+            "print(kinds)\n"
+            "print('pumactl_super_twisting' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=120).stdout.splitlines()
+    assert out[0].startswith("x.yaml: controller.type: must be one of 'boundary_layer'")
+    assert out[0].endswith("'fuzzy_smc', got 'super_twisting'"), out[0]
+    assert out[1] == str(["boundary_layer", "smc", "pd_gravity", "computed_torque",
+                          "fuzzy_smc"])
+    assert out[2] == "False"

@@ -12,6 +12,7 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
+from pumactl.control.lane_law import KernelLaw
 from pumactl.plant.puma560 import Puma560, joint_array, row_dot
 
 
@@ -20,26 +21,6 @@ class ControlOutput(NamedTuple):
 
     tau: np.ndarray  # (N, 3) joint torque, N m
     s: np.ndarray    # (N, 3) sliding variable s = edot + lambda e, rad/s
-
-
-class KernelLaw(NamedTuple):
-    """How the compiled loop runs a controller's law.
-
-    ``law`` names a law of :data:`pumactl.control.compiled.LAWS`; ``params`` maps the
-    names of :data:`pumactl.control.compiled.PARAMETERS` it uses to arrays (3,) or
-    (N, 3). ``tuner`` is the law's :class:`~pumactl.control.tuning.LambdaTuner` (the
-    kernel runs its update), ``fuzzy`` the estimator bank's constants
-    (:class:`~pumactl.control.fuzzy_smc.FuzzyKernel`), and ``signals`` the names of
-    ``signals()`` the kernel records, in order. A controller returns one from
-    ``kernel_law()`` only when that compiled law is exactly its ``law``; otherwise
-    None, and the Python loop runs it.
-    """
-
-    law: str
-    params: dict[str, np.ndarray]
-    tuner: object = None
-    fuzzy: object = None
-    signals: tuple[str, ...] = ()
 
 
 class Controller(Protocol):
@@ -140,7 +121,13 @@ class SampledController:
     def _same_law_as(self, cls: type, *methods: str) -> bool:
         """Whether this object's ``methods`` are those of ``cls``: a subclass that
         changes the law must not run the compiled law of its parent."""
-        return all(getattr(type(self), m) is getattr(cls, m) for m in methods)
+        return all(_defined(type(self), m) is _defined(cls, m) for m in methods)
+
+
+def _defined(cls: type, name: str):
+    """The function ``name`` resolves to on ``cls`` (the first class of its MRO that
+    defines it)."""
+    return next(vars(k)[name] for k in cls.__mro__ if name in vars(k))
 
 
 def sliding_reference(lam, e, edot, qd_d, qdd_d):

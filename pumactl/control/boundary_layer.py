@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from pumactl.control.base import KernelLaw, per_joint
+from pumactl.control.lane_laws import BOUNDARY_LAYER_LANES
 from pumactl.control.smc import SlidingModeController
 
 
@@ -28,5 +29,8 @@ class BoundaryLayerSMC(SlidingModeController):
         if not self._same_law_as(BoundaryLayerSMC, "law", "switching", "slope",
                                  "step") or not self._tuner_compiles():
             return None
-        return KernelLaw("boundary_layer", {"lambda": self.lambda_, "K": self.K, "A": self.A,
-                                            "inv_phi": self._inv_phi}, **self._kernel_tuning())
+        if BOUNDARY_LAYER_LANES is None:  # no numba
+            return None
+        return KernelLaw(BOUNDARY_LAYER_LANES, {"lambda": self.lambda_, "K": self.K,
+                                                "A": self.A, "inv_phi": self._inv_phi},
+                         tuner=self.tuner)

@@ -1,9 +1,10 @@
-"""What the compiled laws share: their ids and parameters, the fuzzy estimator bank
-run by run, and the lambda tuner's step.
+"""What the compiled laws share besides their lanes: the fuzzy estimator bank run by run,
+and the lambda tuner's step.
 
 The compiled closed loop runs its laws in SIMD lanes (:mod:`pumactl.control.lanes`);
-each is the compiled counterpart of a controller class's ``law``, and a class says
-which one it is through ``kernel_law()`` (see :class:`pumactl.control.base.KernelLaw`).
+each is the compiled counterpart of a controller class's ``law``, a value
+(:class:`pumactl.control.lane_law.LaneLaw`) that the class gives through
+``kernel_law()``.
 Tests hold every pair to 1e-12 rad. Here stay the scalar pieces other loops use: the
 estimator bank for a batch (:func:`fuzzy_estimate`, the numpy loop's) and the tuner's
 step (:func:`lambda_tuning_step`, the FPGA plugin's loop).
@@ -16,16 +17,7 @@ from pumactl.plant.compiled import numba
 if numba is not None:
     from numba import njit
 
-# The compiled laws' ids (the kernel dispatches on them), and the ids by the name a
-# controller's KernelLaw gives.
-SMC, BOUNDARY_LAYER, PD_GRAVITY, COMPUTED_TORQUE, FUZZY_SMC = range(5)
-LAWS = {"smc": SMC, "boundary_layer": BOUNDARY_LAYER, "pd_gravity": PD_GRAVITY,
-        "computed_torque": COMPUTED_TORQUE, "fuzzy_smc": FUZZY_SMC}
-# The parameter arrays of every law, in the order the kernel takes them (unused: 1).
-# The fuzzy SMC reads K as W, A as K_D (its tau has the boundary layer's shape),
-# and gain_dt = Gamma dt, decay = 1 - sigma Gamma dt for its adaptation.
-PARAMETERS = ("lambda", "K", "A", "inv_phi", "Kp", "Kd", "gain_dt", "decay")
-# The estimators' second inputs, by code (FuzzyKernel.inputs)
+# The estimators' second inputs, by the code fuzzy_smc_step reads (its ints[6:])
 ESTIMATOR_INPUTS = {"F1": 0, "F2": 1, "F3": 2}  # qd, qdd_r, the filtered qdd
 
 if numba is not None:

@@ -14,6 +14,7 @@ from pumactl.control.base import (
     SampledController,
     per_joint,
 )
+from pumactl.control.lane_laws import COMPUTED_TORQUE_LANES
 
 
 class ComputedTorque(SampledController):
@@ -30,4 +31,6 @@ class ComputedTorque(SampledController):
     def kernel_law(self) -> KernelLaw | None:
         if not self._same_law_as(ComputedTorque, "law", "step"):
             return None
-        return KernelLaw("computed_torque", {"Kp": self.Kp, "Kd": self.Kd})
+        if COMPUTED_TORQUE_LANES is None:  # no numba
+            return None
+        return KernelLaw(COMPUTED_TORQUE_LANES, {"Kp": self.Kp, "Kd": self.Kd})

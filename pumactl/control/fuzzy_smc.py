@@ -21,8 +21,6 @@ of the backward difference of the velocity the controller uses.
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 
 from pumactl.control import compiled as compiled_laws
@@ -34,29 +32,13 @@ from pumactl.control.base import (
     sliding_reference,
 )
 from pumactl.control.fuzzy import Partition, active_sets, evaluate, firing_strengths
+from pumactl.control.lane_laws import FUZZY_SMC_LANES
 from pumactl.control.tuning import LambdaTuner
 from pumactl.plant.compiled import kernel_array
 
 ESTIMATORS = ("F1", "F2", "F3")  # inputs (q, qd), (q, qdd_r), (q, qdd)
 _SLOPE = np.array([-1.0, 1.0])   # (1 - t, t) = t * _SLOPE + _OFFSET
 _OFFSET = np.array([1.0, 0.0])
-
-
-class FuzzyKernel(NamedTuple):
-    """The estimator bank's constants as the compiled law takes them
-    (:func:`pumactl.control.lanes.fuzzy_law_lanes`)."""
-
-    inputs: tuple[int, ...]  # per estimator: 0 qd, 1 qdd_r, 2 the filtered qdd
-    q_low: float
-    q_inv: float             # 1 / spacing of the q sets
-    q_sets: int
-    x_low: np.ndarray        # (E,) the second inputs' universes
-    x_inv: np.ndarray        # (E,)
-    x_sets: int
-    theta_max: float
-    accel_gain: float        # the qdd low-pass's step gain
-    model_free: bool
-    adapt: bool
 
 
 class FuzzyEstimatorSMC(SampledController):
@@ -124,19 +106,19 @@ class FuzzyEstimatorSMC(SampledController):
                 or not self._same_law_as(FuzzyEstimatorSMC, "law", "step", "estimate",
                                          "_estimator_term", "_acceleration", "reset")):
             return None
+        if FUZZY_SMC_LANES is None:  # no numba
+            return None
         gain_dt = self.Gamma * self._dt
-        params = {"lambda": self.lambda_, "K": self.W, "A": self.KD, "inv_phi": self._inv_phi,
+        params = {"lambda": self.lambda_, "W": self.W, "KD": self.KD, "inv_phi": self._inv_phi,
                   "gain_dt": gain_dt, "decay": 1.0 - self.sigma * gain_dt}
-        fuzzy = FuzzyKernel(
-            inputs=tuple(compiled_laws.ESTIMATOR_INPUTS[e] for e in self.estimators),
-            q_low=float(pq.low),
-            q_inv=1.0 / float(pq.spacing), q_sets=pq.n,
-            x_low=np.array([float(p.low) for p in parts]),
-            x_inv=np.array([1.0 / float(p.spacing) for p in parts]),
-            x_sets=parts[0].n if parts else 2, theta_max=self.theta_max,
-            accel_gain=float(self._accel_gain), model_free=self.model_free, adapt=self.adapt)
-        signals = ("F", "theta_norm") + (("lambda",) if self.tuner is not None else ())
-        return KernelLaw("fuzzy_smc", params, tuner=self.tuner, fuzzy=fuzzy, signals=signals)
+        # the constants fuzzy_smc_step reads (pumactl.control.lanes)
+        ints = [len(parts), pq.n, parts[0].n if parts else 2, self.model_free, self.adapt, 0,
+                *(compiled_laws.ESTIMATOR_INPUTS[e] for e in self.estimators)]
+        reals = [self.theta_max, float(self._accel_gain), float(pq.low),
+                 1.0 / float(pq.spacing), self.rate,
+                 *(float(p.low) for p in parts), *(1.0 / float(p.spacing) for p in parts)]
+        return KernelLaw(FUZZY_SMC_LANES, params, tuner=self.tuner, ints=ints, reals=reals,
+                         model=not self.model_free)
 
     def rules_per_joint(self) -> dict[str, int]:
         """Rule count of each estimator for one joint (n_q x n_x)."""

@@ -23,33 +23,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from pumactl.control.compiled import BOUNDARY_LAYER, PD_GRAVITY, SMC
 from pumactl.plant.compiled import numba
 
 if numba is not None:
     from numba import njit
 
-# Rows of the gains bundle (G, 3, W) that :func:`gather_gains` fills for a block
-(LAM, K, A, INV_PHI, PD_KP, PD_KD, GAIN_DT, DECAY, LAM_MIN, LAM_MAX) = range(10)
-GAINS = 10
 # Rows of the reference bundle (3, 3, W): the position, velocity and acceleration
 REF_Q, REF_QD, REF_QDD = range(3)
 
 if numba is not None:
 
     @njit(cache=True, nogil=True, error_model="numpy")
-    def gather_gains(member, lam, K, A, inv_phi, Kp, Kd, gain_dt, decay, lam_min, lam_max,
-                     gains):
-        """gains[g, j, l] = the (N, 3) gain ``g`` (in the order of the rows above) of run
-        ``member[l]``, for every lane."""
-        sources = (lam, K, A, inv_phi, Kp, Kd, gain_dt, decay, lam_min, lam_max)
-        W = member.shape[0]
-        g = 0
-        for source in sources:  # a tuple of arrays of one type: unrolled by numba
-            for l in range(W):
-                for j in range(3):
-                    gains[g, j, l] = source[member[l], j]
-            g += 1
+    def gather_gains(member, stack, gains):
+        """gains[g, j, l] = stack[g, member[l], j]: the (G, N, n) gains of the runs in the
+        lanes."""
+        for g in range(stack.shape[0]):
+            for l in range(member.shape[0]):
+                for j in range(stack.shape[2]):
+                    gains[g, j, l] = stack[g, member[l], j]
 
     @njit(cache=True, nogil=True, error_model="numpy")
     def gather_reference(rq, rqd, rqdd, k, member, shared, ref):
@@ -98,56 +89,79 @@ if numba is not None:
                                 + out[3 * j + 2, l] * a2 + cv + out[36 + j, l])
 
     @njit(cache=True, nogil=True, error_model="numpy")
-    def classical_law_lanes(law, qm, vm, ref, gains, out, scratch, tau, s):
-        """tau and s (3, W) of law id ``law`` (smc, boundary layer, PD plus gravity,
-        computed torque: ``LAWS``) for every lane, as the classes'
-        ``law`` (``SlidingModeController``, ``BoundaryLayerSMC``, ``PDGravity``,
-        ``ComputedTorque``). ``gains`` (G, 3, W) from
-        :func:`gather_gains`, ``ref`` (3, 3, W) from :func:`gather_reference`, ``out``
-        (39, W) the model's terms at ``qm``, ``scratch`` (5, 3, W)."""
+    def scratch_state(W, ints, reals):
+        """The ``init`` of the classical laws: their scratch rows, (5, 3, W)."""
+        return (np.zeros((5, 3, W)),)
+
+    @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+    def sliding_mode_lanes(qm, vm, ref, gains, out, scratch, boundary, tau, s):
+        """tau and s (3, W) of ``SlidingModeController`` (``boundary`` False: sgn(s)) or
+        ``BoundaryLayerSMC`` (sat(s / phi)) in every lane; gains (lambda, K, A[, inv_phi])."""
         W = qm.shape[1]
-        if law == SMC or law == BOUNDARY_LAYER:
-            qdr, qddr, model = scratch[2], scratch[3], scratch[4]
-            sliding_lanes(qm, vm, ref, gains[LAM], s, qdr, qddr)
-            model_torque_lanes(out, qddr, qdr, vm, model)
-            k_d, k_sw, inv_phi = gains[A], gains[K], gains[INV_PHI]
-            for j in range(3):
-                for l in range(W):
-                    sj = s[j, l]
-                    if law == SMC:
-                        sw = 1.0 if sj > 0 else (-1.0 if sj < 0 else 0.0)
-                    else:
-                        sw = min(1.0, max(-1.0, sj * inv_phi[j, l]))
-                    tau[j, l] = model[j, l] - k_d[j, l] * sj - k_sw[j, l] * sw
-            return
-        Kp, Kd = gains[PD_KP], gains[PD_KD]
-        e, ed = scratch[0], scratch[1]
+        qdr, qddr, model = scratch[2], scratch[3], scratch[4]
+        sliding_lanes(qm, vm, ref, gains[0], s, qdr, qddr)
+        model_torque_lanes(out, qddr, qdr, vm, model)
+        k_sw, k_d = gains[1], gains[2]
         for j in range(3):
             for l in range(W):
+                sj = s[j, l]
+                if boundary:
+                    sw = min(1.0, max(-1.0, sj * gains[3, j, l]))
+                else:
+                    sw = 1.0 if sj > 0 else (-1.0 if sj < 0 else 0.0)
+                tau[j, l] = model[j, l] - k_d[j, l] * sj - k_sw[j, l] * sw
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def smc_step(k, qm, vm, ref, gains, out, state, ints, reals, tau, s):
+        """The lane law of ``SlidingModeController``: gains (lambda, K, A)."""
+        sliding_mode_lanes(qm, vm, ref, gains, out, state[0], False, tau, s)
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def boundary_layer_step(k, qm, vm, ref, gains, out, state, ints, reals, tau, s):
+        """The lane law of ``BoundaryLayerSMC``: gains (lambda, K, A, inv_phi)."""
+        sliding_mode_lanes(qm, vm, ref, gains, out, state[0], True, tau, s)
+
+    @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+    def pd_errors(qm, vm, ref, Kp, Kd, e, ed, s):
+        """e, edot and s = edot + (Kp / Kd) e of the PD laws, (3, W) each."""
+        for j in range(3):
+            for l in range(qm.shape[1]):
                 e[j, l] = qm[j, l] - ref[REF_Q, j, l]
                 ed[j, l] = vm[j, l] - ref[REF_QD, j, l]
                 s[j, l] = ed[j, l] + (Kp[j, l] / Kd[j, l]) * e[j, l]
-        if law == PD_GRAVITY:
-            for j in range(3):
-                for l in range(W):
-                    tau[j, l] = out[36 + j, l] - Kp[j, l] * e[j, l] - Kd[j, l] * ed[j, l]
-        else:  # computed torque
-            acc = scratch[2]
-            for j in range(3):
-                for l in range(W):
-                    acc[j, l] = ref[REF_QDD, j, l] - Kd[j, l] * ed[j, l] - Kp[j, l] * e[j, l]
-            model_torque_lanes(out, acc, vm, vm, tau)
 
     @njit(cache=True, nogil=True, error_model="numpy")
-    def lambda_tuning_lanes(k, every, consts, qm, vm, ref, gains, edot_prev, primed):
+    def pd_gravity_step(k, qm, vm, ref, gains, out, state, ints, reals, tau, s):
+        """The lane law of ``PDGravity``: gains (Kp, Kd)."""
+        Kp, Kd = gains[0], gains[1]
+        e, ed = state[0][0], state[0][1]
+        pd_errors(qm, vm, ref, Kp, Kd, e, ed, s)
+        for j in range(3):
+            for l in range(qm.shape[1]):
+                tau[j, l] = out[36 + j, l] - Kp[j, l] * e[j, l] - Kd[j, l] * ed[j, l]
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def computed_torque_step(k, qm, vm, ref, gains, out, state, ints, reals, tau, s):
+        """The lane law of ``ComputedTorque``: gains (Kp, Kd)."""
+        Kp, Kd = gains[0], gains[1]
+        e, ed, acc = state[0][0], state[0][1], state[0][2]
+        pd_errors(qm, vm, ref, Kp, Kd, e, ed, s)
+        for j in range(3):
+            for l in range(qm.shape[1]):
+                acc[j, l] = ref[REF_QDD, j, l] - Kd[j, l] * ed[j, l] - Kp[j, l] * e[j, l]
+        model_torque_lanes(out, acc, vm, vm, tau)
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def lambda_tuning_lanes(k, every, consts, qm, vm, ref, lam, lam_min, lam_max, edot_prev,
+                            primed):
         """One sample of the lambda tuner for every lane, as
-        :func:`~pumactl.control.compiled.lambda_tuning_step`: gains[LAM] rewritten in place.
+        :func:`~pumactl.control.compiled.lambda_tuning_step`: ``lam`` (3, W), the lanes'
+        gain row, rewritten in place within ``lam_min`` and ``lam_max``.
         ``edot_prev`` (3, W) and ``primed`` (whether it holds a sample: the block's
         lanes start together, so one flag) are the tuner's memory; returns ``primed``."""
         if k % every != 0:
             return primed
         W = qm.shape[1]
-        lam, lam_min, lam_max = gains[LAM], gains[LAM_MIN], gains[LAM_MAX]
         if primed:
             for j in range(3):
                 for l in range(W):
@@ -163,13 +177,14 @@ if numba is not None:
         return True
 
     @njit(cache=True, nogil=True, error_model="numpy")
-    def bank_lanes(th, q, x, s, q_low, q_inv, q_sets, x_low, x_inv, n_sets, gains, theta_max,
-                   adapt, any_decay, F, rule, weight):
+    def bank_lanes(th, q, x, s, q_low, q_inv, q_sets, x_low, x_inv, n_sets, gain_dt, decay,
+                   theta_max, adapt, any_decay, F, rule, weight):
         """The fuzzy estimator bank of every lane, as
         :func:`~pumactl.control.compiled.fuzzy_member` run by run.
 
         ``th`` (W, E, 3, M) the consequents, updated in place; ``q`` (3, W), ``x``
-        (E, 3, W) and ``s`` (3, W) the inputs; F (3, W) written. ``any_decay``: some
+        (E, 3, W) and ``s`` (3, W) the inputs; ``gain_dt`` and ``decay`` (3, W) the lanes'
+        adaptation constants; F (3, W) written. ``any_decay``: some
         lane's decay is not 1 (x * 1.0 is x, so the lanes whose decay is 1 may be
         multiplied too). Scratch: ``rule`` (E, 3, W) the first rule's index (a float,
         exact), ``weight`` (E, 4, 3, W).
@@ -210,7 +225,6 @@ if numba is not None:
                                 + flat[at + n_sets + 1] * weight[e, 3, j, l])
         if not adapt:
             return
-        gain_dt, decay = gains[GAIN_DT], gains[DECAY]
         if any_decay:
             for l in range(W):
                 for e in range(n_est):
@@ -229,52 +243,83 @@ if numba is not None:
                         flat[m] = min(max(flat[m] - g * weight[e, c, j, l], -theta_max),
                                       theta_max)
 
-    @njit(cache=True, nogil=True, error_model="numpy")
-    def fuzzy_law_lanes(qm, vm, ref, gains, out, scratch, fz_int, fz_real, fz_x, th, xin,
-                        fz_state, primed, any_decay, rule, weight, tau, s):
-        """tau and s (3, W) of the fuzzy-estimator SMC for every lane, as
-        ``FuzzyEstimatorSMC.law``.
+    # the fuzzy SMC's gain rows (its LaneLaw's gains): W is the switching gain, KD the
+    # linear one; gain_dt = Gamma dt and decay = 1 - sigma Gamma dt for its adaptation
+    FZ_LAM, FZ_W, FZ_KD, FZ_INV_PHI, FZ_GAIN_DT, FZ_DECAY = range(6)
 
-        ``fz_state`` (3, 3, W): the filtered acceleration, the last velocity (held once
-        ``primed``: the block's lanes start together) and the estimate F; ``th``
-        (W, E, 3, M) the consequents; ``xin`` (E, 3, W) scratch; ``out`` the model's
-        terms when the law has a model. ``fz_int``, ``fz_real``, ``fz_x`` as for the
-        scalar law."""
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def fuzzy_state(W, ints, reals):
+        """The fuzzy SMC's ``init``: scratch (5, 3, W); the consequents (W, E, 3, M); the
+        filtered acceleration, the last velocity and F (3, 3, W); the estimator inputs
+        (E, 3, W), rules (E, 3, W) and weights (E, 4, 3, W); a flag (some lane decays)."""
+        n_est = max(ints[0], 1)
+        n_rules = max(ints[1] * ints[2], 1)
+        return (np.zeros((5, 3, W)), np.zeros((W, n_est, 3, n_rules)), np.zeros((3, 3, W)),
+                np.zeros((n_est, 3, W)), np.zeros((n_est, 3, W)),
+                np.zeros((n_est, 4, 3, W)), np.zeros(1, dtype=np.int64))
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def fuzzy_smc_step(k, qm, vm, ref, gains, out, state, ints, reals, tau, s):
+        """The lane law of ``FuzzyEstimatorSMC``: tau and s (3, W) of every lane.
+
+        ``ints`` = (E, q sets, x sets, model_free, adapt, 0, the estimators' input codes),
+        ``reals`` = (theta_max, the qdd low-pass gain, q_low, q_inv, rate, x_low (E),
+        x_inv (E)); the state is :func:`fuzzy_state`'s, the gains rows ``FZ_*``."""
+        scratch, th, fz_state, xin, rule, weight, flags = state
         W = qm.shape[1]
+        if k == 0:  # some lane's decay is not 1 (x * 1.0 is x: the others may take it too)
+            flags[0] = 0
+            for j in range(3):
+                for l in range(W):
+                    if gains[FZ_DECAY, j, l] != 1.0:
+                        flags[0] = 1
         qdr, qddr, model = scratch[2], scratch[3], scratch[4]
         qdd, qd_prev, F = fz_state[0], fz_state[1], fz_state[2]
-        sliding_lanes(qm, vm, ref, gains[LAM], s, qdr, qddr)
-        n_est = fz_int[0]
+        sliding_lanes(qm, vm, ref, gains[FZ_LAM], s, qdr, qddr)
+        n_est = ints[0]
         if n_est > 0:
-            if primed:  # the low-passed backward difference of the velocity
+            if k > 0:  # the low-passed backward difference of the velocity
                 for j in range(3):
                     for l in range(W):
-                        raw = (vm[j, l] - qd_prev[j, l]) * fz_real[4]
-                        qdd[j, l] = qdd[j, l] + fz_real[1] * (raw - qdd[j, l])
+                        raw = (vm[j, l] - qd_prev[j, l]) * reals[4]
+                        qdd[j, l] = qdd[j, l] + reals[1] * (raw - qdd[j, l])
             for j in range(3):
                 for l in range(W):
                     qd_prev[j, l] = vm[j, l]
             for m in range(n_est):
-                code = fz_int[6 + m]
+                code = ints[6 + m]
                 source = vm if code == 0 else (qddr if code == 1 else qdd)
                 for j in range(3):
                     for l in range(W):
                         xin[m, j, l] = source[j, l]
-            bank_lanes(th, qm, xin, s, fz_real[2], fz_real[3], fz_int[1], fz_x[0], fz_x[1],
-                       fz_int[2], gains, fz_real[0], fz_int[4] != 0, any_decay, F, rule,
+            bank_lanes(th, qm, xin, s, reals[2], reals[3], ints[1], reals[5:5 + n_est],
+                       reals[5 + n_est:5 + 2 * n_est], ints[2], gains[FZ_GAIN_DT],
+                       gains[FZ_DECAY], reals[0], ints[4] != 0, flags[0] != 0, F, rule,
                        weight)
         else:
             for j in range(3):
                 for l in range(W):
                     F[j, l] = 0.0
-        k_d, k_sw, inv_phi = gains[A], gains[K], gains[INV_PHI]
+        k_d, k_sw, inv_phi = gains[FZ_KD], gains[FZ_W], gains[FZ_INV_PHI]
         for j in range(3):
             for l in range(W):
                 sj = s[j, l]
                 sw = min(1.0, max(-1.0, sj * inv_phi[j, l]))
                 tau[j, l] = F[j, l] - k_d[j, l] * sj - k_sw[j, l] * sw
-        if not fz_int[3]:
+        if not ints[3]:
             model_torque_lanes(out, qddr, qdr, vm, model)
             for j in range(3):
                 for l in range(W):
                     tau[j, l] += model[j, l]
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def fuzzy_signals(state, gains, l, values):
+        """The fuzzy SMC's ``record``: F and the consequents' norm per joint of lane l."""
+        th, F = state[1], state[2][2]
+        for j in range(3):
+            values[0, j] = F[j, l]
+            sq = 0.0
+            for m in range(th.shape[1]):
+                for r in range(th.shape[3]):
+                    sq += th[l, m, j, r] * th[l, m, j, r]
+            values[1, j] = np.sqrt(sq)

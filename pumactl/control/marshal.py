@@ -1,11 +1,9 @@
 """A law's arrays as the compiled loop takes them (:mod:`pumactl.sim.kernel`): its
-gains per member, its tuner's constants and its fuzzy estimator's."""
+gains per member and its tuner's constants."""
 
 from __future__ import annotations
 
 import numpy as np
-
-from pumactl.control.compiled import PARAMETERS
 
 
 def per_member(x, n: int) -> np.ndarray:
@@ -19,25 +17,17 @@ def tuner_constants(tuner) -> np.ndarray:
     return np.array([tuner.r_min, tuner.alpha_min, tuner.alpha_max, tuner.eps])
 
 
-def kernel_parameters(law, controller, n: int) -> dict:
-    """The law's arrays in the kernel's argument order: gains (N, 3), the tuner's
-    constants and the fuzzy estimator's, with unused ones as small dummies."""
-    g = {name: per_member(law.params.get(name, 1.0), n) for name in PARAMETERS}
+def kernel_parameters(law, n: int) -> dict:
+    """A :class:`~pumactl.control.lane_law.KernelLaw`'s arrays for ``n`` members: the gain
+    stack (G, N, 3), the law's gains in order then the tuner's clamps, and the tuning
+    (enabled, every, constants, lambda's row)."""
+    rows = [per_member(law.params[name], n) for name in law.law.gains]
     tuner = law.tuner
     if tuner is None:
-        tuning = (False, 1, np.zeros(4), g["lambda"], g["lambda"])
+        tuning = (False, 1, np.zeros(4), 0)
     else:
+        rows += [per_member(tuner.lambda_min, n), per_member(tuner.lambda_max, n)]
         tuning = (True, int(tuner.every), tuner_constants(tuner),
-                  per_member(tuner.lambda_min, n), per_member(tuner.lambda_max, n))
-    fz = law.fuzzy
-    if fz is None:
-        fuzzy = (np.zeros(6, dtype=np.int64), np.zeros(5), np.zeros((2, 1)), 0)
-    else:
-        fuzzy = (np.array([len(fz.inputs), fz.q_sets, fz.x_sets, fz.model_free, fz.adapt, 0,
-                           *fz.inputs], dtype=np.int64),
-                 np.array([fz.theta_max, fz.accel_gain, fz.q_low, fz.q_inv,
-                           float(controller.rate)]),
-                 np.ascontiguousarray(np.array([fz.x_low, fz.x_inv], dtype=float)
-                                      .reshape(2, -1)),
-                 fz.q_sets * fz.x_sets)
-    return {"gains": tuple(g[name] for name in PARAMETERS), "tuning": tuning, "fuzzy": fuzzy}
+                  law.law.gains.index("lambda"))
+    stack = np.stack(rows) if rows else np.zeros((0, n, 3))
+    return {"gains": np.ascontiguousarray(stack), "tuning": tuning}

@@ -7,6 +7,7 @@ is ``G^ - Kd s``: a linear sliding controller with slope Kp / Kd.
 from __future__ import annotations
 
 from pumactl.control.base import ControlOutput, KernelLaw, SampledController, per_joint
+from pumactl.control.lane_laws import PD_GRAVITY_LANES
 
 
 class PDGravity(SampledController):
@@ -22,4 +23,6 @@ class PDGravity(SampledController):
     def kernel_law(self) -> KernelLaw | None:
         if not self._same_law_as(PDGravity, "law", "step"):
             return None
-        return KernelLaw("pd_gravity", {"Kp": self.Kp, "Kd": self.Kd})
+        if PD_GRAVITY_LANES is None:  # no numba
+            return None
+        return KernelLaw(PD_GRAVITY_LANES, {"Kp": self.Kp, "Kd": self.Kd})

@@ -21,6 +21,7 @@ from pumactl.control.base import (
     per_joint,
     sliding_reference,
 )
+from pumactl.control.lane_laws import SMC_LANES
 from pumactl.control.tuning import LambdaTuner
 
 
@@ -72,14 +73,10 @@ class SlidingModeController(SampledController):
         if not self._same_law_as(SlidingModeController, "law", "switching", "slope",
                                  "step") or not self._tuner_compiles():
             return None  # a subclass changed the law
-        return KernelLaw("smc", {"lambda": self.lambda_, "K": self.K, "A": self.A},
-                         **self._kernel_tuning())
-
-    def _kernel_tuning(self) -> dict:
-        """The tuner and its recorded signal, for :class:`KernelLaw`."""
-        if self.tuner is None:
-            return {}
-        return {"tuner": self.tuner, "signals": ("lambda",)}
+        if SMC_LANES is None:  # no numba
+            return None
+        return KernelLaw(SMC_LANES, {"lambda": self.lambda_, "K": self.K, "A": self.A},
+                         tuner=self.tuner)
 
     def law(self, q, qd, e, edot, qd_d, qdd_d) -> ControlOutput:
         s, qd_r, qdd_r = sliding_reference(self.slope(e, edot), e, edot, qd_d, qdd_d)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 from pumactl.plant import compiled as plant_compiled
 from pumactl.plant.puma560 import Puma560
+from pumactl.spec import registry
 from pumactl.spec.errors import FieldError
 
 
@@ -71,9 +72,11 @@ def select(controller, settings, plant=None) -> Engine:
         elif settings.integrator != "rk4":
             why = f"the kernel integrates with rk4, not {settings.integrator}"
         else:
+            with_kernel = [name for name, kind in registry.controller_types().items()
+                           if kind.kernel is not None]
             why = (f"the {type(controller).__name__} law as configured has no kernel (the "
-                   "kernel runs the smc, boundary_layer, pd_gravity, computed_torque and "
-                   "float fuzzy_smc laws with triangular sets, lambda tuning included)")
+                   f"kernel runs the {', '.join(with_kernel)} laws; the fuzzy_smc with "
+                   "triangular sets in float, lambda tuning included)")
         raise FieldError("sim.engine", f"numba was asked for, but {why}; use engine auto "
                          "or numpy")
     return Engine(kernel=False, plant_compiled=numba and settings.integrator == "rk4")

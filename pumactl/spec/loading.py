@@ -18,7 +18,7 @@ def from_dict(data: dict, source: str = "<scenario>", base: Path | None = None) 
     arm = plant.get("arm") if isinstance(plant, dict) else None
     if arm is None:
         return build(Scenario, data, source)
-    if not isinstance(arm, str) or not arm:
+    if not isinstance(arm, str) or not arm or "\0" in arm:  # (a NUL names no file)
         raise ConfigError(source, "plant.arm", f"expected the name or path of an arm, got "
                           f"{arm!r}")
     resolved = arms.resolve(arm, base)

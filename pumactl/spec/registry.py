@@ -4,6 +4,9 @@ The core never imports a plugin. A plugin (the FPGA side, :mod:`hdl_gen`, is one
 declares an entry point in the group ``pumactl.plugins`` that names a
 :class:`Plugin`; the core asks this registry, at the moment it needs them, for
 
+- the controller types (:class:`ControllerType`): a spec class (its YAML ``type``), a
+  factory, and the law's compiled-kernel and hardware forms when it has them. The core's
+  own laws are a plugin too (``pumactl.control.builtin``), loaded first;
 - the extra scenario sections (``hdl``), each a schema dataclass with defaults;
 - the controllers of a non-float ``controller.arithmetic`` (``fixed``);
 - cross-section checks that run after a scenario is built;
@@ -19,17 +22,61 @@ This is how pytest and amaranth load their plugins. Tests and scripts can also
 
 from __future__ import annotations
 
+import contextlib
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from typing import Any
 
 GROUP = "pumactl.plugins"
+CORE = "pumactl"  # the entry point of the core's own controller types: loaded first
 
 
 class PluginWarning(UserWarning):
     """An installed plugin did not load (the core goes on without it)."""
+
+
+@dataclass(frozen=True)
+class ControllerType:
+    """One controller type, as a plugin contributes it.
+
+    Attributes
+    ----------
+    spec : type
+        Its spec: a :class:`pumactl.spec.schema.Schema` subclass of
+        ``pumactl.spec.scenario.ControllerBase`` with a ``type: Literal["name"]`` field
+        (the YAML ``controller.type``), decorated with
+        :func:`~pumactl.spec.schema.schema`.
+    build : callable
+        ``build(specs, gains, base)`` -> the controller of a batch of specs:
+        ``gains(*names)`` stacks each named spec field to (N, n_joints), and ``base``
+        holds the controller's ``model``, ``rate`` and ``velocity`` (and ``tuner`` for a
+        ``tuned`` type), the keywords of :class:`pumactl.control.base.SampledController`.
+    tuned : bool
+        The law has the online lambda tuning (its spec a ``tuning`` section): ``base``
+        then carries the batch's :class:`~pumactl.control.tuning.LambdaTuner` (or None).
+    kernel : object or None
+        The law's compiled form (a :class:`pumactl.control.lane_law.LaneLaw`), when the
+        compiled kernel can run it; the controller's ``kernel_law()`` gives it with its
+        gains.
+    hardware : object or None
+        The law's fixed-point datapath (a plugin's hardware law, e.g. the FPGA plugin's
+        ``DatapathLaw``), or None.
+    """
+
+    spec: type
+    build: Callable[..., Any]
+    tuned: bool = False
+    kernel: Any = None
+    hardware: Any = None
+
+    @property
+    def name(self) -> str:
+        """The YAML ``controller.type`` of this type."""
+        from pumactl.spec.schema import tag_of
+
+        return tag_of(self.spec)
 
 
 @dataclass(frozen=True)
@@ -40,6 +87,9 @@ class Plugin:
     ----------
     name : str
         Shown in messages, e.g. ``"hdl_gen"``.
+    controllers : sequence of ControllerType
+        The controller types it adds (a ``type`` already taken is refused, with a
+        warning, and the first one kept).
     sections : mapping of str to type
         Top-level scenario keys and the schema class of each: a subclass of
         :class:`pumactl.spec.schema.Schema` decorated with
@@ -64,6 +114,7 @@ class Plugin:
     """
 
     name: str
+    controllers: tuple[ControllerType, ...] = ()
     sections: Mapping[str, type] = field(default_factory=dict)
     arithmetics: Mapping[str, Callable[..., Any]] = field(default_factory=dict)
     checks: tuple[Callable[[Any], None], ...] = ()
@@ -74,6 +125,8 @@ class Plugin:
 _registered: list[Plugin] = []
 _loaded: list[Plugin] | None = None
 _failed: list[str] = []
+_shipped_only = False
+DISTRIBUTION = "pumactl"  # the distribution whose plugins ship with pumactl (hdl_gen's too)
 
 
 def register(plugin: Plugin) -> None:
@@ -89,7 +142,10 @@ def plugins() -> list[Plugin]:
     if _loaded is None:
         found = []
         _failed.clear()
-        for ep in sorted(entry_points(group=GROUP), key=lambda e: e.name):
+        # the core's own controller types first: the first is the default variant
+        for ep in sorted(entry_points(group=GROUP), key=lambda e: (e.name != CORE, e.name)):
+            if _shipped_only and (ep.dist is None or ep.dist.name != DISTRIBUTION):
+                continue
             try:
                 plugin = ep.load()
             except Exception as err:  # noqa: BLE001 - a broken plugin must not break the core
@@ -99,14 +155,80 @@ def plugins() -> list[Plugin]:
                 continue
             found.append(plugin() if callable(plugin) and not isinstance(plugin, Plugin)
                          else plugin)
-        _loaded = found + _registered
+        _loaded = found + ([] if _shipped_only else _registered)
     return _loaded
+
+
+@contextlib.contextmanager
+def shipped_only() -> Iterator[None]:
+    """Within it, only the plugins pumactl itself ships (its own distribution's entry
+    points: its laws and the FPGA side): what the generated reference pages describe,
+    since every install has those and no other."""
+    global _loaded, _shipped_only
+    saved = _loaded, _shipped_only, list(_failed)
+    _loaded, _shipped_only = None, True
+    try:
+        yield
+    finally:
+        _loaded, _shipped_only = saved[:2]
+        _failed[:] = saved[2]
 
 
 def failures() -> list[str]:
     """Why each installed plugin that did not load failed, one line each."""
     plugins()
     return list(_failed)
+
+
+def controller_types() -> dict[str, ControllerType]:
+    """Every controller type, by its YAML ``type``, the core's first (the default).
+
+    Raises
+    ------
+    RuntimeError
+        When no plugin gives one: pumactl itself is not installed (its entry points are
+        its own controller types).
+    """
+    global _types
+    if _types is None or _types[0] is not plugins():
+        out: dict[str, ControllerType] = {}
+        for p in plugins():
+            for kind in p.controllers:
+                if kind.name in out:
+                    why = (f"plugin {p.name!r}: controller type {kind.name!r} is already "
+                           "registered; the first is kept")
+                    if why not in _failed:
+                        _failed.append(why)
+                        warnings.warn(f"pumactl {why}", PluginWarning, stacklevel=2)
+                    continue
+                out[kind.name] = kind
+        if not out:
+            raise RuntimeError("no controller type is registered: pumactl's entry points "
+                               "are missing (install it: pip install -e . or pip install .)")
+        _types = (plugins(), out)
+    return _types[1]
+
+
+def controller_specs() -> tuple[type, ...]:
+    """The spec classes of every controller type, the default first."""
+    return tuple(kind.spec for kind in controller_types().values())
+
+
+def controller_type(spec: Any) -> ControllerType:
+    """The controller type of a controller spec (an instance of a registered spec class).
+
+    Raises
+    ------
+    TypeError
+        A spec of no registered type.
+    """
+    for kind in controller_types().values():
+        if type(spec) is kind.spec:
+            return kind
+    raise TypeError(f"no controller type is registered for {type(spec).__name__}")
+
+
+_types: tuple[list, dict[str, ControllerType]] | None = None
 
 
 def sections() -> dict[str, type]:

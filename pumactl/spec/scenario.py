@@ -6,10 +6,12 @@ an empty file is a valid scenario (boundary-layer SMC, data1 gains, step to
 the default pose). Gains use the paper's symbols and take a scalar or three
 per-joint values. Units are SI: s, Hz, rad, rad/s, N m.
 
-Plugins add sections (``hdl``, from :mod:`hdl_gen`) and arithmetics
-(``controller.arithmetic: fixed``) through :mod:`pumactl.spec.registry`; this
-module never names them. A field marked ``batch="per_run"`` may differ between
-the members of one vectorised batch; every other field must be shared
+Plugins add controller types, sections (``hdl``, from :mod:`hdl_gen`) and
+arithmetics (``controller.arithmetic: fixed``) through :mod:`pumactl.spec.registry`;
+this module never names them. The core's own controller types register the same way
+(:mod:`pumactl.control.builtin`): this module holds their specs. A field marked
+``batch="per_run"`` may differ between the members of one vectorised batch; every other
+field must be shared
 (:func:`pumactl.spec.schema.batch_key`).
 """
 
@@ -34,6 +36,7 @@ from pumactl.spec.schema import (
     nonnegative,
     option,
     positive,
+    registered,
     schema,
     section,
     tagged,
@@ -249,8 +252,10 @@ DisturbanceSpec = tagged(NoDisturbance, BandLimitedNoiseSpec)
 
 # --- controllers ----------------------------------------------------------------------------
 @schema
-class _SampledControllerSpec(Schema):
-    """Keys every controller has: its control rate, velocity source and model."""
+class ControllerBase(Schema):
+    """Keys every controller has: its control rate, velocity source and model. A
+    controller type's spec (:class:`pumactl.spec.registry.ControllerType`) subclasses it,
+    or :class:`SurfaceBase` for a law on the sliding surface."""
 
     # not a field: the arithmetic of a law that has no other (a law that has one, the
     # fuzzy SMC, declares the field)
@@ -290,7 +295,7 @@ class TuningSpec(Schema):
 
 
 @schema
-class _SurfaceSpec(_SampledControllerSpec):
+class SurfaceBase(ControllerBase):
     """The sliding surface s = edot + lambda e, and its optional online tuning."""
 
     lambda_: Joint3 = option((3.0, 6.0, 6.0), check=positive, doc="sliding slope, 1/s",
@@ -299,7 +304,7 @@ class _SurfaceSpec(_SampledControllerSpec):
 
 
 @schema
-class _SlidingSpec(_SurfaceSpec):
+class _SlidingSpec(SurfaceBase):
     """Gains of the model-based sliding-mode laws, in the paper's symbols."""
 
     K: Joint3 = option((30.0, 30.0, 30.0), check=positive, doc="switching gain, N m", batch=PER_RUN)
@@ -324,7 +329,7 @@ class SmcSpec(_SlidingSpec):
 
 
 @schema
-class PdGravitySpec(_SampledControllerSpec):
+class PdGravitySpec(ControllerBase):
     """PD plus gravity compensation: tau = G^(q) - Kp e - Kd edot."""
 
     type: Literal["pd_gravity"] = "pd_gravity"
@@ -334,7 +339,7 @@ class PdGravitySpec(_SampledControllerSpec):
 
 
 @schema
-class ComputedTorqueSpec(_SampledControllerSpec):
+class ComputedTorqueSpec(ControllerBase):
     """Computed torque: tau = M^(qdd_d - Kd edot - Kp e) + C^ qd + G^."""
 
     type: Literal["computed_torque"] = "computed_torque"
@@ -387,7 +392,7 @@ def _estimator_names(value: Any) -> str | None:
 
 
 @schema
-class FuzzySmcSpec(_SurfaceSpec):
+class FuzzySmcSpec(SurfaceBase):
     """MIMO adaptive fuzzy-estimator SMC, eqs. 91 to 95."""
 
     type: Literal["fuzzy_smc"] = "fuzzy_smc"
@@ -420,8 +425,9 @@ class FuzzySmcSpec(_SurfaceSpec):
                              f"{self.sigma * max(self.Gamma) / self.rate:g} must be below 1")
 
 
-ControllerSpec = tagged(BoundaryLayerSpec, SmcSpec, PdGravitySpec, ComputedTorqueSpec,
-                        FuzzySmcSpec)
+# Every registered controller type's spec (the core's, pumactl.control.builtin, and the
+# plugins'), told apart by ``type``; boundary_layer, the core's first, is the default.
+ControllerSpec = registered(ControllerBase, registry.controller_specs)
 
 
 # --- simulation, metrics, output --------------------------------------------------------------

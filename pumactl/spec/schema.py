@@ -32,6 +32,7 @@ from typing import Annotated, Any, Literal, Union, get_args, get_origin
 from pydantic import (
     ConfigDict,
     Discriminator,
+    PlainValidator,
     Tag,
     TypeAdapter,
     ValidationError,
@@ -172,10 +173,41 @@ def schema(cls: type) -> type:
 def tagged(*variants: type) -> Any:
     """A union of schema classes told apart by their ``type`` field (pydantic's
     discriminated union); a mapping without ``type`` is the first variant."""
-    tags = [_tag_of(v) for v in variants]
+    tags = [tag_of(v) for v in variants]
     return Annotated[Union[tuple(Annotated[v, Tag(t)] for v, t in  # noqa: UP007
                                  zip(variants, tags, strict=True))],
                      Discriminator(lambda value: _discriminate(value, tags[0]))]
+
+
+# base class -> its registered variants (see registered())
+_REGISTERED: dict[type, Callable[[], tuple[type, ...]]] = {}
+
+
+def registered(base: type, variants: Callable[[], tuple[type, ...]]) -> Any:
+    """A ``type``-tagged union whose variants are registered at run time: the subclasses of
+    ``base`` that ``variants()`` lists, the default (a mapping without ``type``) first.
+
+    The controller types are one (:mod:`pumactl.spec.registry`): a plugin's spec class
+    is read, checked, described and given a JSON Schema as a built-in one is, and the
+    variants are asked for only when a value is read, once the plugins are loaded.
+    """
+    _REGISTERED[base] = variants
+
+    def validate(value: Any) -> Any:
+        options = variants()
+        if isinstance(value, options):
+            return value
+        # a mapping from _prepare_section, which refused an unknown "type" (null is {}: the
+        # default variant)
+        tag = value.get("type", tag_of(options[0]))
+        cls = next(o for o in options if tag_of(o) == tag)
+        try:
+            return _adapter(cls).validate_python(value)
+        except ValidationError as err:
+            inner, problem = _first_problem(cls, err)
+            raise FieldError(inner, problem) from None
+
+    return Annotated[base, PlainValidator(validate)]
 
 
 def _discriminate(value: Any, default: str) -> str | None:
@@ -184,7 +216,8 @@ def _discriminate(value: Any, default: str) -> str | None:
     return getattr(value, "type", None)
 
 
-def _tag_of(cls: type) -> str:
+def tag_of(cls: type) -> str:
+    """The ``type`` tag of a variant of a tagged union (its ``type: Literal[...]``)."""
     return get_args(_hints(cls)["type"])[0]
 
 
@@ -196,7 +229,9 @@ def _hints(cls: type) -> dict[str, Any]:
 
 def _dataclass_options(tp: Any) -> list[type]:
     """The schema classes a field's type admits (a section, an optional section, the
-    variants of a tagged union), or none for a plain value."""
+    variants of a tagged union, registered or not), or none for a plain value."""
+    if tp in _REGISTERED:
+        return list(_REGISTERED[tp]())
     if dataclasses.is_dataclass(tp):
         return [tp]
     if get_origin(tp) in (Union, types.UnionType):
@@ -390,7 +425,7 @@ def _first_problem(cls: type, err: ValidationError) -> tuple[str, str]:
         if len(options) > 1 and i < len(loc):  # a tagged union: the next element is the tag
             tag = loc[i]
             i += 1
-            cur = next((o for o in options if _tag_of(o) == tag), None)
+            cur = next((o for o in options if tag_of(o) == tag), None)
         else:
             cur = options[0] if options else None
     error = (e.get("ctx") or {}).get("error")
@@ -490,7 +525,7 @@ def _convert_union(options: tuple, value: Any, path: str) -> Any:
 def _tagged(options: tuple, value: Any, path: str = "") -> dict:
     """A tagged union's raw mapping with its ``type`` (the first variant's when absent);
     a key of another variant, or an unknown ``type``, is refused here, by name."""
-    tags = {_tag_of(o): o for o in options}
+    tags = {tag_of(o): o for o in options}
     if not isinstance(value, Mapping):
         raise _Invalid(path, f"expected a mapping with a 'type' key, got {_describe(value)}")
     tag = value.get("type", next(iter(tags)))
@@ -598,20 +633,22 @@ def describe_schema(cls: type, prefix: str = "") -> list[tuple[str, str, str, st
                     key=lambda f: f.name != "type"):
         key = _join(prefix, _yaml_key(f))
         tp = hints[f.name]
-        if dataclasses.is_dataclass(tp):
+        if dataclasses.is_dataclass(tp) and tp not in _REGISTERED:
             rows.extend(describe_schema(tp, key))
             continue
         if get_origin(tp) is dict and dataclasses.is_dataclass(get_args(tp)[1]):
             rows.append((key, "mapping of key to section", "{}", f.metadata.get("doc", "")))
             rows.extend(describe_schema(get_args(tp)[1], _join(key, "<key>")))
             continue
-        variants = [a for a in get_args(tp) if dataclasses.is_dataclass(a)]
-        if len(variants) == 1:  # an optional section: null, or these keys
+        variants = _dataclass_options(tp) if tp in _REGISTERED else [
+            a for a in get_args(tp) if dataclasses.is_dataclass(a)]
+        if len(variants) == 1 and tp not in _REGISTERED:  # an optional section: null, or
+            # these keys
             rows.extend((k, t, d, f"(optional section) {doc}")
                         for k, t, d, doc in describe_schema(variants[0], key))
             continue
-        if variants and get_origin(tp) in (Union, types.UnionType):
-            tags = [get_args(typing.get_type_hints(v)["type"])[0] for v in variants]
+        if variants and (tp in _REGISTERED or get_origin(tp) in (Union, types.UnionType)):
+            tags = [tag_of(v) for v in variants]
             rows.append((f"{key}.type", " | ".join(tags), json.dumps(tags[0]),
                          "selects the variant"))
             # The same key with the same meaning in several variants is one row.
@@ -761,6 +798,9 @@ def _type_schema(tp: Any, check: Check | None = None) -> dict:
         return {"type": "object", "additionalProperties": _type_schema(get_args(tp)[1], check)}
     if origin is Literal:
         return {"enum": list(get_args(tp))}
+    if tp in _REGISTERED:
+        return {"anyOf": [_variant_schema(v, i == 0)
+                          for i, v in enumerate(_dataclass_options(tp))]}
     if origin in (Union, types.UnionType):
         args = [a for a in get_args(tp) if a is not type(None)]
         variants = [a for a in args if dataclasses.is_dataclass(a)]

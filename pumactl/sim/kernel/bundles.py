@@ -26,31 +26,23 @@ class PlantArrays(NamedTuple):
 
 
 class LawArrays(NamedTuple):
-    """The kernel's own law (``pumactl.control.compiled``): its model, gains, tuner and
-    fuzzy estimator bank (unused parts as small dummies)."""
+    """The kernel's law (:class:`pumactl.control.lane_law.KernelLaw`): the controller's
+    model, the law's gains and constants, its velocity source and lambda tuning."""
 
     mk: np.ndarray
     mj: np.ndarray
     mw: np.ndarray
-    law: int                 # LAWS[...]
-    lam: np.ndarray          # (N, 3) lambda at the start (the tuner works on a copy)
-    K: np.ndarray
-    A: np.ndarray
-    inv_phi: np.ndarray
-    Kp: np.ndarray
-    Kd: np.ndarray
-    gain_dt: np.ndarray
-    decay: np.ndarray
+    model: bool              # the law reads the model's terms (they are computed)
+    gain_stack: np.ndarray   # (G, N, 3): the law's gains in order, then the tuner's
+    #                          lambda_min and lambda_max rows when it is tuned
     velocity_difference: bool
     lambda_tuning: bool
     tuning_every: int
     tuning_consts: np.ndarray
-    lam_min: np.ndarray
-    lam_max: np.ndarray
-    fz_int: np.ndarray
-    fz_real: np.ndarray
-    fz_x: np.ndarray
-    n_rules: int
+    lam_row: int             # lambda's row among the gains (the tuner rewrites it)
+    ints: np.ndarray         # the law's integer constants
+    reals: np.ndarray        # the law's real constants
+    n_signals: int           # the law's own recorded signals (its record writes them)
 
 
 class Drive(NamedTuple):

@@ -10,7 +10,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pumactl.control.compiled import LAWS
 from pumactl.control.marshal import kernel_parameters, per_member
 from pumactl.plant.compiled import kernel_array, sparse
 from pumactl.plant.lanes import LANES, MIN_LANES
@@ -24,6 +23,7 @@ from pumactl.sim.kernel.bundles import (
     Records,
     Start,
 )
+from pumactl.sim.kernel.loop import loop_for
 from pumactl.sim.measure import MetricSetup
 from pumactl.sim.result import SimResult, sample_times
 
@@ -68,13 +68,13 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
 
     if own is None:
         law = controller.kernel_law()
-        kp = kernel_parameters(law, controller, n)
+        kp = kernel_parameters(law, n)
         mk, mj, mw = sparse(controller.model.coefficients)
-        from pumactl.sim.kernel.loop import _loop as loop
-
-        law_args = LawArrays(mk, mj, mw, LAWS[law.law], *kp["gains"],
-                             controller.velocity == "difference", *kp["tuning"],
-                             *kp["fuzzy"])
+        loop = loop_for(law.law)
+        lambda_tuning, every, consts, lam_row = kp["tuning"]
+        law_args = LawArrays(mk, mj, mw, law.model, kp["gains"],
+                             controller.velocity == "difference", lambda_tuning, every,
+                             consts, lam_row, law.ints, law.reals, len(law.law.signals))
         signals = law.signals
     else:
         loop, law_args, signals = own.loop, own.prepare(n), own.signals

@@ -6,19 +6,20 @@ from pumactl.plant.compiled import numba
 
 
 def is_compiled_on_disk() -> bool:
-    """Whether the kernel's numba cache exists (else the next run compiles it: about a
-    minute on 2 cores, the lanes included).
+    """Whether the default law's (boundary_layer's) lane loop is cached on disk (else the
+    next run compiles it: about a minute on 2 cores, the lanes included).
 
-    Reads numba's cache index path, a private detail: any surprise counts as cached,
-    so that the only effect of this check, a notice, is never wrong twice.
+    Asks the code cache, which reads numba's index (a private detail): any surprise
+    counts as cached, so that the only effect of this check, a notice, is never wrong
+    twice.
     """
     if numba is None:
         return True
     try:
-        from pathlib import Path
+        from pumactl.sim.kernel.loop import is_cached
+        from pumactl.spec import registry
 
-        from pumactl.sim.kernel.loop import _loop
-
-        return Path(_loop._cache._cache_file._index_path).exists()
+        law = next(iter(registry.controller_types().values())).kernel
+        return law is None or is_cached(law)
     except Exception:  # noqa: BLE001 - a notice is not worth a crash
         return True

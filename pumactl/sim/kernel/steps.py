@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from pumactl.control.lanes import LAM
 from pumactl.plant.compiled import numba
 
 if numba is not None:
@@ -20,7 +19,7 @@ if numba is not None:
     from pumactl.sim.measure import accumulate
 
 __all__ = ["any_out_of_bounds", "first_out_of_bounds", "flush_lane", "mark_diverged",
-           "measure_period", "record_block", "record_lane", "record_period"]
+           "measure_period", "record_lane", "record_period"]
 
 if numba is not None:
     # inline: they run every period, and a call across compiled functions is not free
@@ -86,26 +85,6 @@ if numba is not None:
                 inside = (abs(q[j, l]) <= max_q) & (abs(v[j, l]) <= max_qd)
                 count += 1 if (active[l] & ~inside) else 0
         return count > 0
-
-    @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-    def record_block(i, k, l, q, v, tau, s, rec_q, rec_v, rec_tau, rec_s, rec_x, x_slots,
-                     fz_state, th, gains):
-        """Member ``i``'s sample ``k`` from lane ``l``: the series, and the law's recorded
-        signals in their ``rec_x`` slots (F, the consequents' norm, lambda)."""
-        record_lane(i, k, l, q, v, tau, s, rec_q, rec_v, rec_tau, rec_s)
-        if x_slots[0] >= 0:
-            for j in range(3):
-                rec_x[x_slots[0], i, k, j] = fz_state[2, j, l]  # F
-        if x_slots[1] >= 0:
-            for j in range(3):
-                sq = 0.0
-                for m in range(th.shape[1]):
-                    for r in range(th.shape[3]):
-                        sq += th[l, m, j, r] * th[l, m, j, r]
-                rec_x[x_slots[1], i, k, j] = np.sqrt(sq)
-        if x_slots[2] >= 0:
-            for j in range(3):
-                rec_x[x_slots[2], i, k, j] = gains[LAM, j, l]
 
     @njit(cache=True, nogil=True, error_model="numpy")
     def mark_diverged(i, k, bad, T, t, diverged_time, diverged_joint, valid, record, rec_q,
