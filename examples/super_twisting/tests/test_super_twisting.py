@@ -64,6 +64,7 @@ def pumactl(*args, cwd):
                           capture_output=True, text=True, timeout=600, check=False)
 
 
+@pytest.mark.slow  # four commands, each a fresh process (about 8 s)
 def test_run_sweep_tune_and_validate_take_it_from_the_command_line(tmp_path):
     """What a user types, with the plugin installed: run, validate, sweep and tune."""
     run = pumactl("run", HERE / "step.yaml", "--out", tmp_path / "runs", "--no-plots",

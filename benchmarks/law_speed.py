@@ -1,0 +1,94 @@
+"""Every registered law's kernel speed per simulated second, side by side in one process.
+
+Each law runs ``configs/step_noise.yaml`` (10 s at 1 kHz, RK4, 40 % torque noise) with
+its own controller section (the shipped config of the law, or the type's defaults for a
+plugin's), as a single run (``simulate()`` wall, series kept: what ``pumactl run``
+simulates) and as a batch of ``--runs`` (no series: what a sweep runs), and the ratio of
+each law's batch throughput to the boundary layer's. Rows alternate within each of
+``--repeat`` repetitions; the JSON gives the median and the range.
+
+The example plugin's law (examples/super_twisting) is measured when it is installed.
+
+    python benchmarks/law_speed.py --repeat 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = {"boundary_layer": "step_noise.yaml", "smc": "smc.yaml",
+           "pd_gravity": "pd_gravity.yaml", "computed_torque": "computed_torque.yaml",
+           "fuzzy_smc": "fuzzy_smc.yaml"}
+EXAMPLE = {"type": "super_twisting", "lambda": [5, 8, 8]}
+
+
+def controller(name: str) -> dict:
+    from pumactl import spec
+
+    if name in SHIPPED:
+        return spec.read_yaml(ROOT / "configs" / SHIPPED[name])["controller"]
+    return EXAMPLE
+
+
+def scenarios(name: str, n: int) -> list:
+    from pumactl import spec
+
+    base = spec.read_yaml(ROOT / "configs" / "step_noise.yaml")
+    base["controller"] = controller(name)
+    base["sim"] = {"duration": 10.0}
+    return [spec.from_dict({**base, "seed": i}) for i in range(n)]
+
+
+def sim_time(batch, keep_series: bool) -> tuple[float, int]:
+    from pumactl.batch import runner
+
+    out = runner.run_batch(batch, keep_series=keep_series)
+    return out.sim_wall_time, round(batch[0].sim.duration * batch[0].controller.rate) * len(batch)
+
+
+def laws() -> list[str]:
+    """The shipped laws, and the example's when this pumactl reads it (installed, and a
+    tree with the controller registry)."""
+    from pumactl import spec
+
+    try:
+        spec.from_dict({"controller": EXAMPLE})
+    except Exception:  # noqa: BLE001 - not installed, or an older tree: not measured
+        return list(SHIPPED)
+    return [*SHIPPED, "super_twisting"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--runs", type=int, default=1000)
+    args = parser.parse_args()
+    cases = {name: (scenarios(name, 1), scenarios(name, args.runs)) for name in laws()}
+    for one, batch in cases.values():  # load (or compile) every law's loop first
+        sim_time(one, True)
+        sim_time(batch[:2], False)
+    rows: dict[str, list[float]] = {}
+    for _ in range(args.repeat):
+        rate = {}
+        for name, (one, batch) in cases.items():
+            wall, _ = sim_time(one, True)
+            rows.setdefault(f"{name}.single_run_ms", []).append(wall * 1e3)
+            wall, steps = sim_time(batch, False)
+            rate[name] = steps / wall
+            rows.setdefault(f"{name}.batch_M_run_steps_per_s", []).append(rate[name] / 1e6)
+        for name in cases:
+            rows.setdefault(f"{name}.batch_over_boundary_layer", []).append(
+                rate[name] / rate["boundary_layer"])
+    print(json.dumps({"repeat": args.repeat, "batch_runs": args.runs,
+                      **{k: {"median": round(statistics.median(v), 3),
+                             "min": round(min(v), 3), "max": round(max(v), 3)}
+                         for k, v in rows.items()}}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
