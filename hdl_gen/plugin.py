@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from hdl_gen.design.law import fuzzy_smc as fuzzy_smc_law
 from hdl_gen.design.spec import HdlSpec
-from pumactl.spec import ConfigError, FieldError, FuzzySmcSpec, Scenario
+from pumactl.spec import ConfigError, FieldError, Scenario
 from pumactl.spec.registry import Plugin
 
 
@@ -19,8 +20,6 @@ def check_fixed(scenario: Scenario) -> None:
     checked when the scenario is built, so that ``validate`` reports it as one line."""
     c = scenario.controller
     if c.arithmetic != "fixed":
-        return
-    if not isinstance(c, FuzzySmcSpec):  # the schema puts arithmetic on fuzzy_smc only
         return
     from hdl_gen.design.fixed import from_controller, law_problem
 
@@ -70,5 +69,7 @@ def commands(app) -> None:
     register(app)
 
 
-PLUGIN = Plugin(name="hdl_gen", sections={"hdl": HdlSpec}, arithmetics={"fixed": make_fixed},
+# the core's fuzzy_smc gets its datapath here (hdl_gen.design.law), built when first needed
+PLUGIN = Plugin(name="hdl_gen", hardware={"fuzzy_smc": fuzzy_smc_law},
+                sections={"hdl": HdlSpec}, arithmetics={"fixed": make_fixed},
                 checks=(check_fixed,), describe=describe, commands=commands)

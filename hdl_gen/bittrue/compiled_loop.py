@@ -249,7 +249,7 @@ def store_extremes(controller) -> None:
     from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS
     from hdl_gen.design.fixed import fold_extreme
 
-    if getattr(controller, "_extremes", None) is None:
+    if controller._extremes is None:
         return
     ext, ext_in = controller._extremes
     dp, lay = controller.datapath, controller._loop_layout

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS, Narrowing, Ops, joint_datapath
+from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS, FuzzyRuleOps, Narrowing, Ops
 from hdl_gen.design.fixed import FixedSpec, QFormat, fold_extreme
 
 
@@ -41,7 +41,7 @@ class Registers:
         self.n = n
 
 
-class NumpyOps(Ops):
+class NumpyOps(Ops, FuzzyRuleOps):
     """The :class:`~hdl_gen.design.datapath.Ops` backend of the integer model.
 
     Parameters
@@ -158,7 +158,7 @@ class IntegerDatapath:
         # the per-sample passes then skip the bookkeeping.
         probe = Registers(spec, 1)
         zeros = {k: np.zeros((1, 3), dtype=np.int64) for k in INPUTS}
-        joint_datapath(NumpyOps(spec, probe, zeros, self.gains, {}, record=True))
+        spec.law.run(NumpyOps(spec, probe, zeros, self.gains, {}, record=True))
 
     def reset(self, n: int) -> None:
         self.registers = Registers(self.spec, n)
@@ -186,7 +186,7 @@ class IntegerDatapath:
                   for k in INPUTS}
         ops = NumpyOps(self.spec, self.registers, shaped, self.gains, self.saturations,
                        extremes=self.extremes)
-        joint_datapath(ops)
+        self.spec.law.run(ops)
         ops.commit()
         return {k: np.broadcast_to(v.value, (self.n, 3)).copy() for k, v in ops.outputs.items()}
 
@@ -213,6 +213,8 @@ class FixedPointController:
         # the generated numba code (bit-identical to the numpy reference, tested)
         self.datapath = IntegerDatapath(spec, 1, gains, engine="numba")
         self._q_prev: np.ndarray | None = None
+        self._hits_for = None   # the registers the input hit counters are bound to
+        self._extremes = None   # the compiled loop's range accumulators (hdl-ranges)
 
     def reset(self, n: int) -> None:
         self.datapath.reset(n)
@@ -237,7 +239,7 @@ class FixedPointController:
         """The input hit counters (5, N, 3), bound as views into ``input_saturations``
         (once per reset)."""
         dp = self.datapath
-        if getattr(self, "_hits_for", None) is not dp.registers:
+        if self._hits_for is not dp.registers:
             fmts = [self.spec.formats[INPUT_FORMATS[name]] for name in INPUTS]
             self._q_consts = (np.array([2.0**f.frac for f in fmts]),
                               np.array([float(f.lo_int) for f in fmts]),

@@ -56,11 +56,17 @@ class Narrowing:
 
 
 class Ops:
-    """Backend-independent bookkeeping; backends implement the ``_``-methods.
+    """The core operations and their backend-independent bookkeeping; backends implement
+    the ``_``-methods.
 
     Every public op takes values (backend objects with a ``fmt`` attribute) and
-    returns a new value in the requested format.
+    returns a new value in the requested format. A law that needs more than the core
+    uses an operation family, a mixin each backend takes (:class:`FuzzyRuleOps`); the
+    law names its families (:attr:`hdl_gen.design.law.DatapathLaw.families`) and a
+    backend without one is refused.
     """
+
+    FAMILY = "core"
 
     def __init__(self, spec: FixedSpec, record: bool = True) -> None:
         self.spec = spec
@@ -116,18 +122,6 @@ class Ops:
     def sub(self, a, b, fmt: QFormat, label: str):
         return self.add(a, b, fmt, label, subtract=True)
 
-    def split(self, u, n: int, t_fmt: QFormat, label: str):
-        """Active sets of a triangular partition: index ``i0 = min(floor(u), n - 2)``
-        and weight ``t = u - i0`` of the upper set (``t_fmt`` has u's fraction bits)."""
-        assert t_fmt.frac == u.fmt.frac
-        self._count("adders")
-        return self._split(u, n, t_fmt, label)
-
-    def one_minus(self, t, label: str):
-        """``1 - t`` in t's format (an exact subtraction from a constant)."""
-        self._count("adders")
-        return self._one_minus(t, label)
-
     def select(self, flag, a, b, label: str):
         """``a`` where the one-bit ``flag`` is set, else ``b`` (same format)."""
         self._count("muxes")
@@ -151,6 +145,37 @@ class Ops:
         """Write a state register at the end of this sample."""
         self._update(name, value)
 
+    def output(self, name: str, value) -> None:
+        self._output(name, value)
+
+    def _is_const(self, v) -> bool:
+        return False
+
+    def families(self) -> set[str]:
+        """The operation families this backend implements (its classes' ``FAMILY``)."""
+        return {k.FAMILY for k in type(self).__mro__ if "FAMILY" in vars(k)}
+
+
+class FuzzyRuleOps:
+    """The fuzzy rule family (``"fuzzy_rules"``): the active sets of a triangular
+    partition and the rule consequents' memory. A backend's class lists it after
+    :class:`Ops` and implements ``_split``, ``_one_minus``, ``_rule_read`` and
+    ``_rule_write``."""
+
+    FAMILY = "fuzzy_rules"
+
+    def split(self, u, n: int, t_fmt: QFormat, label: str):
+        """Active sets of a triangular partition: index ``i0 = min(floor(u), n - 2)``
+        and weight ``t = u - i0`` of the upper set (``t_fmt`` has u's fraction bits)."""
+        assert t_fmt.frac == u.fmt.frac
+        self._count("adders")
+        return self._split(u, n, t_fmt, label)
+
+    def one_minus(self, t, label: str):
+        """``1 - t`` in t's format (an exact subtraction from a constant)."""
+        self._count("adders")
+        return self._one_minus(t, label)
+
     def rule_read(self, bank: str, iq, ix, corner: tuple[int, int]):
         """Consequent theta of rule (iq + corner[0], ix + corner[1]) of estimator ``bank``."""
         return self._rule_read(bank, iq, ix, corner, self.spec.formats["theta"])
@@ -158,11 +183,6 @@ class Ops:
     def rule_write(self, bank: str, iq, ix, corner: tuple[int, int], value) -> None:
         self._rule_write(bank, iq, ix, corner, value)
 
-    def output(self, name: str, value) -> None:
-        self._output(name, value)
-
-    def _is_const(self, v) -> bool:
-        return False
 
 
 def fuzzy_input(ops: Ops, x, name: str):

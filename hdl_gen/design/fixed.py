@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hdl_gen.design.spec import HdlSpec
-from pumactl.spec import ConfigError, FuzzySmcSpec, Scenario
+from pumactl.spec import ConfigError, Scenario, registry
 
 INT64_BITS = 63  # every intermediate of the integer model must fit a signed int64
 
@@ -159,6 +159,7 @@ class FixedSpec:
     rate : controller rate, Hz
     rules : rules per estimator and joint (n_q x n_x)
     hdl : the HdlSpec it came from
+    law : the :class:`~hdl_gen.design.law.DatapathLaw` it is a design of
     """
 
     formats: dict[str, QFormat]
@@ -172,6 +173,7 @@ class FixedSpec:
     rate: float
     rules: int
     hdl: object
+    law: object = None  # the DatapathLaw (hdl_gen.design.law) the formats are for
 
     def describe(self) -> dict:
         """A plain summary for manifests and reports."""
@@ -205,7 +207,7 @@ def from_scenario(scenario: Scenario, source: str = "<scenario>") -> FixedSpec:
         The scenario's plant is an arm (``plant.arm``): the datapath holds the paper's
         arm, its 3 joints and the AKB model's constants.
     """
-    arm = getattr(scenario.plant, "arm", None)
+    arm = scenario.plant.arm
     if arm is not None:
         raise ConfigError(source, "plant.arm", f"{arm!r}: the FPGA datapath is the paper's "
                           "arm's (PUMA 560 joints 1 to 3, the AKB model's constants); an "
@@ -221,15 +223,34 @@ def fold_extreme(extremes: dict, key: str, fmt, top: float) -> None:
     extremes[key] = (fmt, top if old is None else max(old[1], top))
 
 
+# What a controller type without a hardware law is told (the one datapath there is)
+NO_DATAPATH = ("the FPGA design is the model-free fuzzy SMC (it has no model M^ C^ G^): use "
+               "type: fuzzy_smc with model_free: true (estimators: [] for the SMC-only "
+               "datapath)")
+
+
+def hardware_law(c):
+    """The :class:`~hdl_gen.design.law.DatapathLaw` of controller spec ``c``'s type (the
+    registry's), or None."""
+    return registry.hardware_law(c.type)
+
+
 def law_problem(c) -> tuple[str, str] | None:
-    """Why the controller spec ``c`` is not the law the FPGA design implements (the
-    model-free fuzzy SMC, triangular sets, no sigma-modification): (the offending key,
-    the problem), or None when it is. The one test of it, for ``validate``, the
-    scenario check and the export."""
-    if not isinstance(c, FuzzySmcSpec) or not c.model_free:
-        return ("controller.type", "the FPGA design is the model-free fuzzy SMC (it has no "
-                "model M^ C^ G^): use type: fuzzy_smc with model_free: true (estimators: [] "
-                "for the SMC-only datapath)")
+    """Why the controller spec ``c`` is not a law the FPGA design implements: (the
+    offending key, the problem), or None when it is. Its type's hardware law decides
+    (:func:`fuzzy_smc_problem` for the fuzzy SMC); a type without one is refused. The
+    one test of it, for ``validate``, the scenario check and the export."""
+    law = hardware_law(c)
+    if law is None:
+        return ("controller.type", NO_DATAPATH)
+    return law.problem(c)
+
+
+def fuzzy_smc_problem(c) -> tuple[str, str] | None:
+    """Why a fuzzy SMC spec is not the datapath's law (model-free, triangular sets, no
+    sigma-modification), or None."""
+    if not c.model_free:
+        return ("controller.type", NO_DATAPATH)
     if c.fuzzy.membership != "triangular":
         return ("controller.fuzzy.membership",
                 "the FPGA design needs triangular sets (two active per input)")
@@ -239,18 +260,25 @@ def law_problem(c) -> tuple[str, str] | None:
 
 
 def from_controller(c, hdl: HdlSpec, source: str = "<scenario>") -> FixedSpec:
-    """Derive the datapath's formats from a controller spec and an ``hdl`` section.
+    """Derive the datapath's formats from a controller spec and an ``hdl`` section, by
+    its type's hardware law.
 
     Raises
     ------
     ConfigError
-        If the controller is not the FPGA design's law (:func:`law_problem`), a word
-        length is too
-        small for its configured range, or a gain does not fit its register.
+        If the controller is not a law of the FPGA design (:func:`law_problem`), a word
+        length is too small for its configured range, or a gain does not fit its
+        register.
     """
     problem = law_problem(c)
     if problem is not None:
         raise ConfigError(source, *problem)
+    return hardware_law(c).design(c, hdl, source)
+
+
+def fuzzy_smc_design(c, hdl: HdlSpec, source: str = "<scenario>") -> FixedSpec:
+    """The fuzzy SMC datapath's formats for a spec that is its law (see
+    :func:`from_controller`)."""
     if hdl.inputs == "held":
         why = ("architecture is " + hdl.architecture if hdl.architecture != "parallel"
                else "the estimators keep rules" if c.estimators
@@ -359,5 +387,5 @@ def from_controller(c, hdl: HdlSpec, source: str = "<scenario>") -> FixedSpec:
     spec = FixedSpec(formats=formats, gain_formats=gain_formats, gains=gains,
                      gain_values=gain_values, consts=consts, partitions=partitions,
                      estimators=tuple(c.estimators), velocity=c.velocity, rate=c.rate,
-                     rules=nq * nx, hdl=hdl)
+                     rules=nq * nx, hdl=hdl, law=hardware_law(c))
     return spec

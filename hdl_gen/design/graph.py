@@ -28,7 +28,7 @@ from __future__ import annotations
 from collections import defaultdict
 from dataclasses import dataclass, field
 
-from hdl_gen.design.datapath import Narrowing, Ops, joint_datapath
+from hdl_gen.design.datapath import FuzzyRuleOps, Narrowing, Ops
 from hdl_gen.design.fixed import FixedSpec, QFormat
 
 SOURCES = ("input", "gain", "const", "state")   # valid all sample long: no cycle
@@ -68,7 +68,7 @@ class Effect:
     args: tuple = ()              # (iq, ix) of a consequent write
 
 
-class GraphOps(Ops):
+class GraphOps(Ops, FuzzyRuleOps):
     """Records :func:`~hdl_gen.design.datapath.joint_datapath` as :class:`Node` objects."""
 
     def __init__(self, spec: FixedSpec) -> None:
@@ -144,7 +144,7 @@ def index_bits(count: int) -> int:
 def record(spec: FixedSpec) -> GraphOps:
     """One joint's sample of the datapath, as a graph."""
     ops = GraphOps(spec)
-    joint_datapath(ops)
+    spec.law.run(ops)
     return ops
 
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from myhdl import Signal, intbv
 
-from hdl_gen.design.datapath import CORNERS, Ops
+from hdl_gen.design.datapath import CORNERS, FuzzyRuleOps, Ops
 from hdl_gen.design.fixed import FixedSpec, QFormat
 from hdl_gen.rtl import myhdl_frames  # noqa: F401  (a lighter caller lookup for MyHDL)
 from hdl_gen.rtl import primitives as p
@@ -41,7 +41,7 @@ def _stage(*values) -> int:
     return max((v.stage for v in values if v.stage is not None), default=0)
 
 
-class MyHDLOps(Ops):
+class MyHDLOps(Ops, FuzzyRuleOps):
     """The hardware backend of :class:`~hdl_gen.design.datapath.Ops`.
 
     Parameters

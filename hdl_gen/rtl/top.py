@@ -12,7 +12,7 @@ from __future__ import annotations
 from myhdl import ResetSignal, Signal, always, always_comb, block, intbv
 
 from hdl_gen.design import graph  # noqa: F401  (a lighter caller lookup for MyHDL)
-from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS, joint_datapath
+from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS
 from hdl_gen.design.fixed import GAINS, FixedSpec
 from hdl_gen.rtl import primitives as p
 from hdl_gen.rtl import serial
@@ -240,7 +240,7 @@ def controller(clk, reset, start, ready, valid,
                                   clearing, clear_addr, proven, exact=exact))
 
     for ops in datapaths:
-        joint_datapath(ops)
+        spec.law.run(ops)
         ops.finish()
     last = max(ops.outputs["tau"].stage for ops in datapaths)
     # Held inputs are valid on the accepting edge itself, so the first pipeline

@@ -90,6 +90,11 @@ class Plugin:
     controllers : sequence of ControllerType
         The controller types it adds (a ``type`` already taken is refused, with a
         warning, and the first one kept).
+    hardware : mapping of str to callable
+        Hardware laws for controller types another plugin owns: ``type`` -> a loader
+        that returns the law (called when it is needed, so that loading the plugin stays
+        cheap). The FPGA plugin gives the core's ``fuzzy_smc`` its datapath this way; a
+        type's own ``ControllerType.hardware`` comes first.
     sections : mapping of str to type
         Top-level scenario keys and the schema class of each: a subclass of
         :class:`pumactl.spec.schema.Schema` decorated with
@@ -115,6 +120,7 @@ class Plugin:
 
     name: str
     controllers: tuple[ControllerType, ...] = ()
+    hardware: Mapping[str, Callable[[], Any]] = field(default_factory=dict)
     sections: Mapping[str, type] = field(default_factory=dict)
     arithmetics: Mapping[str, Callable[..., Any]] = field(default_factory=dict)
     checks: tuple[Callable[[Any], None], ...] = ()
@@ -229,6 +235,23 @@ def controller_type(spec: Any) -> ControllerType:
 
 
 _types: tuple[list, dict[str, ControllerType]] | None = None
+
+
+def hardware_law(name: str) -> Any:
+    """The hardware law of controller type ``name`` (its own ``ControllerType.hardware``,
+    else the first plugin's that gives one), or None: no hardware implements it."""
+    kind = controller_types().get(name)
+    if kind is not None and kind.hardware is not None:
+        return kind.hardware
+    for p in plugins():
+        if name in p.hardware:
+            return p.hardware[name]()
+    return None
+
+
+def hardware_types() -> list[str]:
+    """The controller types that have a hardware law, in the registry's order."""
+    return [name for name in controller_types() if hardware_law(name) is not None]
 
 
 def sections() -> dict[str, type]:
