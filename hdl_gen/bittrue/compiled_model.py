@@ -20,6 +20,7 @@ import sys
 
 import numpy as np
 
+from hdl_gen.design.families import PRIMITIVES
 from hdl_gen.design.graph import GraphOps, record
 from pumactl.plant import codecache
 
@@ -68,7 +69,7 @@ def source(g: GraphOps, member: bool = False) -> tuple[str, dict]:
     banks = list(spec.estimators)
     labels: list[str] = []
     for n in g.nodes:
-        if n.kind in ("mul", "add") and n.label not in labels:
+        if (n.kind in ("mul", "add") or n.kind in PRIMITIVES) and n.label not in labels:
             labels.append(n.label)
     name: dict[tuple[int, str], str] = {}
     body: list[str] = []
@@ -112,6 +113,9 @@ def source(g: GraphOps, member: bool = False) -> tuple[str, dict]:
             nx = spec.partitions[n.params["bank"]].n
             body.append(f"{v} = thetas[{banks.index(n.params['bank'])}, i, j, "
                         f"({iq} + {c0}) * {nx} + ({ix} + {c1})]")
+        elif k in PRIMITIVES:  # a family's kind (hdl_gen.design.families)
+            args = [name[(x.node.id, x.port)] for x in n.args]
+            body += PRIMITIVES[k].emit(v, args, n, labels.index(n.label), member)
         else:  # pragma: no cover - every kind GraphOps records is above
             raise AssertionError(k)
         name[(n.id, "y")] = v
@@ -129,7 +133,8 @@ def source(g: GraphOps, member: bool = False) -> tuple[str, dict]:
         elif e.kind == "output":
             body.append(f"{e.name}[i, j] = {val}")
     # the format of each label's last narrowing (NumpyOps keeps the last one it saw)
-    formats = {n.label: n.fmt for n in g.nodes if n.kind in ("mul", "add")}
+    formats = {n.label: n.fmt for n in g.nodes if n.kind in ("mul", "add")
+               or n.kind in PRIMITIVES}
     layout = {"gains": gains, "states": states, "banks": banks, "labels": labels,
               "formats": [formats[label] for label in labels]}
     if member:  # one batch member, ``i`` given: the closed loop's kernel calls this

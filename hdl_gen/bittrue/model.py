@@ -21,6 +21,7 @@ import numpy as np
 
 from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS, FuzzyRuleOps, Narrowing, Ops
 from hdl_gen.design.fixed import FixedSpec, QFormat, fold_extreme
+from hdl_gen.design.sqrt import NumpySqrt
 
 
 @dataclass
@@ -41,7 +42,7 @@ class Registers:
         self.n = n
 
 
-class NumpyOps(Ops, FuzzyRuleOps):
+class NumpyOps(Ops, FuzzyRuleOps, NumpySqrt):
     """The :class:`~hdl_gen.design.datapath.Ops` backend of the integer model.
 
     Parameters
@@ -157,7 +158,7 @@ class IntegerDatapath:
         # One recorded pass proves the widths (every intermediate within int64);
         # the per-sample passes then skip the bookkeeping.
         probe = Registers(spec, 1)
-        zeros = {k: np.zeros((1, 3), dtype=np.int64) for k in INPUTS}
+        zeros = {k: np.zeros((1, 3), dtype=np.int64) for k in spec.law.inputs}
         spec.law.run(NumpyOps(spec, probe, zeros, self.gains, {}, record=True))
 
     def reset(self, n: int) -> None:
@@ -183,7 +184,7 @@ class IntegerDatapath:
         if self.engine == "numba" and self.extremes is None and self.compiled():
             return self._compiled.sample(inputs)
         shaped = {k: np.broadcast_to(np.asarray(inputs[k], dtype=np.int64), (self.n, 3))
-                  for k in INPUTS}
+                  for k in self.spec.law.inputs}
         ops = NumpyOps(self.spec, self.registers, shaped, self.gains, self.saturations,
                        extremes=self.extremes)
         self.spec.law.run(ops)
@@ -240,12 +241,13 @@ class FixedPointController:
         (once per reset)."""
         dp = self.datapath
         if self._hits_for is not dp.registers:
-            fmts = [self.spec.formats[INPUT_FORMATS[name]] for name in INPUTS]
+            law = self.spec.law
+            fmts = [self.spec.formats[law.input_formats[name]] for name in law.inputs]
             self._q_consts = (np.array([2.0**f.frac for f in fmts]),
                               np.array([float(f.lo_int) for f in fmts]),
                               np.array([float(f.hi_int) for f in fmts]))
-            self._hits = np.zeros((len(INPUTS), dp.n, 3), np.int64)
-            for k, name in enumerate(INPUTS):
+            self._hits = np.zeros((len(law.inputs), dp.n, 3), np.int64)
+            for k, name in enumerate(law.inputs):
                 key = f"{name}.in"
                 if key in self.input_saturations:
                     self._hits[k] = self.input_saturations[key]

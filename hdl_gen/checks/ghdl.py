@@ -29,7 +29,6 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS
 from hdl_gen.design.fixed import FixedSpec
 from hdl_gen.toolchain import tools
 
@@ -38,8 +37,10 @@ def testbench_vhdl(spec: FixedSpec, entity: str, vector_file: str = "vectors.txt
                    latency: int, interval: int) -> str:
     """VHDL-2008 testbench source for ``entity``, whose schedule gives ``latency`` cycles
     from the accepting edge to ``valid`` and a new sample every ``interval`` cycles."""
-    data_ports = [f"{n}_{j}" for n in INPUTS for j in range(3)]
-    width = {f"{n}_{j}": spec.formats[INPUT_FORMATS[n]].width for n in INPUTS for j in range(3)}
+    law = spec.law
+    data_ports = [f"{n}_{j}" for n in law.inputs for j in range(3)]
+    width = {f"{n}_{j}": spec.formats[law.input_formats[n]].width
+             for n in law.inputs for j in range(3)}
     tau_w = spec.formats["tau"].width
     gw = spec.hdl.gain_word_length
     decl = "\n".join(f"  signal {p}: signed({width[p] - 1} downto 0) := (others => '0');"

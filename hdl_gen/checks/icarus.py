@@ -26,7 +26,6 @@ import shutil
 from pathlib import Path
 
 from hdl_gen.checks.ghdl import GhdlResult, read_result
-from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS
 from hdl_gen.design.fixed import FixedSpec
 from hdl_gen.toolchain import tools
 
@@ -40,8 +39,10 @@ RESULT_FMT = ("RESULT vectors=%0d mismatches=%0d latency=%0d latency_max=%0d int
 def testbench_verilog(spec: FixedSpec, entity: str, vector_file: str = "vectors.txt", *,
                       latency: int, interval: int) -> str:
     """Verilog-2005 testbench source for module ``entity`` (its ports as the export's)."""
-    data_ports = [f"{n}_{j}" for n in INPUTS for j in range(3)]
-    width = {f"{n}_{j}": spec.formats[INPUT_FORMATS[n]].width for n in INPUTS for j in range(3)}
+    law = spec.law
+    data_ports = [f"{n}_{j}" for n in law.inputs for j in range(3)]
+    width = {f"{n}_{j}": spec.formats[law.input_formats[n]].width
+             for n in law.inputs for j in range(3)}
     tau_w = spec.formats["tau"].width
     gw = spec.hdl.gain_word_length
     regs = "\n".join(f"  reg signed [{width[p] - 1}:0] {p} = 0;" for p in data_ports)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from hdl_gen.bittrue.model import IntegerDatapath
-from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS
+from hdl_gen.design.datapath import INPUTS
 from hdl_gen.design.fixed import FixedSpec
 
 
@@ -25,8 +25,8 @@ def make_inputs(spec: FixedSpec, count: int, seed: int = 0) -> dict[str, np.ndar
     rng = np.random.default_rng(seed)
     kind = rng.integers(0, 3, size=count)  # 0 random, 1 extremes, 2 sign changes of s
     out = {}
-    for name in INPUTS:
-        fmt = spec.formats[INPUT_FORMATS[name]]
+    for name in spec.law.inputs:
+        fmt = spec.formats[spec.law.input_formats[name]]
         top = fmt.max_int
         codes = rng.integers(-top, top + 1, size=(count, 3))
         extremes = rng.choice(np.array([-top, 0, top]), size=(count, 3))
@@ -52,7 +52,7 @@ def expected(spec: FixedSpec, inputs: dict[str, np.ndarray]) -> dict[str, np.nda
     tau = np.zeros((count, 3), dtype=np.int64)
     s = np.zeros((count, 3), dtype=np.int64)
     for k in range(count):
-        out = datapath.sample({n: inputs[n][k][None] for n in INPUTS})
+        out = datapath.sample({n: inputs[n][k][None] for n in spec.law.inputs})
         tau[k], s[k] = out["tau"][0], out["s"][0]
     return {"tau": tau, "s": s, "saturations": {k: int(v.sum())
                                                 for k, v in datapath.saturations.items()}}
@@ -60,12 +60,13 @@ def expected(spec: FixedSpec, inputs: dict[str, np.ndarray]) -> dict[str, np.nda
 
 def write_vector_file(path, inputs: dict[str, np.ndarray], tau: np.ndarray) -> None:
     """One line per sample: the 15 input codes (q_0 .. qdd_d_2) then the 3 torque codes."""
-    cols = [inputs[n][:, j] for n in INPUTS for j in range(3)] + [tau[:, j] for j in range(3)]
+    cols = [inputs[n][:, j] for n in inputs for j in range(3)] + [tau[:, j] for j in range(3)]
     table = np.stack(cols, axis=1)
     np.savetxt(path, table, fmt="%d")
 
 
-def read_vector_file(path) -> tuple[dict[str, np.ndarray], np.ndarray]:
+def read_vector_file(path, names: tuple[str, ...] = INPUTS
+                     ) -> tuple[dict[str, np.ndarray], np.ndarray]:
     table = np.loadtxt(path, dtype=np.int64, ndmin=2)
-    inputs = {n: table[:, 3 * i:3 * i + 3] for i, n in enumerate(INPUTS)}
+    inputs = {n: table[:, 3 * i:3 * i + 3] for i, n in enumerate(names)}
     return inputs, table[:, 15:18]

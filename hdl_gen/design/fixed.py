@@ -178,11 +178,11 @@ class FixedSpec:
     def describe(self) -> dict:
         """A plain summary for manifests and reports."""
         return {
-            "signals": {k: {**f.as_dict(), "note": DATA_SIGNALS[k][1]}
+            "signals": {k: {**f.as_dict(), "note": self.law.signals[k][1]}
                         for k, f in self.formats.items()},
-            "gains": {k: {**self.gain_formats[k].as_dict(), "note": GAINS[k],
+            "gains": {k: {**self.gain_formats[k].as_dict(), "note": self.law.gains[k],
                           "codes": self.gains[k].tolist(),
-                          "values": self.gain_values[k].tolist()} for k in GAINS},
+                          "values": self.gain_values[k].tolist()} for k in self.law.gains},
             "constants": {k: {"code": c, **f.as_dict(), "value": c * f.lsb}
                           for k, (c, f) in self.consts.items()},
             "partitions": {k: {"sets": p.n, "low_code": p.low, "inv_spacing_code": p.inv_spacing,

@@ -29,10 +29,17 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 
 from hdl_gen.design.datapath import FuzzyRuleOps, Narrowing, Ops
+from hdl_gen.design.families import PRIMITIVES
 from hdl_gen.design.fixed import FixedSpec, QFormat
+from hdl_gen.design.sqrt import GraphSqrt
 
 SOURCES = ("input", "gain", "const", "state")   # valid all sample long: no cycle
 LATENCY = {"mul": 2, "add": 1, "split": 1, "one_minus": 1, "select": 1, "rule_read": 2}
+
+
+def latency(kind: str) -> int:
+    """Cycles from an op's issue to its result (a family's kind: its own)."""
+    return LATENCY[kind] if kind in LATENCY else PRIMITIVES[kind].latency
 
 
 @dataclass(eq=False)
@@ -68,7 +75,7 @@ class Effect:
     args: tuple = ()              # (iq, ix) of a consequent write
 
 
-class GraphOps(Ops, FuzzyRuleOps):
+class GraphOps(Ops, FuzzyRuleOps, GraphSqrt):
     """Records :func:`~hdl_gen.design.datapath.joint_datapath` as :class:`Node` objects."""
 
     def __init__(self, spec: FixedSpec) -> None:
@@ -169,7 +176,7 @@ class Schedule:
         node = value.node
         if node.kind in SOURCES:
             return 0
-        return self.cycle[node.id] + LATENCY[node.kind]
+        return self.cycle[node.id] + latency(node.kind)
 
     def multiplies_per_cycle(self) -> list[int]:
         counts = [0] * self.length
@@ -195,7 +202,7 @@ def _priorities(graph: GraphOps) -> dict[int, int]:
     prio: dict[int, int] = {}
     for node in reversed(_ops(graph)):  # recorded in dependency order
         below = [prio[u.id] for u in users[node.id]]
-        prio[node.id] = LATENCY[node.kind] + max(below + [sink_users[node.id]])
+        prio[node.id] = latency(node.kind) + max(below + [sink_users[node.id]])
     return prio
 
 
@@ -217,7 +224,7 @@ def schedule(graph: GraphOps, multipliers: int) -> Schedule:
         node = v.node
         if node.kind in SOURCES:
             return 0
-        return cycle[node.id] + LATENCY[node.kind] if node.id in cycle else -1
+        return cycle[node.id] + latency(node.kind) if node.id in cycle else -1
 
     while pending:
         free = list(range(multipliers))
@@ -351,6 +358,8 @@ def _analyse(g: GraphOps, runtime_gains: bool = True) -> tuple[dict, set[str], d
         elif k == "select":
             (alo, ahi), (blo, bhi) = get(node.args[1]), get(node.args[2])
             box[(node.id, "y")] = (min(alo, blo), max(ahi, bhi))
+        elif k in PRIMITIVES:  # a family's kind: its own interval
+            box[(node.id, "y")] = PRIMITIVES[k].bound(node, [get(a) for a in node.args])
     return box, {label for label, ok in proven.items() if ok}, exact
 
 

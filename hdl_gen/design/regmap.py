@@ -33,8 +33,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS
-from hdl_gen.design.fixed import GAINS, FixedSpec
+from hdl_gen.design.fixed import FixedSpec
 
 SYNC_REQUEST = 0xA5
 SYNC_REPLY = 0x5A
@@ -84,8 +83,8 @@ def register_map(spec: FixedSpec, gains: str = "runtime") -> list[Register]:
         Constant gains have no gain registers.
     """
     regs = []
-    for k, name in enumerate(INPUTS):
-        fmt = INPUT_FORMATS[name]
+    for k, name in enumerate(spec.law.inputs):
+        fmt = spec.law.input_formats[name]
         for j in range(3):
             regs.append(Register(f"{name}_{j}", INPUT_BASE + 3 * k + j, "w",
                                  spec.formats[fmt].width, fmt,
@@ -103,7 +102,7 @@ def register_map(spec: FixedSpec, gains: str = "runtime") -> list[Register]:
                          "gains, constants, fuzzy partitions and hdl options the bitstream "
                          "was built from (design_id)"))
     if gains == "runtime":
-        for gi, (name, doc) in enumerate(GAINS.items()):
+        for gi, (name, doc) in enumerate(spec.law.gains.items()):
             for j in range(3):
                 regs.append(Register(f"{name}_{j}", GAIN_BASE + 4 * gi + j, "w",
                                      spec.gain_formats[name].width, None,

@@ -24,8 +24,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hdl_gen.design import regmap as rm
-from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS
-from hdl_gen.design.fixed import GAINS
 from pumactl.spec import PumactlError
 
 DEFAULT_BAUD = 1_000_000
@@ -211,7 +209,7 @@ class BoardController:
         self.tau_codes: list[np.ndarray] = []
         self._lambda_written: np.ndarray | None = None
         self._q_prev = None
-        self._lambda_addr = rm.GAIN_BASE + 4 * list(GAINS).index("lambda")
+        self._lambda_addr = rm.GAIN_BASE + 4 * list(self.spec.law.gains).index("lambda")
 
     def reset(self, n: int) -> None:
         if n != 1:
@@ -236,7 +234,7 @@ class BoardController:
                 self._lambda_written = code.copy()
             self._lambda = code * self.spec.gain_formats["lambda"].lsb
         codes = self.model.quantize_inputs(q, qd, q_d, qd_d, qdd_d)
-        words = [int(codes[name][0, j]) for name in INPUTS for j in range(3)]
+        words = [int(codes[name][0, j]) for name in self.spec.law.inputs for j in range(3)]
         now = time.perf_counter()
         if self._last_sample is not None:
             self.link.stats.periods.append(now - self._last_sample)
@@ -253,7 +251,7 @@ class BoardController:
         self.statuses.append(int(reply[3]) & 0xFFFFFF)
         f = self.spec.formats
         # s is not a port of the core: the host's s of the same quantised state
-        deq = {k: f[INPUT_FORMATS[k]].to_float(v) for k, v in codes.items()}
+        deq = {k: f[self.spec.law.input_formats[k]].to_float(v) for k, v in codes.items()}
         s = (deq["qd"] - deq["qd_d"]) + self._lambda * (deq["q"] - deq["q_d"])
         return ControlOutput(f["tau"].to_float(tau[None]), s)
 

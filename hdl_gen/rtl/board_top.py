@@ -24,7 +24,7 @@ from __future__ import annotations
 from myhdl import Signal, always, always_comb, block, concat, enum, intbv
 
 from hdl_gen.design import regmap as rm
-from hdl_gen.design.fixed import GAINS, FixedSpec
+from hdl_gen.design.fixed import FixedSpec
 from hdl_gen.rtl import myhdl_frames  # noqa: F401  (a lighter caller lookup for MyHDL)
 from hdl_gen.rtl.top import port_order, ports
 from hdl_gen.rtl.uart import uart_rx, uart_tx
@@ -202,7 +202,7 @@ def frame_engine(clk, reset, rx_data, rx_strobe, tx_data, tx_send, tx_busy, wr_e
     saturated samples; ``error_seen`` holds a frame error since reset."""
     n_inputs = sum(1 for r in regs if r.access == "w" and r.address < rm.OUTPUT_BASE)
     input_end = rm.INPUT_BASE + n_inputs
-    gain_limit = rm.GAIN_BASE + (4 * len(GAINS) if gains_mode == "runtime" else 0)
+    gain_limit = rm.GAIN_BASE + (4 * len(spec.law.gains) if gains_mode == "runtime" else 0)
     (r0_lo, r0_hi), = _spans(regs, "r")
     n_out = len(rm.OUTPUT_BLOCK)
     if [r.name for r in regs if r.access == "r"][:n_out] != list(rm.OUTPUT_BLOCK):
@@ -495,7 +495,7 @@ def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int
     status = Signal(intbv(0)[WORD:])
     error_seen = Signal(bool(0))
     start, ready, valid = core["start"], core["ready"], core["valid"]
-    return (top.controller(*[core[k] for k in port_order()], spec=spec, report=report,
+    return (top.controller(*[core[k] for k in port_order(spec)], spec=spec, report=report,
                            probes=probes, **options),
             reset_controller(clk, button, reset, button_active_low),
             uart_rx(clk, reset, uart_in, rx_data, rx_strobe, divisor),

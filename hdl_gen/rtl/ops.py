@@ -19,6 +19,7 @@ from myhdl import Signal, intbv
 
 from hdl_gen.design.datapath import CORNERS, FuzzyRuleOps, Ops
 from hdl_gen.design.fixed import FixedSpec, QFormat
+from hdl_gen.design.sqrt import MyHDLSqrt
 from hdl_gen.rtl import myhdl_frames  # noqa: F401  (a lighter caller lookup for MyHDL)
 from hdl_gen.rtl import primitives as p
 
@@ -41,7 +42,7 @@ def _stage(*values) -> int:
     return max((v.stage for v in values if v.stage is not None), default=0)
 
 
-class MyHDLOps(Ops, FuzzyRuleOps):
+class MyHDLOps(Ops, FuzzyRuleOps, MyHDLSqrt):
     """The hardware backend of :class:`~hdl_gen.design.datapath.Ops`.
 
     Parameters

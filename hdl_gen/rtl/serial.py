@@ -27,6 +27,7 @@ from collections import defaultdict
 
 from myhdl import Signal, always, always_comb, block, intbv
 
+from hdl_gen.design.families import PRIMITIVES
 from hdl_gen.design.graph import GVal, Node, Schedule, _mul_signature
 from hdl_gen.rtl import myhdl_frames  # noqa: F401  (a lighter caller lookup for MyHDL)
 from hdl_gen.rtl import primitives as p
@@ -319,6 +320,8 @@ class SerialBuilder:
             self._inst(p.select, args[0], args[1], args[2], y)
             self.counts["muxes"] += 1
             self.result(node, "y", y, t)
+        elif node.kind in PRIMITIVES:  # a family's kind (hdl_gen.design.families)
+            PRIMITIVES[node.kind].serial(self, node, args, t)
         else:
             raise AssertionError(node.kind)
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 from myhdl import ResetSignal, Signal, always, always_comb, block, intbv
 
 from hdl_gen.design import graph  # noqa: F401  (a lighter caller lookup for MyHDL)
-from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS
-from hdl_gen.design.fixed import GAINS, FixedSpec
+from hdl_gen.design.datapath import INPUTS
+from hdl_gen.design.fixed import FixedSpec
 from hdl_gen.rtl import primitives as p
 from hdl_gen.rtl import serial
 from hdl_gen.rtl.ops import MyHDLOps
@@ -97,9 +97,14 @@ def gain_register(clk, reset, we, addr, data, load, q, used, address: int, code:
     return reg
 
 
-def port_names() -> list[str]:
-    """The data ports of :func:`controller`, in order."""
-    return [f"{name}_{j}" for name in INPUTS for j in range(3)]
+def port_names(spec: FixedSpec) -> list[str]:
+    """The data ports of :func:`controller`, in order: the law's inputs, per joint. The
+    top's signature holds the five of the fuzzy SMC's table (q, q_d, qd, qd_d, qdd_d),
+    so a law must take those (it may leave some unread)."""
+    if tuple(spec.law.inputs) != INPUTS:
+        raise ValueError(f"the {spec.law.name} datapath takes the inputs "
+                         f"{list(spec.law.inputs)}; the RTL top takes {list(INPUTS)}")
+    return [f"{name}_{j}" for name in spec.law.inputs for j in range(3)]
 
 
 @block
@@ -163,9 +168,9 @@ def controller(clk, reset, start, ready, valid,
         registers = ports
         input_bits = 0
     else:
-        registers = {name: [p.signed(spec.formats[INPUT_FORMATS[name]].width)
-                            for _ in range(3)] for name in INPUTS}
-        for name in INPUTS:
+        registers = {name: [p.signed(spec.formats[spec.law.input_formats[name]].width)
+                            for _ in range(3)] for name in spec.law.inputs}
+        for name in spec.law.inputs:
             for j in range(3):
                 insts.append(p.enable_register(clk, load, ports[name][j], registers[name][j]))
         input_bits = sum(len(r) for regs in registers.values() for r in regs)
@@ -173,7 +178,7 @@ def controller(clk, reset, start, ready, valid,
     # gain registers (runtime) or constants, per gain and joint
     gain_src: dict[str, list] = {}
     gain_bits = 0
-    for gi, name in enumerate(GAINS):
+    for gi, name in enumerate(spec.law.gains):
         codes = [int(c) for c in spec.gains[name]]
         if gains == "constant":
             gain_src[name] = codes
@@ -211,9 +216,9 @@ def controller(clk, reset, start, ready, valid,
     datapaths: list[MyHDLOps] = []
     if architecture == "parallel":
         for j in range(3):
-            ops = MyHDLOps(spec, clk, reset, {n: registers[n][j] for n in INPUTS}, valid0, 0,
-                           1, {n: [gain_src[n][j]] for n in GAINS}, pipeline, clearing,
-                           clear_addr, proven, stable=held, exact=exact)
+            ops = MyHDLOps(spec, clk, reset, {n: registers[n][j] for n in spec.law.inputs},
+                           valid0, 0, 1, {n: [gain_src[n][j]] for n in spec.law.gains},
+                           pipeline, clearing, clear_addr, proven, stable=held, exact=exact)
             datapaths.append(ops)
     else:
         jid = Signal(intbv(0, min=0, max=4))
@@ -233,7 +238,7 @@ def controller(clk, reset, start, ready, valid,
 
         insts.append(issue)
         stage0 = {}
-        for name in INPUTS:
+        for name in spec.law.inputs:
             stage0[name] = p.signed(len(registers[name][0]))
             insts.append(p.pick3(jid, *registers[name], stage0[name]))
         datapaths.append(MyHDLOps(spec, clk, reset, stage0, valid0, jid, 3, gain_src, pipeline,
@@ -347,9 +352,9 @@ def ports(spec: FixedSpec) -> dict:
     """Fresh signals for every port of :func:`hdl_gen.rtl.top.controller`."""
     sig = {"clk": Signal(bool(0)), "reset": ResetSignal(0, active=1, isasync=False),
            "start": Signal(bool(0)), "ready": Signal(bool(0)), "valid": Signal(bool(0))}
-    for name in INPUTS:
+    for name in spec.law.inputs:
         for j in range(3):
-            sig[f"{name}_{j}"] = p.signed(spec.formats[INPUT_FORMATS[name]].width)
+            sig[f"{name}_{j}"] = p.signed(spec.formats[spec.law.input_formats[name]].width)
     for j in range(3):
         sig[f"tau_{j}"] = p.signed(spec.formats["tau"].width)
     gw = spec.hdl.gain_word_length
@@ -359,10 +364,10 @@ def ports(spec: FixedSpec) -> dict:
     return sig
 
 
-def port_order() -> list[str]:
-    return (["clk", "reset", "start", "ready", "valid"] + port_names()
+def port_order(spec: FixedSpec) -> list[str]:
+    return (["clk", "reset", "start", "ready", "valid"] + port_names(spec)
             + ["tau_0", "tau_1", "tau_2", "gain_we", "gain_addr", "gain_data"])
 
 
 def instantiate(spec: FixedSpec, sig: dict, **options):
-    return controller(*[sig[k] for k in port_order()], spec=spec, **options)
+    return controller(*[sig[k] for k in port_order(spec)], spec=spec, **options)
