@@ -7,7 +7,9 @@ simulates) and as a batch of ``--runs`` (no series: what a sweep runs), and the 
 each law's batch throughput to the boundary layer's. Rows alternate within each of
 ``--repeat`` repetitions; the JSON gives the median and the range.
 
-The example plugin's law (examples/super_twisting) is measured when it is installed.
+The example plugin's law (examples/super_twisting) is measured when it is installed, in
+float and on its bit-true fixed-point datapath (``arithmetic: fixed``, the FPGA
+plugin's compiled integer loop).
 
     python benchmarks/law_speed.py --repeat 3
 """
@@ -24,6 +26,7 @@ SHIPPED = {"boundary_layer": "step_noise.yaml", "smc": "smc.yaml",
            "pd_gravity": "pd_gravity.yaml", "computed_torque": "computed_torque.yaml",
            "fuzzy_smc": "fuzzy_smc.yaml"}
 EXAMPLE = {"type": "super_twisting", "lambda": [5, 8, 8]}
+EXAMPLE_FIXED = {**EXAMPLE, "arithmetic": "fixed"}  # its bit-true FPGA datapath
 
 
 def controller(name: str) -> dict:
@@ -31,7 +34,7 @@ def controller(name: str) -> dict:
 
     if name in SHIPPED:
         return spec.read_yaml(ROOT / "configs" / SHIPPED[name])["controller"]
-    return EXAMPLE
+    return EXAMPLE_FIXED if name == "super_twisting_fixed" else EXAMPLE
 
 
 def scenarios(name: str, n: int) -> list:
@@ -59,7 +62,7 @@ def laws() -> list[str]:
         spec.from_dict({"controller": EXAMPLE})
     except Exception:  # noqa: BLE001 - not installed, or an older tree: not measured
         return list(SHIPPED)
-    return [*SHIPPED, "super_twisting"]
+    return [*SHIPPED, "super_twisting", "super_twisting_fixed"]
 
 
 def main() -> None:

@@ -239,7 +239,8 @@ def law_arguments(controller, n: int) -> FixedLawArrays:
         spec.velocity == "difference", *tuning, lam_row, lam_q, q_consts, controller._hits,
         np.zeros((5, n, 3), np.int64), gains, compiled._states, compiled._thetas,
         compiled._sat, np.zeros((n, 3), np.int64), np.zeros((n, 3), np.int64),
-        spec.formats["tau"].lsb, spec.formats["s"].lsb, spec.formats["theta"].lsb,
+        spec.formats["tau"].lsb, spec.formats["s"].lsb,
+        spec.formats["theta"].lsb if "theta" in spec.formats else 1.0,  # (a law without rules)
         recording, ext, ext_in)
 
 

@@ -159,7 +159,8 @@ class IntegerDatapath:
         # the per-sample passes then skip the bookkeeping.
         probe = Registers(spec, 1)
         zeros = {k: np.zeros((1, 3), dtype=np.int64) for k in spec.law.inputs}
-        spec.law.run(NumpyOps(spec, probe, zeros, self.gains, {}, record=True))
+        first = {k: v[:1] if v.ndim == 2 else v for k, v in self.gains.items()}  # one member
+        spec.law.run(NumpyOps(spec, probe, zeros, first, {}, record=True))
 
     def reset(self, n: int) -> None:
         self.registers = Registers(self.spec, n)
@@ -327,13 +328,16 @@ class FixedPointController:
         self._loop_fn(*args)
 
     def saturation_counts(self) -> dict[str, np.ndarray]:
-        """Clamping events so far, per signal label: (N, 3) counts (joints separate)."""
-        return {**self.input_saturations, **self.datapath.saturations}
+        """Clamping events so far, per signal label: (N, 3) counts (joints separate); a
+        clamp that is the law's own function (``DatapathLaw.clamps``) is not one."""
+        own = set(self.spec.law.clamps)
+        return {**self.input_saturations,
+                **{k: v for k, v in self.datapath.saturations.items() if k not in own}}
 
     def signals(self) -> dict[str, np.ndarray]:
-        theta = self.spec.formats["theta"]
         banks = self.datapath.registers.theta.values()
         if not banks:
             return {}
+        theta = self.spec.formats["theta"]
         sq = sum(np.sum(theta.to_float(b) ** 2, axis=-1) for b in banks)
         return {"theta_norm": np.sqrt(sq)}

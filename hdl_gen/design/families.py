@@ -20,8 +20,8 @@ class Primitive:
     Attributes
     ----------
     kind : str
-    latency : int
-        Cycles from its issue to its result on the serial schedule.
+    latency : callable
+        ``latency(node)`` -> cycles from its issue to its result on the serial schedule.
     emit : callable
         ``emit(var, arg_names, node)`` -> the generated model's lines that set ``var``.
     bound : callable
@@ -32,7 +32,7 @@ class Primitive:
     """
 
     kind: str
-    latency: int
+    latency: Callable
     emit: Callable
     bound: Callable
     serial: Callable

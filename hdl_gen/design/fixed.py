@@ -259,6 +259,20 @@ def fuzzy_smc_problem(c) -> tuple[str, str] | None:
     return None
 
 
+def universe_floors(controller) -> dict[str, float]:
+    """Bounds a range may not go under: the fuzzy universes its signal is partitioned on."""
+    fz = controller.fuzzy
+    floors = {"q": max(abs(x) for x in fz.q_range)}
+    est = controller.estimators
+    if "F1" in est:
+        floors["qd"] = max(abs(x) for x in fz.qd_range)
+    qdd = [max(abs(x) for x in r) for name, r in (("F2", fz.qddr_range), ("F3", fz.qdd_range))
+           if name in est]
+    if qdd:
+        floors["qdd"] = max(qdd)
+    return floors
+
+
 def from_controller(c, hdl: HdlSpec, source: str = "<scenario>") -> FixedSpec:
     """Derive the datapath's formats from a controller spec and an ``hdl`` section, by
     its type's hardware law.

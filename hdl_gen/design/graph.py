@@ -37,9 +37,10 @@ SOURCES = ("input", "gain", "const", "state")   # valid all sample long: no cycl
 LATENCY = {"mul": 2, "add": 1, "split": 1, "one_minus": 1, "select": 1, "rule_read": 2}
 
 
-def latency(kind: str) -> int:
+def latency(node) -> int:
     """Cycles from an op's issue to its result (a family's kind: its own)."""
-    return LATENCY[kind] if kind in LATENCY else PRIMITIVES[kind].latency
+    kind = node.kind
+    return LATENCY[kind] if kind in LATENCY else PRIMITIVES[kind].latency(node)
 
 
 @dataclass(eq=False)
@@ -176,7 +177,7 @@ class Schedule:
         node = value.node
         if node.kind in SOURCES:
             return 0
-        return self.cycle[node.id] + latency(node.kind)
+        return self.cycle[node.id] + latency(node)
 
     def multiplies_per_cycle(self) -> list[int]:
         counts = [0] * self.length
@@ -202,7 +203,7 @@ def _priorities(graph: GraphOps) -> dict[int, int]:
     prio: dict[int, int] = {}
     for node in reversed(_ops(graph)):  # recorded in dependency order
         below = [prio[u.id] for u in users[node.id]]
-        prio[node.id] = latency(node.kind) + max(below + [sink_users[node.id]])
+        prio[node.id] = latency(node) + max(below + [sink_users[node.id]])
     return prio
 
 
@@ -224,7 +225,7 @@ def schedule(graph: GraphOps, multipliers: int) -> Schedule:
         node = v.node
         if node.kind in SOURCES:
             return 0
-        return cycle[node.id] + latency(node.kind) if node.id in cycle else -1
+        return cycle[node.id] + latency(node) if node.id in cycle else -1
 
     while pending:
         free = list(range(multipliers))

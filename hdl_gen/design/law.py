@@ -50,6 +50,12 @@ class DatapathLaw:
         ``design(spec, hdl, source)`` -> the :class:`~hdl_gen.design.fixed.FixedSpec`.
     sample : callable
         ``sample(ops)``: one joint's sample on an ``Ops`` backend.
+    clamps : tuple of str
+        Labels whose clamp is the law's own function, not a saturation (a sign computed
+        by saturating a product): not counted in ``fixed_point_saturations``.
+    floors : callable
+        ``floors(spec)`` -> range key -> a bound ``hdl-ranges`` may not propose below
+        (the fuzzy SMC's universes); none by default.
     """
 
     name: str
@@ -61,6 +67,8 @@ class DatapathLaw:
     problem: Callable[[Any], tuple[str, str] | None]
     design: Callable[..., Any]
     sample: Callable[[Any], None]
+    clamps: tuple[str, ...] = ()
+    floors: Callable[[Any], dict[str, float]] = lambda spec: {}
 
     def run(self, ops) -> None:
         """The law's sample on ``ops``, once the backend is known to have its families."""
@@ -81,4 +89,4 @@ def fuzzy_smc() -> DatapathLaw:
     return DatapathLaw("fuzzy_smc", datapath.INPUTS, datapath.INPUT_FORMATS,
                        fixed.DATA_SIGNALS, fixed.GAINS, ("fuzzy_rules",),
                        fixed.fuzzy_smc_problem, fixed.fuzzy_smc_design,
-                       datapath.joint_datapath)
+                       datapath.joint_datapath, floors=fixed.universe_floors)

@@ -12,7 +12,7 @@ What each backend does with it, here and nowhere else:
 - the integer model (:class:`NumpySqrt`, a mixin of ``NumpyOps``): ``isqrt`` on int64
   arrays, the float root corrected to the exact integer one;
 - the RTL (:class:`MyHDLSqrt`, of ``MyHDLOps``): :func:`isqrt_rtl`, the digit-by-digit
-  (restoring) root, combinational, one result bit per step;
+  (restoring) root, one result bit per step, pipelined STEPS_PER_STAGE steps a cycle;
 - the op graph (:class:`GraphSqrt`, of ``GraphOps``) and what reads it: the node kind
   ``"sqrt"`` with its latency on the serial schedule, its line in the generated numba
   model, its interval for the range proof and its hardware on the serial datapath,
@@ -80,7 +80,7 @@ class NumpySqrt(SqrtOps):
         if self.extremes is not None:  # the root before its clamp (hdl-ranges)
             fold_extreme(self.extremes, label, fmt, float(np.max(r)) * 2.0 ** -fmt.frac)
         clipped = np.minimum(r, fmt.hi_int)
-        hits = np.broadcast_to(clipped != r, self._shape)
+        hits = clipped != r
         if label in self.saturations:
             self.saturations[label] += hits
         else:
@@ -88,53 +88,126 @@ class NumpySqrt(SqrtOps):
         return type(a)(clipped, fmt)  # the model's value type (Fx)
 
 
-def isqrt_rtl(x, y, shift: int, hi: int) -> tuple:
-    """The instance (block, *arguments) of y = min(floor(sqrt(max(x, 0) << shift)), hi),
-    combinational: the digit-by-digit root of the radicand, one result bit per step (a
-    subtraction and a compare each). ``shift`` < 0 shifts right."""
-    bits = radicand_bits(QFormat(len(x), 0), shift)
-    bits += bits & 1                      # an even number of radicand bits
-    return (_isqrt_block(shift >= 0), x, y, abs(shift), hi, bits, bits // 2)
+# Result bits per pipeline stage of the RTL root: each is a subtraction and a compare
+# of the radicand's width. Chosen by measurement on the LFE5U-85F (the super-twisting
+# example, 18-bit words, 17 steps, 50 MHz over 5 seeds): all 17 in one cycle routed at
+# 14.5 MHz; 4 a cycle at 50.0 to 51.7 MHz (one seed missed by 0.00 ns); 3 a cycle below.
+STEPS_PER_STAGE = 3
+
+
+def root_steps(a_fmt: QFormat, k: int) -> int:
+    """Result bits the root computes: half the (even) radicand bits."""
+    bits = radicand_bits(a_fmt, k)
+    return (bits + (bits & 1)) // 2
+
+
+def stages(a_fmt: QFormat, k: int) -> int:
+    """Pipeline stages of the RTL root (its latency in cycles on the serial schedule)."""
+    return -(-root_steps(a_fmt, k) // STEPS_PER_STAGE)
+
+
+def isqrt_rtl(clk, x, y, shift: int, hi: int) -> tuple:
+    """The instance (block, *arguments) of y = min(floor(sqrt(max(x, 0) << shift)), hi):
+    the digit-by-digit root of the radicand, one result bit per step (a subtraction and
+    a compare each), STEPS_PER_STAGE steps a clock cycle, so y follows x by
+    ``stages(...) - 1`` cycles. ``shift`` < 0 shifts right."""
+    steps = root_steps(QFormat(len(x), 0), shift)
+    return (_isqrt_block(shift >= 0), clk, x, y, abs(shift), hi, 2 * steps, steps)
 
 
 @functools.cache
 def _isqrt_block(left: bool):
-    """The MyHDL block (myhdl is imported with the RTL, not with the integer model)."""
-    from myhdl import always_comb, block, intbv
+    """The MyHDL blocks (myhdl is imported with the RTL, not with the integer model)."""
+    from myhdl import Signal, always, always_comb, block, intbv
 
     @block
-    def isqrt(x, y, shift, hi, bits, steps):
-        # every variable one width, enough for x and for the radicand (VHDL keeps an
-        # operand's width through a shift)
-        width = max(bits, len(x) - 1) + 2
+    def prepare(x, radicand, shift):
+        """The radicand: max(x, 0), widened, then shifted (a shift keeps the width)."""
+        width = len(radicand)
 
         @always_comb
-        def root():
-            # (VHDL reserves rem: the remainder is "partial")
-            radicand = intbv(0)[width:]
+        def widen():
+            v = intbv(0)[width:]
             if x > 0:
-                radicand[:] = x  # widened first, then shifted (a shift keeps the width)
+                v[:] = x
                 if left:
-                    radicand[:] = radicand << shift
+                    v[:] = v << shift
                 else:
-                    radicand[:] = radicand >> shift
+                    v[:] = v >> shift
+            radicand.next = v
+
+        return widen
+
+    @block
+    def steps_of(rad, part_in, res_in, part_out, res_out, first, count, bits):
+        """Result bits first .. first + count - 1 of the root (VHDL reserves rem: the
+        remainder is "partial"; every variable one width, as VHDL keeps an operand's)."""
+        width = len(part_in)
+
+        @always_comb
+        def step():
             partial = intbv(0)[width:]
             result = intbv(0)[width:]
             trial = intbv(0)[width:]
-            for i in range(steps):
-                partial[:] = (partial << 2) | ((radicand >> (bits - 2 - 2 * i)) & 3)
+            partial[:] = part_in
+            result[:] = res_in
+            for i in range(count):
+                partial[:] = (partial << 2) | ((rad >> (bits - 2 - 2 * (first + i))) & 3)
                 trial[:] = (result << 2) | 1
                 if partial >= trial:
                     partial[:] = partial - trial
                     result[:] = (result << 1) | 1
                 else:
                     result[:] = result << 1
-            if result > hi:
+            part_out.next = partial
+            res_out.next = result
+
+        return step
+
+    @block
+    def hold(clk, a, b, c, qa, qb, qc):
+        @always(clk.posedge)
+        def reg():
+            qa.next = a
+            qb.next = b
+            qc.next = c
+
+        return reg
+
+    @block
+    def saturate(res, y, hi):
+        @always_comb
+        def out():
+            if res > hi:
                 y.next = hi
             else:
-                y.next = result
+                y.next = res
 
-        return root
+        return out
+
+    @block
+    def isqrt(clk, x, y, shift, hi, bits, steps):
+        width = max(bits, len(x) - 1) + 2
+
+        def word():
+            return Signal(intbv(0)[width:])
+
+        rad, part, res = word(), word(), word()
+        parts = [prepare(x, rad, shift)]
+        first = 0
+        while first < steps:
+            count = min(STEPS_PER_STAGE, steps - first)
+            part_out, res_out = word(), word()
+            parts.append(steps_of(rad, part, res, part_out, res_out, first, count, bits))
+            first += count
+            if first < steps:  # a pipeline register between stages
+                rad_q, part, res = word(), word(), word()
+                parts.append(hold(clk, rad, part_out, res_out, rad_q, part, res))
+                rad = rad_q
+            else:
+                part, res = part_out, res_out
+        parts.append(saturate(res, y, hi))
+        return parts
 
     return isqrt
 
@@ -146,16 +219,18 @@ class MyHDLSqrt(SqrtOps):
     def _sqrt(self, a, k, fmt, label):
         st = 0 if a.stage is None else a.stage
         x = self.at(a, st)
-        self._count("adders", (radicand_bits(a.fmt, k) + 1) // 2)
+        self._count("adders", root_steps(a.fmt, k))
         return self._result(fmt, st, self._reg_after("add"),
-                            lambda out: isqrt_rtl(x, out, k, fmt.hi_int))
+                            lambda out: isqrt_rtl(self.clk, x, out, k, fmt.hi_int),
+                            inner_stages=stages(a.fmt, k) - 1)
 
 
 class GraphSqrt(SqrtOps):
     """The op graph's square root: a ``"sqrt"`` node."""
 
     def _sqrt(self, a, k, fmt, label):
-        return type(a)(self._node("sqrt", fmt, (a,), label, shift=k), fmt)  # a GVal
+        return type(a)(self._node("sqrt", fmt, (a,), label, shift=k, stages=stages(a.fmt, k)),
+                       fmt)  # a GVal
 
 
 # --- what reads the graph: registered as the node kind "sqrt" -----------------------------
@@ -194,9 +269,10 @@ def _serial(builder, node, args: list, t: int) -> None:
 
     w = node.fmt.width
     y = Signal(intbv(0, min=-(1 << (w - 1)), max=1 << (w - 1)))
-    builder._inst(*isqrt_rtl(args[0], y, node.params["shift"], node.fmt.hi_int))
-    builder.counts["adders"] += (radicand_bits(node.args[0].fmt, node.params["shift"]) + 1) // 2
-    builder.result(node, "y", y, t)
+    builder._inst(*isqrt_rtl(builder.clk, args[0], y, node.params["shift"], node.fmt.hi_int))
+    builder.counts["adders"] += root_steps(node.args[0].fmt, node.params["shift"])
+    builder.result(node, "y", y, t + node.params["stages"] - 1)
 
 
-primitive(Primitive("sqrt", latency=1, emit=_emit, bound=_bound, serial=_serial))
+primitive(Primitive("sqrt", latency=lambda node: node.params["stages"], emit=_emit,
+                    bound=_bound, serial=_serial))

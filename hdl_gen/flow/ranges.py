@@ -94,11 +94,13 @@ def float_rms(scenarios) -> list[float]:
             for x in run_batch(group).metrics.rms_error]
 
 
-def demands(extremes: dict, rate: float) -> dict[str, tuple[float, str]]:
-    """Range key -> (largest magnitude any of its signals reached, the label that did)."""
+def demands(extremes: dict, rate: float, signals: dict = DATA_SIGNALS
+            ) -> dict[str, tuple[float, str]]:
+    """Range key -> (largest magnitude any of its signals reached, the label that did);
+    ``signals`` is the law's table (signal -> (range key, note))."""
     need: dict[str, tuple[float, str]] = {}
     for label, (signal, top) in extremes.items():
-        key = DATA_SIGNALS[signal][0]
+        key = signals[signal][0]
         if key in DERIVED:
             key, top = DERIVED[key], top * rate
         if key in RANGE_KEYS and (key not in need or top > need[key][0]):
@@ -110,25 +112,13 @@ def propose(need: dict, configured: dict, floors: dict, margin: float) -> dict[s
     """The proposed hdl.ranges: margin x demand, at least the floors, 3 digits."""
     out = {}
     for key in RANGE_KEYS:
-        if key not in need:  # the datapath does not use it: keep the configured bound
+        if key not in need or max(need[key][0], floors.get(key, 0.0)) <= 0.0:
+            # the datapath does not use it, or only saw 0 (a port the law leaves unread,
+            # qdd_d on a step): nothing to size it from, so keep the configured bound
             out[key] = float(configured[key])
             continue
         out[key] = nice_ceil(max(margin * need[key][0], floors.get(key, 0.0)))
     return out
-
-
-def universe_floors(controller) -> dict[str, float]:
-    """Bounds a range may not go under: the fuzzy universes its signal is partitioned on."""
-    fz = controller.fuzzy
-    floors = {"q": max(abs(x) for x in fz.q_range)}
-    est = controller.estimators
-    if "F1" in est:
-        floors["qd"] = max(abs(x) for x in fz.qd_range)
-    qdd = [max(abs(x) for x in r) for name, r in (("F2", fz.qddr_range), ("F3", fz.qdd_range))
-           if name in est]
-    if qdd:
-        floors["qdd"] = max(qdd)
-    return floors
 
 
 def run(config: Path, sweep: Path, out: Path, *, margin: float = 1.25,
@@ -142,8 +132,8 @@ def run(config: Path, sweep: Path, out: Path, *, margin: float = 1.25,
     configured = {k: getattr(first.hdl.ranges, k) for k in RANGE_KEYS}
     progress(f"recording the datapath's extremes over {len(scenarios)} runs ({sweep})")
     before = closed_loop(scenarios, extremes=True, progress=progress)
-    need = demands(before["extremes"], spec.rate)
-    proposal = propose(need, configured, universe_floors(first.controller), margin)
+    need = demands(before["extremes"], spec.rate, spec.law.signals)
+    proposal = propose(need, configured, spec.law.floors(first.controller), margin)
     progress("the same runs with the proposed ranges")
     ranges_set = {f"hdl.ranges.{k}": v for k, v in proposal.items()}
     after_plan = sweep_plan.load(sweep, extra_set={**fixed, **ranges_set},
@@ -203,7 +193,8 @@ def markdown(result: dict) -> str:
     lines += [f"| {k} | {sc.get(k, 0)} | {sp.get(k, 0)} |" for k in labels] or \
         ["| (none) | 0 | 0 |"]
     lines += ["", "`sat` (sat(s/phi) at +-1) and `F*.d` / `q.d` (an input clipped to its fuzzy "
-              "universe) clamp by design; any other label is a range too small."]
+              "universe) clamp by design (a law's own clamps, its DatapathLaw.clamps, are not "
+              "listed); any other label is a range too small."]
     lines += ["", f"Tracking RMS (mean over runs): float {result['rms_float']:.6f} rad, fixed "
               f"with the configured ranges {result['rms_fixed_configured']:.6f} rad, with the "
               f"proposed ranges {result['rms_fixed_proposed']:.6f} rad."]

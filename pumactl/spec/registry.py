@@ -60,9 +60,10 @@ class ControllerType:
         The law's compiled form (a :class:`pumactl.control.lane_law.LaneLaw`), when the
         compiled kernel can run it; the controller's ``kernel_law()`` gives it with its
         gains.
-    hardware : object or None
-        The law's fixed-point datapath (a plugin's hardware law, e.g. the FPGA plugin's
-        ``DatapathLaw``), or None.
+    hardware : callable or None
+        A loader of the law's fixed-point datapath (called when it is needed, so that
+        loading the plugin stays cheap; it returns a hardware law, the FPGA plugin's
+        ``hdl_gen.design.law.DatapathLaw``), or None.
     """
 
     spec: type
@@ -242,7 +243,7 @@ def hardware_law(name: str) -> Any:
     else the first plugin's that gives one), or None: no hardware implements it."""
     kind = controller_types().get(name)
     if kind is not None and kind.hardware is not None:
-        return kind.hardware
+        return kind.hardware()
     for p in plugins():
         if name in p.hardware:
             return p.hardware[name]()

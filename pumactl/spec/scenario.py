@@ -384,6 +384,13 @@ def _arithmetic(value: Any) -> str | None:
 _arithmetic.choices = arithmetics  # known only once the plugins are loaded
 
 
+def arithmetic_option(doc: str) -> Any:
+    """The ``arithmetic`` key of a controller spec whose type has a hardware law: float,
+    or an arithmetic a plugin adds (``fixed``: the FPGA datapath). A spec without the
+    key is float."""
+    return option("float", check=_arithmetic, doc=doc)
+
+
 def _estimator_names(value: Any) -> str | None:
     bad = [v for v in value if v not in ("F1", "F2", "F3")]
     if bad or len(set(value)) != len(value):
@@ -413,10 +420,10 @@ class FuzzySmcSpec(SurfaceBase):
                                  doc="low-pass cutoff of the qdd estimate, Hz")
     model_free: bool = option(False, doc="drop M^ qdd_r + C^ qd_r + G^ (only F, K_D, W)")
     adapt: bool = option(True, doc="adapt theta (false: theta stays 0)")
-    arithmetic: str = option(
-        "float", check=_arithmetic, doc="float, or an arithmetic a plugin adds: fixed, the "
-        "bit-true fixed-point datapath of the FPGA design (hdl_gen; needs model_free and the "
-        "formats of the scenario's hdl section)")
+    arithmetic: str = arithmetic_option(
+        "float, or an arithmetic a plugin adds: fixed, the bit-true fixed-point datapath of "
+        "the FPGA design (hdl_gen; needs model_free and the formats of the scenario's hdl "
+        "section)")
 
     def __post_init__(self) -> None:
         if self.sigma * max(self.Gamma) / self.rate >= 1.0:

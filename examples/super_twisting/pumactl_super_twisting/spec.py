@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Literal
 
 from pumactl.spec import SurfaceBase
+from pumactl.spec.scenario import arithmetic_option
 from pumactl.spec.schema import PER_RUN, Joint3, option, positive, schema
 
 
@@ -20,3 +21,6 @@ class SuperTwistingSpec(SurfaceBase):
                         doc="gain on |s|^(1/2) sgn(s), N m (rad/s)^-1/2", batch=PER_RUN)
     k2: Joint3 = option((1000.0, 2000.0, 800.0), check=positive,
                         doc="integral gain on sgn(s), N m/s", batch=PER_RUN)
+    arithmetic: str = arithmetic_option(
+        "float, or fixed: the bit-true FPGA datapath (pumactl_super_twisting.hardware; the "
+        "formats of the scenario's hdl section)")

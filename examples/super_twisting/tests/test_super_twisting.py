@@ -82,3 +82,95 @@ def test_run_sweep_tune_and_validate_take_it_from_the_command_line(tmp_path):
     assert tune.returncode == 0, tune.stdout + tune.stderr
     best = spec.load(tmp_path / "tune" / "best.yaml")
     assert isinstance(best.controller, SuperTwistingSpec)
+
+
+# --- the hardware law: the bit-true datapath in the closed loop, and the export
+
+def fixed_and_float(**changes):
+    base = {"controller": {"type": "super_twisting", "lambda": [5, 8, 8]},
+            "sim": {"duration": 2.0}, **changes}
+    runs = {}
+    for arithmetic in ("fixed", "float"):
+        data = {**base, "controller": {**base["controller"], "arithmetic": arithmetic}}
+        runs[arithmetic] = runner.run_scenario(spec.from_dict(data))
+    return runs["fixed"], runs["float"]
+
+
+def test_the_fixed_point_run_tracks_as_the_float_one_within_one_percent():
+    """On the step (no noise): the overall and every joint's RMS tracking error of the
+    bit-true datapath within 1 % of the float law's (measured: 0.0005 % and 0.04 %)."""
+    fixed, flt = fixed_and_float()
+    assert fixed.result.status[0] == flt.result.status[0] == "ok"
+    np.testing.assert_allclose(fixed.metrics.rms_error, flt.metrics.rms_error, rtol=0.01)
+    np.testing.assert_allclose(fixed.metrics.joints["rms_error"], flt.metrics.joints[
+        "rms_error"], rtol=0.01)
+    assert type(fixed.setup.controller).__name__ == "FixedPointController"
+    # the sign is a clamp by design, not a saturation; nothing else clamps here
+    assert not any(np.sum(v) for v in fixed.setup.controller.saturation_counts().values())
+
+
+def test_the_compiled_fixed_point_loop_is_the_numpy_integer_model_bit_for_bit():
+    """The whole closed loop compiled with the generated datapath against the Python loop
+    around the numpy integer model (the same compiled plant): the same torques, s and
+    states bit for bit, the same clamp counts and range extremes (hdl-ranges), with noise
+    and lambda tuning written through the gain register."""
+    from pumactl.sim import engine as engine_mod
+    from pumactl.sim.loop import simulate
+
+    data = {"controller": {"type": "super_twisting", "lambda": [5, 8, 8],
+                           "arithmetic": "fixed", "tuning": {"enabled": True, "rate": 100}},
+            "sim": {"duration": 0.5}, "disturbance": {"type": "band_limited_noise"}}
+    batch = [spec.from_dict(data), spec.from_dict({**data, "seed": 3})]
+    out = {}
+    for engine in ("numba", "numpy"):
+        setup = runner.build_batch(batch)
+        setup.controller.datapath.engine = engine
+        setup.controller.datapath.extremes = {}
+        assert (engine_mod.own_loop(setup.controller) is not None) == (engine == "numba")
+        result = simulate(setup.plant, setup.controller, setup.reference, setup.disturbance,
+                          setup.settings, setup.q0, setup.qd0, setup.torque_limit)
+        out[engine] = (result, setup.controller.saturation_counts(),
+                       setup.controller.datapath.extremes,
+                       dict(setup.controller.datapath.registers.state))
+    (a, ca, ea, ra), (b, cb, eb, rb) = out["numba"], out["numpy"]
+    for name in ("q", "qd", "tau", "s"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert ea == eb and len(eb) > 5
+    assert ra.keys() == rb.keys() == {"v"}
+    np.testing.assert_array_equal(ra["v"], rb["v"])
+    assert ca.keys() == cb.keys()
+    for label in ca:
+        np.testing.assert_array_equal(np.asarray(ca[label]), np.asarray(cb[label]))
+
+
+def test_the_fpga_side_refuses_what_the_datapath_does_not_hold():
+    with pytest.raises(spec.ConfigError, match="controller.velocity: the super-twisting "
+                       "datapath takes the measured velocity"):
+        spec.from_dict({"controller": {"type": "super_twisting", "arithmetic": "fixed",
+                                       "velocity": "difference"}}, "x.yaml")
+
+
+@pytest.mark.slow  # the whole export, one placer seed, 300 vectors (about 1.5 min)
+def test_it_exports_bit_exact_proven_and_routed(tmp_path):
+    import json
+
+    out = tmp_path / "fpga"
+    done = pumactl("export-vhdl", HERE / "fpga.yaml", "--out", out, "--vectors", 300,
+                   "--set", "hdl.route.seeds=1", cwd=tmp_path)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    manifest = json.loads((out / "manifest.json").read_text())
+    checks = manifest["checks"]
+    assert checks["ghdl"]["mismatches"] == 0 and checks["ghdl"]["vectors"] == 300
+    assert checks["icarus"]["mismatches"] == 0
+    assert "proven for every input" in done.stdout
+    assert "routed on the LFE5U-85F" in done.stdout and "fits the XA3S1600E: yes" in \
+        done.stdout
+
+
+@pytest.mark.slow  # two Monte Carlos of 8 runs in the integer model
+def test_hdl_ranges_proposes_its_formats(tmp_path):
+    done = pumactl("hdl-ranges", HERE / "fpga.yaml", "--sweep", HERE / "ranges_sweep.yaml",
+                   "--out", tmp_path / "ranges", cwd=tmp_path)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    text = (tmp_path / "ranges" / "ranges.md").read_text()
+    assert "| s |" in text and "| tau |" in text
