@@ -75,7 +75,7 @@ class Ops:
         self.counts: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
         self.multiplies: list[dict] = []
         self.max_intermediate_bits = 0
-        self.floor = getattr(spec.hdl, "rounding", "half_up") == "floor"
+        self.floor = spec.hdl.rounding == "floor"
 
     @contextmanager
     def block(self, name: str):
