@@ -84,7 +84,7 @@ def _compile_notice() -> None:
     """Say why the first run after an install is slower than the next ones."""
     from pumactl.sim import kernel
 
-    if not kernel.is_compiled_on_disk():
+    if kernel.announce_default():
         typer.echo("compiling the simulation kernel (first run after install only, "
                    "about a minute)...", err=True)
 

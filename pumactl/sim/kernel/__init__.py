@@ -27,6 +27,7 @@ law's arrays are marshalled beside the laws (:mod:`pumactl.control.marshal`).
 
 from pumactl.plant.compiled import available
 from pumactl.sim.kernel.driver import INJECT, OwnLoop, simulate_compiled
-from pumactl.sim.kernel.probe import is_compiled_on_disk
+from pumactl.sim.kernel.probe import announce_default, is_compiled_on_disk
 
-__all__ = ["INJECT", "OwnLoop", "available", "is_compiled_on_disk", "simulate_compiled"]
+__all__ = ["INJECT", "OwnLoop", "announce_default", "available", "is_compiled_on_disk",
+           "simulate_compiled"]

@@ -349,8 +349,18 @@ def _compiled(text: str, name: str):
     return fn
 
 
+# the laws whose compilation a command has announced already (probe.announce_default)
+ANNOUNCED: set[str] = set()
+
+
 def _say(text: str) -> None:
-    print(f"warning: {text}", file=sys.stderr, flush=True)
+    """The compile notice: from the main process only (a sweep's workers stay quiet),
+    and not for a law the command announced already (probe.announce_default)."""
+    import multiprocessing
+
+    if multiprocessing.parent_process() is None and not any(
+            f"for the {name} law" in text for name in ANNOUNCED):
+        print(f"warning: {text}", file=sys.stderr, flush=True)
 
 
 def loop_for(law):
