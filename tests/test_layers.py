@@ -143,19 +143,21 @@ def test_a_registered_controller_type_is_read_built_and_described_as_a_core_one(
     monkeypatch.setattr(registry, "_loaded", None)
 
 
-def test_the_lane_loop_template_calls_only_the_names_it_imports():
-    """The kernel's loop is generated from lane_loop's source: every global it reads is
-    imported by the generated module (TEMPLATE_NAMES) or is the law's (law_*)."""
-    import builtins
-    import dis
-
+def test_the_lane_loop_template_reads_only_names_its_module_defines():
+    """The kernel's loop is generated from lane_loop's source and imports the names it
+    reads from lane_loop's module: each must be there (lane_loop itself never runs, so
+    nothing else would notice a missing import before numba compiles the text), and the
+    generated module hashes the compiled modules they come from."""
+    from pumactl.control.lane_laws import BOUNDARY_LAYER_LANES
     from pumactl.sim.kernel import loop
 
-    code = loop.lane_loop.__code__
-    names = {i.argval for i in dis.get_instructions(code) if i.opname == "LOAD_GLOBAL"}
-    extra = names - set(loop.TEMPLATE_NAMES) - {"law_init", "law_step", "law_record"} \
-        - set(dir(builtins))
-    assert extra == set(), extra
+    names = loop.template_names()
+    assert {"gather_gains", "rk4_period_lanes", "terms_lanes", "record_lane"} <= set(names)
+    assert not set(names) & {"law_init", "law_step", "law_record", "range"}
+    missing = [n for n in names if not hasattr(loop, n)]
+    assert missing == [], missing
+    text = loop.loop_source(BOUNDARY_LAYER_LANES)
+    assert f"from pumactl.sim.kernel.loop import {', '.join(names)}" in text
 
 
 def test_cross_field_errors_are_typed_with_the_full_key_path():

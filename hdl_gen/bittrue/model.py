@@ -72,12 +72,16 @@ class NumpyOps(Ops, FuzzyRuleOps, NumpySqrt):
             fold_extreme(self.extremes, label, fmt, top)
         x = n.drop(x)
         clipped = np.minimum(np.maximum(x, n.lo), n.hi)
-        hits = clipped != x
+        self._saturated(label, clipped != x)
+        return Fx(clipped, fmt)
+
+    def _saturated(self, label: str, hits: np.ndarray) -> None:
+        """Count the elements of ``label`` that a clamp changed (a family's op counts its
+        clamps here too)."""
         if label in self.saturations:
             self.saturations[label] += hits
         else:
             self.saturations[label] = hits.astype(np.int64)
-        return Fx(clipped, fmt)
 
     def _mul(self, a, b, n, fmt, label):
         return self._narrow(a.value * b.value, n, fmt, label)

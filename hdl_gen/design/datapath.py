@@ -21,6 +21,7 @@ every intermediate fits a signed int64 (the proof the issue asks for).
 
 from __future__ import annotations
 
+import functools
 from collections import defaultdict
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -151,9 +152,15 @@ class Ops:
     def _is_const(self, v) -> bool:
         return False
 
-    def families(self) -> set[str]:
+    def families(self) -> frozenset[str]:
         """The operation families this backend implements (its classes' ``FAMILY``)."""
-        return {k.FAMILY for k in type(self).__mro__ if "FAMILY" in vars(k)}
+        return _families(type(self))
+
+
+@functools.cache
+def _families(cls: type) -> frozenset[str]:
+    """Once per backend class: the integer model asks at every sample it runs."""
+    return frozenset(k.FAMILY for k in cls.__mro__ if "FAMILY" in vars(k))
 
 
 class FuzzyRuleOps:

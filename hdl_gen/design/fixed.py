@@ -192,6 +192,32 @@ class FixedSpec:
         }
 
 
+def gain_register(name: str, note: str, value, top: float, bound: float, bound_key: str,
+                  hdl: HdlSpec, source: str) -> tuple[QFormat, np.ndarray, np.ndarray]:
+    """A gain register's format (``hdl.gain_word_length`` bits holding ``bound``), the
+    codes of ``value`` (per joint) and the gains those codes stand for; every law's
+    design takes its gains so.
+
+    Raises
+    ------
+    ConfigError
+        ``top`` (the largest value the register must take) above ``bound`` (the key
+        ``bound_key`` sets it), or a word too short for ``hdl.min_fraction_bits``.
+    """
+    if top > bound:
+        raise ConfigError(source, bound_key, f"{note} reaches {top:g}, above the register's "
+                          f"bound {bound:g}")
+    width = hdl.gain_word_length
+    frac = frac_for(bound, width)
+    if frac < hdl.min_fraction_bits:
+        raise ConfigError(source, "hdl.gain_word_length",
+                          f"{width} bits is too small for gain '{name}' (|x| <= {bound:g}): "
+                          f"it needs {bits_needed(bound, hdl.min_fraction_bits)} bits")
+    fmt = QFormat(width, frac)
+    codes, _ = fmt.quantize(value)
+    return fmt, codes, fmt.to_float(codes)
+
+
 def _const(value: float, width: int) -> tuple[int, QFormat]:
     fmt = QFormat(width, frac_for(abs(value), width) if value else width - 2)
     code, _ = fmt.quantize(value)
@@ -348,23 +374,11 @@ def fuzzy_smc_design(c, hdl: HdlSpec, source: str = "<scenario>") -> FixedSpec:
         values_max = {}
     gain_formats, gains, gain_values = {}, {}, {}
     for name in GAINS:
-        bound = getattr(hdl.gain_ranges, GAIN_RANGE_KEYS[name])
-        top = float(np.max(values_max.get(name, values[name])))
         key = "lambda" if name == "lambda" else GAIN_RANGE_KEYS[name]
-        if top > bound:
-            raise ConfigError(source, f"hdl.gain_ranges.{key}",
-                              f"{GAINS[name]} reaches {top:g}, above the register's bound "
-                              f"{bound:g}")
-        width = hdl.gain_word_length
-        frac = frac_for(bound, width)
-        if frac < hdl.min_fraction_bits:
-            raise ConfigError(source, "hdl.gain_word_length",
-                              f"{width} bits is too small for gain '{name}' (|x| <= {bound:g}): "
-                              f"it needs {bits_needed(bound, hdl.min_fraction_bits)} bits")
-        fmt = QFormat(width, frac)
-        codes, _ = fmt.quantize(values[name])
-        gain_formats[name], gains[name] = fmt, codes
-        gain_values[name] = fmt.to_float(codes)
+        gain_formats[name], gains[name], gain_values[name] = gain_register(
+            name, GAINS[name], values[name], float(np.max(values_max.get(name, values[name]))),
+            getattr(hdl.gain_ranges, GAIN_RANGE_KEYS[name]), f"hdl.gain_ranges.{key}", hdl,
+            source)
 
     consts = {"rate": _const(c.rate, hdl.gain_word_length),
               "accel_gain": _const(1.0 - math.exp(-2 * math.pi * c.accel_cutoff / c.rate),

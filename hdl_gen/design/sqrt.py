@@ -80,11 +80,7 @@ class NumpySqrt(SqrtOps):
         if self.extremes is not None:  # the root before its clamp (hdl-ranges)
             fold_extreme(self.extremes, label, fmt, float(np.max(r)) * 2.0 ** -fmt.frac)
         clipped = np.minimum(r, fmt.hi_int)
-        hits = clipped != r
-        if label in self.saturations:
-            self.saturations[label] += hits
-        else:
-            self.saturations[label] = hits.astype(np.int64)
+        self._saturated(label, clipped != r)
         return type(a)(clipped, fmt)  # the model's value type (Fx)
 
 

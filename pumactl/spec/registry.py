@@ -250,11 +250,6 @@ def hardware_law(name: str) -> Any:
     return None
 
 
-def hardware_types() -> list[str]:
-    """The controller types that have a hardware law, in the registry's order."""
-    return [name for name in controller_types() if hardware_law(name) is not None]
-
-
 def sections() -> dict[str, type]:
     """Every plugin section: top-level key -> schema dataclass."""
     out: dict[str, type] = {}

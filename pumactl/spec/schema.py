@@ -640,14 +640,12 @@ def describe_schema(cls: type, prefix: str = "") -> list[tuple[str, str, str, st
             rows.append((key, "mapping of key to section", "{}", f.metadata.get("doc", "")))
             rows.extend(describe_schema(get_args(tp)[1], _join(key, "<key>")))
             continue
-        variants = _dataclass_options(tp) if tp in _REGISTERED else [
-            a for a in get_args(tp) if dataclasses.is_dataclass(a)]
-        if len(variants) == 1 and tp not in _REGISTERED:  # an optional section: null, or
-            # these keys
+        variants = _dataclass_options(tp)  # of a union, registered or not
+        if len(variants) == 1 and tp not in _REGISTERED:  # optional: null, or these keys
             rows.extend((k, t, d, f"(optional section) {doc}")
                         for k, t, d, doc in describe_schema(variants[0], key))
             continue
-        if variants and (tp in _REGISTERED or get_origin(tp) in (Union, types.UnionType)):
+        if variants:
             tags = [tag_of(v) for v in variants]
             rows.append((f"{key}.type", " | ".join(tags), json.dumps(tags[0]),
                          "selects the variant"))

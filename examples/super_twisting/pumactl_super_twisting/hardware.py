@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from hdl_gen.design.datapath import INPUT_FORMATS, INPUTS
-from hdl_gen.design.fixed import FixedSpec, QFormat, bits_needed, frac_for
+from hdl_gen.design.fixed import FixedSpec, QFormat, bits_needed, frac_for, gain_register
 from hdl_gen.design.law import DatapathLaw
 from pumactl.spec import ConfigError
 
@@ -107,21 +107,11 @@ def design(c, hdl, source: str = "<scenario>") -> FixedSpec:
     tops = {"lambda": float(np.max(c.tuning.lambda_max if c.tuning.enabled else c.lambda_)),
             "k1": float(np.max(c.k1)) * HEADROOM, "k2_dt": float(np.max(c.k2)) / c.rate * HEADROOM}
     gain_formats, gains, gain_values = {}, {}, {}
-    for name in GAINS:
+    for name in GAINS:  # lambda's register is the hdl section's; k1's and k2 dt's, HEADROOM
         bound = hdl.gain_ranges.lambda_ if name == "lambda" else tops[name]
-        if tops[name] > bound:
-            raise ConfigError(source, "hdl.gain_ranges.lambda",
-                              f"lambda reaches {tops[name]:g}, above the register's bound "
-                              f"{bound:g}")
-        width = hdl.gain_word_length
-        frac = frac_for(bound, width)
-        if frac < hdl.min_fraction_bits:
-            raise ConfigError(source, "hdl.gain_word_length",
-                              f"{width} bits is too small for gain '{name}' (|x| <= {bound:g})")
-        fmt = QFormat(width, frac)
-        codes, _ = fmt.quantize(values[name])
-        gain_formats[name], gains[name] = fmt, codes
-        gain_values[name] = fmt.to_float(codes)
+        gain_formats[name], gains[name], gain_values[name] = gain_register(
+            name, GAINS[name], values[name], tops[name], bound, "hdl.gain_ranges.lambda", hdl,
+            source)
     return FixedSpec(formats=formats, gain_formats=gain_formats, gains=gains,
                      gain_values=gain_values, consts={}, partitions={}, estimators=(),
                      velocity=c.velocity, rate=c.rate, rules=0, hdl=hdl, law=law())

@@ -13,6 +13,8 @@ compiled function as an argument or closes over one: that is why the loop is tex
 
 from __future__ import annotations
 
+import builtins
+import dis
 import functools
 import inspect
 import sys
@@ -40,17 +42,10 @@ if numba is not None:  # what the template calls besides the law
     )
     from pumactl.sim.measure import accumulate_lanes
 
-# The template's names, imported from here by the generated module (a test holds the
-# template's globals to them), and the modules whose compiled code they are.
-TEMPLATE_NAMES = ("np", "REF_Q", "gather_gains", "gather_reference", "lambda_tuning_lanes",
-                  "rk4_period", "rk4_scratch", "terms", "lane_scratch", "rk4_period_lanes",
-                  "terms_lanes", "any_out_of_bounds", "first_out_of_bounds", "flush_lane",
-                  "mark_diverged", "record_lane", "accumulate_lanes")
-DEPENDS = ("pumactl.sim.kernel.loop", "pumactl.control.lanes", "pumactl.control.lane_law",
-           "pumactl.plant.compiled", "pumactl.plant.lanes", "pumactl.sim.kernel.steps",
-           "pumactl.sim.measure")
 # bound to a law's functions in the generated module (pumactl.control.lane_law)
+LAW_NAMES = ("law_init", "law_step", "law_record")
 law_init = law_step = law_record = None
+DECORATOR = "@numba.njit(cache=True, nogil=True, error_model='numpy')"
 
 
 def lane_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metrics, divergence,
@@ -313,6 +308,13 @@ def lane_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metri
 
 
 
+def template_names() -> list[str]:
+    """The module-level names :func:`lane_loop` reads, less the law's: what the generated
+    module imports from here (``np`` comes with the generated module's header)."""
+    read = {i.argval for i in dis.get_instructions(lane_loop) if i.opname == "LOAD_GLOBAL"}
+    return sorted(read - set(vars(builtins)) - set(LAW_NAMES) - {"np"})
+
+
 def _function_path(fn) -> tuple[str, str]:
     """(module, name) of a top-level numba function, for an import line."""
     py = getattr(fn, "py_func", fn)
@@ -328,9 +330,11 @@ def loop_source(law) -> str:
     hash of the compiled code it calls (numba's cache of the generated module does not
     see a change there), and :func:`lane_loop`'s source. Kept per law: reading the
     template's source costs 4.6 ms, a fifth of a single 10 s run."""
-    names = [n for n in TEMPLATE_NAMES if n != "np"]
+    names = template_names()
     lines = [f"from pumactl.sim.kernel.loop import {', '.join(names)}"]
-    depends = list(DEPENDS)
+    # the modules whose compiled code the loop calls: this one's, the template's callees'
+    depends = [__name__, *(_function_path(globals()[n])[0] for n in names
+                           if callable(globals()[n]))]
     for role, fn in law.functions().items():
         module, name = _function_path(fn)
         lines.append(f"from {module} import {name} as law_{role}")
@@ -340,26 +344,24 @@ def loop_source(law) -> str:
             + "\n".join(lines) + "\n\n\n" + inspect.getsource(lane_loop))
 
 
-@functools.lru_cache(maxsize=32)
-def _compiled(text: str, name: str):
-    fn, _cached = codecache.load(
-        text, "lane_loop", "@numba.njit(cache=True, nogil=True, error_model='numpy')",
-        notice=_say, compiling=f"compiling the simulation kernel for the {name} law (first "
-        "run of this law only, about 30 s)...")
-    return fn
-
-
 # the laws whose compilation a command has announced already (probe.announce_default)
 ANNOUNCED: set[str] = set()
 
 
+@functools.lru_cache(maxsize=32)
+def _compiled(text: str, name: str):
+    fn, _cached = codecache.load(
+        text, "lane_loop", DECORATOR, notice=None if name in ANNOUNCED else _say,
+        compiling=f"compiling the simulation kernel for the {name} law (first run of this "
+        "law only, about 30 s)...")
+    return fn
+
+
 def _say(text: str) -> None:
-    """The compile notice: from the main process only (a sweep's workers stay quiet),
-    and not for a law the command announced already (probe.announce_default)."""
+    """The compile notice, from the main process only (a sweep's workers stay quiet)."""
     import multiprocessing
 
-    if multiprocessing.parent_process() is None and not any(
-            f"for the {name} law" in text for name in ANNOUNCED):
+    if multiprocessing.parent_process() is None:
         print(f"warning: {text}", file=sys.stderr, flush=True)
 
 
@@ -370,7 +372,5 @@ def loop_for(law):
 
 def is_cached(law) -> bool:
     """Whether ``law``'s loop is compiled on disk (else its first run compiles it)."""
-    text = loop_source(law)
-    _fn, cached = codecache.load(text, "lane_loop",
-                                 "@numba.njit(cache=True, nogil=True, error_model='numpy')")
+    _fn, cached = codecache.load(loop_source(law), "lane_loop", DECORATOR)
     return cached
