@@ -33,12 +33,14 @@ class BoardEmulator:
         self.mutate = mutate
         self.replies = 0
         self.model = IntegerDatapath(spec, 1)
-        self.inputs = np.zeros(15, dtype=np.int64)
+        self.layout = rm.layout(spec)
+        self.n = spec.joints
+        self.inputs = np.zeros(len(INPUTS) * self.n, dtype=np.int64)
         self.stop_after = stop_after
         self.samples = 0
         self.frame_errors = 0
         self.last_seq: int | None = None
-        self.tau = [0, 0, 0]
+        self.tau = [0] * self.n
         self.master, self.slave = os.openpty()
         tty.setraw(self.slave)
         self.port = os.ttyname(self.slave)
@@ -91,12 +93,12 @@ class BoardEmulator:
             words = [rm.word_value(body[k:k + 3]) for k in range(0, len(body) - 1, 3)]
             if cmd == rm.READ:
                 regs = self._outputs() + [rm.IDENT, self.design]
-                self._reply(cmd, seq, addr, regs[addr - rm.OUTPUT_BASE:][:count])
-            elif cmd == rm.WRITE and addr >= rm.GAIN_BASE:
+                self._reply(cmd, seq, addr, regs[addr - self.layout.output_base:][:count])
+            elif cmd == rm.WRITE and addr >= self.layout.gain_base:
                 for k, w in enumerate(words):
-                    gi, j = divmod(addr - rm.GAIN_BASE + k, 4)
+                    gi, j = divmod(addr - self.layout.gain_base + k, self.layout.gain_stride)
                     name = list(GAINS)[gi]
-                    gains = self.model.gains[name].reshape(-1, 3).copy()
+                    gains = self.model.gains[name].reshape(-1, self.n).copy()
                     gains[..., j] = w
                     self.model.gains[name] = gains.reshape(self.model.gains[name].shape)
                 self._reply(cmd, seq, addr, [])
@@ -105,12 +107,13 @@ class BoardEmulator:
                     if self.stop_after is not None and self.samples >= self.stop_after:
                         return   # the board is gone
                     self.inputs[addr:addr + len(words)] = words
-                    codes = {name: self.inputs[3 * k:3 * k + 3][None, :]
+                    n = self.n
+                    codes = {name: self.inputs[n * k:n * k + n][None, :]
                              for k, name in enumerate(INPUTS)}
                     self.tau = [int(x) for x in self.model.sample(codes)["tau"][0]]
                     self.samples += 1 + self.other_host
                     self.last_seq = seq
-                self._reply(cmd, seq, rm.OUTPUT_BASE, self._outputs())
+                self._reply(cmd, seq, self.layout.output_base, self._outputs())
             else:
                 self.frame_errors += 1
                 self._reply(rm.ERR_FRAME, seq, 0, [])

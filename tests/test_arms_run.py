@@ -58,11 +58,12 @@ def test_the_paper_defaults_extend_to_an_arm():
     assert "arm" not in spec.resolved_dict(paper)["plant"]
 
 
-def test_the_fpga_commands_refuse_an_arm(cli, tmp_path):
+def test_an_arm_goes_to_the_chip_only_under_a_law_with_a_datapath(cli, tmp_path):
+    # the arm is served (configs/fpga_6dof.yaml); its boundary-layer SMC has no datapath
     result = cli("export-vhdl", ARMS / "puma560_6dof.yaml", "--out", tmp_path / "x",
                  "--no-synth")
     assert result.returncode == 2 and result.stderr.count("\n") == 1
-    assert "plant.arm: 'puma560_6dof': the FPGA datapath is the paper's arm's" in result.stderr
+    assert "controller.type: the FPGA design is the model-free fuzzy SMC" in result.stderr
     assert not (tmp_path / "x").exists()
 
 

@@ -362,8 +362,10 @@ def hil(
         show_default=False, metavar="[CONFIG]")] = None,
     port: Annotated[str, typer.Option(
         "--port", help="The board's serial port, e.g. /dev/ttyUSB0.", show_default=False)] = "",
-    baud: Annotated[int, typer.Option("--baud", min=1200, max=12_000_000,
-                                      help="UART baud rate (the board entry's).")] = 1_000_000,
+    baud: Annotated[int | None, typer.Option(
+        "--baud", min=1200, max=12_000_000,
+        help="UART baud rate; default the one the bitstream was built for (1 Mbaud, or "
+             "the lowest FT231X rate a period's frames fit: 2 Mbaud for 6 joints).")] = None,
     timeout: Annotated[float, typer.Option("--timeout", callback=_seconds(0.001, 60.0),
                                            help="Seconds "
                                            "to wait for one reply before retrying.")] = 0.5,
@@ -391,6 +393,14 @@ def hil(
     path = _config(config)
     scenario = spec.load(path, [*(set_ or []), "controller.arithmetic=fixed"])
     limits.check(scenario, str(path))  # the memory bound `run` applies, before the port
+    if baud is None:  # the rate export-vhdl --board built the board top's UART for
+        from hdl_gen.design import regmap
+        from hdl_gen.design.fixed import from_scenario
+
+        try:
+            baud = regmap.link_baud(from_scenario(scenario, str(path)))
+        except ValueError as err:
+            raise PumactlError(f"{path}: {err}") from None
     root = out if out is not None else Path(scenario.output.dir)
     files.prepare_root(root)
     try:

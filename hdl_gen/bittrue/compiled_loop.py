@@ -59,23 +59,23 @@ def fixed_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metr
         phi, out, hb, rhs, st, stage_acc = rk4_scratch()
         q = q0[i].copy()
         v = qd0[i].copy()
-        q_prev = np.zeros(3)
-        qm = np.empty(3)
-        vm = np.empty(3)
-        tau = np.empty(3)
-        s = np.empty(3)
-        e_true = np.empty(3)
-        applied = np.empty(3)
-        real = np.empty((5, 3))
-        edot_prev = np.zeros(3)
+        q_prev = np.zeros({joints})
+        qm = np.empty({joints})
+        vm = np.empty({joints})
+        tau = np.empty({joints})
+        s = np.empty({joints})
+        e_true = np.empty({joints})
+        applied = np.empty({joints})
+        real = np.empty((5, {joints}))
+        edot_prev = np.zeros({joints})
         tuning_state = np.zeros(1, dtype=np.int64)
         for k in range(T):
             lev = levels[level_index[k], i]
-            for j in range(3):
+            for j in range({joints}):
                 qm[j] = q[j] + lev[j] if inject == 2 else q[j]
             if lambda_tuning:
                 # the supervisor's velocity: measured, or the difference of measured q
-                for j in range(3):
+                for j in range({joints}):
                     if velocity_difference:
                         vm[j] = 0.0 if k == 0 else (qm[j] - q_prev[j]) * rate
                         q_prev[j] = qm[j]
@@ -83,17 +83,17 @@ def fixed_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metr
                         vm[j] = v[j]
                 lambda_tuning_step(k, tuning_every, tuning_consts, qm, vm, rq, rqd, ri, lam,
                                    lam_min, lam_max, i, edot_prev, tuning_state)
-                for j in range(3):  # written through the gain register, as quantize()
+                for j in range({joints}):  # written through the gain register, as quantize()
                     gains[lam_row, i, j] = quantize_code(lam[i, j], lam_q[0], lam_q[1],
                                                          lam_q[2])[0]
-            for j in range(3):
+            for j in range({joints}):
                 real[0, j] = qm[j]
                 real[1, j] = rq[k, ri, j]
                 real[2, j] = v[j]
                 real[3, j] = rqd[k, ri, j]
                 real[4, j] = rqdd[k, ri, j]
             for m in range(5):
-                for j in range(3):
+                for j in range({joints}):
                     if ext_on and abs(real[m, j]) > ext_in[m, i]:
                         ext_in[m, i] = abs(real[m, j])
                     codes[m, i, j], hit = quantize_code(real[m, j], q_consts[0, m],
@@ -101,16 +101,16 @@ def fixed_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metr
                     if hit:
                         hits[m, i, j] += 1
             sample_member(codes, gains, states, thetas, tau_c, s_c, sat, ext, ext_on, i)
-            for j in range(3):
+            for j in range({joints}):
                 tau[j] = tau_c[i, j] * tau_lsb
                 s[j] = s_c[i, j] * s_lsb
             if has_limit:
-                for j in range(3):
+                for j in range({joints}):
                     tau[j] = min(limit[i, j], max(-limit[i, j], tau[j]))
             if record:
                 record_period(i, k, q, v, tau, s, rec_q, rec_v, rec_tau, rec_s)
                 if x_slots[1] >= 0:
-                    for j in range(3):
+                    for j in range({joints}):
                         sq = 0.0
                         for b in range(thetas.shape[0]):
                             for r in range(thetas.shape[3]):
@@ -122,7 +122,7 @@ def fixed_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metr
                                m_start, m_den, has_step, band, deadband, hf_win, hf_lo)
             if k == T - 1:
                 break
-            for j in range(3):
+            for j in range({joints}):
                 applied[j] = tau[j] + lev[j] if inject == 1 else tau[j]
             rk4_period(q, v, applied, substeps, hstep, pk, pj, pwi, visc[i], coul[i],
                        cvel, friction, phi, out, hb, rhs, st, stage_acc)
@@ -147,7 +147,8 @@ def loop_source(spec) -> tuple[str, dict]:
     text = (f"# compiled pumactl code this module calls: {codecache.sources_hash(_DEPENDS)}\n"
             "@numba.njit(cache=True, nogil=True)\n" + member
             # the bundles unpacked by name, as the kernel's loop does
-            + LOOP_TEMPLATE.replace("{unpack}", unpacking("    ", law=FixedLawArrays)))
+            + LOOP_TEMPLATE.replace("{unpack}", unpacking("    ", law=FixedLawArrays))
+            .replace("{joints}", str(spec.joints)))
     return text, layout
 
 
@@ -176,15 +177,15 @@ class FixedLawArrays(NamedTuple):
     lambda_tuning: bool
     tuning_every: int
     tuning_consts: np.ndarray
-    lam: np.ndarray          # (N, 3) float lambda, the tuner's working copy
+    lam: np.ndarray          # (N, n) float lambda, the tuner's working copy
     lam_min: np.ndarray
     lam_max: np.ndarray
     lam_row: int             # lambda's row in gains
     lam_q: np.ndarray        # lambda's quantisation constants
     q_consts: np.ndarray     # (3, 5) the inputs' quantisation constants
-    hits: np.ndarray         # (5, N, 3) input clamp counts
-    codes: np.ndarray        # (5, N, 3) input codes (scratch)
-    gains: np.ndarray        # (G, N, 3) gain codes
+    hits: np.ndarray         # (5, N, n) input clamp counts
+    codes: np.ndarray        # (5, N, n) input codes (scratch)
+    gains: np.ndarray        # (G, N, n) gain codes
     states: np.ndarray
     thetas: np.ndarray
     sat: np.ndarray
@@ -214,8 +215,9 @@ def law_arguments(controller, n: int) -> FixedLawArrays:
     # per-sample function itself is not needed (nor compiled) for the loop
     compiled = CompiledDatapath(dp, None, lay)
     compiled._bind()
-    controller._bind_hits()  # the input hit counters (5, N, 3)
-    gains = np.zeros((len(lay["gains"]), n, 3), np.int64)
+    controller._bind_hits()  # the input hit counters (5, N, n)
+    nj = spec.joints
+    gains = np.zeros((len(lay["gains"]), n, nj), np.int64)
     for k, name in enumerate(lay["gains"]):
         gains[k] = dp.gains[name]
     fmts = [spec.formats[INPUT_FORMATS[name]] for name in INPUTS]
@@ -224,7 +226,7 @@ def law_arguments(controller, n: int) -> FixedLawArrays:
     tuner = controller.tuner
     lam_fmt = spec.gain_formats["lambda"]
     lam_q = np.array([2.0**lam_fmt.frac, float(lam_fmt.lo_int), float(lam_fmt.hi_int)])
-    full = np.ones((n, 3))
+    full = np.ones((n, nj))
     if tuner is None:
         tuning = (False, 1, np.zeros(4), full.copy(), full, full)
     else:
@@ -237,8 +239,8 @@ def law_arguments(controller, n: int) -> FixedLawArrays:
     controller._extremes = (ext, ext_in) if recording else None
     return FixedLawArrays(
         spec.velocity == "difference", *tuning, lam_row, lam_q, q_consts, controller._hits,
-        np.zeros((5, n, 3), np.int64), gains, compiled._states, compiled._thetas,
-        compiled._sat, np.zeros((n, 3), np.int64), np.zeros((n, 3), np.int64),
+        np.zeros((5, n, nj), np.int64), gains, compiled._states, compiled._thetas,
+        compiled._sat, np.zeros((n, nj), np.int64), np.zeros((n, nj), np.int64),
         spec.formats["tau"].lsb, spec.formats["s"].lsb,
         spec.formats["theta"].lsb if "theta" in spec.formats else 1.0,  # (a law without rules)
         recording, ext, ext_in)

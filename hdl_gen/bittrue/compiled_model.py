@@ -56,9 +56,9 @@ def source(g: GraphOps, member: bool = False) -> tuple[str, dict]:
 
     The function is ``sample(inputs, gains, states, thetas, tau, s, sat)`` (with
     ``member``: ``sample_member(..., i)``, batch member ``i`` only):
-    ``inputs`` (5, N, 3) in :data:`hdl_gen.bittrue.model.INPUTS` order, ``gains`` (G, N, 3),
-    ``states`` (S, N, 3) read and written in place, ``thetas`` (B, N, 3, rules)
-    likewise, outputs ``tau`` and ``s`` (N, 3), ``sat`` (L, N, 3) clamp counts.
+    ``inputs`` (5, N, n) in :data:`hdl_gen.bittrue.model.INPUTS` order (n joints), ``gains``
+    (G, N, n), ``states`` (S, N, n) read and written in place, ``thetas`` (B, N, n, rules)
+    likewise, outputs ``tau`` and ``s`` (N, n), ``sat`` (L, N, n) clamp counts.
     """
     from hdl_gen.design.datapath import INPUTS
 
@@ -140,12 +140,12 @@ def source(g: GraphOps, member: bool = False) -> tuple[str, dict]:
     if member:  # one batch member, ``i`` given: the closed loop's kernel calls this
         lines = ["def sample_member(inputs, gains, states, thetas, tau, s, sat, ext, ext_on, "
                  "i):",
-                 "    for j in range(3):"]
+                 f"    for j in range({spec.joints}):"]
         lines += ["        " + b for b in body]
     else:
         lines = ["def sample(inputs, gains, states, thetas, tau, s, sat):",
                  "    for i in range(inputs.shape[1]):",
-                 "        for j in range(3):"]
+                 f"        for j in range({spec.joints}):"]
         lines += ["            " + b for b in body]
     return "\n".join(lines) + "\n", layout
 
@@ -189,31 +189,31 @@ class CompiledDatapath:
         """Stack the registers once per reset, and make the datapath's registers views
         of the stacks: each sample then writes them in place, with no copy."""
         dp, lay = self.dp, self.layout
-        n = dp.n
-        self._states = np.zeros((len(lay["states"]), n, 3), np.int64)
+        n, nj = dp.n, dp.spec.joints
+        self._states = np.zeros((len(lay["states"]), n, nj), np.int64)
         for k, name in enumerate(lay["states"]):
             if name in dp.registers.state:
                 self._states[k] = dp.registers.state[name]
             dp.registers.state[name] = self._states[k]
         rules = dp.spec.rules if lay["banks"] else 1
-        self._thetas = np.zeros((len(lay["banks"]), n, 3, rules), np.int64)
+        self._thetas = np.zeros((len(lay["banks"]), n, nj, rules), np.int64)
         for k, bank in enumerate(lay["banks"]):
             self._thetas[k] = dp.registers.theta[bank]
             dp.registers.theta[bank] = self._thetas[k]
         # clamp counts accumulate in place: dp.saturations holds views of the stack
-        self._sat = np.zeros((len(lay["labels"]), n, 3), np.int64)
+        self._sat = np.zeros((len(lay["labels"]), n, nj), np.int64)
         for k, label in enumerate(lay["labels"]):
             if label in dp.saturations:
                 self._sat[k] = dp.saturations[label]
             dp.saturations[label] = self._sat[k]
-        self._inp = np.zeros((5, n, 3), np.int64)
-        self._real = np.zeros((5, n, 3))
-        self._gains = np.zeros((len(lay["gains"]), n, 3), np.int64)
+        self._inp = np.zeros((5, n, nj), np.int64)
+        self._real = np.zeros((5, n, nj))
+        self._gains = np.zeros((len(lay["gains"]), n, nj), np.int64)
         self._gain_ids: tuple = ()
         self._registers = dp.registers
 
     def sample(self, inputs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """One sample on input codes name -> (N, 3) (or (3,)); returns tau and s codes."""
+        """One sample on input codes name -> (N, n) (or (n,)); returns tau and s codes."""
         from hdl_gen.design.datapath import INPUTS
 
         if self._registers is not self.dp.registers:  # a reset made new registers
@@ -223,9 +223,9 @@ class CompiledDatapath:
         return self._run()
 
     def sample_floats(self, values, scale, lo, hi, hits) -> dict[str, np.ndarray]:
-        """:meth:`sample` on real inputs (the five of ``INPUTS``, in order, each (N, 3) or
-        (3,)), quantised in compiled code as ``Fx.quantize`` does (round half up, NaN to
-        0, saturate): ``scale``, ``lo``, ``hi`` (5,) per input; ``hits`` (5, N, 3) counts
+        """:meth:`sample` on real inputs (the five of ``INPUTS``, in order, each (N, n) or
+        (n,)), quantised in compiled code as ``Fx.quantize`` does (round half up, NaN to
+        0, saturate): ``scale``, ``lo``, ``hi`` (5,) per input; ``hits`` (5, N, n) counts
         the saturated inputs."""
         if self._registers is not self.dp.registers:
             self._bind()
@@ -244,7 +244,7 @@ class CompiledDatapath:
                 self._gains[k] = dp.gains[name]
             self._gain_ids = current
         n = dp.n
-        tau, s = np.zeros((n, 3), np.int64), np.zeros((n, 3), np.int64)
+        tau, s = (np.zeros((n, dp.spec.joints), np.int64) for _ in range(2))
         self.fn(self._inp, self._gains, self._states, self._thetas, tau, s, self._sat)
         return {"tau": tau, "s": s}
 
@@ -265,7 +265,7 @@ if numba is not None:
     def _quantize(x, scale, lo, hi, codes, hits):
         for k in range(x.shape[0]):
             for i in range(x.shape[1]):
-                for j in range(3):
+                for j in range(x.shape[2]):
                     codes[k, i, j], hit = quantize_code(x[k, i, j], scale[k], lo[k], hi[k])
                     if hit:
                         hits[k, i, j] += 1

@@ -1,7 +1,7 @@
 """The bit-true integer model of the FPGA controller, on numpy int64 over the batch axis.
 
 :class:`NumpyOps` runs :func:`hdl_gen.design.datapath.joint_datapath` on arrays of
-shape (N, 3) (a batch of runs, the three joints side by side), with exactly the
+shape (N, n) (a batch of runs, the n joints side by side), with exactly the
 rounding and saturation the RTL implements. :class:`FixedPointController`
 wraps it in the :class:`pumactl.control.base.Controller` protocol, so
 ``simulate()`` closes the loop with the plant; ``controller.arithmetic: fixed``
@@ -36,7 +36,7 @@ class Registers:
     """The datapath's state: the consequent memories and the per-joint registers."""
 
     def __init__(self, spec: FixedSpec, n: int) -> None:
-        self.theta = {name: np.zeros((n, 3, spec.rules), dtype=np.int64)
+        self.theta = {name: np.zeros((n, spec.joints, spec.rules), dtype=np.int64)
                       for name in spec.estimators}
         self.state: dict[str, np.ndarray] = {}
         self.n = n
@@ -50,9 +50,9 @@ class NumpyOps(Ops, FuzzyRuleOps, NumpySqrt):
     spec : FixedSpec
     registers : Registers
         Read during the sample; written by :meth:`commit` at its end.
-    inputs : name -> (N, 3) int64 codes
-    gains : name -> (N, 3) or (3,) int64 codes
-    saturations : label -> (N, 3) int64, incremented where a narrowing clamps
+    inputs : name -> (N, n) int64 codes
+    gains : name -> (N, n) or (n,) int64 codes
+    saturations : label -> (N, n) int64, incremented where a narrowing clamps
     """
 
     def __init__(self, spec: FixedSpec, registers: Registers, inputs: dict, gains: dict,
@@ -64,7 +64,7 @@ class NumpyOps(Ops, FuzzyRuleOps, NumpySqrt):
         self.outputs: dict[str, Fx] = {}
         self._pending_state: dict[str, np.ndarray] = {}
         self._pending_rules: list[tuple[str, np.ndarray, np.ndarray]] = []
-        self._shape = (registers.n, 3)
+        self._shape = (registers.n, spec.joints)
 
     def _narrow(self, x: np.ndarray, n: Narrowing, fmt: QFormat, label: str) -> Fx:
         if self.extremes is not None:  # the exact value, before rounding and clamping
@@ -149,7 +149,7 @@ class IntegerDatapath:
     spec : FixedSpec
     n : int
         Batch size.
-    gains : name -> (N, 3) or (3,) int codes; default the spec's.
+    gains : name -> (N, n) or (n,) int codes; default the spec's.
     """
 
     def __init__(self, spec: FixedSpec, n: int = 1, gains: dict | None = None,
@@ -162,7 +162,7 @@ class IntegerDatapath:
         # One recorded pass proves the widths (every intermediate within int64);
         # the per-sample passes then skip the bookkeeping.
         probe = Registers(spec, 1)
-        zeros = {k: np.zeros((1, 3), dtype=np.int64) for k in spec.law.inputs}
+        zeros = {k: np.zeros((1, spec.joints), dtype=np.int64) for k in spec.law.inputs}
         first = {k: v[:1] if v.ndim == 2 else v for k, v in self.gains.items()}  # one member
         spec.law.run(NumpyOps(spec, probe, zeros, first, {}, record=True))
 
@@ -185,16 +185,18 @@ class IntegerDatapath:
         return self._compiled
 
     def sample(self, inputs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """One control period on input codes (N, 3); returns the output codes (tau, s)."""
+        """One control period on input codes (N, n); returns the output codes (tau, s)."""
         if self.engine == "numba" and self.extremes is None and self.compiled():
             return self._compiled.sample(inputs)
-        shaped = {k: np.broadcast_to(np.asarray(inputs[k], dtype=np.int64), (self.n, 3))
+        shaped = {k: np.broadcast_to(np.asarray(inputs[k], dtype=np.int64),
+                                     (self.n, self.spec.joints))
                   for k in self.spec.law.inputs}
         ops = NumpyOps(self.spec, self.registers, shaped, self.gains, self.saturations,
                        extremes=self.extremes)
         self.spec.law.run(ops)
         ops.commit()
-        return {k: np.broadcast_to(v.value, (self.n, 3)).copy() for k, v in ops.outputs.items()}
+        shape = (self.n, self.spec.joints)
+        return {k: np.broadcast_to(v.value, shape).copy() for k, v in ops.outputs.items()}
 
 
 class FixedPointController:
@@ -207,7 +209,7 @@ class FixedPointController:
     Parameters
     ----------
     spec : FixedSpec
-    gains : name -> (N, 3) or (3,) gain codes
+    gains : name -> (N, n) or (n,) gain codes
     tuner : LambdaTuner, optional
         The supervisory lambda update, written through the gain register.
     """
@@ -242,7 +244,7 @@ class FixedPointController:
         return compiled
 
     def _bind_hits(self) -> None:
-        """The input hit counters (5, N, 3), bound as views into ``input_saturations``
+        """The input hit counters (inputs, N, n), bound as views into ``input_saturations``
         (once per reset)."""
         dp = self.datapath
         if self._hits_for is not dp.registers:
@@ -251,7 +253,7 @@ class FixedPointController:
             self._q_consts = (np.array([2.0**f.frac for f in fmts]),
                               np.array([float(f.lo_int) for f in fmts]),
                               np.array([float(f.hi_int) for f in fmts]))
-            self._hits = np.zeros((len(law.inputs), dp.n, 3), np.int64)
+            self._hits = np.zeros((len(law.inputs), dp.n, self.spec.joints), np.int64)
             for k, name in enumerate(law.inputs):
                 key = f"{name}.in"
                 if key in self.input_saturations:
@@ -264,7 +266,7 @@ class FixedPointController:
         codes = {}
         for name, value in zip(INPUTS, (q, q_d, qd, qd_d, qdd_d), strict=True):
             fmt = self.spec.formats[INPUT_FORMATS[name]]
-            code, hit = fmt.quantize(np.broadcast_to(value, (n, 3)))
+            code, hit = fmt.quantize(np.broadcast_to(value, (n, self.spec.joints)))
             codes[name] = code
             if self.datapath.extremes is not None:
                 fold_extreme(self.datapath.extremes, f"{name}.in", fmt,
@@ -332,7 +334,7 @@ class FixedPointController:
         self._loop_fn(*args)
 
     def saturation_counts(self) -> dict[str, np.ndarray]:
-        """Clamping events so far, per signal label: (N, 3) counts (joints separate); a
+        """Clamping events so far, per signal label: (N, n) counts (joints separate); a
         clamp that is the law's own function (``DatapathLaw.clamps``) is not one."""
         own = set(self.spec.law.clamps)
         return {**self.input_saturations,

@@ -10,6 +10,7 @@ packs it); :data:`FAMILIES` holds each family's tools.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from fractions import Fraction
 
 from pumactl.spec import PumactlError
 
@@ -72,13 +73,18 @@ class Board:
 
     @property
     def divisor(self) -> int:
-        """Clock cycles per UART bit."""
+        """Clock cycles per UART bit at the board's own baud rate."""
         return round(self.clock_mhz * 1e6 / self.baud)
 
     @property
     def baud_error(self) -> float:
         """Relative error of the achieved baud rate."""
         return abs(self.clock_mhz * 1e6 / self.divisor - self.baud) / self.baud
+
+    def divisor_at(self, baud: int) -> Fraction:
+        """Clock cycles per bit at ``baud``, exact: a whole number is the plain UART, a
+        fraction the accumulator UART (:mod:`hdl_gen.rtl.uart`), whose mean rate is exact."""
+        return Fraction(round(self.clock_mhz * 1e6), baud)
 
 
 BOARDS: dict[str, Board] = {

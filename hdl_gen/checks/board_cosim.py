@@ -23,12 +23,14 @@ from hdl_gen.rtl.convert import convert_board
 
 ENV = "PUMACTL_BOARD_COSIM"
 COSIM_DIVISOR = 4          # clock cycles per UART bit in the cosimulation (the least uart.py takes)
+# (a fraction, e.g. Fraction(9, 2), runs the accumulator UART a 25 MHz board at 2 Mbaud has)
 
 
 def run_board_cosim(config: str | Path, overrides: list[str], periods: int, folder: Path,
                     corrupt_request_byte: int | None = None,
-                    corrupt_reply_byte: int | None = None) -> dict:
-    """Cosimulate ``periods`` control periods through the board top; return the test's
+                    corrupt_reply_byte: int | None = None, divisor=COSIM_DIVISOR) -> dict:
+    """Cosimulate ``periods`` control periods through the board top at ``divisor`` clock
+    cycles per UART bit (an int, or a :class:`fractions.Fraction`); return the test's
     JSON result (torque identity, link counts, status word).
 
     Raises
@@ -45,13 +47,13 @@ def run_board_cosim(config: str | Path, overrides: list[str], periods: int, fold
     folder.mkdir(parents=True, exist_ok=True)
     overrides = [*overrides, "controller.arithmetic=fixed"]
     scenario = spec.load(config, overrides)
-    convert_board(scenario, folder, "VHDL", COSIM_DIVISOR, heartbeat_bits=8)
+    convert_board(scenario, folder, "VHDL", divisor, heartbeat_bits=8)
     runner = ghdl_runner(folder, BOARD_ENTITY)
     out = folder / "board_cosim.json"
     if out.exists():
         out.unlink()
     request = {"config": str(Path(config).resolve()), "set": list(overrides),
-               "periods": int(periods), "out": str(out), "divisor": COSIM_DIVISOR,
+               "periods": int(periods), "out": str(out), "divisor": float(divisor),
                "corrupt_request_byte": corrupt_request_byte,
                "corrupt_reply_byte": corrupt_reply_byte}
     results_xml = runner.test(test_module="hdl_gen.checks.cocotb.board_bench",

@@ -81,19 +81,17 @@ def ghdl_runner(folder: Path, toplevel: str):
 
 def requested_scenario(req: dict):
     """The cocotb request's scenario, its duration cut to ``req["periods"]`` periods."""
-    import dataclasses
-
     from pumactl import spec
 
     scenario = spec.load(req["config"], req["set"])
     duration = (req["periods"] - 1) / scenario.controller.rate
-    return dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim,
-                                                                 duration=duration))
+    # loaded again with the duration (a replace would check per-joint values against 3)
+    return spec.load(req["config"], [*req["set"], f"sim.duration={duration!r}"])
 
 
 def model_closed_loop(scenario):
     """The integer model's own closed loop of ``scenario``, from a fresh controller: its
-    torque codes (T, 3) and positions (T, 1, 3), the reference every cosimulation is
+    torque codes (T, n) and positions (T, 1, n), the reference every cosimulation is
     held to."""
     from pumactl import control as controllers
     from pumactl.batch import runner

@@ -10,6 +10,15 @@ RTL that was handed to Yosys.
 The cell models are Yosys' own (``share/ecp5/cells_sim.v`` of the installed Yosys),
 with two things Icarus Verilog 11 needs:
 
+- Yosys ships no simulation model of ``DP16KD`` (its ``cells_sim.v`` entry declares the
+  ports and parameters, with no behaviour: a read gives ``x``): one is written here for
+  the mode a one-read, one-write memory maps to (18-bit ports, no output register, chip
+  select tied, every ``INITVAL`` zero: the consequent RAMs of a design with many
+  joints; any other mode stops the simulation with its name). Port A and port B each
+  write ``DI`` at ``AD[13:4]`` (byte enables ``AD[1:0]``) when ``WE``, and read into
+  ``DO`` on the clock edge, the word as it was before that edge's writes; a read of the
+  word the other port writes on the same edge, which the silicon does not define, reads
+  ``x`` (a mismatch wherever the design would use it).
 - Yosys ships no simulation model of ``MULT18X18D`` (only a blackbox): one is written
   here for the mode synthesis uses, every input, pipeline and output register bypassed
   (``REG_*_CLK = "NONE"``, the defaults, which Yosys leaves as they are), signed or not
@@ -107,6 +116,87 @@ endmodule
 """  # noqa: E501
 
 
+def dp16kd_model(header: str) -> str:
+    """A behavioural DP16KD with ``header``'s ports (the library's own module header):
+    the 18-bit, unregistered, zero-initialised mode (see the module doc)."""
+    ports = [p.strip() for p in re.findall(r"(?:input|output)\s+([^;\n]+?)(?=,\s*\n|\s*\n|\))",
+                                           header)]
+    names = [n.strip() for group in ports for n in group.split(",") if n.strip()]
+    outputs = {n for n in names if re.fullmatch(r"DO[AB]\d+", n)}
+    decl = "\n".join(f"  {'output reg' if n in outputs else 'input'} {n};" for n in names)
+
+    def bus(prefix: str, hi: int, lo: int = 0) -> str:
+        return "{" + ", ".join(f"{prefix}{k}" for k in range(hi, lo - 1, -1)) + "}"
+
+    inits = "\n".join(f'  parameter INITVAL_{k:02X} = 320\'h0;' for k in range(64))
+    zero = " || ".join(f"INITVAL_{k:02X} != 0" for k in range(64))
+    sides = []
+    for port in "AB":
+        sides.append(f"""  wire [17:0] di_{port.lower()} = {bus("DI" + port, 17)};
+  wire [9:0] ad_{port.lower()} = {bus("AD" + port, 13, 4)};
+  wire [1:0] be_{port.lower()} = {{AD{port}1, AD{port}0}};""")
+    reads = []
+    for port, other in (("A", "B"), ("B", "A")):
+        p, o = port.lower(), other.lower()
+        outs = ", ".join(f"DO{port}{k}" for k in range(17, -1, -1))
+        # the word the other port writes on this edge: undefined in the silicon, x here
+        # (harmless where the design does not use that read, a mismatch where it does)
+        reads.append(f"""    if (CE{port}) begin
+      if (!WE{port} && WE{other} && CE{other} && ad_{o} == ad_{p})
+        {{{outs}}} <= 18'bx;
+      else
+        {{{outs}}} <= mem[ad_{p}];
+    end""")
+    writes = []
+    for port in "AB":
+        p = port.lower()
+        writes.append(f"""    if (CE{port} && WE{port}) begin
+      if (be_{p}[0]) mem[ad_{p}][8:0] <= di_{p}[8:0];
+      if (be_{p}[1]) mem[ad_{p}][17:9] <= di_{p}[17:9];
+    end""")
+    modes = " || ".join([f'{n} != 18' for n in ("DATA_WIDTH_A", "DATA_WIDTH_B")]
+                        + [f'{n} != "NOREG"' for n in ("REGMODE_A", "REGMODE_B")]
+                        + [f'{n} != "0b000"' for n in ("CSDECODE_A", "CSDECODE_B")])
+    sides_text = "\n".join(sides)
+    reads_text = "\n".join(reads)
+    writes_text = "\n".join(writes)
+    return f"""// DP16KD, 18-bit unregistered ports, by pumactl (hdl_gen.checks.gatelevel)
+module DP16KD ({", ".join(names)});
+{decl}
+  parameter DATA_WIDTH_A = 18;
+  parameter DATA_WIDTH_B = 18;
+  parameter REGMODE_A = "NOREG";
+  parameter REGMODE_B = "NOREG";
+  parameter RESETMODE = "SYNC";
+  parameter ASYNC_RESET_RELEASE = "SYNC";
+  parameter CSDECODE_A = "0b000";
+  parameter CSDECODE_B = "0b000";
+  parameter WRITEMODE_A = "NORMAL";
+  parameter WRITEMODE_B = "NORMAL";
+  parameter GSR = "ENABLED";
+  parameter INIT_DATA = "STATIC";
+  parameter WID = 0;
+  parameter CLKAMUX = "CLKA";
+  parameter CLKBMUX = "CLKB";
+{inits}
+  reg [17:0] mem [0:1023];
+  integer i;
+  initial begin
+    if ({modes}) begin $display("DP16KD: a mode that is not modelled"); $finish; end
+    if ({zero}) begin $display("DP16KD: INITVAL is not modelled"); $finish; end
+    if (CLKAMUX != "CLKA" || CLKBMUX != "CLKB") begin $display("DP16KD: CLK?MUX is not modelled"); $finish; end
+    for (i = 0; i < 1024; i = i + 1) mem[i] = 18'd0;
+  end
+{sides_text}
+  // one clock: the design drives CLKA and CLKB from the same net
+  always @(posedge CLKA) begin
+{reads_text}
+{writes_text}
+  end
+endmodule
+"""  # noqa: E501
+
+
 def models(folder: Path) -> list[str] | None:
     """Write the cell models into ``folder/ecp5-models``; return the sources to compile
     (relative to ``folder``), or None when the installed Yosys has no ECP5 library."""
@@ -120,10 +210,16 @@ def models(folder: Path) -> list[str] | None:
         text = path.read_text(errors="replace")
         # Icarus 11: $error is not a generate item; an initial $display is
         text = re.sub(r"\$error\(", "initial $display(", text)
+        if path.name == "cells_sim.v":  # its DP16KD has no behaviour: ours replaces it
+            m = re.search(r"module DP16KD\((.*?)\);.*?endmodule\n", text, re.S)
+            if m is not None:
+                text = text[:m.start()] + text[m.end():]
+                (out / "dp16kd_sim.v").write_text(dp16kd_model(m.group(1)))
         (out / path.name).write_text(text)
     (out / "mult18x18d_sim.v").write_text(mult18x18d_model(
         (share / "cells_bb.v").read_text(errors="replace")))
-    return [f"{MODELS_DIR}/cells_sim.v", f"{MODELS_DIR}/mult18x18d_sim.v"]
+    extra = [f"{MODELS_DIR}/dp16kd_sim.v"] if (out / "dp16kd_sim.v").exists() else []
+    return [f"{MODELS_DIR}/cells_sim.v", f"{MODELS_DIR}/mult18x18d_sim.v", *extra]
 
 
 CYCLE_BUDGET = 15_000  # simulated clock cycles: the default design's first 223 vectors, ~30 s

@@ -25,7 +25,8 @@ def simulate_rtl(spec: FixedSpec, inputs: dict[str, np.ndarray],
 
     Parameters
     ----------
-    inputs : name -> (K, 3) int codes (see :data:`hdl_gen.bittrue.model.INPUTS`)
+    inputs : name -> (K, n) int codes, n the spec's joints (see
+        :data:`hdl_gen.bittrue.model.INPUTS`)
     gain_writes : (address, code) pairs written through the gain port after reset
     inflight_writes : sample k -> (address, code) pairs written one per cycle while
         sample k is in flight (after its accepting edge, before its valid); the design
@@ -35,13 +36,13 @@ def simulate_rtl(spec: FixedSpec, inputs: dict[str, np.ndarray],
 
     Returns
     -------
-    dict with ``tau`` (K, 3) int codes and ``latency`` (cycles from the start edge
+    dict with ``tau`` (K, n) int codes and ``latency`` (cycles from the start edge
     to valid, measured).
     """
     sig = ports(spec)
     dut = instantiate(spec, sig, **options)
     k_total = len(next(iter(inputs.values())))
-    tau = np.zeros((k_total, 3), dtype=np.int64)
+    tau = np.zeros((k_total, spec.joints), dtype=np.int64)
     measured = []
 
     @block
@@ -71,7 +72,7 @@ def simulate_rtl(spec: FixedSpec, inputs: dict[str, np.ndarray],
                 while not sig["ready"]:  # e.g. the consequent memories' clearing sweep
                     yield sig["clk"].negedge
                 for name in INPUTS:
-                    for j in range(3):
+                    for j in range(spec.joints):
                         sig[f"{name}_{j}"].next = int(inputs[name][k, j])
                 sig["start"].next = 1
                 yield sig["clk"].posedge
@@ -95,7 +96,7 @@ def simulate_rtl(spec: FixedSpec, inputs: dict[str, np.ndarray],
                     raise ValueError(f"sample {k}: {len(pending)} in-flight writes left "
                                      f"over; the latency is {cycles} cycles")
                 measured.append(cycles)
-                for j in range(3):
+                for j in range(spec.joints):
                     tau[k, j] = int(sig[f"tau_{j}"].val)
             raise StopSimulation
 

@@ -150,8 +150,8 @@ class FixedSpec:
     ----------
     formats : name -> QFormat, every data signal (see ``DATA_SIGNALS``)
     gain_formats : name -> QFormat, every gain register (see ``GAINS``)
-    gains : name -> (3,) int codes of the configured gains (per joint)
-    gain_values : name -> (3,) the real gains those codes stand for
+    gains : name -> (n,) int codes of the configured gains (per joint; n = :attr:`joints`)
+    gain_values : name -> (n,) the real gains those codes stand for
     consts : name -> (int code, QFormat) of the datapath constants
     partitions : input name -> Partition (``q`` and each estimator's second input)
     estimators : the estimators present, a subset of ("F1", "F2", "F3")
@@ -174,6 +174,12 @@ class FixedSpec:
     rules: int
     hdl: object
     law: object = None  # the DatapathLaw (hdl_gen.design.law) the formats are for
+
+    @property
+    def joints(self) -> int:
+        """Joints the datapath serves: the length of its per-joint gains, which the
+        scenario gives one per joint of its plant."""
+        return len(next(iter(self.gains.values())))
 
     def describe(self) -> dict:
         """A plain summary for manifests and reports."""
@@ -225,19 +231,11 @@ def _const(value: float, width: int) -> tuple[int, QFormat]:
 
 
 def from_scenario(scenario: Scenario, source: str = "<scenario>") -> FixedSpec:
-    """The datapath's formats for a scenario's controller and ``hdl`` section.
-
-    Raises
-    ------
-    ConfigError
-        The scenario's plant is an arm (``plant.arm``): the datapath holds the paper's
-        arm, its 3 joints and the AKB model's constants.
-    """
-    arm = scenario.plant.arm
-    if arm is not None:
-        raise ConfigError(source, "plant.arm", f"{arm!r}: the FPGA datapath is the paper's "
-                          "arm's (PUMA 560 joints 1 to 3, the AKB model's constants); an "
-                          "arm of its own is not in the datapath yet")
+    """The datapath's formats for a scenario's controller and ``hdl`` section, for as many
+    joints as its plant has (the controller's per-joint gains carry that count: the
+    scenario checks them against the plant). The datapath's laws are model-free, so no
+    constant of the arm enters it; any arm, the paper's or one of ``plant.arm``, is
+    served."""
     return from_controller(scenario.controller, scenario.hdl, source)
 
 

@@ -44,12 +44,19 @@ ERRORS = {"ERR_CRC": ERR_CRC, "ERR_FRAME": ERR_FRAME}
 CRC_POLY = 0x07
 WORD_BYTES = 3
 HEADER_BYTES = 5          # sync, cmd, seq, addr, count
-MAX_WORDS = 16            # words in one frame (the staging buffer's depth)
+MAX_WORDS = 16            # words in one frame, at least (a layout's max_words)
 IDLE_BYTES = 8            # a frame silent for this many byte times is dropped
 
-INPUT_BASE = 0x00         # the 15 inputs, INPUTS order, joints 0..2
-OUTPUT_BASE = 0x20        # tau_0..2, status, id, design
-GAIN_BASE = 0x40          # gain register g * 4 + joint (the core's gain_addr)
+# The map's blocks for n joints (:func:`layout`): the inputs from INPUT_BASE, input k of
+# joint j at n * k + j; the outputs (tau_0 .. tau_{n-1}, status, id, design) from the next
+# multiple of BLOCK_ALIGN; the gains from the next multiple of their span, gain g of joint
+# j at stride * g + j (the core's gain_addr). For 3 joints: inputs 0x00, outputs 0x20,
+# gains 0x40 with a stride of 4 (OUTPUT_BASE and GAIN_BASE below, the least they can be).
+INPUT_BASE = 0x00
+BLOCK_ALIGN = 0x20
+OUTPUT_BASE = 0x20        # the 3-joint map's (and, up to 6 joints, every map's)
+GAIN_BASE = 0x40          # the 3-joint map's (and, up to 6 joints, every map's)
+ADDRESS_SPACE = 0x100     # the frame's addr byte
 IDENT = 0x50C7A1          # what the id register reads: "this is a pumactl board top"
 
 STATUS_FIELDS = (  # (name, low bit, bits, meaning), in the status word
@@ -58,6 +65,102 @@ STATUS_FIELDS = (  # (name, low bit, bits, meaning), in the status word
                            "dropped mid-frame, modulo 256"),
     ("tau_saturations", 16, 8, "samples with a torque at its format's bound, modulo 256"),
 )
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where a design's blocks sit in the map (see the constants above)."""
+
+    joints: int
+    output_base: int
+    gain_base: int
+    gain_stride: int      # gain addresses per gain: the joints' next power of two, >= 4
+    gain_span: int        # the core's gain_addr range (a power of two, at least 32)
+    max_words: int        # words in one frame: the staging buffer's depth
+    output_block: tuple[str, ...]   # what a SAMPLE replies, in order
+
+    def gain_address(self, gain_index: int, joint: int) -> int:
+        return self.gain_base + self.gain_stride * gain_index + joint
+
+
+def gain_stride(joints: int) -> int:
+    """Gain addresses per gain: the joint count's next power of two, at least 4 (gain g
+    of joint j is at ``stride * g + j``; 3 joints keep the stride of 4 they were built
+    with)."""
+    return max(4, 1 << (joints - 1).bit_length())
+
+
+def gain_address_bound(spec: FixedSpec) -> int:
+    """The exclusive bound of ``gain_addr``: the gains' span, a power of two, at least 32."""
+    span = gain_stride(spec.joints) * len(spec.law.gains)
+    return max(32, 1 << (span - 1).bit_length())
+
+
+def _align(x: int, to: int) -> int:
+    return -(-x // to) * to
+
+
+def layout(spec: FixedSpec) -> Layout:
+    """The map's blocks for the spec's joints and law.
+
+    Raises
+    ------
+    ValueError
+        The joints' registers do not fit the frame's one-byte address.
+    """
+    n = spec.joints
+    output_base = max(OUTPUT_BASE, _align(INPUT_BASE + n * len(spec.law.inputs), BLOCK_ALIGN))
+    span = gain_address_bound(spec)
+    gain_base = max(GAIN_BASE, _align(output_base + n + 3, max(BLOCK_ALIGN, span)))
+    if gain_base + span > ADDRESS_SPACE:
+        raise ValueError(f"{n} joints need gain addresses up to 0x{gain_base + span - 1:X}; "
+                         f"the frame's address is one byte (up to 0x{ADDRESS_SPACE - 1:X})")
+    block = tuple(f"tau_{j}" for j in range(n)) + ("status",)
+    return Layout(n, output_base, gain_base, gain_stride(n), span,
+                  max(MAX_WORDS, n * len(spec.law.inputs), len(block)), block)
+
+
+# The link's baud rates: the FT231X (the ULX3S's USB UART) makes 3 MHz / n and, as its two
+# special divisors, 2 and 3 Mbaud, its highest (FTDI AN232B-05, "Configuring FT232R,
+# FT2232 and FT232B Baud Rates", section 2). A design's frames take the lowest of these at
+# which one period's SAMPLE and its reply fill at most FRAME_SHARE of the control period
+# (the rest: the host's turnaround and the sample's latency).
+LINK_BAUDS = (1_000_000, 2_000_000, 3_000_000)
+FRAME_SHARE = 0.8
+BITS_PER_BYTE = 10        # 8N1: a start bit, 8 data bits, a stop bit
+
+
+def period_bytes(spec: FixedSpec) -> tuple[int, int]:
+    """(request, reply) bytes of one control period: the SAMPLE with every input, and
+    its reply with the output block."""
+    lay = layout(spec)
+    request = HEADER_BYTES + WORD_BYTES * len(spec.law.inputs) * lay.joints + 1
+    reply = HEADER_BYTES + WORD_BYTES * len(lay.output_block) + 1
+    return request, reply
+
+
+def frame_seconds(spec: FixedSpec, baud: int) -> float:
+    """Seconds one period's request and reply take on the wire at ``baud``."""
+    return BITS_PER_BYTE * sum(period_bytes(spec)) / baud
+
+
+def link_baud(spec: FixedSpec, least: int = LINK_BAUDS[0]) -> int:
+    """The lowest rate of :data:`LINK_BAUDS` (at least ``least``) at which a period's
+    frames fit :data:`FRAME_SHARE` of the control period.
+
+    Raises
+    ------
+    ValueError
+        Not even the highest fits.
+    """
+    budget = FRAME_SHARE / spec.rate
+    for baud in LINK_BAUDS:
+        if baud >= least and frame_seconds(spec, baud) <= budget:
+            return baud
+    top = LINK_BAUDS[-1]
+    raise ValueError(f"one period's frames ({sum(period_bytes(spec))} bytes) take "
+                     f"{1e3 * frame_seconds(spec, top):.2f} ms at {top} baud, more than "
+                     f"{100 * FRAME_SHARE:.0f} % of the {1e3 / spec.rate:g} ms control period")
 
 
 @dataclass(frozen=True)
@@ -83,28 +186,31 @@ def register_map(spec: FixedSpec, gains: str = "runtime") -> list[Register]:
         Constant gains have no gain registers.
     """
     regs = []
+    lay = layout(spec)
+    n = lay.joints
     for k, name in enumerate(spec.law.inputs):
         fmt = spec.law.input_formats[name]
-        for j in range(3):
-            regs.append(Register(f"{name}_{j}", INPUT_BASE + 3 * k + j, "w",
+        for j in range(n):
+            regs.append(Register(f"{name}_{j}", INPUT_BASE + n * k + j, "w",
                                  spec.formats[fmt].width, fmt,
                                  f"input {name} of joint {j} (format {fmt})"))
     tau = spec.formats["tau"]
-    for j in range(3):
-        regs.append(Register(f"tau_{j}", OUTPUT_BASE + j, "r", tau.width, "tau",
+    out = lay.output_base
+    for j in range(n):
+        regs.append(Register(f"tau_{j}", out + j, "r", tau.width, "tau",
                              f"torque of joint {j} from the last sample (format tau)"))
-    regs.append(Register("status", OUTPUT_BASE + 3, "r", 24, None,
-                         "; ".join(f"bits {lo}..{lo + n - 1}: {doc}"
-                                   for _, lo, n, doc in STATUS_FIELDS)))
-    regs.append(Register("id", OUTPUT_BASE + 4, "r", 24, None, f"reads 0x{IDENT:06X}"))
-    regs.append(Register("design", OUTPUT_BASE + 5, "r", 24, None,
+    regs.append(Register("status", out + n, "r", 24, None,
+                         "; ".join(f"bits {lo}..{lo + bits - 1}: {doc}"
+                                   for _, lo, bits, doc in STATUS_FIELDS)))
+    regs.append(Register("id", out + n + 1, "r", 24, None, f"reads 0x{IDENT:06X}"))
+    regs.append(Register("design", out + n + 2, "r", 24, None,
                          "the design identity: 24 bits of the SHA-256 of the formats, "
                          "gains, constants, fuzzy partitions and hdl options the bitstream "
                          "was built from (design_id)"))
     if gains == "runtime":
         for gi, (name, doc) in enumerate(spec.law.gains.items()):
-            for j in range(3):
-                regs.append(Register(f"{name}_{j}", GAIN_BASE + 4 * gi + j, "w",
+            for j in range(n):
+                regs.append(Register(f"{name}_{j}", lay.gain_address(gi, j), "w",
                                      spec.gain_formats[name].width, None,
                                      f"gain {doc}, joint {j} (format "
                                      f"{spec.gain_formats[name].describe()}); lands "
@@ -112,7 +218,7 @@ def register_map(spec: FixedSpec, gains: str = "runtime") -> list[Register]:
     return regs
 
 
-OUTPUT_BLOCK = ("tau_0", "tau_1", "tau_2", "status")  # what a SAMPLE replies, in order
+OUTPUT_BLOCK = ("tau_0", "tau_1", "tau_2", "status")  # the 3-joint layout's output_block
 IDENTITY_BLOCK = ("status", "id", "design")  # what the host reads first, from status on
 
 # hdl options that shape the board's physical build, not the numbers it computes or the
@@ -180,6 +286,7 @@ def status_fields(word: int) -> dict[str, int]:
 
 def markdown(spec: FixedSpec, gains: str = "runtime") -> str:
     """The documentation page of the map and the frame format (``docs/fpga-registers.md``)."""
+    lay = layout(spec)
     lines = ["# Board register map and frame format", "",
              "Generated by `python -m hdl_gen.design.regmap` from",
              "`hdl_gen/design/regmap.py` for the default design (`configs/fpga.yaml`); the",
@@ -193,13 +300,14 @@ def markdown(spec: FixedSpec, gains: str = "runtime") -> str:
                                                       for k, v in ERRORS.items()) + " |",
              "| seq | 1 | the host's sequence number | the request's |",
              "| addr | 1 | first word address | the first address replied |",
-             f"| count | 1 | words (at most {MAX_WORDS}) | words replied |",
+             f"| count | 1 | words (at most {lay.max_words}) | words replied |",
              f"| data | {WORD_BYTES} x count | WRITE and SAMPLE: the words | READ and "
              "SAMPLE: the words |",
              "| crc | 1 | CRC-8 over cmd .. last data byte | the same |", "",
              "Words are 24-bit two's complement, most significant byte first. CRC-8:",
              f"polynomial 0x{CRC_POLY:02X}, initial value 0, no reflection.",
-             "A `SAMPLE` replies with " + ", ".join(OUTPUT_BLOCK) + f" (addr 0x{OUTPUT_BASE:02X});",
+             "A `SAMPLE` replies with " + ", ".join(lay.output_block)
+             + f" (addr 0x{lay.output_base:02X});",
              "a retried `SAMPLE` (same seq as the last one run) is answered without running",
              f"again. A request silent mid-frame for {IDLE_BYTES} byte times is dropped.", "",
              "## Registers", "",

@@ -83,7 +83,7 @@ class HdlSpec(Schema):
     min_fraction_bits: int = option(4, check=nonnegative,
                                     doc="a format with fewer fraction bits is rejected")
     architecture: Literal["parallel", "shared", "serial"] = option(
-        "parallel", doc="one datapath per joint; one shared by the 3 joints in turn; or "
+        "parallel", doc="one datapath per joint; one shared by the joints in turn; or "
         "(serial) the op graph list-scheduled onto hdl.multipliers multipliers, one joint "
         "after the other (the default export, configs/fpga.yaml, is serial)")
     multipliers: int = option(8, check=at_least(1),

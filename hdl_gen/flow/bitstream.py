@@ -35,6 +35,8 @@ import shutil
 from pathlib import Path
 
 from hdl_gen.catalog import boards, targets
+from hdl_gen.design import regmap as rm
+from hdl_gen.design.fixed import from_scenario
 from hdl_gen.rtl.board_top import BOARD_ENTITY
 from hdl_gen.rtl.convert import convert_board
 from hdl_gen.toolchain import route, tools
@@ -58,8 +60,20 @@ def build_bitstream(scenario, folder: Path, board_name: str, seeds: int | None =
             raise PumactlError(f"{tool.name} not found ({tool.reason}); the {b.name} "
                                f"bitstream needs Yosys, {flow.pnr_tool} and {flow.pack_tool}")
     folder = Path(folder)
-    progress(f"converting the board top for the {b.title} (MyHDL)")
-    convert_board(scenario, folder, "Verilog", b.divisor,
+    spec = from_scenario(scenario)
+    try:  # the board's rate, or a higher one when a period's frames need it
+        baud = rm.link_baud(spec, least=b.baud)
+    except ValueError as err:
+        raise PumactlError(f"board {b.name}: {err}") from None
+    divisor = b.divisor_at(baud)
+    if divisor < 4:
+        raise PumactlError(f"board {b.name}: {baud} baud from {b.clock_mhz:g} MHz is "
+                           f"{float(divisor):.2f} cycles a bit; the UART needs at least 4")
+    frame_ms = 1e3 * rm.frame_seconds(spec, baud)
+    progress(f"converting the board top for the {b.title} (MyHDL), {baud} baud: a period's "
+             f"frames {frame_ms:.3f} ms of {1e3 / spec.rate:g} ms")
+    convert_board(scenario, folder, "Verilog", divisor if divisor.denominator > 1
+                  else int(divisor),
                   button_active_low=b.button_active_low, led_active_low=b.led_active_low)
     pins = folder / f"{b.name}.{flow.constraints}"
     pins.write_text(boards.constraints(b), encoding="utf-8")
@@ -109,7 +123,12 @@ def build_bitstream(scenario, folder: Path, board_name: str, seeds: int | None =
     fmax = sorted(r["fmax_mhz"] for r in runs)
     figures = {k: v for k, v in best.items() if k not in ("seed", "placed", "command")}
     result = {"board": b.name, "title": b.title, "part": b.part, "family": flow.name,
-              "clock_mhz": b.clock_mhz, "baud": b.baud, "divisor": b.divisor,
+              "clock_mhz": b.clock_mhz, "baud": baud,
+              "divisor": int(divisor) if divisor.denominator == 1 else str(divisor),
+              "frame": {"request_bytes": rm.period_bytes(spec)[0],
+                        "reply_bytes": rm.period_bytes(spec)[1], "ms": round(frame_ms, 4),
+                        "period_ms": 1e3 / spec.rate,
+                        "margin": round(1 - frame_ms * spec.rate / 1e3, 4)},
               "seed": seed, **figures, "timing_claimed": timed,
               "timing_note": "" if timed else boards.UNTIMED_NOTE.format(family=flow.name),
               "seeds": [{k: r[k] for k in ("seed", "fmax_mhz", "slack_ns", "met")}

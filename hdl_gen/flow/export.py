@@ -22,6 +22,7 @@ from pathlib import Path
 
 import yaml
 
+from hdl_gen.design.regmap import gain_stride
 from hdl_gen.flow import stages
 from hdl_gen.flow.stages import record
 from hdl_gen.rtl.convert import Design
@@ -70,7 +71,9 @@ def manifest_of(scenario: Scenario, design: Design, source: str, folder: Path) -
         "gains": design.gains, "latency_cycles": report["latency_cycles"],
         "initiation_interval_cycles": report["initiation_interval_cycles"],
         "stages": report["stages"], "formats": design.spec.describe(),
-        "gain_port": {name: 4 * i for i, name in enumerate(design.spec.gains)},
+        "joints": design.spec.joints,
+        "gain_port": {name: gain_stride(design.spec.joints) * i
+                      for i, name in enumerate(design.spec.gains)},
         "operators": report["blocks"], "multiplies": report["multiplies"],
         "register_bits": report["register_bits"],
         "max_intermediate_bits": report["max_intermediate_bits"],
@@ -92,7 +95,10 @@ def readme(design: Design, manifest: dict) -> str:
     f = design.spec.formats
     rows = "\n".join(f"| {k} | {v.width} | {v.frac} | {v.lsb:.3g} | {v.max_value:.6g} |"
                      for k, v in f.items())
-    gains = "\n".join(f"| {name} | {4 * i} + joint | {design.spec.gain_formats[name].describe()} "
+    n = design.spec.joints
+    stride = gain_stride(n)
+    gains = "\n".join(f"| {name} | {stride * i} + joint | "
+                      f"{design.spec.gain_formats[name].describe()} "
                       f"| {', '.join(str(c) for c in design.spec.gains[name])} |"
                       for i, name in enumerate(design.spec.gains))
     g = manifest["checks"].get("ghdl", {})
@@ -108,7 +114,7 @@ Architecture **{design.architecture}**, pipeline **{design.pipeline}**, gains
 - `{ENTITY}.vhd` and `pck_myhdl_011.vhd`: the design in VHDL (analyse the package first).
 - `{ENTITY}.v`: the same design in Verilog, for synthesis flows that read Verilog.
 - `tb_{ENTITY}.vhd` and `vectors.txt`: a self-checking testbench; each line of the vectors
-  is one control period (15 input codes, 3 expected torque codes from the integer model),
+  is one control period ({5 * n} input codes, {n} expected torque codes from the integer model),
   applied in order from reset.
 - `manifest.json`: formats, gains, latency, operator counts, saturation counts of the vectors.
 - `operators.md`: multipliers, adders, muxes and register bits per block.
@@ -139,7 +145,7 @@ Latency: {manifest['latency_cycles']} cycles; accept a new `start` when `ready` 
 {rows}
 
 ### Gain registers
-| gain | address | format | reset codes (joints 1..3) |
+| gain | address | format | reset codes (joints 1..{n}) |
 |---|---|---|---|
 {gains}
 """

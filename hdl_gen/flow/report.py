@@ -306,7 +306,8 @@ def markdown(report: dict) -> str:
              "", f"- multiplies: {a['multiplies']} ({a['multiplies_by_constant']} by a constant),"
              f" {a['mult18x18_equivalents']} MULT18X18 equivalents at their operand widths",
              *([f"- serial: {a['hardware_multipliers']} hardware multipliers; "
-                f"{a['schedule']['pass_cycles']} cycles per joint pass, 3 passes; multiplier "
+                f"{a['schedule']['pass_cycles']} cycles per joint pass, "
+                f"{a['schedule']['passes']} passes; multiplier "
                 f"utilisation {100 * a['schedule']['multiplier_utilisation']:.0f} %"]
                if a.get("hardware_multipliers") else []),
              f"- register bits: {a['register_bits']}",
@@ -413,9 +414,17 @@ def route_markdown(r: dict) -> list[str]:
                      + " | ".join(f"{v['used']} of {v['available']}"
                                   for v in x["resources"].values()) + " |")
     lat = r["latency_us"]
-    lines += ["", "Fmax is the clock's register-to-register figure. The pin paths are outside "
-              "it: the bare core's ports are the device's pads here, with their buffers; in a "
-              "board top (`--board`) they are registers.", "",
+    h = r.get("harness")
+    pins_note = (
+        f"The core's {h['port_bits']} port bits outnumber the package's {h['pins']} pins, so "
+        f"it was routed inside a scan-chain harness (`{h['file']}`, `hdl_gen/rtl/harness.py`): "
+        "every data port from or into a register of the harness, so every path into and "
+        "out of the core is register to register and inside Fmax; the pin paths are the "
+        "harness's scan and control pins. The LUT and register counts include the "
+        f"harness's {h['registers']} registers." if h else
+        "The pin paths are outside it: the bare core's ports are the device's pads here, "
+        "with their buffers; in a board top (`--board`) they are registers.")
+    lines += ["", "Fmax is the clock's register-to-register figure. " + pins_note, "",
               f"Latency {lat['at_the_constraint']:.3f} us at the constraint clock "
               f"({lat['at_the_slowest_seed']:.3f} us at the slowest seed's Fmax)"
               + (f"; {r['margin_us']:.1f} us of the {r['control_period_us']:.0f} us control "

@@ -90,6 +90,17 @@ class Link:
         self.retries = retries
         self.stats = LinkStats()
         self._seq = 0
+        # the design's map (regmap.layout): its SAMPLE reply's length and its longest
+        # frame; until a design is known (check_board sets it), the 3-joint map's
+        self.layout = None
+
+    @property
+    def _sample_words(self) -> int:
+        return len(rm.OUTPUT_BLOCK if self.layout is None else self.layout.output_block)
+
+    @property
+    def _max_words(self) -> int:
+        return rm.MAX_WORDS if self.layout is None else self.layout.max_words
 
     def request(self, cmd: int, addr: int, words=(), count: int | None = None,
                 check=None) -> list[int]:
@@ -103,7 +114,7 @@ class Link:
         seq = self._seq
         self._seq = (seq + 1) & 0xFF
         data = rm.frame(rm.SYNC_REQUEST, cmd, seq, addr, [int(w) for w in words], count)
-        expect = {rm.WRITE: 0, rm.READ: count or 0, rm.SAMPLE: len(rm.OUTPUT_BLOCK)}[cmd]
+        expect = {rm.WRITE: 0, rm.READ: count or 0, rm.SAMPLE: self._sample_words}[cmd]
         self.stats.frames += 1
         causes = []
         for attempt in range(self.retries + 1):
@@ -148,7 +159,7 @@ class Link:
                 self.stats.timeouts += 1
                 return "timeout"
             cmd, rseq, _addr, count = header
-            body = self._read(rm.WORD_BYTES * count + 1, deadline) if count <= rm.MAX_WORDS \
+            body = self._read(rm.WORD_BYTES * count + 1, deadline) if count <= self._max_words \
                 else None
             if body is None:
                 self.stats.reply_crc_errors += 1   # a count no reply has: a corrupted header
@@ -209,14 +220,21 @@ class BoardController:
         self.tau_codes: list[np.ndarray] = []
         self._lambda_written: np.ndarray | None = None
         self._q_prev = None
-        self._lambda_addr = rm.GAIN_BASE + 4 * list(self.spec.law.gains).index("lambda")
+        self.layout = rm.layout(self.spec)
+        self._lambda_addr = self.layout.gain_address(list(self.spec.law.gains).index("lambda"),
+                                                     0)
+
+    @property
+    def joints(self) -> int:
+        return self.spec.joints
 
     def reset(self, n: int) -> None:
         if n != 1:
             raise ValueError("one board closes the loop of one plant")
         self.model.reset(1)
         self._q_prev = None
-        self._lambda = self.model.datapath.gains["lambda"].reshape(-1)[-3:].astype(float) \
+        self._lambda = self.model.datapath.gains["lambda"].reshape(-1)[-self.joints:] \
+            .astype(float) \
             * self.spec.gain_formats["lambda"].lsb
 
     def step(self, t, q, qd, q_d, qd_d, qdd_d):
@@ -228,27 +246,29 @@ class BoardController:
             self._q_prev = np.array(q, copy=True)
             code, _ = self.spec.gain_formats["lambda"].quantize(
                 self.tuner.update(q - q_d, v - qd_d))
-            code = np.asarray(code).reshape(-1)[-3:]
+            code = np.asarray(code).reshape(-1)[-self.joints:]
             if self._lambda_written is None or np.any(code != self._lambda_written):
                 self.link.request(rm.WRITE, self._lambda_addr, code.tolist())
                 self._lambda_written = code.copy()
             self._lambda = code * self.spec.gain_formats["lambda"].lsb
         codes = self.model.quantize_inputs(q, qd, q_d, qd_d, qdd_d)
-        words = [int(codes[name][0, j]) for name in self.spec.law.inputs for j in range(3)]
+        words = [int(codes[name][0, j]) for name in self.spec.law.inputs
+                 for j in range(self.joints)]
         now = time.perf_counter()
         if self._last_sample is not None:
             self.link.stats.periods.append(now - self._last_sample)
         self._last_sample = now
         reply = self.link.request(rm.SAMPLE, rm.INPUT_BASE, words, check=self._check_outputs)
-        counter = rm.status_fields(reply[3] & 0xFFFFFF)["samples"]
+        status = int(reply[self.joints]) & 0xFFFFFF
+        counter = rm.status_fields(status)["samples"]
         if counter != (self.samples + 1) & 0xFF:
             raise BoardLost(f"the board's sample counter went from {self.samples} to "
                             f"{counter} over one sample: another host is driving it, or it "
                             "was reset mid-run")
         self.samples = counter
-        tau = np.array(reply[:3], dtype=np.int64)
+        tau = np.array(reply[:self.joints], dtype=np.int64)
         self.tau_codes.append(tau)
-        self.statuses.append(int(reply[3]) & 0xFFFFFF)
+        self.statuses.append(status)
         f = self.spec.formats
         # s is not a port of the core: the host's s of the same quantised state
         deq = {k: f[self.spec.law.input_formats[k]].to_float(v) for k, v in codes.items()}
@@ -259,7 +279,7 @@ class BoardController:
         """Why a SAMPLE reply's words cannot be this design's outputs (``""`` if they can):
         a torque outside its format's range, a status word wider than 24 bits."""
         f = self.spec.formats["tau"]
-        for j, w in enumerate(words[:3]):
+        for j, w in enumerate(words[:self.joints]):
             if not f.lo_int <= w <= f.hi_int:
                 return (f"torque {j} code {w} is outside its format {f.describe()} "
                         f"({f.lo_int} to {f.hi_int})")
@@ -284,7 +304,9 @@ def check_board(link: Link, spec, config: str = "the config") -> dict:
     """Read the status, id and design words; raise :class:`BoardLost` if it is not a pumactl
     board top, :class:`DesignMismatch` if it runs another design than ``spec``'s. Returns
     the status fields (the sample counter the run continues from)."""
-    start = rm.OUTPUT_BASE + len(rm.OUTPUT_BLOCK) - 1
+    lay = rm.layout(spec)
+    link.layout = lay
+    start = lay.output_base + len(lay.output_block) - 1   # the status word
     words = link.request(rm.READ, start, count=len(rm.IDENTITY_BLOCK))
     status, ident, design = (w & 0xFFFFFF for w in words)
     if ident != rm.IDENT:
@@ -328,7 +350,7 @@ def run(scenario, link: Link, config: str = "the config"):
     board = BoardController(setup.controller, link, samples=status["samples"])
     setup = dataclasses.replace(setup, controller=board)
     mp = metric_setup(sample_times(setup.settings.duration, board.rate), scenario.metrics,
-                      setup.step, 1)
+                      setup.step, 1, board.joints)
     start = time.perf_counter()
     result = simulate(setup.plant, board, setup.reference, setup.disturbance, setup.settings,
                       setup.q0, setup.qd0, setup.torque_limit, metrics=mp)

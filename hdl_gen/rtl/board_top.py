@@ -2,7 +2,7 @@
 composed of parts (:func:`reset_controller`, :func:`register_file`,
 :func:`frame_engine`, :func:`status_leds`) in a short :func:`board_top`.
 
-:func:`board_top` wraps :func:`hdl_gen.rtl.top.controller` (the same MyHDL source, so
+:func:`board_top` wraps :func:`hdl_gen.rtl.top.controller_block` (the same MyHDL source, so
 the integer model still describes every bit of the torques) with
 
 - a UART (:mod:`hdl_gen.rtl.uart`) at ``clock_hz / divisor`` baud, 8N1;
@@ -21,13 +21,16 @@ onto the read word through per-register address matches.
 
 from __future__ import annotations
 
+import math
+from fractions import Fraction
+
 from myhdl import Signal, always, always_comb, block, concat, enum, intbv
 
 from hdl_gen.design import regmap as rm
 from hdl_gen.design.fixed import FixedSpec
 from hdl_gen.rtl import myhdl_frames  # noqa: F401  (a lighter caller lookup for MyHDL)
 from hdl_gen.rtl.top import port_order, ports
-from hdl_gen.rtl.uart import uart_rx, uart_tx
+from hdl_gen.rtl.uart import uart_rx, uart_rx_fractional, uart_tx, uart_tx_fractional
 
 LEDS = 4
 BOARD_ENTITY = "pumactl_board"
@@ -155,7 +158,8 @@ def register_file(clk, core: dict, regs: list, gains_mode: str, wr_en, wr_addr, 
     comparator per writable core input, the readable registers OR-ed onto ``rd_word``
     through per-register address matches, and the core's gain port."""
     insts = []
-    readable = {f"tau_{j}": (core[f"tau_{j}"], True) for j in range(3)}
+    lay = rm.layout(spec)
+    readable = {name: (core[name], True) for name in lay.output_block if name in core}
     readable.update(status=(status, False), id=(rm.IDENT, False),
                     design=(rm.design_id(spec), False))
     drivers = []
@@ -179,12 +183,14 @@ def register_file(clk, core: dict, regs: list, gains_mode: str, wr_en, wr_addr, 
         raise ValueError("the read word needs at least two readable registers")
     gain_we, gain_addr, gain_data = core["gain_we"], core["gain_addr"], core["gain_data"]
     gain_width = len(gain_data)
-    gain_end = rm.GAIN_BASE + 32 if gains_mode == "runtime" else rm.GAIN_BASE
+    gain_base = lay.gain_base
+    gain_end = gain_base + lay.gain_span if gains_mode == "runtime" else gain_base
+    addr_bits = lay.gain_span.bit_length() - 1  # the base is a multiple of the span
 
     @always_comb
-    def gain_port():  # a word written at GAIN_BASE + k is the core's gain k
-        gain_we.next = wr_en and wr_addr >= rm.GAIN_BASE and wr_addr < gain_end
-        gain_addr.next = wr_addr[5:]
+    def gain_port():  # a word written at the gain base + k is the core's gain k
+        gain_we.next = wr_en and wr_addr >= gain_base and wr_addr < gain_end
+        gain_addr.next = wr_addr[addr_bits:]
         gain_data.next = wr_data[gain_width:].signed()
 
     insts.append(gain_port)
@@ -193,19 +199,24 @@ def register_file(clk, core: dict, regs: list, gains_mode: str, wr_en, wr_addr, 
 
 @block
 def frame_engine(clk, reset, rx_data, rx_strobe, tx_data, tx_send, tx_busy, wr_en,
-                 wr_addr, wr_data, rd_addr, rd_word, status, start, ready, valid, t0, t1,
-                 t2, error_seen, regs: list, spec: FixedSpec, gains_mode: str, divisor: int):
+                 wr_addr, wr_data, rd_addr, rd_word, status, start, ready, valid, at_bound,
+                 error_seen, regs: list, spec: FixedSpec, gains_mode: str, divisor):
     """The frame decoder and reply sequencer: a request is received into a staging
     buffer and checked (CRC, command, addresses) before any register is written; then
     the words are written one per cycle, a ``SAMPLE`` pulses ``start`` and waits for
     ``valid``, and the reply is sent. ``status`` counts samples, frame errors and
-    saturated samples; ``error_seen`` holds a frame error since reset."""
-    n_inputs = sum(1 for r in regs if r.access == "w" and r.address < rm.OUTPUT_BASE)
+    saturated samples (``at_bound``: a torque at its format's bound); ``error_seen`` holds
+    a frame error since reset."""
+    lay = rm.layout(spec)
+    n_inputs = sum(1 for r in regs if r.access == "w" and r.address < lay.output_base)
     input_end = rm.INPUT_BASE + n_inputs
-    gain_limit = rm.GAIN_BASE + (4 * len(spec.law.gains) if gains_mode == "runtime" else 0)
+    gain_base = lay.gain_base
+    gain_limit = gain_base + (lay.gain_stride * len(spec.law.gains) if gains_mode == "runtime"
+                              else 0)
+    max_words = lay.max_words
     (r0_lo, r0_hi), = _spans(regs, "r")
-    n_out = len(rm.OUTPUT_BLOCK)
-    if [r.name for r in regs if r.access == "r"][:n_out] != list(rm.OUTPUT_BLOCK):
+    n_out = len(lay.output_block)
+    if [r.name for r in regs if r.access == "r"][:n_out] != list(lay.output_block):
         raise ValueError("the output block must be the first readable registers")
     state_t = enum("ST_HUNT", "ST_HEADER", "ST_DATA", "ST_CHECK", "ST_COMMIT", "ST_START",
                    "ST_RUN", "ST_REPLY", "ST_SEND", "ST_HOLD", "ST_DRAIN")
@@ -214,23 +225,24 @@ def frame_engine(clk, reset, rx_data, rx_strobe, tx_data, tx_send, tx_busy, wr_e
     cmd, seq, addr, count = (Signal(intbv(0)[8:]) for _ in range(4))
     crc_rx, crc_rx_next = Signal(intbv(0)[8:]), Signal(intbv(0)[8:])
     crc_tx, crc_tx_next = Signal(intbv(0)[8:]), Signal(intbv(0)[8:])
-    stage = [Signal(intbv(0)[WORD:]) for _ in range(rm.MAX_WORDS)]
+    stage = [Signal(intbv(0)[WORD:]) for _ in range(max_words)]
     stage_out = Signal(intbv(0)[WORD:])
-    word_index = Signal(intbv(0, min=0, max=rm.MAX_WORDS + 1))
+    word_index = Signal(intbv(0, min=0, max=max_words + 1))
     byte_index = Signal(intbv(0, min=0, max=rm.WORD_BYTES))
     acc = Signal(intbv(0)[16:])
-    idle_limit = rm.IDLE_BYTES * 10 * divisor
+    idle_limit = math.ceil(rm.IDLE_BYTES * 10 * divisor)
     idle = Signal(intbv(0, min=0, max=idle_limit + 1))
     last_seq, have_last = Signal(intbv(0)[8:]), Signal(bool(0))
     reply_cmd, reply_addr, reply_count = (Signal(intbv(0)[8:]) for _ in range(3))
     tx_pos = Signal(intbv(0, min=0, max=rm.HEADER_BYTES + 1))   # header bytes sent
     samples, frame_errors, saturations = (Signal(intbv(0)[8:]) for _ in range(3))
-    tau_fmt = spec.formats["tau"]
-    tau_lo, tau_hi = tau_fmt.lo_int, tau_fmt.hi_int
 
     @always_comb
-    def staged_word():
-        stage_out.next = stage[word_index]
+    def staged_word():  # word_index reaches max_words after a frame of max_words words
+        if word_index < max_words:
+            stage_out.next = stage[word_index]
+        else:
+            stage_out.next = 0
 
     @always_comb
     def read_address():
@@ -256,8 +268,7 @@ def frame_engine(clk, reset, rx_data, rx_strobe, tx_data, tx_send, tx_busy, wr_e
         else:
             if valid:
                 samples.next = (samples + 1) & 0xFF
-                if (t0 == tau_lo or t0 == tau_hi or t1 == tau_lo or t1 == tau_hi
-                        or t2 == tau_lo or t2 == tau_hi):
+                if at_bound:
                     saturations.next = (saturations + 1) & 0xFF
             if state == state_t.ST_HUNT:
                 if rx_strobe and rx_data == rm.SYNC_REQUEST:
@@ -282,7 +293,7 @@ def frame_engine(clk, reset, rx_data, rx_strobe, tx_data, tx_send, tx_busy, wr_e
                         if hdr_index == 4:
                             word_index.next = 0
                             byte_index.next = 0
-                            if rx_data > rm.MAX_WORDS:   # no frame this long: hunt again
+                            if rx_data > max_words:   # no frame this long: hunt again
                                 frame_errors.next = (frame_errors + 1) & 0xFF
                                 error_seen.next = 1
                                 reply_cmd.next = rm.ERR_FRAME
@@ -311,7 +322,7 @@ def frame_engine(clk, reset, rx_data, rx_strobe, tx_data, tx_send, tx_busy, wr_e
                         reply_addr.next = addr
                         reply_cmd.next = cmd
                         valid_write = (addr + count <= input_end
-                                       or (addr >= rm.GAIN_BASE and addr + count <= gain_limit)
+                                       or (addr >= gain_base and addr + count <= gain_limit)
                                        or count == 0)
                         valid_read = addr >= r0_lo and addr + count <= r0_hi
                         if rx_data != crc_rx:
@@ -418,6 +429,25 @@ def frame_engine(clk, reset, rx_data, rx_strobe, tx_data, tx_send, tx_busy, wr_e
 
 
 @block
+def bound_hit(tau, hit, lo: int, hi: int):
+    """hit = tau at a bound of its format (lo or hi)."""
+    @always_comb
+    def compare():
+        hit.next = tau == lo or tau == hi
+
+    return compare
+
+
+@block
+def either_of(a, b, y):
+    @always_comb
+    def either():
+        y.next = a or b
+
+    return either
+
+
+@block
 def status_leds(clk, led, ready, valid, error_seen, heartbeat_bits: int,
                 led_active_low: bool):
     """LEDs: 0 a heartbeat (alive), 1 a sample was run in the last 2**(heartbeat - 6)
@@ -455,7 +485,7 @@ def status_leds(clk, led, ready, valid, error_seen, heartbeat_bits: int,
 
 
 @block
-def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int,
+def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor,
               button_active_low: bool = True, heartbeat_bits: int = 24,
               core_options: dict | None = None, report: dict | None = None,
               probes: dict | None = None, led_active_low: bool = False):
@@ -464,9 +494,10 @@ def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int
     Parameters
     ----------
     spec : FixedSpec
-        The controller's formats (as :func:`hdl_gen.rtl.top.controller`).
-    divisor : int
-        Clock cycles per UART bit.
+        The controller's formats (as :func:`hdl_gen.rtl.top.controller_block`).
+    divisor : int or fractions.Fraction
+        Clock cycles per UART bit (a fraction: the accumulator UART of
+        :mod:`hdl_gen.rtl.uart`).
     button_active_low : bool
         The reset button's polarity.
     heartbeat_bits : int
@@ -476,7 +507,7 @@ def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int
     report : dict, optional
         Receives the core's elaboration report.
     probes : dict, optional
-        Receives the core's internal control signals (as :func:`hdl_gen.rtl.top.controller`).
+        Receives the core's internal control signals (as :func:`hdl_gen.rtl.top.controller_block`).
     led_active_low : bool
         The LEDs light when their pin is low (the outputs are inverted).
     """
@@ -495,15 +526,34 @@ def board_top(clk, button, uart_in, uart_out, led, spec: FixedSpec, divisor: int
     status = Signal(intbv(0)[WORD:])
     error_seen = Signal(bool(0))
     start, ready, valid = core["start"], core["ready"], core["valid"]
-    return (top.controller(*[core[k] for k in port_order(spec)], spec=spec, report=report,
-                           probes=probes, **options),
+    bit_time = Fraction(divisor)   # clock cycles per bit: whole, or the accumulator's
+    if bit_time.denominator == 1:
+        uart_units = (uart_rx(clk, reset, uart_in, rx_data, rx_strobe, divisor),
+                      uart_tx(clk, reset, uart_out, tx_data, tx_send, tx_busy, divisor))
+    else:
+        num, den = bit_time.numerator, bit_time.denominator
+        uart_units = (uart_rx_fractional(clk, reset, uart_in, rx_data, rx_strobe, num, den),
+                      uart_tx_fractional(clk, reset, uart_out, tx_data, tx_send, tx_busy, num,
+                                         den))
+    # at_bound: any torque at its format's bound (the status word's saturation count)
+    tau_fmt = spec.formats["tau"]
+    bounds, at_bound = [], None
+    for name in top.output_names(spec):
+        hit = Signal(bool(0))
+        bounds.append(bound_hit(core[name], hit, tau_fmt.lo_int, tau_fmt.hi_int))
+        if at_bound is not None:
+            either = Signal(bool(0))
+            bounds.append(either_of(at_bound, hit, either))
+            hit = either
+        at_bound = hit
+    return (top.controller_block(spec)(*[core[k] for k in port_order(spec)], spec=spec,
+                                       report=report, probes=probes, **options),
             reset_controller(clk, button, reset, button_active_low),
-            uart_rx(clk, reset, uart_in, rx_data, rx_strobe, divisor),
-            uart_tx(clk, reset, uart_out, tx_data, tx_send, tx_busy, divisor),
+            *uart_units,
             register_file(clk, core, regs, gains_mode, wr_en, wr_addr, wr_data, rd_addr,
                           rd_word, status, spec),
             frame_engine(clk, reset, rx_data, rx_strobe, tx_data, tx_send, tx_busy, wr_en,
                          wr_addr, wr_data, rd_addr, rd_word, status, start, ready, valid,
-                         core["tau_0"], core["tau_1"], core["tau_2"], error_seen, regs, spec,
-                         gains_mode, divisor),
-            status_leds(clk, led, ready, valid, error_seen, heartbeat_bits, led_active_low))
+                         at_bound, error_seen, regs, spec, gains_mode, divisor),
+            status_leds(clk, led, ready, valid, error_seen, heartbeat_bits, led_active_low),
+            bounds)

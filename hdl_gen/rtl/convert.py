@@ -62,7 +62,7 @@ def names_at_conversion(signals: dict) -> Iterator[dict[str, object]]:
 
 @dataclass(frozen=True)
 class Design:
-    """One architecture of one spec: what ``top.controller`` is elaborated with."""
+    """One architecture of one spec: what ``top.controller_block`` is elaborated with."""
 
     spec: FixedSpec
     architecture: str
@@ -99,7 +99,7 @@ def convert(design: Design, folder: Path, hdl: str) -> dict:
     return report
 
 
-def convert_board(scenario, folder: Path, hdl: str, divisor: int, heartbeat_bits: int = 24,
+def convert_board(scenario, folder: Path, hdl: str, divisor, heartbeat_bits: int = 24,
                   button_active_low: bool = True, led_active_low: bool = False) -> dict:
     """Convert the board top of ``scenario`` to ``hdl`` in ``folder``; return the core's
     elaboration report."""

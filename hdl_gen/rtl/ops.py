@@ -8,7 +8,7 @@ decides which ops end with a register: none, every multiplier, every op, or
 (deep) also every raw product. Consequent RAMs and (shared architecture)
 per-joint state have synchronous reads, which are stage boundaries too.
 
-The top level for three joints is :func:`hdl_gen.rtl.top.controller`.
+The top level for the spec's joints is :func:`hdl_gen.rtl.top.controller_block`.
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ class MyHDLOps(Ops, FuzzyRuleOps, MyHDLSqrt):
     jid : Signal (stage 0) or int
         The joint at stage 0 (shared), or 0.
     joints : int
-        Joints served by this datapath: 1 (parallel) or 3 (shared).
+        Joints served by this datapath: 1 (parallel) or all of them (shared).
     gains : name -> list of one Signal/int per joint served
     pipeline : {"none", "multipliers", "all", "deep"}
     stable : bool
@@ -133,7 +133,8 @@ class MyHDLOps(Ops, FuzzyRuleOps, MyHDLSqrt):
         if key not in self._gain_mux:
             y = p.signed(v.fmt.width)
             x = self.gain_sources[v.gain]
-            self._inst(p.pick3, self.jid_at(stage), x[0], x[1], x[2], y)
+            for item in p.pick(self.jid_at(stage), x, y):
+                self._inst(item[0], *item[1])
             self._count("muxes")
             self._gain_mux[key] = y
         return self._gain_mux[key]

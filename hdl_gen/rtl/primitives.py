@@ -472,6 +472,49 @@ def pick3(sel, x0, x1, x2, y):
 
 
 @block
+def sel_bit(sel, bit, k: int):
+    """bit = bit k of sel."""
+    @always_comb
+    def pick_bit():
+        bit.next = sel[k]
+
+    return pick_bit
+
+
+def pick(sel, xs: list, y) -> list[tuple]:
+    """y = xs[sel] for any count of joints, as recorded primitives ``(block, args)``
+    (:func:`hdl_gen.rtl.top.realize` instantiates them); the xs may be signals or ints.
+
+    Three are one :func:`pick3` (the multiplexer every 3-joint design was built and
+    proven with, so their HDL does not move); another count is a balanced tree of 2:1
+    :func:`select` on the bits of ``sel``, LSB first (``ceil(log2 n)`` levels: 3 for 6
+    joints), ``sel`` never past the last x."""
+    if len(xs) == 3:
+        return [(pick3, (sel, *xs, y))]
+    if len(xs) == 1:
+        return [(passthrough, (xs[0], y))]
+    items, level, k = [], list(xs), 0
+    while len(level) > 1:
+        bit = Signal(bool(0))
+        items.append((sel_bit, (sel, bit, k)))
+        nxt = []
+        for i in range(0, len(level) - 1, 2):
+            out = y if len(level) == 2 else signed(len(y))
+            items.append((select, (bit, level[i + 1], level[i], out)))
+            nxt.append(out)
+        if len(level) % 2:
+            nxt.append(level[-1])
+        level, k = nxt, k + 1
+    return items
+
+
+def joint_counter_max(joints: int) -> int:
+    """The exclusive bound of a joint counter's intbv: the next power of two, at least 4
+    (so 3 joints keep the 2-bit counter they were built with)."""
+    return max(4, 1 << (joints - 1).bit_length())
+
+
+@block
 def ram(clk, depth: int, lo: int, hi: int, ra, rd, we, wa, wd):
     """``depth`` words, one synchronous read and one write per cycle, no reset: the
     shape synthesis maps to distributed (LUT) RAM or block RAM."""

@@ -1,8 +1,9 @@
 """The serial architecture: the datapath's op graph on a budget of hardware multipliers.
 
-:func:`build` turns a :class:`hdl_gen.design.graph.Schedule` into RTL for three joints.
-One pass runs one joint's sample in ``schedule.length`` cycles; the three
-joints follow each other (``jid`` 0, 1, 2), so a sample takes three passes.
+:func:`build` turns a :class:`hdl_gen.design.graph.Schedule` into RTL for the spec's n
+joints (:attr:`~hdl_gen.design.fixed.FixedSpec.joints`). One pass runs one joint's sample
+in ``schedule.length`` cycles; the joints follow each other (``jid`` 0 .. n - 1), so a
+sample takes n passes.
 
 - A small sequencer (``cyc`` within the pass, ``jid``) and ROMs indexed by
   ``cyc`` drive everything: every op's result register is enabled in the one
@@ -14,8 +15,9 @@ joints follow each other (``jid`` 0, 1, 2), so a sample takes three passes.
   each product's result register listens to its own stage. The narrowing
   primitives are those of every other architecture, so the bits are the same.
 - Inputs, gains and the state registers of the current joint are picked by
-  ``jid``; the consequents of each estimator live in one RAM (three joints'
-  rules), with one read and one write per cycle, as the schedule allows.
+  ``jid``; the consequents of each estimator live in one RAM (every joint's
+  rules, joint j's from ``j * rules``), with one read and one write per cycle, as the
+  schedule allows.
 
 Every cycle count comes from the schedule; :func:`latency_cycles` is the one
 formula the report and the tests use.
@@ -32,20 +34,18 @@ from hdl_gen.design.graph import GVal, Node, Schedule, _mul_signature
 from hdl_gen.rtl import myhdl_frames  # noqa: F401  (a lighter caller lookup for MyHDL)
 from hdl_gen.rtl import primitives as p
 
-JOINTS = 3
-
 
 def latency_cycles(sched: Schedule) -> int:
-    """Cycles from the start edge to ``valid``: three passes (``valid`` is registered in
-    the last cycle of the third, as the torque of joint 3 is)."""
-    return JOINTS * sched.length
+    """Cycles from the start edge to ``valid``: one pass per joint (``valid`` is
+    registered in the last cycle of the last pass, as the last joint's torque is)."""
+    return sched.graph.spec.joints * sched.length
 
 
 def clear_depth(spec) -> int:
     """Words of each estimator's consequent RAM (the reset sweep's length)."""
     if not spec.estimators:
         return 0
-    return JOINTS * spec.rules
+    return spec.joints * spec.rules
 
 
 @block
@@ -59,8 +59,9 @@ def rom(addr, out, table: tuple):
 
 
 @block
-def sequencer(clk, reset, load, running, cyc, jid, done, last: int):
-    """cyc counts 0..last within a pass; jid counts the passes 0..2; done in the last cycle."""
+def sequencer(clk, reset, load, running, cyc, jid, done, last: int, joints: int):
+    """cyc counts 0..last within a pass; jid counts the passes 0..joints - 1; done in the
+    last cycle."""
     @always(clk.posedge)
     def count():
         if reset:
@@ -74,7 +75,7 @@ def sequencer(clk, reset, load, running, cyc, jid, done, last: int):
         elif running:
             if cyc == last:
                 cyc.next = 0
-                if jid == JOINTS - 1:
+                if jid == joints - 1:
                     running.next = 0
                     jid.next = 0
                 else:
@@ -84,7 +85,7 @@ def sequencer(clk, reset, load, running, cyc, jid, done, last: int):
 
     @always_comb
     def finish():
-        done.next = running and cyc == last and jid == JOINTS - 1
+        done.next = running and cyc == last and jid == joints - 1
 
     return count, finish
 
@@ -108,10 +109,11 @@ class SerialBuilder:
         self.register_bits = 0
         self.running = Signal(bool(0))
         self.cyc = Signal(intbv(0, min=0, max=max(sched.length, 2)))
-        self.jid = Signal(intbv(0, min=0, max=4))
+        self.joints = self.spec.joints
+        self.jid = Signal(intbv(0, min=0, max=p.joint_counter_max(self.joints)))
         self.done = Signal(bool(0))
         self._inst(sequencer, clk, reset, load, self.running, self.cyc, self.jid,
-                                    self.done, sched.length - 1)
+                   self.done, sched.length - 1, self.joints)
         self.clearing, self.clear_addr = clearing, clear_addr
         self._inputs, self._gains = inputs, gains
         self._enables: dict[int, object] = {}
@@ -182,18 +184,20 @@ class SerialBuilder:
         self._value[key] = out
         return out
 
-    def _pick(self, three: list, width: int):
-        if all(isinstance(x, int) for x in three) and len(set(three)) == 1:
-            return three[0]
+    def _pick(self, per_joint: list, width: int):
+        if len(per_joint) == 1 or (all(isinstance(x, int) for x in per_joint)
+                                   and len(set(per_joint)) == 1):
+            return per_joint[0]
         y = p.signed(width)
-        self._inst(p.pick3, self.jid, *three, y)
+        for item in p.pick(self.jid, per_joint, y):
+            self._inst(item[0], *item[1])
         return y
 
     def state_registers(self, name: str, fmt) -> list:
         if name not in self._state:
-            self._state[name] = [p.signed(fmt.width) for _ in range(JOINTS)]
-            self.register_bits += JOINTS * fmt.width
-            self.counts["state register bits"] += JOINTS * fmt.width
+            self._state[name] = [p.signed(fmt.width) for _ in range(self.joints)]
+            self.register_bits += self.joints * fmt.width
+            self.counts["state register bits"] += self.joints * fmt.width
         return self._state[name]
 
     def _declare(self, node: Node) -> None:
@@ -328,10 +332,10 @@ class SerialBuilder:
     def _address(self, bank: str, iq, ix, corner) -> Signal:
         spec = self.spec
         nx, rules = spec.partitions[bank].n, spec.rules
-        depth = JOINTS * rules
+        depth = self.joints * rules
         address = Signal(intbv(0, min=0, max=depth))
         self._inst(rule_address, self.value(iq), self.value(ix), self.jid, address, nx,
-                   rules, corner[0] * nx + corner[1])
+                   rules, corner[0] * nx + corner[1], self.joints)
         self.counts["adders"] += 1
         return address
 
@@ -347,11 +351,11 @@ class SerialBuilder:
         return out
 
     def _ram(self, bank: str, reads: list[Node]) -> None:
-        """One estimator's consequents: a RAM of three joints' rules, one read and one
+        """One estimator's consequents: a RAM of every joint's rules, one read and one
         write per cycle, the reset sweep on the write port."""
         fmt = self.spec.formats["theta"]
         length = self.s.length
-        depth = JOINTS * self.spec.rules
+        depth = self.joints * self.spec.rules
         writes = [(e, c) for e, c in zip(self.g.effects, self.s.effect_cycle, strict=True)
                   if e.kind == "rule_write" and e.name == bank]
         indices = {(a.node.id, a.port) for n in reads for a in n.args} | \
@@ -401,7 +405,7 @@ class SerialBuilder:
             if e.kind == "update":
                 regs = self.state_registers(e.name, e.value.fmt)
                 d = self.value(e.value)
-                for j in range(JOINTS):
+                for j in range(self.joints):
                     we = Signal(bool(0))
                     self._inst(p.match_enable, self.enable(t), self.jid, we, j)
                     self._inst(p.state_register, self.clk, self.reset, we, d, regs[j])
@@ -410,7 +414,7 @@ class SerialBuilder:
 
     def outputs(self, taus: list) -> None:
         """The torque registers: joint j's takes the result in the last cycle of its pass."""
-        for j in range(JOINTS):
+        for j in range(self.joints):
             we = Signal(bool(0))
             self._inst(p.match_enable, self.enable(self.tau_cycle), self.jid, we, j)
             self._inst(p.state_register, self.clk, self.reset, we, self.tau_value,
@@ -436,13 +440,13 @@ def both_of(a, b, y):
 
 
 @block
-def rule_address(iq, ix, jid, address, nx: int, rules: int, offset: int):
+def rule_address(iq, ix, jid, address, nx: int, rules: int, offset: int, joints: int):
     """address = jid * rules + iq * nx + ix + offset, with the joint's base and the row's
     start from tables (no multiplier for synthesis to map a DSP block to; and one
     expression of mixed signedness converts with too narrow a product in MyHDL's VHDL)."""
-    bases = tuple(j * rules for j in range(JOINTS)) + (0,)
+    bases = tuple(j * rules for j in range(joints)) + (0,) * (jid.max - joints)
     rows = tuple(i * nx for i in range(iq.max))  # a set index is never negative
-    width = (JOINTS * rules).bit_length() + 2
+    width = (joints * rules).bit_length() + 2
     base = p.signed(width)
     row = p.signed(width)
     local = p.signed(width)

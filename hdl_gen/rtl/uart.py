@@ -94,3 +94,94 @@ def uart_tx(clk, reset, tx, data, send, busy, divisor: int):
                 shift.next = shift >> 1
 
     return transmit
+
+
+# A bit time that is not a whole number of clock cycles (a 25 MHz board at 2 Mbaud:
+# 12.5 cycles) is a phase accumulator: every cycle adds ``den``, and a bit boundary passes
+# when the sum reaches ``num`` (num / den cycles per bit on average). Each boundary is then
+# within one clock cycle of the ideal one and the error never accumulates over a frame.
+
+@block
+def uart_rx_fractional(clk, reset, rx, data, strobe, num: int, den: int):
+    """:func:`uart_rx` at ``num / den`` clock cycles per bit (not a whole number)."""
+    if num < 4 * den:
+        raise ValueError(f"UART bit time {num}/{den}: at least 4 clock cycles per bit")
+    sync = Signal(intbv(3)[2:])          # two flip-flops against metastability
+    phase = Signal(intbv(0, min=0, max=num + den))
+    bit = Signal(intbv(0, min=0, max=10))
+    shift = Signal(intbv(0)[8:])
+    busy = Signal(bool(0))
+    centre = num - num // 2              # the start bit's centre comes half a bit on
+    rest = num - den
+
+    @always(clk.posedge)
+    def receive():
+        sync.next = concat(sync[0], rx)
+        strobe.next = 0
+        if reset:
+            busy.next = 0
+            phase.next = 0
+            bit.next = 0
+        elif not busy:
+            if not sync[1]:              # a falling edge: the start bit's first cycle
+                busy.next = 1
+                phase.next = centre
+                bit.next = 0
+        elif phase < rest:
+            phase.next = phase + den
+        else:                            # a bit's centre
+            phase.next = phase - rest
+            if bit == 0:
+                if sync[1]:              # not low at its centre: a glitch
+                    busy.next = 0
+                else:
+                    bit.next = 1
+            elif bit < 9:
+                shift.next = concat(sync[1], shift[8:1])
+                bit.next = bit + 1
+            else:                        # the stop bit's centre
+                busy.next = 0
+                if sync[1]:
+                    data.next = shift
+                    strobe.next = 1
+
+    return receive
+
+
+@block
+def uart_tx_fractional(clk, reset, tx, data, send, busy, num: int, den: int):
+    """:func:`uart_tx` at ``num / den`` clock cycles per bit (not a whole number)."""
+    phase = Signal(intbv(0, min=0, max=num + den))
+    bit = Signal(intbv(0, min=0, max=10))
+    shift = Signal(intbv(0x3FF)[10:])  # stop bit, 8 data bits (LSB first), start bit
+    rest = num - den
+    # the k-th boundary then falls ceil(k num / den - start_phase / den) cycles after the
+    # start bit's: the nearest cycle to the ideal time (within half a cycle)
+    start_phase = den // 2
+
+    @always(clk.posedge)
+    def transmit():
+        if reset:
+            busy.next = 0
+            tx.next = 1
+        elif not busy:
+            tx.next = 1
+            if send:
+                shift.next = concat(True, data, False)
+                busy.next = 1
+                phase.next = start_phase
+                bit.next = 0
+                tx.next = 0
+        elif phase < rest:
+            phase.next = phase + den
+        else:                            # a bit boundary
+            phase.next = phase - rest
+            if bit == 9:
+                busy.next = 0
+                tx.next = 1
+            else:
+                bit.next = bit + 1
+                tx.next = shift[1]
+                shift.next = shift >> 1
+
+    return transmit

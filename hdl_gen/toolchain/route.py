@@ -41,8 +41,14 @@ def gate_file(target) -> str:
 
 
 def route(folder: Path, top: str, target: Target, clock_mhz: float, seeds: int,
-          timeout: float | None = None, progress=print) -> dict:
+          timeout: float | None = None, progress=print, harness: str | None = None) -> dict:
     """Synthesise ``folder/<top>.v`` for ``target`` and route it once per seed 1..``seeds``.
+
+    ``harness`` names a wrapper module's file in ``folder`` (its module the file's stem;
+    :mod:`hdl_gen.rtl.harness`) for a core whose ports outnumber the package's pins: the
+    wrapper is the routed top, synthesised with the core kept as its own module
+    (``-noflatten``) so that the gate-level file holds the core as the testbench takes
+    it, then flattened for nextpnr.
 
     Returns ``{"ran": True, "target": ..., "clock_mhz": ..., "seeds": [per seed],
     "fmax_mhz": {"min", "median", "max"}, "slack_ns": {...}, "met": n, ...}`` or
@@ -56,9 +62,16 @@ def route(folder: Path, top: str, target: Target, clock_mhz: float, seeds: int,
             return {"ran": False, "reason": f"{tool.name} not found: {tool.reason}"}
     folder = Path(folder)
     netlist = f"route-{target.name}.json"
-    script = f"read_verilog {top}.v; {target.synth} -top {top} -json {netlist}"
-    if target.family == "ECP5":  # the same netlist as Verilog, for the gate-level run
-        script += f"; write_verilog -noattr {gate_file(target)}"
+    if harness is None:
+        script = f"read_verilog {top}.v; {target.synth} -top {top} -json {netlist}"
+        if target.family == "ECP5":  # the same netlist as Verilog, for the gate-level run
+            script += f"; write_verilog -noattr {gate_file(target)}"
+    else:
+        script = (f"read_verilog {top}.v {harness}; {target.synth} -top {Path(harness).stem} "
+                  "-noflatten")
+        if target.family == "ECP5":
+            script += f"; write_verilog -noattr {gate_file(target)}"
+        script += f"; flatten; write_json {netlist}"
     synth_cmd = [*yosys.command, "-q", "-l", f"route-{target.name}-yosys.log", "-p", script]
     progress(f"synthesising for the {target.part} ({target.synth})")
     # the report reads only what this run writes: an earlier run's files go first

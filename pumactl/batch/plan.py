@@ -34,6 +34,7 @@ from pumactl.spec import (
     read_yaml,
 )
 from pumactl.spec.schema import batch_key, build
+from pumactl.spec.schema import joints as schema_joints
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,25 @@ def run_id(scenario: Scenario) -> str:
     return config_hash(scenario)
 
 
+def base_joints(path: Path, raw: Any, base: Path | None = None) -> int:
+    """The joints of a spec's base scenario (through a sweep base), read before the spec
+    is built, so that its per-joint values take that count: an arm's (``plant.arm``),
+    else the paper's 3. ``base`` replaces the spec's own. A base that cannot be read
+    counts 3; the full load says what is wrong with it."""
+    try:
+        where = Path(base) if base is not None else path.parent / raw["base"]
+        data = read_yaml(where)
+        if isinstance(data, dict) and "base" in data:
+            where = where.parent / data["base"]
+            data = read_yaml(where)
+        if not arms.resolve_in(data, where.parent):
+            return arms.PAPER_JOINTS
+        plant = data["plant"]
+        return arms.joint_count(plant["arm"], plant.get("locked") or [], str(where))
+    except (KeyError, TypeError, OSError, ConfigError):
+        return arms.PAPER_JOINTS
+
+
 def load(path: str | Path, *, extra_set: dict[str, Any] | None = None,
          max_samples: int | None = None, base: str | Path | None = None,
          fast: bool = True) -> SweepPlan:
@@ -100,7 +120,8 @@ def load(path: str | Path, *, extra_set: dict[str, Any] | None = None,
         mc = dict(raw.get("monte_carlo") or {})
         mc["samples"] = min(int(mc.get("samples", 1)), max_samples)
         raw["monte_carlo"] = mc
-    spec: SweepSpec = build(SweepSpec, raw, str(path))
+    with schema_joints(base_joints(path, raw, base)):  # per-joint values take its joints
+        spec: SweepSpec = build(SweepSpec, raw, str(path))
     if not spec.base and base is None:
         raise ConfigError(str(path), "base", "a sweep needs a base scenario file")
     base_path = Path(base) if base is not None else (path.parent / spec.base)
@@ -220,7 +241,7 @@ def monte_carlo_draws(mc: MonteCarloSpec, sample: int) -> dict[str, Any]:
         draws["seed"] = noise_seed
     if mc.q0 is not None:
         low, high = np.array(mc.q0.low), np.array(mc.q0.high)
-        draws["sim.q0"] = [float(x) for x in low + (high - low) * rng.uniform(size=3)]
+        draws["sim.q0"] = [float(x) for x in low + (high - low) * rng.uniform(size=len(low))]
     return draws
 
 

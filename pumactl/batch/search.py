@@ -23,7 +23,7 @@ import numpy as np
 from pumactl.batch import limits
 from pumactl.batch.execute import execute
 from pumactl.batch.executors import Session
-from pumactl.batch.plan import Run, monte_carlo_draws
+from pumactl.batch.plan import Run, base_joints, monte_carlo_draws
 from pumactl.spec import (
     ConfigError,
     MonteCarloSpec,
@@ -155,21 +155,9 @@ class TunePlan:
 
 
 def _base_joints(path: Path, raw: Any) -> int:
-    """The joints of a tune spec's base scenario (through a sweep base), read before the
-    spec is built: an arm's (``plant.arm``), else the paper's 3. A base that cannot be
-    read counts 3; the full load says what is wrong with it."""
-    try:
-        where = path.parent / raw["base"]
-        data = read_yaml(where)
-        if isinstance(data, dict) and "base" in data:
-            where = where.parent / data["base"]
-            data = read_yaml(where)
-        if not arms.resolve_in(data, where.parent):
-            return arms.PAPER_JOINTS
-        plant = data["plant"]
-        return arms.joint_count(plant["arm"], plant.get("locked") or [], str(where))
-    except (KeyError, TypeError, OSError, ConfigError):
-        return arms.PAPER_JOINTS
+    """The joints of a tune spec's base scenario (through a sweep base): see
+    :func:`pumactl.batch.plan.base_joints`."""
+    return base_joints(path, raw)
 
 
 def load(path: str | Path) -> TunePlan:

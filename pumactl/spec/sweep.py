@@ -15,11 +15,15 @@ from pumactl.spec.schema import Schema, at_least, nonnegative, option, schema, s
 
 
 @schema
-class Range3(Schema):
-    low: tuple[float, float, float] = option((0.0, 0.0, 0.0), doc="lower bound per joint")
-    high: tuple[float, float, float] = option((0.0, 0.0, 0.0), doc="upper bound per joint")
+class JointRange(Schema):
+    """A box per joint, as many joints as the base scenario's plant has."""
+
+    low: tuple[float, ...] = option((0.0, 0.0, 0.0), doc="lower bound per joint")
+    high: tuple[float, ...] = option((0.0, 0.0, 0.0), doc="upper bound per joint")
 
     def __post_init__(self) -> None:
+        if len(self.low) != len(self.high):
+            raise FieldError("high", f"has {len(self.high)} joints, low {len(self.low)}")
         bad = [j + 1 for j, (lo, hi) in enumerate(zip(self.low, self.high, strict=True))
                if lo > hi]
         if bad:
@@ -35,7 +39,7 @@ class MonteCarloSpec(Schema):
     plant_fraction: float = option(1.0, check=box_fraction,
                                    doc="size of that box, as a fraction of the tolerances")
     noise: bool = option(False, doc="give each sample its own root seed (noise stream)")
-    q0: Range3 | None = option(None, doc="draw the initial position uniformly in [low, high]")
+    q0: JointRange | None = option(None, doc="draw the initial position uniformly in [low, high]")
 
 
 def _metric_names(value: Any) -> str | None:

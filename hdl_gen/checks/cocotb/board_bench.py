@@ -25,10 +25,10 @@ class PtyUart:
     ``corrupt_request_byte`` / ``corrupt_reply_byte``: the index (from 0) of the byte,
     host to board / board to host, whose bit 0 is flipped on the wire (once each)."""
 
-    def __init__(self, dut, divisor: int, master: int, corrupt_request_byte,
+    def __init__(self, dut, divisor: float, master: int, corrupt_request_byte,
                  corrupt_reply_byte) -> None:
         self.dut, self.master = dut, master
-        self.divisor = divisor * CLOCK_NS   # ns per bit
+        self.divisor = round(divisor * CLOCK_NS)   # ns per bit (the rate exact at 1 ns)
         self.corrupt = {"request": corrupt_request_byte, "reply": corrupt_reply_byte}
         self.count = {"request": 0, "reply": 0}
         self.flipped = {"request": False, "reply": False}
@@ -126,7 +126,7 @@ async def board_closed_loop(dut):
 
     @resume
     async def advance():
-        await Timer(24 * req["divisor"] * CLOCK_NS, unit="ns")
+        await Timer(round(24 * req["divisor"] * CLOCK_NS), unit="ns")
 
     def host():
         # the same code as `pumactl hil --port ...` (Link, BoardController, run)

@@ -27,6 +27,7 @@ async def closed_loop(dut):
     scenario = requested_scenario(req)
     setup = runner.build(scenario)
     model = setup.controller
+    joints = model.spec.joints
     cocotb.start_soon(Clock(dut.clk, 10, unit="ns").start())
     dut.start.value = 0
     dut.gain_we.value = 0
@@ -40,7 +41,7 @@ async def closed_loop(dut):
     @resume
     async def sample(codes):
         for name in INPUTS:
-            for j in range(3):
+            for j in range(joints):
                 getattr(dut, f"{name}_{j}").value = int(codes[name][j])
         while int(dut.ready.value) != 1:
             await FallingEdge(dut.clk)
@@ -53,7 +54,7 @@ async def closed_loop(dut):
             await FallingEdge(dut.clk)
             cycles += 1
         latency.append(cycles)
-        return [getattr(dut, f"tau_{j}").value.to_signed() for j in range(3)]
+        return [getattr(dut, f"tau_{j}").value.to_signed() for j in range(joints)]
 
     hardware = HardwareController(model, sample)
     started = time.perf_counter()

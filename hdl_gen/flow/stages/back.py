@@ -16,6 +16,7 @@ from hdl_gen.checks import gatelevel as gate_sim
 from hdl_gen.checks import proof
 from hdl_gen.design.fixed import from_scenario
 from hdl_gen.flow.stages.context import Context
+from hdl_gen.rtl import harness as harness_rtl
 from hdl_gen.rtl.convert import Design, convert
 from hdl_gen.rtl.top import ENTITY
 from hdl_gen.toolchain import route as router
@@ -71,8 +72,20 @@ def route(ctx: Context) -> dict:
     default = RouteSpec()  # a manifest written before hdl.route existed
     spec = {"target": default.target, "clock_mhz": default.clock_mhz, "seeds": default.seeds,
             **manifest.get("route", {})}
-    out = router.route(folder, ENTITY, targets.TARGETS[spec["target"]], spec["clock_mhz"],
-                       spec["seeds"], progress=ctx.progress)
+    target = targets.TARGETS[spec["target"]]
+    core = from_scenario(ctx.scenario)
+    harness = None
+    if target.pins and harness_rtl.port_bits(core) > target.pins:  # out of context
+        harness = f"{harness_rtl.HARNESS}.v"
+        (folder / harness).write_text(harness_rtl.verilog(core), encoding="utf-8")
+        ctx.progress(f"the core's {harness_rtl.port_bits(core)} port bits outnumber the "
+                     f"{target.part}'s {target.pins} pins: routing it inside a scan-chain "
+                     f"harness ({harness})")
+    out = router.route(folder, ENTITY, target, spec["clock_mhz"], spec["seeds"],
+                       progress=ctx.progress, harness=harness)
+    if out["ran"] and harness is not None:
+        out["harness"] = {"file": harness, "port_bits": harness_rtl.port_bits(core),
+                          "pins": target.pins, "registers": harness_rtl.registers(core)}
     if out["ran"]:
         for seed in out["seeds"]:  # the logic / routing split of its critical path
             log = folder / f"route-{spec['target']}-seed{seed['seed']}.log"

@@ -28,11 +28,12 @@ def operator_table(report: dict) -> str:
     rb = report["register_bits"]
     if report.get("hardware"):
         hw, sched = report["hardware"], report["schedule"]
-        lines += ["", "The counts above are operations per sample (three joints). Serial "
+        lines += ["", "The counts above are operations per sample "
+                  f"({sched['passes']} joints). Serial "
                   f"hardware: {report['hardware_multipliers']} multiplier(s) (utilisation "
                   f"{100 * sched['multiplier_utilisation']:.0f} %), "
                   + ", ".join(f"{k} {v}" for k, v in sorted(hw.items()))
-                  + f"; {sched['pass_cycles']} cycles per joint pass, 3 passes."]
+                  + f"; {sched['pass_cycles']} cycles per joint pass, {sched['passes']} passes."]
     lines += ["", f"Register bits outside the datapath: inputs {rb['inputs']}, gains "
               f"{rb['gains']}, outputs {rb['outputs']}.",
               f"Latency {report['latency_cycles']} cycles from the start edge to valid; "
