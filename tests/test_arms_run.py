@@ -14,6 +14,8 @@ from pumactl import spec
 from pumactl.batch import runner
 from tests.conftest import CONFIGS
 
+from .record_log import as_legacy
+
 ARMS = CONFIGS / "arms"
 SHORT = "sim.duration=0.5"
 
@@ -149,9 +151,9 @@ def test_a_sweep_and_a_tune_on_the_six_dof_arm(cli, tmp_path):
     rows = list(csv.reader((tmp_path / "s" / "summary.csv").open()))
     assert len(rows) == 7 and len({len(r) for r in rows}) == 1
     assert "ss_error_6" in rows[0]
-    # resumed after losing two records: the same bytes
+    # resumed after losing two records (an older pumactl's folder): the same bytes
     whole = (tmp_path / "s" / "summary.csv").read_bytes()
-    for record in sorted((tmp_path / "s" / "runs").iterdir())[:2]:
+    for record in as_legacy(tmp_path / "s")[:2]:
         record.unlink()
     (tmp_path / "s" / "summary.csv").unlink()
     again = cli("sweep", CONFIGS / "sweeps" / "puma560_6dof.yaml", "--out", tmp_path / "s",

@@ -16,6 +16,7 @@ from pumactl import spec
 from pumactl.spec.yamlio import MAX_FILE_BYTES
 
 from .conftest import CONFIGS, ROOT, run_in_process, sigint_default
+from .record_log import as_legacy, recorded_ids
 
 
 def one_line_exit_2(res, *fragments):
@@ -149,7 +150,7 @@ def test_resume_reruns_broken_records_and_missing_time_series(tmp_path):
     straight, out = tmp_path / "straight", tmp_path / "out"
     assert _sweep(spec_path, straight).returncode == 0
     assert _sweep(spec_path, out).returncode == 0
-    records = sorted((out / "runs").glob("*.json"))
+    records = as_legacy(out)   # an older pumactl's folder: one record file per run
     records[0].write_text("")                                   # empty
     records[1].write_text(records[1].read_text()[:40])          # truncated
     records[2].write_text('{"run_id": "someone-else", "status": "ok", "metrics": {}}')
@@ -231,7 +232,7 @@ def _kill_and_resume(tmp_path, trial: int, sig: int, *, wait_for_a_run: bool = F
         if sig != signal.SIGKILL:  # a caught signal must not claim runs were kept
             assert "nothing was written" in said, said
         return "before"
-    done = len(list((out / "runs").glob("*.json")))
+    done = len(recorded_ids(out))
     stage = "after" if (out / "summary.csv").exists() else f"partial {done}"
     res = subprocess.run([*cmd, "--out", str(out), "--resume"], cwd=ROOT, capture_output=True,
                          text=True, timeout=300, check=False)
@@ -330,11 +331,12 @@ def _no_debris(root) -> None:
                 json.loads(p.read_text())
 
 
-# the whole sweep needs about 176 KiB; its records alone, the disk check's estimate, 31 KiB:
-# a disk below the estimate is refused before the sweep runs, one above it fails when full
+# the whole sweep needs about 148 KiB (its records one log, no longer a file each); its
+# records alone, the disk check's estimate, 31 KiB: a disk below the estimate is refused
+# before the sweep runs, one above it fails when full
 @pytest.mark.parametrize("kib, said", [(8, "the sweep would write about 30.5 KiB"),
                                        (64, "No space left on device"),
-                                       (150, "No space left on device")])
+                                       (120, "No space left on device")])
 def test_a_sweep_on_a_full_disk_is_one_line_and_leaves_only_whole_files(cli, small_disk, kib,
                                                                          said):
     disk = small_disk(kib)
@@ -397,7 +399,7 @@ def test_sigint_to_the_main_process_alone_stops_the_sweep_quickly(tmp_path):
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True, preexec_fn=sigint_default)
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and len(list(out.glob("runs/*.json"))) < 2:
+    while time.monotonic() < deadline and len(recorded_ids(out)) < 2:
         time.sleep(0.05)
     start = time.monotonic()
     proc.send_signal(signal.SIGINT)  # the main process only, not its group
@@ -466,13 +468,18 @@ def test_fifos_in_a_sweep_being_resumed(cli, tmp_path, alarm):
     args = ("sweep", spec_path, "--out", out, "--no-plots", "--no-progress",
             "--executor", "serial")
     assert cli(*args).returncode == 0
-    record = sorted((out / "runs").glob("*.json"))[0]
-    record.unlink()
-    os.mkfifo(record)  # a run record that is a FIFO: not finished, so run again
+    log = out / "records.jsonl"
+    log.unlink()
+    os.mkfifo(log)  # the record log a FIFO: nothing in it trusted, every run run again
     alarm(120)
     res = cli(*args, "--resume")
+    assert res.returncode == 0 and "(0 reused" in res.stdout, res.stderr
+    assert log.is_file() and len(recorded_ids(out)) == 3
+    record = as_legacy(out)[0]   # an older pumactl's record files, one of them a FIFO
+    record.unlink()
+    os.mkfifo(record)
+    res = cli(*args, "--resume")
     assert res.returncode == 0 and "(2 reused" in res.stdout, res.stderr
-    assert record.is_file()
     (out / "sweep.resolved.yaml").unlink()
     os.mkfifo(out / "sweep.resolved.yaml")
     res = cli(*args, "--resume")

@@ -22,6 +22,7 @@ from pumactl.io import jobs, lock
 from pumactl.spec import PumactlError
 
 from .conftest import CONFIGS, ROOT
+from .record_log import recorded_ids
 
 TRIALS = int(os.environ.get("PUMACTL_RACE_TRIALS", "2"))
 
@@ -109,7 +110,7 @@ def test_two_sweeps_with_one_out_on_a_barrier_one_is_refused(tmp_path):
             ["sweep", s, "--out", out, "--no-plots", "--no-progress", "--executor", "serial"]
             for s in specs]), out)
         mine = ids[[str(s) for s in specs].index(str(winner.args[1]))]
-        records = {p.stem for p in (out / "runs").glob("*.json")}
+        records = set(recorded_ids(out))
         assert records == mine, "the survivor's folder holds another sweep's records"
 
 

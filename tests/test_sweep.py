@@ -15,6 +15,7 @@ from pumactl.batch.plan import run_id
 from pumactl.spec.errors import ConfigError, PumactlError
 
 from .conftest import CONFIGS, ROOT, sigint_default
+from .record_log import recorded_ids
 
 
 def write_spec(tmp_path, text: str, name: str = "sweep.yaml"):
@@ -150,15 +151,14 @@ def test_interrupt_then_resume_matches_an_uninterrupted_sweep(tmp_path):
                             text=True, preexec_fn=sigint_default)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
-        runs = out / "runs"
-        if runs.is_dir() and len(list(runs.glob("*.json"))) >= 3:
+        if (out / "records.jsonl").exists() and len(recorded_ids(out)) >= 3:
             break
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "--resume" in err and "Traceback" not in err
-    finished = len(list((out / "runs").glob("*.json")))
+    finished = len(recorded_ids(out))
     assert 3 <= finished < 12
     assert not list(out.rglob("*.tmp")) and not (out / "summary.csv").exists()
 

@@ -13,10 +13,11 @@ import pytest
 
 from pumactl.analysis.objective import Score
 from pumactl.app import sweep
-from pumactl.io.store import check_record
+from pumactl.io.store import LOG, check_record, read_log, read_record
 from pumactl.io.tune_files import CHECKPOINT, Generation, _checksum, read_checkpoint
 from pumactl.spec import PumactlError
 
+from .record_log import as_legacy, record_lines, recorded_ids
 from .test_sweep import SMALL, write_spec
 
 
@@ -32,8 +33,8 @@ def _a_record(tmp_path) -> tuple[dict, str]:
     plan = sweep.load(spec)
     out = tmp_path / "one"
     sweep.run_sweep(plan, out, executor="serial", plots=False)
-    path = next((out / "runs").glob("*.json"))
-    return json.loads(path.read_text()), path.stem
+    record = json.loads(record_lines(out)[0])
+    return record, record["run_id"]
 
 
 def test_every_field_is_checked_past_the_checksum(tmp_path):
@@ -67,14 +68,15 @@ def test_every_field_is_checked_past_the_checksum(tmp_path):
     assert "checksum does not match" in check_record(tampered, rid)
 
 
-def test_damaged_records_are_run_again_and_the_summary_is_the_undamaged_one(tmp_path):
+def test_damaged_records_of_an_older_pumactl_are_run_again_and_the_summary_is_the_undamaged_one(
+        tmp_path):
     spec = write_spec(tmp_path, SMALL)
     plan = sweep.load(spec)
     clean = tmp_path / "clean"
     sweep.run_sweep(plan, clean, executor="serial", plots=False)
     out = tmp_path / "damaged"
     sweep.run_sweep(plan, out, executor="serial", plots=False)
-    paths = sorted((out / "runs").glob("*.json"))
+    paths = as_legacy(out)   # one record file per run, as an older pumactl wrote them
     records = [json.loads(p.read_text()) for p in paths]
     r0 = records[0]
     r0["metrics"]["rms_error"] = float("nan")
@@ -95,11 +97,97 @@ def test_damaged_records_are_run_again_and_the_summary_is_the_undamaged_one(tmp_
         outcome = sweep.run_sweep(plan, out, resume=True, executor="serial", plots=False)
     assert outcome is not None
     line = err.getvalue()
-    assert "5 run record(s)" in line and "failed verification and are run again" in line, line
+    assert "5 record(s) or chunk(s)" in line and "failed verification" in line, line
     assert (out / "summary.csv").read_bytes() == (clean / "summary.csv").read_bytes()
     assert (out / "aggregate.json").read_bytes() == (clean / "aggregate.json").read_bytes()
-    for p in paths[:5]:
-        assert check_record(json.loads(p.read_text()), p.stem) == ""
+    assert sorted(recorded_ids(out)) == sorted(p.stem for p in paths[:5])  # redone, in the log
+
+
+def _rechunked(log_text: str, change) -> str:
+    """The log with ``change(records of chunk 1)`` applied and every record's and footer's
+    checksum recomputed, as a careful vandal would."""
+    out, block, index = [], [], 0
+    for line in log_text.splitlines(keepends=True):
+        if not line.startswith('{"chunk":'):
+            block.append(line)
+            continue
+        if index == 1:
+            records = [json.loads(x) for x in block]
+            change(records)
+            block = [_rechecksummed(r) for r in records]
+        data = "".join(block)
+        footer = json.loads(line)
+        footer["chunk"]["sha256"] = hashlib.sha256(data.encode()).hexdigest()
+        out += [data, json.dumps(footer, separators=(",", ":")) + "\n"]
+        block, index = [], index + 1
+    return "".join(out + block)
+
+
+def _resumed(plan, out) -> str:
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        sweep.run_sweep(plan, out, resume=True, executor="serial", plots=False)
+    return err.getvalue()
+
+
+def test_a_damaged_chunk_is_run_again_whole_and_a_cut_off_one_is_dropped(tmp_path):
+    spec = write_spec(tmp_path, SMALL)   # 16 runs in chunks of at most 3
+    plan = sweep.load(spec)
+    clean = tmp_path / "clean"
+    sweep.run_sweep(plan, clean, executor="serial", plots=False)
+    chunks, _, failed = read_log(clean / LOG)
+    assert not failed and sum(map(len, chunks)) == len(plan.runs) and len(chunks) > 3
+
+    def same_tables(folder):
+        for name in ("summary.csv", "aggregate.json"):
+            assert (folder / name).read_bytes() == (clean / name).read_bytes(), name
+
+    # one byte of chunk 1 changed (its digest no longer matches), and the log cut off
+    # in the middle of its last chunk, as a sweep killed while writing it leaves it
+    out = tmp_path / "damaged"
+    sweep.run_sweep(plan, out, executor="serial", plots=False)
+    text = (out / LOG).read_text()
+    lines = text.splitlines(keepends=True)
+    second = len(chunks[0]) + 1                      # chunk 1's first record line
+    lines[second] = lines[second].replace('"status":"ok"', '"status":"ok" ', 1)
+    cut = "".join(lines)
+    cut = cut[:cut.rindex('{"chunk":') - 40]         # inside the last chunk's last record
+    (out / LOG).write_text(cut)
+    (out / "summary.csv").unlink()
+    said = _resumed(plan, out)
+    assert "2 record(s) or chunk(s)" in said and "chunk 1: its checksum does not match" in said
+    same_tables(out)
+    assert not read_log(out / LOG)[2]               # only verified chunks are left
+    assert sorted(recorded_ids(out)) == sorted(r.run_id for r in plan.runs)
+
+    # a chunk whose record and footer were re-checksummed after a NaN went in: refused by
+    # what it says, the whole chunk run again
+    out = tmp_path / "vandal"
+    sweep.run_sweep(plan, out, executor="serial", plots=False)
+
+    def nan(records):
+        records[0]["metrics"]["rms_error"] = float("nan")
+    (out / LOG).write_text(_rechunked((out / LOG).read_text(), nan))
+    (out / "summary.csv").unlink()
+    said = _resumed(plan, out)
+    assert "chunk 1: run" in said and "is not a finite number" in said, said
+    same_tables(out)
+
+
+def test_one_runs_record_reads_back_from_the_log(tmp_path):
+    spec = write_spec(tmp_path, SMALL.replace("samples: 2", "samples: 1"))
+    plan = sweep.load(spec)
+    out = tmp_path / "one"
+    sweep.run_sweep(plan, out, executor="serial", plots=False)
+    rid = plan.runs[3].run_id
+    record = read_record(out, rid)
+    assert record["run_id"] == rid and record["index"] == 3 and "sha256" not in record
+    with pytest.raises(PumactlError, match="no verified record of run 'nope'"):
+        read_record(out, "nope")
+    assert len(record_lines(out)) == len(plan.runs)
 
 
 def _generation(index: int, **score) -> Generation:

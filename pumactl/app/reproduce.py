@@ -88,8 +88,7 @@ def _run(name: str, plan: sweep.SweepPlan, out: Path, executor: str, workers: in
     progress(f"{name}: {len(plan.runs)} runs")
     outcome = sweep.run_sweep(plan, out / name, executor=executor, workers=workers,
                               plots=False)
-    store = sweep.RunStore(outcome.folder)
-    records = [store.load(r.run_id) for r in plan.runs]
+    records = sweep.RunStore(outcome.folder).read([r.run_id for r in plan.runs])
     return Experiment(name, plan, records, outcome.folder, source)
 
 

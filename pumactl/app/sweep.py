@@ -34,7 +34,8 @@ class SweepOutcome:
 
 RESOLVED = "sweep.resolved.yaml"
 KIND = jobs.Kind(name="sweep", results="sweeps", work="sweep", resolved=RESOLVED,
-                 changed="its spec, base scenario or runs", made=("runs", "timeseries"))
+                 changed="its spec, base scenario or runs",
+                 made=("records.jsonl", "runs", "timeseries"))
 
 
 def default_folder(root: Path, plan: SweepPlan) -> Path:
@@ -136,10 +137,10 @@ def _run_and_aggregate(plan: SweepPlan, folder: Path, job: jobs.Job, store: RunS
     try:
         if pending:
             execute(pending, batch_size=plan.spec.batch_size, keep_series=plan.keeps_series,
-                    save=store.save, executor=executor, workers=workers,
+                    save=store.save, flush=store.flush, executor=executor, workers=workers,
                     scheduler=scheduler, on_done=on_done)
     except BaseException:
-        if not any(store.runs.glob("*.json")):
+        if not store.has_records():
             job.abandon()
         raise
     records = [store.load(r.run_id) for r in plan.runs]

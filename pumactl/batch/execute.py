@@ -3,8 +3,8 @@
 Pending runs are grouped by :func:`~pumactl.spec.schema.batch_key` and cut into
 chunks; each chunk is one vectorised :func:`~pumactl.batch.runner.run_batch` call
 in a worker, through :func:`pumactl.batch.executors.run_calls`. Each finished
-chunk's runs are handed to the caller's ``save`` as they arrive, so Ctrl-C keeps
-them. No file is touched here.
+chunk's runs are handed to the caller's ``save`` as they arrive, then its ``flush``, so
+Ctrl-C keeps every finished chunk. No file is touched here.
 """
 
 from __future__ import annotations
@@ -77,6 +77,7 @@ def execute(
     scheduler: str | None = None,
     on_done: Callable[[int], None] = lambda n: None,
     session: Session | None = None,
+    flush: Callable[[], None] = lambda: None,
 ) -> None:
     """Run ``pending`` and hand each run's record to ``save`` as its chunk finishes.
 
@@ -102,6 +103,9 @@ def execute(
     session : Session, optional
         An executor already open (its executor and workers replace the three above):
         a caller with many rounds starts its pool once.
+    flush : callable
+        Called after each finished chunk's runs were handed to ``save`` (the run store
+        writes the chunk to its log then).
     """
     if session is not None:
         executor, workers = session.executor, session.workers
@@ -120,4 +124,5 @@ def execute(
         for run, (record, table) in zip(parts[i], results, strict=True):
             save({"run_id": run.run_id, "index": run.index, "group": run.group,
                   "sample": run.sample, "values": run.values, **record}, table)
+        flush()
         on_done(len(results))

@@ -1,18 +1,27 @@
-"""The on-disk record of a sweep's finished runs, written one atomic file per run.
+"""The on-disk record of a sweep's finished runs: one log of verified chunks.
 
-``runs/<run_id>.json`` holds a run's metrics and status; ``timeseries/<run_id>.csv``
-its full time series when kept. Each file is written under a temporary name
-and renamed, so an interrupted sweep leaves only whole runs, and ``--resume``
-skips exactly the runs whose record is whole and verified:
+``records.jsonl`` holds every finished run's record (its metrics and status), one JSON
+object per line, written a chunk at a time: a chunk's record lines, then one footer
+line ``{"chunk": {"index": k, "runs": n, "sha256": ...}}`` whose digest is the SHA-256
+of exactly those lines' bytes. A chunk is appended in one write and synced, and
+``--resume`` keeps only whole, verified chunks:
 
-- a record carries ``sha256``, the SHA-256 of its own compact JSON without that key
-  (the bytes before it in the file), so an edited or damaged record is seen;
-- every field is checked on read (:func:`check_record`): its id, a known status, finite
-  numbers or null where metrics are, lists of the right length; so that even a record
-  whose checksum was recomputed after an edit never brings a NaN or a nonsense status
-  into a summary.
+- a chunk without its footer (the sweep stopped while writing it), whose footer's count
+  or digest disagrees with its lines, or with a line that does not parse, is not trusted
+  at all: every run of it is run again (and the cut-off tail of the log removed first);
+- each record also carries ``sha256``, the SHA-256 of its own compact JSON without that
+  key, and every field is checked on read (:func:`check_record`): its id, a known
+  status, finite numbers or null where metrics are, lists of the right length; so that
+  even a chunk whose digests were recomputed after an edit never brings a NaN or a
+  nonsense status into a summary.
 
-A record that fails is run again, with one line saying how many and why (the first).
+``timeseries/<run_id>.csv`` holds a run's full time series when kept, each file written
+under a temporary name and renamed. A sweep folder of an older pumactl, one file per
+run (``runs/<run_id>.json``), still resumes: those records are verified as they were
+and kept; new chunks go to the log. :func:`read_record` reads one run's record.
+
+A chunk or record that fails is run again, with one line saying how many and why (the
+first).
 """
 
 from __future__ import annotations
@@ -20,11 +29,12 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
 
-from pumactl.io.files import read_regular_text, write_text
+from pumactl.io.files import read_regular_text, write_text, write_with
 from pumactl.io.runs import write_timeseries
 from pumactl.spec import PumactlError
 
@@ -91,31 +101,172 @@ def check_record(record, run_id: str) -> str:
     return ""
 
 
+LOG = "records.jsonl"
+LEGACY = "runs"  # the one-file-per-run records of an older pumactl
+
+
+def _footer(line: bytes):
+    """The footer of a chunk, ``(index, runs, sha256)``, or None if ``line`` is a record."""
+    if not line.startswith(b'{"chunk":'):
+        return None
+    try:
+        body = json.loads(line)["chunk"]
+        return int(body["index"]), int(body["runs"]), str(body["sha256"])
+    except (ValueError, KeyError, TypeError):
+        return ("bad",)
+
+
+def read_log(path: Path) -> tuple[list[list[dict]], list[bytes], list[str]]:
+    """The verified chunks of a record log, their bytes, and why the others failed (a
+    chunk cut off at the end, while it was written, among them).
+
+    Returns
+    -------
+    chunks : list of list of dict
+        Each verified chunk's records (the ``sha256`` key removed), in log order.
+    raw : list of bytes
+        Each verified chunk's lines, its footer included, as in the log.
+    failed : list of str
+        One reason per chunk that failed (``"chunk 3: ..."``).
+    """
+    try:
+        data = read_regular_text(path).encode()
+    except FileNotFoundError:
+        return [], [], []
+    except (OSError, UnicodeDecodeError, PumactlError) as err:
+        # a FIFO or a device planted in its place, or not text: nothing in it is trusted
+        return [], [], [f"the log is not a readable text file ({type(err).__name__})"]
+    chunks: list[list[dict]] = []
+    raws: list[bytes] = []
+    failed: list[str] = []
+    lines: list[bytes] = []
+    for line in data.splitlines(keepends=True):
+        footer = _footer(line) if line.endswith(b"\n") else None
+        if footer is None:
+            lines.append(line)
+            continue
+        block, lines = lines, []
+        why = _check_chunk(block, footer)
+        if isinstance(why, str):
+            failed.append(why)
+        else:
+            chunks.append(why)
+            raws.append(b"".join(block) + line)
+    if lines:
+        failed.append(f"a chunk cut off after {len(lines)} line(s) (the sweep stopped "
+                      "while writing it)")
+    return chunks, raws, failed
+
+
+def _check_chunk(block: list[bytes], footer: tuple) -> list[dict] | str:
+    """A chunk's records, or why it is not a whole, verified chunk."""
+    if len(footer) != 3:
+        return "a chunk footer that does not parse"
+    index, runs, digest = footer
+    if runs != len(block):
+        return f"chunk {index}: its footer counts {runs} runs, it holds {len(block)}"
+    if hashlib.sha256(b"".join(block)).hexdigest() != digest:
+        return f"chunk {index}: its checksum does not match its records"
+    records = []
+    for raw in block:
+        try:
+            record = json.loads(raw)
+        except (ValueError, RecursionError):
+            return f"chunk {index}: a record that is not JSON"
+        rid = record.get("run_id") if isinstance(record, dict) else None
+        why = check_record(record, rid)
+        if why:
+            return f"chunk {index}: run {rid}: {why}"
+        record.pop("sha256")
+        records.append(record)
+    return records
+
+
+def write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically."""
+    write_with(path, lambda tmp: tmp.write_bytes(data))
+
+
+def record_line(record: dict) -> str:
+    """A record as its log line: compact JSON (json's C encoder) with its own checksum
+    appended as the last key."""
+    text = json.dumps(record, separators=(",", ":"))
+    digest = hashlib.sha256(text.encode()).hexdigest()
+    return f'{text[:-1]},"sha256":"{digest}"}}\n'
+
+
+def read_record(folder: Path, run_id: str) -> dict:
+    """The verified record of run ``run_id`` of the sweep in ``folder`` (its
+    ``summary.csv`` names every run's id): from the log, or an older pumactl's
+    ``runs/<id>.json``.
+
+    Raises
+    ------
+    PumactlError
+        No verified record of that run.
+    """
+    store = RunStore(Path(folder))
+    if run_id not in store.finished({run_id: False}):
+        raise PumactlError(f"{folder}: no verified record of run {run_id!r}"
+                           + (f"; {store.damage_line()}" if store.damaged else ""))
+    return store.load(run_id)
+
+
 class RunStore:
-    """Finished-run records of one sweep folder."""
+    """Finished-run records of one sweep folder (see the module doc)."""
 
     def __init__(self, folder: Path) -> None:
         self.folder = folder
-        self.runs = folder / "runs"
+        self.log = folder / LOG
+        self.runs = folder / LEGACY
         self.timeseries = folder / "timeseries"
         # the records this store wrote, as written: the aggregate reads them back without
-        # the file system (10,000 runs: a second); the sweep holds every record then anyway
+        # the file system; the sweep holds every record then anyway
         self._written: dict[str, dict] = {}
-        # what the last finished() found there but refused: (path, why)
+        self._verified: dict[str, dict] = {}   # what finished() read and verified
+        self._chunk: list[str] = []            # the current chunk's lines, not yet written
+        self._chunks = 0                       # chunks in the log (the next one's index)
+        # what the last finished() found there but refused: (where, why)
         self.damaged: list[tuple[Path, str]] = []
 
     def create(self) -> None:
-        self.runs.mkdir(parents=True, exist_ok=True)
-        self.timeseries.mkdir(exist_ok=True)
+        self.timeseries.mkdir(parents=True, exist_ok=True)
+
+    def has_records(self) -> bool:
+        """Whether any run's record is on disk (a sweep stopped before that leaves no
+        folder)."""
+        return (self.log.exists() and self.log.stat().st_size > 0) or \
+            any(self.runs.glob("*.json"))
 
     def finished(self, wanted: dict[str, bool]) -> set[str]:
         """The ids of ``wanted`` (run id -> its time series is kept) whose record is whole
-        and verified (:func:`check_record`) and, for a kept run, whose time series file
-        exists. Anything else is run again (and overwritten); :attr:`damaged` then lists
-        the records that were there but failed, with why."""
-        done = set()
+        and verified and, for a kept run, whose time series file exists. Anything else is
+        run again; :attr:`damaged` then lists what was there but failed, with why. A
+        chunk cut off at the end of the log is removed from it here."""
         self.damaged = []
+        records: dict[str, dict] = {}
+        if self.runs.is_dir():
+            records.update(self._legacy(wanted))
+        chunks, raws, failed = read_log(self.log)
+        self.damaged += [(self.log, why) for why in failed]
+        for chunk in chunks:
+            for record in chunk:
+                records[record["run_id"]] = record   # a run redone later: its last record
+        self._chunks = len(chunks)
+        if failed:  # the log keeps only verified chunks; the others' runs are run again
+            write_bytes(self.log, b"".join(raws))
+        done = set()
         for rid, keeps in wanted.items():
+            if rid in records and not (keeps and
+                                       not (self.timeseries / f"{rid}.csv").is_file()):
+                done.add(rid)
+        self._verified = {rid: records[rid] for rid in done}
+        return done
+
+    def _legacy(self, wanted: dict[str, bool]) -> dict[str, dict]:
+        """The verified records of an older pumactl's ``runs/<id>.json`` files."""
+        out = {}
+        for rid in wanted:
             path = self.runs / f"{rid}.json"
             if not path.exists() and not path.is_symlink():
                 continue  # not run yet
@@ -130,10 +281,9 @@ class RunStore:
             if why:
                 self.damaged.append((path, why))
                 continue
-            if keeps and not (self.timeseries / f"{rid}.csv").is_file():
-                continue
-            done.add(rid)
-        return done
+            record.pop("sha256")
+            out[rid] = record
+        return out
 
     def damage_line(self) -> str:
         """One line for the records :meth:`finished` found damaged (``""`` if none)."""
@@ -141,40 +291,65 @@ class RunStore:
             return ""
         path, why = self.damaged[0]
         more = f" (and {len(self.damaged) - 1} more)" if len(self.damaged) > 1 else ""
-        return (f"warning: {len(self.damaged)} run record(s) in {self.runs} failed "
-                f"verification and are run again; the first, {path.name}: {why}{more}")
+        where = path.name if path == self.log else f"{LEGACY}/{path.name}"
+        return (f"warning: {len(self.damaged)} record(s) or chunk(s) in {self.folder} failed "
+                f"verification and their runs are run again; the first, {where}: {why}{more}")
 
     def save(self, record: dict, series: tuple[np.ndarray, tuple[str, ...]] | None) -> None:
-        """Write one run's record (and time series, with the names of its extra
-        signals) atomically; the record goes last."""
+        """Add one run's record to the current chunk (and write its time series, with the
+        names of its extra signals, atomically); :meth:`flush` writes the chunk."""
         rid = record["run_id"]
         if series is not None:
             write_timeseries(self.timeseries / f"{rid}.csv", *series)  # atomic
-        # one line, by json's C encoder (an indent takes its Python one: 1 ms a record,
-        # a third of the parent's work in a large sweep, on the workers' cores); the
-        # checksum covers exactly these bytes, and is appended as the last key
-        text = json.dumps(record, separators=(",", ":"))
-        digest = hashlib.sha256(text.encode()).hexdigest()
-        write_text(self.runs / f"{rid}.json", f'{text[:-1]},"sha256":"{digest}"}}\n')
+        self._chunk.append(record_line(record))
         self._written[rid] = record
+
+    def flush(self) -> None:
+        """Append the current chunk and its footer to the log in one write, and sync it:
+        after this returns, its runs are done for ``--resume``."""
+        if not self._chunk:
+            return
+        block = "".join(self._chunk).encode()
+        footer = json.dumps({"chunk": {"index": self._chunks, "runs": len(self._chunk),
+                                       "sha256": hashlib.sha256(block).hexdigest()}},
+                            separators=(",", ":"))
+        data = block + footer.encode() + b"\n"
+        fd = os.open(self.log, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        self._chunk = []
+        self._chunks += 1
+
+    def read(self, run_ids: list[str]) -> list[dict]:
+        """The verified records of ``run_ids`` of a finished sweep's folder, in order
+        (the readers of a sweep another command ran: reproduce, the figures).
+
+        Raises
+        ------
+        PumactlError
+            A run without a verified record.
+        """
+        self.finished(dict.fromkeys(run_ids, False))
+        return [self.load(rid) for rid in run_ids]
 
     def load(self, run_id: str) -> dict:
         """A run's record: the one this store wrote (handed over once: the caller may
-        change it), else read from its file (a run that an earlier, resumed sweep
-        finished). The two are the same values: a record holds JSON types only."""
+        change it), else the one :meth:`finished` verified (a run that an earlier,
+        resumed sweep finished). The two are the same values: a record holds JSON types
+        only."""
         if run_id in self._written:
             return self._written.pop(run_id)
-        path = self.runs / f"{run_id}.json"
         try:
-            record = json.loads(read_regular_text(path))
-        except (UnicodeDecodeError, ValueError, RecursionError):
-            record = None
-        why = check_record(record, run_id)
-        if why:  # changed since the resume verified it
-            raise PumactlError(f"{path}: {why}; the sweep folder was changed during the sweep: "
-                               "run it again with --resume")
-        record.pop("sha256")
-        return record
+            return self._verified.pop(run_id)
+        except KeyError:
+            raise PumactlError(f"{self.folder}: run {run_id} has no record; the sweep folder "
+                               "was changed during the sweep: run it again with --resume"
+                               ) from None
 
 
 def write_sweep_tables(folder: Path, header: list[str], rows: list[list[str]],
