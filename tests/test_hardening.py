@@ -214,7 +214,7 @@ def _kill_and_resume(tmp_path, trial: int, sig: int, *, wait_for_a_run: bool = F
     # wait for the sweep to have begun (its folder stamped), not for a clock: under load
     # the interpreter alone can take seconds to start; then kill at a random point
     begun = time.monotonic() + 120
-    marker = "runs/*.json" if wait_for_a_run else "sweep.resolved.yaml"
+    marker = "records.jsonl" if wait_for_a_run else "sweep.resolved.yaml"
     while time.monotonic() < begun and proc.poll() is None and not any(out.glob(marker)):
         time.sleep(0.05)
     time.sleep(random.Random(trial).uniform(0.0, 1.0) if wait_for_a_run

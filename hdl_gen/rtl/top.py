@@ -144,9 +144,11 @@ def _controller_for(joints: int, joint_ports: tuple[str, ...]):
                                        f'"""The {joints}-joint controller;', 1)
     filename = f"<pumactl controller: {joints} joints>"
     linecache.cache[filename] = (len(text), None, text.splitlines(True), filename)
-    namespace = dict(globals())
-    exec(compile(text, filename, "exec"), namespace)
-    return block(namespace["controller"])
+    # the function's globals are this module's own (not a copy), so that it finds what
+    # the module holds when it is called, as the hand-written function did
+    made: dict = {}
+    exec(compile(text, filename, "exec"), globals(), made)
+    return block(made["controller"])
 
 
 # The template of controller_block, which writes the joint ports in place of JOINT_PORTS
