@@ -138,24 +138,17 @@ def _run_and_aggregate(plan: SweepPlan, folder: Path, job: jobs.Job, store: RunS
         if pending:
             execute(pending, batch_size=plan.spec.batch_size, keep_series=plan.keeps_series,
                     save=store.save, flush=store.flush, executor=executor, workers=workers,
-                    scheduler=scheduler, on_done=on_done, prepared=True)
+                    scheduler=scheduler, on_done=on_done)
     except BaseException:
         if not store.has_records():
             job.abandon()
         raise
-    store.close()
     records = [store.load(r.run_id) for r in plan.runs]
     for rec, run in zip(records, plan.runs, strict=True):
         # Index and group follow the current plan, even for runs reused by --resume.
         rec.update(index=run.index, group=run.group, sample=run.sample, values=run.values)
-    # the workers flattened and formatted the metrics of the runs they ran; a run reused
-    # by --resume is done here (the same functions: the same cells)
-    prepared = [(rec.pop("_flat", None), rec.pop("_cells", None)) for rec in records]
-    flats = [flat if flat is not None else aggregate.flatten(rec)
-             for rec, (flat, _) in zip(records, prepared, strict=True)]
-    cells = [c if c is not None else aggregate.metric_cells(f)
-             for f, (_, c) in zip(flats, prepared, strict=True)]
-    header, rows = aggregate.summary_table(plan, records, flats, cells)
+    flats = aggregate.flat_metrics(records)
+    header, rows = aggregate.summary_table(plan, records, flats)
     write_sweep_tables(folder, header, rows, aggregate.aggregate(plan, records, flats))
     figures = []
     if plots:

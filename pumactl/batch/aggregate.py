@@ -41,33 +41,25 @@ def _fmt(x) -> str:
     return json.dumps(x, separators=(",", ":"))
 
 
-def metric_cells(flat: dict[str, float | None]) -> list[str]:
-    """A run's metric cells of ``summary.csv``, from its :func:`flatten`."""
-    return [_fmt(v) for v in flat.values()]
-
-
 def flat_metrics(records: list[dict]) -> list[dict[str, float | None]]:
     """Each record's metrics as flat columns (:func:`flatten`), once for the tables below."""
     return [flatten(r) for r in records]
 
 
-def summary_table(plan: SweepPlan, records: list[dict], flats: list[dict] | None = None,
-                  cells: list[list[str]] | None = None) -> tuple[list[str], list[list[str]]]:
+def summary_table(plan: SweepPlan, records: list[dict],
+                  flats: list[dict] | None = None) -> tuple[list[str], list[list[str]]]:
     """The header and rows of ``summary.csv``: one row per run, in run order (index, id,
     swept values, status, divergence, every metric), each cell formatted as text.
-    ``flats``: the records' :func:`flat_metrics`, and ``cells`` their
-    :func:`metric_cells`, if the caller has them."""
+    ``flats``: the records' :func:`flat_metrics`, if the caller has them."""
     columns = (["index", "run_id", "group", "sample", *plan.swept_keys, "status",
                 "diverged_time", "diverged_joint"] + metric_columns(joints_of(records)))
-    if cells is None:
-        cells = [metric_cells(f) for f in (flats or flat_metrics(records))]
     rows = []
-    for rec, metric in zip(records, cells, strict=True):
+    for rec, flat in zip(records, flats or flat_metrics(records), strict=True):
         div = rec["divergence"] or {}
         row = [rec["index"], rec["run_id"], rec["group"], rec["sample"],
                *(rec["values"].get(k) for k in plan.swept_keys), rec["status"],
-               div.get("time"), div.get("joint")]
-        rows.append([_fmt(v) for v in row] + metric)
+               div.get("time"), div.get("joint"), *flat.values()]
+        rows.append([_fmt(v) for v in row])
     return columns, rows
 
 

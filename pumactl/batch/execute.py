@@ -14,30 +14,22 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from pumactl.batch import aggregate, limits, runner
+from pumactl.batch import limits, runner
 from pumactl.batch.executors import Session, default_workers, run_calls
 from pumactl.batch.plan import Run
-from pumactl.batch.records import record_line
 from pumactl.spec import Scenario, schema
 
 Result = tuple[dict, "tuple[np.ndarray, tuple[str, ...]] | None"]  # record, (table, extras)
 
 
 def run_chunk(scenarios: Sequence[Scenario], keep_series: Sequence[bool],
-              threads: int = 0, metas: Sequence[dict] | None = None) -> list[Result]:
-    """Simulate one batch; return each run's record and (if kept) its time series.
-
-    With ``metas`` (each run's id, index, group, sample and values), each record is
-    prepared here, in the worker, for the sweep's parent: the meta first, then
-    ``_line`` (its log line, :func:`pumactl.batch.records.record_line`), ``_flat`` and
-    ``_cells`` (its metrics flattened, and as ``summary.csv``'s cells): a 10,000-run
-    sweep's parent then only appends lines."""
+              threads: int = 0) -> list[Result]:
+    """Simulate one batch; return each run's record and (if kept) its time series."""
     outcome = runner.run_batch(scenarios, threads=threads, keep_series=any(keep_series))
     r = outcome.result
     out = []
     for i in range(len(scenarios)):
         record = {
-            **(metas[i] if metas is not None else {}),
             "status": str(r.status[i]),
             "divergence": r.divergence(i),
             "metrics": outcome.metrics.for_run(i),
@@ -45,19 +37,9 @@ def run_chunk(scenarios: Sequence[Scenario], keep_series: Sequence[bool],
             "plant_params": (_row(outcome.setup.plant.params.values, i)
                              if hasattr(outcome.setup.plant, "params") else None),
         }
-        if metas is not None:
-            line = record_line(record)
-            flat = aggregate.flatten(record)
-            record.update(_line=line, _flat=flat, _cells=aggregate.metric_cells(flat))
         table = r.timeseries(i) if keep_series[i] else None
         out.append((record, None if table is None else (table, tuple(r.extras))))
     return out
-
-
-def _meta(run: Run) -> dict:
-    """What a run's record says of its place in the sweep (the record's first keys)."""
-    return {"run_id": run.run_id, "index": run.index, "group": run.group,
-            "sample": run.sample, "values": run.values}
 
 
 def _row(values: np.ndarray, i: int) -> list[float]:
@@ -96,7 +78,6 @@ def execute(
     on_done: Callable[[int], None] = lambda n: None,
     session: Session | None = None,
     flush: Callable[[], None] = lambda: None,
-    prepared: bool = False,
 ) -> None:
     """Run ``pending`` and hand each run's record to ``save`` as its chunk finishes.
 
@@ -125,9 +106,6 @@ def execute(
     flush : callable
         Called after each finished chunk's runs were handed to ``save`` (the run store
         writes the chunk to its log then).
-    prepared : bool
-        The workers prepare each record for a sweep's store (:func:`run_chunk`'s
-        ``metas``): its log line, its flattened metrics and their cells.
     """
     if session is not None:
         executor, workers = session.executor, session.workers
@@ -138,13 +116,13 @@ def execute(
                    keep_series=keep_series)
     # In-process, the kernel's threads use every core; in a pool, the workers do.
     threads = 0 if executor == "serial" else 1
-    calls = [(run_chunk, ([r.scenario for r in part], [keep_series(r) for r in part], threads,
-                          [_meta(r) for r in part] if prepared else None))
+    calls = [(run_chunk, ([r.scenario for r in part], [keep_series(r) for r in part], threads))
              for part in parts]
     rounds = (session.run(calls) if session is not None else
               run_calls(calls, executor=executor, workers=workers, scheduler=scheduler))
     for i, results in rounds:
         for run, (record, table) in zip(parts[i], results, strict=True):
-            save(record if prepared else {**_meta(run), **record}, table)
+            save({"run_id": run.run_id, "index": run.index, "group": run.group,
+                  "sample": run.sample, "values": run.values, **record}, table)
         flush()
         on_done(len(results))

@@ -34,7 +34,6 @@ from pathlib import Path
 
 import numpy as np
 
-from pumactl.batch.records import checksum, record_line
 from pumactl.io.files import read_regular_text, write_text, write_with
 from pumactl.io.runs import write_timeseries
 from pumactl.spec import PumactlError
@@ -42,6 +41,8 @@ from pumactl.spec import PumactlError
 STATUSES = ("ok", "diverged")
 
 
+def _checksum(record: dict) -> str:
+    return hashlib.sha256(json.dumps(record, separators=(",", ":")).encode()).hexdigest()
 
 
 def _finite_or_null(x) -> bool:
@@ -62,7 +63,7 @@ def check_record(record, run_id: str) -> str:
     stated = body.pop("sha256", None)
     if not isinstance(stated, str):
         return "it has no checksum (written by an older pumactl, or edited)"
-    if stated != checksum(body):
+    if stated != _checksum(body):
         return "its checksum does not match its content"
     if body.get("run_id") != run_id:
         return f"it names run {body.get('run_id')!r}"
@@ -186,6 +187,14 @@ def write_bytes(path: Path, data: bytes) -> None:
     write_with(path, lambda tmp: tmp.write_bytes(data))
 
 
+def record_line(record: dict) -> str:
+    """A record as its log line: compact JSON (json's C encoder) with its own checksum
+    appended as the last key."""
+    text = json.dumps(record, separators=(",", ":"))
+    digest = hashlib.sha256(text.encode()).hexdigest()
+    return f'{text[:-1]},"sha256":"{digest}"}}\n'
+
+
 def read_record(folder: Path, run_id: str) -> dict:
     """The verified record of run ``run_id`` of the sweep in ``folder`` (its
     ``summary.csv`` names every run's id): from the log, or an older pumactl's
@@ -292,16 +301,12 @@ class RunStore:
         rid = record["run_id"]
         if series is not None:
             write_timeseries(self.timeseries / f"{rid}.csv", *series)  # atomic
-        # the worker wrote the line (a record prepared by execute); else it is written here
-        line = record.pop("_line", None)
-        self._chunk.append(line if line is not None else record_line(record))
+        self._chunk.append(record_line(record))
         self._written[rid] = record
 
     def flush(self) -> None:
-        """Append the current chunk and its footer to the log in one write: after this
-        returns, its runs are done for ``--resume`` (a killed sweep keeps it; the log is
-        synced to the disk at :meth:`close`, so a power cut may take the last chunks
-        before it, which resume then finds cut off or missing and runs again)."""
+        """Append the current chunk and its footer to the log in one write, and sync it:
+        after this returns, its runs are done for ``--resume``."""
         if not self._chunk:
             return
         block = "".join(self._chunk).encode()
@@ -314,20 +319,11 @@ class RunStore:
             view = memoryview(data)
             while view:
                 view = view[os.write(fd, view):]
+            os.fsync(fd)
         finally:
             os.close(fd)
         self._chunk = []
         self._chunks += 1
-
-    def close(self) -> None:
-        """Write the chunk in progress and sync the log to the disk (the sweep's end)."""
-        self.flush()
-        if self.log.exists():
-            fd = os.open(self.log, os.O_RDONLY | os.O_CLOEXEC)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
 
     def read(self, run_ids: list[str]) -> list[dict]:
         """The verified records of ``run_ids`` of a finished sweep's folder, in order
