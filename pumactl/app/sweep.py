@@ -143,6 +143,7 @@ def _run_and_aggregate(plan: SweepPlan, folder: Path, job: jobs.Job, store: RunS
         if not store.has_records():
             job.abandon()
         raise
+    store.close()
     records = [store.load(r.run_id) for r in plan.runs]
     for rec, run in zip(records, plan.runs, strict=True):
         # Index and group follow the current plan, even for runs reused by --resume.

@@ -305,8 +305,11 @@ class RunStore:
         self._written[rid] = record
 
     def flush(self) -> None:
-        """Append the current chunk and its footer to the log in one write, and sync it:
-        after this returns, its runs are done for ``--resume``."""
+        """Append the current chunk and its footer to the log in one write: after this
+        returns, its runs are done for ``--resume`` (a killed sweep keeps it; the log is
+        synced to the disk at :meth:`close`, not per chunk, which cost 17 ms a chunk
+        here: a power cut may take the last chunks before it, which resume then finds
+        cut off or missing and runs again)."""
         if not self._chunk:
             return
         block = "".join(self._chunk).encode()
@@ -319,11 +322,20 @@ class RunStore:
             view = memoryview(data)
             while view:
                 view = view[os.write(fd, view):]
-            os.fsync(fd)
         finally:
             os.close(fd)
         self._chunk = []
         self._chunks += 1
+
+    def close(self) -> None:
+        """Write the chunk in progress and sync the log to the disk (the sweep's end)."""
+        self.flush()
+        if self.log.exists():
+            fd = os.open(self.log, os.O_RDONLY | os.O_CLOEXEC)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
 
     def read(self, run_ids: list[str]) -> list[dict]:
         """The verified records of ``run_ids`` of a finished sweep's folder, in order
