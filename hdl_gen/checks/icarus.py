@@ -39,23 +39,15 @@ RESULT_FMT = ("RESULT vectors=%0d mismatches=%0d latency=%0d latency_max=%0d int
 def testbench_verilog(spec: FixedSpec, entity: str, vector_file: str = "vectors.txt", *,
                       latency: int, interval: int) -> str:
     """Verilog-2005 testbench source for module ``entity`` (its ports as the export's)."""
-    from hdl_gen.design.regmap import gain_address_bound
-    from hdl_gen.rtl.top import output_names, port_names
+    from hdl_gen.checks.vectors import BenchPorts
 
-    law, n = spec.law, spec.joints
-    data_ports, taus = port_names(spec), output_names(spec)
-    width = {f"{name}_{j}": spec.formats[law.input_formats[name]].width
-             for name in law.inputs for j in range(n)}
-    addr_bits = gain_address_bound(spec).bit_length() - 1
-    per_line = (f"per line {len(data_ports)} input codes (q_0..qdd_d_{n - 1}) and {n} "
-                "expected tau codes.")
-    tau_w = spec.formats["tau"].width
-    gw = spec.hdl.gain_word_length
+    bench = BenchPorts.of(spec)
+    data_ports, taus, width, per_line = bench.data, bench.taus, bench.width, bench.per_line
+    tau_w, gw, addr_bits = width["tau_0"], width["gain_data"], width["gain_addr"]
+    n = len(taus)
     regs = "\n".join(f"  reg signed [{width[p] - 1}:0] {p} = 0;" for p in data_ports)
     wires = "\n".join(f"  wire signed [{tau_w - 1}:0] {t};" for t in taus)
-    ports = ",\n".join(f"    .{p}({p})" for p in
-                       ["clk", "reset", "start", "ready", "valid", *data_ports,
-                        *taus, "gain_we", "gain_addr", "gain_data"])
+    ports = ",\n".join(f"    .{p}({p})" for p in bench.order)
     n_values = len(data_ports) + n
     fmt = " ".join(["%d"] * n_values)
     targets = ", ".join([f"v[{k}]" for k in range(n_values)])

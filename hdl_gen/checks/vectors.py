@@ -13,11 +13,37 @@ Three kinds of samples are interleaved:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from hdl_gen.bittrue.model import IntegerDatapath
 from hdl_gen.design.datapath import INPUTS
 from hdl_gen.design.fixed import FixedSpec
+
+
+@dataclass(frozen=True)
+class BenchPorts:
+    """What a testbench of the exported controller declares: the data ports and the
+    torques in port order, every port's width, and the line that says what a vector
+    file's line holds (both testbenches read the same files)."""
+
+    order: list[str]           # every port, as the design declares them
+    data: list[str]            # the input ports, per input and joint
+    taus: list[str]
+    width: dict[str, int]      # port -> bits
+    per_line: str
+
+    @classmethod
+    def of(cls, spec: FixedSpec) -> BenchPorts:
+        from hdl_gen.rtl.top import output_names, port_names, port_order, ports
+
+        sig, n = ports(spec), spec.joints
+        data = port_names(spec)
+        return cls(port_order(spec), data, output_names(spec),
+                   {name: len(s) for name, s in sig.items()},
+                   f"per line {len(data)} input codes (q_0..qdd_d_{n - 1}) and {n} "
+                   "expected tau codes.")
 
 
 def make_inputs(spec: FixedSpec, count: int, seed: int = 0) -> dict[str, np.ndarray]:
