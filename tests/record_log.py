@@ -6,7 +6,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from pumactl.io.store import LEGACY, LOG, read_log, record_line
+from pumactl.batch.records import record_line
+from pumactl.io.store import LEGACY, LOG, read_log
 
 
 def recorded_ids(folder: Path) -> list[str]:

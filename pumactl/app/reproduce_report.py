@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from pumactl.analysis.claims import Claim, claims
+from pumactl.analysis.metrics import flatten
 from pumactl.app.reproduce import (
     PAPER_TABLE3,
     QUICK_WARNING,
@@ -20,7 +21,6 @@ from pumactl.app.reproduce import (
     _where,
 )
 from pumactl.app.text import figure
-from pumactl.batch.aggregate import flatten
 from pumactl.io.files import write_text
 from pumactl.io.reproduce_figures import overlay
 from pumactl.io.tables import write_csv

@@ -15,6 +15,7 @@ import yaml
 from pumactl.batch import aggregate, limits
 from pumactl.batch.execute import execute
 from pumactl.batch.plan import Run, SweepPlan, load
+from pumactl.batch.records import Chunk, RunTable
 from pumactl.io import jobs
 from pumactl.io.store import RunStore, write_sweep_tables
 from pumactl.spec import PumactlError, config_hash
@@ -134,26 +135,34 @@ def _run_and_aggregate(plan: SweepPlan, folder: Path, job: jobs.Job, store: RunS
                        on_start: Callable[[int, int], None],
                        on_done: Callable[[int], None]) -> SweepOutcome:
     on_start(len(plan.runs), len(pending))
+    table = RunTable(len(plan.runs))
+    waiting = {r.run_id for r in pending}
+    for run in plan.runs:  # the runs an earlier sweep finished (--resume), from the log
+        if run.run_id not in waiting:
+            table.put_records([run.index], [store.load(run.run_id)])
+
+    def save(runs: list[Run], chunk: Chunk) -> None:
+        store.save([r.run_id for r in runs], chunk)
+        table.put([r.index for r in runs], chunk)
+
     try:
         if pending:
             execute(pending, batch_size=plan.spec.batch_size, keep_series=plan.keeps_series,
-                    save=store.save, flush=store.flush, executor=executor, workers=workers,
-                    scheduler=scheduler, on_done=on_done)
+                    save=save, executor=executor, workers=workers, scheduler=scheduler,
+                    on_done=on_done)
     except BaseException:
         if not store.has_records():
             job.abandon()
         raise
     store.close()
-    records = [store.load(r.run_id) for r in plan.runs]
-    for rec, run in zip(records, plan.runs, strict=True):
-        # Index and group follow the current plan, even for runs reused by --resume.
-        rec.update(index=run.index, group=run.group, sample=run.sample, values=run.values)
-    flats = aggregate.flat_metrics(records)
-    header, rows = aggregate.summary_table(plan, records, flats)
-    write_sweep_tables(folder, header, rows, aggregate.aggregate(plan, records, flats))
+    if not table.filled.all():  # every pending run was answered: nothing can be missing
+        raise PumactlError(f"{folder}: {int((~table.filled).sum())} run(s) have no record; "
+                           "run the sweep again with --resume")
+    header, rows = aggregate.summary_table(plan, table)
+    write_sweep_tables(folder, header, rows, aggregate.aggregate(plan, table))
     figures = []
     if plots:
         from pumactl.io.sweep_figures import write_all  # matplotlib is slow to import
-        figures = write_all(plan, records, folder)
+        figures = write_all(plan, table, folder)
     return SweepOutcome(folder, len(plan.runs), len(plan.runs) - len(pending),
-                        aggregate.bound_violations(plan, records, flats), figures)
+                        aggregate.bound_violations(plan, table), figures)

@@ -1,5 +1,6 @@
 """A finished sweep's tables as data: ``summary.csv`` rows, ``aggregate.json``, bound checks.
 
+All are made from the sweep's :class:`~pumactl.batch.records.RunTable` and its plan.
 Both files are functions of the run records alone (no timestamps, no wall
 times), so an interrupted-and-resumed sweep writes the same bytes as one that
 ran straight through, whatever executor ran it.
@@ -12,23 +13,15 @@ import math
 
 import numpy as np
 
-from pumactl.analysis.metrics import DEFINITIONS, flatten
+from pumactl.analysis.metrics import DEFINITIONS
 from pumactl.batch.plan import SweepPlan
+from pumactl.batch.records import RunTable
 
 
 def metric_columns(joints: int = 3) -> list[str]:
     """Flat metric names: ``rms_error`` (overall), then ``<metric>_<joint>``."""
     return ["rms_error"] + [f"{name}_{j}" for name in DEFINITIONS
                             for j in range(1, joints + 1)]
-
-
-def joints_of(records: list[dict]) -> int:
-    """How many joints the sweep's arm has (3 for the paper's), from its records."""
-    for rec in records:
-        values = next(iter(rec["metrics"]["joints"].values()), None)
-        if values:
-            return len(values)
-    return 3
 
 
 def _fmt(x) -> str:
@@ -41,25 +34,26 @@ def _fmt(x) -> str:
     return json.dumps(x, separators=(",", ":"))
 
 
-def flat_metrics(records: list[dict]) -> list[dict[str, float | None]]:
-    """Each record's metrics as flat columns (:func:`flatten`), once for the tables below."""
-    return [flatten(r) for r in records]
+def _number(x: float) -> str:
+    return format(x, ".12g") if x == x else ""  # NaN: undefined, an empty cell
 
 
-def summary_table(plan: SweepPlan, records: list[dict],
-                  flats: list[dict] | None = None) -> tuple[list[str], list[list[str]]]:
+def summary_table(plan: SweepPlan, table: RunTable) -> tuple[list[str], list[list[str]]]:
     """The header and rows of ``summary.csv``: one row per run, in run order (index, id,
-    swept values, status, divergence, every metric), each cell formatted as text.
-    ``flats``: the records' :func:`flat_metrics`, if the caller has them."""
+    swept values, status, divergence, every metric), each cell formatted as text."""
     columns = (["index", "run_id", "group", "sample", *plan.swept_keys, "status",
-                "diverged_time", "diverged_joint"] + metric_columns(joints_of(records)))
+                "diverged_time", "diverged_joint"] + metric_columns(table.joints))
     rows = []
-    for rec, flat in zip(records, flats or flat_metrics(records), strict=True):
-        div = rec["divergence"] or {}
-        row = [rec["index"], rec["run_id"], rec["group"], rec["sample"],
-               *(rec["values"].get(k) for k in plan.swept_keys), rec["status"],
-               div.get("time"), div.get("joint"), *flat.values()]
-        rows.append([_fmt(v) for v in row])
+    metrics = table.metrics.tolist()  # Python floats: formatted as a record's are
+    times, joints = table.diverged_time.tolist(), table.diverged_joint.tolist()
+    for run, diverged, values in zip(plan.runs, table.diverged.tolist(), metrics,
+                                     strict=True):
+        i = run.index
+        head = [str(i), run.run_id, str(run.group), str(run.sample),
+                *(_fmt(run.values.get(k)) for k in plan.swept_keys)]
+        tail = (["diverged", _number(times[i]), str(joints[i])] if diverged
+                else ["ok", "", ""])
+        rows.append(head + tail + [_number(v) for v in values])
     return columns, rows
 
 
@@ -74,57 +68,50 @@ def _stats(x: np.ndarray, indices: np.ndarray) -> dict:
             "min": float(xs.min()), "max": float(xs.max()), "worst_run": worst}
 
 
-def aggregate(plan: SweepPlan, records: list[dict], flats: list[dict] | None = None) -> dict:
+def aggregate(plan: SweepPlan, table: RunTable) -> dict:
     """Per group (grid point and zip row, over its Monte Carlo samples) and over all runs:
-    mean, std (population), min, max and the run with the largest |value|, per metric.
-    ``flats`` as for :func:`summary_table`."""
-    columns = metric_columns(joints_of(records))
-    # every record's metrics, as a (runs, metrics) table (NaN where undefined)
-    table = np.array([[np.nan if f[c] is None else f[c] for c in columns]
-                      for f in flats or flat_metrics(records)],
-                     dtype=float).reshape(len(records), len(columns))
-    index = np.array([r["index"] for r in records], dtype=np.int64)
+    mean, std (population), min, max and the run with the largest |value|, per metric."""
+    columns = metric_columns(table.joints)
+    index = np.array([r.index for r in plan.runs], dtype=np.int64)
+    metrics = table.metrics[index]
 
     def summarise(rows: np.ndarray) -> dict:
         return {
             "runs": len(rows),
-            "diverged": sum(records[i]["status"] == "diverged" for i in rows),
-            "metrics": {c: _stats(table[rows, m], index[rows])
+            "diverged": int(table.diverged[index[rows]].sum()),
+            "metrics": {c: _stats(metrics[rows, m], index[rows])
                         for m, c in enumerate(columns)},
         }
 
     groups: dict[int, list[int]] = {}
-    for i, rec in enumerate(records):
-        groups.setdefault(rec["group"], []).append(i)
+    for i, run in enumerate(plan.runs):
+        groups.setdefault(run.group, []).append(i)
     return {
         "sweep": plan.spec.name,
         "swept_keys": list(plan.swept_keys),
         "monte_carlo_samples": plan.spec.monte_carlo.samples,
-        "all": summarise(np.arange(len(records))),
-        "groups": [{"group": g, "values": records[rows[0]]["values"],
+        "all": summarise(np.arange(len(plan.runs))),
+        "groups": [{"group": g, "values": plan.runs[rows[0]].values,
                     **summarise(np.array(rows))} for g, rows in sorted(groups.items())],
     }
 
 
-def bound_violations(plan: SweepPlan, records: list[dict],
-                     flats: list[dict] | None = None) -> list[str]:
-    """One line per run that diverged or broke a stated bound (|metric| on any joint).
-    ``flats`` as for :func:`summary_table` (read only when the sweep states bounds)."""
+def bound_violations(plan: SweepPlan, table: RunTable) -> list[str]:
+    """One line per run that diverged or broke a stated bound (|metric| on any joint)."""
     problems = []
-    if plan.spec.bounds and flats is None:
-        flats = flat_metrics(records)
-    for i, rec in enumerate(records):
-        if rec["status"] == "diverged":
-            d = rec["divergence"]
-            problems.append(f"run {rec['index']} ({rec['run_id']}): diverged at t = "
-                            f"{d['time']:.4g} s on joint {d['joint']}")
+    columns = metric_columns(table.joints)
+    for run in plan.runs:
+        i = run.index
+        if table.diverged[i]:
+            problems.append(f"run {i} ({run.run_id}): diverged at t = "
+                            f"{table.diverged_time[i]:.4g} s on joint {table.diverged_joint[i]}")
             continue
         for metric, limit in plan.spec.bounds.items():
             cols = [metric] if metric == "rms_error" else [
-                f"{metric}_{j}" for j in range(1, joints_of(records) + 1)]
+                f"{metric}_{j}" for j in range(1, table.joints + 1)]
             for col in cols:
-                v = flats[i][col]
-                if v is not None and abs(v) > limit:
-                    problems.append(f"run {rec['index']} ({rec['run_id']}): |{col}| = "
+                v = float(table.metrics[i, columns.index(col)])
+                if math.isfinite(v) and abs(v) > limit:
+                    problems.append(f"run {i} ({run.run_id}): |{col}| = "
                                     f"{abs(v):.4g} > {limit:g}")
     return problems

@@ -2,9 +2,11 @@
 
 Pending runs are grouped by :func:`~pumactl.spec.schema.batch_key` and cut into
 chunks; each chunk is one vectorised :func:`~pumactl.batch.runner.run_batch` call
-in a worker, through :func:`pumactl.batch.executors.run_calls`. Each finished
-chunk's runs are handed to the caller's ``save`` as they arrive, then its ``flush``, so
-Ctrl-C keeps every finished chunk. No file is touched here.
+in a worker, through :func:`pumactl.batch.executors.run_calls`. The worker answers
+with its runs' records already as log lines and arrays (a
+:class:`~pumactl.batch.records.Chunk`), so the parent's cost per run stays small; each
+finished chunk is handed to the caller's ``save`` as it arrives, so Ctrl-C keeps every
+finished chunk. No file is touched here.
 """
 
 from __future__ import annotations
@@ -17,29 +19,32 @@ import numpy as np
 from pumactl.batch import limits, runner
 from pumactl.batch.executors import Session, default_workers, run_calls
 from pumactl.batch.plan import Run
+from pumactl.batch.records import Chunk
 from pumactl.spec import Scenario, schema
-
-Result = tuple[dict, "tuple[np.ndarray, tuple[str, ...]] | None"]  # record, (table, extras)
 
 
 def run_chunk(scenarios: Sequence[Scenario], keep_series: Sequence[bool],
-              threads: int = 0) -> list[Result]:
-    """Simulate one batch; return each run's record and (if kept) its time series."""
+              threads: int = 0, meta: Sequence[tuple] | None = None) -> Chunk:
+    """Simulate one batch; return its runs' records, as log lines and as arrays.
+
+    ``meta`` gives each run's ``(run_id, index, group, sample, values)``, the first keys of
+    its record (default: none; a tool that keeps the records only as dicts)."""
     outcome = runner.run_batch(scenarios, threads=threads, keep_series=any(keep_series))
     r = outcome.result
-    out = []
+    params = (outcome.setup.plant.params.values if hasattr(outcome.setup.plant, "params")
+              else None)  # the AKB constants drawn for the run; an arm runs nominal
+    records, series = [], []
     for i in range(len(scenarios)):
-        record = {
-            "status": str(r.status[i]),
-            "divergence": r.divergence(i),
-            "metrics": outcome.metrics.for_run(i),
-            # the AKB constants drawn for the run; an arm (plant.arm) runs nominal
-            "plant_params": (_row(outcome.setup.plant.params.values, i)
-                             if hasattr(outcome.setup.plant, "params") else None),
-        }
-        table = r.timeseries(i) if keep_series[i] else None
-        out.append((record, None if table is None else (table, tuple(r.extras))))
-    return out
+        head = (dict(zip(("run_id", "index", "group", "sample", "values"), meta[i],
+                         strict=True)) if meta is not None else {})
+        records.append({**head,
+                        "status": str(r.status[i]),
+                        "divergence": r.divergence(i),
+                        "metrics": outcome.metrics.for_run(i),
+                        "plant_params": None if params is None else _row(params, i)})
+        if keep_series[i]:
+            series.append((i, r.timeseries(i), tuple(r.extras)))
+    return Chunk.of(records, tuple(series))
 
 
 def _row(values: np.ndarray, i: int) -> list[float]:
@@ -70,26 +75,27 @@ def execute(
     pending: Sequence[Run],
     *,
     batch_size: int,
-    save: Callable[[dict, tuple | None], None],
+    save: Callable[[Sequence[Run], Chunk], None],
     keep_series: Callable[[Run], bool] = lambda run: False,
     executor: str = "process",
     workers: int | None = None,
     scheduler: str | None = None,
     on_done: Callable[[int], None] = lambda n: None,
     session: Session | None = None,
-    flush: Callable[[], None] = lambda: None,
 ) -> None:
-    """Run ``pending`` and hand each run's record to ``save`` as its chunk finishes.
+    """Run ``pending`` and hand each finished chunk to ``save`` as it arrives.
 
-    The tasks sent to workers are ``(scenarios, keep_series, threads)``, plain picklable data.
+    The tasks sent to workers are ``(scenarios, keep_series, threads, meta)``, plain
+    picklable data; each answers with a :class:`~pumactl.batch.records.Chunk`.
 
     Parameters
     ----------
     batch_size : int
         Runs simulated together in one batch, at most (:func:`chunks`).
     save : callable
-        ``save(record, series)`` with a run's record and, when kept, its time series
-        ``(table, extras)`` (the run store of :mod:`pumactl.io.store` writes them).
+        ``save(runs, chunk)`` with a finished chunk's runs and their
+        :class:`~pumactl.batch.records.Chunk` (records in that order; the run store of
+        :mod:`pumactl.io.store` appends them to its log).
     keep_series : callable
         Whether a run's time series are kept (a sweep's ``keeps_series``); default none.
     executor : {"serial", "process", "dask"}
@@ -103,9 +109,6 @@ def execute(
     session : Session, optional
         An executor already open (its executor and workers replace the three above):
         a caller with many rounds starts its pool once.
-    flush : callable
-        Called after each finished chunk's runs were handed to ``save`` (the run store
-        writes the chunk to its log then).
     """
     if session is not None:
         executor, workers = session.executor, session.workers
@@ -116,13 +119,28 @@ def execute(
                    keep_series=keep_series)
     # In-process, the kernel's threads use every core; in a pool, the workers do.
     threads = 0 if executor == "serial" else 1
-    calls = [(run_chunk, ([r.scenario for r in part], [keep_series(r) for r in part], threads))
-             for part in parts]
+    # made as the executor asks for them (a bounded window of chunks in flight), so that
+    # only those chunks' arguments exist as tasks at a time
+    calls = _Calls(parts, lambda part: (run_chunk, (
+        [r.scenario for r in part], [keep_series(r) for r in part], threads,
+        [(r.run_id, r.index, r.group, r.sample, r.values) for r in part])))
     rounds = (session.run(calls) if session is not None else
               run_calls(calls, executor=executor, workers=workers, scheduler=scheduler))
-    for i, results in rounds:
-        for run, (record, table) in zip(parts[i], results, strict=True):
-            save({"run_id": run.run_id, "index": run.index, "group": run.group,
-                  "sample": run.sample, "values": run.values, **record}, table)
-        flush()
-        on_done(len(results))
+    for i, chunk in rounds:
+        save(parts[i], chunk)
+        on_done(chunk.runs)
+
+
+class _Calls(Sequence):
+    """The calls of ``parts``, each made when it is read."""
+
+    def __init__(self, parts: list, make: Callable) -> None:
+        self.parts, self.make = parts, make
+
+    def __len__(self) -> int:
+        return len(self.parts)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self.make(p) for p in self.parts[i]]
+        return self.make(self.parts[i])

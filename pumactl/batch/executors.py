@@ -11,7 +11,7 @@ import math
 import os
 import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from multiprocessing import get_context
 from typing import Any
@@ -109,11 +109,10 @@ class Session:
                 max_workers=self.workers, mp_context=get_context("spawn"),
                 initializer=_die_with_parent, initargs=(os.getpid(),))
         pool = self._pool
+        pending: dict = {}  # future -> call index: only the window in flight
         try:
-            futures = {pool.submit(_call, fn, args, keep_going): i
-                       for i, (fn, args) in enumerate(calls)}
-            for future in as_completed(futures):
-                yield futures[future], future.result()
+            yield from _windowed(calls, 2 * self.workers, pending, lambda fn, args:
+                                 pool.submit(_call, fn, args, keep_going), _first_done)
         except BaseException:
             # Interrupted (Ctrl-C, SIGTERM) or failed: stop the workers now rather than
             # let them finish calls nobody will save (the finished ones already are).
@@ -141,12 +140,22 @@ class Session:
                                              processes=True, host="127.0.0.1",
                                              dashboard_address=None)
                 self._client = Client(self._cluster)
-        futures = [self._client.submit(_call, fn, args, keep_going, pure=False)
-                   for fn, args in calls]
-        index_of = {f.key: i for i, f in enumerate(futures)}
-        for future in dask_completed(futures):
-            yield index_of[future.key], future.result()
+        client = self._client
+        threads = sum(client.nthreads().values()) or self.workers
+        finished = dask_completed()
 
+        def submit(fn, args):
+            future = client.submit(_call, fn, args, keep_going, pure=False)
+            finished.add(future)
+            return future
+
+        def first_done(pending):
+            return [next(finished)]
+
+        # a window of two calls per worker thread: the workers never wait for the next
+        # call, and neither the scheduler nor the workers hold more than that (a finished
+        # future is released as soon as its result is read: its data leaves the cluster)
+        yield from _windowed(calls, 2 * threads, {}, submit, first_done)
 
 CONNECT_TIMEOUT = 10.0  # s: a Dask scheduler that has not answered by then is not there
 CONNECT_TIMEOUT_ENV = "PUMACTL_CONNECT_TIMEOUT"
@@ -240,6 +249,41 @@ def probe_scheduler(address: str, timeout: float | None = None) -> None:
     except OSError as err:
         raise PumactlError(f"{where}: cannot reach the Dask scheduler "
                            f"({err.strerror or err}); nothing was written") from None
+
+
+def _first_done(pending) -> list:
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    return list(wait(pending, return_when=FIRST_COMPLETED)[0])
+
+
+def _windowed(calls: Sequence[Call], window: int, pending: dict, submit: Callable,
+              first_done: Callable) -> Iterator[tuple[int, Any]]:
+    """Run ``calls`` with at most ``window`` in flight, yielding ``(index, result)`` as
+    each finishes. ``submit(fn, args)`` starts one and returns its future;
+    ``first_done(pending)`` waits for and returns finished futures of ``pending`` (a
+    dict future -> index, which this keeps). A future is dropped once read, so that
+    neither its arguments nor its result outlive the caller's use of them."""
+    following = iter(range(len(calls)))
+
+    def top_up() -> None:
+        for i in following:
+            fn, args = calls[i]
+            pending[submit(fn, args)] = i
+            if len(pending) >= window:
+                return
+
+    top_up()
+    while pending:
+        for future in first_done(pending):
+            i = pending.pop(future)
+            result = future.result()
+            release = getattr(future, "release", None)
+            if release is not None:  # a Dask future: its data leaves the cluster now
+                release()
+            del future
+            top_up()  # the next call starts before the caller handles this result
+            yield i, result
 
 
 def _call(fn, args, keep_going: bool):

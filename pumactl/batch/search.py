@@ -268,8 +268,9 @@ def evaluate(plan: TunePlan, runs: Sequence[Run], session: Session) -> list[dict
     records: list[dict | None] = [None] * len(runs)
     position = {r.run_id: i for i, r in enumerate(runs)}
 
-    def save(record: dict, _series) -> None:
-        records[position[record["run_id"]]] = record
+    def save(_runs, chunk) -> None:
+        for record in chunk.records():
+            records[position[record["run_id"]]] = record
 
     execute(runs, batch_size=plan.spec.batch_size, save=save, session=session)
     return records  # type: ignore[return-value]

@@ -32,8 +32,7 @@ import math
 import os
 from pathlib import Path
 
-import numpy as np
-
+from pumactl.batch.records import Chunk
 from pumactl.io.files import read_regular_text, write_text, write_with
 from pumactl.io.runs import write_timeseries
 from pumactl.spec import PumactlError
@@ -187,14 +186,6 @@ def write_bytes(path: Path, data: bytes) -> None:
     write_with(path, lambda tmp: tmp.write_bytes(data))
 
 
-def record_line(record: dict) -> str:
-    """A record as its log line: compact JSON (json's C encoder) with its own checksum
-    appended as the last key."""
-    text = json.dumps(record, separators=(",", ":"))
-    digest = hashlib.sha256(text.encode()).hexdigest()
-    return f'{text[:-1]},"sha256":"{digest}"}}\n'
-
-
 def read_record(folder: Path, run_id: str) -> dict:
     """The verified record of run ``run_id`` of the sweep in ``folder`` (its
     ``summary.csv`` names every run's id): from the log, or an older pumactl's
@@ -220,11 +211,7 @@ class RunStore:
         self.log = folder / LOG
         self.runs = folder / LEGACY
         self.timeseries = folder / "timeseries"
-        # the records this store wrote, as written: the aggregate reads them back without
-        # the file system; the sweep holds every record then anyway
-        self._written: dict[str, dict] = {}
         self._verified: dict[str, dict] = {}   # what finished() read and verified
-        self._chunk: list[str] = []            # the current chunk's lines, not yet written
         self._chunks = 0                       # chunks in the log (the next one's index)
         # what the last finished() found there but refused: (where, why)
         self.damaged: list[tuple[Path, str]] = []
@@ -295,28 +282,21 @@ class RunStore:
         return (f"warning: {len(self.damaged)} record(s) or chunk(s) in {self.folder} failed "
                 f"verification and their runs are run again; the first, {where}: {why}{more}")
 
-    def save(self, record: dict, series: tuple[np.ndarray, tuple[str, ...]] | None) -> None:
-        """Add one run's record to the current chunk (and write its time series, with the
-        names of its extra signals, atomically); :meth:`flush` writes the chunk."""
-        rid = record["run_id"]
-        if series is not None:
-            write_timeseries(self.timeseries / f"{rid}.csv", *series)  # atomic
-        self._chunk.append(record_line(record))
-        self._written[rid] = record
-
-    def flush(self) -> None:
-        """Append the current chunk and its footer to the log in one write: after this
-        returns, its runs are done for ``--resume`` (a killed sweep keeps it; the log is
-        synced to the disk at :meth:`close`, not per chunk, which cost 17 ms a chunk
-        here: a power cut may take the last chunks before it, which resume then finds
-        cut off or missing and runs again)."""
-        if not self._chunk:
+    def save(self, run_ids: list[str], chunk: Chunk) -> None:
+        """Write a finished chunk: its kept time series (each atomically), then its record
+        lines and their footer, appended to the log in one write. After this returns,
+        its runs are done for ``--resume`` (a killed sweep keeps them; the log is synced
+        to the disk at :meth:`close`, not per chunk, which cost 17 ms a chunk here: a
+        power cut may take the last chunks before it, which resume then finds cut off
+        or missing and runs again). ``run_ids``: the chunk's runs, in its order."""
+        for position, table, extras in chunk.series:
+            write_timeseries(self.timeseries / f"{run_ids[position]}.csv", table, extras)
+        if not chunk.runs:
             return
-        block = "".join(self._chunk).encode()
-        footer = json.dumps({"chunk": {"index": self._chunks, "runs": len(self._chunk),
-                                       "sha256": hashlib.sha256(block).hexdigest()}},
+        footer = json.dumps({"chunk": {"index": self._chunks, "runs": chunk.runs,
+                                       "sha256": hashlib.sha256(chunk.lines).hexdigest()}},
                             separators=(",", ":"))
-        data = block + footer.encode() + b"\n"
+        data = chunk.lines + footer.encode() + b"\n"
         fd = os.open(self.log, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_CLOEXEC, 0o644)
         try:
             view = memoryview(data)
@@ -324,12 +304,10 @@ class RunStore:
                 view = view[os.write(fd, view):]
         finally:
             os.close(fd)
-        self._chunk = []
         self._chunks += 1
 
     def close(self) -> None:
-        """Write the chunk in progress and sync the log to the disk (the sweep's end)."""
-        self.flush()
+        """Sync the log to the disk (the sweep's end)."""
         if self.log.exists():
             fd = os.open(self.log, os.O_RDONLY | os.O_CLOEXEC)
             try:
@@ -350,12 +328,14 @@ class RunStore:
         return [self.load(rid) for rid in run_ids]
 
     def load(self, run_id: str) -> dict:
-        """A run's record: the one this store wrote (handed over once: the caller may
-        change it), else the one :meth:`finished` verified (a run that an earlier,
-        resumed sweep finished). The two are the same values: a record holds JSON types
-        only."""
-        if run_id in self._written:
-            return self._written.pop(run_id)
+        """The record of a run that :meth:`finished` read and verified (handed over once:
+        the caller may change it).
+
+        Raises
+        ------
+        PumactlError
+            No such record: the folder changed since :meth:`finished` read it.
+        """
         try:
             return self._verified.pop(run_id)
         except KeyError:

@@ -10,8 +10,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from pumactl.batch.aggregate import flatten
+from pumactl.batch.aggregate import metric_columns
 from pumactl.batch.plan import SweepPlan
+from pumactl.batch.records import RunTable
 from pumactl.io.files import save_figure
 
 METRIC = "rms_error"  # the overall RMS tracking error, rad
@@ -33,19 +34,25 @@ def _group_label(values: dict) -> str:
     return ", ".join(f"{k.split('.')[-1]}={_label(v)}" for k, v in values.items()) or "base"
 
 
-def heatmap(plan: SweepPlan, records: list[dict], path: Path) -> bool:
+def _metric(table: RunTable) -> np.ndarray:
+    """Each run's figure metric (NaN where undefined), by run index."""
+    return table.metrics[:, metric_columns(table.joints).index(METRIC)]
+
+
+def heatmap(plan: SweepPlan, table: RunTable, path: Path) -> bool:
     """Mean overall RMS error over a 2-key grid; False when the sweep is not 2-D."""
     keys = list(plan.spec.grid)
     if len(keys) != 2 or plan.spec.zip:
         return False
     xs = plan.spec.grid[keys[1]]
     ys = plan.spec.grid[keys[0]]
+    metric = _metric(table)
     table = np.full((len(ys), len(xs)), np.nan)
     for i, y in enumerate(ys):
         for j, x in enumerate(xs):
-            vals = [flatten(r)[METRIC] for r in records
-                    if r["values"][keys[0]] == y and r["values"][keys[1]] == x]
-            vals = [v for v in vals if v is not None]
+            vals = [metric[r.index] for r in plan.runs
+                    if r.values[keys[0]] == y and r.values[keys[1]] == x]
+            vals = [v for v in vals if np.isfinite(v)]
             if vals:
                 table[i, j] = np.mean(vals)
     fig = _figure(figsize=(7, 5))
@@ -68,18 +75,19 @@ def heatmap(plan: SweepPlan, records: list[dict], path: Path) -> bool:
     return True
 
 
-def boxplots(plan: SweepPlan, records: list[dict], path: Path) -> bool:
+def boxplots(plan: SweepPlan, table: RunTable, path: Path) -> bool:
     """RMS error over the Monte Carlo samples of each group; False without samples."""
     if plan.spec.monte_carlo.samples < 2:
         return False
-    groups: dict[int, list[dict]] = {}
-    for rec in records:
-        groups.setdefault(rec["group"], []).append(rec)
+    metric = _metric(table)
+    groups: dict[int, list] = {}
+    for run in plan.runs:
+        groups.setdefault(run.group, []).append(run)
     data, labels = [], []
-    for _, recs in sorted(groups.items()):
-        vals = [flatten(r)[METRIC] for r in recs]
-        data.append([v for v in vals if v is not None])
-        labels.append(_group_label(recs[0]["values"]))
+    for _, runs in sorted(groups.items()):
+        vals = metric[[r.index for r in runs]]
+        data.append(vals[np.isfinite(vals)].tolist())
+        labels.append(_group_label(runs[0].values))
     fig = _figure(figsize=(max(5, 1.2 * len(data)), 5))
     ax = fig.subplots()
     ax.boxplot(data, tick_labels=labels)
@@ -92,22 +100,22 @@ def boxplots(plan: SweepPlan, records: list[dict], path: Path) -> bool:
     return True
 
 
-def overlays(plan: SweepPlan, records: list[dict], folder: Path, path: Path) -> bool:
+def overlays(plan: SweepPlan, folder: Path, path: Path) -> bool:
     """Tracking of every swept controller in one figure (3 axes, one per joint)."""
     if not plan.controller_swept:
         return False
     fig = _figure(figsize=(8, 7))
     axes = fig.subplots(3, 1, sharex=True)
     drawn = False
-    for rec in records:
-        csv_path = folder / "timeseries" / f"{rec['run_id']}.csv"
-        if rec["sample"] != 0 or not csv_path.exists():
+    for run in plan.runs:
+        csv_path = folder / "timeseries" / f"{run.run_id}.csv"
+        if run.sample != 0 or not csv_path.exists():
             continue
         data = np.genfromtxt(csv_path, delimiter=",", names=True)
         for j, ax in enumerate(axes, start=1):
             if not drawn:
                 ax.plot(data["t"], data[f"q_d{j}"], "k--", linewidth=1, label="q_d")
-            ax.plot(data["t"], data[f"q{j}"], linewidth=1, label=_group_label(rec["values"]))
+            ax.plot(data["t"], data[f"q{j}"], linewidth=1, label=_group_label(run.values))
             ax.set_ylabel(f"joint {j}\nq (rad)")
         drawn = True
     if not drawn:
@@ -119,13 +127,15 @@ def overlays(plan: SweepPlan, records: list[dict], folder: Path, path: Path) -> 
     return True
 
 
-def write_all(plan: SweepPlan, records: list[dict], folder: Path) -> list[Path]:
+def write_all(plan: SweepPlan, table: RunTable, folder: Path) -> list[Path]:
+    """The sweep's figures that apply to it (a heatmap over a 2-key grid, box plots over
+    Monte Carlo samples, overlays of swept controllers), in ``folder/figures``."""
     out = folder / "figures"
     out.mkdir(exist_ok=True)
     made = []
-    for name, draw in (("heatmap.png", lambda p: heatmap(plan, records, p)),
-                       ("boxplot.png", lambda p: boxplots(plan, records, p)),
-                       ("overlay.png", lambda p: overlays(plan, records, folder, p))):
+    for name, draw in (("heatmap.png", lambda p: heatmap(plan, table, p)),
+                       ("boxplot.png", lambda p: boxplots(plan, table, p)),
+                       ("overlay.png", lambda p: overlays(plan, folder, p))):
         if draw(out / name):
             made.append(out / name)
     return made

@@ -1,0 +1,142 @@
+"""A sweep's finished runs in the two forms it keeps: log lines and a column table.
+
+A worker answers a chunk of runs with a :class:`Chunk`: every run's record already as
+its line of the record log (:func:`record_line`: compact JSON with its own checksum)
+and its numbers as arrays. The parent then appends the lines to the log as they are
+and puts the arrays into a :class:`RunTable`, one row per run of the plan, from which
+``summary.csv``, ``aggregate.json``, the bound checks and the figures are made. So the
+parent neither builds nor encodes a record per run, and what it holds per run is a row
+of floats, not a tree of Python objects (about 0.3 KB a run, not 20).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from pumactl.analysis.metrics import flatten
+
+
+def record_line(record: dict) -> str:
+    """A record as its log line: compact JSON (json's C encoder) with its own checksum
+    appended as the last key (the SHA-256 of the JSON before it)."""
+    text = json.dumps(record, separators=(",", ":"))
+    digest = hashlib.sha256(text.encode()).hexdigest()
+    return f'{text[:-1]},"sha256":"{digest}"}}\n'
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """One finished chunk of runs, as a worker sends it back (plain, picklable data).
+
+    Attributes
+    ----------
+    lines : bytes
+        Every run's :func:`record_line`, in the chunk's order (UTF-8).
+    metrics : ndarray, shape (n, C)
+        Each run's flat metrics (:func:`pumactl.analysis.metrics.flatten`'s order), NaN
+        where undefined.
+    diverged : ndarray of bool, shape (n,)
+    diverged_time : ndarray, shape (n,)
+        s; NaN for a run that did not diverge.
+    diverged_joint : ndarray of int, shape (n,)
+        1-based; 0 for a run that did not diverge.
+    series : tuple of (int, ndarray, tuple of str)
+        ``(position in the chunk, table, extras)`` of each run whose time series is kept.
+    """
+
+    lines: bytes
+    metrics: np.ndarray
+    diverged: np.ndarray
+    diverged_time: np.ndarray
+    diverged_joint: np.ndarray
+    series: tuple = ()
+
+    @property
+    def runs(self) -> int:
+        return len(self.diverged)
+
+    def records(self) -> list[dict]:
+        """The chunk's records as dicts, in order (their ``sha256`` key removed)."""
+        out = []
+        for line in self.lines.splitlines():
+            record = json.loads(line)
+            record.pop("sha256")
+            out.append(record)
+        return out
+
+    @classmethod
+    def of(cls, records: Sequence[dict], series: tuple = (), *, lines: bool = True) -> Chunk:
+        """The chunk of ``records`` (each a run's full record: id, index, group, sample,
+        values, status, divergence, metrics, plant constants); ``lines=False`` leaves
+        :attr:`lines` empty (records read back from the log: only their numbers)."""
+        flats = [list(flatten(r).values()) for r in records]
+        width = len(flats[0]) if flats else 0
+        metrics = np.array([[np.nan if v is None else v for v in f] for f in flats],
+                           dtype=float).reshape(len(records), width)
+        divergence = [r["divergence"] or {} for r in records]
+        text = "".join(map(record_line, records)) if lines else ""
+        return cls(text.encode(), metrics,
+                   np.array([r["status"] == "diverged" for r in records], dtype=bool),
+                   np.array([d.get("time", np.nan) for d in divergence], dtype=float),
+                   np.array([d.get("joint", 0) for d in divergence], dtype=np.int64),
+                   tuple(series))
+
+
+class RunTable:
+    """Every run of a sweep as one row of numbers, by the run's index in its plan.
+
+    Parameters
+    ----------
+    runs : int
+        The plan's run count N.
+
+    Attributes
+    ----------
+    metrics : ndarray, shape (N, C)
+        Flat metrics (NaN: undefined, or not filled yet); C is set by the first row put.
+    diverged, diverged_time, diverged_joint : ndarray, shape (N,)
+        As in :class:`Chunk`.
+    filled : ndarray of bool, shape (N,)
+    """
+
+    def __init__(self, runs: int) -> None:
+        self.runs = runs
+        self.metrics = np.full((runs, 0), np.nan)
+        self.diverged = np.zeros(runs, dtype=bool)
+        self.diverged_time = np.full(runs, np.nan)
+        self.diverged_joint = np.zeros(runs, dtype=np.int64)
+        self.filled = np.zeros(runs, dtype=bool)
+
+    @property
+    def joints(self) -> int:
+        """Joints of the sweep's arm, from the metric columns (3 before any row)."""
+        return (self.metrics.shape[1] - 1) // _per_joint() if self.metrics.shape[1] else 3
+
+    def put(self, rows: Sequence[int] | np.ndarray, chunk: Chunk) -> None:
+        """Fill rows ``rows`` (the chunk's runs' plan indices, in chunk order)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        if self.metrics.shape[1] == 0 and chunk.metrics.shape[1]:
+            self.metrics = np.full((self.runs, chunk.metrics.shape[1]), np.nan)
+        if chunk.metrics.shape[1] != self.metrics.shape[1]:
+            raise ValueError(f"a chunk with {chunk.metrics.shape[1]} metric columns in a "
+                             f"sweep of {self.metrics.shape[1]}: one sweep, one joint count")
+        self.metrics[rows] = chunk.metrics
+        self.diverged[rows] = chunk.diverged
+        self.diverged_time[rows] = chunk.diverged_time
+        self.diverged_joint[rows] = chunk.diverged_joint
+        self.filled[rows] = True
+
+    def put_records(self, rows: Sequence[int], records: Sequence[dict]) -> None:
+        """Fill rows ``rows`` from records read back from a log (a resumed sweep)."""
+        self.put(rows, Chunk.of(records, lines=False))
+
+
+def _per_joint() -> int:
+    from pumactl.analysis.metrics import DEFINITIONS
+
+    return len(DEFINITIONS)
