@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -38,23 +39,31 @@ def _number(x: float) -> str:
     return format(x, ".12g") if x == x else ""  # NaN: undefined, an empty cell
 
 
-def summary_table(plan: SweepPlan, table: RunTable) -> tuple[list[str], list[list[str]]]:
+def summary_table(plan: SweepPlan, table: RunTable
+                  ) -> tuple[list[str], Iterator[list[str]]]:
     """The header and rows of ``summary.csv``: one row per run, in run order (index, id,
-    swept values, status, divergence, every metric), each cell formatted as text."""
+    swept values, status, divergence, every metric), each cell formatted as text. The
+    rows are made as they are read (a writer streams them: all of a 100,000-run sweep's
+    cells at once would be half a gigabyte of strings)."""
     columns = (["index", "run_id", "group", "sample", *plan.swept_keys, "status",
                 "diverged_time", "diverged_joint"] + metric_columns(table.joints))
-    rows = []
-    metrics = table.metrics.tolist()  # Python floats: formatted as a record's are
-    times, joints = table.diverged_time.tolist(), table.diverged_joint.tolist()
-    for run, diverged, values in zip(plan.runs, table.diverged.tolist(), metrics,
-                                     strict=True):
-        i = run.index
-        head = [str(i), run.run_id, str(run.group), str(run.sample),
-                *(_fmt(run.values.get(k)) for k in plan.swept_keys)]
-        tail = (["diverged", _number(times[i]), str(joints[i])] if diverged
-                else ["ok", "", ""])
-        rows.append(head + tail + [_number(v) for v in values])
-    return columns, rows
+    return columns, _summary_rows(plan, table)
+
+
+def _summary_rows(plan: SweepPlan, table: RunTable, block: int = 4096
+                  ) -> Iterator[list[str]]:
+    for start in range(0, len(plan.runs), block):
+        runs = plan.runs[start:start + block]
+        rows = [r.index for r in runs]
+        metrics = table.metrics[rows].tolist()  # Python floats: formatted as a record's
+        times, joints = table.diverged_time[rows].tolist(), table.diverged_joint[rows].tolist()
+        for k, (run, diverged, values) in enumerate(zip(runs, table.diverged[rows].tolist(),
+                                                        metrics, strict=True)):
+            head = [str(run.index), run.run_id, str(run.group), str(run.sample),
+                    *(_fmt(run.values.get(key)) for key in plan.swept_keys)]
+            tail = (["diverged", _number(times[k]), str(joints[k])] if diverged
+                    else ["ok", "", ""])
+            yield head + tail + [_number(v) for v in values]
 
 
 def _stats(x: np.ndarray, indices: np.ndarray) -> dict:

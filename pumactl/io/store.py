@@ -30,6 +30,7 @@ import hashlib
 import json
 import math
 import os
+from collections.abc import Iterable
 from pathlib import Path
 
 from pumactl.batch.records import Chunk
@@ -344,9 +345,10 @@ class RunStore:
                                ) from None
 
 
-def write_sweep_tables(folder: Path, header: list[str], rows: list[list[str]],
+def write_sweep_tables(folder: Path, header: list[str], rows: Iterable[list[str]],
                        aggregate: dict) -> None:
-    """``summary.csv`` and ``aggregate.json`` of a finished sweep, each atomically."""
+    """``summary.csv`` and ``aggregate.json`` of a finished sweep, each atomically
+    (``rows`` streamed into the file as they are made)."""
     from pumactl.io.tables import write_csv
 
     write_csv(folder / "summary.csv", header, rows)
