@@ -115,7 +115,7 @@ def run_sweep(
     job, store, pending = prepare(plan, folder, resume=resume)
     try:
         limits.check_disk(folder, limits.sweep_disk_mib(
-            [(r.scenario, plan.keeps_series(r)) for r in pending]))
+            [(r.like, plan.keeps_series(r)) for r in pending]))
     except BaseException:
         if not resume:
             job.abandon()

@@ -85,11 +85,11 @@ def _validate_sweep(path: Path, overrides: list[str]) -> list[str]:
     plan = plan_mod.load(path, extra_set=extra or None)
     workers = default_workers()
     parts = chunks(plan.runs, plan.spec.batch_size, workers)
-    series = max(limits.timeseries_mib(r.scenario) for r in plan.runs)
-    peak = max(limits.run_peak_mib(r.scenario) for r in plan.runs)
+    series = max(limits.timeseries_mib(r.like) for r in plan.runs)
+    peak = max(limits.run_peak_mib(r.like) for r in plan.runs)
     largest = max(len(p) for p in parts)
     kept = sum(plan.keeps_series(r) for r in plan.runs)
-    disk = limits.sweep_disk_mib([(r.scenario, plan.keeps_series(r)) for r in plan.runs])
+    disk = limits.sweep_disk_mib([(r.like, plan.keeps_series(r)) for r in plan.runs])
     lines = [f"{path}: ok, sweep '{plan.spec.name}': {len(plan.runs)} runs",
              f"  {len(parts)} batches on {workers} workers (batch_size {plan.spec.batch_size}, "
              f"largest {largest} runs)",

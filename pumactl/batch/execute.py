@@ -18,17 +18,19 @@ import numpy as np
 
 from pumactl.batch import limits, runner
 from pumactl.batch.executors import Session, default_workers, run_calls
-from pumactl.batch.plan import Run
+from pumactl.batch.plan import Run, resolve
 from pumactl.batch.records import Chunk
-from pumactl.spec import Scenario, schema
 
 
-def run_chunk(scenarios: Sequence[Scenario], keep_series: Sequence[bool],
+def run_chunk(scenarios: Sequence, keep_series: Sequence[bool],
               threads: int = 0, meta: Sequence[tuple] | None = None) -> Chunk:
     """Simulate one batch; return its runs' records, as log lines and as arrays.
 
-    ``meta`` gives each run's ``(run_id, index, group, sample, values)``, the first keys of
-    its record (default: none; a tool that keeps the records only as dicts)."""
+    ``scenarios`` are the runs' :class:`~pumactl.spec.Scenario` or
+    :meth:`~pumactl.batch.plan.Run.payload` (built here, in the worker). ``meta`` gives
+    each run's ``(run_id, index, group, sample, values)``, the first keys of its record
+    (default: none; a tool that keeps the records only as dicts)."""
+    scenarios = [resolve(s) for s in scenarios]
     outcome = runner.run_batch(scenarios, threads=threads, keep_series=any(keep_series))
     r = outcome.result
     params = (outcome.setup.plant.params.values if hasattr(outcome.setup.plant, "params")
@@ -60,7 +62,7 @@ def chunks(runs: Sequence[Run], batch_size: int, workers: int,
     A batch that keeps no series streams its metrics (no per-period array)."""
     groups: dict[tuple, list[Run]] = {}
     for run in runs:  # kept and unkept runs apart: a batch records all or none
-        key = (schema.batch_key(run.scenario), keep_series(run) if keep_series else True)
+        key = (run.batch_key, keep_series(run) if keep_series else True)
         groups.setdefault(key, []).append(run)
     out = []
     for (_, kept), members in groups.items():
@@ -122,7 +124,7 @@ def execute(
     # made as the executor asks for them (a bounded window of chunks in flight), so that
     # only those chunks' arguments exist as tasks at a time
     calls = _Calls(parts, lambda part: (run_chunk, (
-        [r.scenario for r in part], [keep_series(r) for r in part], threads,
+        [r.payload() for r in part], [keep_series(r) for r in part], threads,
         [(r.run_id, r.index, r.group, r.sample, r.values) for r in part])))
     rounds = (session.run(calls) if session is not None else
               run_calls(calls, executor=executor, workers=workers, scheduler=scheduler))

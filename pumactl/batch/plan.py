@@ -37,16 +37,85 @@ from pumactl.spec.schema import batch_key, build
 from pumactl.spec.schema import joints as schema_joints
 
 
-@dataclass(frozen=True)
+class GroupSource:
+    """What the later Monte Carlo samples of one group are built from, exactly as the
+    expansion built them: the group's resolved data, its first sample, that sample's
+    draws and the spec's Monte Carlo axes (:class:`~pumactl.batch.template.SampleTemplate`).
+
+    A plan keeps this once per group instead of a scenario per sample (a scenario is
+    about 1.2 KB, a run of a 100,000-run sweep then about 0.2 KB), and a chunk sends it
+    to its worker once, where the samples are built again. Picklable; the template is
+    made once per process that uses it.
+    """
+
+    def __init__(self, data: dict, first: Scenario, first_draws: dict[str, Any],
+                 mc: MonteCarloSpec, where: str,
+                 template: SampleTemplate | None = None) -> None:
+        self.data, self.first, self.first_draws, self.mc, self.where = (
+            data, first, first_draws, mc, where)
+        self._template = template
+
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k != "_template"}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state, _template=None)
+
+    def scenario(self, sample: int, source: str = "monte_carlo") -> Scenario:
+        """Sample ``sample``'s scenario (its draws from :func:`monte_carlo_draws`)."""
+        if self._template is None:
+            self._template = SampleTemplate(self.data, self.first, self.first_draws,
+                                            self.where)
+        return self._template.make(monte_carlo_draws(self.mc, sample), source)
+
+
+@dataclass(frozen=True, slots=True)
 class Run:
-    """One run of a sweep: its index, swept values, resolved scenario and key."""
+    """One run of a sweep: its index, swept values, resolved scenario and key.
+
+    A later Monte Carlo sample keeps no scenario of its own (``stored`` is None): its
+    :attr:`scenario` is built again from its group's :class:`GroupSource` when asked
+    for, the same object the expansion validated and hashed.
+    """
 
     index: int
     group: int                 # grid point (and zip row); Monte Carlo samples share it
     sample: int                # Monte Carlo sample within the group
     values: dict[str, Any]     # the swept values, by key
-    scenario: Scenario
+    stored: Scenario | None    # the scenario, or None: built from ``source``
     run_id: str = field(default="")
+    source: GroupSource | None = None
+    key: tuple | None = None   # its batch key (pumactl.spec.schema.batch_key)
+
+    @property
+    def scenario(self) -> Scenario:
+        """The run's fully resolved scenario."""
+        if self.stored is not None:
+            return self.stored
+        return self.source.scenario(self.sample)
+
+    @property
+    def like(self) -> Scenario:
+        """A scenario of this run's shape: its own, or its group's first sample (the
+        draws change neither its horizon, its rates nor its engine)."""
+        return self.stored if self.stored is not None else self.source.first
+
+    @property
+    def batch_key(self) -> tuple:
+        return self.key if self.key is not None else batch_key(self.scenario)
+
+    def payload(self) -> Scenario | tuple[GroupSource, int]:
+        """What a worker needs to build the scenario (:func:`resolve`): the scenario,
+        or its group's source and the sample."""
+        return self.stored if self.stored is not None else (self.source, self.sample)
+
+
+def resolve(payload: Scenario | tuple[GroupSource, int]) -> Scenario:
+    """The scenario of a :meth:`Run.payload`."""
+    if isinstance(payload, tuple):
+        source, sample = payload
+        return source.scenario(sample)
+    return payload
 
 
 @dataclass(frozen=True)
@@ -191,6 +260,7 @@ def _expand(path: Path, spec: SweepSpec, base_data: dict, grid_keys: list[str],
             for key, value in values.items():
                 apply_override(group_data, key, value, f"{path} (grid {key})")
             samples: SampleTemplate | None = None
+            group_source: GroupSource | None = None
             for sample in range(mc.samples):
                 draws = monte_carlo_draws(mc, sample)
                 index = len(runs)
@@ -202,6 +272,8 @@ def _expand(path: Path, spec: SweepSpec, base_data: dict, grid_keys: list[str],
                     if fast and mc.samples > 1:  # later samples: only their draws validated
                         samples = SampleTemplate(group_data, scenario, draws,
                                                  f"{path} (monte_carlo)")
+                        group_source = GroupSource(group_data, scenario, draws, mc,
+                                                   f"{path} (monte_carlo)", samples)
                 limits.check_memory(scenario, source)
                 key = batch_key(scenario)
                 if key not in checked:  # the engine depends only on what a batch shares
@@ -211,8 +283,11 @@ def _expand(path: Path, spec: SweepSpec, base_data: dict, grid_keys: list[str],
                         scenario.plant.uncertainty.mode != "nominal"
                         or scenario.controller.model.mode not in ("nominal", "plant")):
                     limits.arm_model(scenario, source)  # every draw physical, or refused
-                runs.append(Run(index, group, sample, values, scenario,
-                                cached_run_id(scenario) or run_id(scenario)))
+                # a later sample keeps its id and key, not its scenario (GroupSource)
+                lazy = group_source is not None and sample > 0
+                runs.append(Run(index, group, sample, values, None if lazy else scenario,
+                                cached_run_id(scenario) or run_id(scenario),
+                                group_source if lazy else None, key))
             group += 1
     return runs
 

@@ -41,6 +41,7 @@ from pumactl.spec import Scenario, apply_override, from_dict
 from pumactl.spec import schema as sch
 
 _SENTINEL = "\x00pumactl-template-{}\x00"
+_REMEMBERED = 256  # validated draws a template remembers (a constant draw repeats)
 
 
 def _dump(plain: Any) -> str:
@@ -137,7 +138,8 @@ class SampleTemplate:
     def _validated(self, i: int, leaf: _Leaf, raw: Any) -> Any:
         """``raw`` as a full build validates it: the schema's conversion, pydantic's
         validation of the field's type, the field's check (remembered for a hashable
-        value that repeats, as a constant draw does)."""
+        value that repeats, as a constant draw does; the first ``_REMEMBERED`` values
+        only, so that a seed drawn anew per sample does not keep every one alive)."""
         try:
             return self._valid[i, raw]
         except (KeyError, TypeError):
@@ -146,10 +148,11 @@ class SampleTemplate:
         problem = leaf.check(value) if leaf.check is not None else None
         if problem:
             raise sch.FieldError(leaf.key, problem)
-        try:
-            self._valid[i, raw] = value
-        except TypeError:   # not hashable (a list): validated every time
-            pass
+        if len(self._valid) < _REMEMBERED:
+            try:
+                self._valid[i, raw] = value
+            except TypeError:   # not hashable (a list): validated every time
+                pass
         return value
 
     def _full(self, draws: dict[str, Any], source: str) -> Scenario:
