@@ -6,19 +6,23 @@ This composes the layers: the plan (:mod:`pumactl.batch.plan`), the execution
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from pumactl.batch import aggregate, limits
 from pumactl.batch.execute import execute
 from pumactl.batch.plan import Run, SweepPlan, load
 from pumactl.batch.records import Chunk, RunTable
+from pumactl.batch.runs import Subset
 from pumactl.io import jobs
 from pumactl.io.store import RunStore, write_sweep_tables
-from pumactl.spec import PumactlError, config_hash
+from pumactl.spec import PumactlError
 from pumactl.spec.schema import to_plain
 
 __all__ = ["RunStore", "SweepOutcome", "default_folder", "load", "prepare", "run_sweep"]
@@ -47,11 +51,18 @@ def default_folder(root: Path, plan: SweepPlan) -> Path:
 def plan_hash(plan: SweepPlan) -> str:
     """What a sweep folder belongs to: the resolved spec and the id of every run (each
     the hash of its fully resolved scenario, so an edited base file counts too)."""
-    return config_hash({"spec": to_plain(plan.spec), "runs": [r.run_id for r in plan.runs]})
+    # config_hash of {"spec": ..., "runs": [every run id]}, its canonical JSON hashed as it
+    # is written, so that no list of every id is made: "runs" sorts before "spec"
+    digest = hashlib.sha256(b'{"runs":[')
+    for k, run in enumerate(plan.runs):
+        digest.update(f'{"," if k else ""}{json.dumps(run.run_id)}'.encode())
+    spec = json.dumps(to_plain(plan.spec), sort_keys=True, separators=(",", ":"))
+    digest.update(f"],\"spec\":{spec}}}".encode())
+    return digest.hexdigest()[:16]
 
 
 def prepare(plan: SweepPlan, folder: Path, *, resume: bool
-            ) -> tuple[jobs.Job, RunStore, list[Run]]:
+            ) -> tuple[jobs.Job, RunStore, Subset]:
     """Create (or reopen, with ``resume``) the sweep folder; return the runs still to do.
 
     ``resume`` trusts nothing: the folder must hold a sweep of this very plan (the
@@ -69,7 +80,7 @@ def prepare(plan: SweepPlan, folder: Path, *, resume: bool
     store = RunStore(folder)
     try:
         store.create()
-        done = store.finished({r.run_id: plan.keeps_series(r) for r in plan.runs})
+        done = store.finished((r.run_id, plan.keeps_series(r)) for r in plan.runs)
         if store.damage_line():
             import sys
 
@@ -81,7 +92,10 @@ def prepare(plan: SweepPlan, folder: Path, *, resume: bool
     except BaseException:
         job.release()
         raise
-    return job, store, [r for r in plan.runs if r.run_id not in done]
+    if not done:
+        return job, store, Subset(plan.runs, np.arange(len(plan.runs)))
+    return job, store, Subset(plan.runs, [k for k, r in enumerate(plan.runs)
+                                          if r.run_id not in done])
 
 
 def check_scheduler(address: str) -> None:
@@ -115,7 +129,7 @@ def run_sweep(
     job, store, pending = prepare(plan, folder, resume=resume)
     try:
         limits.check_disk(folder, limits.sweep_disk_mib(
-            [(r.like, plan.keeps_series(r)) for r in pending]))
+            (r.like, plan.keeps_series(r)) for r in pending))
     except BaseException:
         if not resume:
             job.abandon()
@@ -130,16 +144,26 @@ def run_sweep(
 
 
 def _run_and_aggregate(plan: SweepPlan, folder: Path, job: jobs.Job, store: RunStore,
-                       pending: list[Run], *, executor: str, workers: int | None,
+                       pending: Subset, *, executor: str, workers: int | None,
                        scheduler: str | None, plots: bool,
                        on_start: Callable[[int, int], None],
                        on_done: Callable[[int], None]) -> SweepOutcome:
     on_start(len(plan.runs), len(pending))
-    table = RunTable(len(plan.runs))
-    waiting = {r.run_id for r in pending}
-    for run in plan.runs:  # the runs an earlier sweep finished (--resume), from the log
-        if run.run_id not in waiting:
-            table.put_records([run.index], [store.load(run.run_id)])
+    with RunTable(len(plan.runs), folder) as table:
+        return _run_into(plan, folder, job, store, pending, table, executor=executor,
+                         workers=workers, scheduler=scheduler, plots=plots, on_done=on_done)
+
+
+def _run_into(plan: SweepPlan, folder: Path, job: jobs.Job, store: RunStore,
+              pending: Subset, table: RunTable, *, executor: str, workers: int | None,
+              scheduler: str | None, plots: bool,
+              on_done: Callable[[int], None]) -> SweepOutcome:
+    waiting = np.zeros(len(plan.runs), dtype=bool)
+    waiting[pending.positions] = True
+    done = [r for r in plan.runs if not waiting[r.index]]
+    for start in range(0, len(done), 4096):  # what an earlier sweep finished (--resume)
+        runs = done[start:start + 4096]
+        table.put_records([r.index for r in runs], [store.load(r.run_id) for r in runs])
 
     def save(runs: list[Run], chunk: Chunk) -> None:
         store.save([r.run_id for r in runs], chunk)

@@ -50,12 +50,12 @@ def summary_table(plan: SweepPlan, table: RunTable
     return columns, _summary_rows(plan, table)
 
 
-def _summary_rows(plan: SweepPlan, table: RunTable, block: int = 4096
+def _summary_rows(plan: SweepPlan, table: RunTable, block: int = 512
                   ) -> Iterator[list[str]]:
     for start in range(0, len(plan.runs), block):
         runs = plan.runs[start:start + block]
         rows = [r.index for r in runs]
-        metrics = table.metrics[rows].tolist()  # Python floats: formatted as a record's
+        metrics = table.block(start, start + len(runs)).tolist()  # as a record's floats
         times, joints = table.diverged_time[rows].tolist(), table.diverged_joint[rows].tolist()
         for k, (run, diverged, values) in enumerate(zip(runs, table.diverged[rows].tolist(),
                                                         metrics, strict=True)):
@@ -79,29 +79,30 @@ def _stats(x: np.ndarray, indices: np.ndarray) -> dict:
 
 def aggregate(plan: SweepPlan, table: RunTable) -> dict:
     """Per group (grid point and zip row, over its Monte Carlo samples) and over all runs:
-    mean, std (population), min, max and the run with the largest |value|, per metric."""
+    mean, std (population), min, max and the run with the largest |value|, per metric.
+    One metric column is read at a time."""
     columns = metric_columns(table.joints)
-    index = np.array([r.index for r in plan.runs], dtype=np.int64)
-    metrics = table.metrics[index]
-
-    def summarise(rows: np.ndarray) -> dict:
-        return {
-            "runs": len(rows),
-            "diverged": int(table.diverged[index[rows]].sum()),
-            "metrics": {c: _stats(metrics[rows, m], index[rows])
-                        for m, c in enumerate(columns)},
-        }
-
-    groups: dict[int, list[int]] = {}
-    for i, run in enumerate(plan.runs):
-        groups.setdefault(run.group, []).append(i)
+    n = len(plan.runs)
+    index = np.fromiter((r.index for r in plan.runs), dtype=np.int64, count=n)
+    group = np.fromiter((r.group for r in plan.runs), dtype=np.int64, count=n)
+    # each group's runs in run order (a stable sort keeps it), without a list per run
+    order = np.argsort(group, kind="stable")
+    names, starts = np.unique(group[order], return_index=True)
+    ends = np.r_[starts[1:], n]
+    parts = [np.arange(n)] + [order[a:b] for a, b in zip(starts, ends, strict=True)]
+    summaries = [{"runs": len(rows), "diverged": int(table.diverged[index[rows]].sum()),
+                  "metrics": {}} for rows in parts]
+    for m, c in enumerate(columns):
+        values = table.column(m)[index]
+        for rows, summary in zip(parts, summaries, strict=True):
+            summary["metrics"][c] = _stats(values[rows], index[rows])
     return {
         "sweep": plan.spec.name,
         "swept_keys": list(plan.swept_keys),
         "monte_carlo_samples": plan.spec.monte_carlo.samples,
-        "all": summarise(np.arange(len(plan.runs))),
-        "groups": [{"group": g, "values": plan.runs[rows[0]].values,
-                    **summarise(np.array(rows))} for g, rows in sorted(groups.items())],
+        "all": summaries[0],
+        "groups": [{"group": int(g), "values": plan.runs[int(rows[0])].values, **summary}
+                   for g, rows, summary in zip(names, parts[1:], summaries[1:], strict=True)],
     }
 
 
@@ -109,6 +110,9 @@ def bound_violations(plan: SweepPlan, table: RunTable) -> list[str]:
     """One line per run that diverged or broke a stated bound (|metric| on any joint)."""
     problems = []
     columns = metric_columns(table.joints)
+    bounded = {col: table.column(columns.index(col)) for metric in plan.spec.bounds
+               for col in ([metric] if metric == "rms_error" else
+                           [f"{metric}_{j}" for j in range(1, table.joints + 1)])}
     for run in plan.runs:
         i = run.index
         if table.diverged[i]:
@@ -119,7 +123,7 @@ def bound_violations(plan: SweepPlan, table: RunTable) -> list[str]:
             cols = [metric] if metric == "rms_error" else [
                 f"{metric}_{j}" for j in range(1, table.joints + 1)]
             for col in cols:
-                v = float(table.metrics[i, columns.index(col)])
+                v = float(bounded[col][i])
                 if math.isfinite(v) and abs(v) > limit:
                     problems.append(f"run {i} ({run.run_id}): |{col}| = "
                                     f"{abs(v):.4g} > {limit:g}")

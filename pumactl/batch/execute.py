@@ -12,14 +12,15 @@ finished chunk. No file is touched here.
 from __future__ import annotations
 
 import math
+from array import array
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from pumactl.batch import limits, runner
 from pumactl.batch.executors import Session, default_workers, run_calls
-from pumactl.batch.plan import Run, resolve
 from pumactl.batch.records import Chunk
+from pumactl.batch.runs import Run, resolve
 
 
 def run_chunk(scenarios: Sequence, keep_series: Sequence[bool],
@@ -60,16 +61,24 @@ def chunks(runs: Sequence[Run], batch_size: int, workers: int,
     members' ``sim.max_memory_mb`` (the measured peak model of
     :mod:`pumactl.batch.limits`: a long run goes in small batches, not out of memory).
     A batch that keeps no series streams its metrics (no per-period array)."""
-    groups: dict[tuple, list[Run]] = {}
-    for run in runs:  # kept and unkept runs apart: a batch records all or none
+    return [[runs[k] for k in part] for part in _chunk_positions(runs, batch_size, workers,
+                                                                 keep_series)]
+
+
+def _chunk_positions(runs: Sequence[Run], batch_size: int, workers: int,
+                     keep_series: Callable[[Run], bool] | None) -> list[range | list[int]]:
+    """:func:`chunks` as positions in ``runs`` (a chunk's runs are made when it is sent)."""
+    groups: dict[tuple, array] = {}
+    for k, run in enumerate(runs):  # kept and unkept runs apart: a batch records all or none
         key = (run.batch_key, keep_series(run) if keep_series else True)
-        groups.setdefault(key, []).append(run)
+        groups.setdefault(key, array("q")).append(k)
     out = []
     for (_, kept), members in groups.items():
         size = max(1, min(batch_size, math.ceil(len(members) / max(1, workers))))
         if kept:  # a batch that streams its metrics bounds its own windows (sim.kernel)
-            size = min(size, min(limits.runs_per_batch(r.scenario, size) for r in members))
-        out.extend(members[i:i + size] for i in range(0, len(members), size))
+            size = min(size, min(limits.runs_per_batch(runs[k].scenario, size)
+                                 for k in members))
+        out.extend(members[i:i + size].tolist() for i in range(0, len(members), size))
     return out
 
 
@@ -117,19 +126,23 @@ def execute(
     workers = workers or default_workers()
     if scheduler:
         executor = "dask"
-    parts = chunks(pending, batch_size, workers if executor != "serial" else 1,
-                   keep_series=keep_series)
+    parts = _chunk_positions(pending, batch_size, workers if executor != "serial" else 1,
+                             keep_series)
     # In-process, the kernel's threads use every core; in a pool, the workers do.
     threads = 0 if executor == "serial" else 1
     # made as the executor asks for them (a bounded window of chunks in flight), so that
     # only those chunks' arguments exist as tasks at a time
-    calls = _Calls(parts, lambda part: (run_chunk, (
-        [r.payload() for r in part], [keep_series(r) for r in part], threads,
-        [(r.run_id, r.index, r.group, r.sample, r.values) for r in part])))
+    def call(part: list[int]):
+        runs = [pending[k] for k in part]
+        return (run_chunk, ([r.payload() for r in runs], [keep_series(r) for r in runs],
+                            threads, [(r.run_id, r.index, r.group, r.sample, r.values)
+                                      for r in runs]))
+
+    calls = _Calls(parts, call)
     rounds = (session.run(calls) if session is not None else
               run_calls(calls, executor=executor, workers=workers, scheduler=scheduler))
     for i, chunk in rounds:
-        save(parts[i], chunk)
+        save([pending[k] for k in parts[i]], chunk)
         on_done(chunk.runs)
 
 

@@ -15,17 +15,16 @@ import gc
 import itertools
 import json
 import math
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from pumactl.batch import limits
+from pumactl.batch.runs import GroupSource, Run, Runs, monte_carlo_draws
 from pumactl.batch.template import SampleTemplate, cached_run_id, full_build
 from pumactl.spec import (
     ConfigError,
-    MonteCarloSpec,
     Scenario,
     SweepSpec,
     apply_override,
@@ -37,92 +36,11 @@ from pumactl.spec.schema import batch_key, build
 from pumactl.spec.schema import joints as schema_joints
 
 
-class GroupSource:
-    """What the later Monte Carlo samples of one group are built from, exactly as the
-    expansion built them: the group's resolved data, its first sample, that sample's
-    draws and the spec's Monte Carlo axes (:class:`~pumactl.batch.template.SampleTemplate`).
-
-    A plan keeps this once per group instead of a scenario per sample (a scenario is
-    about 1.2 KB, a run of a 100,000-run sweep then about 0.2 KB), and a chunk sends it
-    to its worker once, where the samples are built again. Picklable; the template is
-    made once per process that uses it.
-    """
-
-    def __init__(self, data: dict, first: Scenario, first_draws: dict[str, Any],
-                 mc: MonteCarloSpec, where: str,
-                 template: SampleTemplate | None = None) -> None:
-        self.data, self.first, self.first_draws, self.mc, self.where = (
-            data, first, first_draws, mc, where)
-        self._template = template
-
-    def __getstate__(self) -> dict:
-        return {k: v for k, v in self.__dict__.items() if k != "_template"}
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state, _template=None)
-
-    def scenario(self, sample: int, source: str = "monte_carlo") -> Scenario:
-        """Sample ``sample``'s scenario (its draws from :func:`monte_carlo_draws`)."""
-        if self._template is None:
-            self._template = SampleTemplate(self.data, self.first, self.first_draws,
-                                            self.where)
-        return self._template.make(monte_carlo_draws(self.mc, sample), source)
-
-
-@dataclass(frozen=True, slots=True)
-class Run:
-    """One run of a sweep: its index, swept values, resolved scenario and key.
-
-    A later Monte Carlo sample keeps no scenario of its own (``stored`` is None): its
-    :attr:`scenario` is built again from its group's :class:`GroupSource` when asked
-    for, the same object the expansion validated and hashed.
-    """
-
-    index: int
-    group: int                 # grid point (and zip row); Monte Carlo samples share it
-    sample: int                # Monte Carlo sample within the group
-    values: dict[str, Any]     # the swept values, by key
-    stored: Scenario | None    # the scenario, or None: built from ``source``
-    run_id: str = field(default="")
-    source: GroupSource | None = None
-    key: tuple | None = None   # its batch key (pumactl.spec.schema.batch_key)
-
-    @property
-    def scenario(self) -> Scenario:
-        """The run's fully resolved scenario."""
-        if self.stored is not None:
-            return self.stored
-        return self.source.scenario(self.sample)
-
-    @property
-    def like(self) -> Scenario:
-        """A scenario of this run's shape: its own, or its group's first sample (the
-        draws change neither its horizon, its rates nor its engine)."""
-        return self.stored if self.stored is not None else self.source.first
-
-    @property
-    def batch_key(self) -> tuple:
-        return self.key if self.key is not None else batch_key(self.scenario)
-
-    def payload(self) -> Scenario | tuple[GroupSource, int]:
-        """What a worker needs to build the scenario (:func:`resolve`): the scenario,
-        or its group's source and the sample."""
-        return self.stored if self.stored is not None else (self.source, self.sample)
-
-
-def resolve(payload: Scenario | tuple[GroupSource, int]) -> Scenario:
-    """The scenario of a :meth:`Run.payload`."""
-    if isinstance(payload, tuple):
-        source, sample = payload
-        return source.scenario(sample)
-    return payload
-
-
 @dataclass(frozen=True)
 class SweepPlan:
     spec: SweepSpec
     source: Path
-    runs: tuple[Run, ...]
+    runs: Sequence[Run]        # a tuple, or the compact :class:`Runs` of a load
     swept_keys: tuple[str, ...]
 
     @property
@@ -228,7 +146,7 @@ def load(path: str | Path, *, extra_set: dict[str, Any] | None = None,
 
     with _collector_paused():
         runs = _expand(path, spec, base_data, grid_keys, zip_keys, grid_points, zip_rows, fast)
-    return SweepPlan(spec, path, tuple(runs), tuple(grid_keys + zip_keys))
+    return SweepPlan(spec, path, runs, tuple(grid_keys + zip_keys))
 
 
 @contextlib.contextmanager
@@ -246,10 +164,10 @@ def _collector_paused():
 
 
 def _expand(path: Path, spec: SweepSpec, base_data: dict, grid_keys: list[str],
-            zip_keys: list[str], grid_points: list, zip_rows: list, fast: bool) -> list[Run]:
+            zip_keys: list[str], grid_points: list, zip_rows: list, fast: bool) -> Runs:
     """Every run of the spec, validated, with its run id (see :func:`load`)."""
     mc = spec.monte_carlo
-    runs: list[Run] = []
+    runs = Runs()
     checked: set[str] = set()  # batch keys whose engine choice was checked
     group = 0
     for point in grid_points:
@@ -297,27 +215,6 @@ def run_count(spec: SweepSpec) -> int:
     grid = math.prod(len(v) for v in spec.grid.values())
     rows = len(next(iter(spec.zip.values()))) if spec.zip else 1
     return grid * rows * spec.monte_carlo.samples
-
-
-def monte_carlo_draws(mc: MonteCarloSpec, sample: int) -> dict[str, Any]:
-    """Overrides for Monte Carlo sample ``sample``, drawn from its own stream."""
-    if mc.samples == 1 and not (mc.plant or mc.noise or mc.q0):
-        return {}
-    # default_rng([seed, sample]).integers(0, 2**31, size=2), spelt out: the same stream
-    # and values (a test holds it to that), in half the time of a 10,000-run expansion
-    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([mc.seed, sample])))
-    plant_seed, noise_seed = int(rng.integers(2**31)), int(rng.integers(2**31))
-    draws: dict[str, Any] = {}
-    if mc.plant:
-        draws["plant.uncertainty.mode"] = "uniform"
-        draws["plant.uncertainty.seed"] = plant_seed
-        draws["plant.uncertainty.fraction"] = mc.plant_fraction
-    if mc.noise:
-        draws["seed"] = noise_seed
-    if mc.q0 is not None:
-        low, high = np.array(mc.q0.low), np.array(mc.q0.high)
-        draws["sim.q0"] = [float(x) for x in low + (high - low) * rng.uniform(size=len(low))]
-    return draws
 
 
 def _describe(values: dict[str, Any]) -> str:

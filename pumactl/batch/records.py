@@ -5,8 +5,8 @@ its line of the record log (:func:`record_line`: compact JSON with its own check
 and its numbers as arrays. The parent then appends the lines to the log as they are
 and puts the arrays into a :class:`RunTable`, one row per run of the plan, from which
 ``summary.csv``, ``aggregate.json``, the bound checks and the figures are made. So the
-parent neither builds nor encodes a record per run, and what it holds per run is a row
-of floats, not a tree of Python objects (about 0.3 KB a run, not 20).
+parent neither builds nor encodes a record per run, and what it holds in memory per run
+is 18 bytes of flags (the metrics go to a file), not a tree of Python objects (20 KB).
 """
 
 from __future__ import annotations
@@ -90,50 +90,120 @@ class Chunk:
 class RunTable:
     """Every run of a sweep as one row of numbers, by the run's index in its plan.
 
+    The flags and divergences are arrays in memory (18 bytes a run). The metrics, C
+    float64 columns (46 for three joints), go to an anonymous file laid out column by
+    column: a 100,000-run sweep's 35 MiB of them are not held in memory, and a reader
+    takes one column (the aggregate) or a block of rows (the summary) at a time.
+
     Parameters
     ----------
     runs : int
         The plan's run count N.
+    folder : path, optional
+        Where the metrics' file is made (the sweep's folder; default: the system's
+        temporary folder). It has no name and is gone when the table is closed or
+        this process ends, however it ends.
 
     Attributes
     ----------
-    metrics : ndarray, shape (N, C)
-        Flat metrics (NaN: undefined, or not filled yet); C is set by the first row put.
     diverged, diverged_time, diverged_joint : ndarray, shape (N,)
         As in :class:`Chunk`.
     filled : ndarray of bool, shape (N,)
+    columns : int
+        C, set by the first rows put (0 before).
     """
 
-    def __init__(self, runs: int) -> None:
+    def __init__(self, runs: int, folder=None) -> None:
+        import tempfile
+
         self.runs = runs
-        self.metrics = np.full((runs, 0), np.nan)
+        self.columns = 0
         self.diverged = np.zeros(runs, dtype=bool)
         self.diverged_time = np.full(runs, np.nan)
         self.diverged_joint = np.zeros(runs, dtype=np.int64)
         self.filled = np.zeros(runs, dtype=bool)
+        self._file = tempfile.TemporaryFile(dir=folder)
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> RunTable:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     @property
     def joints(self) -> int:
         """Joints of the sweep's arm, from the metric columns (3 before any row)."""
-        return (self.metrics.shape[1] - 1) // _per_joint() if self.metrics.shape[1] else 3
+        return (self.columns - 1) // _per_joint() if self.columns else 3
 
     def put(self, rows: Sequence[int] | np.ndarray, chunk: Chunk) -> None:
         """Fill rows ``rows`` (the chunk's runs' plan indices, in chunk order)."""
         rows = np.asarray(rows, dtype=np.int64)
-        if self.metrics.shape[1] == 0 and chunk.metrics.shape[1]:
-            self.metrics = np.full((self.runs, chunk.metrics.shape[1]), np.nan)
-        if chunk.metrics.shape[1] != self.metrics.shape[1]:
-            raise ValueError(f"a chunk with {chunk.metrics.shape[1]} metric columns in a "
-                             f"sweep of {self.metrics.shape[1]}: one sweep, one joint count")
-        self.metrics[rows] = chunk.metrics
+        if not len(rows):
+            return
+        width = chunk.metrics.shape[1]
+        if self.columns == 0:
+            self.columns = width
+        if width != self.columns:
+            raise ValueError(f"a chunk with {width} metric columns in a sweep of "
+                             f"{self.columns}: one sweep, one joint count")
         self.diverged[rows] = chunk.diverged
         self.diverged_time[rows] = chunk.diverged_time
         self.diverged_joint[rows] = chunk.diverged_joint
         self.filled[rows] = True
+        order = np.argsort(rows, kind="stable")
+        rows, metrics = rows[order], chunk.metrics[order]
+        # each stretch of consecutive rows is one write per column
+        cuts = np.flatnonzero(np.diff(rows) != 1) + 1
+        fd = self._file.fileno()
+        for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, len(rows)], strict=True):
+            for c in range(width):
+                data = np.ascontiguousarray(metrics[lo:hi, c]).tobytes()
+                _write_at(fd, data, (c * self.runs + int(rows[lo])) * 8)
 
     def put_records(self, rows: Sequence[int], records: Sequence[dict]) -> None:
         """Fill rows ``rows`` from records read back from a log (a resumed sweep)."""
         self.put(rows, Chunk.of(records, lines=False))
+
+    def column(self, c: int) -> np.ndarray:
+        """Metric column ``c`` of every run, shape (N,) (NaN: undefined)."""
+        return self._read(c, 0, self.runs)
+
+    def block(self, start: int, stop: int) -> np.ndarray:
+        """The metrics of runs ``start`` to ``stop - 1``, shape (stop - start, C)."""
+        out = np.empty((stop - start, self.columns))
+        for c in range(self.columns):
+            out[:, c] = self._read(c, start, stop)
+        return out
+
+    def _read(self, c: int, start: int, stop: int) -> np.ndarray:
+        size = (stop - start) * 8
+        data = _read_at(self._file.fileno(), size, (c * self.runs + start) * 8)
+        return np.frombuffer(data, dtype=np.float64).copy()
+
+
+def _write_at(fd: int, data: bytes, offset: int) -> None:
+    import os
+
+    view = memoryview(data)
+    while view:
+        n = os.pwrite(fd, view, offset)
+        view, offset = view[n:], offset + n
+
+
+def _read_at(fd: int, size: int, offset: int) -> bytes:
+    import os
+
+    parts = []
+    while size:
+        part = os.pread(fd, size, offset)
+        if not part:
+            raise OSError(f"the run table's file ended {size} bytes early")
+        parts.append(part)
+        size, offset = size - len(part), offset + len(part)
+    return b"".join(parts)
 
 
 def _per_joint() -> int:

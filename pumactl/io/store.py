@@ -226,14 +226,16 @@ class RunStore:
         return (self.log.exists() and self.log.stat().st_size > 0) or \
             any(self.runs.glob("*.json"))
 
-    def finished(self, wanted: dict[str, bool]) -> set[str]:
-        """The ids of ``wanted`` (run id -> its time series is kept) whose record is whole
+    def finished(self, wanted: dict[str, bool] | Iterable[tuple[str, bool]]) -> set[str]:
+        """The ids of ``wanted`` (run id -> its time series is kept, or such pairs; read
+        only when the folder holds records) whose record is whole
         and verified and, for a kept run, whose time series file exists. Anything else is
         run again; :attr:`damaged` then lists what was there but failed, with why. A
         chunk cut off at the end of the log is removed from it here."""
         self.damaged = []
         records: dict[str, dict] = {}
         if self.runs.is_dir():
+            wanted = wanted if isinstance(wanted, dict) else dict(wanted)
             records.update(self._legacy(wanted))
         chunks, raws, failed = read_log(self.log)
         self.damaged += [(self.log, why) for why in failed]
@@ -244,7 +246,8 @@ class RunStore:
         if failed:  # the log keeps only verified chunks; the others' runs are run again
             write_bytes(self.log, b"".join(raws))
         done = set()
-        for rid, keeps in wanted.items():
+        for rid, keeps in (wanted.items() if isinstance(wanted, dict) else
+                           wanted if records else ()):
             if rid in records and not (keeps and
                                        not (self.timeseries / f"{rid}.csv").is_file()):
                 done.add(rid)

@@ -36,7 +36,7 @@ def _group_label(values: dict) -> str:
 
 def _metric(table: RunTable) -> np.ndarray:
     """Each run's figure metric (NaN where undefined), by run index."""
-    return table.metrics[:, metric_columns(table.joints).index(METRIC)]
+    return table.column(metric_columns(table.joints).index(METRIC))
 
 
 def heatmap(plan: SweepPlan, table: RunTable, path: Path) -> bool:
