@@ -160,7 +160,7 @@ def _run_into(plan: SweepPlan, folder: Path, job: jobs.Job, store: RunStore,
               on_done: Callable[[int], None]) -> SweepOutcome:
     waiting = np.zeros(len(plan.runs), dtype=bool)
     waiting[pending.positions] = True
-    done = [r for r in plan.runs if not waiting[r.index]]
+    done = [] if waiting.all() else [r for r in plan.runs if not waiting[r.index]]
     for start in range(0, len(done), 4096):  # what an earlier sweep finished (--resume)
         runs = done[start:start + 4096]
         table.put_records([r.index for r in runs], [store.load(r.run_id) for r in runs])

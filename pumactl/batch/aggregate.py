@@ -57,13 +57,15 @@ def _summary_rows(plan: SweepPlan, table: RunTable, block: int = 512
         rows = [r.index for r in runs]
         metrics = table.block(start, start + len(runs)).tolist()  # as a record's floats
         times, joints = table.diverged_time[rows].tolist(), table.diverged_joint[rows].tolist()
+        keys = plan.swept_keys
         for k, (run, diverged, values) in enumerate(zip(runs, table.diverged[rows].tolist(),
                                                         metrics, strict=True)):
             head = [str(run.index), run.run_id, str(run.group), str(run.sample),
-                    *(_fmt(run.values.get(key)) for key in plan.swept_keys)]
+                    *(_fmt(run.values.get(key)) for key in keys)]
             tail = (["diverged", _number(times[k]), str(joints[k])] if diverged
                     else ["ok", "", ""])
-            yield head + tail + [_number(v) for v in values]
+            # NaN (undefined) is the empty cell; formatted inline: 46 cells a run
+            yield head + tail + [format(v, ".12g") if v == v else "" for v in values]
 
 
 def _stats(x: np.ndarray, indices: np.ndarray) -> dict:
@@ -83,7 +85,7 @@ def aggregate(plan: SweepPlan, table: RunTable) -> dict:
     One metric column is read at a time."""
     columns = metric_columns(table.joints)
     n = len(plan.runs)
-    index = np.fromiter((r.index for r in plan.runs), dtype=np.int64, count=n)
+    index = np.arange(n)  # a plan's run i is its runs[i]
     group = np.fromiter((r.group for r in plan.runs), dtype=np.int64, count=n)
     # each group's runs in run order (a stable sort keeps it), without a list per run
     order = np.argsort(group, kind="stable")
@@ -110,21 +112,22 @@ def bound_violations(plan: SweepPlan, table: RunTable) -> list[str]:
     """One line per run that diverged or broke a stated bound (|metric| on any joint)."""
     problems = []
     columns = metric_columns(table.joints)
-    bounded = {col: table.column(columns.index(col)) for metric in plan.spec.bounds
-               for col in ([metric] if metric == "rms_error" else
-                           [f"{metric}_{j}" for j in range(1, table.joints + 1)])}
-    for run in plan.runs:
-        i = run.index
+    limits = [(col, limit) for metric, limit in plan.spec.bounds.items()
+              for col in ([metric] if metric == "rms_error" else
+                          [f"{metric}_{j}" for j in range(1, table.joints + 1)])]
+    bounded = {col: table.column(columns.index(col)) for col, _ in limits}
+    suspects = table.diverged.copy()  # the runs to report: no pass over the others
+    for col, limit in limits:
+        with np.errstate(invalid="ignore"):
+            suspects |= np.abs(bounded[col]) > limit
+    for i in np.flatnonzero(suspects).tolist():
+        run = plan.runs[i]
         if table.diverged[i]:
             problems.append(f"run {i} ({run.run_id}): diverged at t = "
                             f"{table.diverged_time[i]:.4g} s on joint {table.diverged_joint[i]}")
             continue
-        for metric, limit in plan.spec.bounds.items():
-            cols = [metric] if metric == "rms_error" else [
-                f"{metric}_{j}" for j in range(1, table.joints + 1)]
-            for col in cols:
-                v = float(bounded[col][i])
-                if math.isfinite(v) and abs(v) > limit:
-                    problems.append(f"run {i} ({run.run_id}): |{col}| = "
-                                    f"{abs(v):.4g} > {limit:g}")
+        for col, limit in limits:
+            v = float(bounded[col][i])
+            if math.isfinite(v) and abs(v) > limit:
+                problems.append(f"run {i} ({run.run_id}): |{col}| = {abs(v):.4g} > {limit:g}")
     return problems

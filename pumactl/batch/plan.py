@@ -40,7 +40,7 @@ from pumactl.spec.schema import joints as schema_joints
 class SweepPlan:
     spec: SweepSpec
     source: Path
-    runs: Sequence[Run]        # a tuple, or the compact :class:`Runs` of a load
+    runs: Sequence[Run]        # in index order (run i is runs[i]); a load's: compact Runs
     swept_keys: tuple[str, ...]
 
     @property

@@ -197,9 +197,9 @@ class _Samples:
         if sample == 0:
             return self.first
         at = (sample - 1) * _ID_BYTES
-        return Run(index, self.first.group, sample, self.first.values, None,
-                   self.ids[at:at + _ID_BYTES].decode(), self.source,
-                   self.keys.get(sample, self.key))
+        return _run(index, self.first.group, sample, self.first.values, None,
+                    self.ids[at:at + _ID_BYTES].decode(), self.source,
+                    self.keys.get(sample, self.key))
 
     def runs(self) -> Iterator[Run]:
         for sample in range(self.count):
@@ -207,6 +207,31 @@ class _Samples:
 
 
 _ID_BYTES = 16  # a run id: config_hash's 16 hexadecimal characters
+
+
+def _slot_setter(name: str):
+    return Run.__dict__[name].__set__
+
+
+_SET = tuple(_slot_setter(f) for f in ("index", "group", "sample", "values", "stored",
+                                       "run_id", "source", "key"))
+
+
+def _run(index, group, sample, values, stored, run_id, source, key) -> Run:
+    """``Run(...)`` of values already checked, through its slots: the frozen class's
+    ``__init__`` goes through ``object.__setattr__`` per field, five times slower, and a
+    sweep's parent makes a run every time it reads one from a compact group."""
+    run = object.__new__(Run)
+    s_index, s_group, s_sample, s_values, s_stored, s_id, s_source, s_key = _SET
+    s_index(run, index)
+    s_group(run, group)
+    s_sample(run, sample)
+    s_values(run, values)
+    s_stored(run, stored)
+    s_id(run, run_id)
+    s_source(run, source)
+    s_key(run, key)
+    return run
 
 
 def resolve(payload: Scenario | tuple[GroupSource, int]) -> Scenario:
