@@ -70,7 +70,10 @@ def dask_curve(counts: list[int], workers: int, duration: float) -> list[dict]:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         file = folder / "scheduler.json"
-        quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+        # the scheduler, the workers and the client all run this tree's pumactl
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+            [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
+        quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": env}
         scheduler = subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0",
                                       "--no-dashboard", "--scheduler-file", str(file)], **quiet)
         cluster = [scheduler]
@@ -93,10 +96,15 @@ def dask_curve(counts: list[int], workers: int, duration: float) -> list[dict]:
                        address, "--out", str(folder / f"out{runs}"), "--no-plots",
                        "--no-progress"]
                 start = time.perf_counter()
-                proc = subprocess.Popen(cmd, cwd=ROOT, **quiet)
-                _, status, usage = os.wait4(proc.pid, 0)
+                log = folder / f"sweep{runs}.err"
+                with log.open("w") as err:
+                    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL,
+                                            stderr=err, env=env)
+                    _, status, usage = os.wait4(proc.pid, 0)
                 wall = time.perf_counter() - start
                 proc.returncode = os.waitstatus_to_exitcode(status)
+                if proc.returncode:
+                    sys.exit(f"the sweep of {runs} runs failed: {log.read_text()[-2000:]}")
                 row = {"runs": runs, "exit_code": proc.returncode, "wall_s": round(wall, 1),
                        "ms_per_run": round(1e3 * wall / runs, 3),
                        "client_peak_mib": round(usage.ru_maxrss / 1024)}

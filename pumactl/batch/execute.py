@@ -66,7 +66,7 @@ def chunks(runs: Sequence[Run], batch_size: int, workers: int,
 
 
 def _chunk_positions(runs: Sequence[Run], batch_size: int, workers: int,
-                     keep_series: Callable[[Run], bool] | None) -> list[range | list[int]]:
+                     keep_series: Callable[[Run], bool] | None) -> list[array]:
     """:func:`chunks` as positions in ``runs`` (a chunk's runs are made when it is sent)."""
     groups: dict[tuple, array] = {}
     for k, run in enumerate(runs):  # kept and unkept runs apart: a batch records all or none
@@ -78,7 +78,7 @@ def _chunk_positions(runs: Sequence[Run], batch_size: int, workers: int,
         if kept:  # a batch that streams its metrics bounds its own windows (sim.kernel)
             size = min(size, min(limits.runs_per_batch(runs[k].scenario, size)
                                  for k in members))
-        out.extend(members[i:i + size].tolist() for i in range(0, len(members), size))
+        out.extend(members[i:i + size] for i in range(0, len(members), size))
     return out
 
 
@@ -132,7 +132,7 @@ def execute(
     threads = 0 if executor == "serial" else 1
     # made as the executor asks for them (a bounded window of chunks in flight), so that
     # only those chunks' arguments exist as tasks at a time
-    def call(part: list[int]):
+    def call(part: array):
         runs = [pending[k] for k in part]
         return (run_chunk, ([r.payload() for r in runs], [keep_series(r) for r in runs],
                             threads, [(r.run_id, r.index, r.group, r.sample, r.values)
