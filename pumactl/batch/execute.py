@@ -28,7 +28,7 @@ def run_chunk(scenarios: Sequence, keep_series: Sequence[bool],
     """Simulate one batch; return its runs' records, as log lines and as arrays.
 
     ``scenarios`` are the runs' :class:`~pumactl.spec.Scenario` or
-    :meth:`~pumactl.batch.plan.Run.payload` (built here, in the worker). ``meta`` gives
+    :meth:`~pumactl.batch.runs.Run.payload` (built here, in the worker). ``meta`` gives
     each run's ``(run_id, index, group, sample, values)``, the first keys of its record
     (default: none; a tool that keeps the records only as dicts)."""
     scenarios = [resolve(s) for s in scenarios]
