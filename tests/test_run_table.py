@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from pumactl.app import sweep
-from pumactl.batch.records import Chunk, RunTable
+from pumactl.batch.records import Chunk, RunTable, summary_cells
 from pumactl.batch.runs import Runs, Subset
 from pumactl.spec import config_hash
 from pumactl.spec.schema import to_plain
@@ -22,20 +22,28 @@ def _chunk(rng, n, width=7):
     metrics = rng.normal(size=(n, width))
     metrics[rng.random((n, width)) < 0.1] = np.nan
     diverged = rng.random(n) < 0.2
-    return Chunk(b"", metrics, diverged, np.where(diverged, rng.random(n), np.nan),
-                 np.where(diverged, rng.integers(1, 4, n), 0))
+    times, joints = np.where(diverged, rng.random(n), np.nan), np.where(
+        diverged, rng.integers(1, 4, n), 0)
+    cells = "".join(summary_cells(*row) + "\n" for row in zip(
+        diverged.tolist(), times.tolist(), joints.tolist(), metrics.tolist(), strict=True))
+    return Chunk(b"", metrics, diverged, times, joints, (), cells.encode())
 
 
 def test_rows_put_in_any_order_and_stretch_read_back_by_column_and_block(tmp_path):
     rng = np.random.default_rng(3)
     n = 101
     expected = np.full((n, 7), np.nan)
+    cells = [""] * n
     with RunTable(n, tmp_path) as table:
         order = rng.permutation(n)
         for part in np.array_split(order, 9):   # scattered rows, several stretches each
             chunk = _chunk(rng, len(part))
             table.put(part, chunk)
             expected[part] = chunk.metrics
+            for k, line in zip(part, chunk.cells.decode().splitlines(), strict=True):
+                cells[k] = line
+        assert table.cells(0, n) == cells
+        assert cells[0].startswith(("ok,,,", "diverged,"))
         assert table.filled.all()
         for c in range(7):
             np.testing.assert_array_equal(table.column(c), expected[:, c])

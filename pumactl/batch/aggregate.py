@@ -35,37 +35,26 @@ def _fmt(x) -> str:
     return json.dumps(x, separators=(",", ":"))
 
 
-def _number(x: float) -> str:
-    return format(x, ".12g") if x == x else ""  # NaN: undefined, an empty cell
-
-
 def summary_table(plan: SweepPlan, table: RunTable
-                  ) -> tuple[list[str], Iterator[list[str]]]:
+                  ) -> tuple[list[str], Iterator[tuple[list[str], str]]]:
     """The header and rows of ``summary.csv``: one row per run, in run order (index, id,
-    swept values, status, divergence, every metric), each cell formatted as text. The
-    rows are made as they are read (a writer streams them: all of a 100,000-run sweep's
-    cells at once would be half a gigabyte of strings)."""
+    swept values, status, divergence, every metric). Each row is its first cells (index,
+    id, group, sample, swept values) and the CSV text of the rest, which the worker that
+    ran it formatted (:func:`~pumactl.batch.records.summary_cells`). The rows are made
+    as they are read: a writer streams them."""
     columns = (["index", "run_id", "group", "sample", *plan.swept_keys, "status",
                 "diverged_time", "diverged_joint"] + metric_columns(table.joints))
     return columns, _summary_rows(plan, table)
 
 
 def _summary_rows(plan: SweepPlan, table: RunTable, block: int = 512
-                  ) -> Iterator[list[str]]:
+                  ) -> Iterator[tuple[list[str], str]]:
+    keys = plan.swept_keys
     for start in range(0, len(plan.runs), block):
         runs = plan.runs[start:start + block]
-        rows = [r.index for r in runs]
-        metrics = table.block(start, start + len(runs)).tolist()  # as a record's floats
-        times, joints = table.diverged_time[rows].tolist(), table.diverged_joint[rows].tolist()
-        keys = plan.swept_keys
-        for k, (run, diverged, values) in enumerate(zip(runs, table.diverged[rows].tolist(),
-                                                        metrics, strict=True)):
-            head = [str(run.index), run.run_id, str(run.group), str(run.sample),
-                    *(_fmt(run.values.get(key)) for key in keys)]
-            tail = (["diverged", _number(times[k]), str(joints[k])] if diverged
-                    else ["ok", "", ""])
-            # NaN (undefined) is the empty cell; formatted inline: 46 cells a run
-            yield head + tail + [format(v, ".12g") if v == v else "" for v in values]
+        for run, cells in zip(runs, table.cells(start, start + len(runs)), strict=True):
+            yield ([str(run.index), run.run_id, str(run.group), str(run.sample),
+                    *(_fmt(run.values.get(key)) for key in keys)], cells)
 
 
 def _stats(x: np.ndarray, indices: np.ndarray) -> dict:

@@ -1,12 +1,14 @@
 """A sweep's finished runs in the two forms it keeps: log lines and a column table.
 
 A worker answers a chunk of runs with a :class:`Chunk`: every run's record already as
-its line of the record log (:func:`record_line`: compact JSON with its own checksum)
-and its numbers as arrays. The parent then appends the lines to the log as they are
+its line of the record log (:func:`record_line`: compact JSON with its own checksum),
+its ``summary.csv`` numbers as CSV text (:func:`summary_cells`) and its numbers as
+arrays. The parent then appends the lines to the log as they are
 and puts the arrays into a :class:`RunTable`, one row per run of the plan, from which
 ``summary.csv``, ``aggregate.json``, the bound checks and the figures are made. So the
 parent neither builds nor encodes a record per run, and what it holds in memory per run
-is 18 bytes of flags (the metrics go to a file), not a tree of Python objects (20 KB).
+is 34 bytes (flags, and where its summary cells are: the metrics and the cells go to
+files), not a tree of Python objects (20 KB).
 """
 
 from __future__ import annotations
@@ -47,6 +49,9 @@ class Chunk:
         1-based; 0 for a run that did not diverge.
     series : tuple of (int, ndarray, tuple of str)
         ``(position in the chunk, table, extras)`` of each run whose time series is kept.
+    cells : bytes
+        Each run's last cells of its ``summary.csv`` row (:func:`summary_cells`), one
+        line a run (formatted where the run was simulated: 46 numbers a run).
     """
 
     lines: bytes
@@ -55,6 +60,7 @@ class Chunk:
     diverged_time: np.ndarray
     diverged_joint: np.ndarray
     series: tuple = ()
+    cells: bytes = b""
 
     @property
     def runs(self) -> int:
@@ -80,17 +86,32 @@ class Chunk:
                            dtype=float).reshape(len(records), width)
         divergence = [r["divergence"] or {} for r in records]
         text = "".join(map(record_line, records)) if lines else ""
-        return cls(text.encode(), metrics,
-                   np.array([r["status"] == "diverged" for r in records], dtype=bool),
-                   np.array([d.get("time", np.nan) for d in divergence], dtype=float),
-                   np.array([d.get("joint", 0) for d in divergence], dtype=np.int64),
-                   tuple(series))
+        diverged = np.array([r["status"] == "diverged" for r in records], dtype=bool)
+        times = np.array([d.get("time", np.nan) for d in divergence], dtype=float)
+        joints = np.array([d.get("joint", 0) for d in divergence], dtype=np.int64)
+        cells = "".join(summary_cells(*row) + "\n" for row in zip(
+            diverged.tolist(), times.tolist(), joints.tolist(), metrics.tolist(), strict=True))
+        return cls(text.encode(), metrics, diverged, times, joints, tuple(series),
+                   cells.encode())
+
+
+def summary_cells(diverged: bool, time: float, joint: int, metrics: list[float]) -> str:
+    """The last cells of a run's ``summary.csv`` row as CSV text: its status, where it
+    diverged, then every flat metric (NaN, undefined: an empty cell). None of them ever
+    needs quoting."""
+    head = f"diverged,{_number(time)},{joint}" if diverged else "ok,,"
+    return head + "".join(["," + format(v, ".12g") if v == v else "," for v in metrics])
+
+
+def _number(x: float) -> str:
+    return format(x, ".12g") if x == x else ""
 
 
 class RunTable:
     """Every run of a sweep as one row of numbers, by the run's index in its plan.
 
-    The flags and divergences are arrays in memory (18 bytes a run). The metrics, C
+    The flags, divergences and where each run's summary cells are in their file are
+    arrays in memory (34 bytes a run). The metrics, C
     float64 columns (46 for three joints), go to an anonymous file laid out column by
     column: a 100,000-run sweep's 35 MiB of them are not held in memory, and a reader
     takes one column (the aggregate) or a block of rows (the summary) at a time.
@@ -123,9 +144,15 @@ class RunTable:
         self.diverged_joint = np.zeros(runs, dtype=np.int64)
         self.filled = np.zeros(runs, dtype=bool)
         self._file = tempfile.TemporaryFile(dir=folder)
+        # each run's summary cells, appended as chunks arrive: where, and how long
+        self._cells = tempfile.TemporaryFile(dir=folder)
+        self._cells_end = 0
+        self.cells_at = np.zeros(runs, dtype=np.int64)
+        self.cells_length = np.zeros(runs, dtype=np.int64)
 
     def close(self) -> None:
         self._file.close()
+        self._cells.close()
 
     def __enter__(self) -> RunTable:
         return self
@@ -153,6 +180,13 @@ class RunTable:
         self.diverged_time[rows] = chunk.diverged_time
         self.diverged_joint[rows] = chunk.diverged_joint
         self.filled[rows] = True
+        lengths = np.fromiter(map(len, chunk.cells.split(b"\n")[:-1]), dtype=np.int64,
+                              count=len(rows))
+        spans = lengths + 1  # each line's newline
+        self.cells_at[rows] = self._cells_end + np.cumsum(spans) - spans
+        self.cells_length[rows] = lengths
+        _write_at(self._cells.fileno(), chunk.cells, self._cells_end)
+        self._cells_end += len(chunk.cells)
         order = np.argsort(rows, kind="stable")
         rows, metrics = rows[order], chunk.metrics[order]
         # each stretch of consecutive rows is one write per column
@@ -166,6 +200,12 @@ class RunTable:
     def put_records(self, rows: Sequence[int], records: Sequence[dict]) -> None:
         """Fill rows ``rows`` from records read back from a log (a resumed sweep)."""
         self.put(rows, Chunk.of(records, lines=False))
+
+    def cells(self, start: int, stop: int) -> list[str]:
+        """The summary cells (:func:`summary_cells`) of runs ``start`` to ``stop - 1``."""
+        fd = self._cells.fileno()
+        return [_read_at(fd, int(n), int(at)).decode() for at, n in
+                zip(self.cells_at[start:stop], self.cells_length[start:stop], strict=True)]
 
     def column(self, c: int) -> np.ndarray:
         """Metric column ``c`` of every run, shape (N,) (NaN: undefined)."""

@@ -348,11 +348,12 @@ class RunStore:
                                ) from None
 
 
-def write_sweep_tables(folder: Path, header: list[str], rows: Iterable[list[str]],
-                       aggregate: dict) -> None:
+def write_sweep_tables(folder: Path, header: list[str],
+                       rows: Iterable[tuple[list[str], str]], aggregate: dict) -> None:
     """``summary.csv`` and ``aggregate.json`` of a finished sweep, each atomically
-    (``rows`` streamed into the file as they are made)."""
-    from pumactl.io.tables import write_csv
+    (``rows``, :func:`pumactl.batch.aggregate.summary_table`'s, streamed into the file as
+    they are made)."""
+    from pumactl.io.tables import write_csv_tails
 
-    write_csv(folder / "summary.csv", header, rows)
+    write_csv_tails(folder / "summary.csv", header, rows)
     write_text(folder / "aggregate.json", json.dumps(aggregate, indent=1) + "\n")

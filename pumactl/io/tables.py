@@ -7,6 +7,7 @@ so the same data always gives the same bytes.
 from __future__ import annotations
 
 import csv
+import io
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,24 @@ def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[Any]]) 
             writer = csv.writer(fh, lineterminator="\n")
             writer.writerow(header)
             writer.writerows(["" if v is None else v for v in row] for row in rows)
+    write_with(path, write)
+
+
+def write_csv_tails(path: Path, header: Sequence[str],
+                    rows: Iterable[tuple[Sequence[Any], str]]) -> None:
+    """A CSV table whose rows are each some cells (quoted as :func:`write_csv` quotes
+    them) and the CSV text of its remaining cells, given whole (a sweep's summary: its
+    numbers formatted where each run was simulated). Written as ``rows`` are read."""
+    def write(tmp: Path) -> None:
+        with tmp.open("w", newline="", encoding="utf-8") as fh:
+            csv.writer(fh, lineterminator="\n").writerow(header)
+            line = io.StringIO()
+            head = csv.writer(line, lineterminator="")
+            for cells, tail in rows:
+                line.seek(0)
+                line.truncate()
+                head.writerow(["" if v is None else v for v in cells])
+                fh.write(f"{line.getvalue()},{tail}\n")
     write_with(path, write)
 
 
