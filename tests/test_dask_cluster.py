@@ -123,7 +123,7 @@ def test_a_worker_killed_mid_sweep_is_survived_with_nothing_lost_or_twice(
     victim.send_signal(signal.SIGKILL)
     victim.wait(timeout=30)
     assert proc.wait(timeout=600) == 0, proc.stderr.read()
-    assert _chunks(out) < RUNS // 2 + 1  # the kill came while chunks were left
+    assert _chunks(out) == RUNS // 2  # every chunk once: the killed worker's redone, not added
     ids = [json.loads(line)["run_id"] for line in record_lines(out)]
     assert len(ids) == RUNS and len(set(ids)) == RUNS  # each run once: none lost, none twice
     _same_tables(out, straight)

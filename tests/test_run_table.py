@@ -29,7 +29,7 @@ def _chunk(rng, n, width=7):
     return Chunk(b"", metrics, diverged, times, joints, (), cells.encode())
 
 
-def test_rows_put_in_any_order_and_stretch_read_back_by_column_and_block(tmp_path):
+def test_rows_put_in_any_order_and_stretch_read_back_by_column_and_cells(tmp_path):
     rng = np.random.default_rng(3)
     n = 101
     expected = np.full((n, 7), np.nan)
@@ -47,7 +47,7 @@ def test_rows_put_in_any_order_and_stretch_read_back_by_column_and_block(tmp_pat
         assert table.filled.all()
         for c in range(7):
             np.testing.assert_array_equal(table.column(c), expected[:, c])
-        np.testing.assert_array_equal(table.block(17, 60), expected[17:60])
+        assert table.cells(17, 60) == cells[17:60]
     assert list(tmp_path.iterdir()) == []   # the table's file has no name: nothing is left
 
 

@@ -80,6 +80,8 @@ def prepare(plan: SweepPlan, folder: Path, *, resume: bool
     store = RunStore(folder)
     try:
         store.create()
+        # the pairs are read only if the folder holds records: a new sweep makes no
+        # table of every run's id
         done = store.finished((r.run_id, plan.keeps_series(r)) for r in plan.runs)
         if store.damage_line():
             import sys

@@ -73,28 +73,32 @@ def aggregate(plan: SweepPlan, table: RunTable) -> dict:
     mean, std (population), min, max and the run with the largest |value|, per metric.
     One metric column is read at a time."""
     columns = metric_columns(table.joints)
-    n = len(plan.runs)
-    index = np.arange(n)  # a plan's run i is its runs[i]
-    group = np.fromiter((r.group for r in plan.runs), dtype=np.int64, count=n)
-    # each group's runs in run order (a stable sort keeps it), without a list per run
-    order = np.argsort(group, kind="stable")
-    names, starts = np.unique(group[order], return_index=True)
-    ends = np.r_[starts[1:], n]
-    parts = [np.arange(n)] + [order[a:b] for a, b in zip(starts, ends, strict=True)]
-    summaries = [{"runs": len(rows), "diverged": int(table.diverged[index[rows]].sum()),
+    names, groups = group_rows(plan)
+    parts = [np.arange(len(plan.runs)), *groups]   # all runs, then each group
+    summaries = [{"runs": len(rows), "diverged": int(table.diverged[rows].sum()),
                   "metrics": {}} for rows in parts]
     for m, c in enumerate(columns):
-        values = table.column(m)[index]
+        values = table.column(m)
         for rows, summary in zip(parts, summaries, strict=True):
-            summary["metrics"][c] = _stats(values[rows], index[rows])
+            summary["metrics"][c] = _stats(values[rows], rows)
     return {
         "sweep": plan.spec.name,
         "swept_keys": list(plan.swept_keys),
         "monte_carlo_samples": plan.spec.monte_carlo.samples,
         "all": summaries[0],
         "groups": [{"group": int(g), "values": plan.runs[int(rows[0])].values, **summary}
-                   for g, rows, summary in zip(names, parts[1:], summaries[1:], strict=True)],
+                   for g, rows, summary in zip(names, groups, summaries[1:], strict=True)],
     }
+
+
+def group_rows(plan: SweepPlan) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The plan's groups, ascending, and each one's run indices in run order (a plan's
+    run i is its runs[i]), without a list per run."""
+    n = len(plan.runs)
+    group = np.fromiter((r.group for r in plan.runs), dtype=np.int64, count=n)
+    order = np.argsort(group, kind="stable")   # stable: each group's runs in run order
+    names, starts = np.unique(group[order], return_index=True)
+    return names, [order[a:b] for a, b in zip(starts, np.r_[starts[1:], n], strict=True)]
 
 
 def bound_violations(plan: SweepPlan, table: RunTable) -> list[str]:

@@ -130,32 +130,35 @@ def execute(
                              keep_series)
     # In-process, the kernel's threads use every core; in a pool, the workers do.
     threads = 0 if executor == "serial" else 1
-    # made as the executor asks for them (a bounded window of chunks in flight), so that
-    # only those chunks' arguments exist as tasks at a time
-    def call(part: array):
-        runs = [pending[k] for k in part]
+    # each chunk's call is made as the executor asks for it (a bounded window of chunks
+    # in flight), so that only those chunks' runs and arguments exist at a time
+    sent: dict[int, list[Run]] = {}  # the chunks in flight, by index
+
+    def call(i: int):
+        runs = sent[i] = [pending[k] for k in parts[i]]
         return (run_chunk, ([r.payload() for r in runs], [keep_series(r) for r in runs],
                             threads, [(r.run_id, r.index, r.group, r.sample, r.values)
                                       for r in runs]))
 
-    calls = _Calls(parts, call)
+    calls = _Calls(len(parts), call)
     rounds = (session.run(calls) if session is not None else
               run_calls(calls, executor=executor, workers=workers, scheduler=scheduler))
     for i, chunk in rounds:
-        save([pending[k] for k in parts[i]], chunk)
+        save(sent.pop(i), chunk)
         on_done(chunk.runs)
 
 
 class _Calls(Sequence):
-    """The calls of ``parts``, each made when it is read."""
+    """``count`` calls, call ``i`` made by ``make(i)`` when it is read (once, by the
+    executor)."""
 
-    def __init__(self, parts: list, make: Callable) -> None:
-        self.parts, self.make = parts, make
+    def __init__(self, count: int, make: Callable[[int], tuple]) -> None:
+        self.count, self.make = count, make
 
     def __len__(self) -> int:
-        return len(self.parts)
+        return self.count
 
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return [self.make(p) for p in self.parts[i]]
-        return self.make(self.parts[i])
+    def __getitem__(self, i: int):
+        if not 0 <= i < self.count:
+            raise IndexError(i)
+        return self.make(i)

@@ -109,9 +109,8 @@ class Session:
                 max_workers=self.workers, mp_context=get_context("spawn"),
                 initializer=_die_with_parent, initargs=(os.getpid(),))
         pool = self._pool
-        pending: dict = {}  # future -> call index: only the window in flight
         try:
-            yield from _windowed(calls, 2 * self.workers, pending, lambda fn, args:
+            yield from _windowed(calls, 2 * self.workers, lambda fn, args:
                                  pool.submit(_call, fn, args, keep_going), _first_done)
         except BaseException:
             # Interrupted (Ctrl-C, SIGTERM) or failed: stop the workers now rather than
@@ -149,13 +148,10 @@ class Session:
             finished.add(future)
             return future
 
-        def first_done(pending):
-            return [next(finished)]
-
         # a window of two calls per worker thread: the workers never wait for the next
         # call, and neither the scheduler nor the workers hold more than that (a finished
         # future is released as soon as its result is read: its data leaves the cluster)
-        yield from _windowed(calls, 2 * threads, {}, submit, first_done)
+        yield from _windowed(calls, 2 * threads, submit, lambda pending: [next(finished)])
 
 CONNECT_TIMEOUT = 10.0  # s: a Dask scheduler that has not answered by then is not there
 CONNECT_TIMEOUT_ENV = "PUMACTL_CONNECT_TIMEOUT"
@@ -257,13 +253,14 @@ def _first_done(pending) -> list:
     return list(wait(pending, return_when=FIRST_COMPLETED)[0])
 
 
-def _windowed(calls: Sequence[Call], window: int, pending: dict, submit: Callable,
+def _windowed(calls: Sequence[Call], window: int, submit: Callable,
               first_done: Callable) -> Iterator[tuple[int, Any]]:
     """Run ``calls`` with at most ``window`` in flight, yielding ``(index, result)`` as
     each finishes. ``submit(fn, args)`` starts one and returns its future;
-    ``first_done(pending)`` waits for and returns finished futures of ``pending`` (a
-    dict future -> index, which this keeps). A future is dropped once read, so that
-    neither its arguments nor its result outlive the caller's use of them."""
+    ``first_done(pending)`` waits for and returns finished futures of ``pending`` (the
+    futures in flight). A future is dropped once read, so that neither its arguments nor
+    its result outlive the caller's use of them."""
+    pending: dict = {}  # future -> call index
     following = iter(range(len(calls)))
 
     def top_up() -> None:
@@ -281,7 +278,6 @@ def _windowed(calls: Sequence[Call], window: int, pending: dict, submit: Callabl
             release = getattr(future, "release", None)
             if release is not None:  # a Dask future: its data leaves the cluster now
                 release()
-            del future
             top_up()  # the next call starts before the caller handles this result
             yield i, result
 

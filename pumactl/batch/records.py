@@ -15,19 +15,31 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from pumactl.analysis.metrics import flatten
+from pumactl.analysis.metrics import DEFINITIONS, flatten
+
+
+def _compact(record: dict) -> str:
+    return json.dumps(record, separators=(",", ":"))
+
+
+def checksum(record: dict) -> str:
+    """The SHA-256 of a record's compact JSON (without its ``sha256`` key): what its log
+    line carries (:func:`record_line`) and what a reader checks."""
+    return hashlib.sha256(_compact(record).encode()).hexdigest()
 
 
 def record_line(record: dict) -> str:
-    """A record as its log line: compact JSON (json's C encoder) with its own checksum
-    appended as the last key (the SHA-256 of the JSON before it)."""
-    text = json.dumps(record, separators=(",", ":"))
-    digest = hashlib.sha256(text.encode()).hexdigest()
+    """A record as its log line: compact JSON (json's C encoder) with its own
+    :func:`checksum` appended as the last key."""
+    text = _compact(record)
+    digest = hashlib.sha256(text.encode()).hexdigest()  # checksum(record), encoded once
     return f'{text[:-1]},"sha256":"{digest}"}}\n'
 
 
@@ -114,7 +126,8 @@ class RunTable:
     arrays in memory (34 bytes a run). The metrics, C
     float64 columns (46 for three joints), go to an anonymous file laid out column by
     column: a 100,000-run sweep's 35 MiB of them are not held in memory, and a reader
-    takes one column (the aggregate) or a block of rows (the summary) at a time.
+    takes one column at a time (the aggregate, the bounds, the figures); the summary's
+    cells are read a block of runs at a time.
 
     Parameters
     ----------
@@ -135,8 +148,6 @@ class RunTable:
     """
 
     def __init__(self, runs: int, folder=None) -> None:
-        import tempfile
-
         self.runs = runs
         self.columns = 0
         self.diverged = np.zeros(runs, dtype=bool)
@@ -163,7 +174,7 @@ class RunTable:
     @property
     def joints(self) -> int:
         """Joints of the sweep's arm, from the metric columns (3 before any row)."""
-        return (self.columns - 1) // _per_joint() if self.columns else 3
+        return (self.columns - 1) // len(DEFINITIONS) if self.columns else 3
 
     def put(self, rows: Sequence[int] | np.ndarray, chunk: Chunk) -> None:
         """Fill rows ``rows`` (the chunk's runs' plan indices, in chunk order)."""
@@ -211,13 +222,6 @@ class RunTable:
         """Metric column ``c`` of every run, shape (N,) (NaN: undefined)."""
         return self._read(c, 0, self.runs)
 
-    def block(self, start: int, stop: int) -> np.ndarray:
-        """The metrics of runs ``start`` to ``stop - 1``, shape (stop - start, C)."""
-        out = np.empty((stop - start, self.columns))
-        for c in range(self.columns):
-            out[:, c] = self._read(c, start, stop)
-        return out
-
     def _read(self, c: int, start: int, stop: int) -> np.ndarray:
         size = (stop - start) * 8
         data = _read_at(self._file.fileno(), size, (c * self.runs + start) * 8)
@@ -225,8 +229,6 @@ class RunTable:
 
 
 def _write_at(fd: int, data: bytes, offset: int) -> None:
-    import os
-
     view = memoryview(data)
     while view:
         n = os.pwrite(fd, view, offset)
@@ -234,8 +236,6 @@ def _write_at(fd: int, data: bytes, offset: int) -> None:
 
 
 def _read_at(fd: int, size: int, offset: int) -> bytes:
-    import os
-
     parts = []
     while size:
         part = os.pread(fd, size, offset)
@@ -244,9 +244,3 @@ def _read_at(fd: int, size: int, offset: int) -> bytes:
         parts.append(part)
         size, offset = size - len(part), offset + len(part)
     return b"".join(parts)
-
-
-def _per_joint() -> int:
-    from pumactl.analysis.metrics import DEFINITIONS
-
-    return len(DEFINITIONS)

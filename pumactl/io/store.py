@@ -33,16 +33,12 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from pumactl.batch.records import Chunk
+from pumactl.batch.records import Chunk, checksum
 from pumactl.io.files import read_regular_text, write_text, write_with
 from pumactl.io.runs import write_timeseries
 from pumactl.spec import PumactlError
 
 STATUSES = ("ok", "diverged")
-
-
-def _checksum(record: dict) -> str:
-    return hashlib.sha256(json.dumps(record, separators=(",", ":")).encode()).hexdigest()
 
 
 def _finite_or_null(x) -> bool:
@@ -63,7 +59,7 @@ def check_record(record, run_id: str) -> str:
     stated = body.pop("sha256", None)
     if not isinstance(stated, str):
         return "it has no checksum (written by an older pumactl, or edited)"
-    if stated != _checksum(body):
+    if stated != checksum(body):
         return "its checksum does not match its content"
     if body.get("run_id") != run_id:
         return f"it names run {body.get('run_id')!r}"
@@ -227,15 +223,15 @@ class RunStore:
             any(self.runs.glob("*.json"))
 
     def finished(self, wanted: dict[str, bool] | Iterable[tuple[str, bool]]) -> set[str]:
-        """The ids of ``wanted`` (run id -> its time series is kept, or such pairs; read
-        only when the folder holds records) whose record is whole
-        and verified and, for a kept run, whose time series file exists. Anything else is
-        run again; :attr:`damaged` then lists what was there but failed, with why. A
-        chunk cut off at the end of the log is removed from it here."""
+        """The ids of ``wanted`` (run id -> its time series is kept, or such pairs, read
+        only when the folder holds records) whose record is whole and verified and, for a
+        kept run, whose time series file exists. Anything else is run again;
+        :attr:`damaged` then lists what was there but failed, with why. A chunk cut off
+        at the end of the log is removed from it here."""
         self.damaged = []
         records: dict[str, dict] = {}
-        if self.runs.is_dir():
-            wanted = wanted if isinstance(wanted, dict) else dict(wanted)
+        if self.runs.is_dir():  # an older pumactl's files, looked up by the ids wanted
+            wanted = dict(wanted)
             records.update(self._legacy(wanted))
         chunks, raws, failed = read_log(self.log)
         self.damaged += [(self.log, why) for why in failed]
@@ -246,8 +242,8 @@ class RunStore:
         if failed:  # the log keeps only verified chunks; the others' runs are run again
             write_bytes(self.log, b"".join(raws))
         done = set()
-        for rid, keeps in (wanted.items() if isinstance(wanted, dict) else
-                           wanted if records else ()):
+        pairs = wanted.items() if isinstance(wanted, dict) else wanted
+        for rid, keeps in pairs if records else ():
             if rid in records and not (keeps and
                                        not (self.timeseries / f"{rid}.csv").is_file()):
                 done.add(rid)

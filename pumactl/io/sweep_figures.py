@@ -10,7 +10,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from pumactl.batch.aggregate import metric_columns
+from pumactl.batch.aggregate import group_rows, metric_columns
 from pumactl.batch.plan import SweepPlan
 from pumactl.batch.records import RunTable
 from pumactl.io.files import save_figure
@@ -47,27 +47,30 @@ def heatmap(plan: SweepPlan, table: RunTable, path: Path) -> bool:
     xs = plan.spec.grid[keys[1]]
     ys = plan.spec.grid[keys[0]]
     metric = _metric(table)
-    table = np.full((len(ys), len(xs)), np.nan)
+    _, groups = group_rows(plan)
+    firsts = [plan.runs[int(rows[0])].values for rows in groups]  # a group: one grid point
+    grid = np.full((len(ys), len(xs)), np.nan)
     for i, y in enumerate(ys):
         for j, x in enumerate(xs):
-            vals = [metric[r.index] for r in plan.runs
-                    if r.values[keys[0]] == y and r.values[keys[1]] == x]
-            vals = [v for v in vals if np.isfinite(v)]
-            if vals:
-                table[i, j] = np.mean(vals)
+            rows = [r for r, v in zip(groups, firsts, strict=True)
+                    if v[keys[0]] == y and v[keys[1]] == x]
+            vals = metric[np.sort(np.concatenate(rows))] if rows else metric[:0]
+            vals = vals[np.isfinite(vals)]
+            if len(vals):
+                grid[i, j] = np.mean(vals)
     fig = _figure(figsize=(7, 5))
     ax = fig.subplots()
-    im = ax.imshow(table, origin="lower", aspect="auto", cmap="viridis")
+    im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
     ax.set_xticks(range(len(xs)), [_label(x) for x in xs], rotation=30)
     ax.set_yticks(range(len(ys)), [_label(y) for y in ys])
     ax.set_xlabel(keys[1])
     ax.set_ylabel(keys[0])
-    mid = np.nanmean(table) if np.isfinite(table).any() else 0.0
+    mid = np.nanmean(grid) if np.isfinite(grid).any() else 0.0
     for i in range(len(ys)):
         for j in range(len(xs)):
-            text = "diverged" if np.isnan(table[i, j]) else f"{table[i, j]:.3g}"
+            text = "diverged" if np.isnan(grid[i, j]) else f"{grid[i, j]:.3g}"
             # dark text on the bright (high) end of viridis, light text on the dark end
-            color = "k" if np.isfinite(table[i, j]) and table[i, j] > mid else "w"
+            color = "k" if np.isfinite(grid[i, j]) and grid[i, j] > mid else "w"
             ax.text(j, i, text, ha="center", va="center", color=color, fontsize=8)
     fig.colorbar(im, ax=ax, label="mean overall RMS error (rad)")
     ax.set_title(f"{plan.spec.name}: {METRIC}")
@@ -80,14 +83,11 @@ def boxplots(plan: SweepPlan, table: RunTable, path: Path) -> bool:
     if plan.spec.monte_carlo.samples < 2:
         return False
     metric = _metric(table)
-    groups: dict[int, list] = {}
-    for run in plan.runs:
-        groups.setdefault(run.group, []).append(run)
     data, labels = [], []
-    for _, runs in sorted(groups.items()):
-        vals = metric[[r.index for r in runs]]
+    for rows in group_rows(plan)[1]:
+        vals = metric[rows]
         data.append(vals[np.isfinite(vals)].tolist())
-        labels.append(_group_label(runs[0].values))
+        labels.append(_group_label(plan.runs[int(rows[0])].values))
     fig = _figure(figsize=(max(5, 1.2 * len(data)), 5))
     ax = fig.subplots()
     ax.boxplot(data, tick_labels=labels)
