@@ -143,6 +143,26 @@ def test_a_fuzzy_batch_in_the_kernel_equals_its_members_alone():
         np.testing.assert_array_equal(batch.extras["F"][:, i], alone.extras["F"][:, 0])
 
 
+@pytest.mark.parametrize("change", FUZZY_VARIANTS, ids=range(len(FUZZY_VARIANTS)))
+def test_every_fuzzy_variant_in_lanes_is_its_runs_alone(change):
+    """A block of lanes (the estimator bank's lane loops) against each run alone (a block
+    of one, the bank run estimator by estimator): the same bits, series and signals, for
+    every variant (decay, projection, no adaptation, other partitions, no estimators,
+    tuning)."""
+    from pumactl.plant.lanes import MIN_LANES
+
+    scenarios = [fuzzy_scenario(change, duration=0.4, seed=i) for i in range(MIN_LANES + 1)]
+    batch = runner.run_batch(scenarios, threads=1).result  # one block of MIN_LANES + 1
+    for i in (0, 4, MIN_LANES):
+        alone = runner.run_batch([scenarios[i]]).result
+        for name in ("q", "qd", "tau", "s"):
+            np.testing.assert_array_equal(getattr(batch, name)[:, i], getattr(alone, name)[:, 0],
+                                          err_msg=name)
+        for name, values in alone.extras.items():
+            np.testing.assert_array_equal(batch.extras[name][:, i], values[:, 0],
+                                          err_msg=name)
+
+
 @pytest.mark.parametrize("kind", ["smc", "boundary_layer"])
 def test_lambda_tuning_of_the_fixed_laws_in_the_kernel(kind):
     data = {"controller": {"type": kind, "tuning": {"enabled": True, "rate": 100,

@@ -176,87 +176,138 @@ if numba is not None:
                 edot_prev[j, l] = vm[j, l] - ref[REF_QD, j, l]
         return True
 
-    @njit(cache=True, nogil=True, error_model="numpy")
-    def bank_lanes(th, q, x, s, q_low, q_inv, q_sets, x_low, x_inv, n_sets, gain_dt, decay,
-                   theta_max, adapt, any_decay, F, rule, weight):
+    # the fuzzy SMC's gain rows (its LaneLaw's gains): W is the switching gain, KD the
+    # linear one; gain_dt = Gamma dt and decay = 1 - sigma Gamma dt for its adaptation
+    FZ_LAM, FZ_W, FZ_KD, FZ_INV_PHI, FZ_GAIN_DT, FZ_DECAY = range(6)
+    # the rows of its state's (6 + 6 E, 3, W) array: the reference velocity and
+    # acceleration, the model torque, the filtered acceleration, the last velocity, the
+    # estimate F, then the E estimators' second inputs, their first rules' indices (a
+    # float, exact) and their four rule weights each. One array, not a tuple of eleven:
+    # numba counts a reference to every array a call receives, twice per call, and in a
+    # block of one that count was a third of the law's time.
+    ROW_QDR, ROW_QDDR, ROW_MODEL, ROW_QDD, ROW_QD_PREV, ROW_F, ROW_X = range(7)
+
+    @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+    def bank_lanes(th, q, f, s, reals, ints, gains, any_decay):
         """The fuzzy estimator bank of every lane, as
         :func:`~pumactl.control.compiled.fuzzy_member` run by run.
 
-        ``th`` (W, E, 3, M) the consequents, updated in place; ``q`` (3, W), ``x``
-        (E, 3, W) and ``s`` (3, W) the inputs; ``gain_dt`` and ``decay`` (3, W) the lanes'
-        adaptation constants; F (3, W) written. ``any_decay``: some
-        lane's decay is not 1 (x * 1.0 is x, so the lanes whose decay is 1 may be
-        multiplied too). Scratch: ``rule`` (E, 3, W) the first rule's index (a float,
-        exact), ``weight`` (E, 4, 3, W).
+        ``th`` the consequents, flat: the consequent m of lane l, estimator e, joint j at
+        ``((l E + e) 3 + j) M + m``, updated in place. ``q`` (3, W) and ``s`` (3, W) the
+        inputs; ``f`` the state rows (``ROW_*``): reads the estimators' inputs, writes F,
+        and the rules and weights as scratch. ``reals``, ``ints`` and ``gains`` as
+        :func:`fuzzy_smc_step` reads them. ``any_decay``: some lane's decay is not 1
+        (x * 1.0 is x, so the lanes whose decay is 1 may be multiplied too).
 
         The phases keep the scalar order where it matters: the rule (e, j) is read
         before it decays and adapts, no rule reads another's consequents, and each
         lane's estimate sums its estimators in order.
         """
         W = q.shape[1]
-        n_est = x.shape[0]
-        M = th.shape[3]
-        flat = th.reshape(-1)  # the consequent m of (l, e, j) at ((l E + e) 3 + j) M + m
+        n_est = ints[0]
+        rule, weight = ROW_X + n_est, ROW_X + 2 * n_est  # the first row of each
+        q_low, q_inv, q_sets, n_sets, theta_max = reals[2], reals[3], ints[1], ints[2], reals[0]
+        M = q_sets * n_sets
         top = n_sets - 1
         q_top = q_sets - 1
         for j in range(3):  # the memberships, in vector loops (floor, not int(): AVX2 has
             for e in range(n_est):  # no vector conversion to int64; the same values)
+                x_low, x_inv = reals[5 + e], reals[5 + n_est + e]
                 for l in range(W):
                     u = min(max((q[j, l] - q_low) * q_inv, 0.0), q_top)
                     iq = min(np.floor(u), q_top - 1)
                     tq = u - iq
-                    v = min(max((x[e, j, l] - x_low[e]) * x_inv[e], 0.0), top)
+                    v = min(max((f[ROW_X + e, j, l] - x_low) * x_inv, 0.0), top)
                     ix = min(np.floor(v), top - 1)
                     tx = v - ix
-                    rule[e, j, l] = iq * n_sets + ix
-                    weight[e, 0, j, l] = (1.0 - tq) * (1.0 - tx)
-                    weight[e, 1, j, l] = (1.0 - tq) * tx
-                    weight[e, 2, j, l] = tq * (1.0 - tx)
-                    weight[e, 3, j, l] = tq * tx
+                    f[rule + e, j, l] = iq * n_sets + ix
+                    f[weight + 4 * e, j, l] = (1.0 - tq) * (1.0 - tx)
+                    f[weight + 4 * e + 1, j, l] = (1.0 - tq) * tx
+                    f[weight + 4 * e + 2, j, l] = tq * (1.0 - tx)
+                    f[weight + 4 * e + 3, j, l] = tq * tx
         for j in range(3):  # the estimate: four gathers per lane and estimator
             for l in range(W):
-                F[j, l] = 0.0
+                f[ROW_F, j, l] = 0.0
             for e in range(n_est):
+                w = weight + 4 * e
                 for l in range(W):
-                    at = ((l * n_est + e) * 3 + j) * M + np.int64(rule[e, j, l])
-                    F[j, l] += (flat[at] * weight[e, 0, j, l]
-                                + flat[at + 1] * weight[e, 1, j, l]
-                                + flat[at + n_sets] * weight[e, 2, j, l]
-                                + flat[at + n_sets + 1] * weight[e, 3, j, l])
-        if not adapt:
+                    at = ((l * n_est + e) * 3 + j) * M + np.int64(f[rule + e, j, l])
+                    f[ROW_F, j, l] += (th[at] * f[w, j, l] + th[at + 1] * f[w + 1, j, l]
+                                       + th[at + n_sets] * f[w + 2, j, l]
+                                       + th[at + n_sets + 1] * f[w + 3, j, l])
+        if ints[4] == 0:  # no adaptation
             return
         if any_decay:
             for l in range(W):
                 for e in range(n_est):
                     for j in range(3):
-                        d = decay[j, l]
+                        d = gains[FZ_DECAY, j, l]
                         at = ((l * n_est + e) * 3 + j) * M
                         for m in range(M):
-                            flat[at + m] *= d
+                            th[at + m] *= d
         for e in range(n_est):  # the adaptation: four scatters per lane and estimator
             for j in range(3):
                 for l in range(W):
-                    g = gain_dt[j, l] * s[j, l]
-                    at = ((l * n_est + e) * 3 + j) * M + np.int64(rule[e, j, l])
+                    g = gains[FZ_GAIN_DT, j, l] * s[j, l]
+                    at = ((l * n_est + e) * 3 + j) * M + np.int64(f[rule + e, j, l])
                     for c in range(4):
                         m = at + (c >> 1) * n_sets + (c & 1)
-                        flat[m] = min(max(flat[m] - g * weight[e, c, j, l], -theta_max),
-                                      theta_max)
+                        th[m] = min(max(th[m] - g * f[weight + 4 * e + c, j, l], -theta_max),
+                                    theta_max)
 
-    # the fuzzy SMC's gain rows (its LaneLaw's gains): W is the switching gain, KD the
-    # linear one; gain_dt = Gamma dt and decay = 1 - sigma Gamma dt for its adaptation
-    FZ_LAM, FZ_W, FZ_KD, FZ_INV_PHI, FZ_GAIN_DT, FZ_DECAY = range(6)
+    @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+    def bank_one(th, q, f, s, reals, ints, gains, any_decay):
+        """:func:`bank_lanes` for a block of one lane, estimator by estimator as
+        :func:`~pumactl.control.compiled.fuzzy_member`: the same operations on the same
+        values (each rule's consequents are read, decayed and adapted before the next
+        rule's, which no other rule reads), so the same bits, without the lane loops'
+        set-up, which a lane of one pays at every one of its 13 loops."""
+        n_est = ints[0]
+        q_low, q_inv, q_sets, n_sets, theta_max = reals[2], reals[3], ints[1], ints[2], reals[0]
+        M = q_sets * n_sets
+        top = n_sets - 1
+        q_top = q_sets - 1
+        adapt = ints[4] != 0
+        for j in range(3):
+            u = min(max((q[j, 0] - q_low) * q_inv, 0.0), q_top)
+            iq = min(np.floor(u), q_top - 1)
+            tq = u - iq
+            d = gains[FZ_DECAY, j, 0]
+            g = gains[FZ_GAIN_DT, j, 0] * s[j, 0]
+            acc = 0.0
+            for e in range(n_est):
+                v = min(max((f[ROW_X + e, j, 0] - reals[5 + e]) * reals[5 + n_est + e], 0.0),
+                        top)
+                ix = min(np.floor(v), top - 1)
+                tx = v - ix
+                w0 = (1.0 - tq) * (1.0 - tx)
+                w1 = (1.0 - tq) * tx
+                w2 = tq * (1.0 - tx)
+                w3 = tq * tx
+                base = (e * 3 + j) * M
+                at = base + np.int64(iq * n_sets + ix)
+                acc += (th[at] * w0 + th[at + 1] * w1 + th[at + n_sets] * w2
+                        + th[at + n_sets + 1] * w3)
+                if adapt:
+                    if any_decay:
+                        for m in range(M):
+                            th[base + m] *= d
+                    th[at] = min(max(th[at] - g * w0, -theta_max), theta_max)
+                    th[at + 1] = min(max(th[at + 1] - g * w1, -theta_max), theta_max)
+                    th[at + n_sets] = min(max(th[at + n_sets] - g * w2, -theta_max),
+                                          theta_max)
+                    th[at + n_sets + 1] = min(max(th[at + n_sets + 1] - g * w3, -theta_max),
+                                              theta_max)
+            f[ROW_F, j, 0] = acc
 
     @njit(cache=True, nogil=True, error_model="numpy")
     def fuzzy_state(W, ints, reals):
-        """The fuzzy SMC's ``init``: scratch (5, 3, W); the consequents (W, E, 3, M); the
-        filtered acceleration, the last velocity and F (3, 3, W); the estimator inputs
-        (E, 3, W), rules (E, 3, W) and weights (E, 4, 3, W); a flag (some lane decays)."""
+        """The fuzzy SMC's ``init``: the state rows (6 + 6 E, 3, W) (``ROW_*``), the
+        consequents flat (W E 3 M,) and a flag (some lane decays)."""
         n_est = max(ints[0], 1)
         n_rules = max(ints[1] * ints[2], 1)
-        return (np.zeros((5, 3, W)), np.zeros((W, n_est, 3, n_rules)), np.zeros((3, 3, W)),
-                np.zeros((n_est, 3, W)), np.zeros((n_est, 3, W)),
-                np.zeros((n_est, 4, 3, W)), np.zeros(1, dtype=np.int64))
+        return (np.zeros((ROW_X + 6 * n_est, 3, W)), np.zeros(W * n_est * 3 * n_rules),
+                np.zeros(1, dtype=np.int64))
 
     @njit(cache=True, nogil=True, error_model="numpy")
     def fuzzy_smc_step(k, qm, vm, ref, gains, out, state, ints, reals, tau, s):
@@ -264,8 +315,10 @@ if numba is not None:
 
         ``ints`` = (E, q sets, x sets, model_free, adapt, 0, the estimators' input codes),
         ``reals`` = (theta_max, the qdd low-pass gain, q_low, q_inv, rate, x_low (E),
-        x_inv (E)); the state is :func:`fuzzy_state`'s, the gains rows ``FZ_*``."""
-        scratch, th, fz_state, xin, rule, weight, flags = state
+        x_inv (E)); the state is :func:`fuzzy_state`'s, the gains rows ``FZ_*``. Reads its
+        arrays by index, never through a row view (a view is one more counted reference).
+        """
+        f, th, flags = state
         W = qm.shape[1]
         if k == 0:  # some lane's decay is not 1 (x * 1.0 is x: the others may take it too)
             flags[0] = 0
@@ -273,53 +326,62 @@ if numba is not None:
                 for l in range(W):
                     if gains[FZ_DECAY, j, l] != 1.0:
                         flags[0] = 1
-        qdr, qddr, model = scratch[2], scratch[3], scratch[4]
-        qdd, qd_prev, F = fz_state[0], fz_state[1], fz_state[2]
-        sliding_lanes(qm, vm, ref, gains[FZ_LAM], s, qdr, qddr)
+        for j in range(3):  # sliding_lanes' arithmetic, lambda read in place
+            for l in range(W):
+                lam = gains[FZ_LAM, j, l]
+                ej = qm[j, l] - ref[REF_Q, j, l]
+                edj = vm[j, l] - ref[REF_QD, j, l]
+                s[j, l] = edj + lam * ej
+                f[ROW_QDR, j, l] = ref[REF_QD, j, l] - lam * ej
+                f[ROW_QDDR, j, l] = ref[REF_QDD, j, l] - lam * edj
         n_est = ints[0]
         if n_est > 0:
             if k > 0:  # the low-passed backward difference of the velocity
                 for j in range(3):
                     for l in range(W):
-                        raw = (vm[j, l] - qd_prev[j, l]) * reals[4]
-                        qdd[j, l] = qdd[j, l] + reals[1] * (raw - qdd[j, l])
+                        raw = (vm[j, l] - f[ROW_QD_PREV, j, l]) * reals[4]
+                        f[ROW_QDD, j, l] = f[ROW_QDD, j, l] + reals[1] * (raw
+                                                                          - f[ROW_QDD, j, l])
             for j in range(3):
                 for l in range(W):
-                    qd_prev[j, l] = vm[j, l]
+                    f[ROW_QD_PREV, j, l] = vm[j, l]
             for m in range(n_est):
                 code = ints[6 + m]
-                source = vm if code == 0 else (qddr if code == 1 else qdd)
+                source = ROW_QDDR if code == 1 else ROW_QDD
                 for j in range(3):
                     for l in range(W):
-                        xin[m, j, l] = source[j, l]
-            bank_lanes(th, qm, xin, s, reals[2], reals[3], ints[1], reals[5:5 + n_est],
-                       reals[5 + n_est:5 + 2 * n_est], ints[2], gains[FZ_GAIN_DT],
-                       gains[FZ_DECAY], reals[0], ints[4] != 0, flags[0] != 0, F, rule,
-                       weight)
+                        f[ROW_X + m, j, l] = vm[j, l] if code == 0 else f[source, j, l]
+            if W == 1:
+                bank_one(th, qm, f, s, reals, ints, gains, flags[0] != 0)
+            else:
+                bank_lanes(th, qm, f, s, reals, ints, gains, flags[0] != 0)
         else:
             for j in range(3):
                 for l in range(W):
-                    F[j, l] = 0.0
-        k_d, k_sw, inv_phi = gains[FZ_KD], gains[FZ_W], gains[FZ_INV_PHI]
+                    f[ROW_F, j, l] = 0.0
         for j in range(3):
             for l in range(W):
                 sj = s[j, l]
-                sw = min(1.0, max(-1.0, sj * inv_phi[j, l]))
-                tau[j, l] = F[j, l] - k_d[j, l] * sj - k_sw[j, l] * sw
+                sw = min(1.0, max(-1.0, sj * gains[FZ_INV_PHI, j, l]))
+                tau[j, l] = (f[ROW_F, j, l] - gains[FZ_KD, j, l] * sj
+                             - gains[FZ_W, j, l] * sw)
         if not ints[3]:
-            model_torque_lanes(out, qddr, qdr, vm, model)
+            model_torque_lanes(out, f[ROW_QDDR], f[ROW_QDR], vm, f[ROW_MODEL])
             for j in range(3):
                 for l in range(W):
-                    tau[j, l] += model[j, l]
+                    tau[j, l] += f[ROW_MODEL, j, l]
 
     @njit(cache=True, nogil=True, error_model="numpy")
     def fuzzy_signals(state, gains, l, values):
         """The fuzzy SMC's ``record``: F and the consequents' norm per joint of lane l."""
-        th, F = state[1], state[2][2]
+        f, th = state[0], state[1]
+        n_est = (f.shape[0] - ROW_X) // 6
+        M = th.shape[0] // (f.shape[2] * n_est * 3)
         for j in range(3):
-            values[0, j] = F[j, l]
+            values[0, j] = f[ROW_F, j, l]
             sq = 0.0
-            for m in range(th.shape[1]):
-                for r in range(th.shape[3]):
-                    sq += th[l, m, j, r] * th[l, m, j, r]
+            for m in range(n_est):
+                at = ((l * n_est + m) * 3 + j) * M
+                for r in range(M):
+                    sq += th[at + r] * th[at + r]
             values[1, j] = np.sqrt(sq)
