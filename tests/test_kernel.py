@@ -163,6 +163,35 @@ def test_every_fuzzy_variant_in_lanes_is_its_runs_alone(change):
                                           err_msg=name)
 
 
+def test_lanes_that_share_one_plant_are_their_runs_alone():
+    """A batch of one plant and one model (noise seeds only): the driver keeps one row of
+    weights, every lane reads that column, and each run is the same bits as alone (the
+    scalar step) and as in a batch whose plants differ elsewhere (its own column)."""
+    from pumactl.plant.compiled import sparse
+    from pumactl.plant.lanes import MIN_LANES
+    from pumactl.sim.kernel.driver import shared_weights
+
+    def scenario(i, box=False):
+        plant = {"uncertainty": {"mode": "uniform", "seed": 1}} if box else {}
+        return spec.from_dict({"seed": i, "sim": {"duration": 0.4}, "plant": plant,
+                               "disturbance": {"type": "band_limited_noise"}})
+
+    same = [scenario(i) for i in range(MIN_LANES + 1)]
+    setup = runner.build_batch(same)
+    assert sparse(setup.plant.coefficients)[2].shape[0] == len(same)
+    assert shared_weights(*sparse(setup.plant.coefficients))[2].shape[0] == 1
+    assert shared_weights(*sparse(setup.model.coefficients))[2].shape[0] == 1
+    batch = runner.run_batch(same, threads=1).result  # one block of lanes, one column
+    # the same runs beside one with another plant: each lane reads its own column
+    mixed = runner.run_batch([*same, scenario(0, box=True)], threads=1).result
+    for i in (0, 3, MIN_LANES):
+        alone = runner.run_batch([same[i]]).result
+        for name in ("q", "qd", "tau", "s"):
+            a = getattr(alone, name)[:, 0]
+            np.testing.assert_array_equal(getattr(batch, name)[:, i], a, err_msg=name)
+            np.testing.assert_array_equal(getattr(mixed, name)[:, i], a, err_msg=name)
+
+
 @pytest.mark.parametrize("kind", ["smc", "boundary_layer"])
 def test_lambda_tuning_of_the_fixed_laws_in_the_kernel(kind):
     data = {"controller": {"type": kind, "tuning": {"enabled": True, "rate": 100,

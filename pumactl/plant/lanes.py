@@ -98,7 +98,9 @@ if numba is not None:
 
     @njit(cache=True, error_model="numpy")
     def terms_lanes(q, kk, jj, w, phi, out):
-        """out[:, l] = :func:`pumactl.plant.compiled.terms` of q[:, l]; ``w`` (nnz, W)."""
+        """out[:, l] = :func:`pumactl.plant.compiled.terms` of q[:, l]; ``w`` (nnz, W) the
+        lanes' own weights, or (nnz, 1) one set for every lane (the same products: a lane's
+        bits do not depend on which)."""
         W = q.shape[1]
         sincos_lanes(q[1], phi[1], phi[5])
         sincos_lanes(q[2], phi[2], phi[6])
@@ -122,10 +124,16 @@ if numba is not None:
             for l in range(W):
                 out[n, l] = 0.0
         # the scalar code's sums, term by term in the same order (0.0 + x is x)
-        for n in range(kk.shape[0]):
-            o, b = jj[n], kk[n]
-            for l in range(W):
-                out[o, l] += phi[b, l] * w[n, l]
+        if w.shape[1] == 1:  # shared: one weight a term, not a row of W from L2
+            for n in range(kk.shape[0]):
+                o, b, wn = jj[n], kk[n], w[n, 0]
+                for l in range(W):
+                    out[o, l] += phi[b, l] * wn
+        else:
+            for n in range(kk.shape[0]):
+                o, b = jj[n], kk[n]
+                for l in range(W):
+                    out[o, l] += phi[b, l] * w[n, l]
         for l in range(W):
             out[3, l] = out[1, l]
             out[6, l] = out[2, l]
@@ -185,7 +193,8 @@ if numba is not None:
                          phi, out, st, a):
         """Advance W lanes' (q, v) (3, W) in place over ``substeps`` RK4 steps, the stage
         arithmetic of :func:`pumactl.plant.compiled.rk4_period`. ``tau``, ``visc``,
-        ``coul`` (3, W); ``w`` (nnz, W) the plant's weights per lane; scratch ``phi``
+        ``coul`` (3, W); ``w`` (nnz, W) the plant's weights per lane, or (nnz, 1) when
+        every lane's plant is the same; scratch ``phi``
         (16, W), ``out`` (39, W), ``st`` (4, 2, 3, W), ``a`` (4, 3, W)."""
         W = q.shape[1]
         h2 = hstep / 2.0

@@ -70,7 +70,9 @@ def lane_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metri
     the range (``lanes = last - first``), or ``lanes = 1`` (fewer members than
     ``MIN_LANES``), a block of one per member: the plant's scalar RK4 step and the
     model's scalar terms, the same arithmetic in the same order, so the same bits. A
-    diverged member's lane is flushed and left quiet.
+    diverged member's lane is flushed and left quiet. When the batch has one plant
+    (``pw`` one row), every lane reads its weights from one column; the model's
+    (``mw``) likewise: the same products, so the same bits.
     """
     # the bundles by name (bundles.unpacking's lines; a test holds them to it)
     pk = plant.pk
@@ -133,7 +135,11 @@ def lane_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metri
     ql = np.empty((3, W))
     vl = np.empty((3, W))
     applied = np.zeros((3, W))
-    wl = np.empty((nnz, W))
+    # a batch of one plant (pw one row) shares its weights: one column for every lane
+    wl = np.empty((nnz, 1 if pw.shape[0] == 1 else W))
+    if pw.shape[0] == 1:
+        for n in range(nnz):
+            wl[n, 0] = pw[0, n]
     viscl = np.empty((3, W))
     coull = np.empty((3, W))
     lphi, lout, lst, la = lane_scratch(W)
@@ -145,7 +151,10 @@ def lane_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metri
     # the law's lanes: the measured state, the model's terms there, gains, reference
     qml = np.zeros((3, W))
     vml = np.zeros((3, W))
-    mwl = np.empty((mk.shape[0], W))
+    mwl = np.empty((mk.shape[0], 1 if mw.shape[0] == 1 else W))  # the model's, as wl
+    if mw.shape[0] == 1:
+        for n in range(mk.shape[0]):
+            mwl[n, 0] = mw[0, n]
     mphi = np.empty((16, W))
     mout = np.zeros((39, W))
     n_gains = gain_stack.shape[0]
@@ -178,12 +187,12 @@ def lane_loop(t, rate, substeps, plant, law_arrays, drive, start, records, metri
                 coull[j, l] = coul[i, j]
                 limit_l[j, l] = limit[i, j]
                 applied[j, l] = 0.0
-            row = 0 if pw.shape[0] == 1 else i
-            for n in range(nnz):
-                wl[n, l] = pw[row, n]
-            row = 0 if mw.shape[0] == 1 else i
-            for n in range(mk.shape[0]):
-                mwl[n, l] = mw[row, n]
+            if pw.shape[0] > 1:
+                for n in range(nnz):
+                    wl[n, l] = pw[i, n]
+            if mw.shape[0] > 1:
+                for n in range(mk.shape[0]):
+                    mwl[n, l] = mw[i, n]
             if measure:
                 for j in range(3):
                     start_l[j, l] = m_start[i, j]
