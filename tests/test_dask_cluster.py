@@ -129,22 +129,41 @@ def test_a_worker_killed_mid_sweep_is_survived_with_nothing_lost_or_twice(
     _same_tables(out, straight)
 
 
-def test_the_client_killed_mid_sweep_resumes_to_the_same_bytes(cluster, sweep_spec, tmp_path):
-    spec, straight = sweep_spec
-    out = tmp_path / "out"
-    live = [w for w in cluster.workers if w.poll() is None]
-    assert live, "no worker left"
+def _kill_client_and_resume(cluster, spec, straight, out, trial) -> str:
+    """One sweep on the cluster SIGKILLed at a random point, then resumed: where the kill
+    landed ("mid-log": chunks still to come; "tail": every chunk logged, the tables not
+    yet written)."""
+    import random
+
+    draw = random.Random(f"dask-client-kill-{trial}")
+    after, delay = draw.randint(1, RUNS // 2 - 3), draw.uniform(0.0, 0.1)
+    assert any(w.poll() is None for w in cluster.workers), "no worker left"
     proc = subprocess.Popen(_sweep(spec, out, "--scheduler", cluster.address), cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _wait(lambda: _chunks(out) >= 2 or proc.poll() is not None, 300, "two chunks")
+    _wait(lambda: _chunks(out) >= after or proc.poll() is not None, 300, f"{after} chunks")
+    time.sleep(delay)
     assert proc.poll() is None, "the sweep ended before it could be killed"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=30)
     kept = _chunks(out)
-    assert 2 <= kept < RUNS // 2
+    assert after <= kept <= RUNS // 2, (after, kept)
     res = subprocess.run(_sweep(spec, out, "--scheduler", cluster.address, "--resume"),
                          cwd=ROOT, capture_output=True, text=True, timeout=600, check=False)
     assert res.returncode == 0, res.stderr
     _same_tables(out, straight)
     ids = [json.loads(line)["run_id"] for line in record_lines(out)]
     assert sorted(set(ids)) == sorted(ids) and len(ids) == RUNS
+    return "mid-log" if kept < RUNS // 2 else "tail"
+
+
+def test_the_client_killed_at_random_points_resumes_to_the_same_bytes(
+        cluster, sweep_spec, tmp_path):
+    """SIGKILL to the client three times, each once a random number of chunks (1 to all
+    but three) is in the log and after a random delay of up to 0.1 s, so that it may land
+    while a chunk is written, tasks are in flight or the tables are being written.
+    ``--resume`` on the same cluster keeps the chunks the log verifies, redoes the rest
+    and gives the straight sweep's bytes, every run recorded once."""
+    spec, straight = sweep_spec
+    landed = [_kill_client_and_resume(cluster, spec, straight, tmp_path / f"out{trial}", trial)
+              for trial in range(3)]
+    assert landed.count("mid-log") >= 2, landed  # most kills land mid-sweep, not in its tail
