@@ -12,13 +12,25 @@ float and on its bit-true fixed-point datapath (``arithmetic: fixed``, the FPGA
 plugin's compiled integer loop).
 
     python benchmarks/law_speed.py --repeat 3
+
+``--against TREE ...``: the single runs of the shipped laws in this tree and in other
+checkouts (the tree before a change), one run at a time in turn. Each tree runs in its
+own process (this script with ``--serve``, importing pumactl from that tree), and the
+trees take turns run by run, so that the machine's slow and fast spells, which last
+seconds, fall on every side alike; the JSON gives each side's median and range over
+``--rounds`` and each other tree over this one, paired run by run.
+
+    python benchmarks/law_speed.py --against /path/to/the/old/tree --rounds 80
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
+import subprocess
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -65,12 +77,70 @@ def laws() -> list[str]:
     return [*SHIPPED, "super_twisting", "super_twisting_fixed"]
 
 
+def serve() -> None:
+    """One shipped law's single 10 s run per line read (its name), its ``simulate()`` ms
+    printed back; "ready" once every law's loop is loaded."""
+    cases = {name: scenarios(name, 1) for name in SHIPPED}
+    for one in cases.values():
+        sim_time(one, True)
+    print("ready", flush=True)
+    for line in sys.stdin:
+        print(f"{sim_time(cases[line.strip()], True)[0] * 1e3:.4f}", flush=True)
+
+
+def against(trees: list[str], rounds: int) -> dict:
+    """The shipped laws' single runs in this tree and in ``trees``, in turn run by run."""
+    sides = {"this tree": str(ROOT), **{tree: tree for tree in trees}}
+    procs = {name: subprocess.Popen(
+        [sys.executable, str(Path(__file__).resolve()), "--serve"], cwd=path,
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONPATH": path}) for name, path in sides.items()}
+    try:
+        for name, proc in procs.items():
+            if proc.stdout.readline().strip() != "ready":
+                raise SystemExit(f"{name}: the server did not start")
+        ms: dict[str, dict[str, list[float]]] = {name: {law: [] for law in SHIPPED}
+                                                 for name in sides}
+        for r in range(rounds):
+            for law in SHIPPED:
+                for name in (list(sides) if r % 2 == 0 else list(sides)[::-1]):
+                    procs[name].stdin.write(law + "\n")
+                    procs[name].stdin.flush()
+                    ms[name][law].append(float(procs[name].stdout.readline()))
+    finally:
+        for proc in procs.values():
+            proc.stdin.close()
+            proc.wait()
+
+    def stats(xs):
+        return {"median": round(statistics.median(xs), 3), "min": round(min(xs), 3),
+                "max": round(max(xs), 3)}
+
+    out: dict = {"rounds": rounds}
+    for law in SHIPPED:
+        mine = ms["this tree"][law]
+        out[law] = {"single_run_ms": {name: stats(ms[name][law]) for name in sides},
+                    **{f"this_tree_over {tree}": stats([a / b for a, b in
+                                                        zip(mine, ms[tree][law], strict=True)])
+                       for tree in trees}}
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--runs", type=int, default=1000)
+    parser.add_argument("--against", nargs="+", metavar="TREE",
+                        help="other checkouts whose single runs to take turns with")
+    parser.add_argument("--rounds", type=int, default=40)
+    parser.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.serve:
+        return serve()
+    if args.against:
+        print(json.dumps(against(args.against, args.rounds), indent=2))
+        return None
     cases = {name: (scenarios(name, 1), scenarios(name, args.runs)) for name in laws()}
     for one, batch in cases.values():  # load (or compile) every law's loop first
         sim_time(one, True)

@@ -182,9 +182,9 @@ if numba is not None:
     # the rows of its state's (6 + 6 E, 3, W) array: the reference velocity and
     # acceleration, the model torque, the filtered acceleration, the last velocity, the
     # estimate F, then the E estimators' second inputs, their first rules' indices (a
-    # float, exact) and their four rule weights each. One array, not a tuple of eleven:
-    # numba counts a reference to every array a call receives, twice per call, and in a
-    # block of one that count was a third of the law's time.
+    # float, exact) and their four rule weights each. One array, not seven and a dozen
+    # row views of them: numba counts a reference to every array a call receives, in and
+    # out, and in a block of one that counting was two fifths of the law's time.
     ROW_QDR, ROW_QDDR, ROW_MODEL, ROW_QDD, ROW_QD_PREV, ROW_F, ROW_X = range(7)
 
     @njit(cache=True, nogil=True, error_model="numpy", inline="always")
