@@ -116,10 +116,13 @@ def test_a_malformed_stat_is_a_reason_not_a_traceback(tmp_path, monkeypatch):
 
 def _hanging_tool(tmp_path, name: str = "yosys"):
     """A stand-in that answers --version and otherwise starts a child and waits forever,
-    writing the child's PID where the test can see it."""
+    writing the child's PID where the test can see it (written aside, then renamed: a
+    test that sees the file sees the whole PID, not the empty file the shell creates
+    before it writes)."""
     script = tmp_path / name
     script.write_text("#!/bin/sh\ncase \"$1\" in --version) echo 'Yosys 0.55';; *)\n"
-                      f"  sleep 600 & echo $! > {tmp_path}/child.pid; wait;; esac\n")
+                      f"  sleep 600 & echo $! > {tmp_path}/child.pid.part && "
+                      f"mv {tmp_path}/child.pid.part {tmp_path}/child.pid; wait;; esac\n")
     script.chmod(0o755)
     return script
 
