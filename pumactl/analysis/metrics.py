@@ -16,6 +16,7 @@ divergence are NaN, so the metrics of a diverged run are NaN where they need the
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,7 +52,10 @@ class Metrics:
         return {
             "status": str(self.status[i]),
             "rms_error": _plain(self.rms_error[i]),
-            "joints": {name: [_plain(x) for x in values[i]]
+            # one conversion of the row to Python floats, then a test per value (numpy's
+            # isfinite per element was half of a sweep worker's own time per run)
+            "joints": {name: [x if math.isfinite(x) else None
+                              for x in np.asarray(values[i], dtype=float).tolist()]
                        for name, values in self.joints.items()},
         }
 
