@@ -112,9 +112,7 @@ def against(trees: list[str], rounds: int) -> dict:
             proc.stdin.close()
             proc.wait()
 
-    def stats(xs):
-        return {"median": round(statistics.median(xs), 3), "min": round(min(xs), 3),
-                "max": round(max(xs), 3)}
+    from kernel_goals import stats  # beside this script
 
     out: dict = {"rounds": rounds}
     for law in SHIPPED:

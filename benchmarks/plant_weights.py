@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 from pathlib import Path
+
+from kernel_goals import sim_time, stats  # beside this script
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -37,12 +38,9 @@ def batch(n: int, seconds: float, monte_carlo: bool) -> list:
 
 
 def rate(scenarios) -> float:
-    from pumactl.batch import runner
-
-    out = runner.run_batch(scenarios, keep_series=False)
-    first = scenarios[0]
-    steps = round(first.sim.duration * first.controller.rate) * len(scenarios)
-    return steps / out.sim_wall_time
+    """Run-steps per second of ``simulate()`` for the batch, no series kept."""
+    wall, _total, steps = sim_time(scenarios, keep_series=False)
+    return steps / wall
 
 
 def plant_alone(repeat: int, periods: int = 2000, lanes: int = 128) -> dict:
@@ -88,11 +86,6 @@ def plant_alone(repeat: int, periods: int = 2000, lanes: int = 128) -> dict:
     ratio = [a / b for a, b in zip(ns["column_per_lane"], ns["one_column"], strict=True)]
     return {**{f"{k}_ns_per_lane_period": stats(v, 1) for k, v in ns.items()},
             "column_per_lane_over_one_column": stats(ratio)}
-
-
-def stats(xs, digits: int = 3) -> dict:
-    return {"median": round(statistics.median(xs), digits), "min": round(min(xs), digits),
-            "max": round(max(xs), digits)}
 
 
 def main() -> None:

@@ -164,12 +164,11 @@ def test_every_fuzzy_variant_in_lanes_is_its_runs_alone(change):
 
 
 def test_lanes_that_share_one_plant_are_their_runs_alone():
-    """A batch of one plant and one model (noise seeds only): the driver keeps one row of
-    weights, every lane reads that column, and each run is the same bits as alone (the
-    scalar step) and as in a batch whose plants differ elsewhere (its own column)."""
+    """A batch of one plant and one model (noise seeds only): the sparse terms keep one
+    row of weights, every lane reads that column, and each run is the same bits as alone
+    (the scalar step) and as in a batch whose plants differ elsewhere (its own column)."""
     from pumactl.plant.compiled import sparse
     from pumactl.plant.lanes import MIN_LANES
-    from pumactl.sim.kernel.driver import shared_weights
 
     def scenario(i, box=False):
         plant = {"uncertainty": {"mode": "uniform", "seed": 1}} if box else {}
@@ -178,9 +177,11 @@ def test_lanes_that_share_one_plant_are_their_runs_alone():
 
     same = [scenario(i) for i in range(MIN_LANES + 1)]
     setup = runner.build_batch(same)
-    assert sparse(setup.plant.coefficients)[2].shape[0] == len(same)
-    assert shared_weights(*sparse(setup.plant.coefficients))[2].shape[0] == 1
-    assert shared_weights(*sparse(setup.model.coefficients))[2].shape[0] == 1
+    assert setup.plant.coefficients.shape[0] == len(same)  # a plant per run, all equal
+    assert sparse(setup.plant.coefficients)[2].shape[0] == 1
+    assert sparse(setup.model.coefficients)[2].shape[0] == 1
+    mixed_setup = runner.build_batch([*same, scenario(0, box=True)])
+    assert sparse(mixed_setup.plant.coefficients)[2].shape[0] == len(same) + 1
     batch = runner.run_batch(same, threads=1).result  # one block of lanes, one column
     # the same runs beside one with another plant: each lane reads its own column
     mixed = runner.run_batch([*same, scenario(0, box=True)], threads=1).result

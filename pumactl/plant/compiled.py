@@ -42,8 +42,13 @@ _MIRRORS = np.array(
 def sparse(W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(basis index, output index, values (Nw, nnz)) of the structural nonzeros of W,
     without the outputs that :data:`_MIRRORS` copies, ordered by output (so that
-    :func:`terms` sums each output in a register, not through memory)."""
+    :func:`terms` sums each output in a register, not through memory). Nw is 1 when
+    every member's W is the same (a batch without a plant or model box): the kernel then
+    gives all its lanes one column of weights, not a (nnz, lanes) block of copies read
+    from L2 at every stage."""
     W = W if W.ndim == 3 else W[None]
+    if W.shape[0] > 1 and (W == W[0]).all():
+        W = W[:1]
     mask = np.any(W != 0, axis=0)
     mask[:, _MIRRORS[:, 0]] = False
     j, k = np.nonzero(mask.T)

@@ -47,15 +47,6 @@ class OwnLoop:
     finish: Callable[[], None] | None = None  # called once the batch has run
 
 
-def shared_weights(k: np.ndarray, j: np.ndarray, w: np.ndarray) -> tuple:
-    """A model's sparse terms with one row of weights when every run's are the same
-    (a batch without a plant box or a model box): the loop then gives all its lanes one
-    column of weights, not a (nnz, lanes) block of copies read from L2 at every stage."""
-    if w.shape[0] > 1 and (w == w[0]).all():
-        w = w[:1]
-    return k, j, w
-
-
 def simulate_compiled(plant, controller, reference, disturbance, settings, q0, qd0,
                       torque_limit, threads: int = 0, *, keep_series: bool = True,
                       metrics: MetricSetup | None = None, own=None):
@@ -78,7 +69,7 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
     if own is None:
         law = controller.kernel_law()
         kp = kernel_parameters(law, n)
-        mk, mj, mw = shared_weights(*sparse(controller.model.coefficients))
+        mk, mj, mw = sparse(controller.model.coefficients)
         loop = loop_for(law.law)
         lambda_tuning, every, consts, lam_row = kp["tuning"]
         law_args = LawArrays(mk, mj, mw, law.model, kp["gains"],
@@ -87,7 +78,7 @@ def simulate_compiled(plant, controller, reference, disturbance, settings, q0, q
         signals = law.signals
     else:
         loop, law_args, signals = own.loop, own.prepare(n), own.signals
-    pk, pj, pw = shared_weights(*sparse(plant.coefficients))
+    pk, pj, pw = sparse(plant.coefficients)
     slots = np.array([signals.index(x) if x in signals else -1
                       for x in ("F", "theta_norm", "lambda")], dtype=np.int64)
     shape = (n, T, 3) if keep_series else (1, 1, 3)
